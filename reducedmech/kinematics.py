@@ -1,0 +1,259 @@
+"""Loop closure and position analysis in relative (minimal) coordinates.
+
+A spanning tree of the joint graph, grown breadth-first from the ground, fixes every
+body's pose in terms of the coordinates: the absolute angle ``phi_<body>`` of each body
+hung on a revolute pair, and the displacement ``s_<joint>`` of each prismatic pair (a
+slider turns with its guide, so it has no angle of its own: paper Fig. 3, method.md
+section 9). Each joint outside the tree closes a loop and gives constraint rows
+``Phi = 0``: two for a revolute pair, three for a prismatic one. The cycle basis of the
+joint graph is the set of these chords.
+"""
+
+import math
+
+import numpy as np
+import sympy as sp
+
+from .errors import AssemblyError, MobilityError, SingularPoseError, SpecError
+from .model import GROUND
+
+__all__ = ["Chain", "rot", "SINGULAR_TOL"]
+
+#: A pose is singular when a block of the loop-closure Jacobian has a squared
+#: singularity indicator ``det^2 / prod |column|^2`` below ``SINGULAR_TOL**2``, i.e. its
+#: columns are within about ``SINGULAR_TOL`` rad of linear dependence.
+SINGULAR_TOL = 1e-8
+
+
+def rot(theta, v):
+    c, s = sp.cos(theta), sp.sin(theta)
+    return sp.Matrix([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+
+
+class Chain:
+    """The mechanism's coordinates, body poses and loop-closure equations.
+
+    Attributes
+    ----------
+    coords : tuple[sympy.Symbol]
+        All coordinates, drivers first (in driver order), then the dependent ones.
+    coord_names : tuple[str]
+        The body or joint name behind each coordinate.
+    drivers, dependent : tuple[sympy.Symbol]
+    theta : dict[str, sympy.Expr]
+        Every body's absolute angle, linear in the coordinates.
+    origin : dict[str, sympy.Matrix]
+        Every body's frame origin in the world.
+    Phi : sympy.Matrix
+        The loop-closure residual, one row block per chord joint.
+    """
+
+    def __init__(self, model):
+        self.model = model
+        src = model.source
+        theta = {GROUND: sp.Integer(0)}
+        origin = {GROUND: sp.zeros(2, 1)}
+        angle_coord, disp_coord = {}, {}
+        tree, chords = [], []
+        for b, body in model.bodies.items():
+            if not any(b in (j.first.body, j.second.body) for j in model.joints):
+                raise SpecError(f"body {b!r} is joined to nothing", source=src, where=f"bodies.{b}",
+                                hint="add a joint or remove the body")
+        queue = [GROUND]
+        used = set()
+        while queue:
+            known = queue.pop(0)
+            for j in model.joints:
+                if j.name in used or known not in (j.first.body, j.second.body):
+                    continue
+                other = j.second.body if j.first.body == known else j.first.body
+                if other in theta:
+                    continue
+                used.add(j.name)
+                tree.append(j)
+                if j.kind == "revolute":
+                    kp, op = (j.first, j.second) if j.first.body == known else (j.second, j.first)
+                    phi = sp.Symbol(f"phi_{other}", real=True)
+                    angle_coord[other] = phi
+                    theta[other] = phi
+                    origin[other] = self._world(kp, theta, origin) - rot(phi, model.point_local(op))
+                else:
+                    s = sp.Symbol(f"s_{j.name}", real=True)
+                    disp_coord[j.name] = s
+                    P, Q = j.first, j.second  # slider point, guide point
+                    if known == Q.body:
+                        theta[P.body] = theta[Q.body] + j.offset
+                        u = rot(theta[Q.body], j.axis)
+                        pw = self._world(Q, theta, origin) + s * u
+                        origin[P.body] = pw - rot(theta[P.body], model.point_local(P))
+                    else:
+                        theta[Q.body] = theta[P.body] - j.offset
+                        u = rot(theta[Q.body], j.axis)
+                        qw = self._world(P, theta, origin) - s * u
+                        origin[Q.body] = qw - rot(theta[Q.body], model.point_local(Q))
+                queue.append(other)
+        missing = [b for b in model.bodies if b not in theta]
+        if missing:
+            raise SpecError(f"bodies {', '.join(map(repr, missing))} are not connected to the ground",
+                            source=src, where=f"bodies.{missing[0]}",
+                            hint="a spec holds one mechanism: join them to it or remove them")
+        rows, row_joint = [], []
+        for j in model.joints:
+            if j.name in used:
+                continue
+            chords.append(j)
+            if j.kind == "revolute":
+                res = self._world(j.first, theta, origin) - self._world(j.second, theta, origin)
+                rows += list(res)
+                row_joint += [j.name] * 2
+            else:
+                s = sp.Symbol(f"s_{j.name}", real=True)
+                disp_coord[j.name] = s
+                u = rot(theta[j.second.body], j.axis)
+                res = self._world(j.first, theta, origin) - self._world(j.second, theta, origin) - s * u
+                rows += list(res) + [theta[j.first.body] - theta[j.second.body] - j.offset]
+                row_joint += [j.name] * 3
+        self.theta, self.origin = theta, origin
+        self.tree, self.chords = tuple(tree), tuple(chords)
+        self.Phi = sp.Matrix(rows) if rows else sp.zeros(0, 1)
+        self.row_joint = tuple(row_joint)
+
+        by_name = {**angle_coord, **disp_coord}
+        drivers = []
+        for i, d in enumerate(model.drivers):
+            if d.kind == "angle" and d.name not in angle_coord:
+                raise MobilityError(
+                    f"the angle of {d.name!r} is not a coordinate: its prismatic pair makes it turn with its guide",
+                    source=src, where=f"drivers.list[{i}]", hint="drive the guide's angle or the pair's displacement")
+            drivers.append(by_name[d.name])
+        dependent = [c for c in list(angle_coord.values()) + list(disp_coord.values()) if c not in drivers]
+        self.drivers, self.dependent = tuple(drivers), tuple(dependent)
+        self.coords = self.drivers + self.dependent
+        names = {v: k for k, v in by_name.items()}
+        self.coord_names = tuple(names[c] for c in self.coords)
+        self.dependent_names = tuple(names[c] for c in self.dependent)
+        self.n_rows = len(rows)
+        gruebler = len(self.coords) - self.n_rows
+        if gruebler != len(drivers):
+            raise MobilityError(
+                f"the mechanism has mobility {gruebler} ({len(self.coords)} coordinates, {self.n_rows} loop-closure "
+                f"equations) but the spec names {len(drivers)} driver(s)",
+                source=src, where="drivers.list",
+                hint=f"name exactly {gruebler} driver(s)" if gruebler > 0 else "the mechanism cannot move: check the joints")
+        self.Phi_d = self.Phi.jacobian(self.dependent) if self.dependent else sp.zeros(0, 0)
+        self.Phi_i = self.Phi.jacobian(self.drivers) if self.dependent else sp.zeros(0, len(drivers))
+        self._numeric = None
+
+    def _world(self, ref, theta, origin):
+        local = self.model.point_local(ref)
+        if ref.body == GROUND:
+            return sp.Matrix(local)
+        return origin[ref.body] + rot(theta[ref.body], local)
+
+    def world(self, ref):
+        """World position of a point reference (or ``(body, (x, y))`` local point)."""
+        return self._world(ref, self.theta, self.origin)
+
+    def world_local(self, body, local):
+        if body == GROUND:
+            return sp.Matrix(local)
+        return self.origin[body] + rot(self.theta[body], local)
+
+    # -- numeric position analysis -------------------------------------------------
+    def _lambdified(self):
+        if self._numeric is None:
+            args = (self.coords, self.model.parameters)
+            f = sp.lambdify(args, list(self.Phi), modules="numpy", cse=True)
+            J = sp.lambdify(args, self.Phi.jacobian(self.coords).tolist(), modules="numpy", cse=True)
+            self._numeric = (f, J)
+        return self._numeric
+
+    def residual(self, x, pvals):
+        f, _ = self._lambdified()
+        return np.array(f(x, pvals), dtype=float).reshape(-1)
+
+    def jacobian(self, x, pvals):
+        _, J = self._lambdified()
+        return np.array(J(x, pvals), dtype=float).reshape(self.n_rows, len(self.coords))
+
+    def length_scale(self, pvals):
+        subs = dict(zip(self.model.parameters, pvals))
+        pts = [v for b in self.model.bodies.values() for v in b.points.values()] + list(self.model.ground.values())
+        vals = [abs(float(sp.sympify(c).subs(subs))) for p in pts for c in p]
+        return max([v for v in vals if v > 0] or [1.0])
+
+    def assemble(self, driver_values, guess, pvals, *, max_iter=60, where="instant"):
+        """Newton's method on ``Phi(x_dep; x_drv) = 0`` from the guesses.
+
+        Parameters
+        ----------
+        driver_values : sequence of float
+            Driver coordinates [rad or m], in driver order.
+        guess : sequence of float
+            Dependent coordinates' starting values, in ``dependent`` order; they pick the
+            assembly branch.
+        pvals : sequence of float
+            Parameter values, in ``model.parameters`` order.
+
+        Returns
+        -------
+        numpy.ndarray
+            All coordinates (drivers first), assembled.
+        """
+        nd = len(self.drivers)
+        x = np.concatenate([np.asarray(driver_values, float), np.asarray(guess, float)])
+        if not self.dependent:
+            return x
+        scale = self.length_scale(pvals)
+        is_angle = np.array([str(c).startswith("phi_") for c in self.dependent])
+        tol = 1e-14 * scale
+        for _ in range(max_iter):
+            r = self.residual(x, pvals)
+            J = self.jacobian(x, pvals)[:, nd:]
+            step, *_ = np.linalg.lstsq(J, -r, rcond=None)
+            # Limit angle steps so that Newton stays on the guesses' branch.
+            big = np.max(np.abs(step[is_angle])) if is_angle.any() else 0.0
+            if big > 0.5:
+                step *= 0.5 / big
+            x[nd:] += step
+            if np.max(np.abs(step)) < 1e-15 * max(scale, 1.0) or np.max(np.abs(self.residual(x, pvals))) < tol:
+                break
+        r = np.abs(self.residual(x, pvals))
+        if not np.all(np.isfinite(r)) or r.max() > 1e-9 * scale:
+            k = int(np.nanargmax(r))
+            raise AssemblyError(
+                f"the loops cannot close: joint {self.row_joint[k]!r} stays open by {r[k]:.3g} m",
+                source=self.model.source, where=where,
+                hint=self._assembly_hint())
+        for i in range(nd, len(x)):
+            if is_angle[i - nd]:
+                x[i] = guess[i - nd] + math.remainder(x[i] - guess[i - nd], 2 * math.pi)
+        moved = np.abs(x[nd:] - np.asarray(guess, float))
+        if is_angle.any() and moved[is_angle].max() > math.pi / 2:
+            k = int(np.argmax(np.where(is_angle, moved, 0)))
+            raise AssemblyError(
+                f"the pose assembled far from the guesses ({self.dependent_names[k]!r} moved "
+                f"{math.degrees(moved[k]):.0f} deg): the guesses may not pick a branch",
+                source=self.model.source, where=f"{where}.guess.{self.dependent_names[k]}",
+                hint="give guesses closer to the intended pose")
+        return x
+
+    def _assembly_hint(self):
+        if self.model.angle_unit == "rad" and any(abs(v) > 2 * math.pi for v in self.model.instant.drivers.values()):
+            return "the angles look like degrees: set angle_unit = \"deg\""
+        if self.model.angle_unit == "deg" and all(abs(math.degrees(v)) <= 2 * math.pi for v in self.model.instant.drivers.values()):
+            return "the angles look like radians: set angle_unit = \"rad\", or check the link lengths"
+        return "check the link lengths, the driver values and instant.guess"
+
+    def check_mobility(self, x, pvals):
+        """Mobility from the rank of the constraint Jacobian at ``x`` (not only Gruebler)."""
+        J = self.jacobian(x, pvals)
+        if J.size == 0:
+            return
+        sv = np.linalg.svd(J / np.maximum(np.linalg.norm(J, axis=0), 1e-300), compute_uv=False)
+        rank = int(np.sum(sv > 1e-9 * sv[0]))
+        mobility = len(self.coords) - rank
+        if rank < self.n_rows:
+            # Redundant rows: either an overconstrained linkage or a singular pose.
+            return mobility
+        return mobility

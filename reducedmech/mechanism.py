@@ -1,0 +1,223 @@
+"""The public API: load a spec, derive its partial reduced mechanisms, solve an instant.
+
+>>> import reducedmech
+>>> mech = reducedmech.load()                # the bundled paper five-bar
+>>> eqs = mech.derive()
+>>> res = eqs.evaluate(mech.instant())       # reduced-mechanism route
+>>> cla = mech.classical(mech.instant())     # classical Newton-Euler route
+"""
+
+import math
+from dataclasses import dataclass, replace
+from functools import cached_property
+
+import numpy as np
+
+from .classical import ClassicalSolver
+from .dynamics import derive
+from .errors import MobilityError, SingularPoseError, SpecError
+from .kinematics import SINGULAR_TOL, Chain
+from .model import Instant
+from .numeric import compile_program
+from .spec import bundled_spec, load_spec
+
+__all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State"]
+
+
+def load(path=None):
+    """Load a spec file (TOML or JSON); with no path, the bundled paper five-bar."""
+    return Mechanism(load_spec(path if path is not None else bundled_spec()))
+
+
+@dataclass(frozen=True)
+class State:
+    """An assembled state: all coordinates (drivers first), the drivers' rates and the
+    parameter values (the spec's parameters, then the scales ``mu_q``)."""
+
+    coords: tuple
+    rates: tuple
+    params: tuple
+
+
+@dataclass
+class ReducedResult:
+    """The reduced-mechanism route's results at one state (SI units, rad).
+
+    ``accelerations`` are the exact driver accelerations; ``eps53`` the paper's
+    decoupled eq. (53) for each driver. ``mu[(body, driver)]`` are the reduction factors
+    ``mu_{j,q}``; ``Jstar``, ``Mext``, ``Min`` are indexed by driver; ``Jmix`` and
+    ``coupling`` by driver pairs.
+    """
+
+    accelerations: dict
+    eps53: dict
+    omega: dict
+    eps: dict
+    mu: dict
+    Jstar: dict
+    Jmix: dict
+    Mext: dict
+    Min: dict
+    coupling: dict
+    K: dict
+    H: dict
+    coords: dict
+    singularity: float
+    cond: float
+
+    def as_dict(self):
+        key = lambda k: "/".join(k) if isinstance(k, tuple) else k  # noqa: E731
+        out = {}
+        for name, value in self.__dict__.items():
+            out[name] = {key(k): float(v) for k, v in value.items()} if isinstance(value, dict) else float(value)
+        return out
+
+
+class Mechanism:
+    """A loaded mechanism spec."""
+
+    def __init__(self, model):
+        self.model = model
+
+    @cached_property
+    def chain(self):
+        return Chain(self.model)
+
+    def derive(self):
+        """Derive (once) and return the :class:`Equations`."""
+        return self._equations
+
+    @cached_property
+    def _equations(self):
+        return Equations(self, derive(self.model))
+
+    @cached_property
+    def _classical(self):
+        return ClassicalSolver(self.chain)
+
+    def instant(self, *, drivers=None, rates=None, guess=None):
+        """The spec's instant, with any of its fields replaced (dicts by name, SI/rad)."""
+        inst = self.model.instant
+        return Instant({**inst.drivers, **(drivers or {})}, {**inst.guess, **(guess or {})},
+                       {**inst.rates, **(rates or {})})
+
+    def parameter_vector(self, params=None, mu=None):
+        """Parameter values in the derived order (spec parameters, then ``mu_q``)."""
+        params = dict(params or {})
+        unknown = [k for k in params if k not in self.model.defaults]
+        if unknown:
+            raise SpecError(f"unknown parameter {unknown[0]!r}", source=self.model.source,
+                            where="--set", hint=f"parameters: {', '.join(self.model.defaults) or 'none'}")
+        vals = [params.get(p.name, self.model.defaults[p.name]) for p in self.model.parameters]
+        mu = mu or {}
+        return tuple(float(v) for v in vals) + tuple(float(mu.get(d.name, 1.0)) for d in self.model.drivers)
+
+    def assemble(self, instant=None, params=None, mu=None):
+        """Position analysis: the :class:`State` of an instant (Newton, branch of the guesses)."""
+        instant = instant or self.model.instant
+        chain = self.chain
+        pvec = self.parameter_vector(params, mu)
+        npar = len(self.model.parameters)
+        missing = [n for n in chain.dependent_names if n not in instant.guess]
+        if missing:
+            raise SpecError("required: a guess for every dependent coordinate (it picks the assembly branch)",
+                            source=self.model.source, where=f"instant.guess.{missing[0]}")
+        x = chain.assemble([instant.drivers[d.name] for d in self.model.drivers],
+                           [instant.guess[n] for n in chain.dependent_names], pvec[:npar])
+        mobility = chain.check_mobility(x, pvec[:npar])
+        if mobility is not None and mobility != len(self.model.drivers) and mobility > len(self.model.drivers):
+            raise MobilityError(f"the mechanism has mobility {mobility} at this pose (rank of the constraint "
+                                f"Jacobian) but the spec names {len(self.model.drivers)} driver(s)",
+                                source=self.model.source, where="drivers.list")
+        return State(tuple(float(v) for v in x), tuple(float(instant.rates[d.name]) for d in self.model.drivers), pvec)
+
+    def classical(self, instant=None, params=None):
+        """The classical Newton-Euler method at an instant: a :class:`ClassicalResult`."""
+        st = instant if isinstance(instant, State) else self.assemble(instant, params)
+        npar = len(self.model.parameters)
+        return self._classical.solve(np.array(st.coords), st.rates, st.params[:npar])
+
+    def condition(self, state):
+        """Condition number of the column-equilibrated loop-closure Jacobian ``Phi_d``."""
+        chain = self.chain
+        npar = len(self.model.parameters)
+        if not chain.dependent:
+            return 1.0
+        J = chain.jacobian(np.array(state.coords), state.params[:npar])[:, len(chain.drivers):]
+        J = J / np.maximum(np.linalg.norm(J, axis=0), 1e-300)
+        return float(np.linalg.cond(J))
+
+
+class Equations:
+    """The derived partial reduced mechanisms of a :class:`Mechanism`."""
+
+    def __init__(self, mechanism, derived):
+        self.mechanism = mechanism
+        self.derived = derived
+
+    @property
+    def derive_seconds(self):
+        return self.derived.derive_seconds
+
+    @cached_property
+    def _outputs(self):
+        return self.derived.outputs()
+
+    @cached_property
+    def _indicator_fn(self):
+        d = self.derived
+        return compile_program(d.program, [d.coords, d.rates, d.params], d.singular + [d.mass_det])
+
+    @cached_property
+    def _evaluate_fn(self):
+        d = self.derived
+        return compile_program(d.program, [d.coords, d.rates, d.params], list(self._outputs.values()))
+
+    def mpmath_function(self):
+        """The whole program as an mpmath function ``f(coords, rates, params) -> dict``."""
+        d = self.derived
+        f = compile_program(d.program, [d.coords, d.rates, d.params], list(self._outputs.values()), "mpmath")
+        names = list(self._outputs)
+        return lambda *args: dict(zip(names, f(*args)))
+
+    def evaluate(self, instant=None, params=None, mu=None, *, tol=SINGULAR_TOL):
+        """Evaluate every derived quantity at an instant (or an assembled :class:`State`).
+
+        Raises :class:`SingularPoseError` where a block of the loop-closure Jacobian has
+        a singularity indicator below ``tol`` (see :data:`kinematics.SINGULAR_TOL`).
+        """
+        mech = self.mechanism
+        st = instant if isinstance(instant, State) else mech.assemble(instant, params, mu)
+        d = self.derived
+        ind = self._indicator_fn(st.coords, st.rates, st.params)
+        sing = min([math.sqrt(abs(v)) for v in ind[:-1]] or [1.0])
+        if sing < tol:
+            cond = mech.condition(st)
+            raise SingularPoseError(
+                f"singular pose: the loop-closure Jacobian is (nearly) singular (indicator {sing:.3g} < {tol:g}, "
+                f"condition number {cond:.3g}); influence coefficients are unbounded here",
+                source=mech.model.source, where="instant", indicator=sing, cond=cond,
+                hint="move the drivers away from the dead-centre pose")
+        if not ind[-1] > 0:
+            raise SingularPoseError("the drivers carry no inertia: the generalized mass matrix is singular",
+                                    source=mech.model.source, where="bodies",
+                                    hint="give a mass or an inertia to a body that moves with each driver")
+        vals = dict(zip(self._outputs, self._evaluate_fn(st.coords, st.rates, st.params)))
+        drv, bodies = d.driver_names, d.body_names
+        return ReducedResult(
+            accelerations={q: vals[f"acc_{q}"] for q in drv},
+            eps53={q: vals[f"eps53_{q}"] for q in drv},
+            omega={b: vals[f"omega_{b}"] for b in bodies},
+            eps={b: vals[f"eps_{b}"] for b in bodies},
+            mu={(b, q): vals[f"mu_{b}_{q}"] for b in bodies for q in drv},
+            Jstar={q: vals[f"Jstar_{q}"] for q in drv},
+            Jmix={k: vals[f"Jmix_{k[0]}_{k[1]}"] for k in d.partials["Jmix"]},
+            Mext={q: vals[f"Mext_{q}"] for q in drv},
+            Min={q: vals[f"Min_{q}"] for q in drv},
+            coupling={k: vals[f"coupling_{k[0]}_{k[1]}"] for k in d.partials["coupling"]},
+            K={k: vals[f"K_{k[0]}_{k[1]}"] for k in d.K},
+            H={k: vals[f"H_{k[0]}_{k[1]}_{k[2]}"] for k in d.H},
+            coords=dict(zip(d.chain.coord_names, st.coords)),
+            singularity=sing,
+            cond=mech.condition(st),
+        )

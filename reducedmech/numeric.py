@@ -1,0 +1,41 @@
+"""Numeric evaluation of a derived program in Python (floats or mpmath).
+
+This is the "symbolic evaluation" route: the program's expressions printed with SymPy's
+Python (``math``) or mpmath printer into one function. It is independent of the
+jinja-generated NumPy and C modules, which tests compare against it.
+"""
+
+import math
+
+import mpmath
+import sympy as sp
+from sympy.printing.pycode import MpmathPrinter, PythonCodePrinter
+
+__all__ = ["compile_program"]
+
+
+def compile_program(program, groups, outputs, backend="math"):
+    """Compile the program into ``f(*groups) -> list`` of the ``outputs``' values.
+
+    Parameters
+    ----------
+    program : Program
+    groups : sequence of sequence of sympy.Symbol
+        The argument groups (each passed as one sequence).
+    outputs : sequence of sympy.Expr
+    backend : {"math", "mpmath"}
+    """
+    printer = (PythonCodePrinter if backend == "math" else MpmathPrinter)(
+        {"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False}
+    )
+    lines = [f"def _f({', '.join(f'_g{i}' for i in range(len(groups)))}):"]
+    for i, group in enumerate(groups):
+        if group:
+            names = ", ".join(printer.doprint(s) for s in group)
+            lines.append(f"    ({names},) = _g{i}")
+    for sym, expr in program.needed(outputs):
+        lines.append(f"    {printer.doprint(sym)} = {printer.doprint(expr)}")
+    lines.append(f"    return [{', '.join(printer.doprint(sp.sympify(o)) for o in outputs)}]")
+    namespace = {"math": math, "mpmath": mpmath}
+    exec(compile("\n".join(lines), f"<reducedmech {backend}>", "exec"), namespace)
+    return namespace["_f"]

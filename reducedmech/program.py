@@ -1,0 +1,159 @@
+"""A straight-line program: named intermediate quantities assigned in order.
+
+The derivation does not build one huge closed-form expression per output. It assigns
+named intermediates (the loop-closure Jacobian's block determinants, the influence
+coefficients, the coordinate rates, ...) and expresses later quantities in terms of
+them, so expressions stay compact and the generated code reads like the paper's
+derivation. Code generation and numeric evaluation both walk this program.
+"""
+
+from dataclasses import dataclass, field
+
+import sympy as sp
+
+__all__ = ["Program", "block_triangular", "solve_blocks"]
+
+
+@dataclass
+class Program:
+    """Ordered assignments ``symbol = expression``; each expression uses only inputs and
+    earlier symbols."""
+
+    assignments: list = field(default_factory=list)
+    _names: set = field(default_factory=set)
+
+    def assign(self, name, expr):
+        """Assign ``expr`` to a new intermediate called ``name``; returns its symbol.
+
+        Numbers and bare symbols are returned as they are (no assignment needed).
+        """
+        expr = sp.sympify(expr)
+        if expr.is_Atom:
+            return expr
+        if name in self._names:
+            raise ValueError(f"intermediate {name!r} assigned twice")
+        self._names.add(name)
+        sym = sp.Symbol(name, real=True)
+        self.assignments.append((sym, expr))
+        return sym
+
+    def needed(self, outputs):
+        """The assignments that ``outputs`` depend on, in program order."""
+        defined = {s: e for s, e in self.assignments}
+        need = set()
+        stack = [s for o in outputs for s in sp.sympify(o).free_symbols]
+        while stack:
+            s = stack.pop()
+            if s in defined and s not in need:
+                need.add(s)
+                stack.extend(defined[s].free_symbols)
+        return [(s, e) for s, e in self.assignments if s in need]
+
+    def inline(self, expr):
+        """Substitute all intermediates back into ``expr`` (for display and tests only)."""
+        for sym, e in reversed(self.assignments):
+            if sym in expr.free_symbols:
+                expr = expr.subs(sym, e)
+        return expr
+
+
+def block_triangular(A):
+    """Permutations that bring a square sparse matrix into block lower-triangular form.
+
+    Structural: an entry counts if it is not identically zero. Returns a list of blocks,
+    each ``(rows, cols)``, in solve order: block ``k``'s unknowns depend only on blocks
+    ``< k``. For a chain of dyads (Assur groups of class II) every block is 2 x 2.
+    Raises ``ValueError`` if the matrix is structurally singular.
+    """
+    n = A.shape[0]
+    cols_of = [[c for c in range(n) if A[r, c] != 0] for r in range(n)]
+    match_col = {}  # col -> row
+
+    def augment(r, seen):
+        for c in cols_of[r]:
+            if c in seen:
+                continue
+            seen.add(c)
+            if c not in match_col or augment(match_col[c], seen):
+                match_col[c] = r
+                return True
+        return False
+
+    for r in range(n):
+        if not augment(r, set()):
+            raise ValueError("structurally singular")
+    row_of = {c: r for c, r in match_col.items()}
+    # Graph on columns: c -> c' when the row matched to c uses c'.
+    succ = {c: [c2 for c2 in cols_of[row_of[c]] if c2 != c] for c in range(n)}
+    index, low, onstack, stack, comps = {}, {}, set(), [], []
+    counter = [0]
+
+    def strongconnect(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        onstack.add(v)
+        for w in succ[v]:
+            if w not in index:
+                strongconnect(w)
+                low[v] = min(low[v], low[w])
+            elif w in onstack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                onstack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            comps.append(sorted(comp))
+
+    for v in range(n):
+        if v not in index:
+            strongconnect(v)
+    # Tarjan emits components in reverse topological order of "depends on": a component
+    # is emitted after everything it depends on, which is the solve order we want.
+    return [([row_of[c] for c in comp], comp) for comp in comps]
+
+
+def solve_blocks(program, A, blocks, prefix, col_names):
+    """Prepare the pivot-free block solve of ``A x = b`` in ``program``.
+
+    For every diagonal block the determinant and its inverse are assigned as named
+    intermediates (``{prefix}_det{k}``, ``{prefix}_inv{k}``); a determinant's only zero
+    is a truly singular block, unlike a symbolic LU whose pivots may vanish at regular
+    poses (method.md, section 10). Also assigned, per block, the squared singularity
+    indicator ``{prefix}_sing{k} = det^2 / prod_j |b_j|^2`` (``b_j`` the block's
+    columns): 0 at a singular block, 1 for orthogonal columns, invariant to the units of
+    each coordinate.
+
+    Returns ``(solve, indicators)``: ``solve(b, name)`` assigns the solution entries of
+    one right-hand side ``b`` as ``{name}_{col_name}`` and returns them in column order.
+    """
+    prepared, indicators = [], []
+    for k, (rows, cols) in enumerate(blocks):
+        B = A.extract(rows, cols)
+        det = program.assign(f"{prefix}_det{k}", B.det(method="berkowitz") if B.shape[0] > 1 else B[0, 0])
+        inv_det = program.assign(f"{prefix}_inv{k}", 1 / det)
+        norms = sp.Mul(*[sum(B[i, j] ** 2 for i in range(B.shape[0])) for j in range(B.shape[1])])
+        indicators.append(program.assign(f"{prefix}_sing{k}", det**2 / norms))
+        adj = B.adjugate() if B.shape[0] > 1 else sp.Matrix([[1]])
+        prepared.append((rows, cols, adj, inv_det))
+
+    def solve(b, name):
+        x = [None] * A.shape[1]
+        for rows, cols, adj, inv_det in prepared:
+            rhs = []
+            for r in rows:
+                val = b[r]
+                for c in range(A.shape[1]):
+                    if x[c] is not None and A[r, c] != 0:
+                        val -= A[r, c] * x[c]
+                rhs.append(val)
+            sol = adj * sp.Matrix(rhs)
+            for i, c in enumerate(cols):
+                x[c] = program.assign(f"{name}_{col_names[c]}", sol[i] * inv_det)
+        return x
+
+    return solve, indicators
