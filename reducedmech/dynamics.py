@@ -60,6 +60,9 @@ class DerivedMechanism:
     mass_det: sp.Symbol
     singular: list  # squared singularity indicators of the Jacobian's blocks
     blocks: list
+    newton_step: tuple
+    residual_norm: sp.Expr
+    length_scale: sp.Expr
     derive_seconds: float = 0.0
     timings: dict = field(default_factory=dict)
 
@@ -174,6 +177,11 @@ def derive(model):
     else:
         acc0_dep, H = [], {}
     acc0 = sp.Matrix([0] * s + list(acc0_dep))
+    newton_step = solve([-e for e in chain.Phi], "newton") if m else []
+    residual_norm = P.assign("resid2", sum((e**2 for e in chain.Phi), sp.Integer(0)))
+    coords_all = [c for b in model.bodies.values() for pt in b.points.values() for c in pt]
+    coords_all += [c for pt in model.ground.values() for c in pt]
+    length_scale = P.assign("length_scale", sp.sqrt(sum((c**2 for c in coords_all), sp.Integer(0))))
     eps_omega = {b: P.assign(f"eps0_{b}", sum(theta_grad[b][a] * acc0[a] for a in range(n))) for b in bodies}
 
     # -- points: velocity coefficients and primary accelerations -----------------------
@@ -264,6 +272,7 @@ def derive(model):
         body_names=tuple(bodies), mu=tuple(mu), K=K, H=H, Kb=Kb, coord_rates=tuple(xd), omega=omega,
         eps_omega=eps_omega, mu_body=mu_body, M=Mm, Q=Q, Qin=Qin, partials=partials, acc=acc, eps=eps,
         coord_acc=coord_acc, mass_det=mass_det, singular=singular, blocks=blocks,
+        newton_step=tuple(newton_step), residual_norm=residual_norm, length_scale=length_scale,
     )
     dm.derive_seconds = time.perf_counter() - t0
     return dm

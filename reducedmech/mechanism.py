@@ -8,6 +8,7 @@
 """
 
 import math
+from pathlib import Path
 from dataclasses import dataclass, replace
 from functools import cached_property
 
@@ -19,14 +20,19 @@ from .errors import MobilityError, SingularPoseError, SpecError
 from .kinematics import SINGULAR_TOL, Chain
 from .model import Instant
 from .numeric import compile_program
-from .spec import bundled_spec, load_spec
+from .spec import BUNDLED, bundled_spec, load_spec
 
 __all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State"]
 
 
 def load(path=None):
-    """Load a spec file (TOML or JSON); with no path, the bundled paper five-bar."""
-    return Mechanism(load_spec(path if path is not None else bundled_spec()))
+    """Load a spec file (TOML or JSON), or a bundled example by name (``"fourbar"``);
+    with no path, the bundled paper five-bar."""
+    if path is None:
+        path = bundled_spec()
+    elif str(path) in BUNDLED and not Path(str(path)).exists():
+        path = bundled_spec(str(path))
+    return Mechanism(load_spec(path))
 
 
 @dataclass(frozen=True)
@@ -180,11 +186,15 @@ class Equations:
         names = list(self._outputs)
         return lambda *args: dict(zip(names, f(*args)))
 
-    def evaluate(self, instant=None, params=None, mu=None, *, tol=SINGULAR_TOL):
+    def evaluate(self, instant=None, params=None, mu=None, *, tol=SINGULAR_TOL, overrides=None):
         """Evaluate every derived quantity at an instant (or an assembled :class:`State`).
 
         Raises :class:`SingularPoseError` where a block of the loop-closure Jacobian has
         a singularity indicator below ``tol`` (see :data:`kinematics.SINGULAR_TOL`).
+
+        ``overrides`` (name -> value) forces intermediates, named as ``reducedmech
+        derive`` prints them, to given values: a what-if, e.g. to replay the paper's
+        inconsistent inputs (the primary acceleration ``acc0_beam = 5200``).
         """
         mech = self.mechanism
         st = instant if isinstance(instant, State) else mech.assemble(instant, params, mu)
@@ -202,7 +212,16 @@ class Equations:
             raise SingularPoseError("the drivers carry no inertia: the generalized mass matrix is singular",
                                     source=mech.model.source, where="bodies",
                                     hint="give a mass or an inertia to a body that moves with each driver")
-        vals = dict(zip(self._outputs, self._evaluate_fn(st.coords, st.rates, st.params)))
+        if overrides:
+            names = tuple(sorted(overrides))
+            unknown = [n for n in names if n not in {s.name for s, _ in d.program.assignments}]
+            if unknown:
+                raise SpecError(f"no intermediate called {unknown[0]!r}", hint="see `reducedmech derive`")
+            fn = compile_program(d.program, [d.coords, d.rates, d.params], list(self._outputs.values()),
+                                 overrides=names)
+            vals = dict(zip(self._outputs, fn(st.coords, st.rates, st.params, dict(overrides))))
+        else:
+            vals = dict(zip(self._outputs, self._evaluate_fn(st.coords, st.rates, st.params)))
         drv, bodies = d.driver_names, d.body_names
         return ReducedResult(
             accelerations={q: vals[f"acc_{q}"] for q in drv},

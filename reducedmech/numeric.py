@@ -14,7 +14,7 @@ from sympy.printing.pycode import MpmathPrinter, PythonCodePrinter
 __all__ = ["compile_program"]
 
 
-def compile_program(program, groups, outputs, backend="math"):
+def compile_program(program, groups, outputs, backend="math", overrides=()):
     """Compile the program into ``f(*groups) -> list`` of the ``outputs``' values.
 
     Parameters
@@ -24,17 +24,24 @@ def compile_program(program, groups, outputs, backend="math"):
         The argument groups (each passed as one sequence).
     outputs : sequence of sympy.Expr
     backend : {"math", "mpmath"}
+    overrides : sequence of str
+        Names of intermediates whose values the compiled function takes from an extra
+        last argument (a dict) instead of computing them.
     """
     printer = (PythonCodePrinter if backend == "math" else MpmathPrinter)(
         {"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False}
     )
-    lines = [f"def _f({', '.join(f'_g{i}' for i in range(len(groups)))}):"]
+    args = [f"_g{i}" for i in range(len(groups))] + (["_ov"] if overrides else [])
+    lines = [f"def _f({', '.join(args)}):"]
     for i, group in enumerate(groups):
         if group:
             names = ", ".join(printer.doprint(s) for s in group)
             lines.append(f"    ({names},) = _g{i}")
     for sym, expr in program.needed(outputs):
-        lines.append(f"    {printer.doprint(sym)} = {printer.doprint(expr)}")
+        if sym.name in overrides:
+            lines.append(f"    {printer.doprint(sym)} = _ov[{sym.name!r}]")
+        else:
+            lines.append(f"    {printer.doprint(sym)} = {printer.doprint(expr)}")
     lines.append(f"    return [{', '.join(printer.doprint(sp.sympify(o)) for o in outputs)}]")
     namespace = {"math": math, "mpmath": mpmath}
     exec(compile("\n".join(lines), f"<reducedmech {backend}>", "exec"), namespace)

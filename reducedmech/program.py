@@ -135,9 +135,9 @@ def solve_blocks(program, A, blocks, prefix, col_names):
     for k, (rows, cols) in enumerate(blocks):
         B = A.extract(rows, cols)
         det = program.assign(f"{prefix}_det{k}", B.det(method="berkowitz") if B.shape[0] > 1 else B[0, 0])
-        inv_det = program.assign(f"{prefix}_inv{k}", 1 / det)
         norms = sp.Mul(*[sum(B[i, j] ** 2 for i in range(B.shape[0])) for j in range(B.shape[1])])
         indicators.append(program.assign(f"{prefix}_sing{k}", det**2 / norms))
+        inv_det = program.assign(f"{prefix}_inv{k}", 1 / det)
         adj = B.adjugate() if B.shape[0] > 1 else sp.Matrix([[1]])
         prepared.append((rows, cols, adj, inv_det))
 

@@ -671,7 +671,7 @@ def solve(spec_path, pose_guess, drivers, rates, params=None, dps=50, max_iter=6
     -------
     dict
         ``theta``, ``omega``, ``alpha``: body -> angle [rad], angular velocity [rad/s],
-        angular acceleration [rad/s^2];
+        angular acceleration [rad/s^2] (angles stay near the guess: not wrapped);
         ``driver_acc``: driver -> acceleration (the body's alpha, or ``s''`` [m/s^2]);
         ``reactions``: joint name -> (Fx, Fy) for a revolute, (Fx, Fy, Mz) for a prismatic
         joint: what the second-listed body exerts on the first-listed body, world frame
@@ -682,7 +682,9 @@ def solve(spec_path, pose_guess, drivers, rates, params=None, dps=50, max_iter=6
         ``centre``: body -> world (x, y) of the centre of mass;
         ``driver_pos``, ``driver_rate``: driver -> value, rate;
         ``multipliers``: joint name -> tuple of its Lagrange multipliers;
-        ``params``: name -> value. All numbers are mpf.
+        ``params``: name -> value. All numbers are mpf carrying ``dps + GUARD_DIGITS``
+        digits (compare them inside ``mp.workdps(...)``: mpmath rounds even a unary minus
+        to the current global precision).
 
     Raises
     ------

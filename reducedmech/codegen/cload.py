@@ -1,0 +1,163 @@
+"""Compile a generated C module and call it from Python (cffi, ABI mode).
+
+>>> from reducedmech.codegen.cload import load_c
+>>> mod = load_c("generated/paper_fivebar/paper_fivebar.c")
+>>> acc, eps, status = mod.accelerations(x, qd, mod.defaults)
+
+The shared library is built with the system C compiler (``cc``, override with ``CC``)
+with ``-std=c99 -O2 -Wall -Wextra -Werror -pedantic`` into a cache folder keyed by the
+source's hash, so repeated loads do not recompile.
+"""
+
+import hashlib
+import os
+import re
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["load_c", "CModule", "compile_shared", "CFLAGS"]
+
+CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
+
+
+def _cache_dir():
+    base = os.environ.get("REDUCEDMECH_CACHE") or os.path.join(tempfile.gettempdir(), f"reducedmech-{os.getuid()}")
+    Path(base).mkdir(parents=True, exist_ok=True)
+    return Path(base)
+
+
+def compile_shared(c_path, extra_flags=(), cc=None):
+    """Compile ``c_path`` (its header beside it) into a shared library; returns its path."""
+    c_path = Path(c_path)
+    h_path = c_path.with_suffix(".h")
+    cc = cc or os.environ.get("CC", "cc")
+    flags = CFLAGS + list(extra_flags)
+    digest = hashlib.sha256(c_path.read_bytes() + h_path.read_bytes() + " ".join([cc] + flags).encode()).hexdigest()[:16]
+    out = _cache_dir() / f"{c_path.stem}-{digest}.so"
+    if not out.exists():
+        tmp = out.with_suffix(f".{os.getpid()}.tmp")
+        cmd = [cc, *flags, "-shared", "-I", str(c_path.parent), str(c_path), "-o", str(tmp), "-lm"]
+        res = subprocess.run(cmd, capture_output=True, text=True)
+        if res.returncode != 0:
+            raise RuntimeError(f"compiling {c_path} failed:\n{' '.join(cmd)}\n{res.stderr}")
+        os.replace(tmp, out)
+    return out
+
+
+def _cdef(header_text, prefix):
+    block = header_text.split("/* cdef-begin */", 1)[1].split("/* cdef-end */", 1)[0]
+    block = block.replace(f"{prefix.upper()}_RESTRICT", "")
+    return re.sub(r"/\*.*?\*/", "", block, flags=re.S)
+
+
+class CModule:
+    """A compiled generated C module with NumPy-friendly wrappers.
+
+    ``lib`` is the raw cffi library (every generated function); the methods below wrap
+    the common calls for one state or a batch.
+    """
+
+    def __init__(self, c_path, extra_flags=(), cc=None):
+        import cffi
+
+        c_path = Path(c_path)
+        header = c_path.with_suffix(".h").read_text(encoding="utf-8")
+        self.prefix = c_path.stem
+        self.ffi = cffi.FFI()
+        self.ffi.cdef(_cdef(header, self.prefix))
+        self.path = compile_shared(c_path, extra_flags, cc)
+        self.lib = self.ffi.dlopen(str(self.path))
+        P = self.prefix.upper()
+        m = re.search
+        self.n_coords = int(m(rf"#define {P}_N_COORDS (\d+)", header).group(1))
+        self.n_drivers = int(m(rf"#define {P}_N_DRIVERS (\d+)", header).group(1))
+        self.n_dep = int(m(rf"#define {P}_N_DEPENDENT (\d+)", header).group(1))
+        self.n_bodies = int(m(rf"#define {P}_N_BODIES (\d+)", header).group(1))
+        self.n_params = int(m(rf"#define {P}_N_PARAMS (\d+)", header).group(1))
+        self.folded = self.n_params == 0 and f"{self.prefix}_defaults" not in header
+        self.defaults = (np.array([getattr(self.lib, f"{self.prefix}_defaults")[i] for i in range(self.n_params)])
+                         if not self.folded else None)
+
+    def fn(self, name):
+        return getattr(self.lib, f"{self.prefix}_{name}")
+
+    def _ptr(self, a):
+        return self.ffi.cast("double *", a.ctypes.data)
+
+    def _args_p(self, p):
+        if self.folded:
+            return [], None
+        arr = np.ascontiguousarray(self.defaults if p is None else p, dtype=float)
+        return [self._ptr(arr)], arr
+
+    def accelerations(self, x, qd, p=None):
+        """One state: ``(acc, eps, status)``."""
+        x = np.ascontiguousarray(x, dtype=float)
+        qd = np.ascontiguousarray(qd, dtype=float)
+        pa, keep = self._args_p(p)
+        acc = np.empty(self.n_drivers)
+        eps = np.empty(self.n_bodies)
+        st = self.fn("accelerations")(self._ptr(x), self._ptr(qd), *pa, self._ptr(acc), self._ptr(eps))
+        return acc, eps, st
+
+    def accelerations_batch(self, x, qd, p=None):
+        """n states in one C call: ``(acc (n, s), eps (n, nb), status (n,))``."""
+        x = np.ascontiguousarray(x, dtype=float).reshape(-1, self.n_coords)
+        n = x.shape[0]
+        qd = np.ascontiguousarray(np.broadcast_to(qd, (n, self.n_drivers)), dtype=float)
+        pa, keep = self._args_p(p)
+        acc = np.empty((n, self.n_drivers))
+        eps = np.empty((n, self.n_bodies))
+        status = np.empty(n, dtype=np.intc)
+        self.fn("accelerations_batch")(n, self._ptr(x), self._ptr(qd), *pa, self._ptr(acc), self._ptr(eps),
+                                       self.ffi.cast("int *", status.ctypes.data))
+        return acc, eps, status
+
+    def solve_position(self, drivers, guess, p=None):
+        d = np.ascontiguousarray(drivers, dtype=float)
+        g = np.ascontiguousarray(guess, dtype=float)
+        pa, keep = self._args_p(p)
+        x = np.empty(self.n_coords)
+        st = self.fn("solve_position")(self._ptr(d), self._ptr(g), *pa, self._ptr(x))
+        return x, st
+
+    def forward_batch(self, drivers, qd, guess, p=None):
+        d = np.ascontiguousarray(drivers, dtype=float).reshape(-1, self.n_drivers)
+        n = d.shape[0]
+        qd = np.ascontiguousarray(np.broadcast_to(qd, (n, self.n_drivers)), dtype=float)
+        g = np.ascontiguousarray(np.broadcast_to(guess, (n, self.n_dep)), dtype=float)
+        pa, keep = self._args_p(p)
+        x = np.empty((n, self.n_coords))
+        acc = np.empty((n, self.n_drivers))
+        eps = np.empty((n, self.n_bodies))
+        status = np.empty(n, dtype=np.intc)
+        self.fn("forward_batch")(n, self._ptr(d), self._ptr(qd), self._ptr(g), *pa, self._ptr(x), self._ptr(acc),
+                                 self._ptr(eps), self.ffi.cast("int *", status.ctypes.data))
+        return x, acc, eps, status
+
+    def reduced(self, x, qd, p=None):
+        """One state: a dict of the ``reduced_t`` struct's fields, and the status."""
+        x = np.ascontiguousarray(x, dtype=float)
+        qd = np.ascontiguousarray(qd, dtype=float)
+        pa, keep = self._args_p(p)
+        out = self.ffi.new(f"{self.prefix}_reduced_t *")
+        st = self.fn("reduced")(self._ptr(x), self._ptr(qd), *pa, out)
+        s, nb = self.n_drivers, self.n_bodies
+        res = {
+            "mu": np.array([[out.mu[q][b] for b in range(nb)] for q in range(s)]),
+            "Jmix": np.array([[out.Jmix[q][r] for r in range(s)] for q in range(s)]),
+            "coupling": np.array([[out.coupling[q][r] for r in range(s)] for q in range(s)]),
+        }
+        for name in ("Jstar", "Mext", "Min", "eps53", "acc"):
+            res[name] = np.array([getattr(out, name)[q] for q in range(s)])
+        for name in ("omega", "eps"):
+            res[name] = np.array([getattr(out, name)[b] for b in range(nb)])
+        return res, st
+
+
+def load_c(c_path, extra_flags=(), cc=None):
+    """Compile (cached) and load a generated C module: a :class:`CModule`."""
+    return CModule(c_path, extra_flags, cc)

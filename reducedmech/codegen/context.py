@@ -1,0 +1,282 @@
+"""Turn a :class:`~reducedmech.dynamics.DerivedMechanism` into plain render data.
+
+The one-way flow is symbols -> plain data -> text: this module does all the symbolic
+work (folding, common-subexpression elimination, printing) and hands the templates
+strings, numbers and lists only.
+"""
+
+import re
+from dataclasses import dataclass
+
+import sympy as sp
+
+from .. import __version__
+from ..kinematics import SINGULAR_TOL
+from ..program import Program
+
+__all__ = ["Field", "FunctionSpec", "function_specs", "build_context", "fold_program"]
+
+STATUS = {"OK": 0, "SINGULAR": 1, "NO_INERTIA": 2, "ASSEMBLY_FAILED": 3, "BAD_INPUT": 4}
+
+
+@dataclass
+class Field:
+    """One output of a generated function: a name, a shape and its entries (row-major)."""
+
+    name: str
+    shape: tuple
+    exprs: list
+    doc: str
+
+
+@dataclass
+class FunctionSpec:
+    name: str
+    doc: str
+    inputs: tuple  # subset of ("x", "qd", "p")
+    fields: list
+    struct: str | None = None  # C: outputs through one struct pointer
+
+
+def function_specs(d):
+    """The straight-line functions generated for every mechanism (method.md 1-6)."""
+    s, nb, m = len(d.driver_names), len(d.body_names), len(d.dependent_names)
+    drv, bodies, dep = d.driver_names, d.body_names, d.dependent_names
+    ch = d.chain
+    specs = []
+    specs.append(FunctionSpec("residual", "Loop-closure residual Phi(x) [m, rad].", ("x", "p"),
+                              [Field("phi", (ch.n_rows,), list(ch.Phi), "loop-closure residual, one row per chord-joint equation")]))
+    specs.append(FunctionSpec("jacobian", "Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).", ("x", "p"),
+                              [Field("jac", (ch.n_rows, m), list(ch.Phi_d), "dPhi/dx_dep, row-major")]))
+    newton = d.newton_step
+    specs.append(FunctionSpec("newton_step", "One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).",
+                              ("x", "p"), [Field("step", (m,), list(newton), "Newton correction of the dependent coordinates"),
+                                           Field("resid", (1,), [d.residual_norm], "max-abs-free residual measure: sum of Phi^2"),
+                                           Field("scale", (1,), [d.length_scale], "length scale of the spec's geometry [m]")]))
+    specs.append(FunctionSpec("influence", "Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).", ("x", "p"),
+                              [Field("K", (m, s), [d.K[(j, q)] for j in dep for q in drv], "dependent x driver, row-major")]))
+    Hfull = []
+    for j in dep:
+        for q in range(s):
+            for r in range(s):
+                a, b = min(q, r), max(q, r)
+                Hfull.append(d.H[(j, drv[a], drv[b])])
+    specs.append(FunctionSpec("second_partials", "Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.",
+                              ("x", "p"), [Field("H", (m, s, s), Hfull, "dependent x driver x driver")]))
+    specs.append(FunctionSpec("velocities", "Velocity analysis: every coordinate's rate and every body's angular velocity.",
+                              ("x", "qd", "p"), [Field("xd", (len(d.coords),), list(d.coord_rates), "coordinate rates"),
+                                                 Field("omega", (nb,), [d.omega[b] for b in bodies], "body angular velocities [rad/s]")]))
+    for q, name in enumerate(drv):
+        specs.append(FunctionSpec(
+            f"partial_{name}",
+            f"Partial reduced mechanism {q + 1} (driver {name}; the other drivers blocked): "
+            "reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), "
+            "and eps_q by the paper's decoupled eq. (53).",
+            ("x", "qd", "p"),
+            [Field("mu", (nb,), [d.mu_body[(b, name)] for b in bodies], "reduction factors mu_{j,q} of every body"),
+             Field("Jstar", (1,), [d.partials["Jstar"][q]], "reduced moment of inertia J*_q"),
+             Field("Mext", (1,), [d.partials["Mext"][q]], "reduced moment of the external forces"),
+             Field("Min", (1,), [d.partials["Min"][q]], "reduced moment of the primary inertial forces"),
+             Field("eps53", (1,), [d.partials["eps53"][q]], "acceleration of the driver by eq. (53) alone")],
+            struct="partial"))
+    Jmix = []
+    coup = []
+    for q in range(s):
+        for r in range(s):
+            if q == r:
+                Jmix.append(d.partials["Jstar"][q])
+                coup.append(sp.Integer(1))
+            else:
+                key = (drv[min(q, r)], drv[max(q, r)])
+                Jmix.append(d.partials["Jmix"][key])
+                coup.append(d.partials["coupling"][key])
+    specs.append(FunctionSpec(
+        "reduced", "Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations.",
+        ("x", "qd", "p"),
+        [Field("mu", (s, nb), [d.mu_body[(b, q)] for q in drv for b in bodies], "mu_{j,q}: driver x body"),
+         Field("Jstar", (s,), list(d.partials["Jstar"]), "J*_q"),
+         Field("Mext", (s,), list(d.partials["Mext"]), "M*_ext,q"),
+         Field("Min", (s,), list(d.partials["Min"]), "M*_in,omega,q"),
+         Field("eps53", (s,), list(d.partials["eps53"]), "eq. (53) accelerations"),
+         Field("Jmix", (s, s), Jmix, "mixed reduced inertias J*_{q,r} (J*_q on the diagonal)"),
+         Field("coupling", (s, s), coup, "coupling ratios |M_qr|/sqrt(M_qq M_rr) (1 on the diagonal)"),
+         Field("acc", (s,), list(d.acc), "exact driver accelerations"),
+         Field("omega", (nb,), [d.omega[b] for b in bodies], "body angular velocities"),
+         Field("eps", (nb,), [d.eps[b] for b in bodies], "body angular accelerations (exact)")],
+        struct="reduced"))
+    specs.append(FunctionSpec(
+        "accelerations", "Exact driver accelerations and every body's angular acceleration (the coupled "
+        "Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).", ("x", "qd", "p"),
+        [Field("acc", (s,), list(d.acc), "driver accelerations [rad/s^2 or m/s^2]"),
+         Field("eps", (nb,), [d.eps[b] for b in bodies], "body angular accelerations [rad/s^2]")]))
+    return specs
+
+
+def fold_program(program, values):
+    """A copy of ``program`` with the parameters replaced by numbers.
+
+    Intermediates that become numbers (a term of a massless link, of absent gravity, a
+    scale ``mu_q = 1``) are substituted forward, so folded code carries no term that is
+    zero for the scene.
+    """
+    subs = dict(values)
+    out = Program()
+    for sym, expr in program.assignments:
+        e = expr.xreplace(subs)
+        if e.is_number:
+            subs[sym] = e
+        else:
+            new = out.assign(sym.name, e)
+            if new != sym:
+                subs[sym] = new
+    return out, subs
+
+
+def _number(v):
+    v = float(v)
+    return sp.Integer(int(v)) if v == int(v) and abs(v) < 2**53 else sp.Float(repr(v), 17)
+
+
+def _lower(program, spec, inputs, printer, subs):
+    """CSE and print one function: returns (statements, outputs, op count)."""
+    outs = [sp.sympify(e).xreplace(subs) for f in spec.fields for e in f.exprs]
+    needed = program.needed(outs)
+    if any(str(sym).startswith("Jd_inv") for sym, _ in needed):
+        # Every use of the Jacobian's inverse is guarded by the blocks' singularity checks.
+        sing = [sym for sym, _ in program.assignments if re.match(r"Jd_sing\d+$", str(sym))]
+        needed = program.needed(outs + sing)
+    names = [s for s, _ in needed]
+    exprs = [e for _, e in needed] + outs
+    taken = {str(s) for g in inputs for s in g} | {str(s) for s in names}
+    tmp = sp.numbered_symbols("t_", real=True)
+    repl, reduced = sp.cse(exprs, symbols=tmp, order="canonical")
+    for t, _ in repl:
+        if str(t) in taken:
+            raise ValueError(f"temporary name {t} collides with a spec name")
+    # Place each CSE temporary just before its first use, after what it uses.
+    tmp_defs = dict(repl)
+    placed = set()
+    statements = []
+
+    def emit_tmp(t):
+        if t in placed:
+            return
+        for dep in sorted(tmp_defs[t].free_symbols, key=str):
+            if dep in tmp_defs:
+                emit_tmp(dep)
+        placed.add(t)
+        statements.append({"kind": "tmp", "name": str(t), "code": printer.doprint(tmp_defs[t])})
+
+    def tmps_of(e):
+        return sorted((s for s in e.free_symbols if s in tmp_defs), key=lambda s: int(str(s)[2:]))
+
+    sing_names = set()
+    for sym, e in zip(names, reduced[: len(names)]):
+        for t in tmps_of(e):
+            emit_tmp(t)
+        kind = "named"
+        statements.append({"kind": kind, "name": str(sym), "code": printer.doprint(e)})
+        if re.match(r"Jd_sing\d+$", str(sym)):
+            statements.append({"kind": "check", "name": str(sym), "status": "SINGULAR", "test": "sing"})
+            sing_names.add(str(sym))
+        if str(sym) == "acc_det":
+            statements.append({"kind": "check", "name": str(sym), "status": "NO_INERTIA", "test": "positive"})
+    out_codes = []
+    for e in reduced[len(names):]:
+        for t in tmps_of(e):
+            emit_tmp(t)
+        out_codes.append(printer.doprint(e))
+    ops = sum(sp.count_ops(e) for _, e in repl) + sum(sp.count_ops(e) for e in reduced)
+    # Number the temporaries in the order they are written, so the code reads top-down.
+    order = {st["name"]: f"t{i}" for i, st in enumerate(s for s in statements if s["kind"] == "tmp")}
+    rename = lambda text: re.sub(r"\bt_\d+\b", lambda mt: order[mt.group(0)], text)  # noqa: E731
+    for st in statements:
+        if st["kind"] == "tmp":
+            st["name"] = order[st["name"]]
+        if "code" in st:
+            st["code"] = rename(st["code"])
+    return statements, [rename(c) for c in out_codes], int(ops)
+
+
+def _lvalues(field, struct):
+    """C lvalues of a field's entries: ``out->mu[1][2]`` in a struct, ``acc[3]`` in an array."""
+    import itertools
+
+    if struct:
+        if field.shape == (1,):
+            return [f"out->{field.name}"]
+        return [f"out->{field.name}" + "".join(f"[{i}]" for i in idx)
+                for idx in itertools.product(*[range(n) for n in field.shape])]
+    return [f"{field.name}[{i}]" for i in range(len(field.exprs))]
+
+
+def build_context(derived, target, printer, fold=False):
+    """The render context of one target ("numpy" or "c")."""
+    d = derived
+    model = d.model
+    program = d.program
+    subs = {}
+    params = list(d.params)
+    if fold:
+        values = {p: _number(d.param_defaults[p.name]) for p in d.params}
+        values.update({m: sp.Integer(1) for m in d.mu})
+        program, subs = fold_program(program, values)
+        params = []
+    inputs_all = {"x": list(d.coords), "qd": list(d.rates), "p": params}
+    functions = []
+    for spec in function_specs(d):
+        groups = [inputs_all[g] for g in spec.inputs if not (g == "p" and fold)]
+        statements, codes, ops = _lower(program, spec, groups, printer, subs)
+        fields, k = [], 0
+        for f in spec.fields:
+            n = len(f.exprs)
+            fields.append({"name": f.name, "shape": list(f.shape), "size": n, "doc": f.doc,
+                           "codes": codes[k:k + n], "scalar": f.shape == (1,),
+                           "lvalues": _lvalues(f, spec.struct is not None)})
+            k += n
+        used = set()
+        for st in statements:
+            used.update(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", st.get("code", "")))
+        for c in codes:
+            used.update(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", c))
+        unpack = {}
+        for g in spec.inputs:
+            if g == "p" and fold:
+                continue
+            unpack[g] = [{"name": str(sym), "index": i, "used": str(sym) in used} for i, sym in enumerate(inputs_all[g])]
+        functions.append({
+            "name": spec.name, "doc": spec.doc, "inputs": [g for g in spec.inputs if not (g == "p" and fold)],
+            "unpack": unpack, "statements": statements, "fields": fields, "ops": ops, "struct": spec.struct,
+            "checks": [st for st in statements if st["kind"] == "check"],
+        })
+    prefix = model.name
+    dep_angle = [1 if n in model.bodies else 0 for n in d.dependent_names]
+    return {
+        "version": __version__,
+        "target": target,
+        "name": model.name,
+        "prefix": prefix,
+        "PREFIX": prefix.upper(),
+        "description": model.description,
+        "spec_file": model.source.replace("\\", "/").split("/")[-1],
+        "spec_hash": model.spec_hash,
+        "fold": fold,
+        "command": f"reducedmech generate {model.source.replace(chr(92), '/').split('/')[-1]} --target {target}"
+                   + (" --fold" if fold else ""),
+        "coords": [str(c) for c in d.coords],
+        "coord_names": list(d.chain.coord_names),
+        "rates": [str(r) for r in d.rates],
+        "drivers": list(d.driver_names),
+        "dependent": list(d.dependent_names),
+        "dep_is_angle": dep_angle,
+        "bodies": list(d.body_names),
+        "params": [{"name": str(p), "default": repr(float(d.param_defaults[p.name])),
+                    "unit": model.units.get(str(p), "")} for p in d.params],
+        "n_coords": len(d.coords), "n_drivers": len(d.driver_names), "n_dep": len(d.dependent_names),
+        "n_bodies": len(d.body_names), "n_params": len(d.params), "n_rows": d.chain.n_rows,
+        "n_params_runtime": 0 if fold else len(d.params),
+        "status": STATUS,
+        "singular_tol": repr(SINGULAR_TOL),
+        "functions": functions,
+        "ops": {f["name"]: f["ops"] for f in functions},
+    }

@@ -1,0 +1,76 @@
+"""SymPy printers for the generated NumPy and C code.
+
+Each override says why it departs from SymPy's default printer.
+"""
+
+import sympy as sp
+from sympy.printing.precedence import precedence
+from sympy.printing.c import C99CodePrinter
+from sympy.printing.numpy import NumPyPrinter
+
+__all__ = ["NumpyMechPrinter", "CMechPrinter"]
+
+
+class NumpyMechPrinter(NumPyPrinter):
+    """NumPy printer using the module alias ``np``."""
+
+    def __init__(self, settings=None):
+        super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False, **(settings or {})})
+        self._module = "np"
+
+    def _module_format(self, fqn, register=True):
+        """Print ``numpy.sin`` as ``np.sin``: the generated module imports numpy as np."""
+        if fqn.startswith("numpy."):
+            fqn = "np." + fqn[len("numpy."):]
+        return super()._module_format(fqn, register=False)
+
+    def _print_Pow(self, expr, rational=False):
+        """Small integer powers as products: ``x**2`` -> ``x*x`` is faster on arrays."""
+        base, exp = expr.as_base_exp()
+        if exp.is_Integer and 2 <= int(exp) <= 3:
+            b = self.parenthesize(base, precedence(expr))
+            return "*".join([b] * int(exp))
+        if exp.is_Integer and -3 <= int(exp) <= -1:
+            b = self.parenthesize(base, precedence(expr))
+            return "1.0/(" + "*".join([b] * -int(exp)) + ")"
+        return super()._print_Pow(expr, rational=rational)
+
+    def _print_Float(self, expr):
+        """Shortest repr that round-trips (17 significant digits), deterministic."""
+        return repr(float(expr))
+
+    def _print_Rational(self, expr):
+        """Exact rationals as float quotients, never integer division."""
+        return f"{float(expr.p)!r}/{float(expr.q)!r}"
+
+
+class CMechPrinter(C99CodePrinter):
+    """C99 printer for double-precision code."""
+
+    def __init__(self, settings=None):
+        super().__init__({"math_macros": {}, **(settings or {})})
+
+    def _print_Pow(self, expr):
+        """Small integer powers as products (``pow(x, 2)`` costs a library call at -O2
+        without -ffast-math), reciprocals as divisions, ``x**-0.5`` as ``1.0/sqrt(x)``."""
+        base, exp = expr.as_base_exp()
+        b = self.parenthesize(base, precedence(expr))
+        if exp.is_Integer and 2 <= int(exp) <= 4:
+            return "(" + "*".join([b] * int(exp)) + ")"
+        if exp.is_Integer and -4 <= int(exp) <= -1:
+            return "(1.0/(" + "*".join([b] * -int(exp)) + "))"
+        if exp == sp.Rational(-1, 2):
+            return f"(1.0/sqrt({self._print(base)}))"
+        return super()._print_Pow(expr)
+
+    def _print_Float(self, expr):
+        """17 significant digits: the value round-trips exactly."""
+        return repr(float(expr))
+
+    def _print_Rational(self, expr):
+        """Exact rationals as a quotient of doubles."""
+        return f"{float(expr.p)!r}/{float(expr.q)!r}"
+
+    def _print_Integer(self, expr):
+        """Integers as doubles where they stand alone (avoids integer division)."""
+        return f"{float(expr)!r}" if abs(int(expr)) < 2**53 else super()._print_Integer(expr)
