@@ -51,8 +51,8 @@ def function_specs(d):
     newton = d.newton_step
     specs.append(FunctionSpec("newton_step", "One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).",
                               ("x", "p"), [Field("step", (m,), list(newton), "Newton correction of the dependent coordinates"),
-                                           Field("resid", (1,), [d.residual_norm], "max-abs-free residual measure: sum of Phi^2"),
-                                           Field("scale", (1,), [d.length_scale], "length scale of the spec's geometry [m]")]))
+                                           Field("resid", (), [d.residual_norm], "max-abs-free residual measure: sum of Phi^2"),
+                                           Field("scale", (), [d.length_scale], "length scale of the spec's geometry [m]")]))
     specs.append(FunctionSpec("influence", "Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).", ("x", "p"),
                               [Field("K", (m, s), [d.K[(j, q)] for j in dep for q in drv], "dependent x driver, row-major")]))
     Hfull = []
@@ -74,10 +74,10 @@ def function_specs(d):
             "and eps_q by the paper's decoupled eq. (53).",
             ("x", "qd", "p"),
             [Field("mu", (nb,), [d.mu_body[(b, name)] for b in bodies], "reduction factors mu_{j,q} of every body"),
-             Field("Jstar", (1,), [d.partials["Jstar"][q]], "reduced moment of inertia J*_q"),
-             Field("Mext", (1,), [d.partials["Mext"][q]], "reduced moment of the external forces"),
-             Field("Min", (1,), [d.partials["Min"][q]], "reduced moment of the primary inertial forces"),
-             Field("eps53", (1,), [d.partials["eps53"][q]], "acceleration of the driver by eq. (53) alone")],
+             Field("Jstar", (), [d.partials["Jstar"][q]], "reduced moment of inertia J*_q"),
+             Field("Mext", (), [d.partials["Mext"][q]], "reduced moment of the external forces"),
+             Field("Min", (), [d.partials["Min"][q]], "reduced moment of the primary inertial forces"),
+             Field("eps53", (), [d.partials["eps53"][q]], "acceleration of the driver by eq. (53) alone")],
             struct="partial"))
     Jmix = []
     coup = []
@@ -203,7 +203,7 @@ def _lvalues(field, struct):
     import itertools
 
     if struct:
-        if field.shape == (1,):
+        if field.shape == ():
             return [f"out->{field.name}"]
         return [f"out->{field.name}" + "".join(f"[{i}]" for i in idx)
                 for idx in itertools.product(*[range(n) for n in field.shape])]
@@ -231,7 +231,7 @@ def build_context(derived, target, printer, fold=False):
         for f in spec.fields:
             n = len(f.exprs)
             fields.append({"name": f.name, "shape": list(f.shape), "size": n, "doc": f.doc,
-                           "codes": codes[k:k + n], "scalar": f.shape == (1,),
+                           "codes": codes[k:k + n], "scalar": f.shape == (),
                            "lvalues": _lvalues(f, spec.struct is not None)})
             k += n
         used = set()
@@ -249,12 +249,13 @@ def build_context(derived, target, printer, fold=False):
             "unpack": unpack, "statements": statements, "fields": fields, "ops": ops, "struct": spec.struct,
             "checks": [st for st in statements if st["kind"] == "check"],
         })
-    prefix = model.name
+    prefix = model.name + ("_folded" if fold else "")
     dep_angle = [1 if n in model.bodies else 0 for n in d.dependent_names]
     return {
         "version": __version__,
         "target": target,
-        "name": model.name,
+        "name": prefix,
+        "mechanism": model.name,
         "prefix": prefix,
         "PREFIX": prefix.upper(),
         "description": model.description,
@@ -262,7 +263,7 @@ def build_context(derived, target, printer, fold=False):
         "spec_hash": model.spec_hash,
         "fold": fold,
         "command": f"reducedmech generate {model.source.replace(chr(92), '/').split('/')[-1]} --target {target}"
-                   + (" --fold" if fold else ""),
+                   + (" --fold" if fold else "") + " --out DIR",
         "coords": [str(c) for c in d.coords],
         "coord_names": list(d.chain.coord_names),
         "rates": [str(r) for r in d.rates],
