@@ -59,39 +59,48 @@ class Chain:
             if not any(b in (j.first.body, j.second.body) for j in model.joints):
                 raise SpecError(f"body {b!r} is joined to nothing", source=src, where=f"bodies.{b}",
                                 hint="add a joint or remove the body")
-        queue = [GROUND]
+        # Grow the tree from the ground, preferring prismatic pairs (a slider hung on
+        # its guide needs one coordinate, s, instead of an angle and a displacement);
+        # otherwise in order of discovery, then of the spec.
+        order = [GROUND]
         used = set()
-        while queue:
-            known = queue.pop(0)
+        while True:
+            cands = []
             for j in model.joints:
-                if j.name in used or known not in (j.first.body, j.second.body):
+                if j.name in used:
                     continue
-                other = j.second.body if j.first.body == known else j.first.body
-                if other in theta:
+                ends = (j.first.body, j.second.body)
+                known = [b for b in ends if b in theta]
+                if len(known) != 1:
                     continue
-                used.add(j.name)
-                tree.append(j)
-                if j.kind == "revolute":
-                    kp, op = (j.first, j.second) if j.first.body == known else (j.second, j.first)
-                    phi = sp.Symbol(f"phi_{other}", real=True)
-                    angle_coord[other] = phi
-                    theta[other] = phi
-                    origin[other] = self._world(kp, theta, origin) - rot(phi, model.point_local(op))
+                cands.append((j.kind != "prismatic", order.index(known[0]), model.joints.index(j), j, known[0]))
+            if not cands:
+                break
+            *_, j, known = min(cands, key=lambda c: c[:3])
+            other = j.second.body if j.first.body == known else j.first.body
+            used.add(j.name)
+            tree.append(j)
+            order.append(other)
+            if j.kind == "revolute":
+                kp, op = (j.first, j.second) if j.first.body == known else (j.second, j.first)
+                phi = sp.Symbol(f"phi_{other}", real=True)
+                angle_coord[other] = phi
+                theta[other] = phi
+                origin[other] = self._world(kp, theta, origin) - rot(phi, model.point_local(op))
+            else:
+                s = sp.Symbol(f"s_{j.name}", real=True)
+                disp_coord[j.name] = s
+                P, Q = j.first, j.second  # slider point, guide point
+                if known == Q.body:
+                    theta[P.body] = theta[Q.body] + j.offset
+                    u = rot(theta[Q.body], j.axis)
+                    pw = self._world(Q, theta, origin) + s * u
+                    origin[P.body] = pw - rot(theta[P.body], model.point_local(P))
                 else:
-                    s = sp.Symbol(f"s_{j.name}", real=True)
-                    disp_coord[j.name] = s
-                    P, Q = j.first, j.second  # slider point, guide point
-                    if known == Q.body:
-                        theta[P.body] = theta[Q.body] + j.offset
-                        u = rot(theta[Q.body], j.axis)
-                        pw = self._world(Q, theta, origin) + s * u
-                        origin[P.body] = pw - rot(theta[P.body], model.point_local(P))
-                    else:
-                        theta[Q.body] = theta[P.body] - j.offset
-                        u = rot(theta[Q.body], j.axis)
-                        qw = self._world(P, theta, origin) - s * u
-                        origin[Q.body] = qw - rot(theta[Q.body], model.point_local(Q))
-                queue.append(other)
+                    theta[Q.body] = theta[P.body] - j.offset
+                    u = rot(theta[Q.body], j.axis)
+                    qw = self._world(P, theta, origin) - s * u
+                    origin[Q.body] = qw - rot(theta[Q.body], model.point_local(Q))
         missing = [b for b in model.bodies if b not in theta]
         if missing:
             raise SpecError(f"bodies {', '.join(map(repr, missing))} are not connected to the ground",

@@ -137,6 +137,20 @@ class Mechanism:
                                 source=self.model.source, where="drivers.list")
         return State(tuple(float(v) for v in x), tuple(float(instant.rates[d.name]) for d in self.model.drivers), pvec)
 
+    @cached_property
+    def _pose_fn(self):
+        import sympy as sp
+
+        chain = self.chain
+        exprs = [e for b in self.model.bodies for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])]
+        return sp.lambdify((chain.coords, self.model.parameters), exprs, modules="math")
+
+    def body_poses(self, state):
+        """Every body's frame origin and angle at an assembled state: ``{body: (x, y, theta)}``."""
+        npar = len(self.model.parameters)
+        vals = self._pose_fn(state.coords, state.params[:npar])
+        return {b: tuple(float(v) for v in vals[3 * i:3 * i + 3]) for i, b in enumerate(self.model.bodies)}
+
     def classical(self, instant=None, params=None):
         """The classical Newton-Euler method at an instant: a :class:`ClassicalResult`."""
         st = instant if isinstance(instant, State) else self.assemble(instant, params)

@@ -12,8 +12,8 @@
  * Coordinates x[4] (drivers first), SI units and rad:
  *   x[0] = phi_crank
  *   x[1] = s_slide
- *   x[2] = phi_rod
- *   x[3] = phi_link
+ *   x[2] = phi_link
+ *   x[3] = phi_rod
  * Driver rates qd[2]:
  *   qd[0] = dphi_crank
  *   qd[1] = ds_slide
@@ -112,7 +112,7 @@ int slider_2dof_partial_slide(const double *SLIDER_2DOF_RESTRICT x, const double
 int slider_2dof_reduced(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, slider_2dof_reduced_t *SLIDER_2DOF_RESTRICT out);
 /* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */
 int slider_2dof_accelerations(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT acc, double *SLIDER_2DOF_RESTRICT eps);
-/* Position analysis: Newton on the loop closure from guess[2] (rod, link); writes x[4]. */
+/* Position analysis: Newton on the loop closure from guess[2] (link, rod); writes x[4]. */
 int slider_2dof_solve_position(const double *SLIDER_2DOF_RESTRICT drivers, const double *SLIDER_2DOF_RESTRICT guess, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT x);
 /* Forward dynamics from the drivers alone: solve_position, then accelerations. */
 int slider_2dof_forward(const double *SLIDER_2DOF_RESTRICT drivers, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT guess, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT x, double *SLIDER_2DOF_RESTRICT acc, double *SLIDER_2DOF_RESTRICT eps);

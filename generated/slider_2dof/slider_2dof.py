@@ -15,8 +15,8 @@ NaN and ``status`` says which.
 Coordinates ``x`` (drivers first), SI units and rad:
     x[0] = phi_crank
     x[1] = s_slide
-    x[2] = phi_rod
-    x[3] = phi_link
+    x[2] = phi_link
+    x[3] = phi_rod
 Driver rates ``qd``:
     qd[0] = dphi_crank
     qd[1] = ds_slide
@@ -47,10 +47,10 @@ import numpy as np
 NAME = "slider_2dof"
 SPEC_HASH = "7c8d9ff3a8e5"
 GENERATOR = "reducedmech 0.1.0"
-COORDINATES = ("phi_crank", "s_slide", "phi_rod", "phi_link", )
+COORDINATES = ("phi_crank", "s_slide", "phi_link", "phi_rod", )
 RATES = ("dphi_crank", "ds_slide", )
 DRIVERS = ("crank", "slide", )
-DEPENDENT = ("rod", "link", )
+DEPENDENT = ("link", "rod", )
 BODIES = ("crank", "rod", "link", "slider", )
 PARAMETERS = ("a", "b", "c", "h", "m1", "J1A", "m2", "JC2", "m3", "JC3", "m4", "JC4", "M1", "Fs", "k", "l0", "mu_crank", "mu_slide", )
 DEFAULTS = np.array([0.08, 0.2, 0.18, 0.05, 0.4, 0.0009, 0.5, 0.0017, 0.35, 0.0007, 1.2, 0.0004, 3.0, 60.0, 1500.0, 0.1, 1.0, 1.0, ])
@@ -61,7 +61,7 @@ STATUS_NO_INERTIA = 2
 STATUS_ASSEMBLY_FAILED = 3
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 61, "influence": 46, "second_partials": 99, "velocities": 52, "partial_crank": 194, "partial_slide": 174, "reduced": 301, "accelerations": 277, }
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "influence": 44, "second_partials": 97, "velocities": 50, "partial_crank": 192, "partial_slide": 172, "reduced": 299, "accelerations": 275, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -105,8 +105,8 @@ def residual(x, p=DEFAULTS):
     single = batch == ()
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     a = p[..., 0]
     b = p[..., 1]
     c = p[..., 2]
@@ -133,13 +133,13 @@ def jacobian(x, p=DEFAULTS):
     p = np.asarray(p, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
     single = batch == ()
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     b = p[..., 1]
     c = p[..., 2]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        jac = _pack([-b*np.sin(phi_rod), -c*np.sin(phi_link), b*np.cos(phi_rod), c*np.cos(phi_link)], batch, (2, 2, ))
+        jac = _pack([-c*np.sin(phi_link), -b*np.sin(phi_rod), c*np.cos(phi_link), b*np.cos(phi_rod)], batch, (2, 2, ))
     _status_check(status, single)
     return jac, status[()]
 
@@ -157,7 +157,7 @@ def newton_step(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 61.
+    Operation count after CSE: 59.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -165,8 +165,8 @@ def newton_step(x, p=DEFAULTS):
     single = batch == ()
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     a = p[..., 0]
     b = p[..., 1]
     c = p[..., 2]
@@ -177,25 +177,25 @@ def newton_step(x, p=DEFAULTS):
         t1 = b*t0
         t2 = np.sin(phi_link)
         t3 = c*t2
-        t4 = np.sin(phi_rod)
-        t5 = np.cos(phi_link)
-        Jd_det0 = b*c*t4*t5 - t1*t3
-        t6 = b*b
-        t7 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t6 + t4*t4*t6)*(t2*t2*t7 + t5*t5*t7))
+        t4 = np.cos(phi_link)
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t8 = c*t5
-        t9 = a*np.cos(phi_crank) - s_slide + t1 + t8
-        t10 = -t9
-        t11 = b*t4
-        t12 = a*np.sin(phi_crank) + h + t11 + t3
+        t10 = a*np.cos(phi_crank) - s_slide + t1 + t5
+        t11 = -t10
+        t12 = a*np.sin(phi_crank) + h + t3 + t7
         t13 = -t12
-        newton_rod = Jd_inv0*(-t10*t8 - t13*t3)
-        newton_link = Jd_inv0*(t1*t10 + t11*t13)
-        resid2 = t12*t12 + t9*t9
-        length_scale = np.sqrt(a*a + h*h + t6 + t7 + 0.072)
-        step = _pack([newton_rod, newton_link], batch, (2, ))
+        newton_link = Jd_inv0*(-t1*t11 - t13*t7)
+        newton_rod = Jd_inv0*(t11*t5 + t13*t3)
+        resid2 = t10*t10 + t12*t12
+        length_scale = np.sqrt(a*a + h*h + t8 + t9 + 0.072)
+        step = _pack([newton_link, newton_rod], batch, (2, ))
         resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
@@ -216,15 +216,15 @@ def influence(x, p=DEFAULTS):
         dependent x driver, row-major
     status : ndarray of int or int
 
-    Operation count after CSE: 46.
+    Operation count after CSE: 44.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
     single = batch == ()
     phi_crank = x[..., 0]
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     a = p[..., 0]
     b = p[..., 1]
     c = p[..., 2]
@@ -233,22 +233,23 @@ def influence(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = b*t0
         t2 = np.sin(phi_link)
-        t3 = np.sin(phi_rod)
+        t3 = c*t2
         t4 = np.cos(phi_link)
-        Jd_det0 = b*c*t3*t4 - c*t1*t2
-        t5 = b*b
-        t6 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t5 + t3*t3*t5)*(t2*t2*t6 + t4*t4*t6))
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        Jd_det0 = -b*t5*t6 + t1*t3
+        t7 = b*b
+        t8 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t7 + t6*t6*t7)*(t2*t2*t8 + t4*t4*t8))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t7 = c*t4
-        t8 = a*np.sin(phi_crank)
-        t9 = np.cos(phi_crank)
-        K_crank_rod = Jd_inv0*(a*c*t2*t9 - t7*t8)
-        K_crank_link = Jd_inv0*(-a*b*t3*t9 + t1*t8)
-        K_slide_rod = -Jd_inv0*t7
-        K_slide_link = Jd_inv0*t1
-        K = _pack([K_crank_rod, K_slide_rod, K_crank_link, K_slide_link], batch, (2, 2, ))
+        t9 = a*np.sin(phi_crank)
+        t10 = np.cos(phi_crank)
+        K_crank_link = Jd_inv0*(a*b*t10*t6 - t1*t9)
+        K_crank_rod = Jd_inv0*(-a*t10*t3 + t5*t9)
+        K_slide_link = -Jd_inv0*t1
+        K_slide_rod = Jd_inv0*t5
+        K = _pack([K_crank_link, K_slide_link, K_crank_rod, K_slide_rod], batch, (2, 2, ))
     if not single:
         bad = status != 0
         K[bad] = np.nan
@@ -265,15 +266,15 @@ def second_partials(x, p=DEFAULTS):
         dependent x driver x driver
     status : ndarray of int or int
 
-    Operation count after CSE: 99.
+    Operation count after CSE: 97.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
     single = batch == ()
     phi_crank = x[..., 0]
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     a = p[..., 0]
     b = p[..., 1]
     c = p[..., 2]
@@ -283,42 +284,42 @@ def second_partials(x, p=DEFAULTS):
         t1 = b*t0
         t2 = np.sin(phi_link)
         t3 = c*t2
-        t4 = np.sin(phi_rod)
-        t5 = np.cos(phi_link)
-        Jd_det0 = b*c*t4*t5 - t1*t3
-        t6 = b*b
-        t7 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t6 + t4*t4*t6)*(t2*t2*t7 + t5*t5*t7))
+        t4 = np.cos(phi_link)
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t8 = a*np.sin(phi_crank)
-        t9 = c*t5
-        t10 = np.cos(phi_crank)
-        K_crank_rod = Jd_inv0*(a*c*t10*t2 - t8*t9)
-        t11 = a*t10
-        t12 = b*t4
-        K_crank_link = Jd_inv0*(t1*t8 - t11*t12)
-        K_slide_rod = -Jd_inv0*t9
-        K_slide_link = Jd_inv0*t1
+        t10 = a*np.sin(phi_crank)
+        t11 = np.cos(phi_crank)
+        K_crank_link = Jd_inv0*(a*b*t11*t6 - t1*t10)
+        t12 = a*t11
+        K_crank_rod = Jd_inv0*(t10*t5 - t12*t3)
+        K_slide_link = -Jd_inv0*t1
+        K_slide_rod = Jd_inv0*t5
         t13 = K_crank_link*K_crank_link
         t14 = K_crank_rod*K_crank_rod
-        t15 = t12*t14 + t13*t3 + t8
-        t16 = t1*t14 + t11 + t13*t9
-        H_crank_crank_rod = Jd_inv0*(-t15*t3 - t16*t9)
-        H_crank_crank_link = Jd_inv0*(t1*t16 + t12*t15)
+        t15 = t10 + t13*t3 + t14*t7
+        t16 = t1*t14 + t12 + t13*t5
+        H_crank_crank_link = Jd_inv0*(-t1*t16 - t15*t7)
+        H_crank_crank_rod = Jd_inv0*(t15*t3 + t16*t5)
         t17 = K_crank_link*K_slide_link
         t18 = K_crank_rod*K_slide_rod
-        t19 = t12*t18 + t17*t3
-        t20 = t1*t18 + t17*t9
-        H_crank_slide_rod = Jd_inv0*(-t19*t3 - t20*t9)
-        H_crank_slide_link = Jd_inv0*(t1*t20 + t12*t19)
+        t19 = t17*t3 + t18*t7
+        t20 = t1*t18 + t17*t5
+        H_crank_slide_link = Jd_inv0*(-t1*t20 - t19*t7)
+        H_crank_slide_rod = Jd_inv0*(t19*t3 + t20*t5)
         t21 = K_slide_link*K_slide_link
         t22 = K_slide_rod*K_slide_rod
-        t23 = t12*t22 + t21*t3
-        t24 = t1*t22 + t21*t9
-        H_slide_slide_rod = Jd_inv0*(-t23*t3 - t24*t9)
-        H_slide_slide_link = Jd_inv0*(t1*t24 + t12*t23)
-        H = _pack([H_crank_crank_rod, H_crank_slide_rod, H_crank_slide_rod, H_slide_slide_rod, H_crank_crank_link, H_crank_slide_link, H_crank_slide_link, H_slide_slide_link], batch, (2, 2, 2, ))
+        t23 = t21*t3 + t22*t7
+        t24 = t1*t22 + t21*t5
+        H_slide_slide_link = Jd_inv0*(-t1*t24 - t23*t7)
+        H_slide_slide_rod = Jd_inv0*(t23*t3 + t24*t5)
+        H = _pack([H_crank_crank_link, H_crank_slide_link, H_crank_slide_link, H_slide_slide_link, H_crank_crank_rod, H_crank_slide_rod, H_crank_slide_rod, H_slide_slide_rod], batch, (2, 2, 2, ))
     if not single:
         bad = status != 0
         H[bad] = np.nan
@@ -337,7 +338,7 @@ def velocities(x, qd, p=DEFAULTS):
         body angular velocities [rad/s]
     status : ndarray of int or int
 
-    Operation count after CSE: 52.
+    Operation count after CSE: 50.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -345,8 +346,8 @@ def velocities(x, qd, p=DEFAULTS):
     batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
     single = batch == ()
     phi_crank = x[..., 0]
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     dphi_crank = qd[..., 0]
     ds_slide = qd[..., 1]
     a = p[..., 0]
@@ -357,24 +358,25 @@ def velocities(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = b*t0
         t2 = np.sin(phi_link)
-        t3 = np.sin(phi_rod)
+        t3 = c*t2
         t4 = np.cos(phi_link)
-        Jd_det0 = b*c*t3*t4 - c*t1*t2
-        t5 = b*b
-        t6 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t5 + t3*t3*t5)*(t2*t2*t6 + t4*t4*t6))
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        Jd_det0 = -b*t5*t6 + t1*t3
+        t7 = b*b
+        t8 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t7 + t6*t6*t7)*(t2*t2*t8 + t4*t4*t8))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t7 = c*t4
-        t8 = a*np.sin(phi_crank)
-        t9 = np.cos(phi_crank)
-        K_crank_rod = Jd_inv0*(a*c*t2*t9 - t7*t8)
-        K_crank_link = Jd_inv0*(-a*b*t3*t9 + t1*t8)
-        K_slide_rod = -Jd_inv0*t7
-        K_slide_link = Jd_inv0*t1
-        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+        t9 = a*np.sin(phi_crank)
+        t10 = np.cos(phi_crank)
+        K_crank_link = Jd_inv0*(a*b*t10*t6 - t1*t9)
+        K_crank_rod = Jd_inv0*(-a*t10*t3 + t5*t9)
+        K_slide_link = -Jd_inv0*t1
+        K_slide_rod = Jd_inv0*t5
         dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
-        xd = _pack([dphi_crank, ds_slide, dphi_rod, dphi_link], batch, (4, ))
+        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+        xd = _pack([dphi_crank, ds_slide, dphi_link, dphi_rod], batch, (4, ))
         omega = _pack([dphi_crank, dphi_rod, dphi_link, 0], batch, (4, ))
     if not single:
         bad = status != 0
@@ -401,7 +403,7 @@ def partial_crank(x, qd, p=DEFAULTS):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 194.
+    Operation count after CSE: 192.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -410,8 +412,8 @@ def partial_crank(x, qd, p=DEFAULTS):
     single = batch == ()
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     dphi_crank = qd[..., 0]
     ds_slide = qd[..., 1]
     a = p[..., 0]
@@ -434,62 +436,62 @@ def partial_crank(x, qd, p=DEFAULTS):
         t1 = c*t0
         t2 = np.cos(phi_rod)
         t3 = b*t2
-        t4 = np.sin(phi_rod)
-        t5 = np.cos(phi_link)
-        Jd_det0 = b*c*t4*t5 - t1*t3
-        t6 = b*b
-        t7 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t7 + t5*t5*t7)*(t2*t2*t6 + t4*t4*t6))
+        t4 = np.cos(phi_link)
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t9 + t4*t4*t9)*(t2*t2*t8 + t6*t6*t8))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t8 = np.sin(phi_crank)
-        t9 = a*t8
-        t10 = c*t5
-        t11 = np.cos(phi_crank)
-        K_crank_rod = Jd_inv0*(a*c*t0*t11 - t10*t9)
-        t12 = a*t11
-        t13 = b*t4
-        K_crank_link = Jd_inv0*(-t12*t13 + t3*t9)
-        K_slide_rod = -Jd_inv0*t10
-        K_slide_link = Jd_inv0*t3
-        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+        t10 = np.sin(phi_crank)
+        t11 = a*t10
+        t12 = np.cos(phi_crank)
+        K_crank_link = Jd_inv0*(a*b*t12*t6 - t11*t3)
+        t13 = a*t12
+        K_crank_rod = Jd_inv0*(-t1*t13 + t11*t5)
+        K_slide_link = -Jd_inv0*t3
+        K_slide_rod = Jd_inv0*t5
         dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
         mu_rod_crank = K_crank_rod*mu_crank
         mu_link_crank = K_crank_link*mu_crank
         t14 = dphi_crank*dphi_crank
-        t15 = t14*t9
+        t15 = t11*t14
         t16 = dphi_rod*dphi_rod
-        t17 = t13*t16
+        t17 = t16*t7
         t18 = dphi_link*dphi_link
         t19 = t1*t18 + t15 + t17
-        t20 = t12*t14
+        t20 = t13*t14
         t21 = t16*t3
-        t22 = t10*t18
+        t22 = t18*t5
         t23 = t20 + t21 + t22
-        acc0_rod = Jd_inv0*(-t1*t19 - t10*t23)
-        acc0_link = Jd_inv0*(t13*t19 + t23*t3)
-        t24 = 0.035*t8
+        acc0_link = Jd_inv0*(-t19*t7 - t23*t3)
+        acc0_rod = Jd_inv0*(t1*t19 + t23*t5)
+        t24 = 0.035*t10
         dr_C_crank_crank_x = -t24
-        t25 = 0.035*t11
+        t25 = 0.035*t12
         dr_C_crank_crank_y = t25
         a0_C_crank_x = -t14*t25
         a0_C_crank_y = -t14*t24
         t26 = (1.0/2.0)*K_crank_rod
-        dr_C_rod_crank_x = -t13*t26 - t9
-        dr_C_rod_crank_y = t12 + t26*t3
-        a0_C_rod_x = -1.0/2.0*acc0_rod*t13 - t20 - 1.0/2.0*t21
+        dr_C_rod_crank_x = -t11 - t26*t7
+        dr_C_rod_crank_y = t13 + t26*t3
+        a0_C_rod_x = -1.0/2.0*acc0_rod*t7 - t20 - 1.0/2.0*t21
         a0_C_rod_y = (1.0/2.0)*acc0_rod*b*t2 - t15 - 1.0/2.0*t17
         t27 = K_crank_link*t1
         dr_C_link_crank_x = (1.0/2.0)*t27
-        t28 = K_crank_link*t10
+        t28 = K_crank_link*t5
         dr_C_link_crank_y = -1.0/2.0*t28
         t29 = (1.0/2.0)*acc0_link
         a0_C_link_x = t1*t29 + (1.0/2.0)*t22
-        a0_C_link_y = (1.0/2.0)*c*t0*t18 - t10*t29
+        a0_C_link_y = (1.0/2.0)*c*t0*t18 - t29*t5
         dr_link_C_crank_x = t27
         dr_link_C_crank_y = -t28
         t30 = h + t1 + 0.24
-        t31 = -s_slide + t10 + 0.12
+        t31 = -s_slide + t5 + 0.12
         len_ground_K_link_C = np.sqrt(t30*t30 + t31*t31)
         dlen_ground_K_link_C_crank = (-dr_link_C_crank_x*t31 - dr_link_C_crank_y*t30)/len_ground_K_link_C
         tension_ground_K_link_C = k*(-l0 + len_ground_K_link_C)
@@ -533,7 +535,7 @@ def partial_slide(x, qd, p=DEFAULTS):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 174.
+    Operation count after CSE: 172.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -542,8 +544,8 @@ def partial_slide(x, qd, p=DEFAULTS):
     single = batch == ()
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     dphi_crank = qd[..., 0]
     ds_slide = qd[..., 1]
     a = p[..., 0]
@@ -565,55 +567,55 @@ def partial_slide(x, qd, p=DEFAULTS):
         t1 = c*t0
         t2 = np.cos(phi_rod)
         t3 = b*t2
-        t4 = np.sin(phi_rod)
-        t5 = np.cos(phi_link)
-        Jd_det0 = b*c*t4*t5 - t1*t3
-        t6 = b*b
-        t7 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t7 + t5*t5*t7)*(t2*t2*t6 + t4*t4*t6))
+        t4 = np.cos(phi_link)
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t9 + t4*t4*t9)*(t2*t2*t8 + t6*t6*t8))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t8 = c*t5
-        t9 = np.sin(phi_crank)
-        t10 = a*t9
-        t11 = np.cos(phi_crank)
-        K_crank_rod = Jd_inv0*(a*c*t0*t11 - t10*t8)
-        t12 = b*t4
-        K_crank_link = Jd_inv0*(-a*t11*t12 + t10*t3)
-        K_slide_rod = -Jd_inv0*t8
-        K_slide_link = Jd_inv0*t3
-        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+        t10 = np.sin(phi_crank)
+        t11 = a*t10
+        t12 = np.cos(phi_crank)
+        K_crank_link = Jd_inv0*(a*b*t12*t6 - t11*t3)
+        K_crank_rod = Jd_inv0*(-a*t1*t12 + t11*t5)
+        K_slide_link = -Jd_inv0*t3
+        K_slide_rod = Jd_inv0*t5
         dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
         mu_rod_slide = K_slide_rod*mu_slide
         mu_link_slide = K_slide_link*mu_slide
         t13 = a*dphi_crank*dphi_crank
-        t14 = t13*t9
+        t14 = t10*t13
         t15 = dphi_rod*dphi_rod
-        t16 = t12*t15
+        t16 = t15*t7
         t17 = dphi_link*dphi_link
         t18 = t1*t17 + t14 + t16
-        t19 = t11*t13
+        t19 = t12*t13
         t20 = t15*t3
-        t21 = t17*t8
+        t21 = t17*t5
         t22 = t19 + t20 + t21
-        acc0_rod = Jd_inv0*(-t1*t18 - t22*t8)
-        acc0_link = Jd_inv0*(t12*t18 + t22*t3)
+        acc0_link = Jd_inv0*(-t18*t7 - t22*t3)
+        acc0_rod = Jd_inv0*(t1*t18 + t22*t5)
         t23 = (1.0/2.0)*K_slide_rod
-        dr_C_rod_slide_x = -t12*t23
+        dr_C_rod_slide_x = -t23*t7
         dr_C_rod_slide_y = t23*t3
-        a0_C_rod_x = -1.0/2.0*acc0_rod*t12 - t19 - 1.0/2.0*t20
+        a0_C_rod_x = -1.0/2.0*acc0_rod*t7 - t19 - 1.0/2.0*t20
         a0_C_rod_y = (1.0/2.0)*acc0_rod*b*t2 - t14 - 1.0/2.0*t16
         t24 = K_slide_link*t1
         dr_C_link_slide_x = (1.0/2.0)*t24 + 1
-        t25 = K_slide_link*t8
+        t25 = K_slide_link*t5
         dr_C_link_slide_y = -1.0/2.0*t25
         t26 = (1.0/2.0)*acc0_link
         a0_C_link_x = t1*t26 + (1.0/2.0)*t21
-        a0_C_link_y = (1.0/2.0)*c*t0*t17 - t26*t8
+        a0_C_link_y = (1.0/2.0)*c*t0*t17 - t26*t5
         dr_link_C_slide_x = t24 + 1
         dr_link_C_slide_y = -t25
         t27 = h + t1 + 0.24
-        t28 = -s_slide + t8 + 0.12
+        t28 = -s_slide + t5 + 0.12
         len_ground_K_link_C = np.sqrt(t27*t27 + t28*t28)
         dlen_ground_K_link_C_slide = (-dr_link_C_slide_x*t28 - dr_link_C_slide_y*t27)/len_ground_K_link_C
         tension_ground_K_link_C = k*(-l0 + len_ground_K_link_C)
@@ -667,7 +669,7 @@ def reduced(x, qd, p=DEFAULTS):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 301.
+    Operation count after CSE: 299.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -676,8 +678,8 @@ def reduced(x, qd, p=DEFAULTS):
     single = batch == ()
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     dphi_crank = qd[..., 0]
     ds_slide = qd[..., 1]
     a = p[..., 0]
@@ -703,73 +705,73 @@ def reduced(x, qd, p=DEFAULTS):
         t1 = c*t0
         t2 = np.cos(phi_rod)
         t3 = b*t2
-        t4 = np.sin(phi_rod)
-        t5 = np.cos(phi_link)
-        Jd_det0 = b*c*t4*t5 - t1*t3
-        t6 = b*b
-        t7 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t7 + t5*t5*t7)*(t2*t2*t6 + t4*t4*t6))
+        t4 = np.cos(phi_link)
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t9 + t4*t4*t9)*(t2*t2*t8 + t6*t6*t8))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t8 = np.sin(phi_crank)
-        t9 = a*t8
-        t10 = c*t5
-        t11 = np.cos(phi_crank)
-        K_crank_rod = Jd_inv0*(a*c*t0*t11 - t10*t9)
-        t12 = a*t11
-        t13 = b*t4
-        K_crank_link = Jd_inv0*(-t12*t13 + t3*t9)
-        K_slide_rod = -Jd_inv0*t10
-        K_slide_link = Jd_inv0*t3
-        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+        t10 = np.sin(phi_crank)
+        t11 = a*t10
+        t12 = np.cos(phi_crank)
+        K_crank_link = Jd_inv0*(a*b*t12*t6 - t11*t3)
+        t13 = a*t12
+        K_crank_rod = Jd_inv0*(-t1*t13 + t11*t5)
+        K_slide_link = -Jd_inv0*t3
+        K_slide_rod = Jd_inv0*t5
         dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
         mu_rod_crank = K_crank_rod*mu_crank
         mu_rod_slide = K_slide_rod*mu_slide
         mu_link_crank = K_crank_link*mu_crank
         mu_link_slide = K_slide_link*mu_slide
         t14 = dphi_crank*dphi_crank
-        t15 = t14*t9
+        t15 = t11*t14
         t16 = dphi_rod*dphi_rod
-        t17 = t13*t16
+        t17 = t16*t7
         t18 = dphi_link*dphi_link
         t19 = t1*t18 + t15 + t17
-        t20 = t12*t14
+        t20 = t13*t14
         t21 = t16*t3
-        t22 = t10*t18
+        t22 = t18*t5
         t23 = t20 + t21 + t22
-        acc0_rod = Jd_inv0*(-t1*t19 - t10*t23)
-        acc0_link = Jd_inv0*(t13*t19 + t23*t3)
-        t24 = 0.035*t8
+        acc0_link = Jd_inv0*(-t19*t7 - t23*t3)
+        acc0_rod = Jd_inv0*(t1*t19 + t23*t5)
+        t24 = 0.035*t10
         dr_C_crank_crank_x = -t24
-        t25 = 0.035*t11
+        t25 = 0.035*t12
         dr_C_crank_crank_y = t25
         a0_C_crank_x = -t14*t25
         a0_C_crank_y = -t14*t24
         t26 = (1.0/2.0)*K_crank_rod
-        dr_C_rod_crank_x = -t13*t26 - t9
-        dr_C_rod_crank_y = t12 + t26*t3
+        dr_C_rod_crank_x = -t11 - t26*t7
+        dr_C_rod_crank_y = t13 + t26*t3
         t27 = (1.0/2.0)*K_slide_rod
-        dr_C_rod_slide_x = -t13*t27
+        dr_C_rod_slide_x = -t27*t7
         dr_C_rod_slide_y = t27*t3
-        a0_C_rod_x = -1.0/2.0*acc0_rod*t13 - t20 - 1.0/2.0*t21
+        a0_C_rod_x = -1.0/2.0*acc0_rod*t7 - t20 - 1.0/2.0*t21
         a0_C_rod_y = (1.0/2.0)*acc0_rod*b*t2 - t15 - 1.0/2.0*t17
         t28 = K_crank_link*t1
         dr_C_link_crank_x = (1.0/2.0)*t28
-        t29 = K_crank_link*t10
+        t29 = K_crank_link*t5
         dr_C_link_crank_y = -1.0/2.0*t29
         t30 = K_slide_link*t1
         dr_C_link_slide_x = (1.0/2.0)*t30 + 1
-        t31 = K_slide_link*t10
+        t31 = K_slide_link*t5
         dr_C_link_slide_y = -1.0/2.0*t31
         t32 = (1.0/2.0)*acc0_link
         a0_C_link_x = t1*t32 + (1.0/2.0)*t22
-        a0_C_link_y = (1.0/2.0)*c*t0*t18 - t10*t32
+        a0_C_link_y = (1.0/2.0)*c*t0*t18 - t32*t5
         dr_link_C_crank_x = t28
         dr_link_C_crank_y = -t29
         dr_link_C_slide_x = t30 + 1
         dr_link_C_slide_y = -t31
         t33 = h + t1 + 0.24
-        t34 = -s_slide + t10 + 0.12
+        t34 = -s_slide + t5 + 0.12
         len_ground_K_link_C = np.sqrt(t33*t33 + t34*t34)
         t35 = 1.0/(len_ground_K_link_C)
         dlen_ground_K_link_C_crank = t35*(-dr_link_C_crank_x*t34 - dr_link_C_crank_y*t33)
@@ -804,8 +806,8 @@ def reduced(x, qd, p=DEFAULTS):
         t42 = Q_crank + Qin_crank
         acc_ddphi_crank = acc_inv*(-M_crank_slide*t41 + M_slide_slide*t42)
         acc_dds_slide = acc_inv*(M_crank_crank*t41 - M_crank_slide*t42)
-        ddphi_rod = K_crank_rod*acc_ddphi_crank + K_slide_rod*acc_dds_slide + acc0_rod
         ddphi_link = K_crank_link*acc_ddphi_crank + K_slide_link*acc_dds_slide + acc0_link
+        ddphi_rod = K_crank_rod*acc_ddphi_crank + K_slide_rod*acc_dds_slide + acc0_rod
         mu = _pack([mu_crank, mu_rod_crank, mu_link_crank, 0, 0, mu_rod_slide, mu_link_slide, 0], batch, (2, 4, ))
         Jstar = _pack([Jstar_crank, Jstar_slide], batch, (2, ))
         Mext = _pack([Mext_crank, Mext_slide], batch, (2, ))
@@ -843,7 +845,7 @@ def accelerations(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 277.
+    Operation count after CSE: 275.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -852,8 +854,8 @@ def accelerations(x, qd, p=DEFAULTS):
     single = batch == ()
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
-    phi_rod = x[..., 2]
-    phi_link = x[..., 3]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
     dphi_crank = qd[..., 0]
     ds_slide = qd[..., 1]
     a = p[..., 0]
@@ -877,69 +879,69 @@ def accelerations(x, qd, p=DEFAULTS):
         t1 = c*t0
         t2 = np.cos(phi_rod)
         t3 = b*t2
-        t4 = np.sin(phi_rod)
-        t5 = np.cos(phi_link)
-        Jd_det0 = b*c*t4*t5 - t1*t3
-        t6 = b*b
-        t7 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t7 + t5*t5*t7)*(t2*t2*t6 + t4*t4*t6))
+        t4 = np.cos(phi_link)
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t9 + t4*t4*t9)*(t2*t2*t8 + t6*t6*t8))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t8 = np.sin(phi_crank)
-        t9 = a*t8
-        t10 = c*t5
-        t11 = np.cos(phi_crank)
-        K_crank_rod = Jd_inv0*(a*c*t0*t11 - t10*t9)
-        t12 = a*t11
-        t13 = b*t4
-        K_crank_link = Jd_inv0*(-t12*t13 + t3*t9)
-        K_slide_rod = -Jd_inv0*t10
-        K_slide_link = Jd_inv0*t3
-        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+        t10 = np.sin(phi_crank)
+        t11 = a*t10
+        t12 = np.cos(phi_crank)
+        K_crank_link = Jd_inv0*(a*b*t12*t6 - t11*t3)
+        t13 = a*t12
+        K_crank_rod = Jd_inv0*(-t1*t13 + t11*t5)
+        K_slide_link = -Jd_inv0*t3
+        K_slide_rod = Jd_inv0*t5
         dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
         t14 = dphi_crank*dphi_crank
-        t15 = t14*t9
+        t15 = t11*t14
         t16 = dphi_rod*dphi_rod
-        t17 = t13*t16
+        t17 = t16*t7
         t18 = dphi_link*dphi_link
         t19 = t1*t18 + t15 + t17
-        t20 = t12*t14
+        t20 = t13*t14
         t21 = t16*t3
-        t22 = t10*t18
+        t22 = t18*t5
         t23 = t20 + t21 + t22
-        acc0_rod = Jd_inv0*(-t1*t19 - t10*t23)
-        acc0_link = Jd_inv0*(t13*t19 + t23*t3)
-        t24 = 0.035*t8
+        acc0_link = Jd_inv0*(-t19*t7 - t23*t3)
+        acc0_rod = Jd_inv0*(t1*t19 + t23*t5)
+        t24 = 0.035*t10
         dr_C_crank_crank_x = -t24
-        t25 = 0.035*t11
+        t25 = 0.035*t12
         dr_C_crank_crank_y = t25
         a0_C_crank_x = -t14*t25
         a0_C_crank_y = -t14*t24
         t26 = (1.0/2.0)*K_crank_rod
-        dr_C_rod_crank_x = -t13*t26 - t9
-        dr_C_rod_crank_y = t12 + t26*t3
+        dr_C_rod_crank_x = -t11 - t26*t7
+        dr_C_rod_crank_y = t13 + t26*t3
         t27 = (1.0/2.0)*K_slide_rod
-        dr_C_rod_slide_x = -t13*t27
+        dr_C_rod_slide_x = -t27*t7
         dr_C_rod_slide_y = t27*t3
-        a0_C_rod_x = -1.0/2.0*acc0_rod*t13 - t20 - 1.0/2.0*t21
+        a0_C_rod_x = -1.0/2.0*acc0_rod*t7 - t20 - 1.0/2.0*t21
         a0_C_rod_y = (1.0/2.0)*acc0_rod*b*t2 - t15 - 1.0/2.0*t17
         t28 = K_crank_link*t1
         dr_C_link_crank_x = (1.0/2.0)*t28
-        t29 = K_crank_link*t10
+        t29 = K_crank_link*t5
         dr_C_link_crank_y = -1.0/2.0*t29
         t30 = K_slide_link*t1
         dr_C_link_slide_x = (1.0/2.0)*t30 + 1
-        t31 = K_slide_link*t10
+        t31 = K_slide_link*t5
         dr_C_link_slide_y = -1.0/2.0*t31
         t32 = (1.0/2.0)*acc0_link
         a0_C_link_x = t1*t32 + (1.0/2.0)*t22
-        a0_C_link_y = (1.0/2.0)*c*t0*t18 - t10*t32
+        a0_C_link_y = (1.0/2.0)*c*t0*t18 - t32*t5
         dr_link_C_crank_x = t28
         dr_link_C_crank_y = -t29
         dr_link_C_slide_x = t30 + 1
         dr_link_C_slide_y = -t31
         t33 = h + t1 + 0.24
-        t34 = -s_slide + t10 + 0.12
+        t34 = -s_slide + t5 + 0.12
         len_ground_K_link_C = np.sqrt(t33*t33 + t34*t34)
         t35 = 1.0/(len_ground_K_link_C)
         dlen_ground_K_link_C_crank = t35*(-dr_link_C_crank_x*t34 - dr_link_C_crank_y*t33)
@@ -963,8 +965,8 @@ def accelerations(x, qd, p=DEFAULTS):
         t41 = Q_crank + Qin_crank
         acc_ddphi_crank = acc_inv*(-M_crank_slide*t40 + M_slide_slide*t41)
         acc_dds_slide = acc_inv*(M_crank_crank*t40 - M_crank_slide*t41)
-        ddphi_rod = K_crank_rod*acc_ddphi_crank + K_slide_rod*acc_dds_slide + acc0_rod
         ddphi_link = K_crank_link*acc_ddphi_crank + K_slide_link*acc_dds_slide + acc0_link
+        ddphi_rod = K_crank_rod*acc_ddphi_crank + K_slide_rod*acc_dds_slide + acc0_rod
         acc = _pack([acc_ddphi_crank, acc_dds_slide], batch, (2, ))
         eps = _pack([acc_ddphi_crank, ddphi_rod, ddphi_link, 0], batch, (4, ))
     if not single:
@@ -978,7 +980,7 @@ def accelerations(x, qd, p=DEFAULTS):
 def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
     """Position analysis: Newton's method on the loop closure from ``guess``.
 
-    ``drivers`` (..., 2) and ``guess`` (..., 2: rod, link)
+    ``drivers`` (..., 2) and ``guess`` (..., 2: link, rod)
     give ``x`` (..., 4) and ``status``. Angle steps are limited to 0.5 rad so
     that Newton stays on the guesses' assembly branch.
     """

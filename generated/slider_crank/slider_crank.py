@@ -52,7 +52,7 @@ STATUS_NO_INERTIA = 2
 STATUS_ASSEMBLY_FAILED = 3
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 32, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 107, "reduced": 112, "accelerations": 104, }
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 32, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "accelerations": 101, }
 _DEP_IS_ANGLE = np.array([1, 0, ], dtype=bool)
 
 
@@ -320,7 +320,7 @@ def partial_crank(x, qd, p=DEFAULTS):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 107.
+    Operation count after CSE: 104.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -359,23 +359,22 @@ def partial_crank(x, qd, p=DEFAULTS):
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
         t8 = dphi_crank*dphi_crank
-        t9 = t5*t8
-        t10 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t10*t7 + t9)
-        t11 = t3*t8
-        acc0_guide = -acc0_rod*t7 - t1*t10 - t11
-        t12 = 0.008*t4
-        dr_C_crank_crank_x = -t12
-        t13 = 0.008*t2
-        dr_C_crank_crank_y = t13
-        a0_C_crank_x = -t13*t8
-        a0_C_crank_y = -t12*t8
-        t14 = 0.055*K_crank_rod
-        dr_C_rod_crank_x = -t14*t6 - t5
-        dr_C_rod_crank_y = t0*t14 + t3
-        t15 = 0.055*t10
-        a0_C_rod_x = -0.055*acc0_rod*t6 - t0*t15 - t11
-        a0_C_rod_y = 0.055*acc0_rod*t0 - t15*t6 - t9
+        t9 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+        acc0_guide = -acc0_rod*t7 - t1*t9 - t3*t8
+        t10 = 0.008*t4
+        dr_C_crank_crank_x = -t10
+        t11 = 0.008*t2
+        dr_C_crank_crank_y = t11
+        a0_C_crank_x = -t11*t8
+        a0_C_crank_y = -t10*t8
+        t12 = -0.055*t6 + t7
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t12
+        t13 = -0.055*t0 + t1
+        t14 = -t13
+        dr_C_rod_crank_y = K_crank_rod*t14
+        a0_C_rod_x = acc0_guide + acc0_rod*t12 + t13*t9
+        a0_C_rod_y = acc0_rod*t14 + t12*t9
         M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
         Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
@@ -426,7 +425,7 @@ def reduced(x, qd, p=DEFAULTS):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 112.
+    Operation count after CSE: 109.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -465,23 +464,22 @@ def reduced(x, qd, p=DEFAULTS):
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
         t8 = dphi_crank*dphi_crank
-        t9 = t5*t8
-        t10 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t10*t7 + t9)
-        t11 = t3*t8
-        acc0_guide = -acc0_rod*t7 - t1*t10 - t11
-        t12 = 0.008*t4
-        dr_C_crank_crank_x = -t12
-        t13 = 0.008*t2
-        dr_C_crank_crank_y = t13
-        a0_C_crank_x = -t13*t8
-        a0_C_crank_y = -t12*t8
-        t14 = 0.055*K_crank_rod
-        dr_C_rod_crank_x = -t14*t6 - t5
-        dr_C_rod_crank_y = t0*t14 + t3
-        t15 = 0.055*t10
-        a0_C_rod_x = -0.055*acc0_rod*t6 - t0*t15 - t11
-        a0_C_rod_y = 0.055*acc0_rod*t0 - t15*t6 - t9
+        t9 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+        acc0_guide = -acc0_rod*t7 - t1*t9 - t3*t8
+        t10 = 0.008*t4
+        dr_C_crank_crank_x = -t10
+        t11 = 0.008*t2
+        dr_C_crank_crank_y = t11
+        a0_C_crank_x = -t11*t8
+        a0_C_crank_y = -t10*t8
+        t12 = -0.055*t6 + t7
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t12
+        t13 = -0.055*t0 + t1
+        t14 = -t13
+        dr_C_rod_crank_y = K_crank_rod*t14
+        a0_C_rod_x = acc0_guide + acc0_rod*t12 + t13*t9
+        a0_C_rod_y = acc0_rod*t14 + t12*t9
         M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
         Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
@@ -529,7 +527,7 @@ def accelerations(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 104.
+    Operation count after CSE: 101.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -566,23 +564,22 @@ def accelerations(x, qd, p=DEFAULTS):
         K_crank_guide = -K_crank_rod*t7 - t5
         dphi_rod = K_crank_rod*dphi_crank
         t8 = dphi_crank*dphi_crank
-        t9 = t5*t8
-        t10 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t10*t7 + t9)
-        t11 = t3*t8
-        acc0_guide = -acc0_rod*t7 - t1*t10 - t11
-        t12 = 0.008*t4
-        dr_C_crank_crank_x = -t12
-        t13 = 0.008*t2
-        dr_C_crank_crank_y = t13
-        a0_C_crank_x = -t13*t8
-        a0_C_crank_y = -t12*t8
-        t14 = 0.055*K_crank_rod
-        dr_C_rod_crank_x = -t14*t6 - t5
-        dr_C_rod_crank_y = t0*t14 + t3
-        t15 = 0.055*t10
-        a0_C_rod_x = -0.055*acc0_rod*t6 - t0*t15 - t11
-        a0_C_rod_y = 0.055*acc0_rod*t0 - t15*t6 - t9
+        t9 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+        acc0_guide = -acc0_rod*t7 - t1*t9 - t3*t8
+        t10 = 0.008*t4
+        dr_C_crank_crank_x = -t10
+        t11 = 0.008*t2
+        dr_C_crank_crank_y = t11
+        a0_C_crank_x = -t11*t8
+        a0_C_crank_y = -t10*t8
+        t12 = -0.055*t6 + t7
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t12
+        t13 = -0.055*t0 + t1
+        t14 = -t13
+        dr_C_rod_crank_y = K_crank_rod*t14
+        a0_C_rod_x = acc0_guide + acc0_rod*t12 + t13*t9
+        a0_C_rod_y = acc0_rod*t14 + t12*t9
         M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
         Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
