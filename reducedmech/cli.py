@@ -194,9 +194,11 @@ def build_parser():
 
 def main(argv=None):
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    commands = ("derive", "solve", "generate", "demo")
+    if not argv or (argv[0] not in commands and argv[0] not in ("-h", "--help")):
+        argv = ["demo"] + argv
     args = parser.parse_args(argv)
-    if args.command is None:
-        args = parser.parse_args(["demo"] + list(argv if argv is not None else sys.argv[1:]))
     try:
         return args.func(args)
     except ReducedMechError as exc:

@@ -1,0 +1,74 @@
+"""The command line, in-process through main() and, for errors, as a user runs it."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from reducedmech.cli import main
+
+CONSISTENT_60 = {"crank": -353.312302839117, "rocker": 14.2857142857143}
+
+
+def test_solve_json_holds_both_methods(capsys):
+    assert main(["solve", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for q, v in CONSISTENT_60.items():
+        assert abs(out["accelerations"][q] - v) < 1e-12 * abs(v)
+        assert abs(out["classical"]["accelerations"][q] - v) < 1e-12 * abs(v)
+    assert abs(out["reduced"]["Jstar"]["crank"] - 0.198125) < 1e-14
+    assert abs(out["classical"]["reactions"]["B"][0] - 760.883280757098) < 1e-9
+
+
+def test_solve_set_overrides_rates_and_parameters(capsys):
+    assert main(["solve", "--json", "--set", "rates.rocker=40"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert abs(out["accelerations"]["crank"] - 403.785488958991) < 1e-9
+    # Doubling both applied moments doubles the accelerations at rest.
+    assert main(["solve", "--json", "--set", "rates.crank=0", "--set", "rates.rocker=0"]) == 0
+    a = json.loads(capsys.readouterr().out)["accelerations"]
+    assert main(["solve", "--json", "--set", "rates.crank=0", "--set", "rates.rocker=0",
+                 "--set", "M1=400", "--set", "M4=600"]) == 0
+    b = json.loads(capsys.readouterr().out)["accelerations"]
+    assert abs(b["crank"] - 2 * a["crank"]) < 1e-9 * abs(a["crank"])
+
+
+def test_solve_text_and_derive(capsys):
+    assert main(["solve", "fourbar"]) == 0
+    text = capsys.readouterr().out
+    assert "classical" in text and "crank" in text
+    assert main(["derive"]) == 0
+    text = capsys.readouterr().out
+    assert "Jstar_crank" in text and "eps53_rocker" in text and "K_crank_beam" in text
+    assert main(["derive", "--latex"]) == 0
+    assert "\\" in capsys.readouterr().out
+
+
+def test_generate_and_check(tmp_path, capsys):
+    assert main(["generate", "slider_crank", "--target", "numpy", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "slider_crank.py").is_file()
+    assert main(["generate", "slider_crank", "--target", "numpy", "--out", str(tmp_path), "--check"]) == 0
+    (tmp_path / "slider_crank.py").write_text("stale")
+    assert main(["generate", "slider_crank", "--target", "numpy", "--out", str(tmp_path), "--check"]) == 2
+    assert "differs" in capsys.readouterr().err
+
+
+def test_demo_is_the_default(tmp_path, capsys):
+    assert main(["--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "-353.312302839" in out and "14.285714285" in out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper_fivebar.c", "paper_fivebar.h", "paper_fivebar.py"]
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["solve", "--set", "nope=1"], "unknown parameter 'nope'"),
+    (["solve", "--set", "rates.rod=1"], "'rod' is not one of crank, rocker"),
+    (["solve", "no/such/spec.toml"], "cannot read the spec"),
+])
+def test_user_errors_exit_2_with_one_line(args, needle):
+    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", *args], capture_output=True, text=True)
+    assert res.returncode == 2
+    assert needle in res.stderr
+    assert "Traceback" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
