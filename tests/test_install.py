@@ -14,7 +14,9 @@ ROOT = Path(__file__).resolve().parent.parent
 
 @pytest.mark.skipif(os.environ.get("REDUCEDMECH_REQUIRE_INSTALLED") != "1", reason="set in CI (.ci/run) only")
 def test_tests_use_the_installed_wheel():
-    assert ROOT not in Path(reducedmech.__file__).resolve().parents
+    installed = Path(reducedmech.__file__).resolve().parent
+    assert installed != ROOT / "reducedmech"
+    assert "site-packages" in installed.parts
 
 
 def test_templates_are_package_data():
