@@ -147,11 +147,15 @@ class ClassicalSolver:
                 A[row] = row_vec
         rhs = np.zeros(njr + nd)
         rhs[njr:] = [rates[i] for i in range(nd)]
-        try:
+        if not np.any(rhs):
+            v = rhs[: 3 * nb] * 0.0  # at rest: no velocity solve, so a dead centre in driver coordinates is harmless
+        else:
+            vcond = np.linalg.cond(A)
+            if not vcond < 1e14:
+                raise SingularPoseError(
+                    f"the drivers' rates do not determine the velocities at this pose (condition number {vcond:.3g}): "
+                    "a dead centre with the mechanism moving", source=model.source, where="instant", cond=vcond)
             v = np.linalg.solve(A, rhs)
-        except np.linalg.LinAlgError:
-            raise SingularPoseError("the velocity constraints are singular at this pose (classical method)",
-                                    source=model.source) from None
         vel = {b: v[3 * i:3 * i + 3] for b, i in idx.items()}
         omega = {b: vel[b][2] for b in self.bodies}
 

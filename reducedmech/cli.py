@@ -83,29 +83,25 @@ def _cmd_derive(args):
 
 def _solve_payload(mech, params, instant):
     eqs = mech.derive()
-    state = mech.assemble(instant, params)
-    cla = mech.classical(state)
-    payload = {"spec": mech.model.name, "derive_seconds": eqs.derive_seconds}
-    try:
-        red = eqs.evaluate(state)
-    except SingularPoseError as exc:
-        payload["singular"] = {"message": exc.format(), "indicator": exc.indicator, "cond": exc.cond}
-        red = None
-    payload["coords"] = dict(zip(mech.chain.coord_names, state.coords))
+    sol = mech.solve(instant, params)
+    red, cla = sol.reduced, sol.classical
+    payload = {"spec": mech.model.name, "derive_seconds": eqs.derive_seconds,
+               "coords": dict(zip(mech.chain.coord_names, sol.state.coords)),
+               "accelerations": dict(sol.accelerations), "accelerations_from": sol.source}
+    if sol.singular is not None:
+        payload["singular"] = {"message": sol.singular.format(), "indicator": sol.singular.indicator,
+                               "cond": sol.singular.cond}
     if red is not None:
-        payload["accelerations"] = dict(red.accelerations)
         payload["reduced"] = red.as_dict()
-    else:
-        payload["accelerations"] = {k: float(v) for k, v in cla.accelerations.items()}
-        payload["accelerations_from"] = "classical (the reduced route is singular at this pose)"
-    payload["classical"] = {
-        "accelerations": {k: float(v) for k, v in cla.accelerations.items()},
-        "eps": {k: float(v) for k, v in cla.eps.items()},
-        "omega": {k: float(v) for k, v in cla.omega.items()},
-        "reactions": {k: [float(c) for c in v] for k, v in cla.reactions.items()},
-        "cond": cla.cond,
-    }
-    if red is not None:
+    if cla is not None:
+        payload["classical"] = {
+            "accelerations": {k: float(v) for k, v in cla.accelerations.items()},
+            "eps": {k: float(v) for k, v in cla.eps.items()},
+            "omega": {k: float(v) for k, v in cla.omega.items()},
+            "reactions": {k: [float(c) for c in v] for k, v in cla.reactions.items()},
+            "cond": cla.cond,
+        }
+    if red is not None and cla is not None:
         payload["difference"] = {
             q: abs(red.accelerations[q] - float(cla.accelerations[q])) for q in red.accelerations}
     return payload, red, cla
@@ -122,9 +118,11 @@ def _cmd_solve(args):
     if red is None:
         lines.append("  SINGULAR POSE: " + payload["singular"]["message"])
         lines.append("  the classical method in absolute coordinates is still regular here; its answer, flagged:")
+    if cla is None:
+        lines.append("  (the classical method is singular at this pose)")
     lines.append(f"  {'driver':<12} {'exact (reduced)':>22} {'eq. (53) alone':>22} {'classical':>22} {'|diff|':>10}")
     for q in mech.model.drivers:
-        c = float(cla.accelerations[q.name])
+        c = float(cla.accelerations[q.name]) if cla is not None else float("nan")
         if red is not None:
             lines.append(f"  {q.name:<12} {red.accelerations[q.name]:22.15g} {red.eps53[q.name]:22.15g} {c:22.15g} "
                          f"{abs(red.accelerations[q.name] - c):10.2e}")
@@ -139,9 +137,10 @@ def _cmd_solve(args):
                          f"M*in = {red.Min[n]:.12g}; mu: {mus}")
         for (a, b), v in red.coupling.items():
             lines.append(f"  coupling {a}-{b}: {v:.3g} (J*mix = {red.Jmix[(a, b)]:.6g}); eq. (53) is exact only at 0")
-    lines.append("joint reactions (force of the second body on the first) [N]:")
-    for j, v in cla.reactions.items():
-        lines.append(f"  {j}: " + ", ".join(f"{c:.12g}" for c in v))
+    if cla is not None:
+        lines.append("joint reactions (force of the second body on the first) [N]:")
+        for j, v in cla.reactions.items():
+            lines.append(f"  {j}: " + ", ".join(f"{c:.12g}" for c in v))
     print("\n".join(lines))
     return 0
 

@@ -22,7 +22,31 @@ from .model import Instant
 from .numeric import compile_program
 from .spec import BUNDLED, bundled_spec, load_spec
 
-__all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State"]
+__all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State", "Solution"]
+
+
+#: The reduced route reports a near-singular pose when the equilibrated mass matrix in
+#: driver coordinates, ``D M D`` with ``D = diag(M_qq^-1/2)``, has a condition number above
+#: this: its solve would then lose more than about 4 of the 16 digits. (Near a dead centre
+#: that is only one in driver coordinates, ``M = T^T M_abs T`` squares the conditioning of
+#: the loop-closure Jacobian; the classical route in absolute coordinates does not.)
+MASS_COND_MAX = 1e12
+
+
+def _mass_condition(vals, drivers, mu):
+    """Condition number of the equilibrated generalized mass matrix, from J*_q and J*_{q,r}."""
+    s = len(drivers)
+    if s == 1:
+        return 1.0
+    M = np.empty((s, s))
+    for q in range(s):
+        M[q, q] = vals[f"Jstar_{drivers[q]}"] / mu[q] ** 2
+        for r in range(q + 1, s):
+            M[q, r] = M[r, q] = vals[f"Jmix_{drivers[q]}_{drivers[r]}"] / (mu[q] * mu[r])
+    d = 1.0 / np.sqrt(np.abs(np.diag(M)))
+    with np.errstate(all="ignore"):
+        c = np.linalg.cond(M * d[:, None] * d[None, :])
+    return float(c) if np.isfinite(c) else float("inf")
 
 
 def load(path=None):
@@ -69,7 +93,7 @@ class ReducedResult:
     H: dict
     coords: dict
     singularity: float
-    cond: float
+    cond: float  # of the reduced solve: max(cond of the equilibrated Phi_d, cond of the equilibrated M)
 
     def as_dict(self):
         key = lambda k: "/".join(k) if isinstance(k, tuple) else k  # noqa: E731
@@ -77,6 +101,24 @@ class ReducedResult:
         for name, value in self.__dict__.items():
             out[name] = {key(k): float(v) for k, v in value.items()} if isinstance(value, dict) else float(value)
         return out
+
+
+@dataclass
+class Solution:
+    """Both methods at one instant.
+
+    ``accelerations`` is the answer: the exact reduced-mechanism accelerations, or, where
+    the pose is singular in driver coordinates (``singular`` holds the report), the
+    classical method's, which stays regular there for a mechanism at rest; ``source``
+    says which ("reduced" or "classical").
+    """
+
+    accelerations: dict
+    source: str
+    state: State
+    reduced: ReducedResult | None
+    classical: object | None
+    singular: SingularPoseError | None = None
 
 
 class Mechanism:
@@ -156,6 +198,28 @@ class Mechanism:
         st = instant if isinstance(instant, State) else self.assemble(instant, params)
         npar = len(self.model.parameters)
         return self._classical.solve(np.array(st.coords), st.rates, st.params[:npar])
+
+    def solve(self, instant=None, params=None, mu=None):
+        """Solve an instant by both methods: a :class:`Solution`.
+
+        A singular pose is reported (``Solution.singular``), never answered with
+        silently wrong numbers; where the classical method in absolute coordinates is
+        still regular its answer is offered, flagged by ``source = "classical"``.
+        Raises :class:`SingularPoseError` when neither method can answer.
+        """
+        st = instant if isinstance(instant, State) else self.assemble(instant, params, mu)
+        try:
+            red = self.derive().evaluate(st)
+        except SingularPoseError as exc:
+            if any(st.rates):
+                raise  # moving through a dead centre: the true accelerations are unbounded
+            cla = self.classical(st)  # at rest; raises in turn where the classical route is singular too
+            return Solution({k: float(v) for k, v in cla.accelerations.items()}, "classical", st, None, cla, exc)
+        try:
+            cla = self.classical(st)
+        except SingularPoseError:
+            cla = None
+        return Solution(dict(red.accelerations), "reduced", st, red, cla)
 
     def condition(self, state):
         """Condition number of the column-equilibrated loop-closure Jacobian ``Phi_d``."""
@@ -237,6 +301,16 @@ class Equations:
         else:
             vals = dict(zip(self._outputs, self._evaluate_fn(st.coords, st.rates, st.params)))
         drv, bodies = d.driver_names, d.body_names
+        cond_phi = mech.condition(st)
+        cond_m = _mass_condition(vals, drv, st.params[len(mech.model.parameters):])
+        cond = max(cond_phi, cond_m)
+        if cond_m > MASS_COND_MAX:
+            raise SingularPoseError(
+                f"near-singular pose: the reduced mass matrix in driver coordinates has condition number "
+                f"{cond_m:.3g} (coupling ratio near 1), so the reduced route would lose more than "
+                f"{-math.log10(MASS_COND_MAX * 2.2e-16):.0f} digits here",
+                source=mech.model.source, where="instant", indicator=sing, cond=cond,
+                hint="the pose is close to a dead centre; the classical route in absolute coordinates may still be regular")
         return ReducedResult(
             accelerations={q: vals[f"acc_{q}"] for q in drv},
             eps53={q: vals[f"eps53_{q}"] for q in drv},
@@ -252,5 +326,5 @@ class Equations:
             H={k: vals[f"H_{k[0]}_{k[1]}_{k[2]}"] for k in d.H},
             coords=dict(zip(d.chain.coord_names, st.coords)),
             singularity=sing,
-            cond=mech.condition(st),
+            cond=cond,
         )

@@ -79,14 +79,19 @@ def random_states(mech, n, rng, spread=0.35, rate_scale=10.0, params=None):
     return out
 
 
-def reference(mech, state, dps=30):
-    """The independent absolute-coordinate mpmath solve of a state (floats)."""
+def reference(mech, state, dps=30, drivers=None, max_iter=60):
+    """The independent absolute-coordinate mpmath solve of a state (floats).
+
+    ``drivers`` may give the driver values exactly (strings of many digits); by default
+    the state's (float) driver coordinates are used.
+    """
     model = mech.model
     npar = len(model.parameters)
-    drivers = {d.name: state.coords[i] for i, d in enumerate(model.drivers)}
+    drivers = drivers or {d.name: state.coords[i] for i, d in enumerate(model.drivers)}
     rates = {d.name: state.rates[i] for i, d in enumerate(model.drivers)}
     params = {p.name: state.params[i] for i, p in enumerate(model.parameters)}
-    res = reference_solve_raw(model.source, mech.body_poses(state), drivers, rates, params=params, dps=dps)
+    res = reference_solve_raw(model.source, mech.body_poses(state), drivers, rates, params=params, dps=dps,
+                              max_iter=max_iter)
     conv = lambda d: {k: (tuple(float(x) for x in v) if isinstance(v, tuple) else float(v)) for k, v in d.items()}  # noqa: E731
     return {key: conv(res[key]) for key in ("theta", "omega", "alpha", "driver_acc", "reactions")} | {
         "kinetic_energy": float(res["kinetic_energy"])}

@@ -745,7 +745,11 @@ def solve(spec_path, pose_guess, drivers, rates, params=None, dps=50, max_iter=6
                     break
                 t /= 2
             z, rows = z_new, rows_new
-            if max(abs(x) for x in dz) * t <= step_tol and rnorm(rows) <= res_tol:
+            # Near a dead centre rounding noise in the residual is amplified into the
+            # steps by the Jacobian's condition number: a residual deep below the
+            # tolerance is converged even when the last step is not below step_tol.
+            if rnorm(rows) <= res_tol and (max(abs(x) for x in dz) * t <= step_tol
+                                           or rnorm(rows) <= res_tol * mpf(10) ** -6):
                 converged = True
                 break
         if not converged:
