@@ -71,10 +71,8 @@ class ClassicalSolver:
             if j.kind == "prismatic":
                 exprs += list(j.axis) + [j.offset]
         for ld in model.loads:
-            if isinstance(ld, Moment):
-                exprs.append(ld.value)
-            elif isinstance(ld, Force):
-                exprs += [ld.fx, ld.fy]
+            if isinstance(ld, (Moment, Force)):
+                continue  # may depend on the state: see _load_exprs
             elif isinstance(ld, Gravity):
                 exprs += [ld.gx, ld.gy]
             elif isinstance(ld, Spring):
@@ -83,9 +81,32 @@ class ClassicalSolver:
                 exprs.append(ld.c)
         return exprs
 
-    def solve(self, x, rates, pvals):
+    def _load_exprs(self):
+        """Moments and forces: functions of t, the body angles and angular velocities,
+        and the prismatic pairs' displacements and rates (spec names)."""
+        model = self.model
+        exprs = []
+        for ld in model.loads:
+            if isinstance(ld, Moment):
+                exprs.append(ld.value)
+            elif isinstance(ld, Force):
+                exprs += [ld.fx, ld.fy]
+        return exprs
+
+    @property
+    def _state_symbols(self):
+        model = self.model
+        sym = lambda n: sp.Symbol(n, real=True)  # noqa: E731
+        prism = [j.name for j in model.joints if j.kind == "prismatic"]
+        return ([sym(f"phi_{b}") for b in self.bodies], [sym(f"dphi_{b}") for b in self.bodies],
+                [sym(f"s_{j}") for j in prism], [sym(f"ds_{j}") for j in prism], sym("t"))
+
+    def solve(self, x, rates, pvals, t=0.0):
         """Accelerations and reactions at the assembled pose ``x`` with driver ``rates``."""
         model = self.model
+        if not hasattr(self, "_loads_fn"):
+            th, om, ss, ds, tt = self._state_symbols
+            self._loads_fn = sp.lambdify((th, om, ss, ds, tt, model.parameters), self._load_exprs(), modules="math")
         vals = iter(self._params(pvals))
         nb = len(self.bodies)
         idx = {b: i for i, b in enumerate(self.bodies)}
@@ -164,6 +185,16 @@ class ClassicalSolver:
                 return np.zeros(2)
             return vel[body][:2] + omega[body] * _perp(arm(body, pw))
 
+        svals, dsvals = [], []
+        for j in model.joints:
+            if j.kind == "prismatic":
+                u = self._axis_world(j, R, prism)
+                pw, qw = world(j.first), world(j.second)
+                svals.append(float(u @ (pw - qw)))
+                dsvals.append(float(u @ (vpoint(j.first.body, pw) - vpoint(j.second.body, qw))))
+        load_vals = iter(self._loads_fn([pose[idx[b], 2] for b in self.bodies], [omega[b] for b in self.bodies],
+                                        svals, dsvals, t, pvals))
+
         # Unknowns: (ax, ay, alpha) of every body, then 2 reaction components per joint.
         n = 3 * nb + njr
         E = np.zeros((n, n))
@@ -217,11 +248,11 @@ class ClassicalSolver:
                 add_moment(j.second.body, -1.0, c1)
         for ld in model.loads:
             if isinstance(ld, Moment):
-                M = next(vals)
+                M = next(load_vals)
                 add_moment(ld.on, M)
                 add_moment(ld.reacts, -M)
             elif isinstance(ld, Force):
-                F = np.array([next(vals), next(vals)])
+                F = np.array([next(load_vals), next(load_vals)])
                 if ld.frame == "body":
                     F = R[ld.at.body] @ F
                 add_force(ld.at.body, world(ld.at), F)

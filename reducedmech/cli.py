@@ -5,8 +5,10 @@ Every user mistake is one line on stderr and exit code 2; no traceback.
 
 import argparse
 import json
+import os
 import sys
 
+import numpy as np
 import sympy as sp
 
 from .errors import ReducedMechError, SingularPoseError, SpecError
@@ -21,37 +23,80 @@ def _mechanism(spec):
 
 
 def _overrides(mech, sets):
-    """``--set`` pairs: parameters by name; ``rates.X``, ``angles.X``, ``displacements.X``, ``guess.X``."""
+    """``--set`` pairs: parameters by name; ``rates.X``, ``angles.X``, ``displacements.X``, ``guess.X``.
+
+    Values are checked as the spec's own are: a parameter is put back into the spec and
+    the spec validated again (so ``--set m3=-4`` is refused at ``bodies.beam.mass.m``),
+    and parameters defined by expressions of it, and the instant, follow it.
+    """
+    import difflib
     import math
+
+    from .model import Instant
+    from .spec import load_spec
 
     params, drivers, rates, guess = {}, {}, {}, {}
     model = mech.model
+    src = model.source
     for item in sets or []:
-        if "=" not in item:
-            raise SpecError(f"--set {item!r}: expected name=value", where="--set")
-        key, value = item.split("=", 1)
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise SpecError(f"expected NAME=VALUE, got {item!r}", source=src, where="--set",
+                            hint="e.g. --set L=0.12 or --set rates.crank=20")
+        where = f"--set {key}"
         try:
             v = float(value)
         except ValueError:
-            raise SpecError(f"--set {item!r}: {value!r} is not a number", where="--set") from None
+            raise SpecError(f"{value!r} is not a number", source=src, where=where,
+                            hint=f"give a number, e.g. --set {key}=0.5") from None
+        if not math.isfinite(v):
+            raise SpecError(f"{value!r} is not a finite number", source=src, where=where,
+                            hint=f"give a finite number, e.g. --set {key}=0.5")
         if "." in key:
             group, name = key.split(".", 1)
-            to_rad = math.radians if model.angle_unit == "deg" else float
-            if group == "rates":
-                rates[name] = v
-            elif group in ("angles", "displacements"):
-                drivers[name] = to_rad(v) if group == "angles" else v
-            elif group == "guess":
-                guess[name] = to_rad(v) if name in model.bodies else v
-            else:
-                raise SpecError(f"--set {item!r}: unknown group {group!r}", where="--set",
+            groups = ("rates", "angles", "displacements", "guess")
+            if group not in groups:
+                raise SpecError(f"unknown group {group!r}", source=src, where=where,
                                 hint="use rates.NAME, angles.NAME, displacements.NAME, guess.NAME or a parameter")
-            known = [d.name for d in model.drivers] if group != "guess" else list(mech.chain.dependent_names)
+            if group == "guess":
+                known = list(mech.chain.dependent_names)
+            elif group == "rates":
+                known = [d.name for d in model.drivers]
+            else:
+                kind = "angle" if group == "angles" else "displacement"
+                known = [d.name for d in model.drivers if d.kind == kind]
             if name not in known:
-                raise SpecError(f"--set {item!r}: {name!r} is not one of {', '.join(known)}", where="--set")
+                close = difflib.get_close_matches(name, known, n=1)
+                whose = "the dependent coordinates" if group == "guess" else "drivers"
+                raise SpecError(f"{name!r} is not one of {', '.join(known) or 'none'}", source=src, where=where,
+                                hint=f"did you mean {group}.{close[0]}?" if close else f"{group} are given for {whose}")
+            is_angle = group == "angles" or (group == "guess" and name in model.bodies)
+            if is_angle and model.angle_unit == "rad" and abs(v) > 2 * math.pi + 1e-9:
+                raise SpecError(f"{v:g} rad is more than a full turn: the angle looks like degrees", source=src,
+                                where=where, hint="angles are in the spec's angle_unit, here rad")
+            if is_angle:
+                v = math.radians(v) if model.angle_unit == "deg" else v
+            {"rates": rates, "angles": drivers, "displacements": drivers, "guess": guess}[group][name] = v
         else:
+            if key not in model.defaults:
+                close = difflib.get_close_matches(key, list(model.defaults), n=1)
+                raise SpecError(f"unknown parameter {key!r}", source=src, where=where,
+                                hint=f"did you mean {close[0]!r}?" if close else
+                                f"parameters: {', '.join(model.defaults) or 'none'}")
             params[key] = v
-    return params, mech.instant(drivers=drivers, rates=rates, guess=guess)
+    base = model.instant
+    if params:
+        try:
+            checked = load_spec(src, overrides=params)
+        except SpecError as exc:
+            shown = " ".join(f"--set {k}={params[k]:g}" for k in params)
+            exc.hint = f"{exc.hint}; with {shown}" if exc.hint else f"with {shown}"
+            raise SpecError(exc.message, source=exc.source, where=exc.where, hint=exc.hint) from None
+        params = {**{k: v for k, v in checked.defaults.items() if v != model.defaults.get(k)}, **params}
+        base = checked.instant
+    instant = Instant({**base.drivers, **drivers}, {**base.guess, **guess}, {**base.rates, **rates})
+    return params, instant
 
 
 def _cmd_derive(args):
@@ -161,6 +206,52 @@ def _cmd_demo(args):
     return demo(args.spec, args.out)
 
 
+def _cmd_simulate(args):
+    from pathlib import Path
+
+    from . import plots
+    from .simulate import SimulationStopped, simulate
+
+    mech = _mechanism(args.spec)
+    params, instant = _overrides(mech, args.set)
+    if args.dt is not None and args.rtol is not None:
+        raise SpecError("give --dt (fixed step, rk4) or --rtol (adaptive), not both", where="--dt/--rtol")
+    method = args.method or ("rk4" if args.rtol is None else "dop853")
+    if method == "rk4" and args.rtol is not None:
+        raise SpecError("--rtol goes with an adaptive method", where="--rtol", hint="use --method dop853 or radau")
+    if method != "rk4" and args.dt is not None:
+        raise SpecError("--dt goes with --method rk4", where="--dt")
+    traj = simulate(mech, args.t_end, dt=args.dt, rtol=args.rtol, method=method, backend=args.backend,
+                    instant=instant, params=params, progress=not args.quiet)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    if len(traj.t):
+        traj.to_csv(out / "trajectory.csv")
+        traj.to_npz(out / "trajectory.npz")
+        written += ["trajectory.csv", "trajectory.npz"]
+        if not args.no_plots and len(traj.t) > 1:
+            plots.plot_motion(traj, out / "motion.png")
+            plots.plot_energy(traj, out / "energy.png")
+            plots.draw_poses(mech, traj, out / "poses.png")
+            written += ["motion.png", "energy.png", "poses.png"]
+            if not args.no_gif:
+                plots.animate(mech, traj, out / "animation.gif", frames=args.frames)
+                written.append("animation.gif")
+    s = len(mech.model.drivers)
+    print(f"{mech.model.name}: {traj.method} ({traj.backend}), {traj.n_steps} steps to t = {traj.t[-1]:.6g} s "
+          f"in {traj.cpu_seconds:.3g} s CPU")
+    for i, q in enumerate(traj.driver_names):
+        print(f"  {q}: phi = {traj.coords[-1, i]:.12g}, omega = {traj.rates[-1, i]:.12g}, eps = {traj.accs[-1, i]:.12g}")
+    print(f"  max loop-closure residual {np.max(traj.residual):.2e}; max |energy balance error| "
+          f"{np.max(np.abs(traj.energy_error)):.2e} (relative)")
+    print("  wrote " + ", ".join(str(out / w) for w in written))
+    del s
+    if traj.status != 0:
+        raise SimulationStopped(traj.message, traj, source=mech.model.source)
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="reducedmech", description="Partial reduced mechanisms of planar linkages")
     sub = p.add_subparsers(dest="command")
@@ -184,6 +275,20 @@ def build_parser():
     g.add_argument("--fold", action="store_true", help="bake the parameter values in as constants")
     g.add_argument("--check", action="store_true", help="compare with the files in --out instead of writing")
     g.set_defaults(func=_cmd_generate)
+    r = sub.add_parser("simulate", help="the law of motion: integrate the drivers in time, write CSV, NPZ, plots, GIF")
+    spec_arg(r)
+    r.add_argument("--t-end", type=float, required=True, help="end time [s]")
+    r.add_argument("--dt", type=float, default=None, help="fixed step of rk4 [s] (default 1e-3)")
+    r.add_argument("--rtol", type=float, default=None, help="tolerance of an adaptive method (default dop853)")
+    r.add_argument("--method", choices=("rk4", "dop853", "radau", "rk45"), default=None)
+    r.add_argument("--backend", choices=("c", "numpy"), default="c", help="generated module that evaluates the steps")
+    r.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter or rates.X, angles.X")
+    r.add_argument("--out", default="reducedmech-sim")
+    r.add_argument("--frames", type=int, default=60, help="frames of the animated GIF")
+    r.add_argument("--no-plots", action="store_true")
+    r.add_argument("--no-gif", action="store_true")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=_cmd_simulate)
     m = sub.add_parser("demo", help="generate code for a spec and print its accelerations (the default)")
     spec_arg(m)
     m.add_argument("--out", default="reducedmech-demo")
@@ -194,15 +299,35 @@ def build_parser():
 def main(argv=None):
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = ("derive", "solve", "generate", "demo")
+    commands = ("derive", "solve", "generate", "simulate", "demo")
     if not argv or (argv[0] not in commands and argv[0] not in ("-h", "--help")):
         argv = ["demo"] + argv
     args = parser.parse_args(argv)
     try:
         return args.func(args)
     except ReducedMechError as exc:
-        print(f"reducedmech: error: {exc.format()}", file=sys.stderr)
+        print(f"reducedmech: error: {_one_line(exc.format())}", file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader of stdout went away (``reducedmech solve | head``): no traceback, and
+        # none at exit when Python flushes stdout (the recipe of the ``signal`` docs).
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 1
+    except OSError as exc:
+        if args.command not in ("generate", "demo", "simulate") or not exc.filename:
+            raise
+        # Writing the output (``--out``) failed: a user's problem, one line.
+        print(f"reducedmech: error: {exc.filename}: cannot write the output: {exc.strerror or exc} "
+              f"(--out must name a folder you can write to)", file=sys.stderr)
+        return 2
+
+
+def _one_line(text):
+    """The error message on one line (a value in it may hold a newline)."""
+    return " ".join(str(text).split("\n"))
 
 
 if __name__ == "__main__":

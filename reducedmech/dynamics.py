@@ -59,8 +59,13 @@ class DerivedMechanism:
     coord_acc: tuple  # all coordinates' accelerations (exact)
     mass_det: sp.Symbol
     singular: list  # squared singularity indicators of the Jacobian's blocks
+    block_dets: list  # the blocks' determinants: a sign change marks a change of assembly branch
     blocks: list
     newton_step: tuple
+    time: sp.Symbol
+    kinetic: sp.Expr
+    potential: sp.Expr
+    power_nc: sp.Expr
     residual_norm: sp.Expr
     length_scale: sp.Expr
     derive_seconds: float = 0.0
@@ -134,9 +139,9 @@ def derive(model):
                                 "solved for the other coordinates (dependent drivers)",
                                 source=model.source, where="drivers.list",
                                 hint="choose drivers that move independently of each other") from None
-        solve, singular = solve_blocks(P, chain.Phi_d, blocks, "Jd", dep_names)
+        solve, singular, block_dets = solve_blocks(P, chain.Phi_d, blocks, "Jd", dep_names)
     else:
-        blocks, singular, solve = [], [], None
+        blocks, singular, solve, block_dets = [], [], None, []
     K = {}
     T = [[sp.Integer(1 if a == q else 0) for q in range(s)] for a in range(s)]
     Kcols = []
@@ -197,9 +202,23 @@ def derive(model):
             points[label] = (r, dr, a0)
         return points[label]
 
+    # Loads may use t and the state: phi_/dphi_ of every body, s_/ds_ of every prismatic pair.
+    state_subs = {}
+    for b in bodies:
+        state_subs[sp.Symbol(f"phi_{b}", real=True)] = chain.theta[b]
+        state_subs[sp.Symbol(f"dphi_{b}", real=True)] = omega[b]
+    for a, c in enumerate(x):
+        state_subs.setdefault(c, c)
+        state_subs[_rate(c)] = xd[a]
+
+    def load_value(e):
+        return sp.sympify(e).xreplace(state_subs)
+
     # -- generalized mass matrix, forces, primary inertial forces ---------------------
     Mm = sp.zeros(s, s)
     Q = [sp.Integer(0)] * s
+    Qc = [sp.Integer(0)] * s  # the conservative part (gravity, springs): -dV/dphi_q
+    V = sp.Integer(0)
     Qin = [sp.Integer(0)] * s
     gravity = [ld for ld in model.loads if isinstance(ld, Gravity)]
     for b, body in model.bodies.items():
@@ -219,15 +238,20 @@ def derive(model):
                 qin += body.mass * (a0[0] * dr[q][0] + a0[1] * dr[q][1])
                 for g in gravity:
                     Q[q] += body.mass * (g.gx * dr[q][0] + g.gy * dr[q][1])
+                    Qc[q] += body.mass * (g.gx * dr[q][0] + g.gy * dr[q][1])
             Qin[q] -= qin  # eq. (34), (46)
+        if body.mass is not None:
+            rc = chain.world_local(b, body.com)
+            for g in gravity:
+                V -= body.mass * (g.gx * rc[0] + g.gy * rc[1])
     for ld in model.loads:
         if isinstance(ld, Moment):
             for q, d in enumerate(drivers):
                 react = Kb[(ld.reacts, d)] if ld.reacts in model.bodies else 0
-                Q[q] += ld.value * (Kb[(ld.on, d)] - react)
+                Q[q] += load_value(ld.value) * (Kb[(ld.on, d)] - react)
         elif isinstance(ld, Force):
             _, dr, _ = point(f"{ld.at.body}_{ld.at.point}", chain.world(ld.at))
-            f = sp.Matrix([ld.fx, ld.fy])
+            f = sp.Matrix([load_value(ld.fx), load_value(ld.fy)])
             if ld.frame == "body":
                 from .kinematics import rot
                 f = rot(chain.theta[ld.at.body], f)
@@ -248,15 +272,21 @@ def derive(model):
                   for q, d in enumerate(drivers)]
             if isinstance(ld, Spring):
                 tension = P.assign(f"tension_{tag}", ld.k * (length - ld.length))
+                V += ld.k * (length - ld.length) ** 2 / 2
             else:
                 tension = P.assign(f"damping_{tag}", ld.c * sum(dl[q] * qd[q] for q in range(s)))
             for q in range(s):
                 Q[q] -= tension * dl[q]
+                if isinstance(ld, Spring):
+                    Qc[q] -= tension * dl[q]
     for q in range(s):
         for r in range(q, s):
             Mm[q, r] = P.assign(f"M_{drivers[q]}_{drivers[r]}", Mm[q, r])
             Mm[r, q] = Mm[q, r]
     Q = [P.assign(f"Q_{d}", Q[q]) for q, d in enumerate(drivers)]
+    kinetic = P.assign("kinetic", sum(Mm[q, r] * qd[q] * qd[r] for q in range(s) for r in range(s)) / 2)
+    potential = P.assign("potential", V)
+    power_nc = P.assign("power_nc", sum((Q[q] - Qc[q]) * qd[q] for q in range(s)))
     Qin = [P.assign(f"Qin_{d}", Qin[q]) for q, d in enumerate(drivers)]
 
     # -- partial reduced mechanisms and the exact coupled accelerations ---------------
@@ -271,8 +301,8 @@ def derive(model):
         param_defaults=defaults, driver_names=tuple(drivers), dependent_names=tuple(dep_names),
         body_names=tuple(bodies), mu=tuple(mu), K=K, H=H, Kb=Kb, coord_rates=tuple(xd), omega=omega,
         eps_omega=eps_omega, mu_body=mu_body, M=Mm, Q=Q, Qin=Qin, partials=partials, acc=acc, eps=eps,
-        coord_acc=coord_acc, mass_det=mass_det, singular=singular, blocks=blocks,
-        newton_step=tuple(newton_step), residual_norm=residual_norm, length_scale=length_scale,
+        coord_acc=coord_acc, mass_det=mass_det, singular=singular, block_dets=block_dets, blocks=blocks,
+        newton_step=tuple(newton_step), time=sp.Symbol("t", real=True), kinetic=kinetic, potential=potential, power_nc=power_nc, residual_norm=residual_norm, length_scale=length_scale,
     )
     dm.derive_seconds = time.perf_counter() - t0
     return dm

@@ -61,12 +61,14 @@ def load(path=None):
 
 @dataclass(frozen=True)
 class State:
-    """An assembled state: all coordinates (drivers first), the drivers' rates and the
-    parameter values (the spec's parameters, then the scales ``mu_q``)."""
+    """An assembled state: all coordinates (drivers first), the drivers' rates, the
+    parameter values (the spec's parameters, then the scales ``mu_q``) and the time
+    (for loads that depend on it)."""
 
     coords: tuple
     rates: tuple
     params: tuple
+    t: float = 0.0
 
 
 @dataclass
@@ -197,7 +199,7 @@ class Mechanism:
         """The classical Newton-Euler method at an instant: a :class:`ClassicalResult`."""
         st = instant if isinstance(instant, State) else self.assemble(instant, params)
         npar = len(self.model.parameters)
-        return self._classical.solve(np.array(st.coords), st.rates, st.params[:npar])
+        return self._classical.solve(np.array(st.coords), st.rates, st.params[:npar], st.t)
 
     def solve(self, instant=None, params=None, mu=None):
         """Solve an instant by both methods: a :class:`Solution`.
@@ -250,17 +252,17 @@ class Equations:
     @cached_property
     def _indicator_fn(self):
         d = self.derived
-        return compile_program(d.program, [d.coords, d.rates, d.params], d.singular + [d.mass_det])
+        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], d.singular + [d.mass_det])
 
     @cached_property
     def _evaluate_fn(self):
         d = self.derived
-        return compile_program(d.program, [d.coords, d.rates, d.params], list(self._outputs.values()))
+        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()))
 
     def mpmath_function(self):
-        """The whole program as an mpmath function ``f(coords, rates, params) -> dict``."""
+        """The whole program as an mpmath function ``f(coords, rates, params, (t,)) -> dict``."""
         d = self.derived
-        f = compile_program(d.program, [d.coords, d.rates, d.params], list(self._outputs.values()), "mpmath")
+        f = compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()), "mpmath")
         names = list(self._outputs)
         return lambda *args: dict(zip(names, f(*args)))
 
@@ -277,7 +279,7 @@ class Equations:
         mech = self.mechanism
         st = instant if isinstance(instant, State) else mech.assemble(instant, params, mu)
         d = self.derived
-        ind = self._indicator_fn(st.coords, st.rates, st.params)
+        ind = self._indicator_fn(st.coords, st.rates, st.params, (st.t,))
         sing = min([math.sqrt(abs(v)) for v in ind[:-1]] or [1.0])
         if sing < tol:
             cond = mech.condition(st)
@@ -295,11 +297,11 @@ class Equations:
             unknown = [n for n in names if n not in {s.name for s, _ in d.program.assignments}]
             if unknown:
                 raise SpecError(f"no intermediate called {unknown[0]!r}", hint="see `reducedmech derive`")
-            fn = compile_program(d.program, [d.coords, d.rates, d.params], list(self._outputs.values()),
+            fn = compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()),
                                  overrides=names)
-            vals = dict(zip(self._outputs, fn(st.coords, st.rates, st.params, dict(overrides))))
+            vals = dict(zip(self._outputs, fn(st.coords, st.rates, st.params, (st.t,), dict(overrides))))
         else:
-            vals = dict(zip(self._outputs, self._evaluate_fn(st.coords, st.rates, st.params)))
+            vals = dict(zip(self._outputs, self._evaluate_fn(st.coords, st.rates, st.params, (st.t,))))
         drv, bodies = d.driver_names, d.body_names
         cond_phi = mech.condition(st)
         cond_m = _mass_condition(vals, drv, st.params[len(mech.model.parameters):])

@@ -128,13 +128,14 @@ def solve_blocks(program, A, blocks, prefix, col_names):
     columns): 0 at a singular block, 1 for orthogonal columns, invariant to the units of
     each coordinate.
 
-    Returns ``(solve, indicators)``: ``solve(b, name)`` assigns the solution entries of
-    one right-hand side ``b`` as ``{name}_{col_name}`` and returns them in column order.
+    Returns ``(solve, indicators, dets)``: ``solve(b, name)`` assigns the solution entries
+    of one right-hand side ``b`` as ``{name}_{col_name}`` and returns them in column order.
     """
-    prepared, indicators = [], []
+    prepared, indicators, dets = [], [], []
     for k, (rows, cols) in enumerate(blocks):
         B = A.extract(rows, cols)
         det = program.assign(f"{prefix}_det{k}", B.det(method="berkowitz") if B.shape[0] > 1 else B[0, 0])
+        dets.append(det)
         norms = sp.Mul(*[sum(B[i, j] ** 2 for i in range(B.shape[0])) for j in range(B.shape[1])])
         indicators.append(program.assign(f"{prefix}_sing{k}", det**2 / norms))
         inv_det = program.assign(f"{prefix}_inv{k}", 1 / det)
@@ -156,4 +157,4 @@ def solve_blocks(program, A, blocks, prefix, col_names):
                 x[c] = program.assign(f"{name}_{col_names[c]}", sol[i] * inv_det)
         return x
 
-    return solve, indicators
+    return solve, indicators, dets

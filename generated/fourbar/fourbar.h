@@ -6,7 +6,8 @@
  * Crank-rocker four-bar (Grashof), 1 DOF, driver the crank angle; moment on the crank, gravity, a force at the coupler point
  *
  * Needs only libm; no allocation. Every function returns a status code
- * (FOURBAR_OK, FOURBAR_SINGULAR, FOURBAR_NO_INERTIA, FOURBAR_ASSEMBLY_FAILED) and writes
+ * (FOURBAR_OK, FOURBAR_SINGULAR, FOURBAR_NO_INERTIA, FOURBAR_ASSEMBLY_FAILED,
+ * FOURBAR_BRANCH) and writes
  * its outputs through pointers; on a nonzero status the outputs hold NaN.
  *
  * Coordinates x[3] (drivers first), SI units and rad:
@@ -61,7 +62,8 @@ enum {
     FOURBAR_OK = 0,
     FOURBAR_SINGULAR = 1,
     FOURBAR_NO_INERTIA = 2,
-    FOURBAR_ASSEMBLY_FAILED = 3
+    FOURBAR_ASSEMBLY_FAILED = 3,
+    FOURBAR_BRANCH = 5
 };
 
 /* cdef-begin */
@@ -93,7 +95,7 @@ int fourbar_residual(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RES
 /* Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major). */
 int fourbar_jacobian(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT jac);
 /* One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free). */
-int fourbar_newton_step(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT step, double *FOURBAR_RESTRICT resid, double *FOURBAR_RESTRICT scale);
+int fourbar_newton_step(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT step, double *FOURBAR_RESTRICT dets, double *FOURBAR_RESTRICT sing, double *FOURBAR_RESTRICT resid, double *FOURBAR_RESTRICT scale);
 /* Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7). */
 int fourbar_influence(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT K);
 /* Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included. */
@@ -104,6 +106,8 @@ int fourbar_velocities(const double *FOURBAR_RESTRICT x, const double *FOURBAR_R
 int fourbar_partial_crank(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, fourbar_partial_t *FOURBAR_RESTRICT out);
 /* Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations. */
 int fourbar_reduced(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, fourbar_reduced_t *FOURBAR_RESTRICT out);
+/* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
+int fourbar_energy(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT T, double *FOURBAR_RESTRICT V, double *FOURBAR_RESTRICT power);
 /* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */
 int fourbar_accelerations(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps);
 /* Position analysis: Newton on the loop closure from guess[2] (rocker, coupler); writes x[3]. */
@@ -115,6 +119,12 @@ int fourbar_forward(const double *FOURBAR_RESTRICT drivers, const double *FOURBA
 size_t fourbar_accelerations_batch(size_t n, const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status);
 /* forward over n states (drivers: n x 1, qd: n x 1, guess: n x 2). */
 size_t fourbar_forward_batch(size_t n, const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status);
+/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0; the state is the drivers
+ * and their rates, every stage does the position analysis (warm-started) and the exact
+ * accelerations. Writes (nsteps + 1) rows of traj_x (x 3), traj_qd and traj_acc
+ * (x 1); rows after a failure hold NaN. *done: the steps completed. Returns the
+ * status (FOURBAR_BRANCH: the motion passed a dead centre onto the other assembly branch). */
+int fourbar_simulate_rk4(const double *FOURBAR_RESTRICT drivers0, const double *FOURBAR_RESTRICT qd0, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *FOURBAR_RESTRICT traj_x, double *FOURBAR_RESTRICT traj_qd, double *FOURBAR_RESTRICT traj_acc, size_t *FOURBAR_RESTRICT done);
 /* cdef-end */
 
 #ifdef __cplusplus

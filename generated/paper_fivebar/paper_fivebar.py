@@ -8,7 +8,7 @@ Voloder & Kljuno (2018) section 8: 2-DOF five-bar, drivers crank and rocker
 Needs numpy only. Every function takes one state (1-D arrays) or a batch (arrays with
 leading batch axes) and never loops over the batch in Python. Each returns a tuple
 whose last item is ``status``: 0 ok, 1 singular pose, 2 drivers without inertia,
-3 failed assembly. For one state a nonzero status raises
+3 failed assembly, 5 left the assembly branch (simulate_rk4). For one state a nonzero status raises
 :class:`SingularPoseError` (or :class:`AssemblyError`); for a batch the bad states hold
 NaN and ``status`` says which.
 
@@ -50,9 +50,11 @@ STATUS_OK = 0
 STATUS_SINGULAR = 1
 STATUS_NO_INERTIA = 2
 STATUS_ASSEMBLY_FAILED = 3
+STATUS_BRANCH = 5
+TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 27, "jacobian": 11, "newton_step": 69, "influence": 54, "second_partials": 120, "velocities": 60, "partial_crank": 132, "partial_rocker": 136, "reduced": 206, "accelerations": 182, }
+OPERATION_COUNTS = { "residual": 27, "jacobian": 11, "newton_step": 69, "influence": 54, "second_partials": 120, "velocities": 60, "partial_crank": 132, "partial_rocker": 136, "reduced": 206, "energy": 93, "accelerations": 182, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -141,6 +143,10 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
+    dets : ndarray, shape (..., 1)
+        determinants of the Jacobian's blocks (a sign change: another assembly branch)
+    sing : ndarray, shape (..., 1)
+        squared singularity indicators of the blocks (0: dead centre)
     resid : ndarray, shape (...)
         max-abs-free residual measure: sum of Phi^2
     scale : ndarray, shape (...)
@@ -185,15 +191,19 @@ def newton_step(x, p=DEFAULTS):
         resid2 = t10*t10 + t14*t14
         length_scale = np.sqrt(122)*abs(L)
         step = _pack([newton_rod, newton_beam], batch, (2, ))
+        dets = _pack([Jd_det0], batch, (1, ))
+        sing = _pack([Jd_sing0], batch, (1, ))
         resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
+        dets[bad] = np.nan
+        sing[bad] = np.nan
         resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, resid, scale, status[()]
+    return step, dets, sing, resid, scale, status[()]
 
 
 def influence(x, p=DEFAULTS):
@@ -745,6 +755,81 @@ def reduced(x, qd, p=DEFAULTS):
     return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
 
 
+def energy(x, qd, p=DEFAULTS):
+    """Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion.
+
+    Returns
+    -------
+    T : ndarray, shape (...)
+        kinetic energy [J]
+    V : ndarray, shape (...)
+        potential energy [J]
+    power : ndarray, shape (...)
+        power of the non-conservative loads [W]
+    status : ndarray of int or int
+
+    Operation count after CSE: 93.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    dphi_crank = qd[..., 0]
+    dphi_rocker = qd[..., 1]
+    L = p[..., 0]
+    J1A = p[..., 1]
+    m3 = p[..., 2]
+    JC3 = p[..., 3]
+    J4H = p[..., 4]
+    M1 = p[..., 5]
+    M4 = p[..., 6]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_beam)
+        t1 = L*L
+        t2 = np.cos(phi_rod)
+        t3 = 16*t1
+        t4 = t2*t3
+        t5 = np.sin(phi_rod)
+        t6 = np.cos(phi_beam)
+        Jd_det0 = -t0*t4 + 16*t1*t5*t6
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t6*t6)*(t2*t2*t3 + t3*t5*t5))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t7 = 12*t1
+        K_crank_beam = Jd_inv0*(t2*t7*np.sin(phi_crank) - t5*t7*np.cos(phi_crank))
+        t8 = np.sin(phi_rocker)
+        t9 = np.cos(phi_rocker)
+        K_rocker_beam = Jd_inv0*(16*t1*t5*t9 - t4*t8)
+        t10 = 2*L
+        t11 = K_crank_beam*t10
+        dr_C_beam_crank_x = t0*t11
+        dr_C_beam_crank_y = -t11*t6
+        t12 = K_rocker_beam*t10
+        dr_C_beam_rocker_x = -4*L*t8 + t0*t12
+        dr_C_beam_rocker_y = 4*L*t9 - t12*t6
+        M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+        M_crank_rocker = JC3*K_crank_beam*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+        M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+        kinetic = (1.0/2.0)*M_crank_crank*dphi_crank*dphi_crank + M_crank_rocker*dphi_crank*dphi_rocker + (1.0/2.0)*M_rocker_rocker*dphi_rocker*dphi_rocker
+        power_nc = M1*dphi_crank + M4*dphi_rocker
+        T = _pack([kinetic], batch, ())
+        V = _pack([0], batch, ())
+        power = _pack([power_nc], batch, ())
+    if not single:
+        bad = status != 0
+        T[bad] = np.nan
+        V[bad] = np.nan
+        power[bad] = np.nan
+    _status_check(status, single)
+    return T, V, power, status[()]
+
+
 def accelerations(x, qd, p=DEFAULTS):
     """Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).
 
@@ -868,7 +953,7 @@ def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
     status = np.zeros(x.shape[0], dtype=np.int32)
     active = np.ones(x.shape[0], dtype=bool)
     for _ in range(max_iter):
-        step, resid, scale, st = newton_step(x, pf)
+        step, _, _, resid, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
@@ -878,7 +963,7 @@ def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
         active &= ~(np.max(np.abs(step), axis=-1, initial=0.0) <= tol * (1.0 + np.max(np.abs(x), axis=-1)))
         if not active.any():
             break
-    _, resid, scale, _ = newton_step(x, pf)
+    _, _, _, resid, scale, _ = newton_step(x, pf)
     failed = (status == 0) & ~(np.sqrt(resid) <= 1e-9 * scale)
     status = np.where(failed, STATUS_ASSEMBLY_FAILED, status)
     x[status != 0] = np.nan
@@ -895,3 +980,76 @@ def forward(drivers, qd, guess, p=DEFAULTS):
     acc, eps, st = accelerations(x, qd, p)
     status = np.where(np.asarray(status) != 0, status, st)
     return x, acc, eps, status[()]
+
+
+def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000):
+    """Law of motion by the classical fixed-step Runge-Kutta method (order 4).
+
+    The state is the drivers and their rates; every stage does the position analysis
+    (Newton warm-started from the last dependent coordinates, on the same branch) and
+    the exact accelerations. ``drivers0``, ``qd0`` (..., 2) and ``guess``
+    (..., 2) may carry batch axes: the batch is integrated at once.
+
+    Returns ``t`` (nsteps + 1,), ``x`` (nsteps + 1, ..., 4), ``qd`` and ``acc``
+    (nsteps + 1, ..., 2) at the step points, ``status`` (...) and ``done`` (...),
+    the number of completed steps. A state whose status turns nonzero (singular pose,
+    failed assembly, a change of assembly branch) stops there; its later rows are NaN.
+    """
+    q = np.asarray(drivers0, dtype=float)
+    v = np.asarray(qd0, dtype=float)
+    g = np.asarray(guess, dtype=float)
+    batch = np.broadcast_shapes(q.shape[:-1], v.shape[:-1], g.shape[:-1])
+    q = np.broadcast_to(q, batch + (2,)).reshape(-1, 2).copy()
+    v = np.broadcast_to(v, batch + (2,)).reshape(-1, 2).copy()
+    g = np.broadcast_to(g, batch + (2,)).reshape(-1, 2).copy()
+    k = q.shape[0]
+    X = np.full((nsteps + 1, k, 4), np.nan)
+    QD = np.full((nsteps + 1, k, 2), np.nan)
+    ACC = np.full((nsteps + 1, k, 2), np.nan)
+    status = np.zeros(k, dtype=np.int32)
+    done = np.zeros(k, dtype=np.int64)
+
+    def stage(t, q, v, g):
+        x, st = solve_position(q, g, p)
+        acc, _, st2 = accelerations(x, v, p)
+        return x, acc, np.where(st != 0, st, st2)
+
+    def signs(x):
+        dets = newton_step(x, p)[1]
+        return np.sign(dets)
+
+    x, acc, st = stage(t0, q, v, g)
+    status = np.where(status == 0, st, status)
+    X[0], QD[0], ACC[0] = x, v, acc
+    sign0 = signs(x)
+    for n in range(nsteps):
+        active = status == 0
+        if not active.any():
+            break
+        t = t0 + n * dt
+        gd = x[:, 2:]
+        x2, a2, s2 = stage(t + dt / 2, q + dt / 2 * v, v + dt / 2 * acc, gd)
+        x3, a3, s3 = stage(t + dt / 2, q + dt / 2 * (v + dt / 2 * acc), v + dt / 2 * a2, x2[:, 2:])
+        v3 = v + dt / 2 * a2
+        x4, a4, s4 = stage(t + dt, q + dt * v3, v + dt * a3, x3[:, 2:])
+        v4 = v + dt * a3
+        q_new = q + dt / 6 * (v + 2 * (v + dt / 2 * acc) + 2 * v3 + v4)
+        v_new = v + dt / 6 * (acc + 2 * a2 + 2 * a3 + a4)
+        x_new, acc_new, s1 = stage(t + dt, q_new, v_new, x4[:, 2:])
+        st = s2
+        for s_ in (s3, s4, s1):
+            st = np.where(st != 0, st, s_)
+        flipped = (st == 0) & np.any(signs(x_new) != sign0, axis=-1)
+        st = np.where(flipped, STATUS_BRANCH, st)
+        status = np.where(active, st, status)
+        ok = active & (st == 0)
+        q = np.where(ok[:, None], q_new, q)
+        v = np.where(ok[:, None], v_new, v)
+        x = np.where(ok[:, None], x_new, x)
+        acc = np.where(ok[:, None], acc_new, acc)
+        X[n + 1][ok], QD[n + 1][ok], ACC[n + 1][ok] = x_new[ok], v_new[ok], acc_new[ok]
+        done += ok
+    shape = batch
+    t = t0 + dt * np.arange(nsteps + 1)
+    return (t, X.reshape((nsteps + 1,) + shape + (4,)), QD.reshape((nsteps + 1,) + shape + (2,)),
+            ACC.reshape((nsteps + 1,) + shape + (2,)), status.reshape(shape)[()], done.reshape(shape)[()])

@@ -6,7 +6,8 @@
  * Voloder & Kljuno (2018) section 8: 2-DOF five-bar, drivers crank and rocker
  *
  * Needs only libm; no allocation. Every function returns a status code
- * (PAPER_FIVEBAR_FOLDED_OK, PAPER_FIVEBAR_FOLDED_SINGULAR, PAPER_FIVEBAR_FOLDED_NO_INERTIA, PAPER_FIVEBAR_FOLDED_ASSEMBLY_FAILED) and writes
+ * (PAPER_FIVEBAR_FOLDED_OK, PAPER_FIVEBAR_FOLDED_SINGULAR, PAPER_FIVEBAR_FOLDED_NO_INERTIA, PAPER_FIVEBAR_FOLDED_ASSEMBLY_FAILED,
+ * PAPER_FIVEBAR_FOLDED_BRANCH) and writes
  * its outputs through pointers; on a nonzero status the outputs hold NaN.
  *
  * Coordinates x[4] (drivers first), SI units and rad:
@@ -47,7 +48,8 @@ enum {
     PAPER_FIVEBAR_FOLDED_OK = 0,
     PAPER_FIVEBAR_FOLDED_SINGULAR = 1,
     PAPER_FIVEBAR_FOLDED_NO_INERTIA = 2,
-    PAPER_FIVEBAR_FOLDED_ASSEMBLY_FAILED = 3
+    PAPER_FIVEBAR_FOLDED_ASSEMBLY_FAILED = 3,
+    PAPER_FIVEBAR_FOLDED_BRANCH = 5
 };
 
 /* cdef-begin */
@@ -77,7 +79,7 @@ int paper_fivebar_folded_residual(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x,
 /* Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major). */
 int paper_fivebar_folded_jacobian(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT jac);
 /* One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free). */
-int paper_fivebar_folded_newton_step(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT step, double *PAPER_FIVEBAR_FOLDED_RESTRICT resid, double *PAPER_FIVEBAR_FOLDED_RESTRICT scale);
+int paper_fivebar_folded_newton_step(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT step, double *PAPER_FIVEBAR_FOLDED_RESTRICT dets, double *PAPER_FIVEBAR_FOLDED_RESTRICT sing, double *PAPER_FIVEBAR_FOLDED_RESTRICT resid, double *PAPER_FIVEBAR_FOLDED_RESTRICT scale);
 /* Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7). */
 int paper_fivebar_folded_influence(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT K);
 /* Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included. */
@@ -90,6 +92,8 @@ int paper_fivebar_folded_partial_crank(const double *PAPER_FIVEBAR_FOLDED_RESTRI
 int paper_fivebar_folded_partial_rocker(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, paper_fivebar_folded_partial_t *PAPER_FIVEBAR_FOLDED_RESTRICT out);
 /* Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations. */
 int paper_fivebar_folded_reduced(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, paper_fivebar_folded_reduced_t *PAPER_FIVEBAR_FOLDED_RESTRICT out);
+/* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
+int paper_fivebar_folded_energy(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, double *PAPER_FIVEBAR_FOLDED_RESTRICT T, double *PAPER_FIVEBAR_FOLDED_RESTRICT V, double *PAPER_FIVEBAR_FOLDED_RESTRICT power);
 /* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */
 int paper_fivebar_folded_accelerations(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, double *PAPER_FIVEBAR_FOLDED_RESTRICT acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT eps);
 /* Position analysis: Newton on the loop closure from guess[2] (rod, beam); writes x[4]. */
@@ -101,6 +105,12 @@ int paper_fivebar_folded_forward(const double *PAPER_FIVEBAR_FOLDED_RESTRICT dri
 size_t paper_fivebar_folded_accelerations_batch(size_t n, const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, double *PAPER_FIVEBAR_FOLDED_RESTRICT acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT eps, int *PAPER_FIVEBAR_FOLDED_RESTRICT status);
 /* forward over n states (drivers: n x 2, qd: n x 2, guess: n x 2). */
 size_t paper_fivebar_folded_forward_batch(size_t n, const double *PAPER_FIVEBAR_FOLDED_RESTRICT drivers, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, const double *PAPER_FIVEBAR_FOLDED_RESTRICT guess, double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT eps, int *PAPER_FIVEBAR_FOLDED_RESTRICT status);
+/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0; the state is the drivers
+ * and their rates, every stage does the position analysis (warm-started) and the exact
+ * accelerations. Writes (nsteps + 1) rows of traj_x (x 4), traj_qd and traj_acc
+ * (x 2); rows after a failure hold NaN. *done: the steps completed. Returns the
+ * status (PAPER_FIVEBAR_FOLDED_BRANCH: the motion passed a dead centre onto the other assembly branch). */
+int paper_fivebar_folded_simulate_rk4(const double *PAPER_FIVEBAR_FOLDED_RESTRICT drivers0, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd0, const double *PAPER_FIVEBAR_FOLDED_RESTRICT guess, double t0, double dt, size_t nsteps, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_x, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_qd, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_acc, size_t *PAPER_FIVEBAR_FOLDED_RESTRICT done);
 /* cdef-end */
 
 #ifdef __cplusplus

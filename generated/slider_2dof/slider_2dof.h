@@ -6,7 +6,8 @@
  * 2-DOF crank-rod-link-slider five-bar, drivers the crank angle and the slider displacement; moment on the crank, force on the slider, gravity, a spring from the ground to the elbow C
  *
  * Needs only libm; no allocation. Every function returns a status code
- * (SLIDER_2DOF_OK, SLIDER_2DOF_SINGULAR, SLIDER_2DOF_NO_INERTIA, SLIDER_2DOF_ASSEMBLY_FAILED) and writes
+ * (SLIDER_2DOF_OK, SLIDER_2DOF_SINGULAR, SLIDER_2DOF_NO_INERTIA, SLIDER_2DOF_ASSEMBLY_FAILED,
+ * SLIDER_2DOF_BRANCH) and writes
  * its outputs through pointers; on a nonzero status the outputs hold NaN.
  *
  * Coordinates x[4] (drivers first), SI units and rad:
@@ -65,7 +66,8 @@ enum {
     SLIDER_2DOF_OK = 0,
     SLIDER_2DOF_SINGULAR = 1,
     SLIDER_2DOF_NO_INERTIA = 2,
-    SLIDER_2DOF_ASSEMBLY_FAILED = 3
+    SLIDER_2DOF_ASSEMBLY_FAILED = 3,
+    SLIDER_2DOF_BRANCH = 5
 };
 
 /* cdef-begin */
@@ -97,7 +99,7 @@ int slider_2dof_residual(const double *SLIDER_2DOF_RESTRICT x, const double *SLI
 /* Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major). */
 int slider_2dof_jacobian(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT jac);
 /* One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free). */
-int slider_2dof_newton_step(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT step, double *SLIDER_2DOF_RESTRICT resid, double *SLIDER_2DOF_RESTRICT scale);
+int slider_2dof_newton_step(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT step, double *SLIDER_2DOF_RESTRICT dets, double *SLIDER_2DOF_RESTRICT sing, double *SLIDER_2DOF_RESTRICT resid, double *SLIDER_2DOF_RESTRICT scale);
 /* Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7). */
 int slider_2dof_influence(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT K);
 /* Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included. */
@@ -110,6 +112,8 @@ int slider_2dof_partial_crank(const double *SLIDER_2DOF_RESTRICT x, const double
 int slider_2dof_partial_slide(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, slider_2dof_partial_t *SLIDER_2DOF_RESTRICT out);
 /* Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations. */
 int slider_2dof_reduced(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, slider_2dof_reduced_t *SLIDER_2DOF_RESTRICT out);
+/* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
+int slider_2dof_energy(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT T, double *SLIDER_2DOF_RESTRICT V, double *SLIDER_2DOF_RESTRICT power);
 /* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */
 int slider_2dof_accelerations(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT acc, double *SLIDER_2DOF_RESTRICT eps);
 /* Position analysis: Newton on the loop closure from guess[2] (link, rod); writes x[4]. */
@@ -121,6 +125,12 @@ int slider_2dof_forward(const double *SLIDER_2DOF_RESTRICT drivers, const double
 size_t slider_2dof_accelerations_batch(size_t n, const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT acc, double *SLIDER_2DOF_RESTRICT eps, int *SLIDER_2DOF_RESTRICT status);
 /* forward over n states (drivers: n x 2, qd: n x 2, guess: n x 2). */
 size_t slider_2dof_forward_batch(size_t n, const double *SLIDER_2DOF_RESTRICT drivers, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT guess, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT x, double *SLIDER_2DOF_RESTRICT acc, double *SLIDER_2DOF_RESTRICT eps, int *SLIDER_2DOF_RESTRICT status);
+/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0; the state is the drivers
+ * and their rates, every stage does the position analysis (warm-started) and the exact
+ * accelerations. Writes (nsteps + 1) rows of traj_x (x 4), traj_qd and traj_acc
+ * (x 2); rows after a failure hold NaN. *done: the steps completed. Returns the
+ * status (SLIDER_2DOF_BRANCH: the motion passed a dead centre onto the other assembly branch). */
+int slider_2dof_simulate_rk4(const double *SLIDER_2DOF_RESTRICT drivers0, const double *SLIDER_2DOF_RESTRICT qd0, const double *SLIDER_2DOF_RESTRICT guess, const double *SLIDER_2DOF_RESTRICT p, double t0, double dt, size_t nsteps, double *SLIDER_2DOF_RESTRICT traj_x, double *SLIDER_2DOF_RESTRICT traj_qd, double *SLIDER_2DOF_RESTRICT traj_acc, size_t *SLIDER_2DOF_RESTRICT done);
 /* cdef-end */
 
 #ifdef __cplusplus

@@ -8,7 +8,7 @@ Do not edit: regenerate with `reducedmech generate slider_2dof.toml --target num
 Needs numpy only. Every function takes one state (1-D arrays) or a batch (arrays with
 leading batch axes) and never loops over the batch in Python. Each returns a tuple
 whose last item is ``status``: 0 ok, 1 singular pose, 2 drivers without inertia,
-3 failed assembly. For one state a nonzero status raises
+3 failed assembly, 5 left the assembly branch (simulate_rk4). For one state a nonzero status raises
 :class:`SingularPoseError` (or :class:`AssemblyError`); for a batch the bad states hold
 NaN and ``status`` says which.
 
@@ -59,9 +59,11 @@ STATUS_OK = 0
 STATUS_SINGULAR = 1
 STATUS_NO_INERTIA = 2
 STATUS_ASSEMBLY_FAILED = 3
+STATUS_BRANCH = 5
+TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "influence": 44, "second_partials": 97, "velocities": 50, "partial_crank": 192, "partial_slide": 172, "reduced": 299, "accelerations": 275, }
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "influence": 44, "second_partials": 97, "velocities": 50, "partial_crank": 192, "partial_slide": 172, "reduced": 299, "energy": 199, "accelerations": 275, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -151,6 +153,10 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
+    dets : ndarray, shape (..., 1)
+        determinants of the Jacobian's blocks (a sign change: another assembly branch)
+    sing : ndarray, shape (..., 1)
+        squared singularity indicators of the blocks (0: dead centre)
     resid : ndarray, shape (...)
         max-abs-free residual measure: sum of Phi^2
     scale : ndarray, shape (...)
@@ -196,15 +202,19 @@ def newton_step(x, p=DEFAULTS):
         resid2 = t10*t10 + t12*t12
         length_scale = np.sqrt(a*a + h*h + t8 + t9 + 0.072)
         step = _pack([newton_link, newton_rod], batch, (2, ))
+        dets = _pack([Jd_det0], batch, (1, ))
+        sing = _pack([Jd_sing0], batch, (1, ))
         resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
+        dets[bad] = np.nan
+        sing[bad] = np.nan
         resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, resid, scale, status[()]
+    return step, dets, sing, resid, scale, status[()]
 
 
 def influence(x, p=DEFAULTS):
@@ -834,6 +844,124 @@ def reduced(x, qd, p=DEFAULTS):
     return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
 
 
+def energy(x, qd, p=DEFAULTS):
+    """Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion.
+
+    Returns
+    -------
+    T : ndarray, shape (...)
+        kinetic energy [J]
+    V : ndarray, shape (...)
+        potential energy [J]
+    power : ndarray, shape (...)
+        power of the non-conservative loads [W]
+    status : ndarray of int or int
+
+    Operation count after CSE: 199.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    s_slide = x[..., 1]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
+    dphi_crank = qd[..., 0]
+    ds_slide = qd[..., 1]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    h = p[..., 3]
+    m1 = p[..., 4]
+    J1A = p[..., 5]
+    m2 = p[..., 6]
+    JC2 = p[..., 7]
+    m3 = p[..., 8]
+    JC3 = p[..., 9]
+    m4 = p[..., 10]
+    M1 = p[..., 12]
+    Fs = p[..., 13]
+    k = p[..., 14]
+    l0 = p[..., 15]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_link)
+        t1 = c*t0
+        t2 = np.cos(phi_rod)
+        t3 = b*t2
+        t4 = np.cos(phi_link)
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t9 + t4*t4*t9)*(t2*t2*t8 + t6*t6*t8))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t10 = np.sin(phi_crank)
+        t11 = a*t10
+        t12 = np.cos(phi_crank)
+        K_crank_link = Jd_inv0*(a*b*t12*t6 - t11*t3)
+        t13 = a*t12
+        K_crank_rod = Jd_inv0*(-t1*t13 + t11*t5)
+        K_slide_link = -Jd_inv0*t3
+        K_slide_rod = Jd_inv0*t5
+        dr_C_crank_crank_x = -0.035*t10
+        dr_C_crank_crank_y = 0.035*t12
+        t14 = (1.0/2.0)*K_crank_rod
+        dr_C_rod_crank_x = -t11 - t14*t7
+        dr_C_rod_crank_y = t13 + t14*t3
+        t15 = (1.0/2.0)*K_slide_rod
+        dr_C_rod_slide_x = -t15*t7
+        dr_C_rod_slide_y = t15*t3
+        t16 = K_crank_link*t1
+        dr_C_link_crank_x = (1.0/2.0)*t16
+        t17 = K_crank_link*t5
+        dr_C_link_crank_y = -1.0/2.0*t17
+        t18 = K_slide_link*t1
+        dr_C_link_slide_x = (1.0/2.0)*t18 + 1
+        t19 = K_slide_link*t5
+        dr_C_link_slide_y = -1.0/2.0*t19
+        dr_link_C_crank_x = t16
+        dr_link_C_crank_y = -t17
+        dr_link_C_slide_x = t18 + 1
+        dr_link_C_slide_y = -t19
+        t20 = h + t1 + 0.24
+        t21 = -s_slide + t5 + 0.12
+        len_ground_K_link_C = np.sqrt(t20*t20 + t21*t21)
+        t22 = 1.0/(len_ground_K_link_C)
+        dlen_ground_K_link_C_crank = t22*(-dr_link_C_crank_x*t21 - dr_link_C_crank_y*t20)
+        dlen_ground_K_link_C_slide = t22*(-dr_link_C_slide_x*t21 - dr_link_C_slide_y*t20)
+        t23 = -l0 + len_ground_K_link_C
+        tension_ground_K_link_C = k*t23
+        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + JC3*K_crank_link*K_crank_link + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
+        M_crank_slide = JC2*K_crank_rod*K_slide_rod + JC3*K_crank_link*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+        M_slide_slide = JC2*K_slide_rod*K_slide_rod + JC3*K_slide_link*K_slide_link + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+        t24 = 9.81*m3
+        t25 = 9.81*m2
+        t26 = dlen_ground_K_link_C_crank*tension_ground_K_link_C + 9.81*dr_C_crank_crank_y*m1 + dr_C_link_crank_y*t24 + dr_C_rod_crank_y*t25
+        Q_crank = M1 - t26
+        t27 = dlen_ground_K_link_C_slide*tension_ground_K_link_C + dr_C_link_slide_y*t24 + dr_C_rod_slide_y*t25
+        Q_slide = -Fs - t27
+        kinetic = (1.0/2.0)*M_crank_crank*dphi_crank*dphi_crank + M_crank_slide*dphi_crank*ds_slide + (1.0/2.0)*M_slide_slide*ds_slide*ds_slide
+        t28 = 9.81*h
+        potential = (1.0/2.0)*k*t23*t23 + 0.34335*m1*t10 - m2*(-9.81*t11 - 4.905*t7) - m3*(4.905*t1 + t28) - m4*t28
+        power_nc = dphi_crank*(Q_crank + t26) + ds_slide*(Q_slide + t27)
+        T = _pack([kinetic], batch, ())
+        V = _pack([potential], batch, ())
+        power = _pack([power_nc], batch, ())
+    if not single:
+        bad = status != 0
+        T[bad] = np.nan
+        V[bad] = np.nan
+        power[bad] = np.nan
+    _status_check(status, single)
+    return T, V, power, status[()]
+
+
 def accelerations(x, qd, p=DEFAULTS):
     """Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).
 
@@ -994,7 +1122,7 @@ def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
     status = np.zeros(x.shape[0], dtype=np.int32)
     active = np.ones(x.shape[0], dtype=bool)
     for _ in range(max_iter):
-        step, resid, scale, st = newton_step(x, pf)
+        step, _, _, resid, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
@@ -1004,7 +1132,7 @@ def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
         active &= ~(np.max(np.abs(step), axis=-1, initial=0.0) <= tol * (1.0 + np.max(np.abs(x), axis=-1)))
         if not active.any():
             break
-    _, resid, scale, _ = newton_step(x, pf)
+    _, _, _, resid, scale, _ = newton_step(x, pf)
     failed = (status == 0) & ~(np.sqrt(resid) <= 1e-9 * scale)
     status = np.where(failed, STATUS_ASSEMBLY_FAILED, status)
     x[status != 0] = np.nan
@@ -1021,3 +1149,76 @@ def forward(drivers, qd, guess, p=DEFAULTS):
     acc, eps, st = accelerations(x, qd, p)
     status = np.where(np.asarray(status) != 0, status, st)
     return x, acc, eps, status[()]
+
+
+def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000):
+    """Law of motion by the classical fixed-step Runge-Kutta method (order 4).
+
+    The state is the drivers and their rates; every stage does the position analysis
+    (Newton warm-started from the last dependent coordinates, on the same branch) and
+    the exact accelerations. ``drivers0``, ``qd0`` (..., 2) and ``guess``
+    (..., 2) may carry batch axes: the batch is integrated at once.
+
+    Returns ``t`` (nsteps + 1,), ``x`` (nsteps + 1, ..., 4), ``qd`` and ``acc``
+    (nsteps + 1, ..., 2) at the step points, ``status`` (...) and ``done`` (...),
+    the number of completed steps. A state whose status turns nonzero (singular pose,
+    failed assembly, a change of assembly branch) stops there; its later rows are NaN.
+    """
+    q = np.asarray(drivers0, dtype=float)
+    v = np.asarray(qd0, dtype=float)
+    g = np.asarray(guess, dtype=float)
+    batch = np.broadcast_shapes(q.shape[:-1], v.shape[:-1], g.shape[:-1])
+    q = np.broadcast_to(q, batch + (2,)).reshape(-1, 2).copy()
+    v = np.broadcast_to(v, batch + (2,)).reshape(-1, 2).copy()
+    g = np.broadcast_to(g, batch + (2,)).reshape(-1, 2).copy()
+    k = q.shape[0]
+    X = np.full((nsteps + 1, k, 4), np.nan)
+    QD = np.full((nsteps + 1, k, 2), np.nan)
+    ACC = np.full((nsteps + 1, k, 2), np.nan)
+    status = np.zeros(k, dtype=np.int32)
+    done = np.zeros(k, dtype=np.int64)
+
+    def stage(t, q, v, g):
+        x, st = solve_position(q, g, p)
+        acc, _, st2 = accelerations(x, v, p)
+        return x, acc, np.where(st != 0, st, st2)
+
+    def signs(x):
+        dets = newton_step(x, p)[1]
+        return np.sign(dets)
+
+    x, acc, st = stage(t0, q, v, g)
+    status = np.where(status == 0, st, status)
+    X[0], QD[0], ACC[0] = x, v, acc
+    sign0 = signs(x)
+    for n in range(nsteps):
+        active = status == 0
+        if not active.any():
+            break
+        t = t0 + n * dt
+        gd = x[:, 2:]
+        x2, a2, s2 = stage(t + dt / 2, q + dt / 2 * v, v + dt / 2 * acc, gd)
+        x3, a3, s3 = stage(t + dt / 2, q + dt / 2 * (v + dt / 2 * acc), v + dt / 2 * a2, x2[:, 2:])
+        v3 = v + dt / 2 * a2
+        x4, a4, s4 = stage(t + dt, q + dt * v3, v + dt * a3, x3[:, 2:])
+        v4 = v + dt * a3
+        q_new = q + dt / 6 * (v + 2 * (v + dt / 2 * acc) + 2 * v3 + v4)
+        v_new = v + dt / 6 * (acc + 2 * a2 + 2 * a3 + a4)
+        x_new, acc_new, s1 = stage(t + dt, q_new, v_new, x4[:, 2:])
+        st = s2
+        for s_ in (s3, s4, s1):
+            st = np.where(st != 0, st, s_)
+        flipped = (st == 0) & np.any(signs(x_new) != sign0, axis=-1)
+        st = np.where(flipped, STATUS_BRANCH, st)
+        status = np.where(active, st, status)
+        ok = active & (st == 0)
+        q = np.where(ok[:, None], q_new, q)
+        v = np.where(ok[:, None], v_new, v)
+        x = np.where(ok[:, None], x_new, x)
+        acc = np.where(ok[:, None], acc_new, acc)
+        X[n + 1][ok], QD[n + 1][ok], ACC[n + 1][ok] = x_new[ok], v_new[ok], acc_new[ok]
+        done += ok
+    shape = batch
+    t = t0 + dt * np.arange(nsteps + 1)
+    return (t, X.reshape((nsteps + 1,) + shape + (4,)), QD.reshape((nsteps + 1,) + shape + (2,)),
+            ACC.reshape((nsteps + 1,) + shape + (2,)), status.reshape(shape)[()], done.reshape(shape)[()])

@@ -6,7 +6,8 @@
  * In-line slider-crank, 1 DOF, driver the crank angle; piston on a prismatic ground guide; load moment on the crank, gas force on the piston, gravity
  *
  * Needs only libm; no allocation. Every function returns a status code
- * (SLIDER_CRANK_OK, SLIDER_CRANK_SINGULAR, SLIDER_CRANK_NO_INERTIA, SLIDER_CRANK_ASSEMBLY_FAILED) and writes
+ * (SLIDER_CRANK_OK, SLIDER_CRANK_SINGULAR, SLIDER_CRANK_NO_INERTIA, SLIDER_CRANK_ASSEMBLY_FAILED,
+ * SLIDER_CRANK_BRANCH) and writes
  * its outputs through pointers; on a nonzero status the outputs hold NaN.
  *
  * Coordinates x[3] (drivers first), SI units and rad:
@@ -56,7 +57,8 @@ enum {
     SLIDER_CRANK_OK = 0,
     SLIDER_CRANK_SINGULAR = 1,
     SLIDER_CRANK_NO_INERTIA = 2,
-    SLIDER_CRANK_ASSEMBLY_FAILED = 3
+    SLIDER_CRANK_ASSEMBLY_FAILED = 3,
+    SLIDER_CRANK_BRANCH = 5
 };
 
 /* cdef-begin */
@@ -88,7 +90,7 @@ int slider_crank_residual(const double *SLIDER_CRANK_RESTRICT x, const double *S
 /* Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major). */
 int slider_crank_jacobian(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT jac);
 /* One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free). */
-int slider_crank_newton_step(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT step, double *SLIDER_CRANK_RESTRICT resid, double *SLIDER_CRANK_RESTRICT scale);
+int slider_crank_newton_step(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT step, double *SLIDER_CRANK_RESTRICT dets, double *SLIDER_CRANK_RESTRICT sing, double *SLIDER_CRANK_RESTRICT resid, double *SLIDER_CRANK_RESTRICT scale);
 /* Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7). */
 int slider_crank_influence(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT K);
 /* Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included. */
@@ -99,6 +101,8 @@ int slider_crank_velocities(const double *SLIDER_CRANK_RESTRICT x, const double 
 int slider_crank_partial_crank(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, slider_crank_partial_t *SLIDER_CRANK_RESTRICT out);
 /* Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations. */
 int slider_crank_reduced(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, slider_crank_reduced_t *SLIDER_CRANK_RESTRICT out);
+/* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
+int slider_crank_energy(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT T, double *SLIDER_CRANK_RESTRICT V, double *SLIDER_CRANK_RESTRICT power);
 /* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */
 int slider_crank_accelerations(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps);
 /* Position analysis: Newton on the loop closure from guess[2] (rod, guide); writes x[3]. */
@@ -110,6 +114,12 @@ int slider_crank_forward(const double *SLIDER_CRANK_RESTRICT drivers, const doub
 size_t slider_crank_accelerations_batch(size_t n, const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps, int *SLIDER_CRANK_RESTRICT status);
 /* forward over n states (drivers: n x 1, qd: n x 1, guess: n x 2). */
 size_t slider_crank_forward_batch(size_t n, const double *SLIDER_CRANK_RESTRICT drivers, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT x, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps, int *SLIDER_CRANK_RESTRICT status);
+/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0; the state is the drivers
+ * and their rates, every stage does the position analysis (warm-started) and the exact
+ * accelerations. Writes (nsteps + 1) rows of traj_x (x 3), traj_qd and traj_acc
+ * (x 1); rows after a failure hold NaN. *done: the steps completed. Returns the
+ * status (SLIDER_CRANK_BRANCH: the motion passed a dead centre onto the other assembly branch). */
+int slider_crank_simulate_rk4(const double *SLIDER_CRANK_RESTRICT drivers0, const double *SLIDER_CRANK_RESTRICT qd0, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double t0, double dt, size_t nsteps, double *SLIDER_CRANK_RESTRICT traj_x, double *SLIDER_CRANK_RESTRICT traj_qd, double *SLIDER_CRANK_RESTRICT traj_acc, size_t *SLIDER_CRANK_RESTRICT done);
 /* cdef-end */
 
 #ifdef __cplusplus

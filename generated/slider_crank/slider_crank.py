@@ -8,7 +8,7 @@ In-line slider-crank, 1 DOF, driver the crank angle; piston on a prismatic groun
 Needs numpy only. Every function takes one state (1-D arrays) or a batch (arrays with
 leading batch axes) and never loops over the batch in Python. Each returns a tuple
 whose last item is ``status``: 0 ok, 1 singular pose, 2 drivers without inertia,
-3 failed assembly. For one state a nonzero status raises
+3 failed assembly, 5 left the assembly branch (simulate_rk4). For one state a nonzero status raises
 :class:`SingularPoseError` (or :class:`AssemblyError`); for a batch the bad states hold
 NaN and ``status`` says which.
 
@@ -50,9 +50,11 @@ STATUS_OK = 0
 STATUS_SINGULAR = 1
 STATUS_NO_INERTIA = 2
 STATUS_ASSEMBLY_FAILED = 3
+STATUS_BRANCH = 5
+TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 32, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "accelerations": 101, }
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 33, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "energy": 67, "accelerations": 101, }
 _DEP_IS_ANGLE = np.array([1, 0, ], dtype=bool)
 
 
@@ -137,13 +139,17 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
+    dets : ndarray, shape (..., 2)
+        determinants of the Jacobian's blocks (a sign change: another assembly branch)
+    sing : ndarray, shape (..., 2)
+        squared singularity indicators of the blocks (0: dead centre)
     resid : ndarray, shape (...)
         max-abs-free residual measure: sum of Phi^2
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 32.
+    Operation count after CSE: 33.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -171,15 +177,19 @@ def newton_step(x, p=DEFAULTS):
         resid2 = t4*t4 + (r*t5 - s_guide + t1)*(r*t5 - s_guide + t1)
         length_scale = np.sqrt(r*r + t2)
         step = _pack([newton_rod, newton_guide], batch, (2, ))
+        dets = _pack([Jd_det0, -1], batch, (2, ))
+        sing = _pack([Jd_sing0, 1], batch, (2, ))
         resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
+        dets[bad] = np.nan
+        sing[bad] = np.nan
         resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, resid, scale, status[()]
+    return step, dets, sing, resid, scale, status[()]
 
 
 def influence(x, p=DEFAULTS):
@@ -516,6 +526,74 @@ def reduced(x, qd, p=DEFAULTS):
     return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
 
 
+def energy(x, qd, p=DEFAULTS):
+    """Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion.
+
+    Returns
+    -------
+    T : ndarray, shape (...)
+        kinetic energy [J]
+    V : ndarray, shape (...)
+        potential energy [J]
+    power : ndarray, shape (...)
+        power of the non-conservative loads [W]
+    status : ndarray of int or int
+
+    Operation count after CSE: 67.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rod = x[..., 1]
+    dphi_crank = qd[..., 0]
+    r = p[..., 0]
+    l = p[..., 1]
+    m1 = p[..., 2]
+    J1A = p[..., 3]
+    m2 = p[..., 4]
+    JC2 = p[..., 5]
+    m3 = p[..., 6]
+    M1 = p[..., 8]
+    Fgas = p[..., 9]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.cos(phi_rod)
+        t1 = l*t0
+        Jd_det0 = t1
+        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t2 = np.cos(phi_crank)
+        K_crank_rod = -Jd_inv0*r*t2
+        t3 = np.sin(phi_crank)
+        t4 = np.sin(phi_rod)
+        t5 = l*t4
+        K_crank_guide = -K_crank_rod*t5 - r*t3
+        dr_C_crank_crank_x = -0.008*t3
+        dr_C_crank_crank_y = 0.008*t2
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*(-0.055*t4 + t5)
+        dr_C_rod_crank_y = K_crank_rod*(0.055*t0 - t1)
+        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t6 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -Fgas*K_crank_guide + M1 - t6
+        kinetic = (1.0/2.0)*M_crank_crank*dphi_crank*dphi_crank
+        potential = 0.07848*m1*t3 - m2*(-0.53955*t4 + 9.81*t5)
+        power_nc = dphi_crank*(Q_crank + t6)
+        T = _pack([kinetic], batch, ())
+        V = _pack([potential], batch, ())
+        power = _pack([power_nc], batch, ())
+    if not single:
+        bad = status != 0
+        T[bad] = np.nan
+        V[bad] = np.nan
+        power[bad] = np.nan
+    _status_check(status, single)
+    return T, V, power, status[()]
+
+
 def accelerations(x, qd, p=DEFAULTS):
     """Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).
 
@@ -613,7 +691,7 @@ def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
     status = np.zeros(x.shape[0], dtype=np.int32)
     active = np.ones(x.shape[0], dtype=bool)
     for _ in range(max_iter):
-        step, resid, scale, st = newton_step(x, pf)
+        step, _, _, resid, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
@@ -623,7 +701,7 @@ def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
         active &= ~(np.max(np.abs(step), axis=-1, initial=0.0) <= tol * (1.0 + np.max(np.abs(x), axis=-1)))
         if not active.any():
             break
-    _, resid, scale, _ = newton_step(x, pf)
+    _, _, _, resid, scale, _ = newton_step(x, pf)
     failed = (status == 0) & ~(np.sqrt(resid) <= 1e-9 * scale)
     status = np.where(failed, STATUS_ASSEMBLY_FAILED, status)
     x[status != 0] = np.nan
@@ -640,3 +718,76 @@ def forward(drivers, qd, guess, p=DEFAULTS):
     acc, eps, st = accelerations(x, qd, p)
     status = np.where(np.asarray(status) != 0, status, st)
     return x, acc, eps, status[()]
+
+
+def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000):
+    """Law of motion by the classical fixed-step Runge-Kutta method (order 4).
+
+    The state is the drivers and their rates; every stage does the position analysis
+    (Newton warm-started from the last dependent coordinates, on the same branch) and
+    the exact accelerations. ``drivers0``, ``qd0`` (..., 1) and ``guess``
+    (..., 2) may carry batch axes: the batch is integrated at once.
+
+    Returns ``t`` (nsteps + 1,), ``x`` (nsteps + 1, ..., 3), ``qd`` and ``acc``
+    (nsteps + 1, ..., 1) at the step points, ``status`` (...) and ``done`` (...),
+    the number of completed steps. A state whose status turns nonzero (singular pose,
+    failed assembly, a change of assembly branch) stops there; its later rows are NaN.
+    """
+    q = np.asarray(drivers0, dtype=float)
+    v = np.asarray(qd0, dtype=float)
+    g = np.asarray(guess, dtype=float)
+    batch = np.broadcast_shapes(q.shape[:-1], v.shape[:-1], g.shape[:-1])
+    q = np.broadcast_to(q, batch + (1,)).reshape(-1, 1).copy()
+    v = np.broadcast_to(v, batch + (1,)).reshape(-1, 1).copy()
+    g = np.broadcast_to(g, batch + (2,)).reshape(-1, 2).copy()
+    k = q.shape[0]
+    X = np.full((nsteps + 1, k, 3), np.nan)
+    QD = np.full((nsteps + 1, k, 1), np.nan)
+    ACC = np.full((nsteps + 1, k, 1), np.nan)
+    status = np.zeros(k, dtype=np.int32)
+    done = np.zeros(k, dtype=np.int64)
+
+    def stage(t, q, v, g):
+        x, st = solve_position(q, g, p)
+        acc, _, st2 = accelerations(x, v, p)
+        return x, acc, np.where(st != 0, st, st2)
+
+    def signs(x):
+        dets = newton_step(x, p)[1]
+        return np.sign(dets)
+
+    x, acc, st = stage(t0, q, v, g)
+    status = np.where(status == 0, st, status)
+    X[0], QD[0], ACC[0] = x, v, acc
+    sign0 = signs(x)
+    for n in range(nsteps):
+        active = status == 0
+        if not active.any():
+            break
+        t = t0 + n * dt
+        gd = x[:, 1:]
+        x2, a2, s2 = stage(t + dt / 2, q + dt / 2 * v, v + dt / 2 * acc, gd)
+        x3, a3, s3 = stage(t + dt / 2, q + dt / 2 * (v + dt / 2 * acc), v + dt / 2 * a2, x2[:, 1:])
+        v3 = v + dt / 2 * a2
+        x4, a4, s4 = stage(t + dt, q + dt * v3, v + dt * a3, x3[:, 1:])
+        v4 = v + dt * a3
+        q_new = q + dt / 6 * (v + 2 * (v + dt / 2 * acc) + 2 * v3 + v4)
+        v_new = v + dt / 6 * (acc + 2 * a2 + 2 * a3 + a4)
+        x_new, acc_new, s1 = stage(t + dt, q_new, v_new, x4[:, 1:])
+        st = s2
+        for s_ in (s3, s4, s1):
+            st = np.where(st != 0, st, s_)
+        flipped = (st == 0) & np.any(signs(x_new) != sign0, axis=-1)
+        st = np.where(flipped, STATUS_BRANCH, st)
+        status = np.where(active, st, status)
+        ok = active & (st == 0)
+        q = np.where(ok[:, None], q_new, q)
+        v = np.where(ok[:, None], v_new, v)
+        x = np.where(ok[:, None], x_new, x)
+        acc = np.where(ok[:, None], acc_new, acc)
+        X[n + 1][ok], QD[n + 1][ok], ACC[n + 1][ok] = x_new[ok], v_new[ok], acc_new[ok]
+        done += ok
+    shape = batch
+    t = t0 + dt * np.arange(nsteps + 1)
+    return (t, X.reshape((nsteps + 1,) + shape + (3,)), QD.reshape((nsteps + 1,) + shape + (1,)),
+            ACC.reshape((nsteps + 1,) + shape + (1,)), status.reshape(shape)[()], done.reshape(shape)[()])

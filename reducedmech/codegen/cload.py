@@ -138,6 +138,20 @@ class CModule:
                                  self._ptr(eps), self.ffi.cast("int *", status.ctypes.data))
         return x, acc, eps, status
 
+    def simulate_rk4(self, drivers0, qd0, guess, p=None, t0=0.0, dt=1e-3, nsteps=1000):
+        """Fixed-step RK4 in C: ``(t, x, qd, acc, status, done)`` like the NumPy module's."""
+        d = np.ascontiguousarray(drivers0, dtype=float)
+        v = np.ascontiguousarray(qd0, dtype=float)
+        g = np.ascontiguousarray(guess, dtype=float)
+        pa, keep = self._args_p(p)
+        x = np.empty((nsteps + 1, self.n_coords))
+        qd = np.empty((nsteps + 1, self.n_drivers))
+        acc = np.empty((nsteps + 1, self.n_drivers))
+        done = self.ffi.new("size_t *")
+        st = self.fn("simulate_rk4")(self._ptr(d), self._ptr(v), self._ptr(g), *pa, float(t0), float(dt), int(nsteps),
+                                     self._ptr(x), self._ptr(qd), self._ptr(acc), done)
+        return t0 + dt * np.arange(nsteps + 1), x, qd, acc, st, int(done[0])
+
     def reduced(self, x, qd, p=None):
         """One state: a dict of the ``reduced_t`` struct's fields, and the status."""
         x = np.ascontiguousarray(x, dtype=float)

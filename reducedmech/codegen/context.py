@@ -16,7 +16,7 @@ from ..program import Program
 
 __all__ = ["Field", "FunctionSpec", "function_specs", "build_context", "fold_program"]
 
-STATUS = {"OK": 0, "SINGULAR": 1, "NO_INERTIA": 2, "ASSEMBLY_FAILED": 3, "BAD_INPUT": 4}
+STATUS = {"OK": 0, "SINGULAR": 1, "NO_INERTIA": 2, "ASSEMBLY_FAILED": 3, "BAD_INPUT": 4, "BRANCH": 5}
 
 
 @dataclass
@@ -51,6 +51,10 @@ def function_specs(d):
     newton = d.newton_step
     specs.append(FunctionSpec("newton_step", "One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).",
                               ("x", "p"), [Field("step", (m,), list(newton), "Newton correction of the dependent coordinates"),
+                                           Field("dets", (len(d.block_dets),), list(d.block_dets),
+                                                 "determinants of the Jacobian's blocks (a sign change: another assembly branch)"),
+                                           Field("sing", (len(d.singular),), list(d.singular),
+                                                 "squared singularity indicators of the blocks (0: dead centre)"),
                                            Field("resid", (), [d.residual_norm], "max-abs-free residual measure: sum of Phi^2"),
                                            Field("scale", (), [d.length_scale], "length scale of the spec's geometry [m]")]))
     specs.append(FunctionSpec("influence", "Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).", ("x", "p"),
@@ -104,6 +108,11 @@ def function_specs(d):
          Field("omega", (nb,), [d.omega[b] for b in bodies], "body angular velocities"),
          Field("eps", (nb,), [d.eps[b] for b in bodies], "body angular accelerations (exact)")],
         struct="reduced"))
+    specs.append(FunctionSpec(
+        "energy", "Kinetic energy T, potential energy V (gravity, springs) and the power of the "
+        "non-conservative loads: dT/dt + dV/dt = power along the motion.", ("x", "qd", "p"),
+        [Field("T", (), [d.kinetic], "kinetic energy [J]"), Field("V", (), [d.potential], "potential energy [J]"),
+         Field("power", (), [d.power_nc], "power of the non-conservative loads [W]")]))
     specs.append(FunctionSpec(
         "accelerations", "Exact driver accelerations and every body's angular acceleration (the coupled "
         "Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).", ("x", "qd", "p"),
@@ -198,6 +207,13 @@ def _lower(program, spec, inputs, printer, subs):
     return statements, [rename(c) for c in out_codes], int(ops)
 
 
+def _uses(program, spec, symbol, subs):
+    """Whether a function's outputs depend on ``symbol`` (through the program)."""
+    outs = [sp.sympify(e).xreplace(subs) for f in spec.fields for e in f.exprs]
+    return any(symbol in e.free_symbols for e in outs) or any(
+        symbol in e.free_symbols for _, e in program.needed(outs))
+
+
 def _lvalues(field, struct):
     """C lvalues of a field's entries: ``out->mu[1][2]`` in a struct, ``acc[3]`` in an array."""
     import itertools
@@ -223,9 +239,12 @@ def build_context(derived, target, printer, fold=False):
         program, subs = fold_program(program, values)
         params = []
     inputs_all = {"x": list(d.coords), "qd": list(d.rates), "p": params}
+    time_dependent = any(d.time in e.free_symbols for _, e in program.assignments)
     functions = []
     for spec in function_specs(d):
         groups = [inputs_all[g] for g in spec.inputs if not (g == "p" and fold)]
+        scalars = ["t"] if time_dependent and _uses(program, spec, d.time, subs) else []
+        groups += [[d.time]] if scalars else []
         statements, codes, ops = _lower(program, spec, groups, printer, subs)
         fields, k = [], 0
         for f in spec.fields:
@@ -246,6 +265,7 @@ def build_context(derived, target, printer, fold=False):
             unpack[g] = [{"name": str(sym), "index": i, "used": str(sym) in used} for i, sym in enumerate(inputs_all[g])]
         functions.append({
             "name": spec.name, "doc": spec.doc, "inputs": [g for g in spec.inputs if not (g == "p" and fold)],
+            "scalars": scalars,
             "unpack": unpack, "statements": statements, "fields": fields, "ops": ops, "struct": spec.struct,
             "checks": [st for st in statements if st["kind"] == "check"],
         })
@@ -276,6 +296,8 @@ def build_context(derived, target, printer, fold=False):
         "n_coords": len(d.coords), "n_drivers": len(d.driver_names), "n_dep": len(d.dependent_names),
         "n_bodies": len(d.body_names), "n_params": len(d.params), "n_rows": d.chain.n_rows,
         "n_params_runtime": 0 if fold else len(d.params),
+        "time_dependent": time_dependent,
+        "n_blocks": len(d.block_dets),
         "status": STATUS,
         "singular_tol": repr(SINGULAR_TOL),
         "functions": functions,

@@ -3,6 +3,8 @@
 Each override says why it departs from SymPy's default printer.
 """
 
+import math
+
 import sympy as sp
 from sympy.printing.precedence import precedence
 from sympy.printing.c import C99CodePrinter
@@ -70,6 +72,14 @@ class CMechPrinter(C99CodePrinter):
     def _print_Rational(self, expr):
         """Exact rationals as a quotient of doubles."""
         return f"{float(expr.p)!r}/{float(expr.q)!r}"
+
+    def _print_Pi(self, expr):
+        """pi as a literal (math.h's M_PI is not C99, and no declaration may appear inside an expression)."""
+        return repr(math.pi)
+
+    def _print_Exp1(self, expr):
+        """e as a literal, for the same reason."""
+        return repr(math.e)
 
     def _print_Integer(self, expr):
         """Integers as doubles where they stand alone (avoids integer division)."""

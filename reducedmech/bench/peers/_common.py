@@ -129,3 +129,23 @@ def relative_errors(values, exact):
     rel = np.abs(v - x) / np.abs(x)
     bad = int(np.count_nonzero(~np.isfinite(v).all(axis=1)))
     return rel.max(axis=0), bad
+
+
+def mp_accelerations(states, dps=40, params=None):
+    """reducedmech's own high-precision evaluation (mpmath, ``dps`` digits) of the driver
+    accelerations: the floor against which its double-precision reference is judged."""
+    import mpmath
+
+    mech, eqs = _mechanism()
+    f = eqs.mpmath_function()
+    out = []
+    with mpmath.workdps(dps):
+        pv = [mpmath.mpf(x) for x in mech.parameter_vector(params)]
+        for s in as_states(states):
+            args = ([mpmath.mpf(float(x)) for x in s[:4]], [mpmath.mpf(float(s[4])), mpmath.mpf(float(s[5]))], pv)
+            try:
+                r = f(*args)
+            except TypeError:  # newer reducedmech: a time argument as well
+                r = f(*args, (mpmath.mpf(0),))
+            out.append([float(r["acc_crank"]), float(r["acc_rocker"])])
+    return np.array(out)

@@ -1,0 +1,1 @@
+"""Benchmarks: reducedmech against the peers, the charts (issue: speed against accuracy)."""

@@ -1,0 +1,46 @@
+"""Generated modules for the running process: the NumPy module imported from its
+rendered text, the C module compiled into the cache and loaded through cffi."""
+
+import hashlib
+import sys
+import types
+from pathlib import Path
+
+from .generate import generate_files
+
+__all__ = ["numpy_module", "c_module"]
+
+_CACHE = {}
+
+
+def numpy_module(mechanism, fold=False):
+    """The generated NumPy module of a mechanism, imported from memory (cached)."""
+    files = generate_files(mechanism, "numpy", fold=fold)
+    (name, text), = files.items()
+    key = ("numpy", hashlib.sha256(text.encode()).hexdigest())
+    if key not in _CACHE:
+        mod = types.ModuleType(f"reducedmech_generated_{name[:-3]}")
+        mod.__file__ = f"<generated {name}>"
+        sys.modules[mod.__name__] = mod  # dataclass-free module, but keep pickling of errors sane
+        exec(compile(text, mod.__file__, "exec"), mod.__dict__)
+        _CACHE[key] = mod
+    return _CACHE[key]
+
+
+def c_module(mechanism, fold=False):
+    """The generated C module of a mechanism, compiled (cached by content) and loaded."""
+    from .cload import _cache_dir, load_c
+
+    files = generate_files(mechanism, "c", fold=fold)
+    digest = hashlib.sha256("".join(files[k] for k in sorted(files)).encode()).hexdigest()[:16]
+    key = ("c", digest)
+    if key not in _CACHE:
+        folder = Path(_cache_dir()) / f"src-{digest}"
+        folder.mkdir(parents=True, exist_ok=True)
+        for fname, text in files.items():
+            path = folder / fname
+            if not path.exists():
+                path.write_text(text, encoding="utf-8")
+        c_path = next(folder / f for f in files if f.endswith(".c"))
+        _CACHE[key] = load_c(c_path)
+    return _CACHE[key]

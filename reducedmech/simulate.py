@@ -1,0 +1,334 @@
+"""The law of motion (the paper's title; method.md section 8): integrate the drivers'
+accelerations in time.
+
+Two routes: a fixed-step RK4 that runs inside the generated code (NumPy, or C with no
+Python call per step), and adaptive ``scipy.integrate`` solvers (DOP853; Radau for
+stiff scenes) on the generated right-hand side as the reference. Every step does the
+position analysis (Newton warm-started from the last pose, staying on its assembly
+branch) and the velocity analysis; minimal coordinates mean no constraint drift. A
+singular pose, a failed assembly or a change of assembly branch stops the run with a
+message naming the time and the pose; what was computed up to then is kept.
+"""
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import ReducedMechError
+
+__all__ = ["Trajectory", "simulate", "SimulationStopped", "METHODS"]
+
+METHODS = ("rk4", "dop853", "radau", "rk45")
+#: The adaptive route stops when a block's singularity indicator falls below this: the
+#: accelerations grow without bound towards a dead centre and the steps would shrink
+#: without end.
+APPROACH_TOL = 1e-4
+_STATUS_TEXT = {1: "a singular pose (dead centre)", 2: "drivers without inertia",
+                3: "a pose where the loops cannot close (past a dead centre)",
+                5: "a change of assembly branch (it passed a dead centre)"}
+
+
+class SimulationStopped(ReducedMechError):
+    """The integration stopped early; ``trajectory`` holds what was computed."""
+
+    def __init__(self, message, trajectory=None, **kw):
+        self.trajectory = trajectory
+        super().__init__(message, **kw)
+
+
+@dataclass
+class Trajectory:
+    """Time histories of a simulation (SI units, rad; angles continuous, not wrapped).
+
+    ``coords``, ``rates``, ``accs``: every coordinate (drivers first; names in
+    ``coord_names``), its rate and acceleration; ``omega``, ``eps``: every body's angular
+    velocity and acceleration; ``T``, ``V``: kinetic and potential energy; ``work``: the
+    work of the non-conservative loads since the start; ``residual``: the loop-closure
+    residual's largest entry at each step.
+    """
+
+    name: str
+    method: str
+    backend: str
+    t: np.ndarray
+    coord_names: tuple
+    body_names: tuple
+    driver_names: tuple
+    coords: np.ndarray
+    rates: np.ndarray
+    accs: np.ndarray
+    omega: np.ndarray
+    eps: np.ndarray
+    T: np.ndarray
+    V: np.ndarray
+    work: np.ndarray
+    residual: np.ndarray
+    status: int = 0
+    message: str = ""
+    cpu_seconds: float = 0.0
+    n_steps: int = 0
+    params: tuple = field(default_factory=tuple)
+
+    @property
+    def energy(self):
+        return self.T + self.V
+
+    @property
+    def energy_error(self):
+        """Energy balance error ``E(t) - E(0) - work(t)``, relative to the energy scale."""
+        E = self.energy
+        scale = max(np.max(np.abs(E)), np.max(np.abs(self.T)), 1e-300)
+        return (E - E[0] - self.work) / scale
+
+    @property
+    def drivers(self):
+        s = len(self.driver_names)
+        return self.coords[:, :s]
+
+    def columns(self):
+        cols = {"t": self.t}
+        for i, n in enumerate(self.coord_names):
+            cols[n] = self.coords[:, i]
+        for i, n in enumerate(self.coord_names):
+            cols[f"d{n}"] = self.rates[:, i]
+        for i, n in enumerate(self.coord_names):
+            cols[f"dd{n}"] = self.accs[:, i]
+        for i, b in enumerate(self.body_names):
+            cols[f"omega_{b}"] = self.omega[:, i]
+        for i, b in enumerate(self.body_names):
+            cols[f"eps_{b}"] = self.eps[:, i]
+        cols.update(T=self.T, V=self.V, work=self.work, energy_error=self.energy_error, residual=self.residual)
+        return cols
+
+    def to_npz(self, path):
+        from .codegen.generate import write_atomic_bytes
+
+        import io
+
+        buf = io.BytesIO()
+        np.savez(buf, **self.columns(), status=self.status, message=self.message)
+        write_atomic_bytes(path, buf.getvalue())
+
+    def to_csv(self, path):
+        from .codegen.generate import write_atomic
+
+        cols = self.columns()
+        names = list(cols)
+        lines = [",".join(names)]
+        data = np.column_stack([cols[n] for n in names])
+        lines += [",".join(f"{v:.17g}" for v in row) for row in data]
+        write_atomic(path, "\n".join(lines) + "\n")
+
+
+class _Progress:
+    """A one-line progress bar on stderr for runs longer than a few seconds."""
+
+    def __init__(self, t0, t1, enabled):
+        self.t0, self.t1, self.enabled = t0, t1, enabled
+        self.start = time.perf_counter()
+        self.last = self.start
+        self.shown = False
+
+    def update(self, t):
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.start > 2.0 and now - self.last > 0.25:
+            frac = min(1.0, (t - self.t0) / (self.t1 - self.t0))
+            bar = "#" * int(30 * frac)
+            sys.stderr.write(f"\r  simulating [{bar:<30}] {100 * frac:5.1f}%  t = {t:.4g} s")
+            sys.stderr.flush()
+            self.last = now
+            self.shown = True
+
+    def close(self):
+        if self.shown:
+            sys.stderr.write("\n")
+
+
+def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_steps, work=None):
+    """Post-process the step points in one batched call each: rates, accelerations, energy."""
+    s = len(mech.model.drivers)
+    ok = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(qd), axis=1)
+    t, x, qd = t[ok], x[ok], qd[ok]
+    td = {"t": t} if mod.TIME_DEPENDENT else {}
+    rates, omega, _ = mod.velocities(x, qd, p) if len(t) else (np.zeros((0, x.shape[1])),) * 2 + (0,)
+    acc, eps, _ = mod.accelerations(x, qd, p, **td) if len(t) else (np.zeros((0, s)), np.zeros((0, len(mech.model.bodies))), 0)
+    T, V, power, _ = mod.energy(x, qd, p, **td) if len(t) else (np.zeros(0),) * 3 + (0,)
+    resid, _ = mod.residual(x, p) if len(t) else (np.zeros((0, 1)), 0)
+    # Accelerations of the dependent coordinates: d/dt of their rates, from the driver
+    # accelerations through K and H (velocities() gives the rates; reuse the reduced route).
+    accs = np.full_like(x, np.nan)
+    accs[:, :s] = acc
+    if len(t):
+        K, _ = mod.influence(x, p)
+        H, _ = mod.second_partials(x, p)
+        accs[:, s:] = np.einsum("nja,na->nj", K, acc) + np.einsum("njab,na,nb->nj", H, qd, qd)
+    if work is None:
+        # Trapezoid rule on the power (RK4 route): exact zero for conservative scenes.
+        work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))]) if len(t) else power
+    else:
+        work = work[ok]
+    eqs = mech.derive().derived
+    return Trajectory(
+        name=mech.model.name, method=method, backend=backend, t=t, coord_names=tuple(str(c) for c in mech.chain.coords),
+        body_names=tuple(mech.model.bodies), driver_names=tuple(d.name for d in mech.model.drivers),
+        coords=x, rates=rates, accs=accs, omega=omega, eps=eps, T=np.asarray(T), V=np.asarray(V),
+        work=np.asarray(work), residual=np.max(np.abs(resid), axis=-1) if len(t) else np.zeros(0),
+        status=int(status), message=message, cpu_seconds=cpu, n_steps=n_steps, params=tuple(p),
+    ) if eqs is not None else None
+
+
+def _stop_message(mech, t, x, status):
+    names = mech.chain.coord_names
+    pose = ", ".join(
+        f"{n} = {math.degrees(v) if n in mech.model.bodies else v:.6g}{' deg' if n in mech.model.bodies else ' m'}"
+        for n, v in zip(names, x))
+    what = _STATUS_TEXT.get(int(status), f"status {status}")
+    return f"the motion reached {what} at t = {t:.9g} s (last pose: {pose}): stopped, the steps before it are kept"
+
+
+def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", instant=None, params=None,
+             t0=0.0, progress=True, max_step=np.inf):
+    """Integrate the law of motion from an instant (default: the spec's) to ``t_end``.
+
+    Parameters
+    ----------
+    method : {"rk4", "dop853", "radau", "rk45"}
+        ``rk4``: fixed step ``dt`` [s], inside the generated code (``backend`` "c" or
+        "numpy"). The others: scipy's adaptive solvers at tolerance ``rtol`` on the
+        generated right-hand side (``backend`` the module that evaluates it).
+    backend : {"c", "numpy"}
+
+    Returns
+    -------
+    Trajectory
+        With ``status`` 0, or nonzero and ``message`` set when the run stopped early
+        (:func:`simulate` does not raise for that; the CLI turns it into exit code 2).
+    """
+    from .codegen.inmemory import c_module, numpy_module
+
+    method = method.lower()
+    if method not in METHODS:
+        raise ReducedMechError(f"unknown method {method!r}", where="--method", hint=f"use one of {', '.join(METHODS)}")
+    if backend not in ("c", "numpy"):
+        raise ReducedMechError(f"unknown backend {backend!r}", where="--backend", hint="use c or numpy")
+    st = mech.assemble(instant, params)
+    mod = numpy_module(mech)
+    p = np.array(st.params)
+    s = len(mech.model.drivers)
+    x0 = np.array(st.coords)
+    q0, v0 = x0[:s], np.array(st.rates)
+    if not t_end > t0:
+        raise ReducedMechError("t_end must be after the start time", where="--t-end")
+    if method == "rk4":
+        dt = dt or 1e-3
+        nsteps = max(1, int(round((t_end - t0) / dt)))
+        dt = (t_end - t0) / nsteps
+        c0 = time.process_time()
+        if backend == "c":
+            cmod = c_module(mech)
+            t, x, qd, acc, status, done = cmod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
+        else:
+            t, x, qd, acc, status, done = mod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
+            status, done = int(status), int(done)
+        cpu = time.process_time() - c0
+        message = "" if status == 0 else _stop_message(mech, t[done], x[done], status)
+        if status != 0:
+            message = message.replace(f"t = {t[done]:.9g} s", f"t = {t[done]:.9g} s (within the next step of {dt:g} s)")
+        return _finish(mech, mod, "rk4", backend, t, x, qd, p, status, message, cpu, done)
+    return _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol or 1e-9, progress, max_step)
+
+
+def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progress, max_step):
+    from scipy import integrate
+
+    from .codegen.inmemory import c_module
+
+    s = len(mech.model.drivers)
+    n = len(x0)
+    state = {"x": x0.copy()}
+    fail = {}
+    if backend == "c":
+        cmod = c_module(mech)
+        ffi, lib = cmod.ffi, cmod.lib
+        fwd = cmod.fn("forward")
+        buf_x = np.empty(n)
+        buf_acc = np.empty(s)
+        buf_eps = np.empty(len(mech.model.bodies))
+        pc = np.ascontiguousarray(p)
+        ptr = cmod._ptr
+
+        def forward(t, q, v, guess):
+            q = np.ascontiguousarray(q)
+            v = np.ascontiguousarray(v)
+            g = np.ascontiguousarray(guess)
+            args = [ptr(q), ptr(v), ptr(g), ptr(pc)] + ([float(t)] if mod.TIME_DEPENDENT else [])
+            st = fwd(*args, ptr(buf_x), ptr(buf_acc), ptr(buf_eps))
+            return buf_x.copy(), buf_acc.copy(), st
+        del ffi, lib
+    else:
+        td = mod.TIME_DEPENDENT
+
+        def forward(t, q, v, guess):
+            x, acc, eps, st = mod.forward(q[None], v[None], guess[None], p, *( [t] if td else []))
+            return x[0], acc[0], int(st[0])
+
+    def power(t, x, v):
+        out = mod.energy(x, v, p, **({"t": t} if mod.TIME_DEPENDENT else {}))
+        return float(out[2])
+
+    class _Stop(Exception):
+        pass
+
+    def rhs(t, y):
+        q, v = y[:s], y[s:2 * s]
+        x, acc, st = forward(t, q, v, state["x"][s:])
+        if st != 0:
+            fail.setdefault("first", (t, st))
+            raise _Stop()
+        return np.concatenate([v, acc, [power(t, x, v)]])
+
+    solver_cls = {"dop853": integrate.DOP853, "radau": integrate.Radau, "rk45": integrate.RK45}[method]
+    y0 = np.concatenate([q0, v0, [0.0]])
+    scale = np.concatenate([np.maximum(np.abs(q0), 1.0), np.maximum(np.abs(v0), 1.0), [1.0]])
+    c0 = time.process_time()
+    solver = solver_cls(rhs, t0, y0, t_end, rtol=rtol, atol=rtol * scale, max_step=max_step)
+    ts, xs, vs, ws = [t0], [x0.copy()], [v0.copy()], [0.0]
+    signs0 = np.sign(mod.newton_step(x0, p)[1])
+    bar = _Progress(t0, t_end, progress)
+    status, message = 0, ""
+    while solver.status == "running":
+        try:
+            solver.step()
+        except _Stop:
+            t_bad, st = fail["first"]
+            status, message = st, _stop_message(mech, t_bad, xs[-1], st)
+            break
+        if solver.status == "failed":
+            status, message = 4, f"the integrator failed at t = {solver.t:.9g} s ({solver.message})"
+            break
+        y = solver.y
+        x, acc, st = forward(solver.t, y[:s], y[s:2 * s], xs[-1][s:])
+        if st == 0:
+            _, dets, sing = mod.newton_step(x, p)[:3]
+            if np.any(np.sign(dets) != signs0):
+                st = 5
+            elif np.sqrt(np.min(sing)) < APPROACH_TOL:
+                st = 1  # closing in on a dead centre: the steps would shrink without end
+        if st != 0:
+            status, message = st, _stop_message(mech, solver.t, xs[-1], st)
+            break
+        state["x"] = x
+        ts.append(solver.t)
+        xs.append(x)
+        vs.append(y[s:2 * s].copy())
+        ws.append(y[2 * s])
+        bar.update(solver.t)
+    bar.close()
+    cpu = time.process_time() - c0
+    return _finish(mech, mod, method, backend, np.array(ts), np.array(xs), np.array(vs), p, status, message, cpu,
+                   len(ts) - 1, work=np.array(ws))

@@ -1,0 +1,250 @@
+"""The bad-input catalogue: every spec in tests/data/bad is refused as a user sees it.
+
+Each case runs through the command line (``generate SPEC --out OUT``, or ``solve SPEC``
+for what only the instant's assembly can find) and must give exit code 2 and exactly one
+line on stderr: ``reducedmech: error: FILE: LOCATION: MESSAGE (WHAT TO DO)``, no
+traceback, and nothing written to the output folder. Expressions that try to run code
+must be rejected without being run: the file they would create must not appear.
+
+Most cases run in-process through ``reducedmech.cli.main`` (fast); a few representative
+ones run in a subprocess, exactly as a user runs the command.
+"""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from reducedmech.cli import main
+
+BAD = Path(__file__).parent / "data" / "bad"
+
+# name -> (command, location, message fragment, hint fragment). The location is the
+# field path, or "line L, column C" for a syntax error: the line must start with
+# "reducedmech: error: FILE: LOCATION: ". The hint is the "what to do" in parentheses.
+CASES = {
+    # -- syntax: line and column ------------------------------------------------------------
+    "toml_missing_equals": ("generate", "line 8, column 4", "TOML syntax error: Expected '='", "fix the TOML syntax"),
+    "toml_unclosed_array": ("generate", "line 18, column 38", "TOML syntax error: Unclosed array",
+                            "fix the TOML syntax"),
+    "toml_duplicate_table": ("generate", "line 25, column 12", "the table [bodies.rod] is declared twice",
+                             "merge the two tables or rename one"),
+    "toml_duplicate_point": ("generate", "line 22, column 38", "the key B is defined twice", "remove or rename one"),
+    "json_trailing_comma": ("generate", "line 145, column 5", "JSON syntax error: trailing comma before ']'",
+                            "remove the comma"),
+    "json_single_quotes": ("generate", "line 6, column 5", "JSON syntax error: Expecting property name",
+                           "double quotes"),
+    "not_utf8": ("generate", "line 4, column 45", "not UTF-8 text (byte 0xE9)", "save the spec as UTF-8"),
+    # -- missing required fields ------------------------------------------------------------
+    "missing_name": ("generate", "name", "required field is missing", 'add name = "my_mechanism"'),
+    "missing_drivers": ("generate", "drivers", "required field is missing", "add [drivers] list"),
+    "missing_instant_angle": ("generate", "instant.angles.rocker", "required: the driver's value",
+                              "add rocker = ... to angles under [instant]"),
+    "missing_mass_m": ("generate", "bodies.beam.mass.m", "required field is missing", "give the mass in kg"),
+    "json_missing_inertia_J": ("generate", "bodies.beam.inertia.J", "required field is missing",
+                               "give the moment of inertia"),
+    "missing_prismatic_axis": ("generate", "joints[3].axis", "required field is missing", "e.g. [1, 0]"),
+    "missing_joints": ("generate", "joints", "required: a list of [[joints]]", "add [[joints]] tables"),
+    "missing_guess": ("solve", "instant.guess.beam", "required: a guess for every dependent coordinate", ""),
+    # -- unknown keys: did you mean ------------------------------------------------------------
+    "unknown_top_key": ("generate", "angle_units", "unknown key", "did you mean 'angle_unit'?"),
+    "unknown_body_key": ("generate", "bodies.beam.inertial", "unknown key", "did you mean 'inertia'?"),
+    "unknown_mass_key": ("generate", "bodies.beam.mass.att", "unknown key", "did you mean 'at'?"),
+    "unknown_joint_key": ("generate", "joints[1].revolut", "unknown key", "did you mean 'revolute'?"),
+    "unknown_load_key": ("generate", "loads[1].reacts_on", "unknown key", "did you mean 'reacts'?"),
+    "unknown_instant_key": ("generate", "instant.angle", "unknown key", "did you mean 'angles'?"),
+    # -- unknown references ----------------------------------------------------------------------
+    "unknown_body_ref": ("generate", "joints[1].revolute[1]", "unknown body 'rood'", "did you mean 'rod'?"),
+    "unknown_point_ref": ("generate", "joints[2].revolute[0]", "body 'rod' has no point 'C'", "points: B, D"),
+    "unknown_ground_point": ("generate", "joints[4].revolute[1]", "the ground has no point 'K'", "ground points: A, H"),
+    "bad_point_ref": ("generate", "joints[2].revolute[0]", "'rod' is not a point reference", 'write "body.point"'),
+    "unknown_load_body": ("generate", "loads[0].on", "unknown body 'crnk'", "did you mean 'crank'?"),
+    "unknown_driver": ("generate", "drivers.list[1]", "unknown driver 'rockr'", "did you mean 'rocker'?"),
+    "mass_at_unknown_point": ("generate", "bodies.beam.mass.at", "body 'beam' has no point 'C'", "points: D, E"),
+    "inertia_about_unknown_point": ("generate", "bodies.rocker.inertia.about", "body 'rocker' has no point 'A'",
+                                    'use "com" or one of H, E'),
+    # -- duplicate names ----------------------------------------------------------------------------
+    "duplicate_joint_body_name": ("generate", "joints[2].name", "duplicate name 'rod': the body 'rod' has it too",
+                                  "rename the joint"),
+    "duplicate_joint_names": ("generate", "joints[2].name", "duplicate name 'B': joints[1] has it too",
+                              "rename the joint"),
+    "json_duplicate_key": ("generate", "bodies.rod", "the key 'rod' appears twice", "merge the two entries"),
+    "duplicate_driver": ("generate", "drivers.list[1]", "driver 'crank' is listed twice", "list each driver once"),
+    "body_named_ground": ("generate", "bodies.ground", "'ground' is reserved", "rename the body"),
+    # -- structure ------------------------------------------------------------------------------------
+    "joint_to_itself": ("generate", "joints[2].revolute", "joins body 'rod' to itself", "two different bodies"),
+    "body_joined_to_nothing": ("generate", "bodies.spare", "body 'spare' is joined to nothing", "add a joint"),
+    "disconnected_mechanisms": ("generate", "bodies.arm", "bodies 'arm', 'bob' are not connected to the ground",
+                                "a spec holds one mechanism"),
+    # -- mass and inertia ---------------------------------------------------------------------------------
+    "mass_negative": ("generate", "bodies.beam.mass.m", "mass must be positive and finite, got -4",
+                      "leave out mass for a massless body"),
+    "mass_zero": ("generate", "bodies.beam.mass.m", "mass must be positive and finite, got 0",
+                  "leave out mass for a massless body"),
+    "mass_nan": ("generate", "bodies.beam.mass.m", "nan is not a finite number", "give a finite number"),
+    "json_nan_mass": ("generate", "bodies.beam.mass.m", "nan is not a finite number", "give a finite number"),
+    "inertia_inf": ("generate", "bodies.rocker.inertia.J", "inf is not a finite number", "give a finite number"),
+    "parameter_inf": ("generate", "parameters.J4H", "inf is not a finite number", "give a finite number"),
+    "inertia_negative": ("generate", "bodies.crank.inertia.J", "must be non-negative and finite, got -0.08",
+                         "give J >= 0"),
+    "inertia_below_parallel_axis": ("generate", "bodies.beam.inertia.J", "J about D is smaller than m*d^2",
+                                    "check the mass, the centre or J"),
+    "mass_complex": ("generate", "bodies.beam.mass.m", "'sqrt(-m3)' is not a real number", "give a real, finite value"),
+    "mass_divide_by_zero": ("generate", "bodies.beam.mass.m", "'m3/0' is undefined or infinite",
+                            "give a real, finite value"),
+    # -- parameter expressions --------------------------------------------------------------------------------
+    "expr_does_not_parse": ("generate", "ground.points.H[0]", "expression '8*L)' does not parse", "use numbers"),
+    "expr_unknown_parameter": ("generate", "bodies.crank.points.B[0]", "names an unknown parameter 'LL'",
+                               "did you mean 'L'?"),
+    "parameter_cycle": ("generate", "parameters.L", "parameters defined in a cycle: L -> L3 -> L2 -> L",
+                        "give one of them a number"),
+    "expr_bad_arity": ("generate", "bodies.crank.points.B[0]", "sqrt() takes 1 argument, got 2", "write sqrt(x)"),
+    "expr_huge_power": ("generate", "parameters.M1", "the power with exponent 10000000000 is too large",
+                        "floating-point number"),
+    # -- expressions that try to run code: rejected without being run ------------------------------------------
+    "code_import": ("generate", "parameters.M1", "uses attribute access ('.'), which is not allowed", "use numbers"),
+    "code_attribute": ("generate", "bodies.crank.points.B[0]", "uses attribute access ('.'), which is not allowed",
+                       "use numbers"),
+    "code_lambda": ("generate", "parameters.J1A", "uses lambda, which is not allowed", "use numbers"),
+    "code_subscript": ("generate", "bodies.beam.mass.m", "uses subscripts ('[...]'), which is not allowed",
+                       "use numbers"),
+    "code_comprehension": ("generate", "instant.angles.crank", "uses comprehensions, which is not allowed",
+                           "use numbers"),
+    "code_fstring": ("generate", "parameters.M4", "uses f-strings, which is not allowed", "use numbers"),
+    # -- drivers -------------------------------------------------------------------------------------------------
+    "mobility_one_driver": ("generate", "drivers.list", "has mobility 2", "name exactly 2 driver(s)"),
+    "mobility_two_drivers": ("generate", "drivers.list", "has mobility 1", "name exactly 1 driver(s)"),
+    "dependent_drivers": ("generate", "drivers.list", "the drivers do not control the mechanism",
+                          "choose drivers that move independently"),
+    "driver_is_revolute_joint": ("generate", "drivers.list[0]", "'A' is a revolute joint", "name the body"),
+    "driver_slider_angle": ("generate", "drivers.list[0]", "the angle of 'piston' is not a coordinate",
+                            "drive the guide's angle or the pair's displacement"),
+    "zero_length_axis": ("generate", "joints[3].axis", "the prismatic axis has zero length", "e.g. [1, 0]"),
+    # -- the pose: loops that cannot close, angles in the wrong unit ------------------------------------------------
+    "loop_cannot_close": ("solve", "instant", "the loops cannot close: joint 'D' stays open",
+                          "check the link lengths"),
+    "angles_degrees_as_rad": ("generate", "instant.angles.crank", "90 rad is more than a full turn",
+                              'set angle_unit = "deg"'),
+    "fourbar_degrees_as_rad": ("generate", "instant.angles.crank", "40 rad is more than a full turn",
+                               'set angle_unit = "deg"'),
+    "angles_radians_as_deg": ("solve", "instant", "the loops cannot close",
+                              'the angles look like radians: set angle_unit = "rad"'),
+}
+
+# Cases run as a user runs them, in a subprocess (the rest in-process, for speed).
+SUBPROCESS = ["toml_missing_equals", "json_trailing_comma", "not_utf8", "code_import", "dependent_drivers",
+              "loop_cannot_close"]
+
+# Code that the code_* specs would run: it would create this file in the working folder.
+SIDE_EFFECT = "PWNED"
+
+
+def spec_file(name):
+    (path,) = [p for p in (BAD / f"{name}.toml", BAD / f"{name}.json") if p.is_file()]
+    return path
+
+
+def command(name, out):
+    cmd, *_ = CASES[name]
+    args = [cmd, str(spec_file(name))]
+    return args + ["--out", str(out)] if cmd == "generate" else args
+
+
+def check(name, returncode, stderr, cwd, out):
+    _, location, message, hint = CASES[name]
+    path = spec_file(name)
+    assert returncode == 2, stderr
+    assert "Traceback" not in stderr
+    assert stderr.endswith("\n") and stderr.count("\n") == 1, f"not one line: {stderr!r}"
+    line = stderr.rstrip("\n")
+    head = f"reducedmech: error: {path}: {location}: "
+    assert line.startswith(head), f"{line!r} does not start with {head!r}"
+    assert message in line, line
+    assert hint in line and line.endswith(")"), f"no 'what to do' ({hint!r}) in {line!r}"
+    assert not (out.exists() and any(out.iterdir())), f"files written: {list(out.iterdir())}"
+    assert not (Path(cwd) / SIDE_EFFECT).exists(), "an expression was run"
+    assert sorted(p.name for p in Path(cwd).iterdir()) in ([], ["out"])
+
+
+def test_catalogue_matches_the_data():
+    files = {p.stem for p in BAD.iterdir() if p.suffix in (".toml", ".json")}
+    assert files == set(CASES)
+    assert len(CASES) >= 30
+    for name in CASES:
+        head = spec_file(name).read_bytes()[:200].decode("utf-8", "replace")
+        # A comment at the top says what is wrong (JSON has no comments: its description).
+        assert head.startswith("# BAD: ") or '"description": "BAD: ' in head, name
+
+
+@pytest.mark.parametrize("name", sorted(set(CASES) - set(SUBPROCESS)))
+def test_bad_spec_in_process(name, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "out"
+    code = main(command(name, out))
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    check(name, code, captured.err, tmp_path, out)
+
+
+@pytest.mark.parametrize("name", SUBPROCESS)
+def test_bad_spec_as_a_user_runs_it(name, tmp_path):
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", *command(name, out)], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=120)
+    assert res.stdout == ""
+    check(name, res.returncode, res.stderr, tmp_path, out)
+
+
+# --set on the command line is checked like the spec: (spec, --set values, location, message, hint).
+SET_CASES = [
+    ("paper_fivebar", ["L=abc"], "--set L", "'abc' is not a number", "give a number"),
+    ("paper_fivebar", ["L=nan"], "--set L", "'nan' is not a finite number", "give a finite number"),
+    ("paper_fivebar", ["L"], "--set", "expected NAME=VALUE, got 'L'", "e.g. --set L=0.12"),
+    ("paper_fivebar", ["Lx=1"], "--set Lx", "unknown parameter 'Lx'", "did you mean 'L'?"),
+    ("paper_fivebar", ["m3=-4"], "bodies.beam.mass.m", "mass must be positive and finite, got -4", "with --set m3=-4"),
+    ("paper_fivebar", ["J1A=-1"], "bodies.crank.inertia.J", "must be non-negative", "with --set J1A=-1"),
+    ("paper_fivebar", ["rates.rod=1"], "--set rates.rod", "'rod' is not one of crank, rocker",
+     "rates are given for drivers"),
+    ("paper_fivebar", ["angles.rockr=3"], "--set angles.rockr", "'rockr' is not one of crank, rocker",
+     "did you mean angles.rocker?"),
+    ("paper_fivebar", ["speed.crank=3"], "--set speed.crank", "unknown group 'speed'", "use rates.NAME"),
+    ("slider_2dof", ["angles.slide=3"], "--set angles.slide", "'slide' is not one of crank",
+     "angles are given for drivers"),
+    ("fourbar", ["c=0.05"], "instant", "the loops cannot close", "check the link lengths"),
+    ("fourbar", ["angles.crank=1e400"], "--set angles.crank", "is not a finite number", "give a finite number"),
+]
+
+
+@pytest.mark.parametrize("spec,sets,location,message,hint", SET_CASES, ids=[f"{c[0]}-{c[1][0]}" for c in SET_CASES])
+def test_bad_set_values(spec, sets, location, message, hint, capsys):
+    assert main(["solve", spec] + [a for s in sets for a in ("--set", s)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert f"{spec}.toml: {location}: " in err and message in err and hint in err, err
+
+
+def test_set_parameter_moves_the_parameters_defined_from_it(tmp_path, capsys):
+    """--set a parameter: the parameters given as expressions of it follow it."""
+    import json
+
+    spec = (Path(__file__).parent.parent / "reducedmech" / "examples" / "paper_fivebar.toml").read_text()
+    spec = spec.replace("M4 = 300.0", 'M4 = "1.5*M1"')
+    path = tmp_path / "linked.toml"
+    path.write_text(spec)
+    assert main(["solve", str(path), "--json", "--set", "rates.crank=0", "--set", "rates.rocker=0"]) == 0
+    a = json.loads(capsys.readouterr().out)["accelerations"]
+    assert main(["solve", str(path), "--json", "--set", "rates.crank=0", "--set", "rates.rocker=0",
+                 "--set", "M1=400"]) == 0
+    b = json.loads(capsys.readouterr().out)["accelerations"]
+    for q in a:  # both moments doubled (M4 = 1.5 M1): the accelerations at rest double
+        assert abs(b[q] - 2 * a[q]) < 1e-9 * abs(a[q])
+
+
+def test_output_folder_that_is_a_file(tmp_path, capsys):
+    target = tmp_path / "taken"
+    target.write_text("not a folder")
+    assert main(["generate", "fourbar", "--target", "numpy", "--out", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--out must name a folder" in err
+    assert target.read_text() == "not a folder"

@@ -1,0 +1,142 @@
+"""The law of motion: energy, order of convergence, minimal coordinates, agreement with
+an independent integration of the classical method, C against NumPy, stops at dead
+centres, continuous angles, a seven-body three-loop mechanism, and the outputs."""
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from conftest import SPECS, mechanism, rel_err
+from reducedmech.simulate import simulate
+
+
+def test_conservative_energy_with_the_adaptive_route():
+    """Paper five-bar held by springs, no other loads: relative energy error after 2 s
+    below 1e-9 with DOP853 at rtol 1e-12; loop-closure residual below 1e-12 throughout."""
+    mech = mechanism("paper_fivebar_springs")
+    tr = simulate(mech, 2.0, method="dop853", rtol=1e-12, progress=False)
+    assert tr.status == 0 and tr.t[-1] == pytest.approx(2.0)
+    assert np.max(np.ptp(tr.coords, axis=0)) > 0.3  # it really moves
+    assert np.max(np.abs(tr.work)) < 1e-14  # conservative: no work of other loads
+    assert abs(tr.energy_error[-1]) < 1e-9
+    assert np.max(tr.residual) < 1e-12
+
+
+def test_rk4_is_fourth_order():
+    mech = mechanism("paper_fivebar_springs")
+    ref = simulate(mech, 1.0, method="dop853", rtol=1e-13, progress=False)
+    errs = []
+    for dt in (4e-3, 2e-3, 1e-3):
+        tr = simulate(mech, 1.0, method="rk4", dt=dt)
+        assert tr.status == 0 and np.max(tr.residual) < 1e-12
+        errs.append(np.max(np.abs(np.r_[tr.coords[-1], tr.rates[-1, :2]] - np.r_[ref.coords[-1], ref.rates[-1, :2]])))
+    for a, b in zip(errs, errs[1:]):
+        assert 16 * 0.8 < a / b < 16 * 1.2, errs
+
+
+def test_c_and_numpy_rk4_agree():
+    mech = mechanism("paper_fivebar_springs")
+    c = simulate(mech, 1.0, method="rk4", dt=1e-3, backend="c")
+    n = simulate(mech, 1.0, method="rk4", dt=1e-3, backend="numpy")
+    assert c.status == n.status == 0
+    assert np.max(np.abs(c.coords - n.coords)) < 1e-10 * np.max(np.abs(n.coords))
+    assert np.max(np.abs(c.rates - n.rates)) < 1e-10 * np.max(np.abs(n.rates))
+
+
+def _classical_integration(mech, t_end, rtol=1e-12, params=None):
+    """Independent route: scipy's DOP853 on the classical Newton-Euler accelerations."""
+    base = mech.assemble(params=params)
+    s = len(mech.model.drivers)
+    names = [d.name for d in mech.model.drivers]
+    guess = {"x": base.coords[s:]}
+
+    def rhs(t, y):
+        inst = mech.instant(drivers=dict(zip(names, y[:s])), rates=dict(zip(names, y[s:])),
+                            guess=dict(zip(mech.chain.dependent_names, guess["x"])))
+        st = dataclasses.replace(mech.assemble(inst, params=params), t=t)
+        guess["x"] = st.coords[s:]
+        acc = mech.classical(st).accelerations
+        return np.r_[y[s:], [acc[q] for q in names]]
+
+    y0 = np.r_[base.coords[:s], base.rates]
+    return solve_ivp(rhs, (0.0, t_end), y0, method="DOP853", rtol=rtol, atol=rtol)
+
+
+def test_paper_loads_agree_with_the_classical_method_until_the_dead_centre():
+    """Under the paper's loads from the paper's instant the five-bar reaches a dead
+    centre (rod and beam collinear) at t = 0.01044 s; over [0, 0.009] s the reduced
+    route agrees with an independent integration of the classical method to 1e-8."""
+    mech = mechanism("paper_fivebar")
+    full = simulate(mech, 0.05, method="dop853", rtol=1e-12, progress=False)
+    assert full.status == 1 and 0.0104 < full.t[-1] < 0.0105
+    assert "t = 0.0104" in full.message and "rod =" in full.message
+    tr = simulate(mech, 0.009, method="dop853", rtol=1e-12, progress=False)
+    ref = _classical_integration(mech, 0.009)
+    assert tr.status == 0 and ref.success
+    got = np.r_[tr.coords[-1, :2], tr.rates[-1, :2]]
+    assert rel_err(got, ref.y[:, -1]) < 1e-8
+
+
+def test_time_and_state_dependent_loads_agree_with_the_classical_method():
+    mech = mechanism("fourbar_motor")
+    tr = simulate(mech, 0.12, method="dop853", rtol=1e-12, progress=False)
+    ref = _classical_integration(mech, 0.12)
+    assert tr.status == 0
+    assert rel_err(np.r_[tr.coords[-1, :1], tr.rates[-1, :1]], ref.y[:, -1]) < 1e-8
+
+
+def test_angles_are_continuous_over_ten_turns():
+    mech = mechanism("fourbar")
+    tr = simulate(mech, 3.0, method="rk4", dt=2e-4)
+    assert tr.status == 0
+    crank = tr.coords[:, 0]
+    assert crank[-1] > 20 * np.pi  # ten turns and more, not wrapped
+    assert np.max(np.abs(np.diff(tr.coords, axis=0))) < 0.5
+    assert np.max(tr.residual) < 1e-12
+
+
+def test_seven_bodies_three_loops_with_spring_and_damper():
+    mech = mechanism("chain_sevenbody")
+    tr = simulate(mech, 1.0, method="dop853", rtol=1e-11, progress=False)
+    assert tr.status == 0 and tr.t[-1] == pytest.approx(1.0)
+    assert np.max(tr.residual) < 1e-12
+    assert np.max(np.abs(tr.energy_error)) < 1e-8  # E(t) - E(0) = work of the damper and the motor
+    assert abs(tr.work[-1]) > 1e-3  # the damper and the moment did work
+    rk = simulate(mech, 1.0, method="rk4", dt=1e-4)
+    assert rk.status == 0
+    assert rel_err(rk.coords[-1], tr.coords[-1]) < 1e-7
+
+
+def test_dead_centre_stops_the_cli_with_exit_2_and_keeps_the_steps(tmp_path):
+    out = tmp_path / "sim"
+    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", "simulate", "--t-end", "0.05", "--dt", "1e-4",
+                          "--out", str(out), "--quiet", "--frames", "12"], capture_output=True, text=True)
+    assert res.returncode == 2
+    err = res.stderr.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in res.stderr
+    assert "t = 0.010" in err[0] and "crank =" in err[0] and "stopped" in err[0]
+    rows = (out / "trajectory.csv").read_text().strip().splitlines()
+    assert 100 < len(rows) - 1 < 106  # the steps before the dead centre
+    data = np.load(out / "trajectory.npz")
+    assert int(data["status"]) == 3 and len(data["t"]) == len(rows) - 1
+
+
+def test_plots_and_animation_are_written(tmp_path):
+    from PIL import Image
+
+    from reducedmech.cli import main
+
+    out = tmp_path / "run"
+    assert main(["simulate", str(SPECS / "paper_fivebar_springs.toml"), "--t-end", "0.5", "--dt", "1e-3",
+                 "--out", str(out), "--quiet", "--frames", "24"]) == 0
+    for name in ("trajectory.csv", "trajectory.npz", "motion.png", "energy.png", "poses.png", "animation.gif"):
+        assert (out / name).stat().st_size > 1000, name
+    with Image.open(out / "animation.gif") as gif:
+        assert gif.n_frames == 24
+    header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
+    for col in ("t", "phi_crank", "dphi_rocker", "ddphi_beam", "omega_rod", "eps_beam", "T", "V", "energy_error"):
+        assert col in header
