@@ -194,6 +194,7 @@ def _cmd_generate(args):
     from .codegen import generate
 
     mech = _mechanism(args.spec)
+    mech.assemble()  # a spec whose instant cannot assemble is refused before any file is written
     written = generate(mech, args.out, target=args.target, fold=args.fold, check=args.check)
     for path in written:
         print(path)

@@ -13,7 +13,7 @@ import sympy as sp
 from .errors import MobilityError
 from .kinematics import Chain
 from .model import Damper, Force, Gravity, Moment, Spring
-from .program import Program, block_triangular, solve_blocks
+from .program import Program, solve_blocks
 from .reduced import reduce_partials, symmetric_solve
 
 __all__ = ["DerivedMechanism", "derive"]
@@ -62,6 +62,8 @@ class DerivedMechanism:
     block_dets: list  # the blocks' determinants: a sign change marks a change of assembly branch
     blocks: list
     newton_step: tuple
+    qdd: tuple  # inputs of the inverse dynamics: prescribed driver accelerations
+    tau: list  # driving forces/moments (beyond the spec's loads) that the prescribed motion needs
     time: sp.Symbol
     kinetic: sp.Expr
     potential: sp.Expr
@@ -132,13 +134,7 @@ def derive(model):
     # -- first order: K from Phi_d K = -Phi_i (eq. 5-7) -----------------------------
     m = len(chain.dependent)
     if m:
-        try:
-            blocks = block_triangular(chain.Phi_d)
-        except ValueError:
-            raise MobilityError("the drivers do not control the mechanism: the loop-closure equations cannot be "
-                                "solved for the other coordinates (dependent drivers)",
-                                source=model.source, where="drivers.list",
-                                hint="choose drivers that move independently of each other") from None
+        blocks = chain.blocks
         solve, singular, block_dets = solve_blocks(P, chain.Phi_d, blocks, "Jd", dep_names)
     else:
         blocks, singular, solve, block_dets = [], [], None, []
@@ -289,6 +285,11 @@ def derive(model):
     power_nc = P.assign("power_nc", sum((Q[q] - Qc[q]) * qd[q] for q in range(s)))
     Qin = [P.assign(f"Qin_{d}", Qin[q]) for q, d in enumerate(drivers)]
 
+    # -- inverse dynamics: the driving forces a prescribed motion needs --------------
+    qdd_in = [sp.Symbol(f"dd{c.name}", real=True) for c in chain.drivers]
+    tau = [P.assign(f"tau_{d}", sum(Mm[q, r] * qdd_in[r] for r in range(s)) - Q[q] - Qin[q])
+           for q, d in enumerate(drivers)]
+
     # -- partial reduced mechanisms and the exact coupled accelerations ---------------
     partials = reduce_partials(P, drivers, mu, Mm, Q, Qin)
     acc, mass_det = symmetric_solve(P, Mm, [Q[q] + Qin[q] for q in range(s)], [f"dd{c.name}" for c in chain.drivers])
@@ -302,7 +303,7 @@ def derive(model):
         body_names=tuple(bodies), mu=tuple(mu), K=K, H=H, Kb=Kb, coord_rates=tuple(xd), omega=omega,
         eps_omega=eps_omega, mu_body=mu_body, M=Mm, Q=Q, Qin=Qin, partials=partials, acc=acc, eps=eps,
         coord_acc=coord_acc, mass_det=mass_det, singular=singular, block_dets=block_dets, blocks=blocks,
-        newton_step=tuple(newton_step), time=sp.Symbol("t", real=True), kinetic=kinetic, potential=potential, power_nc=power_nc, residual_norm=residual_norm, length_scale=length_scale,
+        newton_step=tuple(newton_step), qdd=tuple(qdd_in), tau=tau, time=sp.Symbol("t", real=True), kinetic=kinetic, potential=potential, power_nc=power_nc, residual_norm=residual_norm, length_scale=length_scale,
     )
     dm.derive_seconds = time.perf_counter() - t0
     return dm

@@ -16,6 +16,7 @@ import sympy as sp
 
 from .errors import AssemblyError, MobilityError, SingularPoseError, SpecError
 from .model import GROUND
+from .program import block_triangular
 
 __all__ = ["Chain", "rot", "SINGULAR_TOL"]
 
@@ -151,6 +152,13 @@ class Chain:
                 hint=f"name exactly {gruebler} driver(s)" if gruebler > 0 else "the mechanism cannot move: check the joints")
         self.Phi_d = self.Phi.jacobian(self.dependent) if self.dependent else sp.zeros(0, 0)
         self.Phi_i = self.Phi.jacobian(self.drivers) if self.dependent else sp.zeros(0, len(drivers))
+        try:
+            self.blocks = block_triangular(self.Phi_d) if self.dependent else []
+        except ValueError:
+            raise MobilityError("the drivers do not control the mechanism: the loop-closure equations cannot be "
+                                "solved for the other coordinates (dependent drivers)",
+                                source=src, where="drivers.list",
+                                hint="choose drivers that move independently of each other") from None
         self._numeric = None
 
     def _world(self, ref, theta, origin):

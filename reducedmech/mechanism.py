@@ -171,7 +171,8 @@ class Mechanism:
         missing = [n for n in chain.dependent_names if n not in instant.guess]
         if missing:
             raise SpecError("required: a guess for every dependent coordinate (it picks the assembly branch)",
-                            source=self.model.source, where=f"instant.guess.{missing[0]}")
+                            source=self.model.source, where=f"instant.guess.{missing[0]}",
+                            hint=f"add {missing[0]} = ... under [instant] guess")
         x = chain.assemble([instant.drivers[d.name] for d in self.model.drivers],
                            [instant.guess[n] for n in chain.dependent_names], pvec[:npar])
         mobility = chain.check_mobility(x, pvec[:npar])
@@ -258,6 +259,20 @@ class Equations:
     def _evaluate_fn(self):
         d = self.derived
         return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()))
+
+    @cached_property
+    def _inverse_fn(self):
+        d = self.derived
+        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,), d.qdd], list(d.tau))
+
+    def inverse_dynamics(self, state, accelerations):
+        """The driving moments (forces for sliders) that prescribed driver ``accelerations``
+        (driver -> value) need at an assembled :class:`State`, beyond the spec's loads:
+        ``tau = M qdd - Q - Q_in``. Returns driver -> value."""
+        d = self.derived
+        qdd = [float(accelerations[q]) for q in d.driver_names]
+        vals = self._inverse_fn(state.coords, state.rates, state.params, (state.t,), qdd)
+        return dict(zip(d.driver_names, vals))
 
     def mpmath_function(self):
         """The whole program as an mpmath function ``f(coords, rates, params, (t,)) -> dict``."""

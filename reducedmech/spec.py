@@ -269,7 +269,7 @@ def parse_spec(raw, source="<spec>", overrides=None):
         try:
             return parse_expression(value, {**state, **symbols})
         except ExpressionError as exc:
-            raise r.error(where, str(exc), "a load may use parameters, t, phi_BODY, dphi_BODY, s_JOINT, ds_JOINT") from None
+            raise r.error(where, str(exc), exc.hint or "a load may use parameters, t, phi_BODY, dphi_BODY, s_JOINT, ds_JOINT") from None
 
     def number(value, where):
         """A numeric value at the instant: a float (expressions evaluated at the defaults)."""

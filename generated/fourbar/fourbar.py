@@ -59,7 +59,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 17, "jacobian": 10, "newton_step": 64, "influence": 43, "second_partials": 62, "velocities": 45, "partial_crank": 184, "reduced": 191, "energy": 130, "accelerations": 182, }
+OPERATION_COUNTS = { "residual": 17, "jacobian": 10, "newton_step": 64, "influence": 43, "second_partials": 62, "velocities": 45, "partial_crank": 184, "reduced": 191, "inverse_dynamics": 178, "energy": 130, "accelerations": 182, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -643,6 +643,111 @@ def reduced(x, qd, p=DEFAULTS):
         eps[bad] = np.nan
     _status_check(status, single)
     return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
+
+
+def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
+    """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
+
+    Returns
+    -------
+    tau : ndarray, shape (..., 1)
+        driving moments or forces [N m or N]
+    status : ndarray of int or int
+
+    Operation count after CSE: 178.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    qdd = np.asarray(qdd, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], qdd.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_coupler = x[..., 2]
+    dphi_crank = qd[..., 0]
+    ddphi_crank = qdd[..., 0]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    px = p[..., 4]
+    py = p[..., 5]
+    m1 = p[..., 6]
+    J1A = p[..., 7]
+    m2 = p[..., 8]
+    JC2 = p[..., 9]
+    m3 = p[..., 10]
+    JC3 = p[..., 11]
+    M1 = p[..., 12]
+    FPx = p[..., 13]
+    FPy = p[..., 14]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_coupler)
+        t1 = b*t0
+        t2 = np.cos(phi_rocker)
+        t3 = c*t2
+        t4 = np.cos(phi_coupler)
+        t5 = b*t4
+        t6 = np.sin(phi_rocker)
+        t7 = c*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t4*t4*t8)*(t2*t2*t9 + t6*t6*t9))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t10 = np.cos(phi_crank)
+        t11 = a*t10
+        t12 = np.sin(phi_crank)
+        t13 = a*t12
+        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t5)
+        K_crank_coupler = Jd_inv0*(a*c*t10*t6 - t13*t3)
+        dphi_rocker = K_crank_rocker*dphi_crank
+        dphi_coupler = K_crank_coupler*dphi_crank
+        t14 = dphi_crank*dphi_crank
+        t15 = t13*t14
+        t16 = dphi_coupler*dphi_coupler
+        t17 = c*dphi_rocker*dphi_rocker
+        t18 = t17*t6
+        t19 = t1*t16 + t15 - t18
+        t20 = t11*t14
+        t21 = t17*t2
+        t22 = t16*t5 + t20 - t21
+        acc0_rocker = Jd_inv0*(-t1*t19 - t22*t5)
+        acc0_coupler = Jd_inv0*(-t19*t7 - t22*t3)
+        t23 = 0.02*t12
+        dr_C_crank_crank_x = -t23
+        t24 = 0.02*t10
+        dr_C_crank_crank_y = t24
+        a0_C_crank_x = -t14*t24
+        a0_C_crank_y = -t14*t23
+        t25 = -t13
+        t26 = -0.095*t0 - 0.025*t4
+        dr_C_coupler_crank_x = K_crank_coupler*t26 + t25
+        t27 = 0.025*t0 - 0.095*t4
+        t28 = -t27
+        dr_C_coupler_crank_y = K_crank_coupler*t28 + t11
+        a0_C_coupler_x = acc0_coupler*t26 + t16*t27 - t20
+        a0_C_coupler_y = acc0_coupler*t28 - t15 + t16*t26
+        t29 = (1.0/2.0)*K_crank_rocker
+        dr_C_rocker_crank_x = -t29*t7
+        dr_C_rocker_crank_y = t29*t3
+        t30 = (1.0/2.0)*acc0_rocker
+        a0_C_rocker_x = -1.0/2.0*t21 - t30*t7
+        a0_C_rocker_y = -1.0/2.0*t18 + t3*t30
+        dr_coupler_P_crank_x = K_crank_coupler*(-px*t0 - py*t4) + t25
+        dr_coupler_P_crank_y = K_crank_coupler*(px*t4 - py*t0) + t11
+        M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - 9.81*dr_C_coupler_crank_y*m2 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rocker_crank_y*m3
+        Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
+        tau_crank = M_crank_crank*ddphi_crank - Q_crank - Qin_crank
+        tau = _pack([tau_crank], batch, (1, ))
+    if not single:
+        bad = status != 0
+        tau[bad] = np.nan
+    _status_check(status, single)
+    return tau, status[()]
 
 
 def energy(x, qd, p=DEFAULTS):

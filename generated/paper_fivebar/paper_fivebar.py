@@ -54,7 +54,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 27, "jacobian": 11, "newton_step": 69, "influence": 54, "second_partials": 120, "velocities": 60, "partial_crank": 132, "partial_rocker": 136, "reduced": 206, "energy": 93, "accelerations": 182, }
+OPERATION_COUNTS = { "residual": 27, "jacobian": 11, "newton_step": 69, "influence": 54, "second_partials": 120, "velocities": 60, "partial_crank": 132, "partial_rocker": 136, "reduced": 206, "inverse_dynamics": 163, "energy": 93, "accelerations": 182, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -753,6 +753,102 @@ def reduced(x, qd, p=DEFAULTS):
         eps[bad] = np.nan
     _status_check(status, single)
     return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
+
+
+def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
+    """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
+
+    Returns
+    -------
+    tau : ndarray, shape (..., 2)
+        driving moments or forces [N m or N]
+    status : ndarray of int or int
+
+    Operation count after CSE: 163.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    qdd = np.asarray(qdd, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], qdd.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    dphi_crank = qd[..., 0]
+    dphi_rocker = qd[..., 1]
+    ddphi_crank = qdd[..., 0]
+    ddphi_rocker = qdd[..., 1]
+    L = p[..., 0]
+    J1A = p[..., 1]
+    m3 = p[..., 2]
+    JC3 = p[..., 3]
+    J4H = p[..., 4]
+    M1 = p[..., 5]
+    M4 = p[..., 6]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.cos(phi_rod)
+        t1 = L*L
+        t2 = np.sin(phi_beam)
+        t3 = 16*t1
+        t4 = t2*t3
+        t5 = np.sin(phi_rod)
+        t6 = np.cos(phi_beam)
+        Jd_det0 = -t0*t4 + 16*t1*t5*t6
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t5*t5)*(t2*t2*t3 + t3*t6*t6))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t7 = np.cos(phi_crank)
+        t8 = 12*t1
+        t9 = t7*t8
+        t10 = np.sin(phi_crank)
+        t11 = t10*t8
+        K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+        K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+        t12 = np.cos(phi_rocker)
+        t13 = np.sin(phi_rocker)
+        K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+        K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+        dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+        dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+        t14 = dphi_beam*dphi_beam
+        t15 = 4*L
+        t16 = t14*t15
+        t17 = 3*L*dphi_crank*dphi_crank
+        t18 = dphi_rocker*dphi_rocker
+        t19 = t13*t15
+        t20 = t18*t19
+        t21 = dphi_rod*dphi_rod
+        t22 = t15*t5
+        t23 = -t12*t15*t18
+        t24 = t0*t15
+        acc0_beam = Jd_inv0*(t22*(t2*t16 + t10*t17 - t20 + t21*t22) + t24*(t16*t6 + t17*t7 + t21*t24 + t23))
+        t25 = 2*L
+        t26 = K_crank_beam*t25
+        dr_C_beam_crank_x = t2*t26
+        dr_C_beam_crank_y = -t26*t6
+        t27 = K_rocker_beam*t25
+        dr_C_beam_rocker_x = t2*t27 - t19
+        dr_C_beam_rocker_y = 4*L*t12 - t27*t6
+        t28 = acc0_beam*t25
+        a0_C_beam_x = t2*t28 + t14*t25*t6 + t23
+        a0_C_beam_y = 2*L*t2*t14 - t20 - t28*t6
+        M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+        t29 = JC3*K_crank_beam
+        M_crank_rocker = K_rocker_beam*t29 + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+        M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+        Qin_crank = -acc0_beam*t29 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+        Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
+        tau_crank = -M1 + M_crank_crank*ddphi_crank + M_crank_rocker*ddphi_rocker - Qin_crank
+        tau_rocker = -M4 + M_crank_rocker*ddphi_crank + M_rocker_rocker*ddphi_rocker - Qin_rocker
+        tau = _pack([tau_crank, tau_rocker], batch, (2, ))
+    if not single:
+        bad = status != 0
+        tau[bad] = np.nan
+    _status_check(status, single)
+    return tau, status[()]
 
 
 def energy(x, qd, p=DEFAULTS):

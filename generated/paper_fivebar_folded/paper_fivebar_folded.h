@@ -92,6 +92,8 @@ int paper_fivebar_folded_partial_crank(const double *PAPER_FIVEBAR_FOLDED_RESTRI
 int paper_fivebar_folded_partial_rocker(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, paper_fivebar_folded_partial_t *PAPER_FIVEBAR_FOLDED_RESTRICT out);
 /* Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations. */
 int paper_fivebar_folded_reduced(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, paper_fivebar_folded_reduced_t *PAPER_FIVEBAR_FOLDED_RESTRICT out);
+/* Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46). */
+int paper_fivebar_folded_inverse_dynamics(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qdd, double *PAPER_FIVEBAR_FOLDED_RESTRICT tau);
 /* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
 int paper_fivebar_folded_energy(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, double *PAPER_FIVEBAR_FOLDED_RESTRICT T, double *PAPER_FIVEBAR_FOLDED_RESTRICT V, double *PAPER_FIVEBAR_FOLDED_RESTRICT power);
 /* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */

@@ -45,7 +45,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 24, "jacobian": 10, "newton_step": 60, "influence": 48, "second_partials": 112, "velocities": 54, "partial_crank": 117, "partial_rocker": 120, "reduced": 180, "energy": 88, "accelerations": 174, }
+OPERATION_COUNTS = { "residual": 24, "jacobian": 10, "newton_step": 60, "influence": 48, "second_partials": 112, "velocities": 54, "partial_crank": 117, "partial_rocker": 120, "reduced": 180, "inverse_dynamics": 155, "energy": 88, "accelerations": 174, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -655,6 +655,91 @@ def reduced(x, qd):
         eps[bad] = np.nan
     _status_check(status, single)
     return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
+
+
+def inverse_dynamics(x, qd, qdd):
+    """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
+
+    Returns
+    -------
+    tau : ndarray, shape (..., 2)
+        driving moments or forces [N m or N]
+    status : ndarray of int or int
+
+    Operation count after CSE: 155.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    qdd = np.asarray(qdd, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], qdd.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    dphi_crank = qd[..., 0]
+    dphi_rocker = qd[..., 1]
+    ddphi_crank = qdd[..., 0]
+    ddphi_rocker = qdd[..., 1]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.cos(phi_rod)
+        t1 = np.sin(phi_beam)
+        t2 = 0.16*t1
+        t3 = np.sin(phi_rod)
+        t4 = np.cos(phi_beam)
+        Jd_det0 = -t0*t2 + 0.16*t3*t4
+        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t5 = np.cos(phi_crank)
+        t6 = 0.12*t5
+        t7 = np.sin(phi_crank)
+        t8 = 0.12*t7
+        K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+        K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+        t9 = np.cos(phi_rocker)
+        t10 = np.sin(phi_rocker)
+        K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+        K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+        dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+        dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+        t11 = dphi_beam*dphi_beam
+        t12 = 0.4*t11
+        t13 = 0.3*dphi_crank*dphi_crank
+        t14 = dphi_rocker*dphi_rocker
+        t15 = 0.4*t10
+        t16 = t14*t15
+        t17 = dphi_rod*dphi_rod
+        t18 = 0.4*t3
+        t19 = -0.4*t14*t9
+        t20 = 0.4*t0
+        acc0_beam = Jd_inv0*(t18*(t1*t12 + t13*t7 - t16 + t17*t18) + t20*(t12*t4 + t13*t5 + t17*t20 + t19))
+        t21 = 0.2*K_crank_beam
+        dr_C_beam_crank_x = t1*t21
+        dr_C_beam_crank_y = -t21*t4
+        t22 = 0.2*K_rocker_beam
+        dr_C_beam_rocker_x = t1*t22 - t15
+        dr_C_beam_rocker_y = -t22*t4 + 0.4*t9
+        t23 = 0.2*t4
+        a0_C_beam_x = 0.2*acc0_beam*t1 + t11*t23 + t19
+        a0_C_beam_y = -acc0_beam*t23 + 0.2*t1*t11 - t16
+        M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+        t24 = 0.05*K_crank_beam
+        t25 = 4*dr_C_beam_crank_x
+        t26 = 4*dr_C_beam_crank_y
+        M_crank_rocker = K_rocker_beam*t24 + dr_C_beam_rocker_x*t25 + dr_C_beam_rocker_y*t26
+        M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+        Qin_crank = -a0_C_beam_x*t25 - a0_C_beam_y*t26 - acc0_beam*t24
+        Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+        tau_crank = M_crank_crank*ddphi_crank + M_crank_rocker*ddphi_rocker - Qin_crank - 200
+        tau_rocker = M_crank_rocker*ddphi_crank + M_rocker_rocker*ddphi_rocker - Qin_rocker - 300
+        tau = _pack([tau_crank, tau_rocker], batch, (2, ))
+    if not single:
+        bad = status != 0
+        tau[bad] = np.nan
+    _status_check(status, single)
+    return tau, status[()]
 
 
 def energy(x, qd):

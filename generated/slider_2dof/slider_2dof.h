@@ -112,6 +112,8 @@ int slider_2dof_partial_crank(const double *SLIDER_2DOF_RESTRICT x, const double
 int slider_2dof_partial_slide(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, slider_2dof_partial_t *SLIDER_2DOF_RESTRICT out);
 /* Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations. */
 int slider_2dof_reduced(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, slider_2dof_reduced_t *SLIDER_2DOF_RESTRICT out);
+/* Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46). */
+int slider_2dof_inverse_dynamics(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT qdd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT tau);
 /* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
 int slider_2dof_energy(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT T, double *SLIDER_2DOF_RESTRICT V, double *SLIDER_2DOF_RESTRICT power);
 /* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */

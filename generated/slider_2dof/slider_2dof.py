@@ -63,7 +63,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "influence": 44, "second_partials": 97, "velocities": 50, "partial_crank": 192, "partial_slide": 172, "reduced": 299, "energy": 199, "accelerations": 275, }
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "influence": 44, "second_partials": 97, "velocities": 50, "partial_crank": 192, "partial_slide": 172, "reduced": 299, "inverse_dynamics": 263, "energy": 199, "accelerations": 275, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -842,6 +842,141 @@ def reduced(x, qd, p=DEFAULTS):
         eps[bad] = np.nan
     _status_check(status, single)
     return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
+
+
+def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
+    """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
+
+    Returns
+    -------
+    tau : ndarray, shape (..., 2)
+        driving moments or forces [N m or N]
+    status : ndarray of int or int
+
+    Operation count after CSE: 263.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    qdd = np.asarray(qdd, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], qdd.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    s_slide = x[..., 1]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
+    dphi_crank = qd[..., 0]
+    ds_slide = qd[..., 1]
+    ddphi_crank = qdd[..., 0]
+    dds_slide = qdd[..., 1]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    h = p[..., 3]
+    m1 = p[..., 4]
+    J1A = p[..., 5]
+    m2 = p[..., 6]
+    JC2 = p[..., 7]
+    m3 = p[..., 8]
+    JC3 = p[..., 9]
+    m4 = p[..., 10]
+    M1 = p[..., 12]
+    Fs = p[..., 13]
+    k = p[..., 14]
+    l0 = p[..., 15]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_link)
+        t1 = c*t0
+        t2 = np.cos(phi_rod)
+        t3 = b*t2
+        t4 = np.cos(phi_link)
+        t5 = c*t4
+        t6 = np.sin(phi_rod)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t9 + t4*t4*t9)*(t2*t2*t8 + t6*t6*t8))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t10 = np.sin(phi_crank)
+        t11 = a*t10
+        t12 = np.cos(phi_crank)
+        K_crank_link = Jd_inv0*(a*b*t12*t6 - t11*t3)
+        t13 = a*t12
+        K_crank_rod = Jd_inv0*(-t1*t13 + t11*t5)
+        K_slide_link = -Jd_inv0*t3
+        K_slide_rod = Jd_inv0*t5
+        dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+        t14 = dphi_crank*dphi_crank
+        t15 = t11*t14
+        t16 = dphi_rod*dphi_rod
+        t17 = t16*t7
+        t18 = dphi_link*dphi_link
+        t19 = t1*t18 + t15 + t17
+        t20 = t13*t14
+        t21 = t16*t3
+        t22 = t18*t5
+        t23 = t20 + t21 + t22
+        acc0_link = Jd_inv0*(-t19*t7 - t23*t3)
+        acc0_rod = Jd_inv0*(t1*t19 + t23*t5)
+        t24 = 0.035*t10
+        dr_C_crank_crank_x = -t24
+        t25 = 0.035*t12
+        dr_C_crank_crank_y = t25
+        a0_C_crank_x = -t14*t25
+        a0_C_crank_y = -t14*t24
+        t26 = (1.0/2.0)*K_crank_rod
+        dr_C_rod_crank_x = -t11 - t26*t7
+        dr_C_rod_crank_y = t13 + t26*t3
+        t27 = (1.0/2.0)*K_slide_rod
+        dr_C_rod_slide_x = -t27*t7
+        dr_C_rod_slide_y = t27*t3
+        a0_C_rod_x = -1.0/2.0*acc0_rod*t7 - t20 - 1.0/2.0*t21
+        a0_C_rod_y = (1.0/2.0)*acc0_rod*b*t2 - t15 - 1.0/2.0*t17
+        t28 = K_crank_link*t1
+        dr_C_link_crank_x = (1.0/2.0)*t28
+        t29 = K_crank_link*t5
+        dr_C_link_crank_y = -1.0/2.0*t29
+        t30 = K_slide_link*t1
+        dr_C_link_slide_x = (1.0/2.0)*t30 + 1
+        t31 = K_slide_link*t5
+        dr_C_link_slide_y = -1.0/2.0*t31
+        t32 = (1.0/2.0)*acc0_link
+        a0_C_link_x = t1*t32 + (1.0/2.0)*t22
+        a0_C_link_y = (1.0/2.0)*c*t0*t18 - t32*t5
+        dr_link_C_crank_x = t28
+        dr_link_C_crank_y = -t29
+        dr_link_C_slide_x = t30 + 1
+        dr_link_C_slide_y = -t31
+        t33 = h + t1 + 0.24
+        t34 = -s_slide + t5 + 0.12
+        len_ground_K_link_C = np.sqrt(t33*t33 + t34*t34)
+        t35 = 1.0/(len_ground_K_link_C)
+        dlen_ground_K_link_C_crank = t35*(-dr_link_C_crank_x*t34 - dr_link_C_crank_y*t33)
+        dlen_ground_K_link_C_slide = t35*(-dr_link_C_slide_x*t34 - dr_link_C_slide_y*t33)
+        tension_ground_K_link_C = k*(-l0 + len_ground_K_link_C)
+        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + JC3*K_crank_link*K_crank_link + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
+        t36 = JC2*K_crank_rod
+        t37 = JC3*K_crank_link
+        M_crank_slide = K_slide_link*t37 + K_slide_rod*t36 + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+        M_slide_slide = JC2*K_slide_rod*K_slide_rod + JC3*K_slide_link*K_slide_link + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+        t38 = 9.81*m3
+        t39 = 9.81*m2
+        Q_crank = M1 - dlen_ground_K_link_C_crank*tension_ground_K_link_C - 9.81*dr_C_crank_crank_y*m1 - dr_C_link_crank_y*t38 - dr_C_rod_crank_y*t39
+        Q_slide = -Fs - dlen_ground_K_link_C_slide*tension_ground_K_link_C - dr_C_link_slide_y*t38 - dr_C_rod_slide_y*t39
+        Qin_crank = -acc0_link*t37 - acc0_rod*t36 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+        Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
+        tau_crank = M_crank_crank*ddphi_crank + M_crank_slide*dds_slide - Q_crank - Qin_crank
+        tau_slide = M_crank_slide*ddphi_crank + M_slide_slide*dds_slide - Q_slide - Qin_slide
+        tau = _pack([tau_crank, tau_slide], batch, (2, ))
+    if not single:
+        bad = status != 0
+        tau[bad] = np.nan
+    _status_check(status, single)
+    return tau, status[()]
 
 
 def energy(x, qd, p=DEFAULTS):

@@ -101,6 +101,8 @@ int slider_crank_velocities(const double *SLIDER_CRANK_RESTRICT x, const double 
 int slider_crank_partial_crank(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, slider_crank_partial_t *SLIDER_CRANK_RESTRICT out);
 /* Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations. */
 int slider_crank_reduced(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, slider_crank_reduced_t *SLIDER_CRANK_RESTRICT out);
+/* Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46). */
+int slider_crank_inverse_dynamics(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT qdd, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT tau);
 /* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
 int slider_crank_energy(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT T, double *SLIDER_CRANK_RESTRICT V, double *SLIDER_CRANK_RESTRICT power);
 /* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */

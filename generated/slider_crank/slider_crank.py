@@ -54,7 +54,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 33, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "energy": 67, "accelerations": 101, }
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 33, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 67, "accelerations": 101, }
 _DEP_IS_ANGLE = np.array([1, 0, ], dtype=bool)
 
 
@@ -524,6 +524,82 @@ def reduced(x, qd, p=DEFAULTS):
         eps[bad] = np.nan
     _status_check(status, single)
     return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
+
+
+def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
+    """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
+
+    Returns
+    -------
+    tau : ndarray, shape (..., 1)
+        driving moments or forces [N m or N]
+    status : ndarray of int or int
+
+    Operation count after CSE: 99.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    qdd = np.asarray(qdd, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], qdd.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rod = x[..., 1]
+    dphi_crank = qd[..., 0]
+    ddphi_crank = qdd[..., 0]
+    r = p[..., 0]
+    l = p[..., 1]
+    m1 = p[..., 2]
+    J1A = p[..., 3]
+    m2 = p[..., 4]
+    JC2 = p[..., 5]
+    m3 = p[..., 6]
+    M1 = p[..., 8]
+    Fgas = p[..., 9]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.cos(phi_rod)
+        t1 = l*t0
+        Jd_det0 = t1
+        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t2 = np.cos(phi_crank)
+        t3 = r*t2
+        K_crank_rod = -Jd_inv0*t3
+        t4 = np.sin(phi_crank)
+        t5 = r*t4
+        t6 = np.sin(phi_rod)
+        t7 = l*t6
+        K_crank_guide = -K_crank_rod*t7 - t5
+        dphi_rod = K_crank_rod*dphi_crank
+        t8 = dphi_crank*dphi_crank
+        t9 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+        acc0_guide = -acc0_rod*t7 - t1*t9 - t3*t8
+        t10 = 0.008*t4
+        dr_C_crank_crank_x = -t10
+        t11 = 0.008*t2
+        dr_C_crank_crank_y = t11
+        a0_C_crank_x = -t11*t8
+        a0_C_crank_y = -t10*t8
+        t12 = -0.055*t6 + t7
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t12
+        t13 = -0.055*t0 + t1
+        t14 = -t13
+        dr_C_rod_crank_y = K_crank_rod*t14
+        a0_C_rod_x = acc0_guide + acc0_rod*t12 + t13*t9
+        a0_C_rod_y = acc0_rod*t14 + t12*t9
+        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
+        Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+        tau_crank = M_crank_crank*ddphi_crank - Q_crank - Qin_crank
+        tau = _pack([tau_crank], batch, (1, ))
+    if not single:
+        bad = status != 0
+        tau[bad] = np.nan
+    _status_check(status, single)
+    return tau, status[()]
 
 
 def energy(x, qd, p=DEFAULTS):

@@ -109,6 +109,10 @@ def function_specs(d):
          Field("eps", (nb,), [d.eps[b] for b in bodies], "body angular accelerations (exact)")],
         struct="reduced"))
     specs.append(FunctionSpec(
+        "inverse_dynamics", "Inverse dynamics: the driving moments (forces, for sliders) that the prescribed "
+        "driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).",
+        ("x", "qd", "qdd", "p"), [Field("tau", (s,), list(d.tau), "driving moments or forces [N m or N]")]))
+    specs.append(FunctionSpec(
         "energy", "Kinetic energy T, potential energy V (gravity, springs) and the power of the "
         "non-conservative loads: dT/dt + dV/dt = power along the motion.", ("x", "qd", "p"),
         [Field("T", (), [d.kinetic], "kinetic energy [J]"), Field("V", (), [d.potential], "potential energy [J]"),
@@ -238,7 +242,7 @@ def build_context(derived, target, printer, fold=False):
         values.update({m: sp.Integer(1) for m in d.mu})
         program, subs = fold_program(program, values)
         params = []
-    inputs_all = {"x": list(d.coords), "qd": list(d.rates), "p": params}
+    inputs_all = {"x": list(d.coords), "qd": list(d.rates), "qdd": list(d.qdd), "p": params}
     time_dependent = any(d.time in e.free_symbols for _, e in program.assignments)
     functions = []
     for spec in function_specs(d):
