@@ -298,7 +298,7 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
     c0 = time.process_time()
     solver = solver_cls(rhs, t0, y0, t_end, rtol=rtol, atol=rtol * scale, max_step=max_step)
     ts, xs, vs, ws = [t0], [x0.copy()], [v0.copy()], [0.0]
-    signs0 = np.sign(mod.newton_step(x0, p)[1])
+    signs0 = np.sign(mod.pose_check(x0, p)[0])
     bar = _Progress(t0, t_end, progress)
     status, message = 0, ""
     while solver.status == "running":
@@ -314,7 +314,7 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
         y = solver.y
         x, acc, st = forward(solver.t, y[:s], y[s:2 * s], xs[-1][s:])
         if st == 0:
-            _, dets, sing = mod.newton_step(x, p)[:3]
+            dets, sing = mod.pose_check(x, p)[:2]
             if np.any(np.sign(dets) != signs0):
                 st = 5
             elif np.sqrt(np.min(sing)) < APPROACH_TOL:

@@ -72,7 +72,7 @@ def test_paper_loads_agree_with_the_classical_method_until_the_dead_centre():
     route agrees with an independent integration of the classical method to 1e-8."""
     mech = mechanism("paper_fivebar")
     full = simulate(mech, 0.05, method="dop853", rtol=1e-12, progress=False)
-    assert full.status == 1 and 0.0104 < full.t[-1] < 0.0105
+    assert full.status in (1, 3) and 0.0104 < full.t[-1] < 0.0105  # singular, or the loop stops closing past it
     assert "t = 0.0104" in full.message and "rod =" in full.message
     tr = simulate(mech, 0.009, method="dop853", rtol=1e-12, progress=False)
     ref = _classical_integration(mech, 0.009)

@@ -59,7 +59,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 17, "jacobian": 10, "newton_step": 64, "influence": 43, "second_partials": 62, "velocities": 45, "partial_crank": 184, "reduced": 191, "inverse_dynamics": 178, "energy": 130, "accelerations": 182, }
+OPERATION_COUNTS = { "residual": 17, "jacobian": 10, "newton_step": 59, "pose_check": 49, "influence": 43, "second_partials": 62, "velocities": 45, "partial_crank": 184, "reduced": 191, "inverse_dynamics": 178, "energy": 130, "accelerations": 182, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -148,17 +148,11 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
-    dets : ndarray, shape (..., 1)
-        determinants of the Jacobian's blocks (a sign change: another assembly branch)
-    sing : ndarray, shape (..., 1)
-        squared singularity indicators of the blocks (0: dead centre)
-    resid : ndarray, shape (...)
-        max-abs-free residual measure: sum of Phi^2
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 64.
+    Operation count after CSE: 59.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -189,28 +183,80 @@ def newton_step(x, p=DEFAULTS):
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t10 = a*np.sin(phi_crank) - c*t4 + t1
-        t11 = -t10
-        t12 = a*np.cos(phi_crank) - c*t2 - d + t7
-        t13 = -t12
-        newton_rocker = Jd_inv0*(-t1*t11 - t13*t7)
-        newton_coupler = Jd_inv0*(-t11*t5 - t13*t3)
-        resid2 = t10*t10 + t12*t12
+        t10 = -a*np.sin(phi_crank) + c*t4 - t1
+        t11 = -a*np.cos(phi_crank) + c*t2 + d - t7
+        newton_rocker = Jd_inv0*(-t1*t10 - t11*t7)
+        newton_coupler = Jd_inv0*(-t10*t5 - t11*t3)
         length_scale = np.sqrt(a*a + d*d + px*px + py*py + t8 + t9)
         step = _pack([newton_rocker, newton_coupler], batch, (2, ))
+        scale = _pack([length_scale], batch, ())
+    if not single:
+        bad = status != 0
+        step[bad] = np.nan
+        scale[bad] = np.nan
+    _status_check(status, single)
+    return step, scale, status[()]
+
+
+def pose_check(x, p=DEFAULTS):
+    """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
+
+    Returns
+    -------
+    dets : ndarray, shape (..., 1)
+        determinants of the Jacobian's blocks
+    sing : ndarray, shape (..., 1)
+        squared singularity indicators det^2 / prod |column|^2 (0: dead centre)
+    resid : ndarray, shape (...)
+        sum of the squared loop-closure residuals [m^2]
+    scale : ndarray, shape (...)
+        length scale of the spec's geometry [m]
+    status : ndarray of int or int
+
+    Operation count after CSE: 49.
+    """
+    x = np.asarray(x, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_coupler = x[..., 2]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    d = p[..., 3]
+    px = p[..., 4]
+    py = p[..., 5]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_coupler)
+        t1 = b*t0
+        t2 = np.cos(phi_rocker)
+        t3 = c*t2
+        t4 = np.sin(phi_rocker)
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        resid2 = (a*np.sin(phi_crank) + t1 - t5)*(a*np.sin(phi_crank) + t1 - t5) + (a*np.cos(phi_crank) - d - t3 + t7)*(a*np.cos(phi_crank) - d - t3 + t7)
+        length_scale = np.sqrt(a*a + d*d + px*px + py*py + t8 + t9)
         dets = _pack([Jd_det0], batch, (1, ))
         sing = _pack([Jd_sing0], batch, (1, ))
         resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
-        step[bad] = np.nan
         dets[bad] = np.nan
         sing[bad] = np.nan
         resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, dets, sing, resid, scale, status[()]
+    return dets, sing, resid, scale, status[()]
 
 
 def influence(x, p=DEFAULTS):
@@ -949,7 +995,7 @@ def accelerations(x, qd, p=DEFAULTS):
     return acc, eps, status[()]
 
 
-def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
+def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
     """Position analysis: Newton's method on the loop closure from ``guess``.
 
     ``drivers`` (..., 1) and ``guess`` (..., 2: rocker, coupler)
@@ -963,22 +1009,28 @@ def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
     pf = np.broadcast_to(p, batch + p.shape[-1:]).reshape(-1, p.shape[-1])
     x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(-1, 1),
                         np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(-1, 2)], axis=-1)
-    status = np.zeros(x.shape[0], dtype=np.int32)
+    status = np.full(x.shape[0], STATUS_ASSEMBLY_FAILED, dtype=np.int32)
     active = np.ones(x.shape[0], dtype=bool)
+    prev = np.full(x.shape[0], np.inf)
     for _ in range(max_iter):
-        step, _, _, resid, scale, st = newton_step(x, pf)
+        step, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
         factor = np.where(big > 0.5, 0.5 / np.where(big > 0.5, big, 1.0), 1.0)
         step = np.where(active[:, None], step * factor[:, None], 0.0)
         x[:, 1:] += step
-        active &= ~(np.max(np.abs(step), axis=-1, initial=0.0) <= tol * (1.0 + np.max(np.abs(x), axis=-1)))
+        # Steps and coordinates in rad, and in units of the length scale for displacements.
+        w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
+        small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
+        xmax = 1.0 + np.max(np.abs(x[:, 1:]) / w, axis=-1, initial=0.0)
+        # Converged: a step at rounding level, or a small step that shrank quadratically.
+        done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
+        status = np.where(done, STATUS_OK, status)
+        active &= ~done
+        prev = small
         if not active.any():
             break
-    _, _, _, resid, scale, _ = newton_step(x, pf)
-    failed = (status == 0) & ~(np.sqrt(resid) <= 1e-9 * scale)
-    status = np.where(failed, STATUS_ASSEMBLY_FAILED, status)
     x[status != 0] = np.nan
     x = x.reshape(batch + (3,))
     status = status.reshape(batch)
@@ -1028,7 +1080,7 @@ def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000)
         return x, acc, np.where(st != 0, st, st2)
 
     def signs(x):
-        dets = newton_step(x, p)[1]
+        dets = pose_check(x, p)[0]
         return np.sign(dets)
 
     x, acc, st = stage(t0, q, v, g)

@@ -54,7 +54,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 27, "jacobian": 11, "newton_step": 69, "influence": 54, "second_partials": 120, "velocities": 60, "partial_crank": 132, "partial_rocker": 136, "reduced": 206, "inverse_dynamics": 163, "energy": 93, "accelerations": 182, }
+OPERATION_COUNTS = { "residual": 27, "jacobian": 11, "newton_step": 64, "pose_check": 55, "influence": 54, "second_partials": 120, "velocities": 60, "partial_crank": 132, "partial_rocker": 136, "reduced": 206, "inverse_dynamics": 163, "energy": 93, "accelerations": 182, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -143,17 +143,11 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
-    dets : ndarray, shape (..., 1)
-        determinants of the Jacobian's blocks (a sign change: another assembly branch)
-    sing : ndarray, shape (..., 1)
-        squared singularity indicators of the blocks (0: dead centre)
-    resid : ndarray, shape (...)
-        max-abs-free residual measure: sum of Phi^2
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 69.
+    Operation count after CSE: 64.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -180,30 +174,76 @@ def newton_step(x, p=DEFAULTS):
         t7 = t0*t6
         t8 = 3*L
         t9 = t4*t6
-        t10 = -4*L*np.sin(phi_rocker) + L + t7 + t8*np.sin(phi_crank) + t9
-        t11 = -t10
-        t12 = t5*t6
-        t13 = t1*t6
-        t14 = -4*L*np.cos(phi_rocker) - 8*L + t12 + t13 + t8*np.cos(phi_crank)
-        t15 = -t14
-        newton_rod = Jd_inv0*(-t11*t7 - t12*t15)
-        newton_beam = Jd_inv0*(t11*t9 + t13*t15)
-        resid2 = t10*t10 + t14*t14
+        t10 = 4*L*np.sin(phi_rocker) - L - t7 - t8*np.sin(phi_crank) - t9
+        t11 = t5*t6
+        t12 = t1*t6
+        t13 = 4*L*np.cos(phi_rocker) + 8*L - t11 - t12 - t8*np.cos(phi_crank)
+        newton_rod = Jd_inv0*(-t10*t7 - t11*t13)
+        newton_beam = Jd_inv0*(t10*t9 + t12*t13)
         length_scale = np.sqrt(122)*abs(L)
         step = _pack([newton_rod, newton_beam], batch, (2, ))
+        scale = _pack([length_scale], batch, ())
+    if not single:
+        bad = status != 0
+        step[bad] = np.nan
+        scale[bad] = np.nan
+    _status_check(status, single)
+    return step, scale, status[()]
+
+
+def pose_check(x, p=DEFAULTS):
+    """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
+
+    Returns
+    -------
+    dets : ndarray, shape (..., 1)
+        determinants of the Jacobian's blocks
+    sing : ndarray, shape (..., 1)
+        squared singularity indicators det^2 / prod |column|^2 (0: dead centre)
+    resid : ndarray, shape (...)
+        sum of the squared loop-closure residuals [m^2]
+    scale : ndarray, shape (...)
+        length scale of the spec's geometry [m]
+    status : ndarray of int or int
+
+    Operation count after CSE: 55.
+    """
+    x = np.asarray(x, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    L = p[..., 0]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_beam)
+        t1 = np.cos(phi_rod)
+        t2 = L*L
+        t3 = 16*t2
+        t4 = np.sin(phi_rod)
+        t5 = np.cos(phi_beam)
+        Jd_det0 = -t0*t1*t3 + 16*t2*t4*t5
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t5*t5)*(t1*t1*t3 + t3*t4*t4))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t6 = 4*L
+        t7 = 3*L
+        resid2 = (-8*L + t1*t6 + t5*t6 - t6*np.cos(phi_rocker) + t7*np.cos(phi_crank))*(-8*L + t1*t6 + t5*t6 - t6*np.cos(phi_rocker) + t7*np.cos(phi_crank)) + (L + t0*t6 + t4*t6 - t6*np.sin(phi_rocker) + t7*np.sin(phi_crank))*(L + t0*t6 + t4*t6 - t6*np.sin(phi_rocker) + t7*np.sin(phi_crank))
+        length_scale = np.sqrt(122)*abs(L)
         dets = _pack([Jd_det0], batch, (1, ))
         sing = _pack([Jd_sing0], batch, (1, ))
         resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
-        step[bad] = np.nan
         dets[bad] = np.nan
         sing[bad] = np.nan
         resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, dets, sing, resid, scale, status[()]
+    return dets, sing, resid, scale, status[()]
 
 
 def influence(x, p=DEFAULTS):
@@ -1032,7 +1072,7 @@ def accelerations(x, qd, p=DEFAULTS):
     return acc, eps, status[()]
 
 
-def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
+def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
     """Position analysis: Newton's method on the loop closure from ``guess``.
 
     ``drivers`` (..., 2) and ``guess`` (..., 2: rod, beam)
@@ -1046,22 +1086,28 @@ def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
     pf = np.broadcast_to(p, batch + p.shape[-1:]).reshape(-1, p.shape[-1])
     x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(-1, 2),
                         np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(-1, 2)], axis=-1)
-    status = np.zeros(x.shape[0], dtype=np.int32)
+    status = np.full(x.shape[0], STATUS_ASSEMBLY_FAILED, dtype=np.int32)
     active = np.ones(x.shape[0], dtype=bool)
+    prev = np.full(x.shape[0], np.inf)
     for _ in range(max_iter):
-        step, _, _, resid, scale, st = newton_step(x, pf)
+        step, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
         factor = np.where(big > 0.5, 0.5 / np.where(big > 0.5, big, 1.0), 1.0)
         step = np.where(active[:, None], step * factor[:, None], 0.0)
         x[:, 2:] += step
-        active &= ~(np.max(np.abs(step), axis=-1, initial=0.0) <= tol * (1.0 + np.max(np.abs(x), axis=-1)))
+        # Steps and coordinates in rad, and in units of the length scale for displacements.
+        w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
+        small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
+        xmax = 1.0 + np.max(np.abs(x[:, 2:]) / w, axis=-1, initial=0.0)
+        # Converged: a step at rounding level, or a small step that shrank quadratically.
+        done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
+        status = np.where(done, STATUS_OK, status)
+        active &= ~done
+        prev = small
         if not active.any():
             break
-    _, _, _, resid, scale, _ = newton_step(x, pf)
-    failed = (status == 0) & ~(np.sqrt(resid) <= 1e-9 * scale)
-    status = np.where(failed, STATUS_ASSEMBLY_FAILED, status)
     x[status != 0] = np.nan
     x = x.reshape(batch + (4,))
     status = status.reshape(batch)
@@ -1111,7 +1157,7 @@ def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000)
         return x, acc, np.where(st != 0, st, st2)
 
     def signs(x):
-        dets = newton_step(x, p)[1]
+        dets = pose_check(x, p)[0]
         return np.sign(dets)
 
     x, acc, st = stage(t0, q, v, g)

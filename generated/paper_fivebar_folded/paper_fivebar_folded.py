@@ -45,7 +45,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 24, "jacobian": 10, "newton_step": 60, "influence": 48, "second_partials": 112, "velocities": 54, "partial_crank": 117, "partial_rocker": 120, "reduced": 180, "inverse_dynamics": 155, "energy": 88, "accelerations": 174, }
+OPERATION_COUNTS = { "residual": 24, "jacobian": 10, "newton_step": 55, "pose_check": 48, "influence": 48, "second_partials": 112, "velocities": 54, "partial_crank": 117, "partial_rocker": 120, "reduced": 180, "inverse_dynamics": 155, "energy": 88, "accelerations": 174, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -127,17 +127,11 @@ def newton_step(x):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
-    dets : ndarray, shape (..., 1)
-        determinants of the Jacobian's blocks (a sign change: another assembly branch)
-    sing : ndarray, shape (..., 1)
-        squared singularity indicators of the blocks (0: dead centre)
-    resid : ndarray, shape (...)
-        max-abs-free residual measure: sum of Phi^2
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 60.
+    Operation count after CSE: 55.
     """
     x = np.asarray(x, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], )
@@ -158,29 +152,68 @@ def newton_step(x):
         Jd_inv0 = 1.0/(Jd_det0)
         t4 = 0.4*t0
         t5 = 0.4*t2
-        t6 = t4 + t5 + 0.3*np.sin(phi_crank) - 0.4*np.sin(phi_rocker) + 0.1
-        t7 = -t6
-        t8 = 0.4*t3
-        t9 = 0.4*t1
-        t10 = t8 + t9 + 0.3*np.cos(phi_crank) - 0.4*np.cos(phi_rocker) - 0.8
-        t11 = -t10
-        newton_rod = Jd_inv0*(-t11*t8 - t4*t7)
-        newton_beam = Jd_inv0*(t11*t9 + t5*t7)
-        resid2 = t10*t10 + t6*t6
+        t6 = -t4 - t5 - 0.3*np.sin(phi_crank) + 0.4*np.sin(phi_rocker) - 0.1
+        t7 = 0.4*t3
+        t8 = 0.4*t1
+        t9 = -t7 - t8 - 0.3*np.cos(phi_crank) + 0.4*np.cos(phi_rocker) + 0.8
+        newton_rod = Jd_inv0*(-t4*t6 - t7*t9)
+        newton_beam = Jd_inv0*(t5*t6 + t8*t9)
         step = _pack([newton_rod, newton_beam], batch, (2, ))
+        scale = _pack([0.1*np.sqrt(122)], batch, ())
+    if not single:
+        bad = status != 0
+        step[bad] = np.nan
+        scale[bad] = np.nan
+    _status_check(status, single)
+    return step, scale, status[()]
+
+
+def pose_check(x):
+    """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
+
+    Returns
+    -------
+    dets : ndarray, shape (..., 1)
+        determinants of the Jacobian's blocks
+    sing : ndarray, shape (..., 1)
+        squared singularity indicators det^2 / prod |column|^2 (0: dead centre)
+    resid : ndarray, shape (...)
+        sum of the squared loop-closure residuals [m^2]
+    scale : ndarray, shape (...)
+        length scale of the spec's geometry [m]
+    status : ndarray of int or int
+
+    Operation count after CSE: 48.
+    """
+    x = np.asarray(x, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_beam)
+        t1 = np.cos(phi_rod)
+        t2 = np.sin(phi_rod)
+        t3 = np.cos(phi_beam)
+        Jd_det0 = -0.16*t0*t1 + 0.16*t2*t3
+        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t2*t2))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        resid2 = (0.4*t0 + 0.4*t2 + 0.3*np.sin(phi_crank) - 0.4*np.sin(phi_rocker) + 0.1)*(0.4*t0 + 0.4*t2 + 0.3*np.sin(phi_crank) - 0.4*np.sin(phi_rocker) + 0.1) + (0.4*t1 + 0.4*t3 + 0.3*np.cos(phi_crank) - 0.4*np.cos(phi_rocker) - 0.8)*(0.4*t1 + 0.4*t3 + 0.3*np.cos(phi_crank) - 0.4*np.cos(phi_rocker) - 0.8)
         dets = _pack([Jd_det0], batch, (1, ))
         sing = _pack([Jd_sing0], batch, (1, ))
         resid = _pack([resid2], batch, ())
         scale = _pack([0.1*np.sqrt(122)], batch, ())
     if not single:
         bad = status != 0
-        step[bad] = np.nan
         dets[bad] = np.nan
         sing[bad] = np.nan
         resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, dets, sing, resid, scale, status[()]
+    return dets, sing, resid, scale, status[()]
 
 
 def influence(x):
@@ -900,7 +933,7 @@ def accelerations(x, qd):
     return acc, eps, status[()]
 
 
-def solve_position(drivers, guess, tol=1e-13, max_iter=50):
+def solve_position(drivers, guess, max_iter=50):
     """Position analysis: Newton's method on the loop closure from ``guess``.
 
     ``drivers`` (..., 2) and ``guess`` (..., 2: rod, beam)
@@ -912,22 +945,28 @@ def solve_position(drivers, guess, tol=1e-13, max_iter=50):
     batch = np.broadcast_shapes(drivers.shape[:-1], guess.shape[:-1])
     x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(-1, 2),
                         np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(-1, 2)], axis=-1)
-    status = np.zeros(x.shape[0], dtype=np.int32)
+    status = np.full(x.shape[0], STATUS_ASSEMBLY_FAILED, dtype=np.int32)
     active = np.ones(x.shape[0], dtype=bool)
+    prev = np.full(x.shape[0], np.inf)
     for _ in range(max_iter):
-        step, _, _, resid, scale, st = newton_step(x)
+        step, scale, st = newton_step(x)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
         factor = np.where(big > 0.5, 0.5 / np.where(big > 0.5, big, 1.0), 1.0)
         step = np.where(active[:, None], step * factor[:, None], 0.0)
         x[:, 2:] += step
-        active &= ~(np.max(np.abs(step), axis=-1, initial=0.0) <= tol * (1.0 + np.max(np.abs(x), axis=-1)))
+        # Steps and coordinates in rad, and in units of the length scale for displacements.
+        w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
+        small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
+        xmax = 1.0 + np.max(np.abs(x[:, 2:]) / w, axis=-1, initial=0.0)
+        # Converged: a step at rounding level, or a small step that shrank quadratically.
+        done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
+        status = np.where(done, STATUS_OK, status)
+        active &= ~done
+        prev = small
         if not active.any():
             break
-    _, _, _, resid, scale, _ = newton_step(x)
-    failed = (status == 0) & ~(np.sqrt(resid) <= 1e-9 * scale)
-    status = np.where(failed, STATUS_ASSEMBLY_FAILED, status)
     x[status != 0] = np.nan
     x = x.reshape(batch + (4,))
     status = status.reshape(batch)
@@ -977,7 +1016,7 @@ def simulate_rk4(drivers0, qd0, guess, t0=0.0, dt=1e-3, nsteps=1000):
         return x, acc, np.where(st != 0, st, st2)
 
     def signs(x):
-        dets = newton_step(x)[1]
+        dets = pose_check(x)[0]
         return np.sign(dets)
 
     x, acc, st = stage(t0, q, v, g)

@@ -54,7 +54,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 33, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 67, "accelerations": 101, }
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 26, "pose_check": 24, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 67, "accelerations": 101, }
 _DEP_IS_ANGLE = np.array([1, 0, ], dtype=bool)
 
 
@@ -139,17 +139,59 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
-    dets : ndarray, shape (..., 2)
-        determinants of the Jacobian's blocks (a sign change: another assembly branch)
-    sing : ndarray, shape (..., 2)
-        squared singularity indicators of the blocks (0: dead centre)
-    resid : ndarray, shape (...)
-        max-abs-free residual measure: sum of Phi^2
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 33.
+    Operation count after CSE: 26.
+    """
+    x = np.asarray(x, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rod = x[..., 1]
+    s_guide = x[..., 2]
+    r = p[..., 0]
+    l = p[..., 1]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.cos(phi_rod)
+        Jd_det0 = l*t0
+        t1 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t1)
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t2 = l*np.sin(phi_rod)
+        newton_rod = Jd_inv0*(-r*np.sin(phi_crank) - t2)
+        newton_guide = l*t0 - newton_rod*t2 + r*np.cos(phi_crank) - s_guide
+        length_scale = np.sqrt(r*r + t1)
+        step = _pack([newton_rod, newton_guide], batch, (2, ))
+        scale = _pack([length_scale], batch, ())
+    if not single:
+        bad = status != 0
+        step[bad] = np.nan
+        scale[bad] = np.nan
+    _status_check(status, single)
+    return step, scale, status[()]
+
+
+def pose_check(x, p=DEFAULTS):
+    """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
+
+    Returns
+    -------
+    dets : ndarray, shape (..., 2)
+        determinants of the Jacobian's blocks
+    sing : ndarray, shape (..., 2)
+        squared singularity indicators det^2 / prod |column|^2 (0: dead centre)
+    resid : ndarray, shape (...)
+        sum of the squared loop-closure residuals [m^2]
+    scale : ndarray, shape (...)
+        length scale of the spec's geometry [m]
+    status : ndarray of int or int
+
+    Operation count after CSE: 24.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -168,28 +210,20 @@ def newton_step(x, p=DEFAULTS):
         t2 = l*l
         Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        Jd_inv0 = 1.0/(Jd_det0)
-        t3 = l*np.sin(phi_rod)
-        t4 = r*np.sin(phi_crank) + t3
-        newton_rod = -Jd_inv0*t4
-        t5 = np.cos(phi_crank)
-        newton_guide = l*t0 - newton_rod*t3 + r*t5 - s_guide
-        resid2 = t4*t4 + (r*t5 - s_guide + t1)*(r*t5 - s_guide + t1)
+        resid2 = (l*np.sin(phi_rod) + r*np.sin(phi_crank))*(l*np.sin(phi_rod) + r*np.sin(phi_crank)) + (r*np.cos(phi_crank) - s_guide + t1)*(r*np.cos(phi_crank) - s_guide + t1)
         length_scale = np.sqrt(r*r + t2)
-        step = _pack([newton_rod, newton_guide], batch, (2, ))
         dets = _pack([Jd_det0, -1], batch, (2, ))
         sing = _pack([Jd_sing0, 1], batch, (2, ))
         resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
-        step[bad] = np.nan
         dets[bad] = np.nan
         sing[bad] = np.nan
         resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, dets, sing, resid, scale, status[()]
+    return dets, sing, resid, scale, status[()]
 
 
 def influence(x, p=DEFAULTS):
@@ -750,7 +784,7 @@ def accelerations(x, qd, p=DEFAULTS):
     return acc, eps, status[()]
 
 
-def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
+def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
     """Position analysis: Newton's method on the loop closure from ``guess``.
 
     ``drivers`` (..., 1) and ``guess`` (..., 2: rod, guide)
@@ -764,22 +798,28 @@ def solve_position(drivers, guess, p=DEFAULTS, tol=1e-13, max_iter=50):
     pf = np.broadcast_to(p, batch + p.shape[-1:]).reshape(-1, p.shape[-1])
     x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(-1, 1),
                         np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(-1, 2)], axis=-1)
-    status = np.zeros(x.shape[0], dtype=np.int32)
+    status = np.full(x.shape[0], STATUS_ASSEMBLY_FAILED, dtype=np.int32)
     active = np.ones(x.shape[0], dtype=bool)
+    prev = np.full(x.shape[0], np.inf)
     for _ in range(max_iter):
-        step, _, _, resid, scale, st = newton_step(x, pf)
+        step, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
         factor = np.where(big > 0.5, 0.5 / np.where(big > 0.5, big, 1.0), 1.0)
         step = np.where(active[:, None], step * factor[:, None], 0.0)
         x[:, 1:] += step
-        active &= ~(np.max(np.abs(step), axis=-1, initial=0.0) <= tol * (1.0 + np.max(np.abs(x), axis=-1)))
+        # Steps and coordinates in rad, and in units of the length scale for displacements.
+        w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
+        small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
+        xmax = 1.0 + np.max(np.abs(x[:, 1:]) / w, axis=-1, initial=0.0)
+        # Converged: a step at rounding level, or a small step that shrank quadratically.
+        done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
+        status = np.where(done, STATUS_OK, status)
+        active &= ~done
+        prev = small
         if not active.any():
             break
-    _, _, _, resid, scale, _ = newton_step(x, pf)
-    failed = (status == 0) & ~(np.sqrt(resid) <= 1e-9 * scale)
-    status = np.where(failed, STATUS_ASSEMBLY_FAILED, status)
     x[status != 0] = np.nan
     x = x.reshape(batch + (3,))
     status = status.reshape(batch)
@@ -829,7 +869,7 @@ def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000)
         return x, acc, np.where(st != 0, st, st2)
 
     def signs(x):
-        dets = newton_step(x, p)[1]
+        dets = pose_check(x, p)[0]
         return np.sign(dets)
 
     x, acc, st = stage(t0, q, v, g)

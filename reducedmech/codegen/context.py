@@ -51,12 +51,15 @@ def function_specs(d):
     newton = d.newton_step
     specs.append(FunctionSpec("newton_step", "One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).",
                               ("x", "p"), [Field("step", (m,), list(newton), "Newton correction of the dependent coordinates"),
-                                           Field("dets", (len(d.block_dets),), list(d.block_dets),
-                                                 "determinants of the Jacobian's blocks (a sign change: another assembly branch)"),
-                                           Field("sing", (len(d.singular),), list(d.singular),
-                                                 "squared singularity indicators of the blocks (0: dead centre)"),
-                                           Field("resid", (), [d.residual_norm], "max-abs-free residual measure: sum of Phi^2"),
                                            Field("scale", (), [d.length_scale], "length scale of the spec's geometry [m]")]))
+    specs.append(FunctionSpec("pose_check", "The loop-closure Jacobian's blocks at a pose: determinants (a sign "
+                              "change means another assembly branch), squared singularity indicators, and the "
+                              "residual and length scale of the loop closure.", ("x", "p"),
+                              [Field("dets", (len(d.block_dets),), list(d.block_dets), "determinants of the Jacobian's blocks"),
+                               Field("sing", (len(d.singular),), list(d.singular),
+                                     "squared singularity indicators det^2 / prod |column|^2 (0: dead centre)"),
+                               Field("resid", (), [d.residual_norm], "sum of the squared loop-closure residuals [m^2]"),
+                               Field("scale", (), [d.length_scale], "length scale of the spec's geometry [m]")]))
     specs.append(FunctionSpec("influence", "Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).", ("x", "p"),
                               [Field("K", (m, s), [d.K[(j, q)] for j in dep for q in drv], "dependent x driver, row-major")]))
     Hfull = []
