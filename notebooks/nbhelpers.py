@@ -244,9 +244,17 @@ def draw(ax, mech, state, *, members=None, com_labels=None, title=None, show_gui
             sq = xy[0] + sq @ R.T
             ax.fill(sq[:, 0], sq[:, 1], color=c, alpha=0.35, label=label)
             ax.plot(sq[:, 0], sq[:, 1], color=c, lw=1.5)
+        elif len(xy) >= 3:  # a plate: its outline, lightly filled
+            ax.fill(xy[:, 0], xy[:, 1], color=c, alpha=0.2)
+            closed = np.vstack([xy, xy[:1]])
+            ax.plot(closed[:, 0], closed[:, 1], "-", color=c, lw=2, label=label, solid_joinstyle="round")
         else:
-            closed = np.vstack([xy, xy[:1]]) if len(xy) >= 3 else xy
-            ax.plot(closed[:, 0], closed[:, 1], "-", color=c, lw=3, label=label, solid_capstyle="round")
+            ax.plot(xy[:, 0], xy[:, 1], "-", color=c, lw=3, label=label, solid_capstyle="round")
+    ground = {n: np.array([float(sp.sympify(c).subs(subs)) for c in xy]) for n, xy in mech.model.ground.items()}
+    for ld in mech.model.loads:  # springs and dampers: a thin dotted line between their ends
+        if hasattr(ld, "a") and hasattr(ld, "b"):
+            ends = [ground[r.point] if r.body == "ground" else pts[(r.body, r.point)][0] for r in (ld.a, ld.b)]
+            ax.plot([ends[0][0], ends[1][0]], [ends[0][1], ends[1][1]], ":", color="0.3", lw=1.5)
     seen = []
     for (b, p), v in pts.items():
         v = v[0]
@@ -254,8 +262,7 @@ def draw(ax, mech, state, *, members=None, com_labels=None, title=None, show_gui
         if point_labels and not any(np.hypot(*(v - w)) < 1e-9 * span for w in seen):
             seen.append(v)
             ax.annotate(p, v, textcoords="offset points", xytext=(6, 5), fontsize=11, weight="bold")
-    for name, xy in mech.model.ground.items():
-        g = np.array([float(sp.sympify(c).subs(subs)) for c in xy])
+    for name, g in ground.items():
         ax.plot(*g, "k^", ms=11, zorder=4)
         if point_labels and not any(np.hypot(*(g - w)) < 1e-9 * span for w in seen):
             seen.append(g)

@@ -101,8 +101,12 @@ class ClassicalSolver:
         return ([sym(f"phi_{b}") for b in self.bodies], [sym(f"dphi_{b}") for b in self.bodies],
                 [sym(f"s_{j}") for j in prism], [sym(f"ds_{j}") for j in prism], sym("t"))
 
-    def solve(self, x, rates, pvals, t=0.0):
-        """Accelerations and reactions at the assembled pose ``x`` with driver ``rates``."""
+    def solve(self, x, rates, pvals, t=0.0, system_only=False):
+        """Accelerations and reactions at the assembled pose ``x`` with driver ``rates``.
+
+        With ``system_only`` it returns the assembled linear system ``(E, f)`` instead
+        (unknowns: ``(ax, ay, alpha)`` of every body's centre, then the reactions), for
+        batched solves."""
         model = self.model
         if not hasattr(self, "_loads_fn"):
             th, om, ss, ds, tt = self._state_symbols
@@ -290,6 +294,8 @@ class ClassicalSolver:
                     f[r1] -= sign * cen[1]
             else:
                 self._prismatic_acc_rows(j, world, idx, arm, R, prism, omega, vpoint, E, f, r0, r1)
+        if system_only:
+            return E, f
         try:
             cond = np.linalg.cond(E)
             sol = np.linalg.solve(E, f)

@@ -292,6 +292,8 @@ class Equations:
         inconsistent inputs (the primary acceleration ``acc0_beam = 5200``).
         """
         mech = self.mechanism
+        if isinstance(instant, State) and (params or mu):
+            raise ValueError("params and mu are part of an assembled State: pass them to Mechanism.assemble")
         st = instant if isinstance(instant, State) else mech.assemble(instant, params, mu)
         d = self.derived
         ind = self._indicator_fn(st.coords, st.rates, st.params, (st.t,))

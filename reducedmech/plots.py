@@ -5,13 +5,26 @@ import numpy as np
 __all__ = ["plot_motion", "plot_energy", "draw_poses", "animate", "point_positions"]
 
 
+class _Figures:
+    """Figures without pyplot: no global backend switch (notebooks keep theirs), no
+    figure registry to leak; each figure draws on its own Agg canvas."""
+
+    @staticmethod
+    def subplots(*args, figsize=None, squeeze=True, **kw):
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        return fig, fig.subplots(*args, squeeze=squeeze, **kw)
+
+    @staticmethod
+    def close(fig):
+        pass
+
+
 def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+    return _Figures
 
 
 def point_positions(mech, coords, params):
@@ -78,7 +91,7 @@ def draw_poses(mech, traj, path, instants=None):
     ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def plot_motion(traj, path):
@@ -100,7 +113,7 @@ def plot_motion(traj, path):
     axes[0].set_title(f"{traj.name}: law of motion ({traj.method}, {traj.backend})" if s else traj.name)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def plot_energy(traj, path):
@@ -120,7 +133,7 @@ def plot_energy(traj, path):
         ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def animate(mech, traj, path, frames=60, fps=20):

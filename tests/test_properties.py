@@ -30,19 +30,18 @@ All tests are derandomized (``derandomize=True``, no example database), so CI ru
 same examples every time.
 """
 
-import copy
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, note, settings
+from hypothesis import HealthCheck, Phase, assume, given, note, settings
 from hypothesis import strategies as st
 
 import reducedmech
-from conftest import rel_err
 from reducedmech import SingularPoseError, State
 from reducedmech.codegen.inmemory import c_module, numpy_module
 from reducedmech.spec import parse_spec
@@ -51,9 +50,18 @@ PROPS = Path(__file__).parent / "data" / "props"
 TOPOLOGIES = ("fourbar", "fivebar", "slider_crank", "slider_2dof")
 
 
+#: Shrinking a failure can take minutes on these tests: off unless REDUCEDMECH_SHRINK=1.
+PHASES = [Phase.explicit, Phase.reuse, Phase.generate, Phase.target] + (
+    [Phase.shrink] if os.environ.get("REDUCEDMECH_SHRINK") == "1" else [])
+
+
+#: More examples for a deeper local run: REDUCEDMECH_PROPS_EXAMPLES=10 runs ten times as many.
+EXAMPLES = float(os.environ.get("REDUCEDMECH_PROPS_EXAMPLES", "1"))
+
+
 def profile(n):
     """Reproducible hypothesis settings: derandomized, no database, no deadline."""
-    return settings(derandomize=True, database=None, deadline=None, max_examples=n, print_blob=False,
+    return settings(derandomize=True, database=None, deadline=None, max_examples=max(1, int(n * EXAMPLES)), print_blob=False, phases=PHASES,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                                            HealthCheck.data_too_large])
 
@@ -223,7 +231,8 @@ def designs(draw, topo, min_quality=0.25, massless=False, vary=False):
     if massless:
         for body in FREE_BODIES[topo]:
             i = _body_index(topo, body)
-            if f"m{i}" in vals and draw(st.integers(0, 3)) == 0:
+            # (the slider keeps its mass: a driven slider needs an inertia)
+            if body not in ("slider", "piston") and draw(st.integers(0, 3)) == 0:
                 vals[f"m{i}"] = 0.0
                 vals[f"J{i}"] = 0.0
     rates = {d: draw(_f(-1.5, 1.5)) if d in SLIDES.get(topo, ()) else draw(_f(-15.0, 15.0)) for d in DRIVERS[topo]}
@@ -305,15 +314,8 @@ def build(des, inline=False):
     names = mech.chain.coord_names
     want = [des.pose[n] for n in names]
     for n, got, w in zip(names, state.coords, want):
-        assert abs(got - w) < 1e-9, (n, got, w)
+        assert abs(got - w) < 1e-9 * (1 + abs(w)), (n, got, w)
     return mech, state
-
-
-def design_state(mech, des, mu=None):
-    """The design's exact pose as a State of ``mech`` (its parameters already in the spec)."""
-    names = mech.chain.coord_names
-    return State(tuple(des.pose[n] for n in names), tuple(des.rates[d] for d in des.drivers),
-                 mech.parameter_vector(mu=mu))
 
 
 def _drivers(mech):
@@ -324,6 +326,31 @@ def _bodies(mech):
     return list(mech.model.bodies)
 
 
+def close(a, b, tol, floor=0.0):
+    """max |a - b| <= tol * max(max |b|, floor): relative in the max norm, with a floor
+    (the natural scale of the quantity) for vectors whose entries are zero up to roundoff."""
+    a = np.ravel(np.asarray(a, dtype=float))
+    b = np.ravel(np.asarray(b, dtype=float))
+    assert a.shape == b.shape
+    err = float(np.max(np.abs(a - b), initial=0.0))
+    ok = err <= tol * max(float(np.max(np.abs(b), initial=0.0)), floor, 1e-300)
+    if not ok:
+        note(f"close: err {err:.3g}, |b| {np.max(np.abs(b), initial=0.0):.3g}, floor {floor:.3g}\n a={a!r}\n b={b!r}")
+    return ok
+
+
+def scales(red):
+    """Natural scales of a reduced result (mu_q = 1): accelerations (the driver
+    accelerations, the bodies', and what each generalized force alone would give) and
+    generalized forces (M*_ext, M*_in and J* times the accelerations)."""
+    drivers = list(red.Jstar)
+    M = [abs(red.Jstar[q]) for q in drivers]
+    acc = max([abs(v) for v in red.eps.values()] + [abs(v) for v in red.accelerations.values()]
+              + [abs(red.Mext[q]) / M[i] + abs(red.Min[q]) / M[i] for i, q in enumerate(drivers) if M[i] > 0])
+    force = max([abs(red.Mext[q]) + abs(red.Min[q]) + M[i] * abs(red.accelerations[q]) for i, q in enumerate(drivers)])
+    return acc, force
+
+
 # ---------------------------------------------------------------------------------------
 # a. exact reduced accelerations = classical method
 # ---------------------------------------------------------------------------------------
@@ -332,18 +359,366 @@ def _bodies(mech):
 @profile(10)
 @given(data=st.data())
 def test_reduced_equals_classical(topo, data):
+    """Random geometry, mass models (massive, point mass, rotor, massless, inertia about a
+    point), subsets of the loads, rates: the exact reduced accelerations equal the
+    classical Newton-Euler method's (1e-9), so do the bodies' angular accelerations and
+    velocities, and the kinetic energy from J*_q and J*_{q,r}."""
     des = data.draw(designs(topo, vary=True))
     mech, state = build(des, inline=data.draw(st.booleans(), label="inline"))
     assume(mech.condition(state) < 1e3)
     red = mech.derive().evaluate(state)
     cla = mech.classical(state)
     drivers, bodies = _drivers(mech), _bodies(mech)
-    acc = [red.accelerations[q] for q in drivers]
-    assert rel_err(acc, [cla.accelerations[q] for q in drivers]) < 1e-9
-    assert rel_err([red.eps[b] for b in bodies], [cla.eps[b] for b in bodies]) < 1e-9
-    assert rel_err([red.omega[b] for b in bodies], [cla.omega[b] for b in bodies]) < 1e-12
+    acc_scale, _ = scales(red)
+    assert close([red.accelerations[q] for q in drivers], [cla.accelerations[q] for q in drivers], 1e-9, acc_scale)
+    assert close([red.eps[b] for b in bodies], [cla.eps[b] for b in bodies], 1e-9, acc_scale)
+    assert close([red.omega[b] for b in bodies], [cla.omega[b] for b in bodies], 1e-12)
     # T = 1/2 qd^T M qd from J*_q and J*_{q,r} equals the classical kinetic energy.
     T = 0.5 * sum(red.Jstar[q] * state.rates[i] ** 2 for i, q in enumerate(drivers))
     T += sum(red.Jmix[(drivers[i], drivers[j])] * state.rates[i] * state.rates[j]
              for i in range(len(drivers)) for j in range(i + 1, len(drivers)))
-    assert abs(T - cla.kinetic_energy) <= 1e-10 * max(cla.kinetic_energy, 1e-12)
+    assert abs(T - cla.kinetic_energy) <= 1e-10 * max(cla.kinetic_energy, 1e-300)
+
+
+# ---------------------------------------------------------------------------------------
+# b. generated C = generated NumPy (one parametric module per topology)
+# ---------------------------------------------------------------------------------------
+
+_GEN = {}
+
+
+def generated(topo):
+    """The props spec's mechanism and its generated NumPy and C modules (once per session)."""
+    if topo not in _GEN:
+        mech = reducedmech.load(PROPS / f"{topo}.toml")
+        mech.derive()
+        _GEN[topo] = (mech, numpy_module(mech), c_module(mech))
+    return _GEN[topo]
+
+
+def pvec(mod, des, mu=None):
+    """The generated module's parameter vector of a design (mu_q last, default 1)."""
+    mu = mu or {}
+    return np.array([des.values[n] if n in des.values else float(mu.get(n[3:], 1.0)) for n in mod.PARAMETERS])
+
+
+def assembled(mech, mod, des, p, data):
+    """Drivers from the design, dependent coordinates by the NumPy module's solve_position
+    from a perturbed closed-form guess; checked against the closed form. Returns x, qd."""
+    drivers = np.array([des.pose[d] for d in mod.DRIVERS])
+    exact = np.array([des.pose[c] for c in mod.DEPENDENT])
+    kick = np.array([data.draw(_f(-0.05, 0.05), label="guess kick") for _ in exact])
+    x, status = mod.solve_position(drivers, exact + kick, p)
+    assert status == 0
+    assert np.max(np.abs(x - np.r_[drivers, exact])) < 1e-9
+    qd = np.array([des.rates[d] for d in mod.DRIVERS])
+    assume(mech.condition(State(tuple(x), tuple(qd), tuple(p))) < 1e3)
+    return x, qd
+
+
+def _c_call(cmod, name, args, *sizes):
+    """Call a generated C function with output arrays of the given sizes."""
+    outs = [np.full(n, 1.2345e300) for n in sizes]
+    keep = [np.ascontiguousarray(a, dtype=float) for a in args]
+    status = cmod.fn(name)(*[cmod._ptr(a) for a in keep], *[cmod._ptr(o) for o in outs])
+    return outs, status
+
+
+@pytest.mark.parametrize("topo", TOPOLOGIES)
+@profile(25)
+@given(data=st.data())
+def test_generated_c_equals_numpy(topo, data):
+    """The generated C module equals the generated NumPy module (1e-12) at random
+    parameters (geometry, masses — some bodies massless —, loads, scales mu_q) and
+    states: accelerations, every field of ``reduced``, each ``partial_<q>``, ``energy``,
+    ``influence``, ``velocities``, ``second_partials`` and the position solve."""
+    mech, mod, cmod = generated(topo)
+    des = data.draw(designs(topo, massless=True))
+    mu = {q: data.draw(_f(0.2, 5.0), label=f"mu_{q}") for q in des.drivers}
+    p = pvec(mod, des, mu)
+    x, qd = assembled(mech, mod, des, p, data)
+    s, nb = len(mod.DRIVERS), len(mod.BODIES)
+    tol = 1e-12
+
+    # Position solve: the C module lands on the same pose from the same guess.
+    xc, status = cmod.solve_position(x[:s], x[s:] + 0.01, p)
+    assert status == 0 and np.max(np.abs(xc - x)) < 1e-12 * (1 + np.max(np.abs(x)))
+
+    acc_n, eps_n, status_n = mod.accelerations(x, qd, p)
+    acc_c, eps_c, status_c = cmod.accelerations(x, qd, p)
+    assert status_n == 0 and status_c == 0
+    # The generated module against the symbolic evaluation (same program, other printer).
+    ref = mech.derive().evaluate(State(tuple(x), tuple(qd), tuple(p)))
+    acc_scale, force_scale = scales(mech.derive().evaluate(State(tuple(x), tuple(qd), tuple(pvec(mod, des)))))
+    assert close(acc_c, acc_n, tol, acc_scale) and close(eps_c, eps_n, tol, acc_scale)
+    assert close(acc_n, [ref.accelerations[q] for q in mod.DRIVERS], 1e-11, acc_scale)
+
+    # reduced: every field of the struct, each against its natural scale.
+    red_n = mod.reduced(x, qd, p)
+    red_c, status = cmod.reduced(x, qd, p)
+    assert status == 0 and red_n[-1] == 0
+    mu_v = np.array([mu[q] for q in mod.DRIVERS])
+    floors = {"mu": np.max(np.abs(red_n[0])), "Jstar": np.max(np.abs(red_n[1])),
+              "Mext": force_scale * mu_v.max(), "Min": force_scale * mu_v.max(), "eps53": acc_scale,
+              "Jmix": np.max(np.abs(red_n[1])), "coupling": 1.0, "acc": acc_scale,
+              "omega": np.max(np.abs(red_n[8])), "eps": acc_scale}
+    for k, fname in enumerate(("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps")):
+        want = np.asarray(red_n[k]).reshape(red_c[fname].shape)
+        assert close(red_c[fname], want, tol, floors[fname]), fname
+    assert close(red_c["acc"], acc_n, tol, acc_scale)
+
+    # Each partial reduced mechanism (C struct against the NumPy tuple, and against reduced).
+    for q, dname in enumerate(mod.DRIVERS):
+        part_n = getattr(mod, f"partial_{dname}")(x, qd, p)
+        out = cmod.ffi.new(f"{cmod.prefix}_partial_t *")
+        keep = [np.ascontiguousarray(a, dtype=float) for a in (x, qd, p)]
+        assert cmod.fn(f"partial_{dname}")(*[cmod._ptr(a) for a in keep], out) == 0
+        assert close([out.mu[b] for b in range(nb)], part_n[0], tol, floors["mu"])
+        for k, fname in enumerate(("Jstar", "Mext", "Min", "eps53"), start=1):
+            assert close(getattr(out, fname), part_n[k], tol, floors[fname]), fname
+            assert close(part_n[k], red_n[k][q], tol, floors[fname]), fname
+
+    # energy, influence coefficients, velocities, second partials.
+    (T, V, P), status = _c_call(cmod, "energy", (x, qd, p), 1, 1, 1)
+    T_n, V_n, P_n, status_n = mod.energy(x, qd, p)
+    assert status == 0 and status_n == 0
+    e_scale = abs(T_n) + abs(V_n)
+    assert close(T, T_n, tol, e_scale) and close(V, V_n, tol, e_scale)
+    assert close(P, P_n, tol, force_scale * np.max(np.abs(qd)))
+    (K,), status = _c_call(cmod, "influence", (x, p), len(mod.DEPENDENT) * s)
+    K_n, _ = mod.influence(x, p)
+    assert status == 0 and close(K, K_n, tol)
+    (xd, om), status = _c_call(cmod, "velocities", (x, qd, p), len(x), nb)
+    xd_n, om_n, _ = mod.velocities(x, qd, p)
+    assert status == 0 and close(xd, xd_n, tol) and close(om, om_n, tol)
+    (H,), status = _c_call(cmod, "second_partials", (x, p), len(mod.DEPENDENT) * s * s)
+    H_n, _ = mod.second_partials(x, p)
+    assert status == 0 and close(H, H_n, tol)
+
+    # The results do not depend on the scales mu_q (generated code too).
+    acc_1, eps_1, _ = mod.accelerations(x, qd, pvec(mod, des))
+    assert close(acc_1, acc_n, tol, acc_scale) and close(eps_1, eps_n, tol, acc_scale)
+
+
+# ---------------------------------------------------------------------------------------
+# c. power balance d(T + V)/dt = power of the non-conservative loads
+# ---------------------------------------------------------------------------------------
+
+def energy_rates(mod, x, qd, p, h):
+    """(dT/dt, dV/dt) along the motion by a central difference (Richardson-extrapolated,
+    O(h^4)), from the state advanced and rewound by h with the accelerations: drivers
+    q +- h qd + h^2/2 qdd, rates qd +- h qdd, re-assembled with solve_position."""
+    s = len(mod.DRIVERS)
+    acc, _, _ = mod.accelerations(x, qd, p)
+
+    def TV(step):
+        q = x[:s] + step * qd + 0.5 * step * step * acc
+        x2, status = mod.solve_position(q, x[s:], p)
+        assert status == 0
+        T, V, _, status = mod.energy(x2, qd + step * acc, p)
+        assert status == 0
+        return np.array([T, V])
+
+    def central(hh):
+        return (TV(hh) - TV(-hh)) / (2 * hh)
+
+    return (4 * central(h / 2) - central(h)) / 3
+
+
+def balance_error(dT, dV, power, scale):
+    return abs(dT + dV - power) / scale
+
+
+@pytest.mark.parametrize("topo", TOPOLOGIES)
+@profile(20)
+@given(data=st.data())
+def test_power_balance(topo, data):
+    """d(T + V)/dt by finite difference along the motion equals the ``power`` of the
+    generated module's ``energy`` (1e-6 relative); the same check fails when the power, V
+    or T has its sign flipped (where that term matters)."""
+    mech, mod, _ = generated(topo)
+    des = data.draw(designs(topo, massless=True))
+    p = pvec(mod, des)
+    x, qd = assembled(mech, mod, des, p, data)
+    T, V, power, status = mod.energy(x, qd, p)
+    assert status == 0
+    # Time scale of the motion: the fastest body rate, the slider rates per length.
+    _, omega, _ = mod.velocities(x, qd, p)
+    acc, eps, _ = mod.accelerations(x, qd, p)
+    ell = mech.chain.length_scale(p[:len(mech.model.parameters)])
+    rate = max(np.max(np.abs(omega)), math.sqrt(np.max(np.abs(eps))),
+               *[abs(qd[i]) / ell + math.sqrt(abs(acc[i]) / ell) for i, d in enumerate(mod.DRIVERS)
+                 if des.is_slide(d)], 1e-3)
+    h = 2e-3 / rate
+    dT, dV = energy_rates(mod, x, qd, p, h)
+    scale = max(abs(power), abs(dT), abs(dV), 1e-9 * (abs(T) + abs(V)) * rate, 1e-300)
+    note(f"dT={dT!r} dV={dV!r} power={power!r} T={T!r} V={V!r}")
+    assert balance_error(dT, dV, power, scale) < 1e-6
+    # The check is sharp: a sign error in the power, in V or in T would be caught.
+    if abs(power) > 1e-3 * scale:
+        assert balance_error(dT, dV, -power, scale) > 1e-3
+    if abs(dV) > 1e-3 * scale:
+        assert balance_error(dT, -dV, power, scale) > 1e-3
+    if abs(dT) > 1e-3 * scale:
+        assert balance_error(-dT, dV, power, scale) > 1e-3
+
+
+def test_power_balance_detects_sign_errors():
+    """The power balance check on the props five-bar at its instant, where every term is
+    large: right signs pass, a flipped power, V or T fails by orders of magnitude."""
+    mech, mod, _ = generated("fivebar")
+    st_ = mech.assemble()
+    x, qd, p = np.array(st_.coords), np.array(st_.rates), np.array(st_.params)
+    T, V, power, _ = mod.energy(x, qd, p)
+    dT, dV = energy_rates(mod, x, qd, p, 1e-5)
+    scale = max(abs(power), abs(dT), abs(dV))
+    assert min(abs(power), abs(dT), abs(dV)) > 0.05 * scale  # every term matters here
+    assert balance_error(dT, dV, power, scale) < 1e-8
+    for wrong in ((dT, dV, -power), (dT, -dV, power), (-dT, dV, power)):
+        assert balance_error(*wrong, scale) > 1e-2
+
+
+# ---------------------------------------------------------------------------------------
+# d. rigid rotation and translation; e. the scales mu_q; f. the length unit
+# ---------------------------------------------------------------------------------------
+
+def moved(des, alpha, shift):
+    """The design rotated by alpha about the world origin, then translated by shift:
+    ground points, world-frame vectors (gravity, world forces, the guide's axis), the
+    slider's frame offset and every body angle of the pose."""
+    c, s_ = math.cos(alpha), math.sin(alpha)
+    vals = dict(des.values)
+    for P in GROUND_POINTS[des.topo]:
+        x, y = vals[f"{P}x"], vals[f"{P}y"]
+        vals[f"{P}x"], vals[f"{P}y"] = c * x - s_ * y + shift[0], s_ * x + c * y + shift[1]
+    for a, b in WORLD_VECTORS:
+        if a in vals:
+            x, y = vals[a], vals[b]
+            vals[a], vals[b] = c * x - s_ * y, s_ * x + c * y
+    if "off" in vals:
+        vals["off"] = wrap(vals["off"] + alpha)
+    pose = {n: (v if des.is_slide(n) else wrap(v + alpha)) for n, v in des.pose.items()}
+    return Design(des.topo, vals, pose, dict(des.rates), dict(des.mass_models), des.loads)
+
+
+UNIT_POWER = {"pos": 1, "l0": 1, "force": 1, "gravity": 1, "inertia": 2, "moment": 2,
+              "mass": 0, "k": 0, "cd": 0, "direction": 0, "angle": 0}
+
+
+def rescaled(des, L):
+    """The design in another length unit (1 m = L units): lengths x L, inertias x L^2,
+    masses unchanged, forces x L, moments x L^2, stiffness and damping unchanged (force and
+    length both x L), gravity x L; slider displacements and rates x L."""
+    vals = {n: v * L ** UNIT_POWER[kind_of(n)] for n, v in des.values.items()}
+    pose = {n: (v * L if des.is_slide(n) else v) for n, v in des.pose.items()}
+    rates = {n: (v * L if des.is_slide(n) else v) for n, v in des.rates.items()}
+    return Design(des.topo, vals, pose, rates, dict(des.mass_models), des.loads)
+
+
+def _solve_both(des, inline):
+    mech, state = build(des, inline)
+    assume(mech.condition(state) < 1e3)
+    return mech, state, mech.derive().evaluate(state), mech.classical(state)
+
+
+def _reactions(mech, cla, force_factor=1.0, moment_factor=1.0, R=None):
+    """All joint reaction components, forces multiplied by force_factor (and rotated by
+    R), prismatic moments by moment_factor."""
+    out = []
+    for j in mech.model.joints:
+        r = np.asarray(cla.reactions[j.name], dtype=float)
+        f = r[:2] if R is None else R @ r[:2]
+        out += list(f * force_factor) + [v * moment_factor for v in r[2:]]
+    return np.array(out)
+
+
+@pytest.mark.parametrize("topo", TOPOLOGIES)
+@profile(8)
+@given(data=st.data())
+def test_rigid_motion_invariance(topo, data):
+    """Rotating and translating the whole mechanism (ground points, world-frame forces,
+    gravity, the guide's axis, every body angle, the slider's frame offset) leaves the
+    accelerations, J*_q, M*_ext,q, M*_in,q and eq. (53) unchanged (1e-9) and rotates the
+    joint reactions."""
+    des = data.draw(designs(topo, vary=True))
+    alpha = data.draw(ANGLE, label="alpha")
+    shift = (data.draw(_f(-3.0, 3.0), label="tx"), data.draw(_f(-3.0, 3.0), label="ty"))
+    inline = data.draw(st.booleans(), label="inline")
+    mech, state, red, cla = _solve_both(des, inline)
+    mech2, state2, red2, cla2 = _solve_both(moved(des, alpha, shift), inline)
+    drivers, bodies = _drivers(mech), _bodies(mech)
+    acc_scale, force_scale = scales(red)
+    tol = 1e-9
+    assert close([red2.eps[b] for b in bodies], [red.eps[b] for b in bodies], tol, acc_scale)
+    assert close([red2.accelerations[q] for q in drivers], [red.accelerations[q] for q in drivers], tol, acc_scale)
+    assert close([cla2.eps[b] for b in bodies], [red.eps[b] for b in bodies], tol, acc_scale)
+    assert close([red2.Jstar[q] for q in drivers], [red.Jstar[q] for q in drivers], tol)
+    assert close([red2.Mext[q] for q in drivers], [red.Mext[q] for q in drivers], tol, force_scale)
+    assert close([red2.Min[q] for q in drivers], [red.Min[q] for q in drivers], tol, force_scale)
+    assert close([red2.eps53[q] for q in drivers], [red.eps53[q] for q in drivers], tol, acc_scale)
+    R = np.array([[math.cos(alpha), -math.sin(alpha)], [math.sin(alpha), math.cos(alpha)]])
+    reac = _reactions(mech, cla, R=R)
+    assert close(_reactions(mech2, cla2), reac, tol, force_scale / max(0.1, mech.chain.length_scale(state.params)))
+
+
+@pytest.mark.parametrize("topo", TOPOLOGIES)
+@profile(8)
+@given(data=st.data())
+def test_mu_invariance(topo, data):
+    """Random scales mu_q (``mech.parameter_vector(mu=...)``, or through the instant):
+    accelerations and eq. (53) unchanged; mu_{j,q} x mu_q, J*_q x mu_q^2, M*_q x mu_q,
+    J*_{q,r} x mu_q mu_r, coupling ratios unchanged."""
+    des = data.draw(designs(topo, vary=True))
+    mech, state, red, _ = _solve_both(des, data.draw(st.booleans(), label="inline"))
+    drivers, bodies = _drivers(mech), _bodies(mech)
+    mu = {q: data.draw(_f(0.05, 20.0), label=f"mu_{q}") for q in drivers}
+    st_mu = State(state.coords, state.rates, mech.parameter_vector(mu=mu))
+    assert st_mu.params[-len(drivers):] == tuple(mu[q] for q in drivers)
+    eqs = mech.derive()
+    acc_scale, force_scale = scales(red)
+    tol = 1e-12
+    for res in (eqs.evaluate(st_mu), eqs.evaluate(mech.instant(), mu=mu)):
+        assert close([res.accelerations[q] for q in drivers], [red.accelerations[q] for q in drivers], tol, acc_scale)
+        assert close([res.eps53[q] for q in drivers], [red.eps53[q] for q in drivers], tol, acc_scale)
+        assert close([res.eps[b] for b in bodies], [red.eps[b] for b in bodies], tol, acc_scale)
+        for q in drivers:
+            assert close(res.Jstar[q], mu[q] ** 2 * red.Jstar[q], tol)
+            assert close(res.Mext[q], mu[q] * red.Mext[q], tol, mu[q] * force_scale)
+            assert close(res.Min[q], mu[q] * red.Min[q], tol, mu[q] * force_scale)
+            assert close([res.mu[(b, q)] for b in bodies], [mu[q] * red.mu[(b, q)] for b in bodies], tol)
+        for (q, r), v in red.Jmix.items():
+            assert close(res.Jmix[(q, r)], mu[q] * mu[r] * v, tol, mu[q] * mu[r] * math.sqrt(red.Jstar[q] * red.Jstar[r]))
+            assert close(res.coupling[(q, r)], red.coupling[(q, r)], tol, 1.0)
+
+
+@pytest.mark.parametrize("topo", TOPOLOGIES)
+@profile(8)
+@given(data=st.data())
+def test_length_unit_invariance(topo, data):
+    """The same mechanism in millimetres (lengths x 1000, inertias x 1e6, masses
+    unchanged, forces x 1000, moments x 1e6, stiffness and damping unchanged, gravity x
+    1000): angular accelerations unchanged, slider accelerations x 1000, J*_q and
+    M*_ext,q in the new units, reactions x 1000, the same singularity indicator and
+    condition number."""
+    des = data.draw(designs(topo, vary=True))
+    inline = data.draw(st.booleans(), label="inline")
+    L = 1000.0
+    mech, state, red, cla = _solve_both(des, inline)
+    mech2, state2, red2, cla2 = _solve_both(rescaled(des, L), inline)
+    drivers, bodies = _drivers(mech), _bodies(mech)
+    slide = {q: des.is_slide(q) for q in drivers}
+    acc_scale, force_scale = scales(red)
+    tol = 1e-9
+    assert close([red2.eps[b] for b in bodies], [red.eps[b] for b in bodies], tol, acc_scale)  # angular: unchanged
+    assert close([red2.accelerations[q] / (L if slide[q] else 1.0) for q in drivers],
+                 [red.accelerations[q] for q in drivers], tol, acc_scale)  # sliders: x L
+    assert close([cla2.accelerations[q] / (L if slide[q] else 1.0) for q in drivers],
+                 [red.accelerations[q] for q in drivers], tol, acc_scale)
+    for q in drivers:
+        # J*_q [kg m^2 or kg], M*_ext,q [N m or N] in the new unit.
+        assert close(red2.Jstar[q] / (1.0 if slide[q] else L * L), red.Jstar[q], tol)
+        assert close(red2.Mext[q] / (L if slide[q] else L * L), red.Mext[q], tol, force_scale)
+    reac = _reactions(mech, cla, force_factor=L, moment_factor=L * L)
+    assert close(_reactions(mech2, cla2), reac, tol, L * force_scale / max(0.1, mech.chain.length_scale(state.params)))
+    assert red2.singularity == pytest.approx(red.singularity, rel=1e-6)
+    assert red2.cond == pytest.approx(red.cond, rel=1e-6)

@@ -9,48 +9,12 @@ import numpy as np
 import pytest
 
 from conftest import mechanism, reference, rel_err
-from reducedmech import SINGULAR_TOL, SingularPoseError, State
+from reducedmech import SINGULAR_TOL, SingularPoseError
+from reducedmech.bench.poses import exact_state, fivebar_near_collinear, fourbar_near_dead_centre
 from reducedmech.codegen.cload import load_c
 
 mpmath.mp.dps = 50
 DISTANCES = [1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-9, 1e-10]
-
-
-def _u(a):
-    return mpmath.matrix([mpmath.cos(a), mpmath.sin(a)])
-
-
-def fivebar_near_collinear(delta, crank_deg=100):
-    """Paper five-bar with the rod and the beam at an angle delta from collinear."""
-    L = mpmath.mpf("0.1")
-    H = mpmath.matrix([8 * L, -L])
-    phi1 = mpmath.radians(crank_deg)
-    B = 3 * L * _u(phi1)
-
-    def E(phi2):
-        return B + 4 * L * _u(phi2) + 4 * L * _u(phi2 + delta)
-
-    g = lambda phi2: mpmath.norm(E(phi2) - H) ** 2 - 16 * L**2  # noqa: E731
-    grid = [mpmath.mpf(k) / 50 * 2 * mpmath.pi for k in range(50)]
-    start = next(a for a, b in zip(grid, grid[1:]) if g(a) * g(b) < 0)
-    phi2 = mpmath.findroot(g, start + mpmath.pi / 50)
-    e = E(phi2) - H
-    phi4 = mpmath.atan2(e[1], e[0])
-    return {"crank": phi1, "rocker": phi4}, {"rod": phi2, "beam": phi2 + delta}
-
-
-def fourbar_near_dead_centre(delta):
-    """The bundled four-bar driven by its rocker, crank and coupler at delta from collinear."""
-    a, b, c, d = (mpmath.mpf(v) for v in ("0.06", "0.20", "0.15", "0.18"))
-    D = mpmath.matrix([d, 0])
-
-    def C(phi1):
-        return a * _u(phi1) + b * _u(phi1 + delta)
-
-    g = lambda phi1: mpmath.norm(C(phi1) - D) ** 2 - c**2  # noqa: E731
-    phi1 = mpmath.findroot(g, mpmath.radians(60))
-    e = C(phi1) - D
-    return {"rocker": mpmath.atan2(e[1], e[0])}, {"crank": phi1, "coupler": phi1 + delta}
 
 
 CASES = {"paper_fivebar": fivebar_near_collinear, "fourbar_rocker_driven": fourbar_near_dead_centre}
@@ -60,12 +24,7 @@ def _state(mech, builder, delta, moving):
     """The pose built exactly in mpmath, rounded once to floats (no float position
     analysis: its error is amplified by the same condition number again), and the exact
     driver values for the reference."""
-    drivers, guess = builder(mpmath.mpf(delta))
-    names = [d.name for d in mech.model.drivers] + list(mech.chain.dependent_names)
-    exact = {**drivers, **guess}
-    rates = tuple(7.0 if moving else 0.0 for _ in mech.model.drivers)
-    st = State(tuple(float(exact[n]) for n in names), rates, mech.parameter_vector())
-    return st, {k: mpmath.nstr(v, 60) for k, v in drivers.items()}
+    return exact_state(mech, builder, delta, [7.0 if moving else 0.0 for _ in mech.model.drivers])
 
 
 @pytest.mark.parametrize("moving", [False, True], ids=["at_rest", "moving"])

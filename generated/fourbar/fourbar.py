@@ -59,7 +59,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 17, "jacobian": 10, "newton_step": 59, "pose_check": 49, "influence": 43, "second_partials": 62, "velocities": 45, "partial_crank": 184, "reduced": 191, "inverse_dynamics": 178, "energy": 130, "accelerations": 182, }
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 61, "pose_check": 51, "influence": 41, "second_partials": 61, "velocities": 43, "partial_crank": 185, "reduced": 192, "inverse_dynamics": 179, "energy": 128, "accelerations": 183, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -95,7 +95,7 @@ def residual(x, p=DEFAULTS):
         loop-closure residual, one row per chord-joint equation
     status : ndarray of int or int
 
-    Operation count after CSE: 17.
+    Operation count after CSE: 18.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -110,7 +110,21 @@ def residual(x, p=DEFAULTS):
     d = p[..., 3]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        phi = _pack([a*np.cos(phi_crank) + b*np.cos(phi_coupler) - c*np.cos(phi_rocker) - d, a*np.sin(phi_crank) + b*np.sin(phi_coupler) - c*np.sin(phi_rocker)], batch, (2, ))
+        t0 = np.sin(phi_coupler)
+        t1 = b*t0
+        t2 = np.cos(phi_rocker)
+        t3 = c*t2
+        t4 = np.sin(phi_rocker)
+        t5 = np.cos(phi_coupler)
+        t6 = b*t5
+        t7 = np.cos(phi_crank)
+        t8 = a*t7
+        t9 = np.sin(phi_crank)
+        t10 = a*t9
+        t11 = -c*t4 + t1 + t10
+        t12 = -t3
+        t13 = -d + t8 + t12 + t6
+        phi = _pack([t13, t11], batch, (2, ))
     _status_check(status, single)
     return phi, status[()]
 
@@ -136,7 +150,16 @@ def jacobian(x, p=DEFAULTS):
     c = p[..., 2]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        jac = _pack([c*np.sin(phi_rocker), -b*np.sin(phi_coupler), -c*np.cos(phi_rocker), b*np.cos(phi_coupler)], batch, (2, 2, ))
+        t0 = np.sin(phi_coupler)
+        t1 = b*t0
+        t2 = np.cos(phi_rocker)
+        t3 = c*t2
+        t4 = np.sin(phi_rocker)
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
+        t8 = -t3
+        jac = _pack([t5, -t1, t8, t7], batch, (2, 2, ))
     _status_check(status, single)
     return jac, status[()]
 
@@ -152,7 +175,7 @@ def newton_step(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 59.
+    Operation count after CSE: 61.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -183,10 +206,17 @@ def newton_step(x, p=DEFAULTS):
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t10 = -a*np.sin(phi_crank) + c*t4 - t1
-        t11 = -a*np.cos(phi_crank) + c*t2 + d - t7
-        newton_rocker = Jd_inv0*(-t1*t10 - t11*t7)
-        newton_coupler = Jd_inv0*(-t10*t5 - t11*t3)
+        t10 = np.cos(phi_crank)
+        t11 = a*t10
+        t12 = np.sin(phi_crank)
+        t13 = a*t12
+        t14 = -c*t4 + t1 + t13
+        t15 = -t14
+        t16 = -t3
+        t17 = -d + t11 + t16 + t7
+        t18 = -t17
+        newton_rocker = Jd_inv0*(-t1*t15 - t18*t7)
+        newton_coupler = Jd_inv0*(-t15*t5 - t3*t18)
         length_scale = np.sqrt(a*a + d*d + px*px + py*py + t8 + t9)
         step = _pack([newton_rocker, newton_coupler], batch, (2, ))
         scale = _pack([length_scale], batch, ())
@@ -213,7 +243,7 @@ def pose_check(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 49.
+    Operation count after CSE: 51.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -243,7 +273,14 @@ def pose_check(x, p=DEFAULTS):
         t9 = c*c
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        resid2 = (a*np.sin(phi_crank) + t1 - t5)*(a*np.sin(phi_crank) + t1 - t5) + (a*np.cos(phi_crank) - d - t3 + t7)*(a*np.cos(phi_crank) - d - t3 + t7)
+        t10 = np.cos(phi_crank)
+        t11 = a*t10
+        t12 = np.sin(phi_crank)
+        t13 = a*t12
+        t14 = -c*t4 + t1 + t13
+        t15 = -t3
+        t16 = -d + t11 + t15 + t7
+        resid2 = t14*t14 + t16*t16
         length_scale = np.sqrt(a*a + d*d + px*px + py*py + t8 + t9)
         dets = _pack([Jd_det0], batch, (1, ))
         sing = _pack([Jd_sing0], batch, (1, ))
@@ -268,54 +305,7 @@ def influence(x, p=DEFAULTS):
         dependent x driver, row-major
     status : ndarray of int or int
 
-    Operation count after CSE: 43.
-    """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
-    phi_crank = x[..., 0]
-    phi_rocker = x[..., 1]
-    phi_coupler = x[..., 2]
-    a = p[..., 0]
-    b = p[..., 1]
-    c = p[..., 2]
-    status = np.zeros(batch, dtype=np.int32)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.cos(phi_rocker)
-        t1 = np.sin(phi_coupler)
-        t2 = b*c
-        t3 = np.cos(phi_coupler)
-        t4 = np.sin(phi_rocker)
-        Jd_det0 = t0*t1*t2 - t2*t3*t4
-        t5 = b*b
-        t6 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t6 + t4*t4*t6)*(t1*t1*t5 + t3*t3*t5))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        Jd_inv0 = 1.0/(Jd_det0)
-        t7 = np.cos(phi_crank)
-        t8 = a*b
-        t9 = np.sin(phi_crank)
-        K_crank_rocker = Jd_inv0*(t1*t7*t8 - t3*t8*t9)
-        K_crank_coupler = Jd_inv0*(-a*c*t0*t9 + a*c*t4*t7)
-        K = _pack([K_crank_rocker, K_crank_coupler], batch, (2, 1, ))
-    if not single:
-        bad = status != 0
-        K[bad] = np.nan
-    _status_check(status, single)
-    return K, status[()]
-
-
-def second_partials(x, p=DEFAULTS):
-    """Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.
-
-    Returns
-    -------
-    H : ndarray, shape (..., 2, 1, 1)
-        dependent x driver x driver
-    status : ndarray of int or int
-
-    Operation count after CSE: 62.
+    Operation count after CSE: 41.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -333,27 +323,79 @@ def second_partials(x, p=DEFAULTS):
         t1 = b*t0
         t2 = np.cos(phi_rocker)
         t3 = c*t2
-        t4 = np.cos(phi_coupler)
-        t5 = b*t4
-        t6 = np.sin(phi_rocker)
-        t7 = c*t6
+        t4 = np.sin(phi_rocker)
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
         Jd_det0 = t1*t3 - t5*t7
         t8 = b*b
         t9 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t4*t4*t8)*(t2*t2*t9 + t6*t6*t9))
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = a*t10
-        t12 = a*np.sin(phi_crank)
-        K_crank_rocker = Jd_inv0*(t1*t11 - t12*t5)
-        K_crank_coupler = Jd_inv0*(a*c*t10*t6 - t12*t3)
-        t13 = K_crank_coupler*K_crank_coupler
-        t14 = K_crank_rocker*K_crank_rocker*c
-        t15 = t1*t13 + t12 - t14*t6
-        t16 = t11 + t13*t5 - t14*t2
-        H_crank_crank_rocker = Jd_inv0*(-t1*t15 - t16*t5)
-        H_crank_crank_coupler = Jd_inv0*(-t15*t7 - t16*t3)
+        t12 = np.sin(phi_crank)
+        t13 = a*t12
+        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+        K_crank_coupler = Jd_inv0*(a*c*t10*t4 - t13*t3)
+        K = _pack([K_crank_rocker, K_crank_coupler], batch, (2, 1, ))
+    if not single:
+        bad = status != 0
+        K[bad] = np.nan
+    _status_check(status, single)
+    return K, status[()]
+
+
+def second_partials(x, p=DEFAULTS):
+    """Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.
+
+    Returns
+    -------
+    H : ndarray, shape (..., 2, 1, 1)
+        dependent x driver x driver
+    status : ndarray of int or int
+
+    Operation count after CSE: 61.
+    """
+    x = np.asarray(x, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_coupler = x[..., 2]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_coupler)
+        t1 = b*t0
+        t2 = np.cos(phi_rocker)
+        t3 = c*t2
+        t4 = np.sin(phi_rocker)
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t10 = np.cos(phi_crank)
+        t11 = a*t10
+        t12 = np.sin(phi_crank)
+        t13 = a*t12
+        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+        K_crank_coupler = Jd_inv0*(a*c*t10*t4 - t13*t3)
+        t14 = K_crank_coupler*K_crank_coupler
+        t15 = K_crank_rocker*K_crank_rocker
+        t16 = t1*t14 + t13 - t15*t5
+        t17 = t11 + t14*t7 - t15*t3
+        H_crank_crank_rocker = Jd_inv0*(-t1*t16 - t17*t7)
+        H_crank_crank_coupler = Jd_inv0*(-t16*t5 - t17*t3)
         H = _pack([H_crank_crank_rocker, H_crank_crank_coupler], batch, (2, 1, 1, ))
     if not single:
         bad = status != 0
@@ -373,7 +415,7 @@ def velocities(x, qd, p=DEFAULTS):
         body angular velocities [rad/s]
     status : ndarray of int or int
 
-    Operation count after CSE: 45.
+    Operation count after CSE: 43.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -389,22 +431,26 @@ def velocities(x, qd, p=DEFAULTS):
     c = p[..., 2]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.cos(phi_rocker)
-        t1 = np.sin(phi_coupler)
-        t2 = b*c
-        t3 = np.cos(phi_coupler)
+        t0 = np.sin(phi_coupler)
+        t1 = b*t0
+        t2 = np.cos(phi_rocker)
+        t3 = c*t2
         t4 = np.sin(phi_rocker)
-        Jd_det0 = t0*t1*t2 - t2*t3*t4
-        t5 = b*b
-        t6 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t6 + t4*t4*t6)*(t1*t1*t5 + t3*t3*t5))
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t7 = np.cos(phi_crank)
-        t8 = a*b
-        t9 = np.sin(phi_crank)
-        K_crank_rocker = Jd_inv0*(t1*t7*t8 - t3*t8*t9)
-        K_crank_coupler = Jd_inv0*(-a*c*t0*t9 + a*c*t4*t7)
+        t10 = np.cos(phi_crank)
+        t11 = a*t10
+        t12 = np.sin(phi_crank)
+        t13 = a*t12
+        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+        K_crank_coupler = Jd_inv0*(a*c*t10*t4 - t13*t3)
         dphi_rocker = K_crank_rocker*dphi_crank
         dphi_coupler = K_crank_coupler*dphi_crank
         xd = _pack([dphi_crank, dphi_rocker, dphi_coupler], batch, (3, ))
@@ -434,7 +480,7 @@ def partial_crank(x, qd, p=DEFAULTS):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 184.
+    Operation count after CSE: 185.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -466,22 +512,22 @@ def partial_crank(x, qd, p=DEFAULTS):
         t1 = b*t0
         t2 = np.cos(phi_rocker)
         t3 = c*t2
-        t4 = np.cos(phi_coupler)
-        t5 = b*t4
-        t6 = np.sin(phi_rocker)
-        t7 = c*t6
+        t4 = np.sin(phi_rocker)
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
         Jd_det0 = t1*t3 - t5*t7
         t8 = b*b
         t9 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t4*t4*t8)*(t2*t2*t9 + t6*t6*t9))
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = a*t10
         t12 = np.sin(phi_crank)
         t13 = a*t12
-        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t5)
-        K_crank_coupler = Jd_inv0*(a*c*t10*t6 - t13*t3)
+        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+        K_crank_coupler = Jd_inv0*(a*c*t10*t4 - t13*t3)
         dphi_rocker = K_crank_rocker*dphi_crank
         dphi_coupler = K_crank_coupler*dphi_crank
         mu_coupler_crank = K_crank_coupler*mu_crank
@@ -489,38 +535,47 @@ def partial_crank(x, qd, p=DEFAULTS):
         t14 = dphi_crank*dphi_crank
         t15 = t13*t14
         t16 = dphi_coupler*dphi_coupler
-        t17 = c*dphi_rocker*dphi_rocker
-        t18 = t17*t6
+        t17 = dphi_rocker*dphi_rocker
+        t18 = t17*t5
         t19 = t1*t16 + t15 - t18
         t20 = t11*t14
-        t21 = t17*t2
-        t22 = t16*t5 + t20 - t21
-        acc0_rocker = Jd_inv0*(-t1*t19 - t22*t5)
-        acc0_coupler = Jd_inv0*(-t19*t7 - t22*t3)
-        t23 = 0.02*t12
-        dr_C_crank_crank_x = -t23
-        t24 = 0.02*t10
-        dr_C_crank_crank_y = t24
-        a0_C_crank_x = -t14*t24
-        a0_C_crank_y = -t14*t23
-        t25 = -t13
-        t26 = -0.095*t0 - 0.025*t4
-        dr_C_coupler_crank_x = K_crank_coupler*t26 + t25
-        t27 = 0.025*t0 - 0.095*t4
-        t28 = -t27
-        dr_C_coupler_crank_y = K_crank_coupler*t28 + t11
-        a0_C_coupler_x = acc0_coupler*t26 + t16*t27 - t20
-        a0_C_coupler_y = acc0_coupler*t28 - t15 + t16*t26
-        t29 = (1.0/2.0)*K_crank_rocker
-        dr_C_rocker_crank_x = -t29*t7
-        dr_C_rocker_crank_y = t29*t3
-        t30 = (1.0/2.0)*acc0_rocker
-        a0_C_rocker_x = -1.0/2.0*t21 - t30*t7
-        a0_C_rocker_y = -1.0/2.0*t18 + t3*t30
-        dr_coupler_P_crank_x = K_crank_coupler*(-px*t0 - py*t4) + t25
-        dr_coupler_P_crank_y = K_crank_coupler*(px*t4 - py*t0) + t11
-        M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
-        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - 9.81*dr_C_coupler_crank_y*m2 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rocker_crank_y*m3
+        t21 = t17*t3
+        t22 = t16*t7 + t20 - t21
+        acc0_rocker = Jd_inv0*(-t1*t19 - t22*t7)
+        acc0_coupler = Jd_inv0*(-t19*t5 - t22*t3)
+        t23 = K_crank_coupler*K_crank_coupler
+        t24 = K_crank_rocker*K_crank_rocker
+        t25 = 0.02*t12
+        dr_C_crank_crank_x = -t25
+        t26 = 0.02*t10
+        dr_C_crank_crank_y = t26
+        a0_C_crank_x = -t14*t26
+        a0_C_crank_y = -t14*t25
+        t27 = -t13
+        t28 = -0.095*t0 - 0.025*t6
+        dr_C_coupler_crank_x = K_crank_coupler*t28 + t27
+        t29 = 0.025*t0 - 0.095*t6
+        t30 = -t29
+        dr_C_coupler_crank_y = K_crank_coupler*t30 + t11
+        t31 = -t20
+        a0_C_coupler_x = acc0_coupler*t28 + t16*t29 + t31
+        t32 = -t15
+        a0_C_coupler_y = acc0_coupler*t30 + t16*t28 + t32
+        t33 = (1.0/2.0)*K_crank_rocker
+        dr_C_rocker_crank_x = -t33*t5
+        dr_C_rocker_crank_y = t3*t33
+        t34 = (1.0/2.0)*acc0_rocker
+        a0_C_rocker_x = -1.0/2.0*t21 - t34*t5
+        a0_C_rocker_y = -1.0/2.0*t18 + t3*t34
+        t35 = -px*t0 - py*t6
+        dr_coupler_P_crank_x = K_crank_coupler*t35 + t27
+        t36 = px*t6 - py*t0
+        dr_coupler_P_crank_y = K_crank_coupler*t36 + t11
+        M_crank_crank = J1A + JC2*t23 + JC3*t24 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+        t37 = 9.81*dr_C_coupler_crank_y*m2
+        t38 = 9.81*dr_C_crank_crank_y*m1
+        t39 = 9.81*dr_C_rocker_crank_y*m3
+        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t37 - t38 - t39
         Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         Mext_crank = Q_crank*mu_crank
@@ -569,7 +624,7 @@ def reduced(x, qd, p=DEFAULTS):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 191.
+    Operation count after CSE: 192.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -601,22 +656,22 @@ def reduced(x, qd, p=DEFAULTS):
         t1 = b*t0
         t2 = np.cos(phi_rocker)
         t3 = c*t2
-        t4 = np.cos(phi_coupler)
-        t5 = b*t4
-        t6 = np.sin(phi_rocker)
-        t7 = c*t6
+        t4 = np.sin(phi_rocker)
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
         Jd_det0 = t1*t3 - t5*t7
         t8 = b*b
         t9 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t4*t4*t8)*(t2*t2*t9 + t6*t6*t9))
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = a*t10
         t12 = np.sin(phi_crank)
         t13 = a*t12
-        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t5)
-        K_crank_coupler = Jd_inv0*(a*c*t10*t6 - t13*t3)
+        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+        K_crank_coupler = Jd_inv0*(a*c*t10*t4 - t13*t3)
         dphi_rocker = K_crank_rocker*dphi_crank
         dphi_coupler = K_crank_coupler*dphi_crank
         mu_coupler_crank = K_crank_coupler*mu_crank
@@ -624,45 +679,55 @@ def reduced(x, qd, p=DEFAULTS):
         t14 = dphi_crank*dphi_crank
         t15 = t13*t14
         t16 = dphi_coupler*dphi_coupler
-        t17 = c*dphi_rocker*dphi_rocker
-        t18 = t17*t6
+        t17 = dphi_rocker*dphi_rocker
+        t18 = t17*t5
         t19 = t1*t16 + t15 - t18
         t20 = t11*t14
-        t21 = t17*t2
-        t22 = t16*t5 + t20 - t21
-        acc0_rocker = Jd_inv0*(-t1*t19 - t22*t5)
-        acc0_coupler = Jd_inv0*(-t19*t7 - t22*t3)
-        t23 = 0.02*t12
-        dr_C_crank_crank_x = -t23
-        t24 = 0.02*t10
-        dr_C_crank_crank_y = t24
-        a0_C_crank_x = -t14*t24
-        a0_C_crank_y = -t14*t23
-        t25 = -t13
-        t26 = -0.095*t0 - 0.025*t4
-        dr_C_coupler_crank_x = K_crank_coupler*t26 + t25
-        t27 = 0.025*t0 - 0.095*t4
-        t28 = -t27
-        dr_C_coupler_crank_y = K_crank_coupler*t28 + t11
-        a0_C_coupler_x = acc0_coupler*t26 + t16*t27 - t20
-        a0_C_coupler_y = acc0_coupler*t28 - t15 + t16*t26
-        t29 = (1.0/2.0)*K_crank_rocker
-        dr_C_rocker_crank_x = -t29*t7
-        dr_C_rocker_crank_y = t29*t3
-        t30 = (1.0/2.0)*acc0_rocker
-        a0_C_rocker_x = -1.0/2.0*t21 - t30*t7
-        a0_C_rocker_y = -1.0/2.0*t18 + t3*t30
-        dr_coupler_P_crank_x = K_crank_coupler*(-px*t0 - py*t4) + t25
-        dr_coupler_P_crank_y = K_crank_coupler*(px*t4 - py*t0) + t11
-        M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
-        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - 9.81*dr_C_coupler_crank_y*m2 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rocker_crank_y*m3
+        t21 = t17*t3
+        t22 = t16*t7 + t20 - t21
+        acc0_rocker = Jd_inv0*(-t1*t19 - t22*t7)
+        acc0_coupler = Jd_inv0*(-t19*t5 - t22*t3)
+        t23 = K_crank_coupler*K_crank_coupler
+        t24 = K_crank_rocker*K_crank_rocker
+        t25 = 0.02*t12
+        dr_C_crank_crank_x = -t25
+        t26 = 0.02*t10
+        dr_C_crank_crank_y = t26
+        a0_C_crank_x = -t14*t26
+        a0_C_crank_y = -t14*t25
+        t27 = -t13
+        t28 = -0.095*t0 - 0.025*t6
+        dr_C_coupler_crank_x = K_crank_coupler*t28 + t27
+        t29 = 0.025*t0 - 0.095*t6
+        t30 = -t29
+        dr_C_coupler_crank_y = K_crank_coupler*t30 + t11
+        t31 = -t20
+        a0_C_coupler_x = acc0_coupler*t28 + t16*t29 + t31
+        t32 = -t15
+        a0_C_coupler_y = acc0_coupler*t30 + t16*t28 + t32
+        t33 = (1.0/2.0)*K_crank_rocker
+        dr_C_rocker_crank_x = -t33*t5
+        dr_C_rocker_crank_y = t3*t33
+        t34 = (1.0/2.0)*acc0_rocker
+        a0_C_rocker_x = -1.0/2.0*t21 - t34*t5
+        a0_C_rocker_y = -1.0/2.0*t18 + t3*t34
+        t35 = -px*t0 - py*t6
+        dr_coupler_P_crank_x = K_crank_coupler*t35 + t27
+        t36 = px*t6 - py*t0
+        dr_coupler_P_crank_y = K_crank_coupler*t36 + t11
+        M_crank_crank = J1A + JC2*t23 + JC3*t24 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+        t37 = 9.81*dr_C_coupler_crank_y*m2
+        t38 = 9.81*dr_C_crank_crank_y*m1
+        t39 = 9.81*dr_C_rocker_crank_y*m3
+        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t37 - t38 - t39
         Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
+        t40 = Q_crank + Qin_crank
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         Mext_crank = Q_crank*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
         acc_inv = 1.0/(M_crank_crank)
-        acc_ddphi_crank = acc_inv*(Q_crank + Qin_crank)
+        acc_ddphi_crank = acc_inv*t40
         ddphi_rocker = K_crank_rocker*acc_ddphi_crank + acc0_rocker
         ddphi_coupler = K_crank_coupler*acc_ddphi_crank + acc0_coupler
         mu = _pack([mu_crank, mu_coupler_crank, mu_rocker_crank], batch, (1, 3, ))
@@ -700,7 +765,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         driving moments or forces [N m or N]
     status : ndarray of int or int
 
-    Operation count after CSE: 178.
+    Operation count after CSE: 179.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -733,61 +798,71 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t1 = b*t0
         t2 = np.cos(phi_rocker)
         t3 = c*t2
-        t4 = np.cos(phi_coupler)
-        t5 = b*t4
-        t6 = np.sin(phi_rocker)
-        t7 = c*t6
+        t4 = np.sin(phi_rocker)
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
         Jd_det0 = t1*t3 - t5*t7
         t8 = b*b
         t9 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t4*t4*t8)*(t2*t2*t9 + t6*t6*t9))
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = a*t10
         t12 = np.sin(phi_crank)
         t13 = a*t12
-        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t5)
-        K_crank_coupler = Jd_inv0*(a*c*t10*t6 - t13*t3)
+        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+        K_crank_coupler = Jd_inv0*(a*c*t10*t4 - t13*t3)
         dphi_rocker = K_crank_rocker*dphi_crank
         dphi_coupler = K_crank_coupler*dphi_crank
         t14 = dphi_crank*dphi_crank
         t15 = t13*t14
         t16 = dphi_coupler*dphi_coupler
-        t17 = c*dphi_rocker*dphi_rocker
-        t18 = t17*t6
+        t17 = dphi_rocker*dphi_rocker
+        t18 = t17*t5
         t19 = t1*t16 + t15 - t18
         t20 = t11*t14
-        t21 = t17*t2
-        t22 = t16*t5 + t20 - t21
-        acc0_rocker = Jd_inv0*(-t1*t19 - t22*t5)
-        acc0_coupler = Jd_inv0*(-t19*t7 - t22*t3)
-        t23 = 0.02*t12
-        dr_C_crank_crank_x = -t23
-        t24 = 0.02*t10
-        dr_C_crank_crank_y = t24
-        a0_C_crank_x = -t14*t24
-        a0_C_crank_y = -t14*t23
-        t25 = -t13
-        t26 = -0.095*t0 - 0.025*t4
-        dr_C_coupler_crank_x = K_crank_coupler*t26 + t25
-        t27 = 0.025*t0 - 0.095*t4
-        t28 = -t27
-        dr_C_coupler_crank_y = K_crank_coupler*t28 + t11
-        a0_C_coupler_x = acc0_coupler*t26 + t16*t27 - t20
-        a0_C_coupler_y = acc0_coupler*t28 - t15 + t16*t26
-        t29 = (1.0/2.0)*K_crank_rocker
-        dr_C_rocker_crank_x = -t29*t7
-        dr_C_rocker_crank_y = t29*t3
-        t30 = (1.0/2.0)*acc0_rocker
-        a0_C_rocker_x = -1.0/2.0*t21 - t30*t7
-        a0_C_rocker_y = -1.0/2.0*t18 + t3*t30
-        dr_coupler_P_crank_x = K_crank_coupler*(-px*t0 - py*t4) + t25
-        dr_coupler_P_crank_y = K_crank_coupler*(px*t4 - py*t0) + t11
-        M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
-        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - 9.81*dr_C_coupler_crank_y*m2 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rocker_crank_y*m3
+        t21 = t17*t3
+        t22 = t16*t7 + t20 - t21
+        acc0_rocker = Jd_inv0*(-t1*t19 - t22*t7)
+        acc0_coupler = Jd_inv0*(-t19*t5 - t22*t3)
+        t23 = K_crank_coupler*K_crank_coupler
+        t24 = K_crank_rocker*K_crank_rocker
+        t25 = 0.02*t12
+        dr_C_crank_crank_x = -t25
+        t26 = 0.02*t10
+        dr_C_crank_crank_y = t26
+        a0_C_crank_x = -t14*t26
+        a0_C_crank_y = -t14*t25
+        t27 = -t13
+        t28 = -0.095*t0 - 0.025*t6
+        dr_C_coupler_crank_x = K_crank_coupler*t28 + t27
+        t29 = 0.025*t0 - 0.095*t6
+        t30 = -t29
+        dr_C_coupler_crank_y = K_crank_coupler*t30 + t11
+        t31 = -t20
+        a0_C_coupler_x = acc0_coupler*t28 + t16*t29 + t31
+        t32 = -t15
+        a0_C_coupler_y = acc0_coupler*t30 + t16*t28 + t32
+        t33 = (1.0/2.0)*K_crank_rocker
+        dr_C_rocker_crank_x = -t33*t5
+        dr_C_rocker_crank_y = t3*t33
+        t34 = (1.0/2.0)*acc0_rocker
+        a0_C_rocker_x = -1.0/2.0*t21 - t34*t5
+        a0_C_rocker_y = -1.0/2.0*t18 + t3*t34
+        t35 = -px*t0 - py*t6
+        dr_coupler_P_crank_x = K_crank_coupler*t35 + t27
+        t36 = px*t6 - py*t0
+        dr_coupler_P_crank_y = K_crank_coupler*t36 + t11
+        M_crank_crank = J1A + JC2*t23 + JC3*t24 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+        t37 = 9.81*dr_C_coupler_crank_y*m2
+        t38 = 9.81*dr_C_crank_crank_y*m1
+        t39 = 9.81*dr_C_rocker_crank_y*m3
+        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t37 - t38 - t39
         Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
-        tau_crank = M_crank_crank*ddphi_crank - Q_crank - Qin_crank
+        t40 = Q_crank + Qin_crank
+        tau_crank = M_crank_crank*ddphi_crank - t40
         tau = _pack([tau_crank], batch, (1, ))
     if not single:
         bad = status != 0
@@ -809,94 +884,7 @@ def energy(x, qd, p=DEFAULTS):
         power of the non-conservative loads [W]
     status : ndarray of int or int
 
-    Operation count after CSE: 130.
-    """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
-    phi_crank = x[..., 0]
-    phi_rocker = x[..., 1]
-    phi_coupler = x[..., 2]
-    dphi_crank = qd[..., 0]
-    a = p[..., 0]
-    b = p[..., 1]
-    c = p[..., 2]
-    px = p[..., 4]
-    py = p[..., 5]
-    m1 = p[..., 6]
-    J1A = p[..., 7]
-    m2 = p[..., 8]
-    JC2 = p[..., 9]
-    m3 = p[..., 10]
-    JC3 = p[..., 11]
-    M1 = p[..., 12]
-    FPx = p[..., 13]
-    FPy = p[..., 14]
-    status = np.zeros(batch, dtype=np.int32)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.sin(phi_coupler)
-        t1 = np.cos(phi_rocker)
-        t2 = b*c
-        t3 = np.cos(phi_coupler)
-        t4 = np.sin(phi_rocker)
-        Jd_det0 = t0*t1*t2 - t2*t3*t4
-        t5 = b*b
-        t6 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t5 + t3*t3*t5)*(t1*t1*t6 + t4*t4*t6))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        Jd_inv0 = 1.0/(Jd_det0)
-        t7 = np.cos(phi_crank)
-        t8 = a*t7
-        t9 = np.sin(phi_crank)
-        t10 = a*t9
-        K_crank_rocker = Jd_inv0*(b*t0*t8 - b*t10*t3)
-        t11 = c*t1
-        K_crank_coupler = Jd_inv0*(a*c*t4*t7 - t10*t11)
-        dr_C_crank_crank_x = -0.02*t9
-        dr_C_crank_crank_y = 0.02*t7
-        t12 = -t10
-        dr_C_coupler_crank_x = K_crank_coupler*(-0.095*t0 - 0.025*t3) + t12
-        dr_C_coupler_crank_y = K_crank_coupler*(-0.025*t0 + 0.095*t3) + t8
-        t13 = c*t4
-        t14 = (1.0/2.0)*K_crank_rocker
-        dr_C_rocker_crank_x = -t13*t14
-        dr_C_rocker_crank_y = t11*t14
-        dr_coupler_P_crank_x = K_crank_coupler*(-px*t0 - py*t3) + t12
-        dr_coupler_P_crank_y = K_crank_coupler*(px*t3 - py*t0) + t8
-        M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
-        t15 = 9.81*dr_C_coupler_crank_y*m2
-        t16 = 9.81*dr_C_crank_crank_y*m1
-        t17 = 9.81*dr_C_rocker_crank_y*m3
-        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t15 - t16 - t17
-        kinetic = (1.0/2.0)*M_crank_crank*dphi_crank*dphi_crank
-        potential = 0.1962*m1*t9 - m2*(-0.93195*t0 - 9.81*t10 - 0.24525*t3) + 4.905*m3*t13
-        power_nc = dphi_crank*(Q_crank + t15 + t16 + t17)
-        T = _pack([kinetic], batch, ())
-        V = _pack([potential], batch, ())
-        power = _pack([power_nc], batch, ())
-    if not single:
-        bad = status != 0
-        T[bad] = np.nan
-        V[bad] = np.nan
-        power[bad] = np.nan
-    _status_check(status, single)
-    return T, V, power, status[()]
-
-
-def accelerations(x, qd, p=DEFAULTS):
-    """Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).
-
-    Returns
-    -------
-    acc : ndarray, shape (..., 1)
-        driver accelerations [rad/s^2 or m/s^2]
-    eps : ndarray, shape (..., 3)
-        body angular accelerations [rad/s^2]
-    status : ndarray of int or int
-
-    Operation count after CSE: 182.
+    Operation count after CSE: 128.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -927,62 +915,170 @@ def accelerations(x, qd, p=DEFAULTS):
         t1 = b*t0
         t2 = np.cos(phi_rocker)
         t3 = c*t2
-        t4 = np.cos(phi_coupler)
-        t5 = b*t4
-        t6 = np.sin(phi_rocker)
-        t7 = c*t6
+        t4 = np.sin(phi_rocker)
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
         Jd_det0 = t1*t3 - t5*t7
         t8 = b*b
         t9 = c*c
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t4*t4*t8)*(t2*t2*t9 + t6*t6*t9))
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = a*t10
         t12 = np.sin(phi_crank)
         t13 = a*t12
-        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t5)
-        K_crank_coupler = Jd_inv0*(a*c*t10*t6 - t13*t3)
+        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+        K_crank_coupler = Jd_inv0*(a*c*t10*t4 - t13*t3)
+        t14 = dphi_crank*dphi_crank
+        t15 = K_crank_coupler*K_crank_coupler
+        t16 = K_crank_rocker*K_crank_rocker
+        t17 = 0.02*t12
+        dr_C_crank_crank_x = -t17
+        t18 = 0.02*t10
+        dr_C_crank_crank_y = t18
+        t19 = -t13
+        t20 = -0.095*t0 - 0.025*t6
+        dr_C_coupler_crank_x = K_crank_coupler*t20 + t19
+        t21 = 0.025*t0 - 0.095*t6
+        t22 = -t21
+        dr_C_coupler_crank_y = K_crank_coupler*t22 + t11
+        t23 = (1.0/2.0)*K_crank_rocker
+        dr_C_rocker_crank_x = -t23*t5
+        dr_C_rocker_crank_y = t3*t23
+        t24 = -px*t0 - py*t6
+        dr_coupler_P_crank_x = K_crank_coupler*t24 + t19
+        t25 = px*t6 - py*t0
+        dr_coupler_P_crank_y = K_crank_coupler*t25 + t11
+        M_crank_crank = J1A + JC2*t15 + JC3*t16 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+        t26 = 9.81*dr_C_coupler_crank_y*m2
+        t27 = 9.81*dr_C_crank_crank_y*m1
+        t28 = 9.81*dr_C_rocker_crank_y*m3
+        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t26 - t27 - t28
+        kinetic = (1.0/2.0)*M_crank_crank*t14
+        potential = 0.1962*m1*t12 - m2*(-0.93195*t0 - 9.81*t13 - 0.24525*t6) + 4.905*m3*t5
+        power_nc = dphi_crank*(Q_crank + t26 + t27 + t28)
+        T = _pack([kinetic], batch, ())
+        V = _pack([potential], batch, ())
+        power = _pack([power_nc], batch, ())
+    if not single:
+        bad = status != 0
+        T[bad] = np.nan
+        V[bad] = np.nan
+        power[bad] = np.nan
+    _status_check(status, single)
+    return T, V, power, status[()]
+
+
+def accelerations(x, qd, p=DEFAULTS):
+    """Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).
+
+    Returns
+    -------
+    acc : ndarray, shape (..., 1)
+        driver accelerations [rad/s^2 or m/s^2]
+    eps : ndarray, shape (..., 3)
+        body angular accelerations [rad/s^2]
+    status : ndarray of int or int
+
+    Operation count after CSE: 183.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    p = np.asarray(p, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_coupler = x[..., 2]
+    dphi_crank = qd[..., 0]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    px = p[..., 4]
+    py = p[..., 5]
+    m1 = p[..., 6]
+    J1A = p[..., 7]
+    m2 = p[..., 8]
+    JC2 = p[..., 9]
+    m3 = p[..., 10]
+    JC3 = p[..., 11]
+    M1 = p[..., 12]
+    FPx = p[..., 13]
+    FPy = p[..., 14]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_coupler)
+        t1 = b*t0
+        t2 = np.cos(phi_rocker)
+        t3 = c*t2
+        t4 = np.sin(phi_rocker)
+        t5 = c*t4
+        t6 = np.cos(phi_coupler)
+        t7 = b*t6
+        Jd_det0 = t1*t3 - t5*t7
+        t8 = b*b
+        t9 = c*c
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t10 = np.cos(phi_crank)
+        t11 = a*t10
+        t12 = np.sin(phi_crank)
+        t13 = a*t12
+        K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+        K_crank_coupler = Jd_inv0*(a*c*t10*t4 - t13*t3)
         dphi_rocker = K_crank_rocker*dphi_crank
         dphi_coupler = K_crank_coupler*dphi_crank
         t14 = dphi_crank*dphi_crank
         t15 = t13*t14
         t16 = dphi_coupler*dphi_coupler
-        t17 = c*dphi_rocker*dphi_rocker
-        t18 = t17*t6
+        t17 = dphi_rocker*dphi_rocker
+        t18 = t17*t5
         t19 = t1*t16 + t15 - t18
         t20 = t11*t14
-        t21 = t17*t2
-        t22 = t16*t5 + t20 - t21
-        acc0_rocker = Jd_inv0*(-t1*t19 - t22*t5)
-        acc0_coupler = Jd_inv0*(-t19*t7 - t22*t3)
-        t23 = 0.02*t12
-        dr_C_crank_crank_x = -t23
-        t24 = 0.02*t10
-        dr_C_crank_crank_y = t24
-        a0_C_crank_x = -t14*t24
-        a0_C_crank_y = -t14*t23
-        t25 = -t13
-        t26 = -0.095*t0 - 0.025*t4
-        dr_C_coupler_crank_x = K_crank_coupler*t26 + t25
-        t27 = 0.025*t0 - 0.095*t4
-        t28 = -t27
-        dr_C_coupler_crank_y = K_crank_coupler*t28 + t11
-        a0_C_coupler_x = acc0_coupler*t26 + t16*t27 - t20
-        a0_C_coupler_y = acc0_coupler*t28 - t15 + t16*t26
-        t29 = (1.0/2.0)*K_crank_rocker
-        dr_C_rocker_crank_x = -t29*t7
-        dr_C_rocker_crank_y = t29*t3
-        t30 = (1.0/2.0)*acc0_rocker
-        a0_C_rocker_x = -1.0/2.0*t21 - t30*t7
-        a0_C_rocker_y = -1.0/2.0*t18 + t3*t30
-        dr_coupler_P_crank_x = K_crank_coupler*(-px*t0 - py*t4) + t25
-        dr_coupler_P_crank_y = K_crank_coupler*(px*t4 - py*t0) + t11
-        M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
-        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - 9.81*dr_C_coupler_crank_y*m2 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rocker_crank_y*m3
+        t21 = t17*t3
+        t22 = t16*t7 + t20 - t21
+        acc0_rocker = Jd_inv0*(-t1*t19 - t22*t7)
+        acc0_coupler = Jd_inv0*(-t19*t5 - t22*t3)
+        t23 = K_crank_coupler*K_crank_coupler
+        t24 = K_crank_rocker*K_crank_rocker
+        t25 = 0.02*t12
+        dr_C_crank_crank_x = -t25
+        t26 = 0.02*t10
+        dr_C_crank_crank_y = t26
+        a0_C_crank_x = -t14*t26
+        a0_C_crank_y = -t14*t25
+        t27 = -t13
+        t28 = -0.095*t0 - 0.025*t6
+        dr_C_coupler_crank_x = K_crank_coupler*t28 + t27
+        t29 = 0.025*t0 - 0.095*t6
+        t30 = -t29
+        dr_C_coupler_crank_y = K_crank_coupler*t30 + t11
+        t31 = -t20
+        a0_C_coupler_x = acc0_coupler*t28 + t16*t29 + t31
+        t32 = -t15
+        a0_C_coupler_y = acc0_coupler*t30 + t16*t28 + t32
+        t33 = (1.0/2.0)*K_crank_rocker
+        dr_C_rocker_crank_x = -t33*t5
+        dr_C_rocker_crank_y = t3*t33
+        t34 = (1.0/2.0)*acc0_rocker
+        a0_C_rocker_x = -1.0/2.0*t21 - t34*t5
+        a0_C_rocker_y = -1.0/2.0*t18 + t3*t34
+        t35 = -px*t0 - py*t6
+        dr_coupler_P_crank_x = K_crank_coupler*t35 + t27
+        t36 = px*t6 - py*t0
+        dr_coupler_P_crank_y = K_crank_coupler*t36 + t11
+        M_crank_crank = J1A + JC2*t23 + JC3*t24 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+        t37 = 9.81*dr_C_coupler_crank_y*m2
+        t38 = 9.81*dr_C_crank_crank_y*m1
+        t39 = 9.81*dr_C_rocker_crank_y*m3
+        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t37 - t38 - t39
         Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
+        t40 = Q_crank + Qin_crank
         acc_inv = 1.0/(M_crank_crank)
-        acc_ddphi_crank = acc_inv*(Q_crank + Qin_crank)
+        acc_ddphi_crank = acc_inv*t40
         ddphi_rocker = K_crank_rocker*acc_ddphi_crank + acc0_rocker
         ddphi_coupler = K_crank_coupler*acc_ddphi_crank + acc0_coupler
         acc = _pack([acc_ddphi_crank], batch, (1, ))

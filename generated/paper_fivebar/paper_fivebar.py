@@ -54,7 +54,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 27, "jacobian": 11, "newton_step": 64, "pose_check": 55, "influence": 54, "second_partials": 120, "velocities": 60, "partial_crank": 132, "partial_rocker": 136, "reduced": 206, "inverse_dynamics": 163, "energy": 93, "accelerations": 182, }
+OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 66, "pose_check": 57, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 207, "inverse_dynamics": 166, "energy": 96, "accelerations": 183, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -90,7 +90,7 @@ def residual(x, p=DEFAULTS):
         loop-closure residual, one row per chord-joint equation
     status : ndarray of int or int
 
-    Operation count after CSE: 27.
+    Operation count after CSE: 29.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -103,9 +103,29 @@ def residual(x, p=DEFAULTS):
     L = p[..., 0]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = 4*L
-        t1 = 3*L
-        phi = _pack([-8*L + t0*np.cos(phi_beam) - t0*np.cos(phi_rocker) + t0*np.cos(phi_rod) + t1*np.cos(phi_crank), L + t0*np.sin(phi_beam) - t0*np.sin(phi_rocker) + t0*np.sin(phi_rod) + t1*np.sin(phi_crank)], batch, (2, ))
+        t0 = np.cos(phi_rod)
+        t1 = np.sin(phi_beam)
+        t2 = np.sin(phi_rod)
+        t3 = np.cos(phi_beam)
+        t4 = np.cos(phi_crank)
+        t5 = np.sin(phi_crank)
+        t6 = np.cos(phi_rocker)
+        t7 = np.sin(phi_rocker)
+        t8 = 4*L
+        t9 = t1*t8
+        t10 = 3*L
+        t11 = t5*t10
+        t12 = t7*t8
+        t13 = t8*t2
+        t14 = t8*t3
+        t15 = t10*t4
+        t16 = t6*t8
+        t17 = t0*t8
+        t18 = -t12
+        t19 = -t16
+        t20 = L + t9 + t11 + t13 + t18
+        t21 = -8*L + t14 + t15 + t17 + t19
+        phi = _pack([t21, t20], batch, (2, ))
     _status_check(status, single)
     return phi, status[()]
 
@@ -130,8 +150,16 @@ def jacobian(x, p=DEFAULTS):
     L = p[..., 0]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = 4*L
-        jac = _pack([-t0*np.sin(phi_rod), -t0*np.sin(phi_beam), t0*np.cos(phi_rod), t0*np.cos(phi_beam)], batch, (2, 2, ))
+        t0 = np.cos(phi_rod)
+        t1 = np.sin(phi_beam)
+        t2 = np.sin(phi_rod)
+        t3 = np.cos(phi_beam)
+        t4 = 4*L
+        t5 = t1*t4
+        t6 = t4*t2
+        t7 = t4*t3
+        t8 = t0*t4
+        jac = _pack([-t6, -t5, t8, t7], batch, (2, 2, ))
     _status_check(status, single)
     return jac, status[()]
 
@@ -147,7 +175,7 @@ def newton_step(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 64.
+    Operation count after CSE: 66.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -160,26 +188,39 @@ def newton_step(x, p=DEFAULTS):
     L = p[..., 0]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.sin(phi_beam)
-        t1 = np.cos(phi_rod)
-        t2 = L*L
-        t3 = 16*t2
-        t4 = np.sin(phi_rod)
-        t5 = np.cos(phi_beam)
-        Jd_det0 = -t0*t1*t3 + 16*t2*t4*t5
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t5*t5)*(t1*t1*t3 + t3*t4*t4))
+        t0 = np.cos(phi_rod)
+        t1 = L*L
+        t2 = np.sin(phi_beam)
+        t3 = 16*t1
+        t4 = t2*t3
+        t5 = np.sin(phi_rod)
+        t6 = np.cos(phi_beam)
+        Jd_det0 = -t0*t4 + 16*t1*t5*t6
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t5*t5)*(t2*t2*t3 + t3*t6*t6))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t6 = 4*L
-        t7 = t0*t6
-        t8 = 3*L
-        t9 = t4*t6
-        t10 = 4*L*np.sin(phi_rocker) - L - t7 - t8*np.sin(phi_crank) - t9
-        t11 = t5*t6
-        t12 = t1*t6
-        t13 = 4*L*np.cos(phi_rocker) + 8*L - t11 - t12 - t8*np.cos(phi_crank)
-        newton_rod = Jd_inv0*(-t10*t7 - t11*t13)
-        newton_beam = Jd_inv0*(t10*t9 + t12*t13)
+        t7 = np.cos(phi_crank)
+        t8 = np.sin(phi_crank)
+        t9 = np.cos(phi_rocker)
+        t10 = np.sin(phi_rocker)
+        t11 = 4*L
+        t12 = t2*t11
+        t13 = 3*L
+        t14 = t8*t13
+        t15 = t10*t11
+        t16 = t11*t5
+        t17 = t11*t6
+        t18 = t13*t7
+        t19 = t9*t11
+        t20 = t0*t11
+        t21 = -t15
+        t22 = -t19
+        t23 = L + t12 + t14 + t16 + t21
+        t24 = -t23
+        t25 = -8*L + t17 + t18 + t20 + t22
+        t26 = -t25
+        newton_rod = Jd_inv0*(-t12*t24 - t17*t26)
+        newton_beam = Jd_inv0*(t16*t24 + t20*t26)
         length_scale = np.sqrt(122)*abs(L)
         step = _pack([newton_rod, newton_beam], batch, (2, ))
         scale = _pack([length_scale], batch, ())
@@ -206,7 +247,7 @@ def pose_check(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 55.
+    Operation count after CSE: 57.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -219,18 +260,35 @@ def pose_check(x, p=DEFAULTS):
     L = p[..., 0]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.sin(phi_beam)
-        t1 = np.cos(phi_rod)
-        t2 = L*L
-        t3 = 16*t2
-        t4 = np.sin(phi_rod)
-        t5 = np.cos(phi_beam)
-        Jd_det0 = -t0*t1*t3 + 16*t2*t4*t5
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t5*t5)*(t1*t1*t3 + t3*t4*t4))
+        t0 = np.cos(phi_rod)
+        t1 = L*L
+        t2 = np.sin(phi_beam)
+        t3 = 16*t1
+        t4 = t2*t3
+        t5 = np.sin(phi_rod)
+        t6 = np.cos(phi_beam)
+        Jd_det0 = -t0*t4 + 16*t1*t5*t6
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t5*t5)*(t2*t2*t3 + t3*t6*t6))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        t6 = 4*L
-        t7 = 3*L
-        resid2 = (-8*L + t1*t6 + t5*t6 - t6*np.cos(phi_rocker) + t7*np.cos(phi_crank))*(-8*L + t1*t6 + t5*t6 - t6*np.cos(phi_rocker) + t7*np.cos(phi_crank)) + (L + t0*t6 + t4*t6 - t6*np.sin(phi_rocker) + t7*np.sin(phi_crank))*(L + t0*t6 + t4*t6 - t6*np.sin(phi_rocker) + t7*np.sin(phi_crank))
+        t7 = np.cos(phi_crank)
+        t8 = np.sin(phi_crank)
+        t9 = np.cos(phi_rocker)
+        t10 = np.sin(phi_rocker)
+        t11 = 4*L
+        t12 = t2*t11
+        t13 = 3*L
+        t14 = t8*t13
+        t15 = t10*t11
+        t16 = t11*t5
+        t17 = t11*t6
+        t18 = t13*t7
+        t19 = t9*t11
+        t20 = t0*t11
+        t21 = -t15
+        t22 = -t19
+        t23 = L + t12 + t14 + t16 + t21
+        t24 = -8*L + t17 + t18 + t20 + t22
+        resid2 = t23*t23 + t24*t24
         length_scale = np.sqrt(122)*abs(L)
         dets = _pack([Jd_det0], batch, (1, ))
         sing = _pack([Jd_sing0], batch, (1, ))
@@ -279,15 +337,17 @@ def influence(x, p=DEFAULTS):
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t5*t5)*(t2*t2*t3 + t3*t6*t6))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t7 = 12*t1
-        t8 = t7*np.cos(phi_crank)
-        t9 = t7*np.sin(phi_crank)
-        K_crank_rod = Jd_inv0*(t2*t8 - t6*t9)
-        K_crank_beam = Jd_inv0*(t0*t9 - t5*t8)
-        t10 = np.cos(phi_rocker)
-        t11 = np.sin(phi_rocker)
-        K_rocker_rod = Jd_inv0*(-t10*t4 + 16*t11*t1*t6)
-        K_rocker_beam = Jd_inv0*(-t0*t11*t3 + 16*t10*t1*t5)
+        t7 = np.cos(phi_crank)
+        t8 = 12*t1
+        t9 = t7*t8
+        t10 = np.sin(phi_crank)
+        t11 = t10*t8
+        K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+        K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+        t12 = np.cos(phi_rocker)
+        t13 = np.sin(phi_rocker)
+        K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+        K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
         K = _pack([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], batch, (2, 2, ))
     if not single:
         bad = status != 0
@@ -305,7 +365,7 @@ def second_partials(x, p=DEFAULTS):
         dependent x driver x driver
     status : ndarray of int or int
 
-    Operation count after CSE: 120.
+    Operation count after CSE: 121.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -343,27 +403,33 @@ def second_partials(x, p=DEFAULTS):
         t14 = 4*L
         t15 = t2*t14
         t16 = 3*L
-        t17 = K_crank_beam*K_crank_beam
-        t18 = K_crank_rod*K_crank_rod*t14
-        t19 = t10*t16 + t17*t15 + t18*t5
+        t17 = t10*t16
+        t18 = t13*t14
+        t19 = t14*t5
         t20 = t14*t6
-        t21 = t0*t18 + t16*t7 + t17*t20
-        H_crank_crank_rod = Jd_inv0*(-t15*t19 - t20*t21)
-        t22 = t14*t5
+        t21 = t16*t7
+        t22 = t12*t14
         t23 = t0*t14
-        H_crank_crank_beam = Jd_inv0*(t19*t22 + t21*t23)
-        t24 = K_crank_beam*K_rocker_beam
-        t25 = K_crank_rod*K_rocker_rod
-        t26 = t15*t24 + t22*t25
-        t27 = t20*t24 + t23*t25
-        H_crank_rocker_rod = Jd_inv0*(-t15*t26 - t20*t27)
-        H_crank_rocker_beam = Jd_inv0*(t22*t26 + t23*t27)
-        t28 = K_rocker_beam*K_rocker_beam
-        t29 = K_rocker_rod*K_rocker_rod
-        t30 = -t13*t14 + t15*t28 + t22*t29
-        t31 = -t12*t14 + t20*t28 + t23*t29
-        H_rocker_rocker_rod = Jd_inv0*(-t15*t30 - t20*t31)
-        H_rocker_rocker_beam = Jd_inv0*(t22*t30 + t23*t31)
+        t24 = K_crank_beam*K_crank_beam
+        t25 = K_crank_rod*K_crank_rod
+        t26 = t15*t24 + t17 + t19*t25
+        t27 = t20*t24 + t21 + t23*t25
+        H_crank_crank_rod = Jd_inv0*(-t15*t26 - t20*t27)
+        H_crank_crank_beam = Jd_inv0*(t19*t26 + t23*t27)
+        t28 = K_crank_beam*K_rocker_beam
+        t29 = K_crank_rod*K_rocker_rod
+        t30 = t15*t28 + t19*t29
+        t31 = t20*t28 + t23*t29
+        H_crank_rocker_rod = Jd_inv0*(-t15*t30 - t20*t31)
+        H_crank_rocker_beam = Jd_inv0*(t19*t30 + t23*t31)
+        t32 = -t18
+        t33 = K_rocker_beam*K_rocker_beam
+        t34 = K_rocker_rod*K_rocker_rod
+        t35 = t15*t33 + t19*t34 + t32
+        t36 = -t22
+        t37 = t20*t33 + t23*t34 + t36
+        H_rocker_rocker_rod = Jd_inv0*(-t15*t35 - t20*t37)
+        H_rocker_rocker_beam = Jd_inv0*(t19*t35 + t23*t37)
         H = _pack([H_crank_crank_rod, H_crank_rocker_rod, H_crank_rocker_rod, H_rocker_rocker_rod, H_crank_crank_beam, H_crank_rocker_beam, H_crank_rocker_beam, H_rocker_rocker_beam], batch, (2, 2, 2, ))
     if not single:
         bad = status != 0
@@ -410,15 +476,17 @@ def velocities(x, qd, p=DEFAULTS):
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t5*t5)*(t2*t2*t3 + t3*t6*t6))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t7 = 12*t1
-        t8 = t7*np.cos(phi_crank)
-        t9 = t7*np.sin(phi_crank)
-        K_crank_rod = Jd_inv0*(t2*t8 - t6*t9)
-        K_crank_beam = Jd_inv0*(t0*t9 - t5*t8)
-        t10 = np.cos(phi_rocker)
-        t11 = np.sin(phi_rocker)
-        K_rocker_rod = Jd_inv0*(-t10*t4 + 16*t11*t1*t6)
-        K_rocker_beam = Jd_inv0*(-t0*t11*t3 + 16*t10*t1*t5)
+        t7 = np.cos(phi_crank)
+        t8 = 12*t1
+        t9 = t7*t8
+        t10 = np.sin(phi_crank)
+        t11 = t10*t8
+        K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+        K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+        t12 = np.cos(phi_rocker)
+        t13 = np.sin(phi_rocker)
+        K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+        K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
         dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
         xd = _pack([dphi_crank, dphi_rocker, dphi_rod, dphi_beam], batch, (4, ))
@@ -448,7 +516,7 @@ def partial_crank(x, qd, p=DEFAULTS):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 132.
+    Operation count after CSE: 135.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -495,26 +563,36 @@ def partial_crank(x, qd, p=DEFAULTS):
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
         mu_rod_crank = K_crank_rod*mu_crank
         mu_beam_crank = K_crank_beam*mu_crank
-        t14 = dphi_beam*dphi_beam
-        t15 = 4*L
-        t16 = t14*t15
-        t17 = 3*L*dphi_crank*dphi_crank
-        t18 = dphi_rocker*dphi_rocker*t15
-        t19 = t13*t18
-        t20 = dphi_rod*dphi_rod
-        t21 = t15*t5
-        t22 = -t12*t18
-        t23 = t0*t15
-        acc0_beam = Jd_inv0*(t21*(t2*t16 + t10*t17 - t19 + t20*t21) + t23*(t16*t6 + t17*t7 + t20*t23 + t22))
-        t24 = 2*L
-        t25 = K_crank_beam*t24
-        dr_C_beam_crank_x = t2*t25
-        dr_C_beam_crank_y = -t25*t6
-        t26 = acc0_beam*t24
-        a0_C_beam_x = t2*t26 + t14*t24*t6 + t22
-        a0_C_beam_y = 2*L*t2*t14 - t19 - t26*t6
-        M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
-        Qin_crank = -JC3*K_crank_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+        t14 = 4*L
+        t15 = t2*t14
+        t16 = dphi_beam*dphi_beam
+        t17 = dphi_crank*dphi_crank
+        t18 = 3*L
+        t19 = t10*t18
+        t20 = dphi_rocker*dphi_rocker
+        t21 = t13*t14
+        t22 = t20*t21
+        t23 = dphi_rod*dphi_rod
+        t24 = t14*t5
+        t25 = t16*t15 + t17*t19 - t22 + t23*t24
+        t26 = t14*t6
+        t27 = t18*t7
+        t28 = t12*t14
+        t29 = -t20*t28
+        t30 = t0*t14
+        t31 = t16*t26 + t17*t27 + t23*t30 + t29
+        acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+        t32 = K_crank_beam*K_crank_beam
+        t33 = 2*L
+        t34 = K_crank_beam*t33
+        dr_C_beam_crank_x = t2*t34
+        dr_C_beam_crank_y = -t34*t6
+        t35 = acc0_beam*t33
+        a0_C_beam_x = t2*t35 + t16*t33*t6 + t29
+        a0_C_beam_y = 2*L*t2*t16 - t22 - t35*t6
+        M_crank_crank = J1A + JC3*t32 + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+        t36 = JC3*K_crank_beam
+        Qin_crank = -acc0_beam*t36 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         Mext_crank = M1*mu_crank
         Min_crank = Qin_crank*mu_crank
@@ -552,7 +630,7 @@ def partial_rocker(x, qd, p=DEFAULTS):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 136.
+    Operation count after CSE: 139.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -599,26 +677,36 @@ def partial_rocker(x, qd, p=DEFAULTS):
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
         mu_rod_rocker = K_rocker_rod*mu_rocker
         mu_beam_rocker = K_rocker_beam*mu_rocker
-        t14 = dphi_beam*dphi_beam
-        t15 = 4*L
-        t16 = t14*t15
-        t17 = 3*L*dphi_crank*dphi_crank
-        t18 = dphi_rocker*dphi_rocker
-        t19 = t13*t15
-        t20 = t18*t19
-        t21 = dphi_rod*dphi_rod
-        t22 = t15*t5
-        t23 = -t12*t15*t18
-        t24 = t0*t15
-        acc0_beam = Jd_inv0*(t22*(t2*t16 + t10*t17 - t20 + t21*t22) + t24*(t16*t6 + t17*t7 + t21*t24 + t23))
-        t25 = 2*L
-        t26 = K_rocker_beam*t25
-        dr_C_beam_rocker_x = t2*t26 - t19
-        dr_C_beam_rocker_y = 4*L*t12 - t26*t6
-        t27 = acc0_beam*t25
-        a0_C_beam_x = t2*t27 + t14*t25*t6 + t23
-        a0_C_beam_y = 2*L*t2*t14 - t20 - t27*t6
-        M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+        t14 = 4*L
+        t15 = t2*t14
+        t16 = dphi_beam*dphi_beam
+        t17 = dphi_crank*dphi_crank
+        t18 = 3*L
+        t19 = t10*t18
+        t20 = dphi_rocker*dphi_rocker
+        t21 = t13*t14
+        t22 = t20*t21
+        t23 = dphi_rod*dphi_rod
+        t24 = t14*t5
+        t25 = t16*t15 + t17*t19 - t22 + t23*t24
+        t26 = t14*t6
+        t27 = t18*t7
+        t28 = t12*t14
+        t29 = -t20*t28
+        t30 = t0*t14
+        t31 = t16*t26 + t17*t27 + t23*t30 + t29
+        acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+        t32 = -t21
+        t33 = K_rocker_beam*K_rocker_beam
+        t34 = -t28
+        t35 = 2*L
+        t36 = K_rocker_beam*t35
+        dr_C_beam_rocker_x = t2*t36 + t32
+        dr_C_beam_rocker_y = -t34 - t36*t6
+        t37 = acc0_beam*t35
+        a0_C_beam_x = t2*t37 + t16*t35*t6 + t29
+        a0_C_beam_y = 2*L*t2*t16 - t22 - t37*t6
+        M_rocker_rocker = J4H + JC3*t33 + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
         Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
         Jstar_rocker = M_rocker_rocker*mu_rocker*mu_rocker
         Mext_rocker = M4*mu_rocker
@@ -667,7 +755,7 @@ def reduced(x, qd, p=DEFAULTS):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 206.
+    Operation count after CSE: 207.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -722,33 +810,45 @@ def reduced(x, qd, p=DEFAULTS):
         t14 = 4*L
         t15 = t2*t14
         t16 = dphi_beam*dphi_beam
-        t17 = 3*L*dphi_crank*dphi_crank
-        t18 = dphi_rocker*dphi_rocker
-        t19 = t13*t14
-        t20 = t18*t19
-        t21 = dphi_rod*dphi_rod*t14
-        t22 = t10*t17 + t16*t15 - t20 + t21*t5
-        t23 = t14*t6
-        t24 = -t12*t14*t18
-        t25 = t0*t21 + t16*t23 + t17*t7 + t24
-        acc0_rod = Jd_inv0*(-t15*t22 - t23*t25)
-        acc0_beam = Jd_inv0*(t0*t14*t25 + t14*t22*t5)
-        t26 = 2*L
-        t27 = K_crank_beam*t26
-        dr_C_beam_crank_x = t2*t27
-        dr_C_beam_crank_y = -t27*t6
-        t28 = K_rocker_beam*t26
-        dr_C_beam_rocker_x = t2*t28 - t19
-        dr_C_beam_rocker_y = 4*L*t12 - t28*t6
-        t29 = acc0_beam*t26
-        a0_C_beam_x = t2*t29 + t16*t26*t6 + t24
-        a0_C_beam_y = 2*L*t2*t16 - t20 - t29*t6
-        M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
-        t30 = JC3*K_crank_beam
-        M_crank_rocker = K_rocker_beam*t30 + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
-        M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
-        Qin_crank = -acc0_beam*t30 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+        t17 = dphi_crank*dphi_crank
+        t18 = 3*L
+        t19 = t10*t18
+        t20 = dphi_rocker*dphi_rocker
+        t21 = t13*t14
+        t22 = t20*t21
+        t23 = dphi_rod*dphi_rod
+        t24 = t14*t5
+        t25 = t16*t15 + t17*t19 - t22 + t23*t24
+        t26 = t14*t6
+        t27 = t18*t7
+        t28 = t12*t14
+        t29 = -t20*t28
+        t30 = t0*t14
+        t31 = t16*t26 + t17*t27 + t23*t30 + t29
+        acc0_rod = Jd_inv0*(-t15*t25 - t26*t31)
+        acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+        t32 = K_crank_beam*K_crank_beam
+        t33 = -t21
+        t34 = K_rocker_beam*K_rocker_beam
+        t35 = -t28
+        t36 = 2*L
+        t37 = K_crank_beam*t36
+        dr_C_beam_crank_x = t2*t37
+        dr_C_beam_crank_y = -t37*t6
+        t38 = K_rocker_beam*t36
+        dr_C_beam_rocker_x = t2*t38 + t33
+        dr_C_beam_rocker_y = -t35 - t38*t6
+        t39 = acc0_beam*t36
+        a0_C_beam_x = t2*t39 + t16*t36*t6 + t29
+        a0_C_beam_y = 2*L*t2*t16 - t22 - t39*t6
+        M_crank_crank = J1A + JC3*t32 + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+        t40 = JC3*K_crank_beam
+        M_crank_rocker = K_rocker_beam*t40 + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+        M_rocker_rocker = J4H + JC3*t34 + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+        Qin_crank = -acc0_beam*t40 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
         Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
+        t41 = M1 + Qin_crank
+        t42 = M4 + Qin_rocker
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         Mext_crank = M1*mu_crank
         Min_crank = Qin_crank*mu_crank
@@ -758,15 +858,13 @@ def reduced(x, qd, p=DEFAULTS):
         Min_rocker = Qin_rocker*mu_rocker
         eps53_rocker = mu_rocker*(Mext_rocker + Min_rocker)/Jstar_rocker
         Jmix_crank_rocker = M_crank_rocker*mu_crank*mu_rocker
-        t31 = M_crank_crank*M_rocker_rocker
-        coupling_crank_rocker = abs(M_crank_rocker)/np.sqrt(t31)
-        acc_det = -M_crank_rocker*M_crank_rocker + t31
+        t43 = M_crank_crank*M_rocker_rocker
+        coupling_crank_rocker = abs(M_crank_rocker)/np.sqrt(t43)
+        acc_det = -M_crank_rocker*M_crank_rocker + t43
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        t32 = M4 + Qin_rocker
-        t33 = M1 + Qin_crank
-        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t32 + M_rocker_rocker*t33)
-        acc_ddphi_rocker = acc_inv*(M_crank_crank*t32 - M_crank_rocker*t33)
+        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t42 + M_rocker_rocker*t41)
+        acc_ddphi_rocker = acc_inv*(M_crank_crank*t42 - M_crank_rocker*t41)
         ddphi_rod = K_crank_rod*acc_ddphi_crank + K_rocker_rod*acc_ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*acc_ddphi_crank + K_rocker_beam*acc_ddphi_rocker + acc0_beam
         mu = _pack([mu_crank, mu_rod_crank, mu_beam_crank, 0, 0, mu_rod_rocker, mu_beam_rocker, mu_rocker], batch, (2, 4, ))
@@ -804,7 +902,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         driving moments or forces [N m or N]
     status : ndarray of int or int
 
-    Operation count after CSE: 163.
+    Operation count after CSE: 166.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -853,36 +951,49 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
         dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-        t14 = dphi_beam*dphi_beam
-        t15 = 4*L
-        t16 = t14*t15
-        t17 = 3*L*dphi_crank*dphi_crank
-        t18 = dphi_rocker*dphi_rocker
-        t19 = t13*t15
-        t20 = t18*t19
-        t21 = dphi_rod*dphi_rod
-        t22 = t15*t5
-        t23 = -t12*t15*t18
-        t24 = t0*t15
-        acc0_beam = Jd_inv0*(t22*(t2*t16 + t10*t17 - t20 + t21*t22) + t24*(t16*t6 + t17*t7 + t21*t24 + t23))
-        t25 = 2*L
-        t26 = K_crank_beam*t25
-        dr_C_beam_crank_x = t2*t26
-        dr_C_beam_crank_y = -t26*t6
-        t27 = K_rocker_beam*t25
-        dr_C_beam_rocker_x = t2*t27 - t19
-        dr_C_beam_rocker_y = 4*L*t12 - t27*t6
-        t28 = acc0_beam*t25
-        a0_C_beam_x = t2*t28 + t14*t25*t6 + t23
-        a0_C_beam_y = 2*L*t2*t14 - t20 - t28*t6
-        M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
-        t29 = JC3*K_crank_beam
-        M_crank_rocker = K_rocker_beam*t29 + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
-        M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
-        Qin_crank = -acc0_beam*t29 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+        t14 = 4*L
+        t15 = t2*t14
+        t16 = dphi_beam*dphi_beam
+        t17 = dphi_crank*dphi_crank
+        t18 = 3*L
+        t19 = t10*t18
+        t20 = dphi_rocker*dphi_rocker
+        t21 = t13*t14
+        t22 = t20*t21
+        t23 = dphi_rod*dphi_rod
+        t24 = t14*t5
+        t25 = t16*t15 + t17*t19 - t22 + t23*t24
+        t26 = t14*t6
+        t27 = t18*t7
+        t28 = t12*t14
+        t29 = -t20*t28
+        t30 = t0*t14
+        t31 = t16*t26 + t17*t27 + t23*t30 + t29
+        acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+        t32 = K_crank_beam*K_crank_beam
+        t33 = -t21
+        t34 = K_rocker_beam*K_rocker_beam
+        t35 = -t28
+        t36 = 2*L
+        t37 = K_crank_beam*t36
+        dr_C_beam_crank_x = t2*t37
+        dr_C_beam_crank_y = -t37*t6
+        t38 = K_rocker_beam*t36
+        dr_C_beam_rocker_x = t2*t38 + t33
+        dr_C_beam_rocker_y = -t35 - t38*t6
+        t39 = acc0_beam*t36
+        a0_C_beam_x = t2*t39 + t16*t36*t6 + t29
+        a0_C_beam_y = 2*L*t2*t16 - t22 - t39*t6
+        M_crank_crank = J1A + JC3*t32 + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+        t40 = JC3*K_crank_beam
+        M_crank_rocker = K_rocker_beam*t40 + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+        M_rocker_rocker = J4H + JC3*t34 + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+        Qin_crank = -acc0_beam*t40 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
         Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
-        tau_crank = -M1 + M_crank_crank*ddphi_crank + M_crank_rocker*ddphi_rocker - Qin_crank
-        tau_rocker = -M4 + M_crank_rocker*ddphi_crank + M_rocker_rocker*ddphi_rocker - Qin_rocker
+        t41 = M1 + Qin_crank
+        tau_crank = M_crank_crank*ddphi_crank + M_crank_rocker*ddphi_rocker - t41
+        t42 = M4 + Qin_rocker
+        tau_rocker = M_crank_rocker*ddphi_crank + M_rocker_rocker*ddphi_rocker - t42
         tau = _pack([tau_crank, tau_rocker], batch, (2, ))
     if not single:
         bad = status != 0
@@ -904,7 +1015,7 @@ def energy(x, qd, p=DEFAULTS):
         power of the non-conservative loads [W]
     status : ndarray of int or int
 
-    Operation count after CSE: 93.
+    Operation count after CSE: 96.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -926,33 +1037,47 @@ def energy(x, qd, p=DEFAULTS):
     M4 = p[..., 6]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.sin(phi_beam)
+        t0 = np.cos(phi_rod)
         t1 = L*L
-        t2 = np.cos(phi_rod)
+        t2 = np.sin(phi_beam)
         t3 = 16*t1
         t4 = t2*t3
         t5 = np.sin(phi_rod)
         t6 = np.cos(phi_beam)
         Jd_det0 = -t0*t4 + 16*t1*t5*t6
-        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t6*t6)*(t2*t2*t3 + t3*t5*t5))
+        Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t3*t5*t5)*(t2*t2*t3 + t3*t6*t6))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t7 = 12*t1
-        K_crank_beam = Jd_inv0*(t2*t7*np.sin(phi_crank) - t5*t7*np.cos(phi_crank))
-        t8 = np.sin(phi_rocker)
-        t9 = np.cos(phi_rocker)
-        K_rocker_beam = Jd_inv0*(16*t1*t5*t9 - t4*t8)
-        t10 = 2*L
-        t11 = K_crank_beam*t10
-        dr_C_beam_crank_x = t0*t11
-        dr_C_beam_crank_y = -t11*t6
-        t12 = K_rocker_beam*t10
-        dr_C_beam_rocker_x = -4*L*t8 + t0*t12
-        dr_C_beam_rocker_y = 4*L*t9 - t12*t6
-        M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
-        M_crank_rocker = JC3*K_crank_beam*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
-        M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
-        kinetic = (1.0/2.0)*M_crank_crank*dphi_crank*dphi_crank + M_crank_rocker*dphi_crank*dphi_rocker + (1.0/2.0)*M_rocker_rocker*dphi_rocker*dphi_rocker
+        t7 = np.cos(phi_crank)
+        t8 = 12*t1
+        t9 = t7*t8
+        t10 = np.sin(phi_crank)
+        t11 = t10*t8
+        K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+        t12 = np.cos(phi_rocker)
+        t13 = np.sin(phi_rocker)
+        K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+        t14 = 4*L
+        t15 = dphi_crank*dphi_crank
+        t16 = dphi_rocker*dphi_rocker
+        t17 = t13*t14
+        t18 = t12*t14
+        t19 = K_crank_beam*K_crank_beam
+        t20 = -t17
+        t21 = K_rocker_beam*K_rocker_beam
+        t22 = -t18
+        t23 = 2*L
+        t24 = K_crank_beam*t23
+        dr_C_beam_crank_x = t2*t24
+        dr_C_beam_crank_y = -t24*t6
+        t25 = K_rocker_beam*t23
+        dr_C_beam_rocker_x = t2*t25 + t20
+        dr_C_beam_rocker_y = -t22 - t25*t6
+        M_crank_crank = J1A + JC3*t19 + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+        t26 = JC3*K_crank_beam
+        M_crank_rocker = K_rocker_beam*t26 + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+        M_rocker_rocker = J4H + JC3*t21 + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+        kinetic = (1.0/2.0)*M_crank_crank*t15 + M_crank_rocker*dphi_crank*dphi_rocker + (1.0/2.0)*M_rocker_rocker*t16
         power_nc = M1*dphi_crank + M4*dphi_rocker
         T = _pack([kinetic], batch, ())
         V = _pack([0], batch, ())
@@ -977,7 +1102,7 @@ def accelerations(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 182.
+    Operation count after CSE: 183.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -1026,40 +1151,51 @@ def accelerations(x, qd, p=DEFAULTS):
         t14 = 4*L
         t15 = t2*t14
         t16 = dphi_beam*dphi_beam
-        t17 = 3*L*dphi_crank*dphi_crank
-        t18 = dphi_rocker*dphi_rocker
-        t19 = t13*t14
-        t20 = t18*t19
-        t21 = dphi_rod*dphi_rod*t14
-        t22 = t10*t17 + t16*t15 - t20 + t21*t5
-        t23 = t14*t6
-        t24 = -t12*t14*t18
-        t25 = t0*t21 + t16*t23 + t17*t7 + t24
-        acc0_rod = Jd_inv0*(-t15*t22 - t23*t25)
-        acc0_beam = Jd_inv0*(t0*t14*t25 + t14*t22*t5)
-        t26 = 2*L
-        t27 = K_crank_beam*t26
-        dr_C_beam_crank_x = t2*t27
-        dr_C_beam_crank_y = -t27*t6
-        t28 = K_rocker_beam*t26
-        dr_C_beam_rocker_x = t2*t28 - t19
-        dr_C_beam_rocker_y = 4*L*t12 - t28*t6
-        t29 = acc0_beam*t26
-        a0_C_beam_x = t2*t29 + t16*t26*t6 + t24
-        a0_C_beam_y = 2*L*t2*t16 - t20 - t29*t6
-        M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
-        t30 = JC3*K_crank_beam
-        M_crank_rocker = K_rocker_beam*t30 + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
-        M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
-        Qin_crank = -acc0_beam*t30 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+        t17 = dphi_crank*dphi_crank
+        t18 = 3*L
+        t19 = t10*t18
+        t20 = dphi_rocker*dphi_rocker
+        t21 = t13*t14
+        t22 = t20*t21
+        t23 = dphi_rod*dphi_rod
+        t24 = t14*t5
+        t25 = t16*t15 + t17*t19 - t22 + t23*t24
+        t26 = t14*t6
+        t27 = t18*t7
+        t28 = t12*t14
+        t29 = -t20*t28
+        t30 = t0*t14
+        t31 = t16*t26 + t17*t27 + t23*t30 + t29
+        acc0_rod = Jd_inv0*(-t15*t25 - t26*t31)
+        acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+        t32 = K_crank_beam*K_crank_beam
+        t33 = -t21
+        t34 = K_rocker_beam*K_rocker_beam
+        t35 = -t28
+        t36 = 2*L
+        t37 = K_crank_beam*t36
+        dr_C_beam_crank_x = t2*t37
+        dr_C_beam_crank_y = -t37*t6
+        t38 = K_rocker_beam*t36
+        dr_C_beam_rocker_x = t2*t38 + t33
+        dr_C_beam_rocker_y = -t35 - t38*t6
+        t39 = acc0_beam*t36
+        a0_C_beam_x = t2*t39 + t16*t36*t6 + t29
+        a0_C_beam_y = 2*L*t2*t16 - t22 - t39*t6
+        M_crank_crank = J1A + JC3*t32 + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+        t40 = JC3*K_crank_beam
+        M_crank_rocker = K_rocker_beam*t40 + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+        M_rocker_rocker = J4H + JC3*t34 + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+        Qin_crank = -acc0_beam*t40 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
         Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
-        acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
+        t41 = M1 + Qin_crank
+        t42 = M4 + Qin_rocker
+        t43 = M_crank_crank*M_rocker_rocker
+        acc_det = -M_crank_rocker*M_crank_rocker + t43
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        t31 = M4 + Qin_rocker
-        t32 = M1 + Qin_crank
-        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t31 + M_rocker_rocker*t32)
-        acc_ddphi_rocker = acc_inv*(M_crank_crank*t31 - M_crank_rocker*t32)
+        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t42 + M_rocker_rocker*t41)
+        acc_ddphi_rocker = acc_inv*(M_crank_crank*t42 - M_crank_rocker*t41)
         ddphi_rod = K_crank_rod*acc_ddphi_crank + K_rocker_rod*acc_ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*acc_ddphi_crank + K_rocker_beam*acc_ddphi_rocker + acc0_beam
         acc = _pack([acc_ddphi_crank, acc_ddphi_rocker], batch, (2, ))

@@ -45,7 +45,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 24, "jacobian": 10, "newton_step": 55, "pose_check": 48, "influence": 48, "second_partials": 112, "velocities": 54, "partial_crank": 117, "partial_rocker": 120, "reduced": 180, "inverse_dynamics": 155, "energy": 88, "accelerations": 174, }
+OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 50, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 182, "inverse_dynamics": 159, "energy": 92, "accelerations": 176, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -81,7 +81,7 @@ def residual(x):
         loop-closure residual, one row per chord-joint equation
     status : ndarray of int or int
 
-    Operation count after CSE: 24.
+    Operation count after CSE: 26.
     """
     x = np.asarray(x, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], )
@@ -92,7 +92,27 @@ def residual(x):
     phi_beam = x[..., 3]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        phi = _pack([0.4*np.cos(phi_beam) + 0.3*np.cos(phi_crank) - 0.4*np.cos(phi_rocker) + 0.4*np.cos(phi_rod) - 0.8, 0.4*np.sin(phi_beam) + 0.3*np.sin(phi_crank) - 0.4*np.sin(phi_rocker) + 0.4*np.sin(phi_rod) + 0.1], batch, (2, ))
+        t0 = np.cos(phi_rod)
+        t1 = np.sin(phi_beam)
+        t2 = np.sin(phi_rod)
+        t3 = np.cos(phi_beam)
+        t4 = np.cos(phi_crank)
+        t5 = np.sin(phi_crank)
+        t6 = np.cos(phi_rocker)
+        t7 = np.sin(phi_rocker)
+        t8 = 0.4*t1
+        t9 = 0.3*t5
+        t10 = 0.4*t7
+        t11 = 0.4*t2
+        t12 = 0.4*t3
+        t13 = 0.3*t4
+        t14 = 0.4*t6
+        t15 = 0.4*t0
+        t16 = -t10
+        t17 = -t14
+        t18 = t8 + t9 + t11 + t16 + 0.1
+        t19 = t12 + t13 + t15 + t17 - 0.8
+        phi = _pack([t19, t18], batch, (2, ))
     _status_check(status, single)
     return phi, status[()]
 
@@ -115,7 +135,15 @@ def jacobian(x):
     phi_beam = x[..., 3]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        jac = _pack([-0.4*np.sin(phi_rod), -0.4*np.sin(phi_beam), 0.4*np.cos(phi_rod), 0.4*np.cos(phi_beam)], batch, (2, 2, ))
+        t0 = np.cos(phi_rod)
+        t1 = np.sin(phi_beam)
+        t2 = np.sin(phi_rod)
+        t3 = np.cos(phi_beam)
+        t4 = 0.4*t1
+        t5 = 0.4*t2
+        t6 = 0.4*t3
+        t7 = 0.4*t0
+        jac = _pack([-t5, -t4, t7, t6], batch, (2, 2, ))
     _status_check(status, single)
     return jac, status[()]
 
@@ -131,7 +159,7 @@ def newton_step(x):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 55.
+    Operation count after CSE: 59.
     """
     x = np.asarray(x, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], )
@@ -142,24 +170,38 @@ def newton_step(x):
     phi_beam = x[..., 3]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.sin(phi_beam)
-        t1 = np.cos(phi_rod)
-        t2 = np.sin(phi_rod)
-        t3 = np.cos(phi_beam)
-        Jd_det0 = -0.16*t0*t1 + 0.16*t2*t3
-        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t2*t2))
+        t0 = np.cos(phi_rod)
+        t1 = np.sin(phi_beam)
+        t2 = 0.16*t1
+        t3 = np.sin(phi_rod)
+        t4 = np.cos(phi_beam)
+        Jd_det0 = -t0*t2 + 0.16*t3*t4
+        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t4 = 0.4*t0
-        t5 = 0.4*t2
-        t6 = -t4 - t5 - 0.3*np.sin(phi_crank) + 0.4*np.sin(phi_rocker) - 0.1
-        t7 = 0.4*t3
-        t8 = 0.4*t1
-        t9 = -t7 - t8 - 0.3*np.cos(phi_crank) + 0.4*np.cos(phi_rocker) + 0.8
-        newton_rod = Jd_inv0*(-t4*t6 - t7*t9)
-        newton_beam = Jd_inv0*(t5*t6 + t8*t9)
+        t5 = np.cos(phi_crank)
+        t6 = np.sin(phi_crank)
+        t7 = np.cos(phi_rocker)
+        t8 = np.sin(phi_rocker)
+        t9 = 0.4*t1
+        t10 = 0.3*t6
+        t11 = 0.4*t8
+        t12 = 0.4*t3
+        t13 = 0.4*t4
+        t14 = 0.3*t5
+        t15 = 0.4*t7
+        t16 = 0.4*t0
+        t17 = -t11
+        t18 = -t15
+        t19 = t9 + t10 + t12 + t17 + 0.1
+        t20 = -t19
+        t21 = t13 + t14 + t16 + t18 - 0.8
+        t22 = -t21
+        newton_rod = Jd_inv0*(-t9*t20 - t13*t22)
+        newton_beam = Jd_inv0*(t12*t20 + t16*t22)
+        t23 = 0.1*np.sqrt(122)
         step = _pack([newton_rod, newton_beam], batch, (2, ))
-        scale = _pack([0.1*np.sqrt(122)], batch, ())
+        scale = _pack([t23], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
@@ -183,7 +225,7 @@ def pose_check(x):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 48.
+    Operation count after CSE: 50.
     """
     x = np.asarray(x, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], )
@@ -194,18 +236,36 @@ def pose_check(x):
     phi_beam = x[..., 3]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.sin(phi_beam)
-        t1 = np.cos(phi_rod)
-        t2 = np.sin(phi_rod)
-        t3 = np.cos(phi_beam)
-        Jd_det0 = -0.16*t0*t1 + 0.16*t2*t3
-        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t2*t2))
+        t0 = np.cos(phi_rod)
+        t1 = np.sin(phi_beam)
+        t2 = 0.16*t1
+        t3 = np.sin(phi_rod)
+        t4 = np.cos(phi_beam)
+        Jd_det0 = -t0*t2 + 0.16*t3*t4
+        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        resid2 = (0.4*t0 + 0.4*t2 + 0.3*np.sin(phi_crank) - 0.4*np.sin(phi_rocker) + 0.1)*(0.4*t0 + 0.4*t2 + 0.3*np.sin(phi_crank) - 0.4*np.sin(phi_rocker) + 0.1) + (0.4*t1 + 0.4*t3 + 0.3*np.cos(phi_crank) - 0.4*np.cos(phi_rocker) - 0.8)*(0.4*t1 + 0.4*t3 + 0.3*np.cos(phi_crank) - 0.4*np.cos(phi_rocker) - 0.8)
+        t5 = np.cos(phi_crank)
+        t6 = np.sin(phi_crank)
+        t7 = np.cos(phi_rocker)
+        t8 = np.sin(phi_rocker)
+        t9 = 0.4*t1
+        t10 = 0.3*t6
+        t11 = 0.4*t8
+        t12 = 0.4*t3
+        t13 = 0.4*t4
+        t14 = 0.3*t5
+        t15 = 0.4*t7
+        t16 = 0.4*t0
+        t17 = -t11
+        t18 = -t15
+        t19 = t9 + t10 + t12 + t17 + 0.1
+        t20 = t13 + t14 + t16 + t18 - 0.8
+        resid2 = t19*t19 + t20*t20
+        t21 = 0.1*np.sqrt(122)
         dets = _pack([Jd_det0], batch, (1, ))
         sing = _pack([Jd_sing0], batch, (1, ))
         resid = _pack([resid2], batch, ())
-        scale = _pack([0.1*np.sqrt(122)], batch, ())
+        scale = _pack([t21], batch, ())
     if not single:
         bad = status != 0
         dets[bad] = np.nan
@@ -245,14 +305,16 @@ def influence(x):
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t5 = 0.12*np.cos(phi_crank)
-        t6 = 0.12*np.sin(phi_crank)
-        K_crank_rod = Jd_inv0*(t1*t5 - t4*t6)
-        K_crank_beam = Jd_inv0*(t0*t6 - t3*t5)
-        t7 = np.cos(phi_rocker)
-        t8 = np.sin(phi_rocker)
-        K_rocker_rod = Jd_inv0*(-t2*t7 + 0.16*t4*t8)
-        K_rocker_beam = Jd_inv0*(-0.16*t0*t8 + 0.16*t3*t7)
+        t5 = np.cos(phi_crank)
+        t6 = 0.12*t5
+        t7 = np.sin(phi_crank)
+        t8 = 0.12*t7
+        K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+        K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+        t9 = np.cos(phi_rocker)
+        t10 = np.sin(phi_rocker)
+        K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+        K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
         K = _pack([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], batch, (2, 2, ))
     if not single:
         bad = status != 0
@@ -270,7 +332,7 @@ def second_partials(x):
         dependent x driver x driver
     status : ndarray of int or int
 
-    Operation count after CSE: 112.
+    Operation count after CSE: 113.
     """
     x = np.asarray(x, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], )
@@ -301,27 +363,33 @@ def second_partials(x):
         K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
         K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
         t11 = 0.4*t1
-        t12 = K_crank_beam*K_crank_beam
-        t13 = 0.4*K_crank_rod*K_crank_rod
-        t14 = t12*t11 + t13*t3 + 0.3*t7
+        t12 = 0.3*t7
+        t13 = 0.4*t10
+        t14 = 0.4*t3
         t15 = 0.4*t4
-        t16 = t0*t13 + t12*t15 + 0.3*t5
-        H_crank_crank_rod = Jd_inv0*(-t11*t14 - t15*t16)
-        t17 = 0.4*t3
+        t16 = 0.3*t5
+        t17 = 0.4*t9
         t18 = 0.4*t0
-        H_crank_crank_beam = Jd_inv0*(t14*t17 + t16*t18)
-        t19 = K_crank_beam*K_rocker_beam
-        t20 = K_crank_rod*K_rocker_rod
-        t21 = t11*t19 + t17*t20
-        t22 = t15*t19 + t18*t20
-        H_crank_rocker_rod = Jd_inv0*(-t11*t21 - t15*t22)
-        H_crank_rocker_beam = Jd_inv0*(t17*t21 + t18*t22)
-        t23 = K_rocker_beam*K_rocker_beam
-        t24 = K_rocker_rod*K_rocker_rod
-        t25 = -0.4*t10 + t11*t23 + t17*t24
-        t26 = t15*t23 + t18*t24 - 0.4*t9
-        H_rocker_rocker_rod = Jd_inv0*(-t11*t25 - t15*t26)
-        H_rocker_rocker_beam = Jd_inv0*(t17*t25 + t18*t26)
+        t19 = K_crank_beam*K_crank_beam
+        t20 = K_crank_rod*K_crank_rod
+        t21 = t11*t19 + t12 + t14*t20
+        t22 = t15*t19 + t16 + t18*t20
+        H_crank_crank_rod = Jd_inv0*(-t11*t21 - t15*t22)
+        H_crank_crank_beam = Jd_inv0*(t14*t21 + t18*t22)
+        t23 = K_crank_beam*K_rocker_beam
+        t24 = K_crank_rod*K_rocker_rod
+        t25 = t11*t23 + t14*t24
+        t26 = t15*t23 + t18*t24
+        H_crank_rocker_rod = Jd_inv0*(-t11*t25 - t15*t26)
+        H_crank_rocker_beam = Jd_inv0*(t14*t25 + t18*t26)
+        t27 = -t13
+        t28 = K_rocker_beam*K_rocker_beam
+        t29 = K_rocker_rod*K_rocker_rod
+        t30 = t11*t28 + t14*t29 + t27
+        t31 = -t17
+        t32 = t15*t28 + t18*t29 + t31
+        H_rocker_rocker_rod = Jd_inv0*(-t11*t30 - t15*t32)
+        H_rocker_rocker_beam = Jd_inv0*(t14*t30 + t18*t32)
         H = _pack([H_crank_crank_rod, H_crank_rocker_rod, H_crank_rocker_rod, H_rocker_rocker_rod, H_crank_crank_beam, H_crank_rocker_beam, H_crank_rocker_beam, H_rocker_rocker_beam], batch, (2, 2, 2, ))
     if not single:
         bad = status != 0
@@ -364,14 +432,16 @@ def velocities(x, qd):
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t5 = 0.12*np.cos(phi_crank)
-        t6 = 0.12*np.sin(phi_crank)
-        K_crank_rod = Jd_inv0*(t1*t5 - t4*t6)
-        K_crank_beam = Jd_inv0*(t0*t6 - t3*t5)
-        t7 = np.cos(phi_rocker)
-        t8 = np.sin(phi_rocker)
-        K_rocker_rod = Jd_inv0*(-t2*t7 + 0.16*t4*t8)
-        K_rocker_beam = Jd_inv0*(-0.16*t0*t8 + 0.16*t3*t7)
+        t5 = np.cos(phi_crank)
+        t6 = 0.12*t5
+        t7 = np.sin(phi_crank)
+        t8 = 0.12*t7
+        K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+        K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+        t9 = np.cos(phi_rocker)
+        t10 = np.sin(phi_rocker)
+        K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+        K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
         dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
         xd = _pack([dphi_crank, dphi_rocker, dphi_rod, dphi_beam], batch, (4, ))
@@ -386,93 +456,6 @@ def velocities(x, qd):
 
 def partial_crank(x, qd):
     """Partial reduced mechanism 1 (driver crank; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
-
-    Returns
-    -------
-    mu : ndarray, shape (..., 4)
-        reduction factors mu_{j,q} of every body
-    Jstar : ndarray, shape (...)
-        reduced moment of inertia J*_q
-    Mext : ndarray, shape (...)
-        reduced moment of the external forces
-    Min : ndarray, shape (...)
-        reduced moment of the primary inertial forces
-    eps53 : ndarray, shape (...)
-        acceleration of the driver by eq. (53) alone
-    status : ndarray of int or int
-
-    Operation count after CSE: 117.
-    """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], )
-    single = batch == ()
-    phi_crank = x[..., 0]
-    phi_rocker = x[..., 1]
-    phi_rod = x[..., 2]
-    phi_beam = x[..., 3]
-    dphi_crank = qd[..., 0]
-    dphi_rocker = qd[..., 1]
-    status = np.zeros(batch, dtype=np.int32)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.cos(phi_rod)
-        t1 = np.sin(phi_beam)
-        t2 = 0.16*t1
-        t3 = np.sin(phi_rod)
-        t4 = np.cos(phi_beam)
-        Jd_det0 = -t0*t2 + 0.16*t3*t4
-        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        Jd_inv0 = 1.0/(Jd_det0)
-        t5 = np.cos(phi_crank)
-        t6 = 0.12*t5
-        t7 = np.sin(phi_crank)
-        t8 = 0.12*t7
-        K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
-        K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-        t9 = np.cos(phi_rocker)
-        t10 = np.sin(phi_rocker)
-        K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-        K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
-        dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
-        dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-        t11 = dphi_beam*dphi_beam
-        t12 = 0.4*t11
-        t13 = 0.3*dphi_crank*dphi_crank
-        t14 = 0.4*dphi_rocker*dphi_rocker
-        t15 = t10*t14
-        t16 = dphi_rod*dphi_rod
-        t17 = 0.4*t3
-        t18 = -t14*t9
-        t19 = 0.4*t0
-        acc0_beam = Jd_inv0*(t17*(t1*t12 + t13*t7 - t15 + t16*t17) + t19*(t12*t4 + t13*t5 + t16*t19 + t18))
-        t20 = 0.2*K_crank_beam
-        dr_C_beam_crank_x = t1*t20
-        dr_C_beam_crank_y = -t20*t4
-        t21 = 0.2*t4
-        a0_C_beam_x = 0.2*acc0_beam*t1 + t11*t21 + t18
-        a0_C_beam_y = -acc0_beam*t21 + 0.2*t1*t11 - t15
-        M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
-        Qin_crank = -0.05*K_crank_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_crank_x - 4*a0_C_beam_y*dr_C_beam_crank_y
-        eps53_crank = (Qin_crank + 200)/M_crank_crank
-        mu = _pack([1, K_crank_rod, K_crank_beam, 0], batch, (4, ))
-        Jstar = _pack([M_crank_crank], batch, ())
-        Mext = _pack([200], batch, ())
-        Min = _pack([Qin_crank], batch, ())
-        eps53 = _pack([eps53_crank], batch, ())
-    if not single:
-        bad = status != 0
-        mu[bad] = np.nan
-        Jstar[bad] = np.nan
-        Mext[bad] = np.nan
-        Min[bad] = np.nan
-        eps53[bad] = np.nan
-    _status_check(status, single)
-    return mu, Jstar, Mext, Min, eps53, status[()]
-
-
-def partial_rocker(x, qd):
-    """Partial reduced mechanism 2 (driver rocker; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
     Returns
     -------
@@ -523,26 +506,135 @@ def partial_rocker(x, qd):
         K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
         dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-        t11 = dphi_beam*dphi_beam
-        t12 = 0.4*t11
-        t13 = 0.3*dphi_crank*dphi_crank
-        t14 = dphi_rocker*dphi_rocker
-        t15 = 0.4*t10
-        t16 = t14*t15
-        t17 = dphi_rod*dphi_rod
-        t18 = 0.4*t3
-        t19 = -0.4*t14*t9
-        t20 = 0.4*t0
-        acc0_beam = Jd_inv0*(t18*(t1*t12 + t13*t7 - t16 + t17*t18) + t20*(t12*t4 + t13*t5 + t17*t20 + t19))
-        t21 = 0.2*K_rocker_beam
-        dr_C_beam_rocker_x = t1*t21 - t15
-        dr_C_beam_rocker_y = -t21*t4 + 0.4*t9
-        t22 = 0.2*t4
-        a0_C_beam_x = 0.2*acc0_beam*t1 + t11*t22 + t19
-        a0_C_beam_y = -acc0_beam*t22 + 0.2*t1*t11 - t16
-        M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+        t11 = 0.4*t1
+        t12 = dphi_beam*dphi_beam
+        t13 = dphi_crank*dphi_crank
+        t14 = 0.3*t7
+        t15 = dphi_rocker*dphi_rocker
+        t16 = 0.4*t10
+        t17 = t15*t16
+        t18 = dphi_rod*dphi_rod
+        t19 = 0.4*t3
+        t20 = t12*t11 + t13*t14 - t17 + t18*t19
+        t21 = 0.4*t4
+        t22 = 0.3*t5
+        t23 = 0.4*t9
+        t24 = -t15*t23
+        t25 = 0.4*t0
+        t26 = t12*t21 + t13*t22 + t18*t25 + t24
+        acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+        t27 = K_crank_beam*K_crank_beam
+        t28 = 0.2*K_crank_beam
+        dr_C_beam_crank_x = t1*t28
+        dr_C_beam_crank_y = -t4*t28
+        t29 = 0.2*t4
+        a0_C_beam_x = 0.2*acc0_beam*t1 + t12*t29 + t24
+        a0_C_beam_y = -acc0_beam*t29 + 0.2*t1*t12 - t17
+        M_crank_crank = 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.05*t27 + 0.08
+        t30 = 0.05*K_crank_beam
+        t31 = 4*dr_C_beam_crank_x
+        t32 = 4*dr_C_beam_crank_y
+        Qin_crank = -a0_C_beam_x*t31 - a0_C_beam_y*t32 - acc0_beam*t30
+        t33 = Qin_crank + 200
+        eps53_crank = t33/M_crank_crank
+        mu = _pack([1, K_crank_rod, K_crank_beam, 0], batch, (4, ))
+        Jstar = _pack([M_crank_crank], batch, ())
+        Mext = _pack([200], batch, ())
+        Min = _pack([Qin_crank], batch, ())
+        eps53 = _pack([eps53_crank], batch, ())
+    if not single:
+        bad = status != 0
+        mu[bad] = np.nan
+        Jstar[bad] = np.nan
+        Mext[bad] = np.nan
+        Min[bad] = np.nan
+        eps53[bad] = np.nan
+    _status_check(status, single)
+    return mu, Jstar, Mext, Min, eps53, status[()]
+
+
+def partial_rocker(x, qd):
+    """Partial reduced mechanism 2 (driver rocker; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
+
+    Returns
+    -------
+    mu : ndarray, shape (..., 4)
+        reduction factors mu_{j,q} of every body
+    Jstar : ndarray, shape (...)
+        reduced moment of inertia J*_q
+    Mext : ndarray, shape (...)
+        reduced moment of the external forces
+    Min : ndarray, shape (...)
+        reduced moment of the primary inertial forces
+    eps53 : ndarray, shape (...)
+        acceleration of the driver by eq. (53) alone
+    status : ndarray of int or int
+
+    Operation count after CSE: 124.
+    """
+    x = np.asarray(x, dtype=float)
+    qd = np.asarray(qd, dtype=float)
+    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], )
+    single = batch == ()
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    dphi_crank = qd[..., 0]
+    dphi_rocker = qd[..., 1]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.cos(phi_rod)
+        t1 = np.sin(phi_beam)
+        t2 = 0.16*t1
+        t3 = np.sin(phi_rod)
+        t4 = np.cos(phi_beam)
+        Jd_det0 = -t0*t2 + 0.16*t3*t4
+        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t5 = np.cos(phi_crank)
+        t6 = 0.12*t5
+        t7 = np.sin(phi_crank)
+        t8 = 0.12*t7
+        K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+        K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+        t9 = np.cos(phi_rocker)
+        t10 = np.sin(phi_rocker)
+        K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+        K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+        dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+        dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+        t11 = 0.4*t1
+        t12 = dphi_beam*dphi_beam
+        t13 = dphi_crank*dphi_crank
+        t14 = 0.3*t7
+        t15 = dphi_rocker*dphi_rocker
+        t16 = 0.4*t10
+        t17 = t15*t16
+        t18 = dphi_rod*dphi_rod
+        t19 = 0.4*t3
+        t20 = t12*t11 + t13*t14 - t17 + t18*t19
+        t21 = 0.4*t4
+        t22 = 0.3*t5
+        t23 = 0.4*t9
+        t24 = -t15*t23
+        t25 = 0.4*t0
+        t26 = t12*t21 + t13*t22 + t18*t25 + t24
+        acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+        t27 = -t16
+        t28 = K_rocker_beam*K_rocker_beam
+        t29 = -t23
+        t30 = 0.2*K_rocker_beam
+        dr_C_beam_rocker_x = t1*t30 + t27
+        dr_C_beam_rocker_y = -t29 - t4*t30
+        t31 = 0.2*t4
+        a0_C_beam_x = 0.2*acc0_beam*t1 + t12*t31 + t24
+        a0_C_beam_y = -acc0_beam*t31 + 0.2*t1*t12 - t17
+        M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.05*t28 + 0.2
         Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
-        eps53_rocker = (Qin_rocker + 300)/M_rocker_rocker
+        t32 = Qin_rocker + 300
+        eps53_rocker = t32/M_rocker_rocker
         mu = _pack([0, K_rocker_rod, K_rocker_beam, 1], batch, (4, ))
         Jstar = _pack([M_rocker_rocker], batch, ())
         Mext = _pack([300], batch, ())
@@ -586,7 +678,7 @@ def reduced(x, qd):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 180.
+    Operation count after CSE: 182.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -623,45 +715,54 @@ def reduced(x, qd):
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
         t11 = 0.4*t1
         t12 = dphi_beam*dphi_beam
-        t13 = 0.3*dphi_crank*dphi_crank
-        t14 = dphi_rocker*dphi_rocker
-        t15 = 0.4*t10
-        t16 = t14*t15
-        t17 = 0.4*dphi_rod*dphi_rod
-        t18 = t12*t11 + t13*t7 - t16 + t17*t3
-        t19 = 0.4*t4
-        t20 = -0.4*t14*t9
-        t21 = t0*t17 + t12*t19 + t13*t5 + t20
-        acc0_rod = Jd_inv0*(-t11*t18 - t19*t21)
-        acc0_beam = Jd_inv0*(0.4*t0*t21 + 0.4*t18*t3)
-        t22 = 0.2*K_crank_beam
-        dr_C_beam_crank_x = t1*t22
-        dr_C_beam_crank_y = -t22*t4
-        t23 = 0.2*K_rocker_beam
-        dr_C_beam_rocker_x = t1*t23 - t15
-        dr_C_beam_rocker_y = -t23*t4 + 0.4*t9
-        t24 = 0.2*t4
-        a0_C_beam_x = 0.2*acc0_beam*t1 + t12*t24 + t20
-        a0_C_beam_y = -acc0_beam*t24 + 0.2*t1*t12 - t16
-        M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
-        t25 = 0.05*K_crank_beam
-        t26 = 4*dr_C_beam_crank_x
-        t27 = 4*dr_C_beam_crank_y
-        M_crank_rocker = K_rocker_beam*t25 + dr_C_beam_rocker_x*t26 + dr_C_beam_rocker_y*t27
-        M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
-        Qin_crank = -a0_C_beam_x*t26 - a0_C_beam_y*t27 - acc0_beam*t25
+        t13 = dphi_crank*dphi_crank
+        t14 = 0.3*t7
+        t15 = dphi_rocker*dphi_rocker
+        t16 = 0.4*t10
+        t17 = t15*t16
+        t18 = dphi_rod*dphi_rod
+        t19 = 0.4*t3
+        t20 = t12*t11 + t13*t14 - t17 + t18*t19
+        t21 = 0.4*t4
+        t22 = 0.3*t5
+        t23 = 0.4*t9
+        t24 = -t15*t23
+        t25 = 0.4*t0
+        t26 = t12*t21 + t13*t22 + t18*t25 + t24
+        acc0_rod = Jd_inv0*(-t11*t20 - t21*t26)
+        acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+        t27 = K_crank_beam*K_crank_beam
+        t28 = -t16
+        t29 = K_rocker_beam*K_rocker_beam
+        t30 = -t23
+        t31 = 0.2*K_crank_beam
+        dr_C_beam_crank_x = t1*t31
+        dr_C_beam_crank_y = -t4*t31
+        t32 = 0.2*K_rocker_beam
+        dr_C_beam_rocker_x = t1*t32 + t28
+        dr_C_beam_rocker_y = -t30 - t4*t32
+        t33 = 0.2*t4
+        a0_C_beam_x = 0.2*acc0_beam*t1 + t12*t33 + t24
+        a0_C_beam_y = -acc0_beam*t33 + 0.2*t1*t12 - t17
+        M_crank_crank = 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.05*t27 + 0.08
+        t34 = 0.05*K_crank_beam
+        t35 = 4*dr_C_beam_crank_x
+        t36 = 4*dr_C_beam_crank_y
+        M_crank_rocker = K_rocker_beam*t34 + dr_C_beam_rocker_x*t35 + dr_C_beam_rocker_y*t36
+        M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.05*t29 + 0.2
+        Qin_crank = -a0_C_beam_x*t35 - a0_C_beam_y*t36 - acc0_beam*t34
         Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
-        t28 = Qin_crank + 200
-        eps53_crank = t28/M_crank_crank
-        t29 = Qin_rocker + 300
-        eps53_rocker = t29/M_rocker_rocker
-        t30 = M_crank_crank*M_rocker_rocker
-        coupling_crank_rocker = abs(M_crank_rocker)/np.sqrt(t30)
-        acc_det = -M_crank_rocker*M_crank_rocker + t30
+        t37 = Qin_crank + 200
+        eps53_crank = t37/M_crank_crank
+        t38 = Qin_rocker + 300
+        eps53_rocker = t38/M_rocker_rocker
+        t39 = M_crank_crank*M_rocker_rocker
+        coupling_crank_rocker = abs(M_crank_rocker)/np.sqrt(t39)
+        acc_det = -M_crank_rocker*M_crank_rocker + t39
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t29 + M_rocker_rocker*t28)
-        acc_ddphi_rocker = acc_inv*(M_crank_crank*t29 - M_crank_rocker*t28)
+        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t38 + M_rocker_rocker*t37)
+        acc_ddphi_rocker = acc_inv*(M_crank_crank*t38 - M_crank_rocker*t37)
         ddphi_rod = K_crank_rod*acc_ddphi_crank + K_rocker_rod*acc_ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*acc_ddphi_crank + K_rocker_beam*acc_ddphi_rocker + acc0_beam
         mu = _pack([1, K_crank_rod, K_crank_beam, 0, 0, K_rocker_rod, K_rocker_beam, 1], batch, (2, 4, ))
@@ -699,7 +800,7 @@ def inverse_dynamics(x, qd, qdd):
         driving moments or forces [N m or N]
     status : ndarray of int or int
 
-    Operation count after CSE: 155.
+    Operation count after CSE: 159.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -737,33 +838,43 @@ def inverse_dynamics(x, qd, qdd):
         K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
         dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-        t11 = dphi_beam*dphi_beam
-        t12 = 0.4*t11
-        t13 = 0.3*dphi_crank*dphi_crank
-        t14 = dphi_rocker*dphi_rocker
-        t15 = 0.4*t10
-        t16 = t14*t15
-        t17 = dphi_rod*dphi_rod
-        t18 = 0.4*t3
-        t19 = -0.4*t14*t9
-        t20 = 0.4*t0
-        acc0_beam = Jd_inv0*(t18*(t1*t12 + t13*t7 - t16 + t17*t18) + t20*(t12*t4 + t13*t5 + t17*t20 + t19))
-        t21 = 0.2*K_crank_beam
-        dr_C_beam_crank_x = t1*t21
-        dr_C_beam_crank_y = -t21*t4
-        t22 = 0.2*K_rocker_beam
-        dr_C_beam_rocker_x = t1*t22 - t15
-        dr_C_beam_rocker_y = -t22*t4 + 0.4*t9
-        t23 = 0.2*t4
-        a0_C_beam_x = 0.2*acc0_beam*t1 + t11*t23 + t19
-        a0_C_beam_y = -acc0_beam*t23 + 0.2*t1*t11 - t16
-        M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
-        t24 = 0.05*K_crank_beam
-        t25 = 4*dr_C_beam_crank_x
-        t26 = 4*dr_C_beam_crank_y
-        M_crank_rocker = K_rocker_beam*t24 + dr_C_beam_rocker_x*t25 + dr_C_beam_rocker_y*t26
-        M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
-        Qin_crank = -a0_C_beam_x*t25 - a0_C_beam_y*t26 - acc0_beam*t24
+        t11 = 0.4*t1
+        t12 = dphi_beam*dphi_beam
+        t13 = dphi_crank*dphi_crank
+        t14 = 0.3*t7
+        t15 = dphi_rocker*dphi_rocker
+        t16 = 0.4*t10
+        t17 = t15*t16
+        t18 = dphi_rod*dphi_rod
+        t19 = 0.4*t3
+        t20 = t12*t11 + t13*t14 - t17 + t18*t19
+        t21 = 0.4*t4
+        t22 = 0.3*t5
+        t23 = 0.4*t9
+        t24 = -t15*t23
+        t25 = 0.4*t0
+        t26 = t12*t21 + t13*t22 + t18*t25 + t24
+        acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+        t27 = K_crank_beam*K_crank_beam
+        t28 = -t16
+        t29 = K_rocker_beam*K_rocker_beam
+        t30 = -t23
+        t31 = 0.2*K_crank_beam
+        dr_C_beam_crank_x = t1*t31
+        dr_C_beam_crank_y = -t4*t31
+        t32 = 0.2*K_rocker_beam
+        dr_C_beam_rocker_x = t1*t32 + t28
+        dr_C_beam_rocker_y = -t30 - t4*t32
+        t33 = 0.2*t4
+        a0_C_beam_x = 0.2*acc0_beam*t1 + t12*t33 + t24
+        a0_C_beam_y = -acc0_beam*t33 + 0.2*t1*t12 - t17
+        M_crank_crank = 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.05*t27 + 0.08
+        t34 = 0.05*K_crank_beam
+        t35 = 4*dr_C_beam_crank_x
+        t36 = 4*dr_C_beam_crank_y
+        M_crank_rocker = K_rocker_beam*t34 + dr_C_beam_rocker_x*t35 + dr_C_beam_rocker_y*t36
+        M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.05*t29 + 0.2
+        Qin_crank = -a0_C_beam_x*t35 - a0_C_beam_y*t36 - acc0_beam*t34
         Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
         tau_crank = M_crank_crank*ddphi_crank + M_crank_rocker*ddphi_rocker - Qin_crank - 200
         tau_rocker = M_crank_rocker*ddphi_crank + M_rocker_rocker*ddphi_rocker - Qin_rocker - 300
@@ -788,7 +899,7 @@ def energy(x, qd):
         power of the non-conservative loads [W]
     status : ndarray of int or int
 
-    Operation count after CSE: 88.
+    Operation count after CSE: 92.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -802,29 +913,44 @@ def energy(x, qd):
     dphi_rocker = qd[..., 1]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t0 = np.sin(phi_beam)
-        t1 = np.cos(phi_rod)
+        t0 = np.cos(phi_rod)
+        t1 = np.sin(phi_beam)
         t2 = 0.16*t1
         t3 = np.sin(phi_rod)
         t4 = np.cos(phi_beam)
         Jd_det0 = -t0*t2 + 0.16*t3*t4
-        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t4*t4)*(0.16*t1*t1 + 0.16*t3*t3))
+        Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        K_crank_beam = Jd_inv0*(0.12*t1*np.sin(phi_crank) - 0.12*t3*np.cos(phi_crank))
-        t5 = np.sin(phi_rocker)
-        t6 = np.cos(phi_rocker)
-        K_rocker_beam = Jd_inv0*(-t2*t5 + 0.16*t3*t6)
-        t7 = 0.2*K_crank_beam
-        dr_C_beam_crank_x = t0*t7
-        dr_C_beam_crank_y = -t4*t7
-        t8 = 0.2*K_rocker_beam
-        dr_C_beam_rocker_x = t0*t8 - 0.4*t5
-        dr_C_beam_rocker_y = -t4*t8 + 0.4*t6
-        M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
-        M_crank_rocker = 0.05*K_crank_beam*K_rocker_beam + 4*dr_C_beam_crank_x*dr_C_beam_rocker_x + 4*dr_C_beam_crank_y*dr_C_beam_rocker_y
-        M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
-        kinetic = (1.0/2.0)*M_crank_crank*dphi_crank*dphi_crank + M_crank_rocker*dphi_crank*dphi_rocker + (1.0/2.0)*M_rocker_rocker*dphi_rocker*dphi_rocker
+        t5 = np.cos(phi_crank)
+        t6 = 0.12*t5
+        t7 = np.sin(phi_crank)
+        t8 = 0.12*t7
+        K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+        t9 = np.cos(phi_rocker)
+        t10 = np.sin(phi_rocker)
+        K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+        t11 = dphi_crank*dphi_crank
+        t12 = dphi_rocker*dphi_rocker
+        t13 = 0.4*t10
+        t14 = 0.4*t9
+        t15 = K_crank_beam*K_crank_beam
+        t16 = -t13
+        t17 = K_rocker_beam*K_rocker_beam
+        t18 = -t14
+        t19 = 0.2*K_crank_beam
+        dr_C_beam_crank_x = t1*t19
+        dr_C_beam_crank_y = -t4*t19
+        t20 = 0.2*K_rocker_beam
+        dr_C_beam_rocker_x = t1*t20 + t16
+        dr_C_beam_rocker_y = -t18 - t4*t20
+        M_crank_crank = 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.05*t15 + 0.08
+        t21 = 0.05*K_crank_beam
+        t22 = 4*dr_C_beam_crank_x
+        t23 = 4*dr_C_beam_crank_y
+        M_crank_rocker = K_rocker_beam*t21 + dr_C_beam_rocker_x*t22 + dr_C_beam_rocker_y*t23
+        M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.05*t17 + 0.2
+        kinetic = (1.0/2.0)*M_crank_crank*t11 + M_crank_rocker*dphi_crank*dphi_rocker + (1.0/2.0)*M_rocker_rocker*t12
         power_nc = 200*dphi_crank + 300*dphi_rocker
         T = _pack([kinetic], batch, ())
         V = _pack([0], batch, ())
@@ -849,7 +975,7 @@ def accelerations(x, qd):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 174.
+    Operation count after CSE: 176.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -886,41 +1012,51 @@ def accelerations(x, qd):
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
         t11 = 0.4*t1
         t12 = dphi_beam*dphi_beam
-        t13 = 0.3*dphi_crank*dphi_crank
-        t14 = dphi_rocker*dphi_rocker
-        t15 = 0.4*t10
-        t16 = t14*t15
-        t17 = 0.4*dphi_rod*dphi_rod
-        t18 = t12*t11 + t13*t7 - t16 + t17*t3
-        t19 = 0.4*t4
-        t20 = -0.4*t14*t9
-        t21 = t0*t17 + t12*t19 + t13*t5 + t20
-        acc0_rod = Jd_inv0*(-t11*t18 - t19*t21)
-        acc0_beam = Jd_inv0*(0.4*t0*t21 + 0.4*t18*t3)
-        t22 = 0.2*K_crank_beam
-        dr_C_beam_crank_x = t1*t22
-        dr_C_beam_crank_y = -t22*t4
-        t23 = 0.2*K_rocker_beam
-        dr_C_beam_rocker_x = t1*t23 - t15
-        dr_C_beam_rocker_y = -t23*t4 + 0.4*t9
-        t24 = 0.2*t4
-        a0_C_beam_x = 0.2*acc0_beam*t1 + t12*t24 + t20
-        a0_C_beam_y = -acc0_beam*t24 + 0.2*t1*t12 - t16
-        M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
-        t25 = 0.05*K_crank_beam
-        t26 = 4*dr_C_beam_crank_x
-        t27 = 4*dr_C_beam_crank_y
-        M_crank_rocker = K_rocker_beam*t25 + dr_C_beam_rocker_x*t26 + dr_C_beam_rocker_y*t27
-        M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
-        Qin_crank = -a0_C_beam_x*t26 - a0_C_beam_y*t27 - acc0_beam*t25
+        t13 = dphi_crank*dphi_crank
+        t14 = 0.3*t7
+        t15 = dphi_rocker*dphi_rocker
+        t16 = 0.4*t10
+        t17 = t15*t16
+        t18 = dphi_rod*dphi_rod
+        t19 = 0.4*t3
+        t20 = t12*t11 + t13*t14 - t17 + t18*t19
+        t21 = 0.4*t4
+        t22 = 0.3*t5
+        t23 = 0.4*t9
+        t24 = -t15*t23
+        t25 = 0.4*t0
+        t26 = t12*t21 + t13*t22 + t18*t25 + t24
+        acc0_rod = Jd_inv0*(-t11*t20 - t21*t26)
+        acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+        t27 = K_crank_beam*K_crank_beam
+        t28 = -t16
+        t29 = K_rocker_beam*K_rocker_beam
+        t30 = -t23
+        t31 = 0.2*K_crank_beam
+        dr_C_beam_crank_x = t1*t31
+        dr_C_beam_crank_y = -t4*t31
+        t32 = 0.2*K_rocker_beam
+        dr_C_beam_rocker_x = t1*t32 + t28
+        dr_C_beam_rocker_y = -t30 - t4*t32
+        t33 = 0.2*t4
+        a0_C_beam_x = 0.2*acc0_beam*t1 + t12*t33 + t24
+        a0_C_beam_y = -acc0_beam*t33 + 0.2*t1*t12 - t17
+        M_crank_crank = 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.05*t27 + 0.08
+        t34 = 0.05*K_crank_beam
+        t35 = 4*dr_C_beam_crank_x
+        t36 = 4*dr_C_beam_crank_y
+        M_crank_rocker = K_rocker_beam*t34 + dr_C_beam_rocker_x*t35 + dr_C_beam_rocker_y*t36
+        M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.05*t29 + 0.2
+        Qin_crank = -a0_C_beam_x*t35 - a0_C_beam_y*t36 - acc0_beam*t34
         Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
-        acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
+        t37 = Qin_crank + 200
+        t38 = Qin_rocker + 300
+        t39 = M_crank_crank*M_rocker_rocker
+        acc_det = -M_crank_rocker*M_crank_rocker + t39
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        t28 = Qin_rocker + 300
-        t29 = Qin_crank + 200
-        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t28 + M_rocker_rocker*t29)
-        acc_ddphi_rocker = acc_inv*(M_crank_crank*t28 - M_crank_rocker*t29)
+        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t38 + M_rocker_rocker*t37)
+        acc_ddphi_rocker = acc_inv*(M_crank_crank*t38 - M_crank_rocker*t37)
         ddphi_rod = K_crank_rod*acc_ddphi_crank + K_rocker_rod*acc_ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*acc_ddphi_crank + K_rocker_beam*acc_ddphi_rocker + acc0_beam
         acc = _pack([acc_ddphi_crank, acc_ddphi_rocker], batch, (2, ))

@@ -54,7 +54,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 26, "pose_check": 24, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 67, "accelerations": 101, }
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 25, "pose_check": 24, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 68, "accelerations": 101, }
 _DEP_IS_ANGLE = np.array([1, 0, ], dtype=bool)
 
 
@@ -103,7 +103,17 @@ def residual(x, p=DEFAULTS):
     l = p[..., 1]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        phi = _pack([l*np.cos(phi_rod) + r*np.cos(phi_crank) - s_guide, l*np.sin(phi_rod) + r*np.sin(phi_crank)], batch, (2, ))
+        t0 = np.cos(phi_rod)
+        t1 = l*t0
+        t2 = np.cos(phi_crank)
+        t3 = r*t2
+        t4 = np.sin(phi_crank)
+        t5 = r*t4
+        t6 = np.sin(phi_rod)
+        t7 = l*t6
+        t8 = t5 + t7
+        t9 = -s_guide + t1 + t3
+        phi = _pack([t9, t8], batch, (2, ))
     _status_check(status, single)
     return phi, status[()]
 
@@ -127,7 +137,11 @@ def jacobian(x, p=DEFAULTS):
     l = p[..., 1]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        jac = _pack([-l*np.sin(phi_rod), -1, l*np.cos(phi_rod), 0], batch, (2, 2, ))
+        t0 = np.cos(phi_rod)
+        t1 = l*t0
+        t2 = np.sin(phi_rod)
+        t3 = l*t2
+        jac = _pack([-t3, -1, t1, 0], batch, (2, 2, ))
     _status_check(status, single)
     return jac, status[()]
 
@@ -143,7 +157,7 @@ def newton_step(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 26.
+    Operation count after CSE: 25.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -157,15 +171,22 @@ def newton_step(x, p=DEFAULTS):
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t0 = np.cos(phi_rod)
-        Jd_det0 = l*t0
-        t1 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t1)
+        t1 = l*t0
+        Jd_det0 = t1
+        t2 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = l*np.sin(phi_rod)
-        newton_rod = Jd_inv0*(-r*np.sin(phi_crank) - t2)
-        newton_guide = l*t0 - newton_rod*t2 + r*np.cos(phi_crank) - s_guide
-        length_scale = np.sqrt(r*r + t1)
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        t9 = t6 + t8
+        newton_rod = -Jd_inv0*t9
+        newton_guide = -newton_rod*t8 - s_guide + t1 + t4
+        length_scale = np.sqrt(r*r + t2)
         step = _pack([newton_rod, newton_guide], batch, (2, ))
         scale = _pack([length_scale], batch, ())
     if not single:
@@ -210,7 +231,15 @@ def pose_check(x, p=DEFAULTS):
         t2 = l*l
         Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        resid2 = (l*np.sin(phi_rod) + r*np.sin(phi_crank))*(l*np.sin(phi_rod) + r*np.sin(phi_crank)) + (r*np.cos(phi_crank) - s_guide + t1)*(r*np.cos(phi_crank) - s_guide + t1)
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        t9 = t6 + t8
+        t10 = -s_guide + t1 + t4
+        resid2 = t9*t9 + t10*t10
         length_scale = np.sqrt(r*r + t2)
         dets = _pack([Jd_det0, -1], batch, (2, ))
         sing = _pack([Jd_sing0, 1], batch, (2, ))
@@ -248,12 +277,20 @@ def influence(x, p=DEFAULTS):
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t0 = np.cos(phi_rod)
-        Jd_det0 = l*t0
-        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        t1 = l*t0
+        Jd_det0 = t1
+        t2 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        K_crank_rod = -Jd_inv0*r*np.cos(phi_crank)
-        K_crank_guide = -K_crank_rod*l*np.sin(phi_rod) - r*np.sin(phi_crank)
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        K_crank_rod = -Jd_inv0*t4
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        K_crank_guide = -K_crank_rod*t8 - t6
         K = _pack([K_crank_rod, K_crank_guide], batch, (2, 1, ))
     if not single:
         bad = status != 0
@@ -286,15 +323,20 @@ def second_partials(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = l*t0
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        t2 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = r*np.cos(phi_crank)
-        K_crank_rod = -Jd_inv0*t2
-        t3 = K_crank_rod*K_crank_rod
-        t4 = l*np.sin(phi_rod)
-        H_crank_crank_rod = Jd_inv0*(r*np.sin(phi_crank) + t3*t4)
-        H_crank_crank_guide = -H_crank_crank_rod*t4 - t1*t3 - t2
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        K_crank_rod = -Jd_inv0*t4
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        t9 = K_crank_rod*K_crank_rod
+        H_crank_crank_rod = Jd_inv0*(t9*t8 + t6)
+        H_crank_crank_guide = -H_crank_crank_rod*t8 - t1*t9 - t4
         H = _pack([H_crank_crank_rod, H_crank_crank_guide], batch, (2, 1, 1, ))
     if not single:
         bad = status != 0
@@ -329,12 +371,20 @@ def velocities(x, qd, p=DEFAULTS):
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t0 = np.cos(phi_rod)
-        Jd_det0 = l*t0
-        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        t1 = l*t0
+        Jd_det0 = t1
+        t2 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        K_crank_rod = -Jd_inv0*r*np.cos(phi_crank)
-        K_crank_guide = -K_crank_rod*l*np.sin(phi_rod) - r*np.sin(phi_crank)
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        K_crank_rod = -Jd_inv0*t4
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        K_crank_guide = -K_crank_rod*t8 - t6
         dphi_rod = K_crank_rod*dphi_crank
         ds_guide = K_crank_guide*dphi_crank
         xd = _pack([dphi_crank, dphi_rod, ds_guide], batch, (3, ))
@@ -389,38 +439,41 @@ def partial_crank(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = l*t0
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        t2 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = r*t2
-        K_crank_rod = -Jd_inv0*t3
-        t4 = np.sin(phi_crank)
-        t5 = r*t4
-        t6 = np.sin(phi_rod)
-        t7 = l*t6
-        K_crank_guide = -K_crank_rod*t7 - t5
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        K_crank_rod = -Jd_inv0*t4
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        K_crank_guide = -K_crank_rod*t8 - t6
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
-        t8 = dphi_crank*dphi_crank
-        t9 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-        acc0_guide = -acc0_rod*t7 - t1*t9 - t3*t8
-        t10 = 0.008*t4
-        dr_C_crank_crank_x = -t10
-        t11 = 0.008*t2
-        dr_C_crank_crank_y = t11
-        a0_C_crank_x = -t11*t8
-        a0_C_crank_y = -t10*t8
-        t12 = -0.055*t6 + t7
-        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t12
-        t13 = -0.055*t0 + t1
-        t14 = -t13
-        dr_C_rod_crank_y = K_crank_rod*t14
-        a0_C_rod_x = acc0_guide + acc0_rod*t12 + t13*t9
-        a0_C_rod_y = acc0_rod*t14 + t12*t9
-        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
+        t9 = dphi_crank*dphi_crank
+        t10 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t10*t8 + t6*t9)
+        acc0_guide = -acc0_rod*t8 - t1*t10 - t4*t9
+        t11 = K_crank_rod*K_crank_rod
+        t12 = 0.008*t5
+        dr_C_crank_crank_x = -t12
+        t13 = 0.008*t3
+        dr_C_crank_crank_y = t13
+        a0_C_crank_x = -t13*t9
+        a0_C_crank_y = -t12*t9
+        t14 = -0.055*t7 + t8
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t14
+        t15 = -0.055*t0 + t1
+        t16 = -t15
+        dr_C_rod_crank_y = K_crank_rod*t16
+        a0_C_rod_x = acc0_guide + acc0_rod*t14 + t10*t15
+        a0_C_rod_y = acc0_rod*t16 + t10*t14
+        M_crank_crank = J1A + JC2*t11 + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t17 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -Fgas*K_crank_guide + M1 - t17
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         Mext_crank = Q_crank*mu_crank
@@ -494,45 +547,49 @@ def reduced(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = l*t0
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        t2 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = r*t2
-        K_crank_rod = -Jd_inv0*t3
-        t4 = np.sin(phi_crank)
-        t5 = r*t4
-        t6 = np.sin(phi_rod)
-        t7 = l*t6
-        K_crank_guide = -K_crank_rod*t7 - t5
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        K_crank_rod = -Jd_inv0*t4
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        K_crank_guide = -K_crank_rod*t8 - t6
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
-        t8 = dphi_crank*dphi_crank
-        t9 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-        acc0_guide = -acc0_rod*t7 - t1*t9 - t3*t8
-        t10 = 0.008*t4
-        dr_C_crank_crank_x = -t10
-        t11 = 0.008*t2
-        dr_C_crank_crank_y = t11
-        a0_C_crank_x = -t11*t8
-        a0_C_crank_y = -t10*t8
-        t12 = -0.055*t6 + t7
-        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t12
-        t13 = -0.055*t0 + t1
-        t14 = -t13
-        dr_C_rod_crank_y = K_crank_rod*t14
-        a0_C_rod_x = acc0_guide + acc0_rod*t12 + t13*t9
-        a0_C_rod_y = acc0_rod*t14 + t12*t9
-        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
+        t9 = dphi_crank*dphi_crank
+        t10 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t10*t8 + t6*t9)
+        acc0_guide = -acc0_rod*t8 - t1*t10 - t4*t9
+        t11 = K_crank_rod*K_crank_rod
+        t12 = 0.008*t5
+        dr_C_crank_crank_x = -t12
+        t13 = 0.008*t3
+        dr_C_crank_crank_y = t13
+        a0_C_crank_x = -t13*t9
+        a0_C_crank_y = -t12*t9
+        t14 = -0.055*t7 + t8
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t14
+        t15 = -0.055*t0 + t1
+        t16 = -t15
+        dr_C_rod_crank_y = K_crank_rod*t16
+        a0_C_rod_x = acc0_guide + acc0_rod*t14 + t10*t15
+        a0_C_rod_y = acc0_rod*t16 + t10*t14
+        M_crank_crank = J1A + JC2*t11 + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t17 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -Fgas*K_crank_guide + M1 - t17
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+        t18 = Q_crank + Qin_crank
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         Mext_crank = Q_crank*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
         acc_inv = 1.0/(M_crank_crank)
-        acc_ddphi_crank = acc_inv*(Q_crank + Qin_crank)
+        acc_ddphi_crank = acc_inv*t18
         ddphi_rod = K_crank_rod*acc_ddphi_crank + acc0_rod
         mu = _pack([mu_crank, mu_rod_crank, 0], batch, (1, 3, ))
         Jstar = _pack([Jstar_crank], batch, (1, ))
@@ -595,39 +652,43 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = l*t0
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        t2 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = r*t2
-        K_crank_rod = -Jd_inv0*t3
-        t4 = np.sin(phi_crank)
-        t5 = r*t4
-        t6 = np.sin(phi_rod)
-        t7 = l*t6
-        K_crank_guide = -K_crank_rod*t7 - t5
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        K_crank_rod = -Jd_inv0*t4
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        K_crank_guide = -K_crank_rod*t8 - t6
         dphi_rod = K_crank_rod*dphi_crank
-        t8 = dphi_crank*dphi_crank
-        t9 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-        acc0_guide = -acc0_rod*t7 - t1*t9 - t3*t8
-        t10 = 0.008*t4
-        dr_C_crank_crank_x = -t10
-        t11 = 0.008*t2
-        dr_C_crank_crank_y = t11
-        a0_C_crank_x = -t11*t8
-        a0_C_crank_y = -t10*t8
-        t12 = -0.055*t6 + t7
-        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t12
-        t13 = -0.055*t0 + t1
-        t14 = -t13
-        dr_C_rod_crank_y = K_crank_rod*t14
-        a0_C_rod_x = acc0_guide + acc0_rod*t12 + t13*t9
-        a0_C_rod_y = acc0_rod*t14 + t12*t9
-        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
+        t9 = dphi_crank*dphi_crank
+        t10 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t10*t8 + t6*t9)
+        acc0_guide = -acc0_rod*t8 - t1*t10 - t4*t9
+        t11 = K_crank_rod*K_crank_rod
+        t12 = 0.008*t5
+        dr_C_crank_crank_x = -t12
+        t13 = 0.008*t3
+        dr_C_crank_crank_y = t13
+        a0_C_crank_x = -t13*t9
+        a0_C_crank_y = -t12*t9
+        t14 = -0.055*t7 + t8
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t14
+        t15 = -0.055*t0 + t1
+        t16 = -t15
+        dr_C_rod_crank_y = K_crank_rod*t16
+        a0_C_rod_x = acc0_guide + acc0_rod*t14 + t10*t15
+        a0_C_rod_y = acc0_rod*t16 + t10*t14
+        M_crank_crank = J1A + JC2*t11 + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t17 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -Fgas*K_crank_guide + M1 - t17
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        tau_crank = M_crank_crank*ddphi_crank - Q_crank - Qin_crank
+        t18 = Q_crank + Qin_crank
+        tau_crank = M_crank_crank*ddphi_crank - t18
         tau = _pack([tau_crank], batch, (1, ))
     if not single:
         bad = status != 0
@@ -649,7 +710,7 @@ def energy(x, qd, p=DEFAULTS):
         power of the non-conservative loads [W]
     status : ndarray of int or int
 
-    Operation count after CSE: 67.
+    Operation count after CSE: 68.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -673,25 +734,35 @@ def energy(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = l*t0
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        t2 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        K_crank_rod = -Jd_inv0*r*t2
-        t3 = np.sin(phi_crank)
-        t4 = np.sin(phi_rod)
-        t5 = l*t4
-        K_crank_guide = -K_crank_rod*t5 - r*t3
-        dr_C_crank_crank_x = -0.008*t3
-        dr_C_crank_crank_y = 0.008*t2
-        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*(-0.055*t4 + t5)
-        dr_C_rod_crank_y = K_crank_rod*(0.055*t0 - t1)
-        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t6 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -Fgas*K_crank_guide + M1 - t6
-        kinetic = (1.0/2.0)*M_crank_crank*dphi_crank*dphi_crank
-        potential = 0.07848*m1*t3 - m2*(-0.53955*t4 + 9.81*t5)
-        power_nc = dphi_crank*(Q_crank + t6)
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        K_crank_rod = -Jd_inv0*t4
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        K_crank_guide = -K_crank_rod*t8 - t6
+        t9 = dphi_crank*dphi_crank
+        t10 = K_crank_rod*K_crank_rod
+        t11 = 0.008*t5
+        dr_C_crank_crank_x = -t11
+        t12 = 0.008*t3
+        dr_C_crank_crank_y = t12
+        t13 = -0.055*t7 + t8
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t13
+        t14 = -0.055*t0 + t1
+        t15 = -t14
+        dr_C_rod_crank_y = K_crank_rod*t15
+        M_crank_crank = J1A + JC2*t10 + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -Fgas*K_crank_guide + M1 - t16
+        kinetic = (1.0/2.0)*M_crank_crank*t9
+        potential = 0.07848*m1*t5 - m2*(-0.53955*t7 + 9.81*t8)
+        power_nc = dphi_crank*(Q_crank + t16)
         T = _pack([kinetic], batch, ())
         V = _pack([potential], batch, ())
         power = _pack([power_nc], batch, ())
@@ -739,40 +810,44 @@ def accelerations(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = l*t0
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(l*l*t0*t0)
+        t2 = l*l
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = r*t2
-        K_crank_rod = -Jd_inv0*t3
-        t4 = np.sin(phi_crank)
-        t5 = r*t4
-        t6 = np.sin(phi_rod)
-        t7 = l*t6
-        K_crank_guide = -K_crank_rod*t7 - t5
+        t3 = np.cos(phi_crank)
+        t4 = r*t3
+        K_crank_rod = -Jd_inv0*t4
+        t5 = np.sin(phi_crank)
+        t6 = r*t5
+        t7 = np.sin(phi_rod)
+        t8 = l*t7
+        K_crank_guide = -K_crank_rod*t8 - t6
         dphi_rod = K_crank_rod*dphi_crank
-        t8 = dphi_crank*dphi_crank
-        t9 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-        acc0_guide = -acc0_rod*t7 - t1*t9 - t3*t8
-        t10 = 0.008*t4
-        dr_C_crank_crank_x = -t10
-        t11 = 0.008*t2
-        dr_C_crank_crank_y = t11
-        a0_C_crank_x = -t11*t8
-        a0_C_crank_y = -t10*t8
-        t12 = -0.055*t6 + t7
-        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t12
-        t13 = -0.055*t0 + t1
-        t14 = -t13
-        dr_C_rod_crank_y = K_crank_rod*t14
-        a0_C_rod_x = acc0_guide + acc0_rod*t12 + t13*t9
-        a0_C_rod_y = acc0_rod*t14 + t12*t9
-        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
+        t9 = dphi_crank*dphi_crank
+        t10 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t10*t8 + t6*t9)
+        acc0_guide = -acc0_rod*t8 - t1*t10 - t4*t9
+        t11 = K_crank_rod*K_crank_rod
+        t12 = 0.008*t5
+        dr_C_crank_crank_x = -t12
+        t13 = 0.008*t3
+        dr_C_crank_crank_y = t13
+        a0_C_crank_x = -t13*t9
+        a0_C_crank_y = -t12*t9
+        t14 = -0.055*t7 + t8
+        dr_C_rod_crank_x = K_crank_guide + K_crank_rod*t14
+        t15 = -0.055*t0 + t1
+        t16 = -t15
+        dr_C_rod_crank_y = K_crank_rod*t16
+        a0_C_rod_x = acc0_guide + acc0_rod*t14 + t10*t15
+        a0_C_rod_y = acc0_rod*t16 + t10*t14
+        M_crank_crank = J1A + JC2*t11 + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t17 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -Fgas*K_crank_guide + M1 - t17
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+        t18 = Q_crank + Qin_crank
         acc_inv = 1.0/(M_crank_crank)
-        acc_ddphi_crank = acc_inv*(Q_crank + Qin_crank)
+        acc_ddphi_crank = acc_inv*t18
         ddphi_rod = K_crank_rod*acc_ddphi_crank + acc0_rod
         acc = _pack([acc_ddphi_crank], batch, (1, ))
         eps = _pack([acc_ddphi_crank, ddphi_rod, 0], batch, (3, ))

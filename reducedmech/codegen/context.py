@@ -153,58 +153,91 @@ def _number(v):
     return sp.Integer(int(v)) if v == int(v) and abs(v) < 2**53 else sp.Float(repr(v), 17)
 
 
-def _lower(program, spec, inputs, printer, subs):
-    """CSE and print one function: returns (statements, outputs, op count)."""
-    outs = [sp.sympify(e).xreplace(subs) for f in spec.fields for e in f.exprs]
-    needed = program.needed(outs)
-    if any(str(sym).startswith("Jd_inv") for sym, _ in needed):
+class _GlobalCSE:
+    """Common-subexpression elimination once per mechanism over all outputs stacked: the
+    program's intermediates and every generated function's outputs. Each function then
+    takes the statements it needs, in one global order (temporaries just before their
+    first use, after what they use)."""
+
+    def __init__(self, program, outputs):
+        names = [sym for sym, _ in program.assignments]
+        exprs = [e for _, e in program.assignments] + list(outputs)
+        taken = {str(x) for e in exprs for x in e.free_symbols} | {str(x) for x in names}
+        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t_", real=True), order="canonical")
+        for t, _ in repl:
+            if str(t) in taken:
+                raise ValueError(f"temporary name {t} collides with a spec name")
+        self.defs = dict(repl)
+        self.defs.update(zip(names, reduced[: len(names)]))
+        self.temps = {t for t, _ in repl}
+        self.outputs = reduced[len(names):]
+        self.order = []
+        placed = set()
+
+        def emit(sym):
+            if sym in placed:
+                return
+            placed.add(sym)
+            for dep in sorted(self._deps(self.defs[sym]), key=self._key):
+                emit(dep)
+            self.order.append(sym)
+
+        for sym in names:
+            emit(sym)
+        for t, _ in repl:
+            emit(t)
+        self.position = {sym: k for k, sym in enumerate(self.order)}
+        self._ops = {}
+        self._printed = {}
+
+    def _key(self, sym):
+        name = str(sym)
+        return (0, int(name[2:])) if sym in self.temps else (1, name)
+
+    def _deps(self, expr):
+        return {x for x in expr.free_symbols if x in self.defs}
+
+    def needed(self, exprs):
+        need, stack = set(), [x for e in exprs for x in self._deps(e)]
+        while stack:
+            x = stack.pop()
+            if x not in need:
+                need.add(x)
+                stack.extend(self._deps(self.defs[x]))
+        return sorted(need, key=self.position.__getitem__)
+
+    def ops(self, sym):
+        if sym not in self._ops:
+            self._ops[sym] = int(sp.count_ops(self.defs[sym]))
+        return self._ops[sym]
+
+    def printed(self, printer, sym):
+        key = (type(printer), sym)
+        if key not in self._printed:
+            self._printed[key] = printer.doprint(self.defs[sym])
+        return self._printed[key]
+
+
+def _lower(cse, out_index, printer):
+    """Print one function from the global CSE: returns (statements, outputs, op count)."""
+    outs = [cse.outputs[k] for k in out_index]
+    needed = cse.needed(outs)
+    if any(str(sym).startswith("Jd_inv") for sym in needed):
         # Every use of the Jacobian's inverse is guarded by the blocks' singularity checks.
-        sing = [sym for sym, _ in program.assignments if re.match(r"Jd_sing\d+$", str(sym))]
-        needed = program.needed(outs + sing)
-    names = [s for s, _ in needed]
-    exprs = [e for _, e in needed] + outs
-    taken = {str(s) for g in inputs for s in g} | {str(s) for s in names}
-    tmp = sp.numbered_symbols("t_", real=True)
-    repl, reduced = sp.cse(exprs, symbols=tmp, order="canonical")
-    for t, _ in repl:
-        if str(t) in taken:
-            raise ValueError(f"temporary name {t} collides with a spec name")
-    # Place each CSE temporary just before its first use, after what it uses.
-    tmp_defs = dict(repl)
-    placed = set()
+        sing = [sym for sym in cse.order if re.match(r"Jd_sing\d+$", str(sym))]
+        needed = cse.needed(outs + sing)
     statements = []
-
-    def emit_tmp(t):
-        if t in placed:
-            return
-        for dep in sorted(tmp_defs[t].free_symbols, key=str):
-            if dep in tmp_defs:
-                emit_tmp(dep)
-        placed.add(t)
-        statements.append({"kind": "tmp", "name": str(t), "code": printer.doprint(tmp_defs[t])})
-
-    def tmps_of(e):
-        return sorted((s for s in e.free_symbols if s in tmp_defs), key=lambda s: int(str(s)[2:]))
-
-    sing_names = set()
-    for sym, e in zip(names, reduced[: len(names)]):
-        for t in tmps_of(e):
-            emit_tmp(t)
-        kind = "named"
-        statements.append({"kind": kind, "name": str(sym), "code": printer.doprint(e)})
+    for sym in needed:
+        kind = "tmp" if sym in cse.temps else "named"
+        statements.append({"kind": kind, "name": str(sym), "code": cse.printed(printer, sym)})
         if re.match(r"Jd_sing\d+$", str(sym)):
             statements.append({"kind": "check", "name": str(sym), "status": "SINGULAR", "test": "sing"})
-            sing_names.add(str(sym))
         if str(sym) == "acc_det":
             statements.append({"kind": "check", "name": str(sym), "status": "NO_INERTIA", "test": "positive"})
-    out_codes = []
-    for e in reduced[len(names):]:
-        for t in tmps_of(e):
-            emit_tmp(t)
-        out_codes.append(printer.doprint(e))
-    ops = sum(sp.count_ops(e) for _, e in repl) + sum(sp.count_ops(e) for e in reduced)
+    out_codes = [printer.doprint(e) for e in outs]
+    ops = sum(cse.ops(sym) for sym in needed) + sum(int(sp.count_ops(e)) for e in outs)
     # Number the temporaries in the order they are written, so the code reads top-down.
-    order = {st["name"]: f"t{i}" for i, st in enumerate(s for s in statements if s["kind"] == "tmp")}
+    order = {st["name"]: f"t{i}" for i, st in enumerate(x for x in statements if x["kind"] == "tmp")}
     rename = lambda text: re.sub(r"\bt_\d+\b", lambda mt: order[mt.group(0)], text)  # noqa: E731
     for st in statements:
         if st["kind"] == "tmp":
@@ -248,11 +281,20 @@ def build_context(derived, target, printer, fold=False):
     inputs_all = {"x": list(d.coords), "qd": list(d.rates), "qdd": list(d.qdd), "p": params}
     time_dependent = any(d.time in e.free_symbols for _, e in program.assignments)
     functions = []
-    for spec in function_specs(d):
+    specs = function_specs(d)
+    cache = d.__dict__.setdefault("_cse_cache", {})
+    if fold not in cache:
+        outputs = [sp.sympify(e).xreplace(subs) for spec in specs for f in spec.fields for e in f.exprs]
+        cache[fold] = _GlobalCSE(program, outputs)
+    cse = cache[fold]
+    k0 = 0
+    for spec in specs:
         groups = [inputs_all[g] for g in spec.inputs if not (g == "p" and fold)]
         scalars = ["t"] if time_dependent and _uses(program, spec, d.time, subs) else []
         groups += [[d.time]] if scalars else []
-        statements, codes, ops = _lower(program, spec, groups, printer, subs)
+        n_out = sum(len(f.exprs) for f in spec.fields)
+        statements, codes, ops = _lower(cse, range(k0, k0 + n_out), printer)
+        k0 += n_out
         fields, k = [], 0
         for f in spec.fields:
             n = len(f.exprs)

@@ -1,0 +1,593 @@
+"""Speed against accuracy, in one run on one machine: every way there is to get the
+driving members' accelerations and the law of motion, timed apart and checked against a
+50-digit reference; the charts and a summary against the targets.
+
+``reducedmech bench [--quick] --out DIR`` or ``python -m reducedmech.bench``.
+"""
+
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..codegen.generate import generate_files, write_atomic
+from ..codegen.inmemory import c_module, numpy_module
+from ..mechanism import load
+from .charness import time_c
+from .oracle import load_reference, reference
+from .states import random_states
+
+__all__ = ["run", "measure", "main"]
+
+
+def measure(fn, per=1, repeats=7, min_time=0.02):
+    """Seconds per item of ``fn()`` (which handles ``per`` items): median and minimum of
+    ``repeats`` timings after a warm-up, each of enough calls to last ``min_time``."""
+    fn()
+    t0 = time.perf_counter()
+    fn()
+    one = max(time.perf_counter() - t0, 1e-9)
+    number = max(1, int(min_time / one))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        times.append((time.perf_counter() - t0) / number / per)
+    return {"median": statistics.median(times), "min": min(times), "repeats": repeats, "calls": number}
+
+
+def _errors(values, exact):
+    """Max and median (over states) of the normwise relative error of driver accelerations."""
+    v = np.asarray(values, float).reshape(len(exact), -1)
+    x = np.asarray(exact, float).reshape(len(exact), -1)
+    rel = np.max(np.abs(v - x), axis=1) / np.max(np.abs(x), axis=1)
+    rel = np.where(np.isfinite(rel), rel, np.inf)
+    return {"max": float(np.max(rel)), "median": float(np.median(rel)), "nonfinite": int(np.sum(~np.isfinite(rel)))}
+
+
+def _versions():
+    out = {"python": platform.python_version(), "reducedmech": __version__}
+    for name in ("numpy", "sympy", "scipy", "mpmath", "pinocchio", "mujoco"):
+        try:
+            mod = __import__(name)
+            out[name] = getattr(mod, "__version__", "?")
+        except Exception:  # noqa: BLE001 - a missing peer is reported, not an error
+            out[name] = None
+    return out
+
+
+def _machine():
+    info = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+            "cores": os.cpu_count()}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                info["cpu"] = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return info
+
+
+# -- evaluators ------------------------------------------------------------------------
+def _lambdified(mech):
+    """sympy.lambdify(cse=True) of the derived exact accelerations, intermediates inlined."""
+    import sympy as sp
+
+    d = mech.derive().derived
+    exprs = [d.program.inline(a) for a in d.acc]
+    args = (d.coords, d.rates, d.params)
+    return sp.lambdify(args, exprs, modules="numpy", cse=True), sp.lambdify(args, exprs, modules="math", cse=True)
+
+
+def evaluators(mech, states, quick, log):
+    """Every evaluator on ``states``: {name: {"time": ..., "acc": (n, s) array, "mode": ...}}."""
+    X = np.array([s.coords for s in states])
+    QD = np.array([s.rates for s in states])
+    p = np.array(states[0].params)
+    n = len(states)
+    out = {}
+    reps = 3 if quick else 9
+    mod = numpy_module(mech)
+    try:
+        cmod = c_module(mech)
+        files = generate_files(mech, "c")
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            for fname, text in files.items():
+                (Path(tmp) / fname).write_text(text)
+            c_path = next(Path(tmp) / f for f in files if f.endswith(".c"))
+            harness = time_c(c_path, X, QD, reps=reps)
+    except Exception as exc:  # noqa: BLE001 - no compiler: reported
+        log(f"  C skipped: {exc}")
+        cmod, harness = None, None
+    if cmod is not None:
+        acc_c, _, st = cmod.accelerations_batch(X, QD, p)
+        out["C, called from C, one state"] = {"time": harness["single"], "acc": acc_c}
+        out["C, called from C, batch"] = {"time": harness["batch"], "acc": acc_c}
+        out["C from the drivers (position analysis + accelerations), from C"] = {"time": harness["forward"], "acc": acc_c}
+        out["trig floor (sin, cos of every coordinate), C"] = {"time": harness["floor"], "acc": None}
+        out["C via cffi, one state per call"] = {
+            "time": measure(lambda: [cmod.accelerations(X[i], QD[i], p) for i in range(min(n, 200))],
+                            per=min(n, 200), repeats=reps), "acc": acc_c}
+        out["C via cffi, batch call"] = {"time": measure(lambda: cmod.accelerations_batch(X, QD, p), per=n, repeats=reps),
+                                         "acc": acc_c}
+    acc_np, _, _ = mod.accelerations(X, QD, p)
+    out["NumPy module, one state per call"] = {
+        "time": measure(lambda: [mod.accelerations(X[i], QD[i], p) for i in range(min(n, 100))], per=min(n, 100),
+                        repeats=reps), "acc": acc_np}
+    out["NumPy module, batch of 1e3"] = {"time": measure(lambda: mod.accelerations(X[:1000], QD[:1000], p),
+                                                         per=min(n, 1000), repeats=reps), "acc": acc_np}
+    big = 10_000 if quick else 100_000
+    Xb, QDb = np.tile(X, (big // n + 1, 1))[:big], np.tile(QD, (big // n + 1, 1))[:big]
+    out[f"NumPy module, batch of {big:.0e}"] = {"time": measure(lambda: mod.accelerations(Xb, QDb, p), per=big,
+                                                                repeats=max(3, reps // 3)), "acc": acc_np}
+    lam_np, lam_math = _lambdified(mech)
+    acc_l = np.array(lam_np(X.T, QD.T, p), dtype=float).T.reshape(n, -1)
+    out["sympy.lambdify(cse) of the derived expressions, batch"] = {
+        "time": measure(lambda: lam_np(X.T, QD.T, p), per=n, repeats=reps), "acc": acc_l}
+    out["sympy.lambdify(cse), one state per call"] = {
+        "time": measure(lambda: [lam_math(X[i], QD[i], p) for i in range(min(n, 200))], per=min(n, 200), repeats=reps),
+        "acc": acc_l}
+    eqs = mech.derive()
+    drv = [d.name for d in mech.model.drivers]
+    m_eval = min(n, 100 if not quick else 20)
+    acc_e = np.array([[eqs.evaluate(s).accelerations[q] for q in drv] for s in states[:m_eval]])
+    out["reducedmech Equations.evaluate, one state"] = {
+        "time": measure(lambda: [eqs.evaluate(s) for s in states[:20]], per=20, repeats=max(3, reps // 3)),
+        "acc": np.vstack([acc_e, np.full((n - m_eval, len(drv)), np.nan)]) if m_eval < n else acc_e,
+        "subset": m_eval}
+    m_cla = min(n, 200 if not quick else 20)
+    acc_k = np.array([[mech.classical(s).accelerations[q] for q in drv] for s in states[:m_cla]])
+    out["classical Newton-Euler, one state (assembly + solve)"] = {
+        "time": measure(lambda: [mech.classical(s) for s in states[:20]], per=20, repeats=max(3, reps // 3)),
+        "acc": np.vstack([acc_k, np.full((n - m_cla, len(drv)), np.nan)]) if m_cla < n else acc_k, "subset": m_cla}
+    solver = mech._classical
+    npar = len(mech.model.parameters)
+    systems = [solver.solve(np.array(s.coords), s.rates, s.params[:npar], system_only=True) for s in states]
+    E = np.array([e for e, _ in systems])
+    f = np.array([b for _, b in systems])
+    idx = {b: i for i, b in enumerate(solver.bodies)}
+    cols = [3 * idx[q] + 2 for q in drv if q in idx]
+    if len(cols) == len(drv):
+        sol = np.linalg.solve(E, f[..., None])[..., 0]
+        out[f"classical, stacked numpy.linalg.solve {E.shape[1]}x{E.shape[1]} (assembly excluded)"] = {
+            "time": measure(lambda: np.linalg.solve(E, f[..., None]), per=n, repeats=reps), "acc": sol[:, cols]}
+    return out
+
+
+def peer_evaluators(mech, states, quick, log):
+    """The peers on the paper five-bar (skipped with a message where not installed)."""
+    from . import peers
+
+    out, notes = {}, {}
+    S = np.array([[*s.coords, *s.rates] for s in states])
+    reps = 3 if quick else 7
+    plan = [("sympy_mechanics", "adjugate", "vectorised"), ("sympy_mechanics", "lu", "vectorised"),
+            ("sympy_mechanics", "adjugate", "single"), ("pinocchio_peer", "cut_E", "loop"),
+            ("mujoco_peer", "E-stiff", "batch"), ("mujoco_peer", "E-default", "batch")]
+    for modname, variant, mode in plan:
+        try:
+            mod = peers.load(modname)
+        except Exception as exc:  # noqa: BLE001
+            log(f"  peer {modname} skipped: {exc}")
+            continue
+        ok, why = mod.available()
+        if not ok:
+            log(f"  peer {modname} skipped: {why}")
+            continue
+        model = mod.build(variant=variant)
+        label = f"{mod.NAME} ({variant}, {mode})"
+        if mode == "single":
+            m = min(len(S), 200)
+            acc = np.array([mod.accelerations_single(model, S[i]) for i in range(m)])
+            t = measure(lambda: [mod.accelerations_single(model, S[i]) for i in range(m)], per=m, repeats=reps)
+            acc = np.vstack([acc, np.full((len(S) - m, 2), np.nan)]) if m < len(S) else acc
+        else:
+            acc = mod.accelerations(model, S)
+            t = measure(lambda: mod.accelerations(model, S), per=len(S), repeats=reps)
+        out[label] = {"time": t, "acc": acc, "peer": True}
+        notes[label] = model.notes
+    return out, notes
+
+
+# -- accuracy ----------------------------------------------------------------------------
+def reference_accelerations(mech, states, dps=50):
+    drv = [d.name for d in mech.model.drivers]
+    return np.array([[reference(mech, s, dps=dps)["driver_acc"][q] for q in drv] for s in states])
+
+
+# -- chart 2: stability where methods fail --------------------------------------------
+def stability(quick, log):
+    from reducedmech import SingularPoseError
+
+    from .poses import exact_state, fivebar_near_collinear, fourbar_near_dead_centre
+
+    distances = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]
+    if quick:
+        distances = [1e-2, 1e-6, 1e-10]
+    cases = {"paper_fivebar": (load(), fivebar_near_collinear),
+             "fourbar_rocker_driven": (load(_test_spec("fourbar_rocker_driven")), fourbar_near_dead_centre)}
+    results = {}
+    for name, (mech, builder) in cases.items():
+        eqs = mech.derive()
+        mod = numpy_module(mech)
+        try:
+            cmod = c_module(mech)
+        except Exception:  # noqa: BLE001
+            cmod = None
+        drv = [d.name for d in mech.model.drivers]
+        for moving in (False, True):
+            rows = []
+            for delta in distances:
+                rates = [7.0 if moving else 0.0] * len(drv)
+                st, exact = exact_state(mech, builder, delta, rates)
+                ref = reference(mech, st, dps=50, drivers=exact, max_iter=400)
+                want = np.array([ref["driver_acc"][q] for q in drv])
+                row = {"delta": delta, "cond": mech.condition(st), "errors": {}}
+
+                def err(values):
+                    v = np.asarray(values, float)
+                    if not np.all(np.isfinite(v)):
+                        return None  # reported (status code, exception or NaN)
+                    return float(np.max(np.abs(v - want)) / np.max(np.abs(want)))
+
+                try:
+                    res = eqs.evaluate(st)
+                    row["errors"]["reducedmech evaluate"] = err([res.accelerations[q] for q in drv])
+                    row["cond_reduced"] = res.cond
+                except SingularPoseError:
+                    row["errors"]["reducedmech evaluate"] = None
+                if cmod is not None:
+                    acc, _, status = cmod.accelerations(np.array(st.coords), np.array(st.rates), np.array(st.params))
+                    row["errors"]["generated C"] = err(acc) if status == 0 else None
+                acc, _, status = mod.accelerations(np.array([st.coords]), np.array([st.rates]), np.array(st.params))
+                row["errors"]["generated NumPy"] = err(acc[0]) if status[0] == 0 else None
+                try:
+                    cla = mech.classical(st)
+                    row["errors"]["classical (numpy.linalg.solve)"] = err([cla.accelerations[q] for q in drv])
+                except SingularPoseError:
+                    row["errors"]["classical (numpy.linalg.solve)"] = None
+                if name == "paper_fivebar":
+                    for label, value in _peer_single(np.array([*st.coords, *st.rates])).items():
+                        row["errors"][label] = err(value) if value is not None else None
+                rows.append(row)
+            results[f"{name}, {'moving' if moving else 'at rest'}"] = rows
+        log(f"  stability: {name} done")
+    # eq. (53) alone against the coupling ratio at random poses
+    mech = load(_test_spec("fivebar_massive"))
+    eqs = mech.derive()
+    rng = np.random.default_rng(53)
+    pts = []
+    for st in random_states(mech, 60 if quick else 400, rng, spread=0.9, rate_scale=15.0):
+        r = eqs.evaluate(st)
+        exact = np.array(list(r.accelerations.values()))
+        e53 = np.array(list(r.eps53.values()))
+        pts.append((float(r.coupling[("crank", "rocker")]), float(np.max(np.abs(e53 - exact)) / np.max(np.abs(exact)))))
+    results["eq53"] = pts
+    return results
+
+
+_PEER_CACHE = {}
+
+
+def _peer_single(state6):
+    """The paper five-bar by each installed peer, one state (None where it fails)."""
+    from . import peers
+
+    out = {}
+    for modname, variant in (("sympy_mechanics", "adjugate"), ("pinocchio_peer", "cut_E"), ("mujoco_peer", "E-stiff")):
+        try:
+            mod = peers.load(modname)
+            if not mod.available()[0]:
+                continue
+            key = (modname, variant)
+            if key not in _PEER_CACHE:
+                _PEER_CACHE[key] = mod.build(variant=variant)
+            with np.errstate(all="ignore"):
+                val = mod.accelerations_single(_PEER_CACHE[key], state6)
+            out[f"{mod.NAME} ({variant})"] = val
+        except Exception:  # noqa: BLE001 - a peer that fails at a pose is reported as failing
+            out[f"{modname} ({variant})"] = None
+    return out
+
+
+def _test_spec(name):
+    return Path(__file__).resolve().parents[2] / "tests" / "data" / "specs" / f"{name}.toml"
+
+
+# -- chart 3: work-precision of the law of motion ----------------------------------------
+def work_precision(quick, log):
+    from ..simulate import simulate
+
+    mech = load(_test_spec("paper_fivebar_springs"))
+    t_end = 1.0
+    ref = simulate(mech, t_end, method="dop853", rtol=1e-13, progress=False)
+    yref = np.r_[ref.coords[-1], ref.rates[-1, :2]]
+    # Check the reference's right-hand side against the 50-digit solver at a few steps.
+    rhs_err = 0.0
+    for k in np.linspace(0, len(ref.t) - 1, 3 if quick else 8).astype(int):
+        from ..mechanism import State
+
+        st = State(tuple(ref.coords[k]), tuple(ref.rates[k, :2]), ref.params)
+        want = np.array(list(reference(mech, st, dps=50)["driver_acc"].values()))
+        rhs_err = max(rhs_err, float(np.max(np.abs(ref.accs[k, :2] - want)) / np.max(np.abs(want))))
+    routes = {}
+
+    def add(label, **kw):
+        tr = simulate(mech, t_end, progress=False, **kw)
+        if tr.status != 0:
+            return
+        err = float(np.max(np.abs(np.r_[tr.coords[-1], tr.rates[-1, :2]] - yref)) / np.max(np.abs(yref)))
+        routes.setdefault(label, []).append({"cpu": tr.cpu_seconds, "error": err, "steps": tr.n_steps, **kw})
+
+    dts = [8e-3, 4e-3, 2e-3, 1e-3] if quick else [1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4]
+    for dt in dts:
+        add("RK4, generated C", method="rk4", dt=dt, backend="c")
+        add("RK4, generated NumPy", method="rk4", dt=dt, backend="numpy")
+    tols = [1e-4, 1e-7] if quick else [1e-3, 1e-5, 1e-7, 1e-9, 1e-11]
+    for rtol in tols:
+        add("DOP853 on the generated NumPy", method="dop853", rtol=rtol, backend="numpy")
+        add("DOP853 on the generated C", method="dop853", rtol=rtol, backend="c")
+        add("Radau on the generated C", method="radau", rtol=rtol, backend="c")
+    # The classical method as the right-hand side (Python assembly and solve per call).
+    from scipy.integrate import solve_ivp
+
+    s = 2
+    base = mech.assemble()
+    for rtol in ([1e-5] if quick else [1e-4, 1e-6, 1e-8]):
+        guess = {"x": base.coords[s:]}
+
+        def rhs(t, y):
+            inst = mech.instant(drivers={"crank": y[0], "rocker": y[1]}, rates={"crank": y[2], "rocker": y[3]},
+                                guess=dict(zip(mech.chain.dependent_names, guess["x"])))
+            st = mech.assemble(inst)
+            guess["x"] = st.coords[s:]
+            a = mech.classical(st).accelerations
+            return [y[2], y[3], a["crank"], a["rocker"]]
+
+        c0 = time.process_time()
+        sol = solve_ivp(rhs, (0, t_end), np.r_[base.coords[:2], base.rates], method="DOP853", rtol=rtol, atol=rtol)
+        cpu = time.process_time() - c0
+        yf = np.r_[sol.y[:2, -1], ref.coords[-1, 2:] * np.nan, sol.y[2:, -1]]
+        err = float(np.max(np.abs(np.r_[sol.y[:2, -1], sol.y[2:, -1]] - np.r_[yref[:2], yref[4:]]))
+                    / np.max(np.abs(yref)))
+        del yf
+        routes.setdefault("DOP853 on the classical method", []).append({"cpu": cpu, "error": err, "rtol": rtol})
+    log("  work-precision done")
+    return {"routes": routes, "reference_rhs_error": rhs_err, "t_end": t_end,
+            "reference": "DOP853 at rtol 1e-13 on the generated C right-hand side, checked against the 50-digit solver"}
+
+
+# -- chart 4: derivation cost --------------------------------------------------------------
+def derivation_cost(quick, log):
+    from ..spec import parse_spec
+    from ..mechanism import Mechanism
+    from .chains import stacked_fourbars
+
+    items = [("fourbar", load("fourbar").model), ("paper_fivebar", load().model), ("slider_crank", load("slider_crank").model),
+             ("watt_sixbar", load(_test_spec("watt_sixbar")).model),
+             ("threedof_sevenbar", load(_test_spec("threedof_sevenbar")).model)]
+    for n in (range(1, 3) if quick else range(1, 7)):
+        items.append((f"stacked four-bars n={n}", parse_spec(stacked_fourbars(n), source=f"stacked_fourbars({n})")))
+    rows = []
+    try:
+        from .peers import sympy_generic
+    except Exception:  # noqa: BLE001
+        sympy_generic = None
+    for label, model in items:
+        t0 = time.perf_counter()
+        mech = Mechanism(model)
+        eqs = mech.derive()
+        t1 = time.perf_counter()
+        files = generate_files(mech, "all")
+        t2 = time.perf_counter()
+        tracemalloc.start()  # a second, traced run for the peak memory (tracing slows it down)
+        Mechanism(model).derive()
+        generate_files(Mechanism(model), "all")
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        mod = numpy_module(mech)
+        row = {"mechanism": label, "bodies": len(model.bodies), "loops": len(mech.chain.chords),
+               "dof": len(model.drivers), "derive_s": eqs.derive_seconds, "derive_and_codegen_s": t2 - t0,
+               "codegen_s": t2 - t1, "peak_bytes": peak, "ops_accelerations": mod.OPERATION_COUNTS["accelerations"],
+               "files_bytes": sum(len(v) for v in files.values())}
+        if sympy_generic is not None and all(j.kind == "revolute" for j in model.joints):
+            try:
+                k = sympy_generic.derive(mech)
+                row["kane_s"] = k["seconds"]
+                row["kane_peak_bytes"] = k.get("peak_bytes")
+                row["kane_ops"] = (k.get("ops_mass") or 0) + (k.get("ops_forcing") or 0)
+            except Exception as exc:  # noqa: BLE001
+                row["kane_error"] = str(exc)[:200]
+        rows.append(row)
+        log(f"  derivation: {label}: {row['derive_and_codegen_s']:.2f} s" +
+            (f", KanesMethod {row['kane_s']:.2f} s" if "kane_s" in row else ""))
+    return rows
+
+
+# -- the run --------------------------------------------------------------------------------
+def run(out, quick=False, log=print):
+    """Run the benchmark into the folder ``out``: results.json, the charts, summary.md."""
+    from . import charts
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    results = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "quick": quick, "machine": _machine(),
+               "versions": _versions(), "mechanisms": {}}
+    if load_reference() is None:
+        log("the 50-digit reference (tests/reference/absolute.py) was not found: run from a source checkout")
+        raise SystemExit(2)
+    n_states = 200 if quick else 2000
+    n_ref = 20 if quick else 1000
+    rng = np.random.default_rng(2018)
+    for name in ("paper_fivebar", "fourbar"):
+        log(f"{name}: states, evaluators")
+        mech = load(name)
+        states = random_states(mech, n_states, rng)
+        evs = evaluators(mech, states, quick, log)
+        notes = {}
+        if name == "paper_fivebar":
+            peer_evs, notes = peer_evaluators(mech, states, quick, log)
+            evs.update(peer_evs)
+        log(f"{name}: 50-digit reference on {n_ref} states")
+        ref = reference_accelerations(mech, states[:n_ref])
+        figs = {}
+        for label, e in evs.items():
+            row = {"time": e["time"]}
+            if e["acc"] is not None:
+                m = min(n_ref, e.get("subset", n_ref))
+                row["error"] = _errors(e["acc"][:m], ref[:m])
+                row["error_states"] = m
+            row["peer"] = bool(e.get("peer"))
+            figs[label] = row
+        results["mechanisms"][name] = {"states": n_states, "reference_states": n_ref, "evaluators": figs,
+                                       "peer_notes": notes}
+    log("stability near singular poses")
+    results["stability"] = stability(quick, log)
+    log("work-precision of the law of motion")
+    results["work_precision"] = work_precision(quick, log)
+    log("derivation cost")
+    results["derivation"] = derivation_cost(quick, log)
+    results["targets"] = targets(results)
+    results["seconds"] = time.perf_counter() - t_start
+    write_atomic(out / "results.json", json.dumps(results, indent=1, default=float) + "\n")
+    charts.speed_accuracy(results, out / "speed_accuracy.png")
+    charts.stability(results, out / "stability.png")
+    charts.work_precision(results, out / "work_precision.png")
+    charts.derivation(results, out / "derivation.png")
+    write_atomic(out / "summary.md", summary(results))
+    log(f"wrote {out}/results.json, summary.md and four charts in {results['seconds']:.0f} s")
+    return results
+
+
+def _t(results, mech, label):
+    return results["mechanisms"][mech]["evaluators"].get(label, {}).get("time", {}).get("median")
+
+
+def targets(results):
+    """Every target of the benchmark issue against this run's figures (same-run ratios)."""
+    r = results
+    fb = "paper_fivebar"
+    floor = _t(r, fb, "trig floor (sin, cos of every coordinate), C")
+    rows = []
+
+    def add(what, value, target, ok, unit=""):
+        rows.append({"target": what, "value": value, "goal": target, "met": bool(ok) if value is not None else None,
+                     "unit": unit})
+
+    single = _t(r, fb, "C, called from C, one state")
+    batch = _t(r, fb, "C, called from C, batch")
+    fwd = _t(r, fb, "C from the drivers (position analysis + accelerations), from C")
+    if floor:
+        add("C, paper five-bar, one state / trig floor", single / floor, "<= 2", single / floor <= 2, "x")
+        add("C, paper five-bar, batched / trig floor", batch / floor, "<= 1.5", batch / floor <= 1.5, "x")
+        add("C from the drivers alone / trig floor", fwd / floor, "<= 4", fwd / floor <= 4, "x")
+    cbatch = _t(r, fb, "C via cffi, batch call")
+    evs = r["mechanisms"][fb]["evaluators"]
+    for label, prefix, goal in (("sympy.physics.mechanics", "sympy_mechanics", 100), ("Pinocchio", "pinocchio", 20),
+                                ("MuJoCo", "mujoco", 10)):
+        cands = [(v["time"]["median"], k) for k, v in evs.items() if v.get("peer") and k.startswith(prefix)
+                 and "single" not in k and "(lu" not in k]
+        if cands and cbatch:
+            t, k = min(cands)
+            add(f"C (cffi batch) faster than {k}", t / cbatch, f">= {goal}", t / cbatch >= goal, "x")
+        else:
+            add(f"C faster than {label}", None, f">= {goal}", None, "x")
+    cerr = evs.get("C via cffi, batch call", {}).get("error", {}).get("max")
+    add("C exact (max relative error vs 50 digits), paper five-bar", cerr, "<= 1e-13", cerr is not None and cerr <= 1e-13)
+    big = [k for k in evs if k.startswith("NumPy module, batch of 1e+05") or k.startswith("NumPy module, batch of 1e+04")]
+    if big:
+        t = evs[big[0]]["time"]["median"]
+        add(f"{big[0]} per state", t * 1e6, "<= 1 us", t <= 1e-6, "us")
+    worst = max((v.get("error", {}).get("max", 0) for m in r["mechanisms"].values() for k, v in m["evaluators"].items()
+                 if not v.get("peer") and k.startswith(("C", "NumPy"))), default=None)
+    add("generated code, max relative error away from singular poses (cond < 1e4)", worst, "<= 1e-13",
+        worst is not None and worst <= 1e-13)
+    der = r.get("derivation", [])
+    ok_all = [d for d in der if "kane_s" in d]
+    if ok_all:
+        add("derivation + codegen faster than KanesMethod on every mechanism",
+            min(d["kane_s"] / d["derive_and_codegen_s"] for d in ok_all), "> 1 (a gap growing with size)",
+            all(d["derive_and_codegen_s"] < d["kane_s"] for d in ok_all), "x")
+    pf = next((d for d in der if d["mechanism"] == "paper_fivebar"), None)
+    if pf:
+        add("paper five-bar derivation + codegen", pf["derive_and_codegen_s"], "< 1 s", pf["derive_and_codegen_s"] < 1, "s")
+    return rows
+
+
+def _fmt(v, unit=""):
+    if v is None:
+        return "-"
+    if unit == "us":
+        return f"{v:.3g} us"
+    return f"{v:.3g}{(' ' + unit) if unit and unit != 'x' else ('x' if unit == 'x' else '')}"
+
+
+def summary(results):
+    r = results
+    lines = [f"# Benchmark: speed against accuracy", "",
+             f"Run {r['date']} on {r['machine'].get('cpu', r['machine']['processor'])} ({r['machine']['cores']} cores), "
+             f"{'quick smoke run' if r['quick'] else 'full run'}, {r['seconds']:.0f} s. "
+             f"Versions: " + ", ".join(f"{k} {v}" for k, v in r["versions"].items() if v) + ".",
+             "", "Times are per state: the median of repeated timings after a warm-up (min in brackets). Errors are "
+             "the normwise relative error of the driver accelerations against a 50-digit absolute-coordinate "
+             "solve (tests/reference/absolute.py), max and median over the states.", ""]
+    for name, m in r["mechanisms"].items():
+        lines += [f"## {name} ({m['states']} states, {m['reference_states']} against the reference)", "",
+                  "| evaluator | time per state | max error | median error |", "|---|---|---|---|"]
+        for label, v in sorted(m["evaluators"].items(), key=lambda kv: kv[1]["time"]["median"]):
+            t = v["time"]
+            e = v.get("error", {})
+            lines.append(f"| {label} | {t['median'] * 1e6:.3g} us ({t['min'] * 1e6:.3g}) | "
+                         f"{_fmt(e.get('max'))} | {_fmt(e.get('median'))} |")
+        if m.get("peer_notes"):
+            lines += ["", "What the peers needed:"]
+            lines += [f"- {k}: {v}" for k, v in m["peer_notes"].items()]
+        lines.append("")
+    lines += ["## Targets", "", "| target | this run | goal | met |", "|---|---|---|---|"]
+    for t in r["targets"]:
+        met = {True: "yes", False: "**no**", None: "n/a"}[t["met"]]
+        lines.append(f"| {t['target']} | {_fmt(t['value'], t['unit'])} | {t['goal']} | {met} |")
+    lines += ["", "## Derivation cost", "", "| mechanism | bodies | loops | DOF | derive + codegen | ops (accelerations) "
+              "| peak memory | KanesMethod |", "|---|---|---|---|---|---|---|---|"]
+    for d in r["derivation"]:
+        kane = f"{d['kane_s']:.2f} s" if "kane_s" in d else ("failed" if "kane_error" in d else "-")
+        lines.append(f"| {d['mechanism']} | {d['bodies']} | {d['loops']} | {d['dof']} | {d['derive_and_codegen_s']:.2f} s | "
+                     f"{d['ops_accelerations']} | {d['peak_bytes'] / 2**20:.1f} MiB | {kane} |")
+    wp = r["work_precision"]
+    lines += ["", "## Law of motion (work-precision, paper five-bar with springs, 1 s)", "",
+              f"Reference: {wp['reference']} (its right-hand side within {wp['reference_rhs_error']:.1e} of the "
+              "50-digit solve).", "", "| route | CPU time | final-state error |", "|---|---|---|"]
+    for label, pts in wp["routes"].items():
+        for p in pts:
+            lines.append(f"| {label} ({', '.join(f'{k}={v:g}' for k, v in p.items() if k in ('dt', 'rtol'))}) | "
+                         f"{p['cpu']:.3g} s | {p['error']:.2e} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="reducedmech bench", description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a small smoke run")
+    ap.add_argument("--out", default="bench-out")
+    args = ap.parse_args(argv)
+    run(args.out, quick=args.quick, log=lambda m: print(m, file=sys.stderr, flush=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
