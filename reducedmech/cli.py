@@ -207,6 +207,12 @@ def _cmd_demo(args):
     return demo(args.spec, args.out)
 
 
+def _cmd_bench(args):
+    from .bench.run import main as bench_main
+
+    return bench_main((["--quick"] if args.quick else []) + ["--out", args.out])
+
+
 def _cmd_simulate(args):
     from pathlib import Path
 
@@ -290,6 +296,13 @@ def build_parser():
     r.add_argument("--no-gif", action="store_true")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=_cmd_simulate)
+    b = sub.add_parser("bench", help="benchmarks against the peers: results JSON, charts, summary")
+    b.add_argument("--quick", action="store_true", help="a small smoke run")
+    b.add_argument("--out", default="bench-out")
+    b.set_defaults(func=_cmd_bench)
+    from .cli_design import register
+
+    register(sub, spec_arg, _mechanism, _overrides)
     m = sub.add_parser("demo", help="generate code for a spec and print its accelerations (the default)")
     spec_arg(m)
     m.add_argument("--out", default="reducedmech-demo")
@@ -300,7 +313,9 @@ def build_parser():
 def main(argv=None):
     parser = build_parser()
     argv = list(sys.argv[1:] if argv is None else argv)
-    commands = ("derive", "solve", "generate", "simulate", "demo")
+    from .cli_design import COMMANDS as design_commands
+
+    commands = ("derive", "solve", "generate", "simulate", "bench", "demo") + tuple(design_commands)
     if not argv or (argv[0] not in commands and argv[0] not in ("-h", "--help")):
         argv = ["demo"] + argv
     args = parser.parse_args(argv)

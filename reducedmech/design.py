@@ -67,6 +67,9 @@ __all__ = [
     "PruneResult",
     "prune",
     "dump_toml",
+    "plot_torque",
+    "plot_cycle",
+    "plot_members",
 ]
 
 
@@ -351,6 +354,8 @@ class _Tracker:
         return float(np.linalg.det(Jd) / np.prod(np.maximum(np.linalg.norm(Jd, axis=0), 1e-300)))
 
     def K(self, x):
+        if self.n == self.s:
+            return np.zeros((0, self.s))
         J = self.jac(x)
         try:
             return -np.linalg.solve(J[:, self.s:], J[:, :self.s])
@@ -679,8 +684,9 @@ def driven_mechanism(mech):
 class TorqueResult:
     """Inverse dynamics along a prescribed motion (SI units, rad).
 
-    ``t`` (N,); ``coords`` (N, n) the poses (drivers first, names ``coord_names``);
-    ``phi``, ``omega``, ``eps``, ``tau`` (N, s) per driver: the prescribed motion and the
+    ``t`` (N,); ``coords`` (N, n) the poses (drivers first, names ``coord_names``,
+    symbols ``coord_symbols``: ``phi_<body>``, ``s_<joint>``, the CSV's column names of the
+    driver values); ``phi``, ``omega``, ``eps``, ``tau`` (N, s) per driver: the prescribed motion and the
     driving moment [N m] (force [N] for a slider) each driver needs beyond the spec's loads;
     ``power`` = ``tau * omega`` [W]. ``reactions[joint]`` (N, 2) or (N, 3): the force of the
     joint's second body on its first (and the moment, prismatic pairs) under that motion,
@@ -704,6 +710,7 @@ class TorqueResult:
     check: dict
     describe: dict
     params: tuple
+    coord_symbols: tuple = ()
 
     @property
     def power(self):
@@ -712,7 +719,7 @@ class TorqueResult:
     def columns(self):
         cols = {"t": self.t}
         for i, q in enumerate(self.driver_names):
-            cols[f"phi_{q}"] = self.phi[:, i]
+            cols[self.coord_symbols[i]] = self.phi[:, i]
         for i, q in enumerate(self.driver_names):
             cols[f"omega_{q}"] = self.omega[:, i]
         for i, q in enumerate(self.driver_names):
@@ -874,7 +881,7 @@ def torque(mech, motions=None, *, t_end=None, dt=None, t0=0.0, table=None, param
                                    for i, q in enumerate(motion.drivers)))
         check["classical"] = float(worst)
     return TorqueResult(model.name, motion.drivers, tuple(mech.chain.coord_names), joints, t, X, phi, omega, eps, tau,
-                        reac, check, motion.describe, tuple(pvec))
+                        reac, check, motion.describe, tuple(pvec), tuple(str(c) for c in mech.chain.coords))
 
 
 def plot_torque(res, path):
@@ -1313,7 +1320,6 @@ class _Members:
                 cache[key] = (r, dr, v, a0)
             return cache[key]
 
-        gravity = [ld for ld in self.model.loads if isinstance(ld, Gravity)]
         gvals = []
         for k, ld in enumerate(self.model.loads):
             if isinstance(ld, Gravity):
@@ -1333,7 +1339,6 @@ class _Members:
                 for gx, gy in gvals:
                     o["Qg"] += m * (gx * dr[:, 0, :] + gy * dr[:, 1, :])
             o["Qext"] += o["Qg"]
-        del gravity
         for k, ld in enumerate(self.model.loads):
             if isinstance(ld, Gravity):
                 continue
@@ -1706,7 +1711,7 @@ def _acc_error(acc, ref):
 
 
 def _time_pair(mechs, X, QD, pvecs, n_states, fold, repeat=15):
-    """Seconds per state of the C ``accelerations_batch`` of each mechanism: the runs
+    """CPU seconds per state of the C ``accelerations_batch`` of each mechanism: the runs
     alternate between the mechanisms and the best of ``repeat`` is kept (robust against
     other load on the machine)."""
     reps = -(-n_states // len(X))
@@ -1719,9 +1724,9 @@ def _time_pair(mechs, X, QD, pvecs, n_states, fold, repeat=15):
     best = [math.inf] * len(mods)
     for _ in range(repeat):
         for k, (cm, pv) in enumerate(zip(mods, pvs)):
-            t0 = time.perf_counter()
+            t0 = time.process_time()  # CPU time of this process: less sensitive to other load than wall time
             cm.accelerations_batch(XX, QQ, pv)
-            best[k] = min(best[k], time.perf_counter() - t0)
+            best[k] = min(best[k], time.process_time() - t0)
     return [b / n_states for b in best]
 
 
@@ -1744,7 +1749,7 @@ def prune(mech, tol=1e-3, *, points=180, params=None, instant=None, out=None, ti
     tol : float
         Relative tolerance on the driver accelerations.
     out : path, optional
-        Where to write the reduced spec (TOML).
+        Where to write the reduced spec (TOML; JSON if the name ends in ``.json``).
     timing : bool
         Time the generated C ``accelerations_batch`` of both mechanisms (and their folded
         builds) over ``timing_states`` states (needs a C compiler and cffi).
@@ -1840,7 +1845,10 @@ def prune(mech, tol=1e-3, *, points=180, params=None, instant=None, out=None, ti
               f"Measured change of the driver accelerations over {N} cycle states: {measured:.3e} (relative).", ""]
     if comments:
         header += ["The original's header:"] + comments
-    spec_text = dump_toml(new, header)
+    if out is not None and Path(str(out)).suffix.lower() == ".json":
+        spec_text = json.dumps(new, indent=2) + "\n"
+    else:
+        spec_text = dump_toml(new, header)
     if out is not None:
         from .codegen.generate import write_atomic
 

@@ -100,6 +100,9 @@ class DerivedMechanism:
         for k, v in enumerate(self.singular):
             out[f"sing{k}"] = v
         out["mass_det"] = self.mass_det
+        rdet = [sym for sym, _ in self.program.assignments if sym.name == "acc_rdet"]
+        if rdet:
+            out["mass_rdet"] = rdet[0]
         return out
 
 
@@ -286,7 +289,7 @@ def derive(model):
     Qin = [P.assign(f"Qin_{d}", Qin[q]) for q, d in enumerate(drivers)]
 
     # -- inverse dynamics: the driving forces a prescribed motion needs --------------
-    qdd_in = [sp.Symbol(f"dd{c.name}", real=True) for c in chain.drivers]
+    qdd_in = [sp.Symbol(f"qdd_{d}", real=True) for d in drivers]
     tau = [P.assign(f"tau_{d}", sum(Mm[q, r] * qdd_in[r] for r in range(s)) - Q[q] - Qin[q])
            for q, d in enumerate(drivers)]
 
@@ -305,5 +308,11 @@ def derive(model):
         coord_acc=coord_acc, mass_det=mass_det, singular=singular, block_dets=block_dets, blocks=blocks,
         newton_step=tuple(newton_step), qdd=tuple(qdd_in), tau=tau, time=sp.Symbol("t", real=True), kinetic=kinetic, potential=potential, power_nc=power_nc, residual_norm=residual_norm, length_scale=length_scale,
     )
+    clash = sorted({sym.name for sym, _ in P.assignments} & {p.name for p in model.parameters})
+    if clash:
+        from .errors import SpecError
+
+        raise SpecError(f"parameter {clash[0]!r} has the name of a derived quantity", source=model.source,
+                        where=f"parameters.{clash[0]}", hint="rename the parameter")
     dm.derive_seconds = time.perf_counter() - t0
     return dm

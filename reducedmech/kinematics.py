@@ -18,12 +18,19 @@ from .errors import AssemblyError, MobilityError, SingularPoseError, SpecError
 from .model import GROUND
 from .program import block_triangular
 
-__all__ = ["Chain", "rot", "SINGULAR_TOL"]
+__all__ = ["Chain", "rot", "SINGULAR_TOL", "MASS_RDET_TOL"]
 
 #: A pose is singular when a block of the loop-closure Jacobian has a squared
 #: singularity indicator ``det^2 / prod |column|^2`` below ``SINGULAR_TOL**2``, i.e. its
 #: columns are within about ``SINGULAR_TOL`` rad of linear dependence.
 SINGULAR_TOL = 1e-8
+
+#: A pose is also reported as near-singular when the generalized mass matrix in driver
+#: coordinates, equilibrated to a unit diagonal, has a determinant below this (for two
+#: drivers: a condition number above about 1e12, so its solve would lose more than 4 of
+#: the 16 digits). Near a dead centre ``M = T^T M_abs T`` squares the conditioning of the
+#: loop-closure Jacobian; the classical route in absolute coordinates does not.
+MASS_RDET_TOL = 4e-12
 
 
 def rot(theta, v):

@@ -17,20 +17,12 @@ import numpy as np
 from .classical import ClassicalSolver
 from .dynamics import derive
 from .errors import MobilityError, SingularPoseError, SpecError
-from .kinematics import SINGULAR_TOL, Chain
+from .kinematics import MASS_RDET_TOL, SINGULAR_TOL, Chain
 from .model import Instant
 from .numeric import compile_program
 from .spec import BUNDLED, bundled_spec, load_spec
 
 __all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State", "Solution"]
-
-
-#: The reduced route reports a near-singular pose when the equilibrated mass matrix in
-#: driver coordinates, ``D M D`` with ``D = diag(M_qq^-1/2)``, has a condition number above
-#: this: its solve would then lose more than about 4 of the 16 digits. (Near a dead centre
-#: that is only one in driver coordinates, ``M = T^T M_abs T`` squares the conditioning of
-#: the loop-closure Jacobian; the classical route in absolute coordinates does not.)
-MASS_COND_MAX = 1e12
 
 
 def _mass_condition(vals, drivers, mu):
@@ -323,11 +315,12 @@ class Equations:
         cond_phi = mech.condition(st)
         cond_m = _mass_condition(vals, drv, st.params[len(mech.model.parameters):])
         cond = max(cond_phi, cond_m)
-        if cond_m > MASS_COND_MAX:
+        rdet = vals.get("mass_rdet", 1.0)
+        if not rdet >= MASS_RDET_TOL:
             raise SingularPoseError(
                 f"near-singular pose: the reduced mass matrix in driver coordinates has condition number "
-                f"{cond_m:.3g} (coupling ratio near 1), so the reduced route would lose more than "
-                f"{-math.log10(MASS_COND_MAX * 2.2e-16):.0f} digits here",
+                f"{cond_m:.3g} (equilibrated determinant {rdet:.3g} < {MASS_RDET_TOL:g}; coupling ratio near 1), "
+                f"so the reduced route would lose more than 4 of the 16 digits here",
                 source=mech.model.source, where="instant", indicator=sing, cond=cond,
                 hint="the pose is close to a dead centre; the classical route in absolute coordinates may still be regular")
         return ReducedResult(

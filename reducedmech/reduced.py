@@ -76,6 +76,9 @@ def symmetric_solve(program, M, b, names, prefix="acc"):
         inv = program.assign(f"{prefix}_inv", 1 / det)
         return [program.assign(f"{prefix}_{names[0]}", b[0] * inv)], det
     det = program.assign(f"{prefix}_det", M.det(method="berkowitz"))
+    # The determinant of the equilibrated matrix D M D, D = diag(M_qq^-1/2): near 0 the
+    # solve loses digits (near a dead centre M = T^T M_abs T squares the conditioning).
+    program.assign(f"{prefix}_rdet", det / sp.Mul(*[M[q, q] for q in range(s)]))
     inv = program.assign(f"{prefix}_inv", 1 / det)
     adj = M.adjugate()
     sol = adj * sp.Matrix(b)

@@ -228,9 +228,9 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
         dt = dt or 1e-3
         nsteps = max(1, int(round((t_end - t0) / dt)))
         dt = (t_end - t0) / nsteps
+        cmod = c_module(mech) if backend == "c" else None
         c0 = time.process_time()
         if backend == "c":
-            cmod = c_module(mech)
             t, x, qd, acc, status, done = cmod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
         else:
             t, x, qd, acc, status, done = mod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)

@@ -257,8 +257,9 @@ def test_member_contributions_sum_to_the_totals_and_match_finite_differences():
     # The coupler's share from central differences of the body poses (independent of K).
     m2, JC2, com = 0.9, 3.5e-3, np.array([0.095, 0.025])
     h = 1e-6
+    poses_of_cycle = design.sweep(mech, "crank", 36).coords
     for k in (0, 11, 23):
-        x = res_coords = design.sweep(mech, "crank", 36).coords[k]
+        x = poses_of_cycle[k]
         guess = dict(zip(mech.chain.dependent_names, x[1:]))
         poses = []
         for dphi in (-h, h):
@@ -269,7 +270,6 @@ def test_member_contributions_sum_to_the_totals_and_match_finite_differences():
         dr = (poses[1][0] - poses[0][0]) / (2 * h)
         K = (poses[1][1] - poses[0][1]) / (2 * h)
         assert res.Jstar["coupler"][k, 0] == pytest.approx(m2 * dr @ dr + JC2 * K * K, rel=1e-8)
-        del res_coords
     # The crank carries the moment M1 = 6 N m and its weight.
     assert np.mean(res.Mext["crank"][:, 0] - res.gravity["crank"][:, 0]) == pytest.approx(6.0, rel=1e-12)
     shares = res.shares()

@@ -551,7 +551,9 @@ def test_power_balance(topo, data):
                  if des.is_slide(d)], 1e-3)
     h = 2e-3 / rate
     dT, dV = energy_rates(mod, x, qd, p, h)
-    scale = max(abs(power), abs(dT), abs(dV), 1e-9 * (abs(T) + abs(V)) * rate, 1e-300)
+    # Floor: the roundoff of the difference quotient, ~1e-14 (|T| + |V|) / h (near rest
+    # the balance is 0 = 0 and cannot be resolved relatively).
+    scale = max(abs(power), abs(dT), abs(dV), 1e-8 * (abs(T) + abs(V)) / h, 1e-300)
     note(f"dT={dT!r} dV={dV!r} power={power!r} T={T!r} V={V!r}")
     assert balance_error(dT, dV, power, scale) < 1e-6
     # The check is sharp: a sign error in the power, in V or in T would be caught.

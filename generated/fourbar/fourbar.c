@@ -578,7 +578,7 @@ int fourbar_inverse_dynamics(const double *FOURBAR_RESTRICT x, const double *FOU
     const double phi_rocker = x[1];
     const double phi_coupler = x[2];
     const double dphi_crank = qd[0];
-    const double ddphi_crank = qdd[0];
+    const double qdd_crank = qdd[0];
     const double a = p[0];
     const double b = p[1];
     const double c = p[2];
@@ -664,7 +664,7 @@ int fourbar_inverse_dynamics(const double *FOURBAR_RESTRICT x, const double *FOU
     const double Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t37 - t38 - t39;
     const double Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y);
     const double t40 = Q_crank + Qin_crank;
-    const double tau_crank = M_crank_crank*ddphi_crank - t40;
+    const double tau_crank = M_crank_crank*qdd_crank - t40;
     tau[0] = tau_crank;
     return FOURBAR_OK;
 }

@@ -57,6 +57,11 @@ extern "C" {
 #ifndef FOURBAR_SINGULAR_TOL
 #define FOURBAR_SINGULAR_TOL 1e-08
 #endif
+/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit
+ * diagonal, has a determinant below MASS_RDET_TOL (its solve would lose > 4 digits). */
+#ifndef FOURBAR_MASS_RDET_TOL
+#define FOURBAR_MASS_RDET_TOL 4e-12
+#endif
 
 enum {
     FOURBAR_OK = 0,

@@ -59,6 +59,8 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
+#: Near-singular also when the equilibrated mass matrix's determinant is below this.
+MASS_RDET_TOL = 4e-12
 OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 61, "pose_check": 51, "influence": 41, "second_partials": 61, "velocities": 43, "partial_crank": 185, "reduced": 192, "inverse_dynamics": 179, "energy": 128, "accelerations": 183, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
@@ -777,7 +779,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     phi_rocker = x[..., 1]
     phi_coupler = x[..., 2]
     dphi_crank = qd[..., 0]
-    ddphi_crank = qdd[..., 0]
+    qdd_crank = qdd[..., 0]
     a = p[..., 0]
     b = p[..., 1]
     c = p[..., 2]
@@ -862,7 +864,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t37 - t38 - t39
         Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
         t40 = Q_crank + Qin_crank
-        tau_crank = M_crank_crank*ddphi_crank - t40
+        tau_crank = M_crank_crank*qdd_crank - t40
         tau = _pack([tau_crank], batch, (1, ))
     if not single:
         bad = status != 0

@@ -52,6 +52,11 @@ extern "C" {
 #ifndef PAPER_FIVEBAR_SINGULAR_TOL
 #define PAPER_FIVEBAR_SINGULAR_TOL 1e-08
 #endif
+/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit
+ * diagonal, has a determinant below MASS_RDET_TOL (its solve would lose > 4 digits). */
+#ifndef PAPER_FIVEBAR_MASS_RDET_TOL
+#define PAPER_FIVEBAR_MASS_RDET_TOL 4e-12
+#endif
 
 enum {
     PAPER_FIVEBAR_OK = 0,

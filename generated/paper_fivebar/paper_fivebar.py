@@ -54,7 +54,9 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 66, "pose_check": 57, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 207, "inverse_dynamics": 166, "energy": 96, "accelerations": 183, }
+#: Near-singular also when the equilibrated mass matrix's determinant is below this.
+MASS_RDET_TOL = 4e-12
+OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 66, "pose_check": 57, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 209, "inverse_dynamics": 166, "energy": 96, "accelerations": 185, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -755,7 +757,7 @@ def reduced(x, qd, p=DEFAULTS):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 207.
+    Operation count after CSE: 209.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -862,6 +864,8 @@ def reduced(x, qd, p=DEFAULTS):
         coupling_crank_rocker = abs(M_crank_rocker)/np.sqrt(t43)
         acc_det = -M_crank_rocker*M_crank_rocker + t43
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+        status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
         acc_ddphi_crank = acc_inv*(-M_crank_rocker*t42 + M_rocker_rocker*t41)
         acc_ddphi_rocker = acc_inv*(M_crank_crank*t42 - M_crank_rocker*t41)
@@ -916,8 +920,8 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     phi_beam = x[..., 3]
     dphi_crank = qd[..., 0]
     dphi_rocker = qd[..., 1]
-    ddphi_crank = qdd[..., 0]
-    ddphi_rocker = qdd[..., 1]
+    qdd_crank = qdd[..., 0]
+    qdd_rocker = qdd[..., 1]
     L = p[..., 0]
     J1A = p[..., 1]
     m3 = p[..., 2]
@@ -991,9 +995,9 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         Qin_crank = -acc0_beam*t40 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
         Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
         t41 = M1 + Qin_crank
-        tau_crank = M_crank_crank*ddphi_crank + M_crank_rocker*ddphi_rocker - t41
+        tau_crank = M_crank_crank*qdd_crank + M_crank_rocker*qdd_rocker - t41
         t42 = M4 + Qin_rocker
-        tau_rocker = M_crank_rocker*ddphi_crank + M_rocker_rocker*ddphi_rocker - t42
+        tau_rocker = M_crank_rocker*qdd_crank + M_rocker_rocker*qdd_rocker - t42
         tau = _pack([tau_crank, tau_rocker], batch, (2, ))
     if not single:
         bad = status != 0
@@ -1102,7 +1106,7 @@ def accelerations(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 183.
+    Operation count after CSE: 185.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -1193,6 +1197,8 @@ def accelerations(x, qd, p=DEFAULTS):
         t43 = M_crank_crank*M_rocker_rocker
         acc_det = -M_crank_rocker*M_crank_rocker + t43
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+        status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
         acc_ddphi_crank = acc_inv*(-M_crank_rocker*t42 + M_rocker_rocker*t41)
         acc_ddphi_rocker = acc_inv*(M_crank_crank*t42 - M_crank_rocker*t41)

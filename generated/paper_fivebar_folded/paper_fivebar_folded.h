@@ -43,6 +43,11 @@ extern "C" {
 #ifndef PAPER_FIVEBAR_FOLDED_SINGULAR_TOL
 #define PAPER_FIVEBAR_FOLDED_SINGULAR_TOL 1e-08
 #endif
+/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit
+ * diagonal, has a determinant below MASS_RDET_TOL (its solve would lose > 4 digits). */
+#ifndef PAPER_FIVEBAR_FOLDED_MASS_RDET_TOL
+#define PAPER_FIVEBAR_FOLDED_MASS_RDET_TOL 4e-12
+#endif
 
 enum {
     PAPER_FIVEBAR_FOLDED_OK = 0,

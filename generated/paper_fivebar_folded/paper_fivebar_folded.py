@@ -45,7 +45,9 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 50, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 182, "inverse_dynamics": 159, "energy": 92, "accelerations": 176, }
+#: Near-singular also when the equilibrated mass matrix's determinant is below this.
+MASS_RDET_TOL = 4e-12
+OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 50, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 121, "partial_rocker": 125, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "accelerations": 180, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -471,7 +473,7 @@ def partial_crank(x, qd):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 120.
+    Operation count after CSE: 121.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -535,8 +537,9 @@ def partial_crank(x, qd):
         t31 = 4*dr_C_beam_crank_x
         t32 = 4*dr_C_beam_crank_y
         Qin_crank = -a0_C_beam_x*t31 - a0_C_beam_y*t32 - acc0_beam*t30
-        t33 = Qin_crank + 200
-        eps53_crank = t33/M_crank_crank
+        t33 = 1.0/(M_crank_crank)
+        t34 = Qin_crank + 200
+        eps53_crank = t33*t34
         mu = _pack([1, K_crank_rod, K_crank_beam, 0], batch, (4, ))
         Jstar = _pack([M_crank_crank], batch, ())
         Mext = _pack([200], batch, ())
@@ -570,7 +573,7 @@ def partial_rocker(x, qd):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 124.
+    Operation count after CSE: 125.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -633,8 +636,9 @@ def partial_rocker(x, qd):
         a0_C_beam_y = -acc0_beam*t31 + 0.2*t1*t12 - t17
         M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.05*t28 + 0.2
         Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
-        t32 = Qin_rocker + 300
-        eps53_rocker = t32/M_rocker_rocker
+        t32 = 1.0/(M_rocker_rocker)
+        t33 = Qin_rocker + 300
+        eps53_rocker = t32*t33
         mu = _pack([0, K_rocker_rod, K_rocker_beam, 1], batch, (4, ))
         Jstar = _pack([M_rocker_rocker], batch, ())
         Mext = _pack([300], batch, ())
@@ -678,7 +682,7 @@ def reduced(x, qd):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 182.
+    Operation count after CSE: 186.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -752,17 +756,21 @@ def reduced(x, qd):
         M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.05*t29 + 0.2
         Qin_crank = -a0_C_beam_x*t35 - a0_C_beam_y*t36 - acc0_beam*t34
         Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
-        t37 = Qin_crank + 200
-        eps53_crank = t37/M_crank_crank
-        t38 = Qin_rocker + 300
-        eps53_rocker = t38/M_rocker_rocker
-        t39 = M_crank_crank*M_rocker_rocker
-        coupling_crank_rocker = abs(M_crank_rocker)/np.sqrt(t39)
-        acc_det = -M_crank_rocker*M_crank_rocker + t39
+        t37 = 1.0/(M_crank_crank)
+        t38 = Qin_crank + 200
+        eps53_crank = t37*t38
+        t39 = 1.0/(M_rocker_rocker)
+        t40 = Qin_rocker + 300
+        eps53_rocker = t39*t40
+        t41 = M_crank_crank*M_rocker_rocker
+        coupling_crank_rocker = abs(M_crank_rocker)/np.sqrt(t41)
+        acc_det = -M_crank_rocker*M_crank_rocker + t41
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_rdet = acc_det*t37*t39
+        status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
-        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t38 + M_rocker_rocker*t37)
-        acc_ddphi_rocker = acc_inv*(M_crank_crank*t38 - M_crank_rocker*t37)
+        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t40 + M_rocker_rocker*t38)
+        acc_ddphi_rocker = acc_inv*(M_crank_crank*t40 - M_crank_rocker*t38)
         ddphi_rod = K_crank_rod*acc_ddphi_crank + K_rocker_rod*acc_ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*acc_ddphi_crank + K_rocker_beam*acc_ddphi_rocker + acc0_beam
         mu = _pack([1, K_crank_rod, K_crank_beam, 0, 0, K_rocker_rod, K_rocker_beam, 1], batch, (2, 4, ))
@@ -813,8 +821,8 @@ def inverse_dynamics(x, qd, qdd):
     phi_beam = x[..., 3]
     dphi_crank = qd[..., 0]
     dphi_rocker = qd[..., 1]
-    ddphi_crank = qdd[..., 0]
-    ddphi_rocker = qdd[..., 1]
+    qdd_crank = qdd[..., 0]
+    qdd_rocker = qdd[..., 1]
     status = np.zeros(batch, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t0 = np.cos(phi_rod)
@@ -876,8 +884,8 @@ def inverse_dynamics(x, qd, qdd):
         M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.05*t29 + 0.2
         Qin_crank = -a0_C_beam_x*t35 - a0_C_beam_y*t36 - acc0_beam*t34
         Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
-        tau_crank = M_crank_crank*ddphi_crank + M_crank_rocker*ddphi_rocker - Qin_crank - 200
-        tau_rocker = M_crank_rocker*ddphi_crank + M_rocker_rocker*ddphi_rocker - Qin_rocker - 300
+        tau_crank = M_crank_crank*qdd_crank + M_crank_rocker*qdd_rocker - Qin_crank - 200
+        tau_rocker = M_crank_rocker*qdd_crank + M_rocker_rocker*qdd_rocker - Qin_rocker - 300
         tau = _pack([tau_crank, tau_rocker], batch, (2, ))
     if not single:
         bad = status != 0
@@ -975,7 +983,7 @@ def accelerations(x, qd):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 176.
+    Operation count after CSE: 180.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -1049,14 +1057,18 @@ def accelerations(x, qd):
         M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.05*t29 + 0.2
         Qin_crank = -a0_C_beam_x*t35 - a0_C_beam_y*t36 - acc0_beam*t34
         Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
-        t37 = Qin_crank + 200
-        t38 = Qin_rocker + 300
-        t39 = M_crank_crank*M_rocker_rocker
-        acc_det = -M_crank_rocker*M_crank_rocker + t39
+        t37 = 1.0/(M_crank_crank)
+        t38 = Qin_crank + 200
+        t39 = 1.0/(M_rocker_rocker)
+        t40 = Qin_rocker + 300
+        t41 = M_crank_crank*M_rocker_rocker
+        acc_det = -M_crank_rocker*M_crank_rocker + t41
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_rdet = acc_det*t37*t39
+        status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
-        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t38 + M_rocker_rocker*t37)
-        acc_ddphi_rocker = acc_inv*(M_crank_crank*t38 - M_crank_rocker*t37)
+        acc_ddphi_crank = acc_inv*(-M_crank_rocker*t40 + M_rocker_rocker*t38)
+        acc_ddphi_rocker = acc_inv*(M_crank_crank*t40 - M_crank_rocker*t38)
         ddphi_rod = K_crank_rod*acc_ddphi_crank + K_rocker_rod*acc_ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*acc_ddphi_crank + K_rocker_beam*acc_ddphi_rocker + acc0_beam
         acc = _pack([acc_ddphi_crank, acc_ddphi_rocker], batch, (2, ))

@@ -63,7 +63,9 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 56, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 194, "partial_slide": 173, "reduced": 300, "inverse_dynamics": 264, "energy": 199, "accelerations": 276, }
+#: Near-singular also when the equilibrated mass matrix's determinant is below this.
+MASS_RDET_TOL = 4e-12
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 56, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 194, "partial_slide": 173, "reduced": 302, "inverse_dynamics": 264, "energy": 199, "accelerations": 278, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -795,7 +797,7 @@ def reduced(x, qd, p=DEFAULTS):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 300.
+    Operation count after CSE: 302.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -937,6 +939,8 @@ def reduced(x, qd, p=DEFAULTS):
         coupling_crank_slide = abs(M_crank_slide)/np.sqrt(t50)
         acc_det = -M_crank_slide*M_crank_slide + t50
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_rdet = acc_det/(M_crank_crank*M_slide_slide)
+        status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
         t51 = Q_slide + Qin_slide
         t52 = Q_crank + Qin_crank
@@ -993,8 +997,8 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     phi_rod = x[..., 3]
     dphi_crank = qd[..., 0]
     ds_slide = qd[..., 1]
-    ddphi_crank = qdd[..., 0]
-    dds_slide = qdd[..., 1]
+    qdd_crank = qdd[..., 0]
+    qdd_slide = qdd[..., 1]
     a = p[..., 0]
     b = p[..., 1]
     c = p[..., 2]
@@ -1105,8 +1109,8 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         Q_slide = -Fs - t49
         Qin_crank = -acc0_link*t45 - acc0_rod*t44 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
         Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
-        tau_crank = M_crank_crank*ddphi_crank + M_crank_slide*dds_slide - Q_crank - Qin_crank
-        tau_slide = M_crank_slide*ddphi_crank + M_slide_slide*dds_slide - Q_slide - Qin_slide
+        tau_crank = M_crank_crank*qdd_crank + M_crank_slide*qdd_slide - Q_crank - Qin_crank
+        tau_slide = M_crank_slide*qdd_crank + M_slide_slide*qdd_slide - Q_slide - Qin_slide
         tau = _pack([tau_crank, tau_slide], batch, (2, ))
     if not single:
         bad = status != 0
@@ -1255,7 +1259,7 @@ def accelerations(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 276.
+    Operation count after CSE: 278.
     """
     x = np.asarray(x, dtype=float)
     qd = np.asarray(qd, dtype=float)
@@ -1381,6 +1385,8 @@ def accelerations(x, qd, p=DEFAULTS):
         t50 = M_crank_crank*M_slide_slide
         acc_det = -M_crank_slide*M_crank_slide + t50
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_rdet = acc_det/(M_crank_crank*M_slide_slide)
+        status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
         t51 = Q_slide + Qin_slide
         t52 = Q_crank + Qin_crank

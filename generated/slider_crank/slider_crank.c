@@ -442,7 +442,7 @@ int slider_crank_inverse_dynamics(const double *SLIDER_CRANK_RESTRICT x, const d
     const double phi_crank = x[0];
     const double phi_rod = x[1];
     const double dphi_crank = qd[0];
-    const double ddphi_crank = qdd[0];
+    const double qdd_crank = qdd[0];
     const double r = p[0];
     const double l = p[1];
     const double m1 = p[2];
@@ -494,7 +494,7 @@ int slider_crank_inverse_dynamics(const double *SLIDER_CRANK_RESTRICT x, const d
     const double Q_crank = -Fgas*K_crank_guide + M1 - t17;
     const double Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y);
     const double t18 = Q_crank + Qin_crank;
-    const double tau_crank = M_crank_crank*ddphi_crank - t18;
+    const double tau_crank = M_crank_crank*qdd_crank - t18;
     tau[0] = tau_crank;
     return SLIDER_CRANK_OK;
 }

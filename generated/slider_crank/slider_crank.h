@@ -52,6 +52,11 @@ extern "C" {
 #ifndef SLIDER_CRANK_SINGULAR_TOL
 #define SLIDER_CRANK_SINGULAR_TOL 1e-08
 #endif
+/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit
+ * diagonal, has a determinant below MASS_RDET_TOL (its solve would lose > 4 digits). */
+#ifndef SLIDER_CRANK_MASS_RDET_TOL
+#define SLIDER_CRANK_MASS_RDET_TOL 4e-12
+#endif
 
 enum {
     SLIDER_CRANK_OK = 0,

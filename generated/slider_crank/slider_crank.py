@@ -54,6 +54,8 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
 SINGULAR_TOL = 1e-08
+#: Near-singular also when the equilibrated mass matrix's determinant is below this.
+MASS_RDET_TOL = 4e-12
 OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 25, "pose_check": 24, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 68, "accelerations": 101, }
 _DEP_IS_ANGLE = np.array([1, 0, ], dtype=bool)
 
@@ -637,7 +639,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
     dphi_crank = qd[..., 0]
-    ddphi_crank = qdd[..., 0]
+    qdd_crank = qdd[..., 0]
     r = p[..., 0]
     l = p[..., 1]
     m1 = p[..., 2]
@@ -688,7 +690,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         Q_crank = -Fgas*K_crank_guide + M1 - t17
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
         t18 = Q_crank + Qin_crank
-        tau_crank = M_crank_crank*ddphi_crank - t18
+        tau_crank = M_crank_crank*qdd_crank - t18
         tau = _pack([tau_crank], batch, (1, ))
     if not single:
         bad = status != 0

@@ -312,7 +312,7 @@ def work_precision(quick, log):
 
     mech = load(_test_spec("paper_fivebar_springs"))
     t_end = 1.0
-    ref = simulate(mech, t_end, method="dop853", rtol=1e-13, progress=False)
+    ref = simulate(mech, t_end, method="dop853", rtol=1e-10 if quick else 1e-13, progress=False)
     yref = np.r_[ref.coords[-1], ref.rates[-1, :2]]
     # Check the reference's right-hand side against the 50-digit solver at a few steps.
     rhs_err = 0.0
@@ -331,11 +331,11 @@ def work_precision(quick, log):
         err = float(np.max(np.abs(np.r_[tr.coords[-1], tr.rates[-1, :2]] - yref)) / np.max(np.abs(yref)))
         routes.setdefault(label, []).append({"cpu": tr.cpu_seconds, "error": err, "steps": tr.n_steps, **kw})
 
-    dts = [8e-3, 4e-3, 2e-3, 1e-3] if quick else [1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4]
+    dts = [8e-3, 4e-3] if quick else [1.6e-2, 8e-3, 4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4]
     for dt in dts:
         add("RK4, generated C", method="rk4", dt=dt, backend="c")
         add("RK4, generated NumPy", method="rk4", dt=dt, backend="numpy")
-    tols = [1e-4, 1e-7] if quick else [1e-3, 1e-5, 1e-7, 1e-9, 1e-11]
+    tols = [1e-6] if quick else [1e-3, 1e-5, 1e-7, 1e-9, 1e-11]
     for rtol in tols:
         add("DOP853 on the generated NumPy", method="dop853", rtol=rtol, backend="numpy")
         add("DOP853 on the generated C", method="dop853", rtol=rtol, backend="c")
@@ -345,7 +345,7 @@ def work_precision(quick, log):
 
     s = 2
     base = mech.assemble()
-    for rtol in ([1e-5] if quick else [1e-4, 1e-6, 1e-8]):
+    for rtol in ([] if quick else [1e-4, 1e-6, 1e-8]):
         guess = {"x": base.coords[s:]}
 
         def rhs(t, y):
@@ -378,7 +378,9 @@ def derivation_cost(quick, log):
     items = [("fourbar", load("fourbar").model), ("paper_fivebar", load().model), ("slider_crank", load("slider_crank").model),
              ("watt_sixbar", load(_test_spec("watt_sixbar")).model),
              ("threedof_sevenbar", load(_test_spec("threedof_sevenbar")).model)]
-    for n in (range(1, 3) if quick else range(1, 7)):
+    if quick:
+        items = items[:2]
+    for n in (range(1, 2) if quick else range(1, 7)):
         items.append((f"stacked four-bars n={n}", parse_spec(stacked_fourbars(n), source=f"stacked_fourbars({n})")))
     rows = []
     try:
@@ -429,8 +431,8 @@ def run(out, quick=False, log=print):
     if load_reference() is None:
         log("the 50-digit reference (tests/reference/absolute.py) was not found: run from a source checkout")
         raise SystemExit(2)
-    n_states = 200 if quick else 2000
-    n_ref = 20 if quick else 1000
+    n_states = 100 if quick else 2000
+    n_ref = 10 if quick else 1000
     rng = np.random.default_rng(2018)
     for name in ("paper_fivebar", "fourbar"):
         log(f"{name}: states, evaluators")

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .. import __version__
-from ..kinematics import SINGULAR_TOL
+from ..kinematics import MASS_RDET_TOL, SINGULAR_TOL
 from ..program import Program
 
 __all__ = ["Field", "FunctionSpec", "function_specs", "build_context", "fold_program"]
@@ -222,10 +222,14 @@ def _lower(cse, out_index, printer):
     """Print one function from the global CSE: returns (statements, outputs, op count)."""
     outs = [cse.outputs[k] for k in out_index]
     needed = cse.needed(outs)
+    guards = []
     if any(str(sym).startswith("Jd_inv") for sym in needed):
         # Every use of the Jacobian's inverse is guarded by the blocks' singularity checks.
-        sing = [sym for sym in cse.order if re.match(r"Jd_sing\d+$", str(sym))]
-        needed = cse.needed(outs + sing)
+        guards += [sym for sym in cse.order if re.match(r"Jd_sing\d+$", str(sym))]
+    if any(str(sym) == "acc_inv" for sym in needed):
+        guards += [sym for sym in cse.order if str(sym) == "acc_rdet"]
+    if guards:
+        needed = cse.needed(outs + guards)
     statements = []
     for sym in needed:
         kind = "tmp" if sym in cse.temps else "named"
@@ -234,6 +238,8 @@ def _lower(cse, out_index, printer):
             statements.append({"kind": "check", "name": str(sym), "status": "SINGULAR", "test": "sing"})
         if str(sym) == "acc_det":
             statements.append({"kind": "check", "name": str(sym), "status": "NO_INERTIA", "test": "positive"})
+        if str(sym) == "acc_rdet":
+            statements.append({"kind": "check", "name": str(sym), "status": "SINGULAR", "test": "rdet"})
     out_codes = [printer.doprint(e) for e in outs]
     ops = sum(cse.ops(sym) for sym in needed) + sum(int(sp.count_ops(e)) for e in outs)
     # Number the temporaries in the order they are written, so the code reads top-down.
@@ -349,6 +355,7 @@ def build_context(derived, target, printer, fold=False):
         "n_blocks": len(d.block_dets),
         "status": STATUS,
         "singular_tol": repr(SINGULAR_TOL),
+        "mass_rdet_tol": repr(MASS_RDET_TOL),
         "functions": functions,
         "ops": {f["name"]: f["ops"] for f in functions},
     }

@@ -15,6 +15,14 @@ _CACHE = {}
 
 def numpy_module(mechanism, fold=False):
     """The generated NumPy module of a mechanism, imported from memory (cached)."""
+    per_mech = mechanism.__dict__.setdefault("_generated_modules", {})
+    if ("numpy", fold) in per_mech:
+        return per_mech[("numpy", fold)]
+    per_mech[("numpy", fold)] = mod = _numpy_module(mechanism, fold)
+    return mod
+
+
+def _numpy_module(mechanism, fold):
     files = generate_files(mechanism, "numpy", fold=fold)
     (name, text), = files.items()
     key = ("numpy", hashlib.sha256(text.encode()).hexdigest())
@@ -29,6 +37,14 @@ def numpy_module(mechanism, fold=False):
 
 def c_module(mechanism, fold=False):
     """The generated C module of a mechanism, compiled (cached by content) and loaded."""
+    per_mech = mechanism.__dict__.setdefault("_generated_modules", {})
+    if ("c", fold) in per_mech:
+        return per_mech[("c", fold)]
+    per_mech[("c", fold)] = mod = _c_module(mechanism, fold)
+    return mod
+
+
+def _c_module(mechanism, fold):
     from .cload import _cache_dir, load_c
 
     files = generate_files(mechanism, "c", fold=fold)
