@@ -161,12 +161,12 @@ def _plt():
 def _save(fig, path):
     import io
 
-    from .codegen.generate import write_atomic_bytes
+    from .codegen.generate import write_atomic
 
     buf = io.BytesIO()
     fig.tight_layout()
     fig.savefig(buf, format="png", dpi=110)
-    write_atomic_bytes(path, buf.getvalue())
+    write_atomic(path, buf.getvalue())
 
 
 # ---------------------------------------------------------------------------------------

@@ -104,13 +104,13 @@ class Trajectory:
         return cols
 
     def to_npz(self, path):
-        from .codegen.generate import write_atomic_bytes
+        from .codegen.generate import write_atomic
 
         import io
 
         buf = io.BytesIO()
         np.savez(buf, **self.columns(), status=self.status, message=self.message)
-        write_atomic_bytes(path, buf.getvalue())
+        write_atomic(path, buf.getvalue())
 
     def to_csv(self, path):
         from .codegen.generate import write_atomic

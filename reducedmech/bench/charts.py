@@ -2,29 +2,9 @@
 
 import numpy as np
 
+from ..plots import _plt
+
 __all__ = ["speed_accuracy", "stability", "work_precision", "derivation"]
-
-
-class _Figures:
-    """Figures without pyplot: no global backend switch (notebooks keep theirs), no
-    figure registry to leak; each figure draws on its own Agg canvas."""
-
-    @staticmethod
-    def subplots(*args, figsize=None, squeeze=True, **kw):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=figsize)
-        FigureCanvasAgg(fig)
-        return fig, fig.subplots(*args, squeeze=squeeze, **kw)
-
-    @staticmethod
-    def close(fig):
-        pass
-
-
-def _plt():
-    return _Figures
 
 
 def _floor_err(e):
