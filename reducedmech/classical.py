@@ -175,7 +175,9 @@ class ClassicalSolver:
         if not np.any(rhs):
             v = rhs[: 3 * nb] * 0.0  # at rest: no velocity solve, so a dead centre in driver coordinates is harmless
         else:
-            vcond = np.linalg.cond(A)
+            cs = 1.0 / np.maximum(np.max(np.abs(A), axis=0), 1e-300)
+            rs = 1.0 / np.maximum(np.max(np.abs(A * cs), axis=1), 1e-300)
+            vcond = np.linalg.cond(A * cs[None, :] * rs[:, None])
             if not vcond < 1e14:
                 raise SingularPoseError(
                     f"the drivers' rates do not determine the velocities at this pose (condition number {vcond:.3g}): "
@@ -297,7 +299,11 @@ class ClassicalSolver:
         if system_only:
             return E, f
         try:
-            cond = np.linalg.cond(E)
+            # The condition number of the equilibrated system: rows and columns mix kg,
+            # kg m^2, m and 1, so the raw one depends on the units.
+            cs = 1.0 / np.maximum(np.max(np.abs(E), axis=0), 1e-300)
+            rs = 1.0 / np.maximum(np.max(np.abs(E * cs), axis=1), 1e-300)
+            cond = np.linalg.cond(E * cs[None, :] * rs[:, None])
             sol = np.linalg.solve(E, f)
         except np.linalg.LinAlgError:
             raise SingularPoseError("the classical Newton-Euler system is singular at this pose",

@@ -22,13 +22,14 @@ class Program:
     assignments: list = field(default_factory=list)
     _names: set = field(default_factory=set)
 
-    def assign(self, name, expr):
+    def assign(self, name, expr, force=False):
         """Assign ``expr`` to a new intermediate called ``name``; returns its symbol.
 
-        Numbers and bare symbols are returned as they are (no assignment needed).
+        Numbers and bare symbols are returned as they are (no assignment needed), unless
+        ``force`` (the name itself matters: generated code checks it).
         """
         expr = sp.sympify(expr)
-        if expr.is_Atom:
+        if expr.is_Atom and not force:
             return expr
         if name in self._names:
             raise ValueError(f"intermediate {name!r} assigned twice")

@@ -72,7 +72,7 @@ def symmetric_solve(program, M, b, names, prefix="acc"):
     determinant's symbol (zero: the drivers carry no inertia)."""
     s = M.shape[0]
     if s == 1:
-        det = program.assign(f"{prefix}_det", M[0, 0])
+        det = program.assign(f"{prefix}_det", M[0, 0], force=True)
         inv = program.assign(f"{prefix}_inv", 1 / det)
         return [program.assign(f"{prefix}_{names[0]}", b[0] * inv)], det
     det = program.assign(f"{prefix}_det", M.det(method="berkowitz"))

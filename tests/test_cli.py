@@ -66,8 +66,8 @@ def test_demo_is_the_default(tmp_path, capsys):
     (["solve", "--set", "rates.rod=1"], "'rod' is not one of crank, rocker"),
     (["solve", "no/such/spec.toml"], "cannot read the spec"),
 ])
-def test_user_errors_exit_2_with_one_line(args, needle):
-    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", *args], capture_output=True, text=True)
+def test_user_errors_exit_2_with_one_line(args, needle, tmp_path):
+    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", *args], capture_output=True, text=True, cwd=tmp_path)
     assert res.returncode == 2
     assert needle in res.stderr
     assert "Traceback" not in res.stderr

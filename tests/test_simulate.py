@@ -114,7 +114,8 @@ def test_seven_bodies_three_loops_with_spring_and_damper():
 def test_dead_centre_stops_the_cli_with_exit_2_and_keeps_the_steps(tmp_path):
     out = tmp_path / "sim"
     res = subprocess.run([sys.executable, "-m", "reducedmech.cli", "simulate", "--t-end", "0.05", "--dt", "1e-4",
-                          "--out", str(out), "--quiet", "--frames", "12"], capture_output=True, text=True)
+                          "--out", str(out), "--quiet", "--frames", "12"], capture_output=True, text=True,
+                         cwd=tmp_path)  # not the checkout: the installed package, not its sources
     assert res.returncode == 2
     err = res.stderr.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in res.stderr

@@ -100,7 +100,7 @@ int fourbar_residual(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RES
 /* Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major). */
 int fourbar_jacobian(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT jac);
 /* One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free). */
-int fourbar_newton_step(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT step, double *FOURBAR_RESTRICT scale);
+int fourbar_newton_step(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT step, double *FOURBAR_RESTRICT resid, double *FOURBAR_RESTRICT scale);
 /* The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure. */
 int fourbar_pose_check(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT dets, double *FOURBAR_RESTRICT sing, double *FOURBAR_RESTRICT resid, double *FOURBAR_RESTRICT scale);
 /* Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7). */

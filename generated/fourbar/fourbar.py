@@ -61,7 +61,7 @@ TIME_DEPENDENT = False
 SINGULAR_TOL = 1e-08
 #: Near-singular also when the equilibrated mass matrix's determinant is below this.
 MASS_RDET_TOL = 4e-12
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 61, "pose_check": 51, "influence": 41, "second_partials": 61, "velocities": 43, "partial_crank": 185, "reduced": 192, "inverse_dynamics": 179, "energy": 128, "accelerations": 183, }
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 64, "pose_check": 51, "influence": 41, "second_partials": 61, "velocities": 43, "partial_crank": 185, "reduced": 192, "inverse_dynamics": 179, "energy": 128, "accelerations": 183, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -173,11 +173,13 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
+    resid : ndarray, shape (...)
+        sum of the squared loop-closure residuals [m^2]
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 61.
+    Operation count after CSE: 64.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -219,15 +221,18 @@ def newton_step(x, p=DEFAULTS):
         t18 = -t17
         newton_rocker = Jd_inv0*(-t1*t15 - t18*t7)
         newton_coupler = Jd_inv0*(-t15*t5 - t3*t18)
+        resid2 = t14*t14 + t17*t17
         length_scale = np.sqrt(a*a + d*d + px*px + py*py + t8 + t9)
         step = _pack([newton_rocker, newton_coupler], batch, (2, ))
+        resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
+        resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, scale, status[()]
+    return step, resid, scale, status[()]
 
 
 def pose_check(x, p=DEFAULTS):
@@ -580,6 +585,7 @@ def partial_crank(x, qd, p=DEFAULTS):
         Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t37 - t38 - t39
         Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
+        status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
@@ -725,10 +731,13 @@ def reduced(x, qd, p=DEFAULTS):
         Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
         t40 = Q_crank + Qin_crank
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
+        status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
-        acc_inv = 1.0/(M_crank_crank)
+        acc_det = M_crank_crank
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_inv = 1.0/(acc_det)
         acc_ddphi_crank = acc_inv*t40
         ddphi_rocker = K_crank_rocker*acc_ddphi_crank + acc0_rocker
         ddphi_coupler = K_crank_coupler*acc_ddphi_crank + acc0_coupler
@@ -1079,7 +1088,9 @@ def accelerations(x, qd, p=DEFAULTS):
         Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - t37 - t38 - t39
         Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
         t40 = Q_crank + Qin_crank
-        acc_inv = 1.0/(M_crank_crank)
+        acc_det = M_crank_crank
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_inv = 1.0/(acc_det)
         acc_ddphi_crank = acc_inv*t40
         ddphi_rocker = K_crank_rocker*acc_ddphi_crank + acc0_rocker
         ddphi_coupler = K_crank_coupler*acc_ddphi_crank + acc0_coupler
@@ -1111,7 +1122,7 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
     active = np.ones(x.shape[0], dtype=bool)
     prev = np.full(x.shape[0], np.inf)
     for _ in range(max_iter):
-        step, scale, st = newton_step(x, pf)
+        step, resid, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
@@ -1121,10 +1132,13 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
         # Steps and coordinates in rad, and in units of the length scale for displacements.
         w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
         small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
+        bad = ~np.isfinite(small) | ~np.all(np.isfinite(x), axis=-1)  # NaN or infinite input: cannot assemble
+        active &= ~bad
         xmax = 1.0 + np.max(np.abs(x[:, 1:]) / w, axis=-1, initial=0.0)
         # Converged: a step at rounding level, or a small step that shrank quadratically.
         done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
-        status = np.where(done, STATUS_OK, status)
+        # ... and the loops do close (resid is that before the last, tiny step)
+        status = np.where(done & (np.sqrt(resid) <= 1e-6 * scale), STATUS_OK, status)
         active &= ~done
         prev = small
         if not active.any():
@@ -1142,6 +1156,8 @@ def forward(drivers, qd, guess, p=DEFAULTS):
     x, status = solve_position(drivers, guess, p)
     acc, eps, st = accelerations(x, qd, p)
     status = np.where(np.asarray(status) != 0, status, st)
+    if np.ndim(status) and np.ndim(x) > 1:
+        x = np.where((np.asarray(status) != 0)[..., None], np.nan, x)
     return x, acc, eps, status[()]
 
 

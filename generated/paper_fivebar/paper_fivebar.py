@@ -56,7 +56,7 @@ TIME_DEPENDENT = False
 SINGULAR_TOL = 1e-08
 #: Near-singular also when the equilibrated mass matrix's determinant is below this.
 MASS_RDET_TOL = 4e-12
-OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 66, "pose_check": 57, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 209, "inverse_dynamics": 166, "energy": 96, "accelerations": 185, }
+OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 69, "pose_check": 57, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 209, "inverse_dynamics": 166, "energy": 96, "accelerations": 185, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -173,11 +173,13 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
+    resid : ndarray, shape (...)
+        sum of the squared loop-closure residuals [m^2]
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 66.
+    Operation count after CSE: 69.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -223,15 +225,18 @@ def newton_step(x, p=DEFAULTS):
         t26 = -t25
         newton_rod = Jd_inv0*(-t12*t24 - t17*t26)
         newton_beam = Jd_inv0*(t16*t24 + t20*t26)
+        resid2 = t23*t23 + t25*t25
         length_scale = np.sqrt(122)*abs(L)
         step = _pack([newton_rod, newton_beam], batch, (2, ))
+        resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
+        resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, scale, status[()]
+    return step, resid, scale, status[()]
 
 
 def pose_check(x, p=DEFAULTS):
@@ -596,6 +601,7 @@ def partial_crank(x, qd, p=DEFAULTS):
         t36 = JC3*K_crank_beam
         Qin_crank = -acc0_beam*t36 - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
+        status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = M1*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
@@ -711,6 +717,7 @@ def partial_rocker(x, qd, p=DEFAULTS):
         M_rocker_rocker = J4H + JC3*t33 + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
         Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
         Jstar_rocker = M_rocker_rocker*mu_rocker*mu_rocker
+        status = np.where((status == 0) & ~(Jstar_rocker > 0.0), 2, status)
         Mext_rocker = M4*mu_rocker
         Min_rocker = Qin_rocker*mu_rocker
         eps53_rocker = mu_rocker*(Mext_rocker + Min_rocker)/Jstar_rocker
@@ -852,10 +859,12 @@ def reduced(x, qd, p=DEFAULTS):
         t41 = M1 + Qin_crank
         t42 = M4 + Qin_rocker
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
+        status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = M1*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
         Jstar_rocker = M_rocker_rocker*mu_rocker*mu_rocker
+        status = np.where((status == 0) & ~(Jstar_rocker > 0.0), 2, status)
         Mext_rocker = M4*mu_rocker
         Min_rocker = Qin_rocker*mu_rocker
         eps53_rocker = mu_rocker*(Mext_rocker + Min_rocker)/Jstar_rocker
@@ -1232,7 +1241,7 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
     active = np.ones(x.shape[0], dtype=bool)
     prev = np.full(x.shape[0], np.inf)
     for _ in range(max_iter):
-        step, scale, st = newton_step(x, pf)
+        step, resid, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
@@ -1242,10 +1251,13 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
         # Steps and coordinates in rad, and in units of the length scale for displacements.
         w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
         small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
+        bad = ~np.isfinite(small) | ~np.all(np.isfinite(x), axis=-1)  # NaN or infinite input: cannot assemble
+        active &= ~bad
         xmax = 1.0 + np.max(np.abs(x[:, 2:]) / w, axis=-1, initial=0.0)
         # Converged: a step at rounding level, or a small step that shrank quadratically.
         done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
-        status = np.where(done, STATUS_OK, status)
+        # ... and the loops do close (resid is that before the last, tiny step)
+        status = np.where(done & (np.sqrt(resid) <= 1e-6 * scale), STATUS_OK, status)
         active &= ~done
         prev = small
         if not active.any():
@@ -1263,6 +1275,8 @@ def forward(drivers, qd, guess, p=DEFAULTS):
     x, status = solve_position(drivers, guess, p)
     acc, eps, st = accelerations(x, qd, p)
     status = np.where(np.asarray(status) != 0, status, st)
+    if np.ndim(status) and np.ndim(x) > 1:
+        x = np.where((np.asarray(status) != 0)[..., None], np.nan, x)
     return x, acc, eps, status[()]
 
 

@@ -84,7 +84,7 @@ int paper_fivebar_folded_residual(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x,
 /* Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major). */
 int paper_fivebar_folded_jacobian(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT jac);
 /* One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free). */
-int paper_fivebar_folded_newton_step(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT step, double *PAPER_FIVEBAR_FOLDED_RESTRICT scale);
+int paper_fivebar_folded_newton_step(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT step, double *PAPER_FIVEBAR_FOLDED_RESTRICT resid, double *PAPER_FIVEBAR_FOLDED_RESTRICT scale);
 /* The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure. */
 int paper_fivebar_folded_pose_check(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT dets, double *PAPER_FIVEBAR_FOLDED_RESTRICT sing, double *PAPER_FIVEBAR_FOLDED_RESTRICT resid, double *PAPER_FIVEBAR_FOLDED_RESTRICT scale);
 /* Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7). */

@@ -47,7 +47,7 @@ TIME_DEPENDENT = False
 SINGULAR_TOL = 1e-08
 #: Near-singular also when the equilibrated mass matrix's determinant is below this.
 MASS_RDET_TOL = 4e-12
-OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 50, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 121, "partial_rocker": 125, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "accelerations": 180, }
+OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 62, "pose_check": 50, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 121, "partial_rocker": 125, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "accelerations": 180, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -157,11 +157,13 @@ def newton_step(x):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
+    resid : ndarray, shape (...)
+        sum of the squared loop-closure residuals [m^2]
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 59.
+    Operation count after CSE: 62.
     """
     x = np.asarray(x, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], )
@@ -201,15 +203,18 @@ def newton_step(x):
         t22 = -t21
         newton_rod = Jd_inv0*(-t9*t20 - t13*t22)
         newton_beam = Jd_inv0*(t12*t20 + t16*t22)
+        resid2 = t19*t19 + t21*t21
         t23 = 0.1*np.sqrt(122)
         step = _pack([newton_rod, newton_beam], batch, (2, ))
+        resid = _pack([resid2], batch, ())
         scale = _pack([t23], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
+        resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, scale, status[()]
+    return step, resid, scale, status[()]
 
 
 def pose_check(x):
@@ -1097,7 +1102,7 @@ def solve_position(drivers, guess, max_iter=50):
     active = np.ones(x.shape[0], dtype=bool)
     prev = np.full(x.shape[0], np.inf)
     for _ in range(max_iter):
-        step, scale, st = newton_step(x)
+        step, resid, scale, st = newton_step(x)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
@@ -1107,10 +1112,13 @@ def solve_position(drivers, guess, max_iter=50):
         # Steps and coordinates in rad, and in units of the length scale for displacements.
         w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
         small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
+        bad = ~np.isfinite(small) | ~np.all(np.isfinite(x), axis=-1)  # NaN or infinite input: cannot assemble
+        active &= ~bad
         xmax = 1.0 + np.max(np.abs(x[:, 2:]) / w, axis=-1, initial=0.0)
         # Converged: a step at rounding level, or a small step that shrank quadratically.
         done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
-        status = np.where(done, STATUS_OK, status)
+        # ... and the loops do close (resid is that before the last, tiny step)
+        status = np.where(done & (np.sqrt(resid) <= 1e-6 * scale), STATUS_OK, status)
         active &= ~done
         prev = small
         if not active.any():
@@ -1128,6 +1136,8 @@ def forward(drivers, qd, guess, ):
     x, status = solve_position(drivers, guess)
     acc, eps, st = accelerations(x, qd)
     status = np.where(np.asarray(status) != 0, status, st)
+    if np.ndim(status) and np.ndim(x) > 1:
+        x = np.where((np.asarray(status) != 0)[..., None], np.nan, x)
     return x, acc, eps, status[()]
 
 

@@ -104,7 +104,7 @@ int slider_2dof_residual(const double *SLIDER_2DOF_RESTRICT x, const double *SLI
 /* Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major). */
 int slider_2dof_jacobian(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT jac);
 /* One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free). */
-int slider_2dof_newton_step(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT step, double *SLIDER_2DOF_RESTRICT scale);
+int slider_2dof_newton_step(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT step, double *SLIDER_2DOF_RESTRICT resid, double *SLIDER_2DOF_RESTRICT scale);
 /* The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure. */
 int slider_2dof_pose_check(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT dets, double *SLIDER_2DOF_RESTRICT sing, double *SLIDER_2DOF_RESTRICT resid, double *SLIDER_2DOF_RESTRICT scale);
 /* Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7). */

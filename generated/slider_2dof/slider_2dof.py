@@ -65,7 +65,7 @@ TIME_DEPENDENT = False
 SINGULAR_TOL = 1e-08
 #: Near-singular also when the equilibrated mass matrix's determinant is below this.
 MASS_RDET_TOL = 4e-12
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 56, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 194, "partial_slide": 173, "reduced": 302, "inverse_dynamics": 264, "energy": 199, "accelerations": 278, }
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 194, "partial_slide": 173, "reduced": 302, "inverse_dynamics": 264, "energy": 199, "accelerations": 278, }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 
 
@@ -179,11 +179,13 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
+    resid : ndarray, shape (...)
+        sum of the squared loop-closure residuals [m^2]
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 56.
+    Operation count after CSE: 59.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -225,15 +227,18 @@ def newton_step(x, p=DEFAULTS):
         t19 = -t18
         newton_link = Jd_inv0*(-t1*t16 - t19*t7)
         newton_rod = Jd_inv0*(t3*t19 + t16*t5)
+        resid2 = t15*t15 + t18*t18
         length_scale = np.sqrt(a*a + h*h + t8 + t9 + 0.072)
         step = _pack([newton_link, newton_rod], batch, (2, ))
+        resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
+        resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, scale, status[()]
+    return step, resid, scale, status[()]
 
 
 def pose_check(x, p=DEFAULTS):
@@ -616,6 +621,7 @@ def partial_crank(x, qd, p=DEFAULTS):
         Q_crank = M1 - t43
         Qin_crank = -acc0_link*t40 - acc0_rod*t39 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
+        status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
@@ -751,6 +757,7 @@ def partial_slide(x, qd, p=DEFAULTS):
         Q_slide = -Fs - t39
         Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
         Jstar_slide = M_slide_slide*mu_slide*mu_slide
+        status = np.where((status == 0) & ~(Jstar_slide > 0.0), 2, status)
         Mext_slide = Q_slide*mu_slide
         Min_slide = Qin_slide*mu_slide
         eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
@@ -927,10 +934,12 @@ def reduced(x, qd, p=DEFAULTS):
         Qin_crank = -acc0_link*t45 - acc0_rod*t44 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
         Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
+        status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
         Jstar_slide = M_slide_slide*mu_slide*mu_slide
+        status = np.where((status == 0) & ~(Jstar_slide > 0.0), 2, status)
         Mext_slide = Q_slide*mu_slide
         Min_slide = Qin_slide*mu_slide
         eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
@@ -1422,7 +1431,7 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
     active = np.ones(x.shape[0], dtype=bool)
     prev = np.full(x.shape[0], np.inf)
     for _ in range(max_iter):
-        step, scale, st = newton_step(x, pf)
+        step, resid, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
@@ -1432,10 +1441,13 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
         # Steps and coordinates in rad, and in units of the length scale for displacements.
         w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
         small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
+        bad = ~np.isfinite(small) | ~np.all(np.isfinite(x), axis=-1)  # NaN or infinite input: cannot assemble
+        active &= ~bad
         xmax = 1.0 + np.max(np.abs(x[:, 2:]) / w, axis=-1, initial=0.0)
         # Converged: a step at rounding level, or a small step that shrank quadratically.
         done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
-        status = np.where(done, STATUS_OK, status)
+        # ... and the loops do close (resid is that before the last, tiny step)
+        status = np.where(done & (np.sqrt(resid) <= 1e-6 * scale), STATUS_OK, status)
         active &= ~done
         prev = small
         if not active.any():
@@ -1453,6 +1465,8 @@ def forward(drivers, qd, guess, p=DEFAULTS):
     x, status = solve_position(drivers, guess, p)
     acc, eps, st = accelerations(x, qd, p)
     status = np.where(np.asarray(status) != 0, status, st)
+    if np.ndim(status) and np.ndim(x) > 1:
+        x = np.where((np.asarray(status) != 0)[..., None], np.nan, x)
     return x, acc, eps, status[()]
 
 

@@ -95,7 +95,7 @@ int slider_crank_residual(const double *SLIDER_CRANK_RESTRICT x, const double *S
 /* Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major). */
 int slider_crank_jacobian(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT jac);
 /* One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free). */
-int slider_crank_newton_step(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT step, double *SLIDER_CRANK_RESTRICT scale);
+int slider_crank_newton_step(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT step, double *SLIDER_CRANK_RESTRICT resid, double *SLIDER_CRANK_RESTRICT scale);
 /* The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure. */
 int slider_crank_pose_check(const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT dets, double *SLIDER_CRANK_RESTRICT sing, double *SLIDER_CRANK_RESTRICT resid, double *SLIDER_CRANK_RESTRICT scale);
 /* Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7). */

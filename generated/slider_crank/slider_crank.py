@@ -56,7 +56,7 @@ TIME_DEPENDENT = False
 SINGULAR_TOL = 1e-08
 #: Near-singular also when the equilibrated mass matrix's determinant is below this.
 MASS_RDET_TOL = 4e-12
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 25, "pose_check": 24, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 68, "accelerations": 101, }
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 30, "pose_check": 24, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 68, "accelerations": 101, }
 _DEP_IS_ANGLE = np.array([1, 0, ], dtype=bool)
 
 
@@ -155,11 +155,13 @@ def newton_step(x, p=DEFAULTS):
     -------
     step : ndarray, shape (..., 2)
         Newton correction of the dependent coordinates
+    resid : ndarray, shape (...)
+        sum of the squared loop-closure residuals [m^2]
     scale : ndarray, shape (...)
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 25.
+    Operation count after CSE: 30.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -188,15 +190,19 @@ def newton_step(x, p=DEFAULTS):
         t9 = t6 + t8
         newton_rod = -Jd_inv0*t9
         newton_guide = -newton_rod*t8 - s_guide + t1 + t4
+        t10 = -s_guide + t1 + t4
+        resid2 = t9*t9 + t10*t10
         length_scale = np.sqrt(r*r + t2)
         step = _pack([newton_rod, newton_guide], batch, (2, ))
+        resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
+        resid[bad] = np.nan
         scale[bad] = np.nan
     _status_check(status, single)
-    return step, scale, status[()]
+    return step, resid, scale, status[()]
 
 
 def pose_check(x, p=DEFAULTS):
@@ -478,6 +484,7 @@ def partial_crank(x, qd, p=DEFAULTS):
         Q_crank = -Fgas*K_crank_guide + M1 - t17
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
+        status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
@@ -587,10 +594,13 @@ def reduced(x, qd, p=DEFAULTS):
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
         t18 = Q_crank + Qin_crank
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
+        status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
-        acc_inv = 1.0/(M_crank_crank)
+        acc_det = M_crank_crank
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_inv = 1.0/(acc_det)
         acc_ddphi_crank = acc_inv*t18
         ddphi_rod = K_crank_rod*acc_ddphi_crank + acc0_rod
         mu = _pack([mu_crank, mu_rod_crank, 0], batch, (1, 3, ))
@@ -848,7 +858,9 @@ def accelerations(x, qd, p=DEFAULTS):
         Q_crank = -Fgas*K_crank_guide + M1 - t17
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
         t18 = Q_crank + Qin_crank
-        acc_inv = 1.0/(M_crank_crank)
+        acc_det = M_crank_crank
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_inv = 1.0/(acc_det)
         acc_ddphi_crank = acc_inv*t18
         ddphi_rod = K_crank_rod*acc_ddphi_crank + acc0_rod
         acc = _pack([acc_ddphi_crank], batch, (1, ))
@@ -879,7 +891,7 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
     active = np.ones(x.shape[0], dtype=bool)
     prev = np.full(x.shape[0], np.inf)
     for _ in range(max_iter):
-        step, scale, st = newton_step(x, pf)
+        step, resid, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
@@ -889,10 +901,13 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
         # Steps and coordinates in rad, and in units of the length scale for displacements.
         w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
         small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
+        bad = ~np.isfinite(small) | ~np.all(np.isfinite(x), axis=-1)  # NaN or infinite input: cannot assemble
+        active &= ~bad
         xmax = 1.0 + np.max(np.abs(x[:, 1:]) / w, axis=-1, initial=0.0)
         # Converged: a step at rounding level, or a small step that shrank quadratically.
         done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
-        status = np.where(done, STATUS_OK, status)
+        # ... and the loops do close (resid is that before the last, tiny step)
+        status = np.where(done & (np.sqrt(resid) <= 1e-6 * scale), STATUS_OK, status)
         active &= ~done
         prev = small
         if not active.any():
@@ -910,6 +925,8 @@ def forward(drivers, qd, guess, p=DEFAULTS):
     x, status = solve_position(drivers, guess, p)
     acc, eps, st = accelerations(x, qd, p)
     status = np.where(np.asarray(status) != 0, status, st)
+    if np.ndim(status) and np.ndim(x) > 1:
+        x = np.where((np.asarray(status) != 0)[..., None], np.nan, x)
     return x, acc, eps, status[()]
 
 

@@ -303,7 +303,12 @@ def _peer_single(state6):
 
 
 def _test_spec(name):
-    return Path(__file__).resolve().parents[2] / "tests" / "data" / "specs" / f"{name}.toml"
+    """A test-data spec of the source checkout (beside the package, or in the working folder)."""
+    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
+        path = root / "tests" / "data" / "specs" / f"{name}.toml"
+        if path.is_file():
+            return path
+    raise FileNotFoundError(f"tests/data/specs/{name}.toml: run the benchmark from a source checkout")
 
 
 # -- chart 3: work-precision of the law of motion ----------------------------------------

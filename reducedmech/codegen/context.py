@@ -51,6 +51,7 @@ def function_specs(d):
     newton = d.newton_step
     specs.append(FunctionSpec("newton_step", "One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).",
                               ("x", "p"), [Field("step", (m,), list(newton), "Newton correction of the dependent coordinates"),
+                                           Field("resid", (), [d.residual_norm], "sum of the squared loop-closure residuals [m^2]"),
                                            Field("scale", (), [d.length_scale], "length scale of the spec's geometry [m]")]))
     specs.append(FunctionSpec("pose_check", "The loop-closure Jacobian's blocks at a pose: determinants (a sign "
                               "change means another assembly branch), squared singularity indicators, and the "
@@ -228,6 +229,10 @@ def _lower(cse, out_index, printer):
         guards += [sym for sym in cse.order if re.match(r"Jd_sing\d+$", str(sym))]
     if any(str(sym) == "acc_inv" for sym in needed):
         guards += [sym for sym in cse.order if str(sym) == "acc_rdet"]
+    for sym in list(needed):
+        if str(sym).startswith("eps53_"):
+            # eq. (53) divides by J*_q: guarded by J*_q > 0
+            guards += [j for j in cse.order if str(j) == "Jstar_" + str(sym)[len("eps53_"):]]
     if guards:
         needed = cse.needed(outs + guards)
     statements = []
@@ -240,6 +245,8 @@ def _lower(cse, out_index, printer):
             statements.append({"kind": "check", "name": str(sym), "status": "NO_INERTIA", "test": "positive"})
         if str(sym) == "acc_rdet":
             statements.append({"kind": "check", "name": str(sym), "status": "SINGULAR", "test": "rdet"})
+        if str(sym).startswith("Jstar_"):
+            statements.append({"kind": "check", "name": str(sym), "status": "NO_INERTIA", "test": "positive"})
     out_codes = [printer.doprint(e) for e in outs]
     ops = sum(cse.ops(sym) for sym in needed) + sum(int(sp.count_ops(e)) for e in outs)
     # Number the temporaries in the order they are written, so the code reads top-down.
