@@ -19,6 +19,18 @@ from .model import GROUND, Damper, Force, Gravity, Moment, Spring
 __all__ = ["ClassicalResult", "ClassicalSolver"]
 
 
+def _equilibrated(A, passes=8):
+    """Ruiz's iterative row and column equilibration: the rows and columns of the
+    classical systems mix kg, kg m^2, m and 1, so a raw condition number depends on the
+    units; after scaling every row and column to unit max-norm it does not."""
+    A = np.array(A, dtype=float)
+    for _ in range(passes):
+        r = np.sqrt(np.max(np.abs(A), axis=1))
+        c = np.sqrt(np.max(np.abs(A), axis=0))
+        A = A / np.where(r > 0, r, 1.0)[:, None] / np.where(c > 0, c, 1.0)[None, :]
+    return A
+
+
 def _perp(v):
     """k x v for a planar vector v."""
     return np.array([-v[1], v[0]])
@@ -175,9 +187,7 @@ class ClassicalSolver:
         if not np.any(rhs):
             v = rhs[: 3 * nb] * 0.0  # at rest: no velocity solve, so a dead centre in driver coordinates is harmless
         else:
-            cs = 1.0 / np.maximum(np.max(np.abs(A), axis=0), 1e-300)
-            rs = 1.0 / np.maximum(np.max(np.abs(A * cs), axis=1), 1e-300)
-            vcond = np.linalg.cond(A * cs[None, :] * rs[:, None])
+            vcond = np.linalg.cond(_equilibrated(A))
             if not vcond < 1e14:
                 raise SingularPoseError(
                     f"the drivers' rates do not determine the velocities at this pose (condition number {vcond:.3g}): "
@@ -301,9 +311,7 @@ class ClassicalSolver:
         try:
             # The condition number of the equilibrated system: rows and columns mix kg,
             # kg m^2, m and 1, so the raw one depends on the units.
-            cs = 1.0 / np.maximum(np.max(np.abs(E), axis=0), 1e-300)
-            rs = 1.0 / np.maximum(np.max(np.abs(E * cs), axis=1), 1e-300)
-            cond = np.linalg.cond(E * cs[None, :] * rs[:, None])
+            cond = np.linalg.cond(_equilibrated(E))
             sol = np.linalg.solve(E, f)
         except np.linalg.LinAlgError:
             raise SingularPoseError("the classical Newton-Euler system is singular at this pose",
