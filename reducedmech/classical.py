@@ -308,11 +308,29 @@ class ClassicalSolver:
                 self._prismatic_acc_rows(j, world, idx, arm, R, prism, omega, vpoint, E, f, r0, r1)
         if system_only:
             return E, f
+        # Scale rows and columns by their physical units (a mass scale mc, the length scale
+        # ell): the condition number and the solve are then the same in any unit system.
+        ell = self.chain.length_scale(pvals)
+        mc = max([mass[b] for b in self.bodies if mass[b] > 0]
+                 + [inertia[b] / ell**2 for b in self.bodies if inertia[b] > 0] or [1.0])
+        dr, dc = np.ones(n), np.ones(n)
+        for i in range(nb):
+            dr[3 * i:3 * i + 2] = 1 / (mc * ell)
+            dr[3 * i + 2] = 1 / (mc * ell * ell)
+            dc[3 * i:3 * i + 2] = ell
+        for k, j in enumerate(model.joints):
+            r0 = 3 * nb + 2 * k
+            dr[r0] = 1 / ell
+            dc[r0] = mc * ell
+            if j.kind == "revolute":
+                dr[r0 + 1] = 1 / ell
+                dc[r0 + 1] = mc * ell
+            else:
+                dc[r0 + 1] = mc * ell * ell  # the angle row [1/s^2], the couple [N m]
+        Es = dr[:, None] * E * dc[None, :]
         try:
-            # The condition number of the equilibrated system: rows and columns mix kg,
-            # kg m^2, m and 1, so the raw one depends on the units.
-            cond = np.linalg.cond(_equilibrated(E))
-            sol = np.linalg.solve(E, f)
+            cond = np.linalg.cond(Es)
+            sol = dc * np.linalg.solve(Es, dr * f)
         except np.linalg.LinAlgError:
             raise SingularPoseError("the classical Newton-Euler system is singular at this pose",
                                     source=model.source) from None

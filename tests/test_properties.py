@@ -42,7 +42,7 @@ from hypothesis import HealthCheck, Phase, assume, given, note, settings
 from hypothesis import strategies as st
 
 import reducedmech
-from reducedmech import SingularPoseError, State
+from reducedmech import State
 from reducedmech.codegen.inmemory import c_module, numpy_module
 from reducedmech.spec import parse_spec
 
@@ -61,7 +61,8 @@ EXAMPLES = float(os.environ.get("REDUCEDMECH_PROPS_EXAMPLES", "1"))
 
 def profile(n):
     """Reproducible hypothesis settings: derandomized, no database, no deadline."""
-    return settings(derandomize=True, database=None, deadline=None, max_examples=max(1, int(n * EXAMPLES)), print_blob=False, phases=PHASES,
+    return settings(derandomize=True, database=None, deadline=None, max_examples=max(1, int(n * EXAMPLES)),
+                    print_blob=False, phases=PHASES,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                                            HealthCheck.data_too_large])
 
@@ -70,8 +71,9 @@ def profile(n):
 # The parametric specs and the closed-form constructive geometry
 # ---------------------------------------------------------------------------------------
 
-#: Drivers, dependent coordinates (body angles, prismatic displacements) and the
-#: bodies whose mass model may vary (the drivers' bodies always keep an inertia).
+#: Per topology: the drivers (in the spec's order), the drivers and dependent coordinates
+#: that are prismatic displacements, and the bodies whose mass model may vary (the
+#: drivers' own bodies always keep an inertia, so that the mass matrix is regular).
 DRIVERS = {"fourbar": ("crank",), "fivebar": ("crank", "rocker"), "slider_crank": ("crank",),
            "slider_2dof": ("crank", "slide")}
 SLIDES = {"slider_crank": ("guide",), "slider_2dof": ("slide",)}
@@ -239,7 +241,8 @@ def designs(draw, topo, min_quality=0.25, massless=False, vary=False):
     des = Design(topo, vals, pose, rates)
     if vary:
         models = ["full", "point", "rotor", "massless", "about"]
-        des.mass_models = {b: draw(st.sampled_from(models if b not in ("slider", "piston") else ["full", "point", "about"]))
+        sliders = ["full", "point", "about"]  # a driven slider keeps its mass
+        des.mass_models = {b: draw(st.sampled_from(sliders if b in ("slider", "piston") else models))
                            for b in FREE_BODIES[topo]}
         des.mass_models[DRIVERS[topo][0]] = draw(st.sampled_from(["full", "about"]))
         if topo == "fivebar":
@@ -689,7 +692,8 @@ def test_mu_invariance(topo, data):
             assert close(res.Min[q], mu[q] * red.Min[q], tol, mu[q] * force_scale)
             assert close([res.mu[(b, q)] for b in bodies], [mu[q] * red.mu[(b, q)] for b in bodies], tol)
         for (q, r), v in red.Jmix.items():
-            assert close(res.Jmix[(q, r)], mu[q] * mu[r] * v, tol, mu[q] * mu[r] * math.sqrt(red.Jstar[q] * red.Jstar[r]))
+            floor = mu[q] * mu[r] * math.sqrt(red.Jstar[q] * red.Jstar[r])
+            assert close(res.Jmix[(q, r)], mu[q] * mu[r] * v, tol, floor)
             assert close(res.coupling[(q, r)], red.coupling[(q, r)], tol, 1.0)
 
 

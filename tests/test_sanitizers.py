@@ -26,6 +26,8 @@ import pytest
 import reducedmech
 from reducedmech.codegen.cload import load_c
 
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parent.parent
 GEN = ROOT / "generated"
 HARNESS = Path(__file__).parent / "c" / "fuzz_harness.c"
@@ -43,19 +45,12 @@ REQUIRED = ("residual", "jacobian", "newton_step", "influence", "second_partials
             "simulate_rk4")
 OPTIONAL = ("pose_check", "inverse_dynamics")
 
-#: Harness check tags of the known bugs (each has its xfail test below); skipped in the
-#: main run so that they do not mask other failures.
-KNOWN = {
-    # solve_position reports 0 ("assembled") without checking that the loops close.
-    "solve_unchecked": ("closed", "closed-nan"),
-    # partial_<q> reports 0 with eps53 = +-inf / NaN when J*_q = 0.
-    "partial_no_inertia": ("finite-noinertia-partial",),
-    # forward keeps the assembled x when the dynamics fail (status 1 or 2).
-    "forward_x": ("nan-forward-x",),
-    # 1-DOF modules: no NO_INERTIA check, status 0 with infinite accelerations.
-    "no_inertia_1dof": ("finite-noinertia",),
-}
-ONE_DOF_ONLY = {"no_inertia_1dof"}
+#: Check tags (see tests/c/fuzz_harness.c) of known, not yet fixed bugs: skipped in the
+#: main run so that they do not mask other failures. None are open: the six bugs this
+#: harness found (solve_position reporting an open loop or an overflow as assembled,
+#: partial_<q> and the 1-DOF accelerations without a NO_INERTIA check, forward keeping x
+#: on a failure) are fixed, and their reproductions are regression tests.
+KNOWN = {}
 
 
 def _prototypes(header, prefix):
@@ -86,6 +81,9 @@ def harness_defines(c_path):
     blocks = [int(k) for k in re.findall(r"\bdets\[(\d+)\]\s*=", source)]
     flags.append(f"-DFUZZ_N_BLOCKS={max(blocks) + 1 if blocks else 1}")
     flags += [f"-DFUZZ_HAVE_{f}" for f in OPTIONAL if f in protos]
+    newton_outs = re.findall(r"\*\s*(?:\w+_RESTRICT\s+)?(\w+)\s*(?:,|$)", protos["newton_step"])
+    if "resid" in newton_outs:
+        flags.append("-DFUZZ_NEWTON_RESID")
     # Time-dependent modules take a time argument t after p in some functions.
     for f, args in protos.items():
         if re.search(r"\bdouble\s+t\b", args):
@@ -148,22 +146,16 @@ def harnesses(tmp_path_factory):
     return built
 
 
-def n_drivers(c_path):
-    prefix = Path(c_path).stem
-    header = Path(c_path).with_suffix(".h").read_text(encoding="utf-8")
-    return int(re.search(rf"#define {prefix.upper()}_N_DRIVERS (\d+)", header).group(1))
-
-
 def _skips(c_path, *keep):
-    """The check tags of the known bugs that apply to a module, but those in ``keep``."""
-    one_dof = n_drivers(c_path) == 1
-    return [tag for bug, tags in KNOWN.items() if bug not in keep and (one_dof or bug not in ONE_DOF_ONLY)
-            for tag in tags]
+    """The check tags of the known bugs, but those in ``keep``."""
+    return [tag for bug, tags in KNOWN.items() if bug not in keep for tag in tags]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("path", C_FILES, ids=lambda p: p.stem)
 def test_generated_c_under_sanitizers(path, harnesses):
+    """Every generated function of the module, fuzzed: the harness compiles warning-free,
+    the process exits 0 with an empty stderr (no ASan/UBSan report) and no check failed;
+    the fuzzing reached every status of interest."""
     exe, cc_err = harnesses[path.stem]
     assert cc_err == "", f"warnings compiling the harness with {path.name}:\n{cc_err}"
     res = run(exe, skip=_skips(path))
@@ -179,12 +171,11 @@ def test_generated_c_under_sanitizers(path, harnesses):
     assert seen["solve_position"][0] > 100 and seen["solve_position"][1] + seen["solve_position"][3] > 50
     assert seen["forward_batch"][0] > 100 and seen["forward_batch"][3] > 0
     assert seen["simulate_rk4"][0] > 50
-    # (a 1-DOF module never reports no inertia: a known bug, see below)
-    if "FUZZ_INERTIA_PARAMS" in " ".join(harness_defines(path)) and n_drivers(path) > 1:
+    if "FUZZ_INERTIA_PARAMS" in " ".join(harness_defines(path)):
         assert seen["accelerations"][2] > 50 and seen["reduced"][2] > 50
+        assert all(seen[f][2] > 50 for f in seen if f.startswith("partial_"))
 
 
-@pytest.mark.slow
 def test_harness_catches_garbage(tmp_path):
     """The harness and the sanitizers are sharp: a module whose accelerations leave an
     output unwritten on a singular pose, return garbage instead of NaN, or write past the
@@ -192,7 +183,8 @@ def test_harness_catches_garbage(tmp_path):
     src = GEN / "fourbar" / "fourbar.c"
     for name, edit in [("unwritten", lambda t: t.replace("        eps[2] = NAN;\n", "", 1)),
                        ("garbage", lambda t: t.replace("        acc[0] = NAN;\n", "        acc[0] = 1.0;\n", 1)),
-                       ("overflow", lambda t: t.replace("    acc[0] = acc_ddphi_crank;\n", "    acc[1] = acc_ddphi_crank;\n", 1))]:
+                       ("overflow", lambda t: t.replace("    acc[0] = acc_ddphi_crank;\n",
+                                                        "    acc[1] = acc_ddphi_crank;\n", 1))]:
         folder = tmp_path / name
         folder.mkdir()
         text = src.read_text(encoding="utf-8")
@@ -210,7 +202,7 @@ def test_harness_catches_garbage(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------
-# Known bugs: minimal reproductions, and the harness with only that bug's checks on
+# Regression tests of the bugs the harness found (minimal reproductions)
 # ---------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -218,32 +210,35 @@ def fivebar_c():
     return load_c(GEN / "paper_fivebar" / "paper_fivebar.c")
 
 
-@pytest.mark.xfail(strict=True, reason="bug: C solve_position reports status 0 (assembled) for a NaN or infinite "
-                   "driver or a huge guess, with NaN coordinates or loops that do not close: it never checks the "
-                   "residual after Newton stops")
-def test_c_solve_position_never_reports_an_open_loop(fivebar_c):
+def test_solve_position_never_reports_an_open_loop(fivebar_c):
+    """Found by the harness (check "closed"): solve_position reported 0 (assembled) for a
+    NaN or infinite driver (C: NaN coordinates) and for a huge angle guess (C and NumPy:
+    the relative step test passed at once, the loops open by 0.5 m); it never checked the
+    residual once Newton stopped."""
+    from test_codegen import _module
+
+    mod = _module("paper_fivebar")
     p = fivebar_c.defaults
-    for drivers, guess in [([math.nan, math.pi], [0.0, -1.5]),     # NaN driver: x = NaN, status 0
-                           ([math.pi / 2, math.inf], [0.0, -1.5]),  # infinite driver
-                           ([math.pi / 2, math.pi], [1e300, -1.5])]:  # huge guess: "converged" at once
-        x, status = fivebar_c.solve_position(np.array(drivers), np.array(guess), p)
-        if status == 0:
-            phi = np.empty(2)
-            fivebar_c.fn("residual")(fivebar_c._ptr(x), fivebar_c._ptr(p), fivebar_c._ptr(phi))
-            assert np.all(np.isfinite(x)) and np.max(np.abs(phi)) <= 1e-9, (drivers, guess, x, phi)
+    failures = []
+    for drivers, guess in [([math.nan, math.pi], [0.0, -1.5]),     # NaN driver: C gives x = NaN, status 0
+                           ([math.pi / 2, math.inf], [0.0, -1.5]),  # infinite driver: the same
+                           ([math.pi / 2, math.pi], [1e17, -1.5]),  # huge angle guess: "converged" at once
+                           ([math.pi / 2, math.pi], [1e300, -1.5])]:
+        for route, (x, status) in [("C", fivebar_c.solve_position(np.array(drivers), np.array(guess), p)),
+                                   ("NumPy", mod.solve_position(np.array([drivers]), np.array([guess]), p))]:
+            x, status = np.ravel(x), int(np.ravel(status)[0])
+            if status == 0:
+                phi, _ = mod.residual(x, p)
+                if not (np.all(np.isfinite(x)) and np.max(np.abs(phi)) <= 1e-9):
+                    failures.append(f"{route} solve_position({drivers}, guess {guess}) -> status 0, x = {x}, "
+                                    f"residual {phi}")
+    assert not failures, "\n".join(failures)
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="bug: C solve_position reports status 0 without checking that the loops close")
-def test_harness_solve_position_checks(harnesses):
-    exe, _ = harnesses["paper_fivebar"]
-    res = run(exe, iterations=600, skip=_skips(GEN / "paper_fivebar" / "paper_fivebar.c", "solve_unchecked"))
-    assert res.returncode == 0, res.stdout[-3000:]
-
-
-@pytest.mark.xfail(strict=True, reason="bug: partial_<q> (C and NumPy) returns status 0 with eps53 = inf/NaN when "
-                   "J*_q = 0 (no inertia), where reduced and accelerations return NO_INERTIA (2)")
 def test_partial_without_inertia_reports_no_inertia(fivebar_c):
+    """Found by the harness (check "finite", no-inertia inputs): partial_<q> returned 0
+    with eps53 = inf or NaN when J*_q = 0, where reduced and accelerations report
+    NO_INERTIA (2)."""
     from test_codegen import _module
 
     mod = _module("paper_fivebar")
@@ -262,17 +257,10 @@ def test_partial_without_inertia_reports_no_inertia(fivebar_c):
     assert res[-1][0] == 2 and np.isnan(res[4][0]), res
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="bug: partial_<q> returns status 0 with non-finite eps53 when J*_q = 0")
-def test_harness_partial_no_inertia_checks(harnesses):
-    exe, _ = harnesses["paper_fivebar"]
-    res = run(exe, iterations=600, skip=_skips(GEN / "paper_fivebar" / "paper_fivebar.c", "partial_no_inertia"))
-    assert res.returncode == 0, res.stdout[-3000:]
-
-
-@pytest.mark.xfail(strict=True, reason="bug: forward (C) keeps the assembled x when the dynamics fail (status 1 "
-                   "or 2), although the header promises NaN outputs on a nonzero status")
 def test_c_forward_outputs_nan_on_failure(fivebar_c):
+    """Found by the harness (check "nan"): forward kept the assembled x when the dynamics
+    failed after a successful position analysis, although the header promises NaN
+    outputs on every nonzero status."""
     p = fivebar_c.defaults.copy()
     p[1:5] = 0.0  # J1A, m3, JC3, J4H: no inertia
     x = np.empty(4)
@@ -284,18 +272,11 @@ def test_c_forward_outputs_nan_on_failure(fivebar_c):
     assert np.isnan(x).all(), x
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="bug: forward keeps the assembled x on a nonzero status")
-def test_harness_forward_x_checks(harnesses):
-    exe, _ = harnesses["paper_fivebar"]
-    res = run(exe, iterations=600, skip=_skips(GEN / "paper_fivebar" / "paper_fivebar.c", "forward_x"))
-    assert res.returncode == 0, res.stdout[-3000:]
-
-
-@pytest.mark.xfail(strict=True, reason="bug: the generated code of a 1-DOF mechanism has no NO_INERTIA check: with "
-                   "no inertia it returns status 0 and infinite accelerations (symmetric_solve's acc_det for s = 1 "
-                   "is the bare symbol M_q_q, never assigned, so the code generator emits no check)")
 def test_one_dof_generated_code_reports_no_inertia():
+    """Found by the harness (check "finite", no-inertia inputs): the generated code of a
+    1-DOF mechanism had no NO_INERTIA check and returned 0 with infinite accelerations
+    (symmetric_solve's acc_det for one driver was the bare symbol M_q_q, never assigned,
+    so the code generator emitted no check); the symbolic route reports it."""
     from test_codegen import _module
 
     mech = reducedmech.load("fourbar")
@@ -314,10 +295,31 @@ def test_one_dof_generated_code_reports_no_inertia():
     assert status[0] == 2 and np.isnan(acc).all(), (acc, status)
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="bug: 1-DOF generated code returns status 0 and inf accelerations without inertia")
-def test_harness_one_dof_no_inertia_checks(harnesses):
-    path = GEN / "fourbar" / "fourbar.c"
-    exe, _ = harnesses["fourbar"]
-    res = run(exe, iterations=600, skip=_skips(path, "no_inertia_1dof"))
+def test_solve_position_with_overflowing_lengths():
+    from test_codegen import _module
+
+    c = load_c(GEN / "fourbar" / "fourbar.c")
+    mod = _module("fourbar")
+    names = list(mod.PARAMETERS)
+    failures = []
+    for changes, drivers, guess in [({"b": -1e154, "d": -1e300}, [0.0], [0.5915819521262877, -1e-300]),
+                                    ({"d": -1e300}, [3.3152496333761317], [1e300, 2.024708500393987])]:
+        p = c.defaults.copy()
+        for name, value in changes.items():
+            p[names.index(name)] = value
+        with np.errstate(all="ignore"):
+            for route, (x, status) in [("C", c.solve_position(np.array(drivers), np.array(guess), p)),
+                                       ("NumPy", mod.solve_position(np.array([drivers]), np.array([guess]), p))]:
+                x, status = np.ravel(x), int(np.ravel(status)[0])
+                if status == 0:
+                    phi, _ = mod.residual(x, p)
+                    if not (np.all(np.isfinite(x)) and np.max(np.abs(phi)) <= 1e-9 * 1e300):
+                        failures.append(f"{route}: {changes}, guess {guess} -> status 0, x = {x}, residual {phi}")
+    assert not failures, "\n".join(failures)
+
+
+@pytest.mark.parametrize("name", ["fourbar", "slider_crank", "slider_2dof"])
+def test_harness_solve_position_wild_inputs(name, harnesses):
+    exe, _ = harnesses[name]
+    res = run(exe, skip=_skips(GEN / name / f"{name}.c", "solve_overflow"))
     assert res.returncode == 0, res.stdout[-3000:]

@@ -118,12 +118,12 @@ def test_same_relative_accuracy_at_every_scale(name, lam, sig):
         assert power == pytest.approx(power1 * sig * lam * lam, rel=1e-10, abs=1e-12 * abs(T1 * sig * lam * lam))
 
 
-@pytest.mark.xfail(strict=True, reason="bug: the classical route reports regular poses of small (1e-6 m, 1e-3 m with "
-                   "1e-6 kg) and large (1e3 m with 1e4 kg) similar mechanisms as singular: ClassicalSolver.solve "
-                   "tests cond(E) > 1e14 on the raw Newton-Euler matrix, whose rows and columns mix kg, kg m^2, m "
-                   "and 1, so its condition number depends on the units")
 @pytest.mark.parametrize("name", CASES)
 def test_classical_route_at_every_scale(name):
+    """The classical Newton-Euler route at every scale: not reported singular, 1e-10
+    against the reference, and Mechanism.solve keeps its answer beside the reduced one.
+    (It used to test cond(E) > 1e14 on the raw, unit-dependent matrix and reported
+    regular poses of the 1e-6 m and 1e3 m copies singular; see the report.)"""
     mech, _, _, states = case(name)
     drivers = [d.name for d in mech.model.drivers]
     failures = []
@@ -141,14 +141,31 @@ def test_classical_route_at_every_scale(name):
                           np.array([ref["driver_acc"][q] for q in drivers]) / af)
             if not err < TOL:
                 failures.append(f"L={lam:g} m={sig:g}: relative error {err:.3g}")
+            reac = [c for j in mech.model.joints for c in cla.reactions[j.name]]
+            reac_ref = [c for j in mech.model.joints for c in ref["reactions"][j.name]]
+            if not rel_err(reac, reac_ref) < TOL:
+                failures.append(f"L={lam:g} m={sig:g}: reactions off by {rel_err(reac, reac_ref):.3g}")
             sol = mech.solve(st)
             if sol.classical is None:
                 failures.append(f"L={lam:g} m={sig:g}: Mechanism.solve dropped the classical answer")
     assert not failures, "\n".join(failures)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: at rest at a dead centre of a small mechanism Mechanism.solve has no "
-                   "answer: its fallback, the classical route, wrongly reports the Newton-Euler system singular")
+@pytest.mark.parametrize("name", ["fourbar", "slider_2dof"])
+def test_classical_condition_number_is_unit_free(name):
+    """Similar mechanisms are equally well conditioned: the reported condition number of
+    the classical system must not change with the units (as the reduced route's does not)."""
+    mech, _, _, states = case(name)
+    one = mech.classical(states[0]).cond
+    conds = {}
+    for lam in LENGTHS:
+        for sig in MASSES:
+            _, st = scaled(mech, states[0], lam, sig)
+            conds[(lam, sig)] = mech.classical(st).cond
+    bad = {k: v for k, v in conds.items() if not v < 10 * one}
+    assert not bad, f"unit scale {one:.3g}; {bad}"
+
+
 def test_dead_centre_fallback_at_small_scale():
     """At rest at a dead centre the reduced route is singular in driver coordinates and
     Mechanism.solve offers the classical answer (test_singular); the same pose of a
@@ -159,7 +176,8 @@ def test_dead_centre_fallback_at_small_scale():
     st, exact = _state(mech, SINGULAR_CASES["paper_fivebar"], 1e-10, False)
     assert mech.solve(st).source == "classical"  # unit scale: answered
     lam = sig = 1e-6
-    params = {n: v * lam ** POWERS[kind_of(n)][0] * sig ** POWERS[kind_of(n)][1] for n, v in mech.model.defaults.items()}
+    params = {n: v * lam ** POWERS[kind_of(n)][0] * sig ** POWERS[kind_of(n)][1]
+              for n, v in mech.model.defaults.items()}
     small = State(st.coords, st.rates, mech.parameter_vector(params))
     sol = mech.solve(small)
     assert sol.source == "classical" and math.isfinite(sol.accelerations["crank"])

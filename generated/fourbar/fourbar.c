@@ -940,11 +940,14 @@ int fourbar_solve_position(const double *FOURBAR_RESTRICT drivers, const double 
             if (fabs(x[1 + i]) / w > xmax) xmax = fabs(x[1 + i]) / w;
         }
         if (!(small < HUGE_VAL)) break; /* NaN or infinite input: cannot assemble */
+        for (i = 0; i < 2; ++i)
+            if (!(fabs(x[1 + i]) < HUGE_VAL)) it = 50;
+        if (it == 50) break;
         /* Converged: a step at rounding level, or a small step that shrank quadratically
          * (the error after it is of the order of its square: below rounding). */
         if (small <= 1e-14 * (1.0 + xmax) || (factor == 1.0 && small <= 1e-7 && small <= 1e-3 * prev)) {
             /* ... and the loops do close (resid is that before the last, tiny step) */
-            if (sqrt(resid) <= 1e-6 * scale) status = FOURBAR_OK;
+            if (resid < HUGE_VAL && scale < HUGE_VAL && sqrt(resid) <= 1e-6 * scale) status = FOURBAR_OK;
             break;
         }
         prev = small;
@@ -993,8 +996,10 @@ size_t fourbar_forward_batch(size_t n, const double *FOURBAR_RESTRICT drivers, c
  * the exact accelerations; x receives the assembled coordinates. */
 static int fourbar_stage(double t, const double *q, const double *v, const double *gdep, const double *p, double *x, double *acc)
 {
-    double eps[3];
-    int status = fourbar_solve_position(q, gdep, p, x);
+    double eps[3], guess[2];
+    int i, status;
+    for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
+    status = fourbar_solve_position(q, guess, p, x);
     (void)t;
     if (status != FOURBAR_OK) return status;
     return fourbar_accelerations(x, v, p, acc, eps);

@@ -1014,11 +1014,14 @@ int paper_fivebar_folded_solve_position(const double *PAPER_FIVEBAR_FOLDED_RESTR
             if (fabs(x[2 + i]) / w > xmax) xmax = fabs(x[2 + i]) / w;
         }
         if (!(small < HUGE_VAL)) break; /* NaN or infinite input: cannot assemble */
+        for (i = 0; i < 2; ++i)
+            if (!(fabs(x[2 + i]) < HUGE_VAL)) it = 50;
+        if (it == 50) break;
         /* Converged: a step at rounding level, or a small step that shrank quadratically
          * (the error after it is of the order of its square: below rounding). */
         if (small <= 1e-14 * (1.0 + xmax) || (factor == 1.0 && small <= 1e-7 && small <= 1e-3 * prev)) {
             /* ... and the loops do close (resid is that before the last, tiny step) */
-            if (sqrt(resid) <= 1e-6 * scale) status = PAPER_FIVEBAR_FOLDED_OK;
+            if (resid < HUGE_VAL && scale < HUGE_VAL && sqrt(resid) <= 1e-6 * scale) status = PAPER_FIVEBAR_FOLDED_OK;
             break;
         }
         prev = small;
@@ -1067,8 +1070,10 @@ size_t paper_fivebar_folded_forward_batch(size_t n, const double *PAPER_FIVEBAR_
  * the exact accelerations; x receives the assembled coordinates. */
 static int paper_fivebar_folded_stage(double t, const double *q, const double *v, const double *gdep, double *x, double *acc)
 {
-    double eps[4];
-    int status = paper_fivebar_folded_solve_position(q, gdep, x);
+    double eps[4], guess[2];
+    int i, status;
+    for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
+    status = paper_fivebar_folded_solve_position(q, guess, x);
     (void)t;
     if (status != PAPER_FIVEBAR_FOLDED_OK) return status;
     return paper_fivebar_folded_accelerations(x, v, acc, eps);

@@ -1423,11 +1423,14 @@ int slider_2dof_solve_position(const double *SLIDER_2DOF_RESTRICT drivers, const
             if (fabs(x[2 + i]) / w > xmax) xmax = fabs(x[2 + i]) / w;
         }
         if (!(small < HUGE_VAL)) break; /* NaN or infinite input: cannot assemble */
+        for (i = 0; i < 2; ++i)
+            if (!(fabs(x[2 + i]) < HUGE_VAL)) it = 50;
+        if (it == 50) break;
         /* Converged: a step at rounding level, or a small step that shrank quadratically
          * (the error after it is of the order of its square: below rounding). */
         if (small <= 1e-14 * (1.0 + xmax) || (factor == 1.0 && small <= 1e-7 && small <= 1e-3 * prev)) {
             /* ... and the loops do close (resid is that before the last, tiny step) */
-            if (sqrt(resid) <= 1e-6 * scale) status = SLIDER_2DOF_OK;
+            if (resid < HUGE_VAL && scale < HUGE_VAL && sqrt(resid) <= 1e-6 * scale) status = SLIDER_2DOF_OK;
             break;
         }
         prev = small;
@@ -1476,8 +1479,10 @@ size_t slider_2dof_forward_batch(size_t n, const double *SLIDER_2DOF_RESTRICT dr
  * the exact accelerations; x receives the assembled coordinates. */
 static int slider_2dof_stage(double t, const double *q, const double *v, const double *gdep, const double *p, double *x, double *acc)
 {
-    double eps[4];
-    int status = slider_2dof_solve_position(q, gdep, p, x);
+    double eps[4], guess[2];
+    int i, status;
+    for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
+    status = slider_2dof_solve_position(q, guess, p, x);
     (void)t;
     if (status != SLIDER_2DOF_OK) return status;
     return slider_2dof_accelerations(x, v, p, acc, eps);

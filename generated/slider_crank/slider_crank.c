@@ -713,11 +713,14 @@ int slider_crank_solve_position(const double *SLIDER_CRANK_RESTRICT drivers, con
             if (fabs(x[1 + i]) / w > xmax) xmax = fabs(x[1 + i]) / w;
         }
         if (!(small < HUGE_VAL)) break; /* NaN or infinite input: cannot assemble */
+        for (i = 0; i < 2; ++i)
+            if (!(fabs(x[1 + i]) < HUGE_VAL)) it = 50;
+        if (it == 50) break;
         /* Converged: a step at rounding level, or a small step that shrank quadratically
          * (the error after it is of the order of its square: below rounding). */
         if (small <= 1e-14 * (1.0 + xmax) || (factor == 1.0 && small <= 1e-7 && small <= 1e-3 * prev)) {
             /* ... and the loops do close (resid is that before the last, tiny step) */
-            if (sqrt(resid) <= 1e-6 * scale) status = SLIDER_CRANK_OK;
+            if (resid < HUGE_VAL && scale < HUGE_VAL && sqrt(resid) <= 1e-6 * scale) status = SLIDER_CRANK_OK;
             break;
         }
         prev = small;
@@ -766,8 +769,10 @@ size_t slider_crank_forward_batch(size_t n, const double *SLIDER_CRANK_RESTRICT 
  * the exact accelerations; x receives the assembled coordinates. */
 static int slider_crank_stage(double t, const double *q, const double *v, const double *gdep, const double *p, double *x, double *acc)
 {
-    double eps[3];
-    int status = slider_crank_solve_position(q, gdep, p, x);
+    double eps[3], guess[2];
+    int i, status;
+    for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
+    status = slider_crank_solve_position(q, guess, p, x);
     (void)t;
     if (status != SLIDER_CRANK_OK) return status;
     return slider_crank_accelerations(x, v, p, acc, eps);

@@ -907,7 +907,8 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
         # Converged: a step at rounding level, or a small step that shrank quadratically.
         done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
         # ... and the loops do close (resid is that before the last, tiny step)
-        status = np.where(done & (np.sqrt(resid) <= 1e-6 * scale), STATUS_OK, status)
+        closes = np.isfinite(resid) & np.isfinite(scale) & (np.sqrt(resid) <= 1e-6 * scale)
+        status = np.where(done & closes, STATUS_OK, status)
         active &= ~done
         prev = small
         if not active.any():

@@ -27,7 +27,7 @@ def speed_accuracy(results, path):
             err = v["error"]["max"]
             y = 1.0 if not np.isfinite(err) else _floor_err(err)
             ax.scatter(v["time"]["median"] * 1e6, y, marker=markers[k % len(markers)], s=55,
-                       facecolors="none" if v.get("peer") else None,
+                       facecolors="none" if v.get("peer") else f"C{k % 10}", edgecolors=f"C{k % 10}",
                        label=f"{label}" + (" [NaN/inf]" if not np.isfinite(err) else ""))
             k += 1
         ax.set_xscale("log")

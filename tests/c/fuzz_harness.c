@@ -11,6 +11,8 @@
  *       [-DFUZZ_X0=... -DFUZZ_QD0=...] [-DFUZZ_INERTIA_PARAMS=1,2,3] \
  *       fuzz_harness.c paper_fivebar.c -lm
  *
+ * FUZZ_NEWTON_RESID: newton_step also writes the squared residual (x, p, step, resid,
+ * scale) instead of (x, p, step, scale).
  * FUZZ_X0 / FUZZ_QD0: an assembled state of the spec (drivers first) for the "physical"
  * inputs; FUZZ_INERTIA_PARAMS: indices of the mass and inertia parameters, zeroed for
  * the "no inertia" inputs; TA_<fn>: the time argument of a time-dependent function.
@@ -22,22 +24,29 @@
  *   wild      - entries replaced at random by NaN, +-inf, +-1e300, +-1e-300, +-0,
  *               denormals, DBL_MAX,
  *   huge      - every entry +-1e300 or +-1e-300.
- * Checks of every call (each failure is one line "FAIL [tag] ..." on stdout):
- *   status   - the status code is one of {0, 1, 2, 3, 5} (and one the function can give);
- *   written  - every output element is written (two runs with different sentinels in
- *              the outputs give bit-identical results: no garbage, no uninitialised
- *              output, deterministic);
- *   nan      - on a nonzero status every output is NaN;
- *   finite   - on status 0 every output is finite, for finite inputs of moderate size
- *              (the physical, moderate and noinertia kinds);
- *   closed   - when solve_position / forward / a batch row / a trajectory row reports 0,
- *              the coordinates are finite and the loops close (any inputs);
- *   batch    - a batch call equals the single calls row by row, and returns the number
- *              of nonzero statuses;
- *   traj     - simulate_rk4: rows after *done are NaN, rows up to it are finite states.
- * Checks can be skipped by tag (argv[3...]) to keep a known bug from masking the others.
- * The process prints a summary and exits 0 when no check failed; the sanitizers abort
- * it (nonzero exit, report on stderr) on any memory error or undefined behaviour.
+ * Checks of every call (each failure is one line "FAIL [tag] function: ..." on stdout;
+ * the tag names the check):
+ *   status        the status code is one of {0, 1, 2, 3, 5}, and one the function can give;
+ *   written       every output element is written: two runs with different sentinels in
+ *                 the outputs give bit-identical results (no garbage, no uninitialised
+ *                 output, deterministic);
+ *   nan           on a nonzero status every output is NaN (nan-forward-x: forward's x);
+ *   finite        on status 0 every output is finite, for finite inputs of moderate size
+ *                 (kinds physical and moderate; finite-noinertia, finite-noinertia-partial:
+ *                 kind noinertia);
+ *   closed        when solve_position, forward, a forward_batch row or a trajectory row
+ *                 reports 0, the coordinates are finite (closed-nan) and the loops close,
+ *                 whatever the inputs (closed-wild, closed-nan-wild: wild and huge ones);
+ *   batch         a batch call equals the single calls row by row, returns the number of
+ *                 nonzero statuses and writes nothing past n;
+ *   consistency   reduced and accelerations agree (status, and acc to rounding), for
+ *                 finite moderate inputs;
+ *   traj          simulate_rk4: *done in range, rows after it NaN.
+ * Usage: fuzz_NAME ITERATIONS SEED [TAG...] [-v]: the checks of the given tags are
+ * skipped (to keep a known bug from masking the others); -v prints the inputs of a failed
+ * closure check. The process prints a summary (the statuses seen per function) and exits
+ * 0 when no check failed; the sanitizers abort it (nonzero exit, report on stderr) on any
+ * memory error or undefined behaviour.
  */
 #include <float.h>
 #include <math.h>
@@ -120,6 +129,15 @@
 #endif
 #ifndef TA_partial
 #define TA_partial
+#endif
+
+/* newton_step's outputs: (step, scale), or (step, resid, scale). */
+#ifdef FUZZ_NEWTON_RESID
+#define NEWTON_OUTS(step, resid, scale) step, resid, scale
+#define N_NEWTON_OUTS 3
+#else
+#define NEWTON_OUTS(step, resid, scale) step, scale
+#define N_NEWTON_OUTS 2
 #endif
 
 typedef FN(partial_t) partial_t;
@@ -347,12 +365,13 @@ static void gen_params(double *p, int kind)
 /* The loops close at x (finite, residual small against the length scale). */
 static int closes(const double *x, const double *p)
 {
-    double phi[NR > 0 ? NR : 1], step[NDEP > 0 ? NDEP : 1], scale = NAN, r = 0.0;
+    double phi[NR > 0 ? NR : 1], step[NDEP > 0 ? NDEP : 1], scale = NAN, resid = NAN, r = 0.0;
     int i;
     (void)p;
+    (void)resid;
     if (NR == 0) return 1;
     FN(residual)(x, PA TA(residual) phi);
-    FN(newton_step)(x, PA TA(newton_step) step, &scale);
+    FN(newton_step)(x, PA TA(newton_step) NEWTON_OUTS(step, &resid, &scale));
     for (i = 0; i < NR; ++i) r = fmax(r, fabs(phi[i]));
     return isfinite(scale) ? r <= 1e-8 * fmax(scale, 1e-300) : r <= 1e-8;
 }
@@ -368,15 +387,16 @@ static void print_vec(const char *name, const double *v, int n)
     printf("\n");
 }
 
-/* A state reported assembled (status 0) must be finite and close the loops. */
+/* A state reported assembled (status 0) must be finite and close the loops (tags with
+ * -wild for the wild and huge inputs). */
 static void check_closed(const char *fn, const double *x, const double *p)
 {
-    int ok = all_finite(x, NC);
+    int ok = all_finite(x, NC), wild = cur_kind == K_WILD || cur_kind == K_HUGE;
     if (!ok)
-        CHECK("closed-nan", fn, 0, "status 0 but the coordinates are not finite");
+        CHECK(wild ? "closed-nan-wild" : "closed-nan", fn, 0, "status 0 but the coordinates are not finite");
     else {
         ok = closes(x, p);
-        CHECK("closed", fn, ok, "status 0 but the loops do not close");
+        CHECK(wild ? "closed-wild" : "closed", fn, ok, "status 0 but the loops do not close");
     }
     if (!ok && verbose) {
         double phi[NR > 0 ? NR : 1];
@@ -398,7 +418,7 @@ static void check_closed(const char *fn, const double *x, const double *p)
 static void iteration(int kind)
 {
     double p[NPA], x[NC], qd[ND], qdd[ND], drv[ND], guess[NDEP > 0 ? NDEP : 1];
-    double phi[NR > 0 ? NR : 1], jac[NR * NDEP > 0 ? NR * NDEP : 1], step[NDEP > 0 ? NDEP : 1], scale[1];
+    double phi[NR > 0 ? NR : 1], jac[NR * NDEP > 0 ? NR * NDEP : 1], step[NDEP > 0 ? NDEP : 1], scale[1], nresid[1];
     double K[NDEP * ND > 0 ? NDEP * ND : 1], H[NDEP * ND * ND > 0 ? NDEP * ND * ND : 1];
     double xd[NC], omega[NB], acc[ND], eps[NB], tau[ND], T[1], V[1], power[1], xs[NC];
     double dets[NBLK], sing[NBLK], resid[1], pscale[1];
@@ -435,8 +455,8 @@ static void iteration(int kind)
     RUN("residual", o, 1, S(0), FN(residual)(x, PA TA(residual) phi));
     o[0].p = jac; o[0].n = NR * NDEP;
     RUN("jacobian", o, 1, S(0), FN(jacobian)(x, PA TA(jacobian) jac));
-    o[0].p = step; o[0].n = NDEP; o[1].p = scale; o[1].n = 1;
-    RUN("newton_step", o, 2, S(0) | S(1), FN(newton_step)(x, PA TA(newton_step) step, scale));
+    o[0].p = step; o[0].n = NDEP; o[1].p = scale; o[1].n = 1; o[2].p = nresid; o[2].n = 1;
+    RUN("newton_step", o, N_NEWTON_OUTS, S(0) | S(1), FN(newton_step)(x, PA TA(newton_step) NEWTON_OUTS(step, nresid, scale)));
 #ifdef FUZZ_HAVE_pose_check
     o[0].p = dets; o[0].n = NBLK; o[1].p = sing; o[1].n = NBLK; o[2].p = resid; o[2].n = 1; o[3].p = pscale; o[3].n = 1;
     RUN("pose_check", o, 4, S(0) | S(1), FN(pose_check)(x, PA TA(pose_check) dets, sing, resid, pscale));
@@ -468,9 +488,21 @@ static void iteration(int kind)
     o[0].p = acc; o[0].n = ND; o[1].p = eps; o[1].n = NB;
     RUN("accelerations", o, 2, S(0) | S(1) | S(2), FN(accelerations)(x, qd, PA TA(accelerations) acc, eps));
     {
-        /* The accelerations equal reduced's (same status; values to rounding). */
+        /* The accelerations equal reduced's (same status; values to rounding), for finite
+         * moderate inputs (with NaN inputs each may name another failure: reduced also
+         * uses the scales mu_q). */
         int s_ = FN(reduced)(x, qd, PA TA(reduced) &red);
-        CHECK("consistency", "reduced", s_ == last_status, "reduced and accelerations disagree on the status");
+        char what[96];
+        snprintf(what, sizeof what, "reduced gives status %d, accelerations %d", s_, last_status);
+        if (moderate) CHECK("consistency", "reduced", s_ == last_status, what);
+        if (moderate && s_ != last_status && verbose) {
+            print_vec("x", x, NC);
+            print_vec("qd", qd, ND);
+#if NP > 0
+            print_vec("p", p, NP);
+#endif
+            print_vec("reduced.Jstar", red.Jstar, ND);
+        }
         if (s_ == 0 && last_status == 0 && moderate && all_finite(acc, ND))
             for (i = 0; i < ND; ++i)
                 CHECK("consistency", "reduced", fabs(red.acc[i] - acc[i]) <= 1e-12 * fmax(fabs(acc[i]), fabs(red.acc[i])) + 1e-300,
