@@ -240,7 +240,7 @@ def _cmd_simulate(args):
         if not args.no_plots and len(traj.t) > 1:
             plots.plot_motion(traj, out / "motion.png")
             plots.plot_energy(traj, out / "energy.png")
-            plots.draw_poses(mech, traj, out / "poses.png")
+            plots.draw_poses(mech, traj, out / "poses.png", instants=args.draw_at)
             written += ["motion.png", "energy.png", "poses.png"]
             if not args.no_gif:
                 plots.animate(mech, traj, out / "animation.gif", frames=args.frames)
@@ -292,6 +292,8 @@ def build_parser():
     r.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter or rates.X, angles.X")
     r.add_argument("--out", default="reducedmech-sim")
     r.add_argument("--frames", type=int, default=60, help="frames of the animated GIF")
+    r.add_argument("--draw-at", type=lambda v: [float(x) for x in v.split(",")], default=None, metavar="T1,T2,...",
+                   help="instants [s] of the mechanism drawing (default: five across the run)")
     r.add_argument("--no-plots", action="store_true")
     r.add_argument("--no-gif", action="store_true")
     r.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -201,9 +201,11 @@ class Chain:
         return np.array(J(x, pvals), dtype=float).reshape(self.n_rows, len(self.coords))
 
     def length_scale(self, pvals):
-        subs = dict(zip(self.model.parameters, pvals))
-        pts = [v for b in self.model.bodies.values() for v in b.points.values()] + list(self.model.ground.values())
-        vals = [abs(float(sp.sympify(c).subs(subs))) for p in pts for c in p]
+        """The largest point coordinate of the spec [m] (1 if all are zero)."""
+        if not hasattr(self, "_scale_fn"):
+            pts = [v for b in self.model.bodies.values() for v in b.points.values()] + list(self.model.ground.values())
+            self._scale_fn = sp.lambdify((self.model.parameters,), [c for p in pts for c in p], modules="math")
+        vals = [abs(float(v)) for v in self._scale_fn(list(pvals)[:len(self.model.parameters)])]
         return max([v for v in vals if v > 0] or [1.0])
 
     def assemble(self, driver_values, guess, pvals, *, max_iter=60, where="instant"):

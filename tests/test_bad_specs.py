@@ -6,8 +6,8 @@ line on stderr: ``reducedmech: error: FILE: LOCATION: MESSAGE (WHAT TO DO)``, no
 traceback, and nothing written to the output folder. Expressions that try to run code
 must be rejected without being run: the file they would create must not appear.
 
-Most cases run in-process through ``reducedmech.cli.main`` (fast); a few representative
-ones run in a subprocess, exactly as a user runs the command.
+Every case runs in a subprocess, exactly as a user runs the command (four at a time),
+and once more in-process through ``reducedmech.cli.main``.
 """
 
 import subprocess
@@ -132,9 +132,6 @@ CASES = {
                               'the angles look like radians: set angle_unit = "rad"'),
 }
 
-# Cases run as a user runs them, in a subprocess (the rest in-process, for speed).
-SUBPROCESS = ["toml_missing_equals", "json_trailing_comma", "not_utf8", "code_import", "dependent_drivers",
-              "loop_cannot_close"]
 
 # Code that the code_* specs would run: it would create this file in the working folder.
 SIDE_EFFECT = "PWNED"
@@ -177,7 +174,7 @@ def test_catalogue_matches_the_data():
         assert head.startswith("# BAD: ") or '"description": "BAD: ' in head, name
 
 
-@pytest.mark.parametrize("name", sorted(set(CASES) - set(SUBPROCESS)))
+@pytest.mark.parametrize("name", sorted(CASES))
 def test_bad_spec_in_process(name, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     out = tmp_path / "out"
@@ -187,13 +184,28 @@ def test_bad_spec_in_process(name, tmp_path, monkeypatch, capsys):
     check(name, code, captured.err, tmp_path, out)
 
 
-@pytest.mark.parametrize("name", SUBPROCESS)
-def test_bad_spec_as_a_user_runs_it(name, tmp_path):
-    out = tmp_path / "out"
-    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", *command(name, out)], cwd=tmp_path,
-                         capture_output=True, text=True, timeout=120)
+@pytest.fixture(scope="module")
+def user_runs(tmp_path_factory):
+    """Every case run as a user runs it, in a subprocess with its own empty working
+    folder; four at a time (each pays the interpreter's start-up and the imports)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    def run(name):
+        cwd = tmp_path_factory.mktemp(name)
+        out = cwd / "out"
+        res = subprocess.run([sys.executable, "-m", "reducedmech.cli", *command(name, out)], cwd=cwd,
+                             capture_output=True, text=True, timeout=300)
+        return name, (res, cwd, out)
+
+    with ThreadPoolExecutor(max_workers=4) as pool:
+        return dict(pool.map(run, sorted(CASES)))
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_bad_spec_as_a_user_runs_it(name, user_runs):
+    res, cwd, out = user_runs[name]
     assert res.stdout == ""
-    check(name, res.returncode, res.stderr, tmp_path, out)
+    check(name, res.returncode, res.stderr, cwd, out)
 
 
 # --set on the command line is checked like the spec: (spec, --set values, location, message, hint).

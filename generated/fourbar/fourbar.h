@@ -53,6 +53,27 @@ extern "C" {
 #define FOURBAR_N_BODIES 3
 #define FOURBAR_N_PARAMS 16
 #define FOURBAR_N_RESIDUAL 2
+/* Named indices into the parameter array p (defaults in fourbar_defaults). */
+#define FOURBAR_P_a 0
+#define FOURBAR_P_b 1
+#define FOURBAR_P_c 2
+#define FOURBAR_P_d 3
+#define FOURBAR_P_px 4
+#define FOURBAR_P_py 5
+#define FOURBAR_P_m1 6
+#define FOURBAR_P_J1A 7
+#define FOURBAR_P_m2 8
+#define FOURBAR_P_JC2 9
+#define FOURBAR_P_m3 10
+#define FOURBAR_P_JC3 11
+#define FOURBAR_P_M1 12
+#define FOURBAR_P_FPx 13
+#define FOURBAR_P_FPy 14
+#define FOURBAR_P_mu_crank 15
+/* Named indices into x (coordinates) and qd (driver rates). */
+#define FOURBAR_X_phi_crank 0
+#define FOURBAR_X_phi_rocker 1
+#define FOURBAR_X_phi_coupler 2
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef FOURBAR_SINGULAR_TOL
 #define FOURBAR_SINGULAR_TOL 1e-08

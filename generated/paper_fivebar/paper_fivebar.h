@@ -48,6 +48,21 @@ extern "C" {
 #define PAPER_FIVEBAR_N_BODIES 4
 #define PAPER_FIVEBAR_N_PARAMS 9
 #define PAPER_FIVEBAR_N_RESIDUAL 2
+/* Named indices into the parameter array p (defaults in paper_fivebar_defaults). */
+#define PAPER_FIVEBAR_P_L 0
+#define PAPER_FIVEBAR_P_J1A 1
+#define PAPER_FIVEBAR_P_m3 2
+#define PAPER_FIVEBAR_P_JC3 3
+#define PAPER_FIVEBAR_P_J4H 4
+#define PAPER_FIVEBAR_P_M1 5
+#define PAPER_FIVEBAR_P_M4 6
+#define PAPER_FIVEBAR_P_mu_crank 7
+#define PAPER_FIVEBAR_P_mu_rocker 8
+/* Named indices into x (coordinates) and qd (driver rates). */
+#define PAPER_FIVEBAR_X_phi_crank 0
+#define PAPER_FIVEBAR_X_phi_rocker 1
+#define PAPER_FIVEBAR_X_phi_rod 2
+#define PAPER_FIVEBAR_X_phi_beam 3
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef PAPER_FIVEBAR_SINGULAR_TOL
 #define PAPER_FIVEBAR_SINGULAR_TOL 1e-08

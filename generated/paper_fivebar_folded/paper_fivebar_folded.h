@@ -39,6 +39,11 @@ extern "C" {
 #define PAPER_FIVEBAR_FOLDED_N_BODIES 4
 #define PAPER_FIVEBAR_FOLDED_N_PARAMS 0
 #define PAPER_FIVEBAR_FOLDED_N_RESIDUAL 2
+/* Named indices into x (coordinates) and qd (driver rates). */
+#define PAPER_FIVEBAR_FOLDED_X_phi_crank 0
+#define PAPER_FIVEBAR_FOLDED_X_phi_rocker 1
+#define PAPER_FIVEBAR_FOLDED_X_phi_rod 2
+#define PAPER_FIVEBAR_FOLDED_X_phi_beam 3
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef PAPER_FIVEBAR_FOLDED_SINGULAR_TOL
 #define PAPER_FIVEBAR_FOLDED_SINGULAR_TOL 1e-08

@@ -57,6 +57,30 @@ extern "C" {
 #define SLIDER_2DOF_N_BODIES 4
 #define SLIDER_2DOF_N_PARAMS 18
 #define SLIDER_2DOF_N_RESIDUAL 2
+/* Named indices into the parameter array p (defaults in slider_2dof_defaults). */
+#define SLIDER_2DOF_P_a 0
+#define SLIDER_2DOF_P_b 1
+#define SLIDER_2DOF_P_c 2
+#define SLIDER_2DOF_P_h 3
+#define SLIDER_2DOF_P_m1 4
+#define SLIDER_2DOF_P_J1A 5
+#define SLIDER_2DOF_P_m2 6
+#define SLIDER_2DOF_P_JC2 7
+#define SLIDER_2DOF_P_m3 8
+#define SLIDER_2DOF_P_JC3 9
+#define SLIDER_2DOF_P_m4 10
+#define SLIDER_2DOF_P_JC4 11
+#define SLIDER_2DOF_P_M1 12
+#define SLIDER_2DOF_P_Fs 13
+#define SLIDER_2DOF_P_k 14
+#define SLIDER_2DOF_P_l0 15
+#define SLIDER_2DOF_P_mu_crank 16
+#define SLIDER_2DOF_P_mu_slide 17
+/* Named indices into x (coordinates) and qd (driver rates). */
+#define SLIDER_2DOF_X_phi_crank 0
+#define SLIDER_2DOF_X_s_slide 1
+#define SLIDER_2DOF_X_phi_link 2
+#define SLIDER_2DOF_X_phi_rod 3
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef SLIDER_2DOF_SINGULAR_TOL
 #define SLIDER_2DOF_SINGULAR_TOL 1e-08

@@ -48,6 +48,22 @@ extern "C" {
 #define SLIDER_CRANK_N_BODIES 3
 #define SLIDER_CRANK_N_PARAMS 11
 #define SLIDER_CRANK_N_RESIDUAL 2
+/* Named indices into the parameter array p (defaults in slider_crank_defaults). */
+#define SLIDER_CRANK_P_r 0
+#define SLIDER_CRANK_P_l 1
+#define SLIDER_CRANK_P_m1 2
+#define SLIDER_CRANK_P_J1A 3
+#define SLIDER_CRANK_P_m2 4
+#define SLIDER_CRANK_P_JC2 5
+#define SLIDER_CRANK_P_m3 6
+#define SLIDER_CRANK_P_JC3 7
+#define SLIDER_CRANK_P_M1 8
+#define SLIDER_CRANK_P_Fgas 9
+#define SLIDER_CRANK_P_mu_crank 10
+/* Named indices into x (coordinates) and qd (driver rates). */
+#define SLIDER_CRANK_X_phi_crank 0
+#define SLIDER_CRANK_X_phi_rod 1
+#define SLIDER_CRANK_X_s_guide 2
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef SLIDER_CRANK_SINGULAR_TOL
 #define SLIDER_CRANK_SINGULAR_TOL 1e-08

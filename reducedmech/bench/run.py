@@ -345,30 +345,39 @@ def work_precision(quick, log):
         add("DOP853 on the generated NumPy", method="dop853", rtol=rtol, backend="numpy")
         add("DOP853 on the generated C", method="dop853", rtol=rtol, backend="c")
         add("Radau on the generated C", method="radau", rtol=rtol, backend="c")
-    # The classical method as the right-hand side (Python assembly and solve per call).
+    # Right-hand sides evaluated from Python per call: the classical method, and Kane's
+    # equations of sympy.physics.mechanics (both after reducedmech's position analysis).
     from scipy.integrate import solve_ivp
 
     s = 2
     base = mech.assemble()
-    for rtol in ([] if quick else [1e-4, 1e-6, 1e-8]):
-        guess = {"x": base.coords[s:]}
+    rhs_routes = {"DOP853 on the classical method": lambda st: mech.classical(st).accelerations}
+    try:
+        from .peers import sympy_generic
 
-        def rhs(t, y):
-            inst = mech.instant(drivers={"crank": y[0], "rocker": y[1]}, rates={"crank": y[2], "rocker": y[3]},
-                                guess=dict(zip(mech.chain.dependent_names, guess["x"])))
-            st = mech.assemble(inst)
-            guess["x"] = st.coords[s:]
-            a = mech.classical(st).accelerations
-            return [y[2], y[3], a["crank"], a["rocker"]]
+        kane = sympy_generic.build(mech)
+        rhs_routes["DOP853 on sympy.physics.mechanics (KanesMethod)"] = \
+            lambda st: sympy_generic.accelerations(mech, st, model=kane)
+    except Exception as exc:  # noqa: BLE001 - reported, not an error
+        log(f"  KanesMethod route skipped: {exc}")
+    for label, accel in rhs_routes.items():
+        for rtol in ([] if quick else [1e-4, 1e-6, 1e-8]):
+            guess = {"x": base.coords[s:]}
 
-        c0 = time.process_time()
-        sol = solve_ivp(rhs, (0, t_end), np.r_[base.coords[:2], base.rates], method="DOP853", rtol=rtol, atol=rtol)
-        cpu = time.process_time() - c0
-        yf = np.r_[sol.y[:2, -1], ref.coords[-1, 2:] * np.nan, sol.y[2:, -1]]
-        err = float(np.max(np.abs(np.r_[sol.y[:2, -1], sol.y[2:, -1]] - np.r_[yref[:2], yref[4:]]))
-                    / np.max(np.abs(yref)))
-        del yf
-        routes.setdefault("DOP853 on the classical method", []).append({"cpu": cpu, "error": err, "rtol": rtol})
+            def rhs(t, y, accel=accel, guess=guess):
+                inst = mech.instant(drivers={"crank": y[0], "rocker": y[1]}, rates={"crank": y[2], "rocker": y[3]},
+                                    guess=dict(zip(mech.chain.dependent_names, guess["x"])))
+                st = mech.assemble(inst)
+                guess["x"] = st.coords[s:]
+                a = accel(st)
+                return [y[2], y[3], a["crank"], a["rocker"]]
+
+            c0 = time.process_time()
+            sol = solve_ivp(rhs, (0, t_end), np.r_[base.coords[:2], base.rates], method="DOP853", rtol=rtol, atol=rtol)
+            cpu = time.process_time() - c0
+            err = float(np.max(np.abs(np.r_[sol.y[:2, -1], sol.y[2:, -1]] - np.r_[yref[:2], yref[4:]]))
+                        / np.max(np.abs(yref)))
+            routes.setdefault(label, []).append({"cpu": cpu, "error": err, "rtol": rtol})
     log("  work-precision done")
     return {"routes": routes, "reference_rhs_error": rhs_err, "t_end": t_end,
             "reference": "DOP853 at rtol 1e-13 on the generated C right-hand side, checked against the 50-digit solver"}
@@ -539,7 +548,9 @@ def _fmt(v, unit=""):
         return "-"
     if unit == "us":
         return f"{v:.3g} us"
-    return f"{v:.3g}{(' ' + unit) if unit and unit != 'x' else ('x' if unit == 'x' else '')}"
+    if unit == "x":
+        return f"{v:.3f}x" if v < 10 else f"{v:.3g}x"
+    return f"{v:.3g}{(' ' + unit) if unit else ''}"
 
 
 def summary(results):
