@@ -245,7 +245,6 @@ def _cmd_simulate(args):
             if not args.no_gif:
                 plots.animate(mech, traj, out / "animation.gif", frames=args.frames)
                 written.append("animation.gif")
-    s = len(mech.model.drivers)
     print(f"{mech.model.name}: {traj.method} ({traj.backend}), {traj.n_steps} steps to t = {traj.t[-1]:.6g} s "
           f"in {traj.cpu_seconds:.3g} s CPU")
     for i, q in enumerate(traj.driver_names):
@@ -253,7 +252,6 @@ def _cmd_simulate(args):
     print(f"  max loop-closure residual {np.max(traj.residual):.2e}; max |energy balance error| "
           f"{np.max(np.abs(traj.energy_error)):.2e} (relative)")
     print("  wrote " + ", ".join(str(out / w) for w in written))
-    del s
     if traj.status != 0:
         raise SimulationStopped(traj.message, traj, source=mech.model.source)
     return 0

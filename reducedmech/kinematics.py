@@ -272,14 +272,10 @@ class Chain:
         return "check the link lengths, the driver values and instant.guess"
 
     def check_mobility(self, x, pvals):
-        """Mobility from the rank of the constraint Jacobian at ``x`` (not only Gruebler)."""
+        """Mobility from the rank of the constraint Jacobian at ``x`` (not only Gruebler's
+        count): the number of coordinates less the rank."""
         J = self.jacobian(x, pvals)
         if J.size == 0:
-            return
+            return len(self.coords)
         sv = np.linalg.svd(J / np.maximum(np.linalg.norm(J, axis=0), 1e-300), compute_uv=False)
-        rank = int(np.sum(sv > 1e-9 * sv[0]))
-        mobility = len(self.coords) - rank
-        if rank < self.n_rows:
-            # Redundant rows: either an overconstrained linkage or a singular pose.
-            return mobility
-        return mobility
+        return len(self.coords) - int(np.sum(sv > 1e-9 * sv[0]))

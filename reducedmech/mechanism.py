@@ -168,7 +168,7 @@ class Mechanism:
         x = chain.assemble([instant.drivers[d.name] for d in self.model.drivers],
                            [instant.guess[n] for n in chain.dependent_names], pvec[:npar])
         mobility = chain.check_mobility(x, pvec[:npar])
-        if mobility is not None and mobility != len(self.model.drivers) and mobility > len(self.model.drivers):
+        if mobility > len(self.model.drivers):
             raise MobilityError(f"the mechanism has mobility {mobility} at this pose (rank of the constraint "
                                 f"Jacobian) but the spec names {len(self.model.drivers)} driver(s)",
                                 source=self.model.source, where="drivers.list")

@@ -172,14 +172,13 @@ def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_ste
         work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))]) if len(t) else power
     else:
         work = work[ok]
-    eqs = mech.derive().derived
     return Trajectory(
         name=mech.model.name, method=method, backend=backend, t=t, coord_names=tuple(str(c) for c in mech.chain.coords),
         body_names=tuple(mech.model.bodies), driver_names=tuple(d.name for d in mech.model.drivers),
         coords=x, rates=rates, accs=accs, omega=omega, eps=eps, T=np.asarray(T), V=np.asarray(V),
         work=np.asarray(work), residual=np.max(np.abs(resid), axis=-1) if len(t) else np.zeros(0),
         status=int(status), message=message, cpu_seconds=cpu, n_steps=n_steps, params=tuple(p),
-    ) if eqs is not None else None
+    )
 
 
 def _stop_message(mech, t, x, status):
