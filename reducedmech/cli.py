@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import sympy as sp
 
-from .errors import ReducedMechError, SingularPoseError, SpecError
+from .errors import ReducedMechError, SpecError
 
 __all__ = ["main"]
 

@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from .errors import MobilityError
-from .kinematics import Chain
+from .errors import MobilityError, SpecError
+from .kinematics import Chain, rot
 from .model import Damper, Force, Gravity, Moment, Spring
 from .program import Program, solve_blocks
 from .reduced import reduce_partials, symmetric_solve
@@ -252,7 +252,6 @@ def derive(model):
             _, dr, _ = point(f"{ld.at.body}_{ld.at.point}", chain.world(ld.at))
             f = sp.Matrix([load_value(ld.fx), load_value(ld.fy)])
             if ld.frame == "body":
-                from .kinematics import rot
                 f = rot(chain.theta[ld.at.body], f)
             for q in range(s):
                 Q[q] += f[0] * dr[q][0] + f[1] * dr[q][1]
@@ -310,8 +309,6 @@ def derive(model):
     )
     clash = sorted({sym.name for sym, _ in P.assignments} & {p.name for p in model.parameters})
     if clash:
-        from .errors import SpecError
-
         raise SpecError(f"parameter {clash[0]!r} has the name of a derived quantity", source=model.source,
                         where=f"parameters.{clash[0]}", hint="rename the parameter")
     dm.derive_seconds = time.perf_counter() - t0

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import sympy as sp
 
-from .errors import AssemblyError, MobilityError, SingularPoseError, SpecError
+from .errors import AssemblyError, MobilityError, SpecError
 from .model import GROUND
 from .program import block_triangular
 

@@ -9,7 +9,7 @@
 
 import math
 from pathlib import Path
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np

@@ -253,7 +253,6 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
     fail = {}
     if backend == "c":
         cmod = c_module(mech)
-        ffi, lib = cmod.ffi, cmod.lib
         fwd = cmod.fn("forward")
         buf_x = np.empty(n)
         buf_acc = np.empty(s)
@@ -268,7 +267,6 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
             args = [ptr(q), ptr(v), ptr(g), ptr(pc)] + ([float(t)] if mod.TIME_DEPENDENT else [])
             st = fwd(*args, ptr(buf_x), ptr(buf_acc), ptr(buf_eps))
             return buf_x.copy(), buf_acc.copy(), st
-        del ffi, lib
     else:
         td = mod.TIME_DEPENDENT
 

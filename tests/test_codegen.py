@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import BUNDLED, mechanism, random_states, rel_err
-from reducedmech.codegen.check import GENERATED, bundled_files
+from reducedmech.codegen.check import bundled_files
 from reducedmech.codegen.cload import load_c
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -4,7 +4,6 @@ generic states; eq. (53) alone against them; invariance under the scales mu_q.""
 
 import math
 
-import numpy as np
 import pytest
 
 from conftest import BUNDLED, TEST_SPECS, dyad_angles, mechanism, random_states, reference, rel_err

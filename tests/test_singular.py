@@ -2,8 +2,6 @@
 every route reports, above it the answer matches a 50-digit reference to within
 100 * cond * 2.2e-16 relative. The poses are built here in mpmath from the geometry."""
 
-import math
-
 import mpmath
 import numpy as np
 import pytest

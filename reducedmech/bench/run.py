@@ -6,7 +6,6 @@ driving members' accelerations and the law of motion, timed apart and checked ag
 """
 
 import json
-import math
 import os
 import platform
 import statistics
@@ -555,7 +554,7 @@ def _fmt(v, unit=""):
 
 def summary(results):
     r = results
-    lines = [f"# Benchmark: speed against accuracy", "",
+    lines = ["# Benchmark: speed against accuracy", "",
              f"Run {r['date']} on {r['machine'].get('cpu', r['machine']['processor'])} ({r['machine']['cores']} cores), "
              f"{'quick smoke run' if r['quick'] else 'full run'}, {r['seconds']:.0f} s. "
              f"Versions: " + ", ".join(f"{k} {v}" for k, v in r["versions"].items() if v) + ".",

@@ -1,7 +1,5 @@
 """Random feasible states of a mechanism, near its spec's instant and on its branch."""
 
-import numpy as np
-
 from ..errors import AssemblyError
 
 __all__ = ["random_states"]

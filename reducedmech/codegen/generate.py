@@ -107,7 +107,7 @@ def demo(spec, out):
     print(f"{mech.model.name}: derived in {eqs.derive_seconds:.3f} s, code generated in {gen_s:.2f} s:")
     for p in written:
         print(f"  {p}")
-    print(f"accelerations of the driving members at the spec's instant [rad/s^2, m/s^2]:")
+    print("accelerations of the driving members at the spec's instant [rad/s^2, m/s^2]:")
     print(f"  {'driver':<10} {'generated NumPy':>20} {'symbolic (exact)':>20} {'eq. (53) alone':>20} {'classical':>20}")
     for i, d in enumerate(mech.model.drivers):
         print(f"  {d.name:<10} {acc[i]:20.12f} {red.accelerations[d.name]:20.12f} {red.eps53[d.name]:20.12f} "

@@ -59,17 +59,7 @@ SOLVERS = ("auto", "lu", "adjugate")
 __all__ = ["NAME", "SOLVERS", "available", "translate", "build", "derive", "accelerations"]
 
 
-def available():
-    try:
-        import sympy
-        from sympy.physics import mechanics  # noqa: F401
-    except Exception as exc:  # noqa: BLE001
-        return False, f"sympy.physics.mechanics does not import: {exc!r}"
-    return True, f"sympy {sympy.__version__}"
-
-
-def _adjugate_solve(A, b):
-    return A.adjugate() * b / A.det()
+from .sympy_mechanics import _adjugate_solve, available  # noqa: E402,F401  (the same peer, generic)
 
 
 def _model(mech):
