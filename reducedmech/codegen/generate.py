@@ -1,10 +1,9 @@
 """Generate, write and check the NumPy and C modules of a mechanism."""
 
-import os
-import tempfile
 from pathlib import Path
 
 from ..errors import ReducedMechError
+from ..io import write_atomic
 from .context import build_context
 from .printers import CMechPrinter, NumpyMechPrinter
 from .render import render
@@ -27,32 +26,6 @@ def generate_files(mechanism, target="all", fold=False):
         ctx = build_context(derived, t, PRINTERS[t](), fold=fold)
         files.update(render(t, ctx))
     return files
-
-
-def _umask_mode():
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
-
-
-def write_atomic(path, data):
-    """Write text or bytes through a temporary file and rename: never a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        if isinstance(data, bytes):
-            with os.fdopen(fd, "wb") as fh:
-                fh.write(data)
-        else:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-                fh.write(data)
-        os.chmod(tmp, _umask_mode())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def compare_or_update(files, out, update):
