@@ -10,17 +10,13 @@ from dataclasses import dataclass, field
 
 import sympy as sp
 
-from .errors import MobilityError, SpecError
 from .kinematics import Chain, rot
-from .model import Damper, Force, Gravity, Moment, Spring
+from .model import GROUND, Damper, Force, Gravity, Moment, Spring
 from .program import Program, solve_blocks
+from .quantities import Kind, Quantity
 from .reduced import reduce_partials, symmetric_solve
 
 __all__ = ["DerivedMechanism", "derive"]
-
-
-def _rate(sym):
-    return sp.Symbol(f"d{sym.name}", real=True)
 
 
 @dataclass
@@ -74,78 +70,88 @@ class DerivedMechanism:
     timings: dict = field(default_factory=dict)
 
     def outputs(self):
-        """Named outputs, in a fixed order: name -> expression (symbol)."""
+        """Every reported quantity, in a fixed order: :class:`Quantity` -> expression."""
         out = {}
-        for q, d in enumerate(self.driver_names):
-            out[f"acc_{d}"] = self.acc[q]
+        drv = self.driver_names
+        for q, d in enumerate(drv):
+            out[Quantity(Kind.ACC, driver=d, coordinate=d, label=self.coords[q].name)] = self.acc[q]
         for b in self.body_names:
-            out[f"omega_{b}"] = self.omega[b]
+            out[Quantity(Kind.OMEGA, body=b)] = self.omega[b]
         for b in self.body_names:
-            out[f"eps_{b}"] = self.eps[b]
-        for q, d in enumerate(self.driver_names):
+            out[Quantity(Kind.EPS, body=b)] = self.eps[b]
+        for q, d in enumerate(drv):
             for b in self.body_names:
-                out[f"mu_{b}_{d}"] = self.mu_body[(b, d)]
-            out[f"Jstar_{d}"] = self.partials["Jstar"][q]
-            out[f"Mext_{d}"] = self.partials["Mext"][q]
-            out[f"Min_{d}"] = self.partials["Min"][q]
-            out[f"eps53_{d}"] = self.partials["eps53"][q]
+                out[Quantity(Kind.REDUCTION_FACTOR, body=b, driver=d)] = self.mu_body[(b, d)]
+            out[Quantity(Kind.JSTAR, driver=d)] = self.partials["Jstar"][q]
+            out[Quantity(Kind.MEXT, driver=d)] = self.partials["Mext"][q]
+            out[Quantity(Kind.MIN, driver=d)] = self.partials["Min"][q]
+            out[Quantity(Kind.EPS53, driver=d)] = self.partials["eps53"][q]
         for (q, r), v in self.partials["Jmix"].items():
-            out[f"Jmix_{q}_{r}"] = v
+            out[Quantity(Kind.JMIX, driver=q, other=r)] = v
         for (q, r), v in self.partials["coupling"].items():
-            out[f"coupling_{q}_{r}"] = v
+            out[Quantity(Kind.COUPLING, driver=q, other=r)] = v
         for (j, q), v in self.K.items():
-            out[f"K_{j}_{q}"] = v
+            out[Quantity(Kind.INFLUENCE, driver=q, coordinate=j)] = v
         for (j, q, r), v in self.H.items():
-            out[f"H_{j}_{q}_{r}"] = v
+            out[Quantity(Kind.SECOND_PARTIAL, driver=q, other=r, coordinate=j)] = v
         for k, v in enumerate(self.singular):
-            out[f"sing{k}"] = v
-        out["mass_det"] = self.mass_det
-        rdet = [sym for sym, _ in self.program.assignments if sym.name == "acc_rdet"]
-        if rdet:
-            out["mass_rdet"] = rdet[0]
+            out[Quantity(Kind.BLOCK_INDICATOR, part=str(k))] = v
+        out[Quantity(Kind.MASS_DET)] = self.mass_det
+        rdet = Quantity(Kind.MASS_RDET)
+        if rdet in self.program:
+            out[rdet] = self.program.value(rdet)
         return out
+
+    def latex(self, sym):
+        """The LaTeX of an intermediate symbol, from its record (the name for an input)."""
+        rec = self.program.record(sym)
+        return rec.latex if rec is not None else sp.latex(sym)
 
 
 def derive(model):
     """Derive the partial reduced mechanisms of ``model`` symbolically.
 
-    Implements method.md sections 1-6: ``K = -Phi_d^{-1} Phi_i`` (eq. 5-7) by a
+    Implements docs/method.md sections 1-6: ``K = -Phi_d^{-1} Phi_i`` (eq. 5-7) by a
     pivot-free block solve, the full second partials ``H`` with the mixed terms, the
     primary accelerations ``eps^omega`` from the velocity-product term, the point
     velocity coefficients, the generalized mass matrix and forces, then
-    :func:`reduced.reduce_partials` and the exact coupled solve.
+    :func:`reduced.reduce_partials` and the exact coupled solve. Every intermediate is a
+    typed :class:`~reducedmech.quantities.Quantity` of the program.
     """
     t0 = time.perf_counter()
     chain = Chain(model)
-    P = Program()
     x = list(chain.coords)
+    tsym = sp.Symbol("t", real=True)
+    P = Program(inputs=x + list(model.parameters) + [tsym])
     n, s = len(x), len(chain.drivers)
     drivers = [d.name for d in model.drivers]
     dep_names = list(chain.dependent_names)
+    coord_names = list(chain.coord_names)
     bodies = list(model.bodies)
-    reserved = {p.name for p in model.parameters}
-    mu = []
-    for d in drivers:
-        if f"mu_{d}" in reserved:
-            raise MobilityError(f"parameter name mu_{d} is reserved for the scale of partial mechanism {d}",
-                                source=model.source, where=f"parameters.mu_{d}")
-        mu.append(sp.Symbol(f"mu_{d}", positive=True))
+
+    def input_symbol(request, **assumptions):
+        sym = sp.Symbol(P.names.allocate(request), **assumptions)
+        return sym
+
+    mu = [input_symbol(f"mu_{d}", positive=True) for d in drivers]
     params = tuple(model.parameters) + tuple(mu)
     defaults = {**model.defaults, **{m.name: 1.0 for m in mu}}
-    qd = [_rate(c) for c in chain.drivers]
+    qd = [input_symbol(f"d{c.name}", real=True) for c in chain.drivers]
+    qdd_in = [input_symbol(f"qdd_{d}", real=True) for d in drivers]
 
     # -- first order: K from Phi_d K = -Phi_i (eq. 5-7) -----------------------------
     m = len(chain.dependent)
     if m:
         blocks = chain.blocks
-        solve, singular, block_dets = solve_blocks(P, chain.Phi_d, blocks, "Jd", dep_names)
+        solve, singular, block_dets = solve_blocks(P, chain.Phi_d, blocks, dep_names)
     else:
         blocks, singular, solve, block_dets = [], [], None, []
     K = {}
     T = [[sp.Integer(1 if a == q else 0) for q in range(s)] for a in range(s)]
     Kcols = []
     for q in range(s):
-        col = solve([-e for e in chain.Phi_i[:, q]], f"K_{drivers[q]}") if m else []
+        col = solve([-e for e in chain.Phi_i[:, q]],
+                    lambda c, d=drivers[q]: Quantity(Kind.INFLUENCE, driver=d, coordinate=c)) if m else []
         Kcols.append(col)
         for i, j in enumerate(dep_names):
             K[(j, drivers[q])] = col[i]
@@ -154,7 +160,8 @@ def derive(model):
     Tm = sp.Matrix(T)  # n x s: d(x)/d(phi_q)
 
     # -- velocities ---------------------------------------------------------------------
-    xd = list(qd) + [P.assign(f"d{chain.dependent[i].name}", sum(Tm[s + i, q] * qd[q] for q in range(s)))
+    xd = list(qd) + [P.assign(Quantity(Kind.COORD_RATE, coordinate=dep_names[i], label=chain.dependent[i].name),
+                              sum(Tm[s + i, q] * qd[q] for q in range(s)))
                      for i in range(m)]
     xdv = sp.Matrix(xd)
     theta_grad = {b: [sp.diff(chain.theta[b], c) for c in x] for b in bodies}
@@ -162,53 +169,65 @@ def derive(model):
     for b in bodies:
         g = theta_grad[b]
         for q, d in enumerate(drivers):
-            Kb[(b, d)] = P.assign(f"Kb_{b}_{d}", sum(g[a] * Tm[a, q] for a in range(n)))
-            mu_body[(b, d)] = P.assign(f"mu_{b}_{d}", mu[q] * Kb[(b, d)])  # eq. (3), (24)
-        omega[b] = P.assign(f"omega_{b}", sum(g[a] * xd[a] for a in range(n)))
+            Kb[(b, d)] = P.assign(Quantity(Kind.BODY_INFLUENCE, body=b, driver=d), sum(g[a] * Tm[a, q] for a in range(n)))
+            mu_body[(b, d)] = P.assign(Quantity(Kind.REDUCTION_FACTOR, body=b, driver=d), mu[q] * Kb[(b, d)])  # eq. (3), (24)
+        omega[b] = P.assign(Quantity(Kind.OMEGA, body=b), sum(g[a] * xd[a] for a in range(n)))
 
-    # -- second order: primary accelerations (method.md section 2) -------------------
+    # -- second order: primary accelerations (docs/method.md section 2) ---------------
     if m:
         Phi_x = chain.Phi.jacobian(x)
         gamma = (Phi_x * xdv).jacobian(x) * xdv
-        acc0_dep = solve([-e for e in gamma], "acc0")
+        acc0_dep = solve([-e for e in gamma], lambda c: Quantity(Kind.PRIMARY_COORD_ACC, coordinate=c))
         H = {}
         for q in range(s):
             for r in range(q, s):
                 rhs = -((Phi_x * Tm[:, q]).jacobian(x) * Tm[:, r])
-                col = solve(list(rhs), f"H_{drivers[q]}_{drivers[r]}")
+                col = solve(list(rhs), lambda c, d=drivers[q], e=drivers[r]: Quantity(Kind.SECOND_PARTIAL, driver=d,
+                                                                                      other=e, coordinate=c))
                 for i, j in enumerate(dep_names):
                     H[(j, drivers[q], drivers[r])] = col[i]
     else:
         acc0_dep, H = [], {}
     acc0 = sp.Matrix([0] * s + list(acc0_dep))
-    newton_step = solve([-e for e in chain.Phi], "newton") if m else []
-    residual_norm = P.assign("resid2", sum((e**2 for e in chain.Phi), sp.Integer(0)))
+    newton_step = solve([-e for e in chain.Phi], lambda c: Quantity(Kind.NEWTON_STEP, coordinate=c)) if m else []
+    residual_norm = P.assign(Quantity(Kind.RESIDUAL_NORM), sum((e**2 for e in chain.Phi), sp.Integer(0)), force=True)
     coords_all = [c for b in model.bodies.values() for pt in b.points.values() for c in pt]
     coords_all += [c for pt in model.ground.values() for c in pt]
-    length_scale = P.assign("length_scale", sp.sqrt(sum((c**2 for c in coords_all), sp.Integer(0))))
-    eps_omega = {b: P.assign(f"eps0_{b}", sum(theta_grad[b][a] * acc0[a] for a in range(n))) for b in bodies}
+    length_scale = P.assign(Quantity(Kind.LENGTH_SCALE), sp.sqrt(sum((c**2 for c in coords_all), sp.Integer(0))),
+                            force=True)
+    eps_omega = {b: P.assign(Quantity(Kind.PRIMARY_EPS, body=b), sum(theta_grad[b][a] * acc0[a] for a in range(n)))
+                 for b in bodies}
 
     # -- points: velocity coefficients and primary accelerations -----------------------
+    # Keyed by body and local coordinates: two labels never share kinematics.
     points = {}
 
-    def point(label, r):
-        if label not in points:
+    def point(body, local, label):
+        key = (body, *(sp.sympify(c) for c in local))
+        if key not in points:
+            r = chain.world_local(body, local)
             Jp = r.jacobian(x)
-            dr = [[P.assign(f"dr_{label}_{d}_{ax}", (Jp[i, :] * Tm[:, q])[0]) for i, ax in enumerate("xy")]
+            dr = [[P.assign(Quantity(Kind.POINT_VELOCITY_COEFF, point=key, label=label, driver=d, part=ax),
+                            (Jp[i, :] * Tm[:, q])[0]) for i, ax in enumerate("xy")]
                   for q, d in enumerate(drivers)]
             a0 = Jp * acc0 + (Jp * xdv).jacobian(x) * xdv
-            a0 = [P.assign(f"a0_{label}_{ax}", a0[i]) for i, ax in enumerate("xy")]
-            points[label] = (r, dr, a0)
-        return points[label]
+            a0 = [P.assign(Quantity(Kind.POINT_PRIMARY_ACC, point=key, label=label, part=ax), a0[i])
+                  for i, ax in enumerate("xy")]
+            points[key] = (r, dr, a0)
+        return points[key]
 
-    # Loads may use t and the state: phi_/dphi_ of every body, s_/ds_ of every prismatic pair.
+    def point_ref(ref):
+        return point(ref.body, model.point_local(ref), f"{ref.body}_{ref.point}")
+
+    # Loads may use t and the state: phi_/dphi_ of every body, s_/ds_ of every prismatic pair
+    # (the spec's symbols, by the spec's names).
     state_subs = {}
     for b in bodies:
         state_subs[sp.Symbol(f"phi_{b}", real=True)] = chain.theta[b]
         state_subs[sp.Symbol(f"dphi_{b}", real=True)] = omega[b]
     for a, c in enumerate(x):
         state_subs.setdefault(c, c)
-        state_subs[_rate(c)] = xd[a]
+        state_subs[sp.Symbol(f"d{c.name}", real=True)] = xd[a]
 
     def load_value(e):
         return sp.sympify(e).xreplace(state_subs)
@@ -225,7 +244,7 @@ def derive(model):
             continue
         Jc = body.inertia if body.inertia is not None else sp.Integer(0)
         if body.mass is not None:
-            _, dr, a0 = point(f"C_{b}", chain.world_local(b, body.com))
+            _, dr, a0 = point(b, body.com, f"C_{b}")
         for q in range(s):
             for r in range(q, s):
                 term = Jc * Kb[(b, drivers[q])] * Kb[(b, drivers[r])]
@@ -243,73 +262,85 @@ def derive(model):
             rc = chain.world_local(b, body.com)
             for g in gravity:
                 V -= body.mass * (g.gx * rc[0] + g.gy * rc[1])
-    for ld in model.loads:
+    spans = {}
+
+    def span(ld):
+        """Length of a spring or damper and its velocity coefficients, once per pair of points."""
+        ends, keys = [], []
+        for ref in (ld.a, ld.b):
+            if ref.body == GROUND:
+                ends.append((chain.world(ref), [[0, 0]] * s))
+                keys.append((GROUND, *(sp.sympify(c) for c in model.point_local(ref))))
+            else:
+                r, dr, _ = point_ref(ref)
+                ends.append((r, dr))
+                keys.append((ref.body, *(sp.sympify(c) for c in model.point_local(ref))))
+        key = tuple(keys)
+        if key not in spans:
+            delta = ends[0][0] - ends[1][0]
+            label = f"{ld.a.body}_{ld.a.point}_{ld.b.body}_{ld.b.point}"
+            length = P.assign(Quantity(Kind.SPAN_LENGTH, point=key, label=label), sp.sqrt(delta[0] ** 2 + delta[1] ** 2))
+            dl = [P.assign(Quantity(Kind.SPAN_RATE_COEFF, point=key, label=label, driver=d),
+                           sum(delta[i] * (ends[0][1][q][i] - ends[1][1][q][i]) for i in range(2)) / length)
+                  for q, d in enumerate(drivers)]
+            spans[key] = (length, dl, label)
+        return spans[key]
+
+    for index, ld in enumerate(model.loads):
         if isinstance(ld, Moment):
             for q, d in enumerate(drivers):
                 react = Kb[(ld.reacts, d)] if ld.reacts in model.bodies else 0
                 Q[q] += load_value(ld.value) * (Kb[(ld.on, d)] - react)
         elif isinstance(ld, Force):
-            _, dr, _ = point(f"{ld.at.body}_{ld.at.point}", chain.world(ld.at))
+            _, dr, _ = point_ref(ld.at)
             f = sp.Matrix([load_value(ld.fx), load_value(ld.fy)])
             if ld.frame == "body":
                 f = rot(chain.theta[ld.at.body], f)
             for q in range(s):
                 Q[q] += f[0] * dr[q][0] + f[1] * dr[q][1]
         elif isinstance(ld, (Spring, Damper)):
-            ends = []
-            for ref in (ld.a, ld.b):
-                if ref.body == "ground":
-                    ends.append((chain.world(ref), [[0, 0]] * s))
-                else:
-                    r, dr, _ = point(f"{ref.body}_{ref.point}", chain.world(ref))
-                    ends.append((r, dr))
-            delta = ends[0][0] - ends[1][0]
-            tag = f"{ld.a.body}_{ld.a.point}_{ld.b.body}_{ld.b.point}"
-            length = P.assign(f"len_{tag}", sp.sqrt(delta[0] ** 2 + delta[1] ** 2))
-            dl = [P.assign(f"dlen_{tag}_{d}", sum(delta[i] * (ends[0][1][q][i] - ends[1][1][q][i]) for i in range(2)) / length)
-                  for q, d in enumerate(drivers)]
+            length, dl, label = span(ld)
             if isinstance(ld, Spring):
-                tension = P.assign(f"tension_{tag}", ld.k * (length - ld.length))
+                tension = P.assign(Quantity(Kind.SPRING_TENSION, label=label, part=str(index)), ld.k * (length - ld.length))
                 V += ld.k * (length - ld.length) ** 2 / 2
             else:
-                tension = P.assign(f"damping_{tag}", ld.c * sum(dl[q] * qd[q] for q in range(s)))
+                tension = P.assign(Quantity(Kind.DAMPER_FORCE, label=label, part=str(index)),
+                                   ld.c * sum(dl[q] * qd[q] for q in range(s)))
             for q in range(s):
                 Q[q] -= tension * dl[q]
                 if isinstance(ld, Spring):
                     Qc[q] -= tension * dl[q]
     for q in range(s):
         for r in range(q, s):
-            Mm[q, r] = P.assign(f"M_{drivers[q]}_{drivers[r]}", Mm[q, r])
+            Mm[q, r] = P.assign(Quantity(Kind.MASS, driver=drivers[q], other=drivers[r]), Mm[q, r])
             Mm[r, q] = Mm[q, r]
-    Q = [P.assign(f"Q_{d}", Q[q]) for q, d in enumerate(drivers)]
-    kinetic = P.assign("kinetic", sum(Mm[q, r] * qd[q] * qd[r] for q in range(s) for r in range(s)) / 2)
-    potential = P.assign("potential", V)
-    power_nc = P.assign("power_nc", sum((Q[q] - Qc[q]) * qd[q] for q in range(s)))
-    Qin = [P.assign(f"Qin_{d}", Qin[q]) for q, d in enumerate(drivers)]
+    Q = [P.assign(Quantity(Kind.FORCE, driver=d), Q[q]) for q, d in enumerate(drivers)]
+    kinetic = P.assign(Quantity(Kind.KINETIC), sum(Mm[q, r] * qd[q] * qd[r] for q in range(s) for r in range(s)) / 2)
+    potential = P.assign(Quantity(Kind.POTENTIAL), V)
+    power_nc = P.assign(Quantity(Kind.POWER_NC), sum((Q[q] - Qc[q]) * qd[q] for q in range(s)))
+    Qin = [P.assign(Quantity(Kind.INERTIAL_FORCE, driver=d), Qin[q]) for q, d in enumerate(drivers)]
 
     # -- inverse dynamics: the driving forces a prescribed motion needs --------------
-    qdd_in = [sp.Symbol(f"qdd_{d}", real=True) for d in drivers]
-    tau = [P.assign(f"tau_{d}", sum(Mm[q, r] * qdd_in[r] for r in range(s)) - Q[q] - Qin[q])
+    tau = [P.assign(Quantity(Kind.DRIVING_FORCE, driver=d), sum(Mm[q, r] * qdd_in[r] for r in range(s)) - Q[q] - Qin[q])
            for q, d in enumerate(drivers)]
 
     # -- partial reduced mechanisms and the exact coupled accelerations ---------------
     partials = reduce_partials(P, drivers, mu, Mm, Q, Qin)
-    acc, mass_det = symmetric_solve(P, Mm, [Q[q] + Qin[q] for q in range(s)], [f"dd{c.name}" for c in chain.drivers])
+    acc, mass_det = symmetric_solve(P, Mm, [Q[q] + Qin[q] for q in range(s)], drivers, chain.drivers)
     coord_acc = tuple(acc) + tuple(
-        P.assign(f"dd{chain.dependent[i].name}", acc0[s + i] + sum(Tm[s + i, q] * acc[q] for q in range(s)))
+        P.assign(Quantity(Kind.COORD_ACC, coordinate=dep_names[i], label=chain.dependent[i].name),
+                 acc0[s + i] + sum(Tm[s + i, q] * acc[q] for q in range(s)))
         for i in range(m))
-    eps = {b: P.assign(f"eps_{b}", sum(theta_grad[b][a] * coord_acc[a] for a in range(n))) for b in bodies}
+    eps = {b: P.assign(Quantity(Kind.EPS, body=b), sum(theta_grad[b][a] * coord_acc[a] for a in range(n)))
+           for b in bodies}
     dm = DerivedMechanism(
         model=model, chain=chain, program=P, coords=tuple(x), rates=tuple(qd), params=params,
         param_defaults=defaults, driver_names=tuple(drivers), dependent_names=tuple(dep_names),
         body_names=tuple(bodies), mu=tuple(mu), K=K, H=H, Kb=Kb, coord_rates=tuple(xd), omega=omega,
         eps_omega=eps_omega, mu_body=mu_body, M=Mm, Q=Q, Qin=Qin, partials=partials, acc=acc, eps=eps,
         coord_acc=coord_acc, mass_det=mass_det, singular=singular, block_dets=block_dets, blocks=blocks,
-        newton_step=tuple(newton_step), qdd=tuple(qdd_in), tau=tau, time=sp.Symbol("t", real=True), kinetic=kinetic, potential=potential, power_nc=power_nc, residual_norm=residual_norm, length_scale=length_scale,
+        newton_step=tuple(newton_step), qdd=tuple(qdd_in), tau=tau, time=tsym, kinetic=kinetic,
+        potential=potential, power_nc=power_nc, residual_norm=residual_norm, length_scale=length_scale,
     )
-    clash = sorted({sym.name for sym, _ in P.assignments} & {p.name for p in model.parameters})
-    if clash:
-        raise SpecError(f"parameter {clash[0]!r} has the name of a derived quantity", source=model.source,
-                        where=f"parameters.{clash[0]}", hint="rename the parameter")
     dm.derive_seconds = time.perf_counter() - t0
     return dm

@@ -20,6 +20,7 @@ from .errors import MobilityError, SingularPoseError, SpecError
 from .kinematics import MASS_RDET_TOL, SINGULAR_TOL, Chain
 from .model import Instant
 from .numeric import compile_program
+from .quantities import Kind, Quantity
 from .spec import BUNDLED, bundled_spec, load_spec
 
 __all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State", "Solution"]
@@ -32,9 +33,9 @@ def _mass_condition(vals, drivers, mu):
         return 1.0
     M = np.empty((s, s))
     for q in range(s):
-        M[q, q] = vals[f"Jstar_{drivers[q]}"] / mu[q] ** 2
+        M[q, q] = vals[Quantity(Kind.JSTAR, driver=drivers[q])] / mu[q] ** 2
         for r in range(q + 1, s):
-            M[q, r] = M[r, q] = vals[f"Jmix_{drivers[q]}_{drivers[r]}"] / (mu[q] * mu[r])
+            M[q, r] = M[r, q] = vals[Quantity(Kind.JMIX, driver=drivers[q], other=drivers[r])] / (mu[q] * mu[r])
     d = 1.0 / np.sqrt(np.abs(np.diag(M)))
     with np.errstate(all="ignore"):
         c = np.linalg.cond(M * d[:, None] * d[None, :])
@@ -303,7 +304,7 @@ class Equations:
                                     hint="give a mass or an inertia to a body that moves with each driver")
         if overrides:
             names = tuple(sorted(overrides))
-            unknown = [n for n in names if n not in {s.name for s, _ in d.program.assignments}]
+            unknown = [n for n in names if n not in {sym.name for sym, _ in d.program.assignments}]
             if unknown:
                 raise SpecError(f"no intermediate called {unknown[0]!r}", hint="see `reducedmech derive`")
             fn = compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()),
@@ -315,7 +316,7 @@ class Equations:
         cond_phi = mech.condition(st)
         cond_m = _mass_condition(vals, drv, st.params[len(mech.model.parameters):])
         cond = max(cond_phi, cond_m)
-        rdet = vals.get("mass_rdet", 1.0)
+        rdet = vals.get(Quantity(Kind.MASS_RDET), 1.0)
         if not rdet >= MASS_RDET_TOL:
             raise SingularPoseError(
                 f"near-singular pose: the reduced mass matrix in driver coordinates has condition number "
@@ -323,19 +324,23 @@ class Equations:
                 f"so the reduced route would lose more than 4 of the 16 digits here",
                 source=mech.model.source, where="instant", indicator=sing, cond=cond,
                 hint="the pose is close to a dead centre; the classical route in absolute coordinates may still be regular")
+
+        def by(kind, **keys):
+            return vals[Quantity(kind, **keys)]
+
         return ReducedResult(
-            accelerations={q: vals[f"acc_{q}"] for q in drv},
-            eps53={q: vals[f"eps53_{q}"] for q in drv},
-            omega={b: vals[f"omega_{b}"] for b in bodies},
-            eps={b: vals[f"eps_{b}"] for b in bodies},
-            mu={(b, q): vals[f"mu_{b}_{q}"] for b in bodies for q in drv},
-            Jstar={q: vals[f"Jstar_{q}"] for q in drv},
-            Jmix={k: vals[f"Jmix_{k[0]}_{k[1]}"] for k in d.partials["Jmix"]},
-            Mext={q: vals[f"Mext_{q}"] for q in drv},
-            Min={q: vals[f"Min_{q}"] for q in drv},
-            coupling={k: vals[f"coupling_{k[0]}_{k[1]}"] for k in d.partials["coupling"]},
-            K={k: vals[f"K_{k[0]}_{k[1]}"] for k in d.K},
-            H={k: vals[f"H_{k[0]}_{k[1]}_{k[2]}"] for k in d.H},
+            accelerations={q: by(Kind.ACC, driver=q, coordinate=q, label=c.name) for q, c in zip(drv, d.chain.drivers)},
+            eps53={q: by(Kind.EPS53, driver=q) for q in drv},
+            omega={b: by(Kind.OMEGA, body=b) for b in bodies},
+            eps={b: by(Kind.EPS, body=b) for b in bodies},
+            mu={(b, q): by(Kind.REDUCTION_FACTOR, body=b, driver=q) for b in bodies for q in drv},
+            Jstar={q: by(Kind.JSTAR, driver=q) for q in drv},
+            Jmix={k: by(Kind.JMIX, driver=k[0], other=k[1]) for k in d.partials["Jmix"]},
+            Mext={q: by(Kind.MEXT, driver=q) for q in drv},
+            Min={q: by(Kind.MIN, driver=q) for q in drv},
+            coupling={k: by(Kind.COUPLING, driver=k[0], other=k[1]) for k in d.partials["coupling"]},
+            K={k: by(Kind.INFLUENCE, driver=k[1], coordinate=k[0]) for k in d.K},
+            H={k: by(Kind.SECOND_PARTIAL, driver=k[1], other=k[2], coordinate=k[0]) for k in d.H},
             coords=dict(zip(d.chain.coord_names, st.coords)),
             singularity=sing,
             cond=cond,

@@ -11,7 +11,17 @@ import mpmath
 import sympy as sp
 from sympy.printing.pycode import MpmathPrinter, PythonCodePrinter
 
+from .names import IdentifierPrinting, IdentifierTable
+
 __all__ = ["compile_program"]
+
+
+class _MathPrinter(IdentifierPrinting, PythonCodePrinter):
+    pass
+
+
+class _MpmathPrinter(IdentifierPrinting, MpmathPrinter):
+    pass
 
 
 def compile_program(program, groups, outputs, backend="math", overrides=()):
@@ -27,17 +37,31 @@ def compile_program(program, groups, outputs, backend="math", overrides=()):
     overrides : sequence of str
         Names of intermediates whose values the compiled function takes from an extra
         last argument (a dict) instead of computing them.
+
+    Every symbol prints as an identifier of a :class:`~reducedmech.names.IdentifierTable`,
+    so no input or intermediate can shadow ``math`` or ``mpmath``.
     """
-    printer = (PythonCodePrinter if backend == "math" else MpmathPrinter)(
+    printer = (_MathPrinter if backend == "math" else _MpmathPrinter)(
         {"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False}
     )
+    table = IdentifierTable()
+    for group in groups:
+        for sym in group:
+            table.add(sym)
+    needed = program.needed(outputs)
+    for sym, _ in needed:
+        table.add(sym)
+    for o in outputs:
+        for sym in sp.sympify(o).free_symbols:
+            table.add(sym)
+    printer.identifiers = table.mapping()
     args = [f"_g{i}" for i in range(len(groups))] + (["_ov"] if overrides else [])
     lines = [f"def _f({', '.join(args)}):"]
     for i, group in enumerate(groups):
         if group:
             names = ", ".join(printer.doprint(s) for s in group)
             lines.append(f"    ({names},) = _g{i}")
-    for sym, expr in program.needed(outputs):
+    for sym, expr in needed:
         if sym.name in overrides:
             lines.append(f"    {printer.doprint(sym)} = _ov[{sym.name!r}]")
         else:

@@ -7,40 +7,73 @@ them, so expressions stay compact and the generated code reads like the paper's
 derivation. Code generation and numeric evaluation both walk this program.
 """
 
-from dataclasses import dataclass, field
-
 import sympy as sp
+
+from .names import NameSpace
+from .quantities import Kind, Quantity
 
 __all__ = ["Program", "block_triangular", "solve_blocks"]
 
 
-@dataclass
 class Program:
     """Ordered assignments ``symbol = expression``; each expression uses only inputs and
-    earlier symbols."""
+    earlier symbols, and each symbol carries the :class:`~reducedmech.quantities.Quantity`
+    it is.
 
-    assignments: list = field(default_factory=list)
-    _names: set = field(default_factory=set)
+    ``inputs`` are the symbols the program reads (coordinates, rates, parameters, time):
+    their names are claimed first, so no intermediate can take one of them.
+    """
 
-    def assign(self, name, expr, force=False):
-        """Assign ``expr`` to a new intermediate called ``name``; returns its symbol.
+    def __init__(self, inputs=()):
+        self.assignments = []
+        self.names = NameSpace()
+        self.records = {}  # symbol -> Quantity
+        self._value = {}  # Quantity -> symbol (or the atom it was not worth assigning)
+        for sym in inputs:
+            self.names.claim(sym.name)
+
+    def claim(self, sym):
+        """Reserve the name of a further input symbol."""
+        self.names.claim(sym.name)
+
+    def assign(self, quantity, expr, force=False):
+        """Assign ``expr`` to the intermediate ``quantity``; returns its symbol.
 
         Numbers and bare symbols are returned as they are (no assignment needed), unless
-        ``force`` (the name itself matters: generated code checks it).
+        ``force`` (generated code checks the quantity itself).
         """
+        if not isinstance(quantity, Quantity):
+            raise TypeError(f"a Quantity is required, not {quantity!r}")
+        if quantity in self._value:
+            raise ValueError(f"{quantity} assigned twice")
         expr = sp.sympify(expr)
         if expr.is_Atom and not force:
+            self._value[quantity] = expr
             return expr
-        if name in self._names:
-            raise ValueError(f"intermediate {name!r} assigned twice")
-        self._names.add(name)
-        sym = sp.Symbol(name, real=True)
+        sym = sp.Symbol(self.names.allocate(quantity.request), real=True)
         self.assignments.append((sym, expr))
+        self.records[sym] = quantity
+        self._value[quantity] = sym
         return sym
+
+    def __contains__(self, quantity):
+        return quantity in self._value
+
+    def value(self, quantity):
+        """The symbol (or atom) assigned to ``quantity``."""
+        return self._value[quantity]
+
+    def find(self, kind, **keys):
+        """Every assigned quantity of ``kind`` whose fields match ``keys``, in program order."""
+        return [q for q in self._value if q.kind is kind and all(getattr(q, k) == v for k, v in keys.items())]
+
+    def record(self, sym):
+        """The quantity behind an intermediate symbol (None for an input)."""
+        return self.records.get(sym)
 
     def needed(self, outputs):
         """The assignments that ``outputs`` depend on, in program order."""
-        defined = {s: e for s, e in self.assignments}
+        defined = dict(self.assignments)
         need = set()
         stack = [s for o in outputs for s in sp.sympify(o).free_symbols]
         while stack:
@@ -56,6 +89,19 @@ class Program:
             if sym in expr.free_symbols:
                 expr = expr.subs(sym, e)
         return expr
+
+    def copy_empty(self):
+        """A program with the same claimed names and no assignments (for folding)."""
+        out = Program()
+        out.names = self.names
+        return out
+
+    def assign_as(self, sym, quantity, expr):
+        """Re-assign an existing symbol (folding keeps the symbols of the original)."""
+        self.assignments.append((sym, expr))
+        self.records[sym] = quantity
+        self._value[quantity] = sym
+        return sym
 
 
 def block_triangular(A):
@@ -118,32 +164,34 @@ def block_triangular(A):
     return [([row_of[c] for c in comp], comp) for comp in comps]
 
 
-def solve_blocks(program, A, blocks, prefix, col_names):
+def solve_blocks(program, A, blocks, col_names):
     """Prepare the pivot-free block solve of ``A x = b`` in ``program``.
 
-    For every diagonal block the determinant and its inverse are assigned as named
-    intermediates (``{prefix}_det{k}``, ``{prefix}_inv{k}``); a determinant's only zero
-    is a truly singular block, unlike a symbolic LU whose pivots may vanish at regular
-    poses (method.md, section 10). Also assigned, per block, the squared singularity
-    indicator ``{prefix}_sing{k} = det^2 / prod_j |b_j|^2`` (``b_j`` the block's
-    columns): 0 at a singular block, 1 for orthogonal columns, invariant to the units of
-    each coordinate.
+    For every diagonal block the determinant and its inverse are assigned
+    (:attr:`Kind.BLOCK_DET`, :attr:`Kind.BLOCK_INVERSE`); a determinant's only zero is a
+    truly singular block, unlike a symbolic LU whose pivots may vanish at regular poses
+    (docs/method.md, section 10). Also assigned, per block, the squared singularity
+    indicator ``det^2 / prod_j |b_j|^2`` (:attr:`Kind.BLOCK_INDICATOR`, ``b_j`` the
+    block's columns): 0 at a singular block, 1 for orthogonal columns, invariant to the
+    units of each coordinate.
 
-    Returns ``(solve, indicators, dets)``: ``solve(b, name)`` assigns the solution entries
-    of one right-hand side ``b`` as ``{name}_{col_name}`` and returns them in column order.
+    Returns ``(solve, indicators, dets)``: ``solve(b, quantity)`` assigns the solution
+    entries of one right-hand side ``b``, entry ``c`` as ``quantity(col_names[c])``, and
+    returns them in column order.
     """
     prepared, indicators, dets = [], [], []
     for k, (rows, cols) in enumerate(blocks):
         B = A.extract(rows, cols)
-        det = program.assign(f"{prefix}_det{k}", B.det(method="berkowitz") if B.shape[0] > 1 else B[0, 0])
+        part = str(k)
+        det = program.assign(Quantity(Kind.BLOCK_DET, part=part), B.det(method="berkowitz") if B.shape[0] > 1 else B[0, 0])
         dets.append(det)
         norms = sp.Mul(*[sum(B[i, j] ** 2 for i in range(B.shape[0])) for j in range(B.shape[1])])
-        indicators.append(program.assign(f"{prefix}_sing{k}", det**2 / norms))
-        inv_det = program.assign(f"{prefix}_inv{k}", 1 / det)
+        indicators.append(program.assign(Quantity(Kind.BLOCK_INDICATOR, part=part), det**2 / norms))
+        inv_det = program.assign(Quantity(Kind.BLOCK_INVERSE, part=part), 1 / det)
         adj = B.adjugate() if B.shape[0] > 1 else sp.Matrix([[1]])
         prepared.append((rows, cols, adj, inv_det))
 
-    def solve(b, name):
+    def solve(b, quantity):
         x = [None] * A.shape[1]
         for rows, cols, adj, inv_det in prepared:
             rhs = []
@@ -155,7 +203,7 @@ def solve_blocks(program, A, blocks, prefix, col_names):
                 rhs.append(val)
             sol = adj * sp.Matrix(rhs)
             for i, c in enumerate(cols):
-                x[c] = program.assign(f"{name}_{col_names[c]}", sol[i] * inv_det)
+                x[c] = program.assign(quantity(col_names[c]), sol[i] * inv_det)
         return x
 
     return solve, indicators, dets

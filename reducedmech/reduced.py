@@ -22,6 +22,8 @@ Vocabulary (Voloder & Kljuno 2018; method.md sections 3-6). For each driver ``q`
 
 import sympy as sp
 
+from .quantities import Kind, Quantity
+
 __all__ = ["reduce_partials", "symmetric_solve"]
 
 
@@ -49,37 +51,43 @@ def reduce_partials(program, drivers, mu, M, Q, Qin):
     s = len(drivers)
     out = {"Jstar": [], "Mext": [], "Min": [], "eps53": [], "Jmix": {}, "coupling": {}}
     for q, name in enumerate(drivers):
-        jstar = program.assign(f"Jstar_{name}", mu[q] ** 2 * M[q, q])
-        mext = program.assign(f"Mext_{name}", mu[q] * Q[q])
-        mint = program.assign(f"Min_{name}", mu[q] * Qin[q])
+        jstar = program.assign(Quantity(Kind.JSTAR, driver=name), mu[q] ** 2 * M[q, q], force=True)  # eq. (47)-(48)
+        mext = program.assign(Quantity(Kind.MEXT, driver=name), mu[q] * Q[q])  # eq. (32)-(33)
+        mint = program.assign(Quantity(Kind.MIN, driver=name), mu[q] * Qin[q])  # eq. (34), (46)
         out["Jstar"].append(jstar)
         out["Mext"].append(mext)
         out["Min"].append(mint)
-        out["eps53"].append(program.assign(f"eps53_{name}", mu[q] * (mext + mint) / jstar))  # eq. (53)
+        out["eps53"].append(program.assign(Quantity(Kind.EPS53, driver=name), mu[q] * (mext + mint) / jstar))  # eq. (53)
     for q in range(s):
         for r in range(q + 1, s):
             key = (drivers[q], drivers[r])
-            out["Jmix"][key] = program.assign(f"Jmix_{drivers[q]}_{drivers[r]}", mu[q] * mu[r] * M[q, r])
+            out["Jmix"][key] = program.assign(Quantity(Kind.JMIX, driver=drivers[q], other=drivers[r]),
+                                              mu[q] * mu[r] * M[q, r])
             out["coupling"][key] = program.assign(
-                f"coupling_{drivers[q]}_{drivers[r]}", sp.Abs(M[q, r]) / sp.sqrt(M[q, q] * M[r, r])
+                Quantity(Kind.COUPLING, driver=drivers[q], other=drivers[r]), sp.Abs(M[q, r]) / sp.sqrt(M[q, q] * M[r, r])
             )
     return out
 
 
-def symmetric_solve(program, M, b, names, prefix="acc"):
+def symmetric_solve(program, M, b, drivers, coords):
     """Closed-form solve of the small symmetric system ``M x = b`` (adjugate over
-    determinant), assigned in ``program``. Returns the solution symbols and the
-    determinant's symbol (zero: the drivers carry no inertia)."""
+    determinant), assigned in ``program``. Returns the solution symbols (the drivers'
+    accelerations, :attr:`Kind.ACC`) and the determinant's symbol (zero: the drivers
+    carry no inertia)."""
     s = M.shape[0]
+
+    def acc(i):
+        return Quantity(Kind.ACC, driver=drivers[i], coordinate=drivers[i], label=coords[i].name)
+
     if s == 1:
-        det = program.assign(f"{prefix}_det", M[0, 0], force=True)
-        inv = program.assign(f"{prefix}_inv", 1 / det)
-        return [program.assign(f"{prefix}_{names[0]}", b[0] * inv)], det
-    det = program.assign(f"{prefix}_det", M.det(method="berkowitz"))
+        det = program.assign(Quantity(Kind.MASS_DET), M[0, 0], force=True)
+        inv = program.assign(Quantity(Kind.MASS_INVERSE), 1 / det)
+        return [program.assign(acc(0), b[0] * inv)], det
+    det = program.assign(Quantity(Kind.MASS_DET), M.det(method="berkowitz"), force=True)
     # The determinant of the equilibrated matrix D M D, D = diag(M_qq^-1/2): near 0 the
     # solve loses digits (near a dead centre M = T^T M_abs T squares the conditioning).
-    program.assign(f"{prefix}_rdet", det / sp.Mul(*[M[q, q] for q in range(s)]))
-    inv = program.assign(f"{prefix}_inv", 1 / det)
+    program.assign(Quantity(Kind.MASS_RDET), det / sp.Mul(*[M[q, q] for q in range(s)]), force=True)
+    inv = program.assign(Quantity(Kind.MASS_INVERSE), 1 / det)
     adj = M.adjugate()
     sol = adj * sp.Matrix(b)
-    return [program.assign(f"{prefix}_{names[i]}", sol[i] * inv) for i in range(s)], det
+    return [program.assign(acc(i), sol[i] * inv) for i in range(s)], det

@@ -10,8 +10,8 @@ source's hash, so repeated loads do not recompile.
 """
 
 import hashlib
+import json
 import os
-import re
 import subprocess
 import tempfile
 from pathlib import Path
@@ -48,9 +48,10 @@ def compile_shared(c_path, extra_flags=(), cc=None):
 
 
 def _cdef(header_text, prefix):
+    """The declarations between the header's cdef markers, for cffi (which drops
+    comments itself)."""
     block = header_text.split("/* cdef-begin */", 1)[1].split("/* cdef-end */", 1)[0]
-    block = block.replace(f"{prefix.upper()}_RESTRICT", "")
-    return re.sub(r"/\*.*?\*/", "", block, flags=re.S)
+    return block.replace(f"{prefix.upper()}_RESTRICT", "")
 
 
 class CModule:
@@ -65,21 +66,32 @@ class CModule:
 
         c_path = Path(c_path)
         header = c_path.with_suffix(".h").read_text(encoding="utf-8")
-        self.prefix = c_path.stem
+        self.interface = json.loads(c_path.with_suffix(".json").read_text(encoding="utf-8"))
+        self.prefix = self.interface["name"]
         self.ffi = cffi.FFI()
         self.ffi.cdef(_cdef(header, self.prefix))
         self.path = compile_shared(c_path, extra_flags, cc)
         self.lib = self.ffi.dlopen(str(self.path))
-        P = self.prefix.upper()
-        m = re.search
-        self.n_coords = int(m(rf"#define {P}_N_COORDS (\d+)", header).group(1))
-        self.n_drivers = int(m(rf"#define {P}_N_DRIVERS (\d+)", header).group(1))
-        self.n_dep = int(m(rf"#define {P}_N_DEPENDENT (\d+)", header).group(1))
-        self.n_bodies = int(m(rf"#define {P}_N_BODIES (\d+)", header).group(1))
-        self.n_params = int(m(rf"#define {P}_N_PARAMS (\d+)", header).group(1))
-        self.folded = self.n_params == 0 and f"{self.prefix}_defaults" not in header
+        sizes = self.interface["sizes"]
+        self.n_coords = sizes["coords"]
+        self.n_drivers = sizes["drivers"]
+        self.n_dep = sizes["dependent"]
+        self.n_bodies = sizes["bodies"]
+        self.n_params = sizes["params"]
+        self.folded = self.interface["folded"]
+        self.time_dependent = self.interface["time_dependent"]
         self.defaults = (np.array([getattr(self.lib, f"{self.prefix}_defaults")[i] for i in range(self.n_params)])
                          if not self.folded else None)
+
+    def takes_time(self, name):
+        """Whether the generated function ``name`` takes the time ``t``."""
+        f = self.interface["functions"].get(name)
+        if f is not None:
+            return "t" in f["scalars"]
+        return self.time_dependent  # the runtime functions (forward, batches) take t when anything does
+
+    def _t(self, name, t):
+        return [float(t)] if self.takes_time(name) else []
 
     def fn(self, name):
         return getattr(self.lib, f"{self.prefix}_{name}")
@@ -93,17 +105,18 @@ class CModule:
         arr = np.ascontiguousarray(self.defaults if p is None else p, dtype=float)
         return [self._ptr(arr)], arr
 
-    def accelerations(self, x, qd, p=None):
+    def accelerations(self, x, qd, p=None, t=0.0):
         """One state: ``(acc, eps, status)``."""
         x = np.ascontiguousarray(x, dtype=float)
         qd = np.ascontiguousarray(qd, dtype=float)
         pa, keep = self._args_p(p)
         acc = np.empty(self.n_drivers)
         eps = np.empty(self.n_bodies)
-        st = self.fn("accelerations")(self._ptr(x), self._ptr(qd), *pa, self._ptr(acc), self._ptr(eps))
+        st = self.fn("accelerations")(self._ptr(x), self._ptr(qd), *pa, *self._t("accelerations", t), self._ptr(acc),
+                                      self._ptr(eps))
         return acc, eps, st
 
-    def accelerations_batch(self, x, qd, p=None):
+    def accelerations_batch(self, x, qd, p=None, t=0.0):
         """n states in one C call: ``(acc (n, s), eps (n, nb), status (n,))``."""
         x = np.ascontiguousarray(x, dtype=float).reshape(-1, self.n_coords)
         n = x.shape[0]
@@ -112,7 +125,8 @@ class CModule:
         acc = np.empty((n, self.n_drivers))
         eps = np.empty((n, self.n_bodies))
         status = np.empty(n, dtype=np.intc)
-        self.fn("accelerations_batch")(n, self._ptr(x), self._ptr(qd), *pa, self._ptr(acc), self._ptr(eps),
+        self.fn("accelerations_batch")(n, self._ptr(x), self._ptr(qd), *pa, *self._t("accelerations_batch", t),
+                                       self._ptr(acc), self._ptr(eps),
                                        self.ffi.cast("int *", status.ctypes.data))
         return acc, eps, status
 
@@ -124,7 +138,7 @@ class CModule:
         st = self.fn("solve_position")(self._ptr(d), self._ptr(g), *pa, self._ptr(x))
         return x, st
 
-    def forward_batch(self, drivers, qd, guess, p=None):
+    def forward_batch(self, drivers, qd, guess, p=None, t=0.0):
         d = np.ascontiguousarray(drivers, dtype=float).reshape(-1, self.n_drivers)
         n = d.shape[0]
         qd = np.ascontiguousarray(np.broadcast_to(qd, (n, self.n_drivers)), dtype=float)
@@ -134,7 +148,8 @@ class CModule:
         acc = np.empty((n, self.n_drivers))
         eps = np.empty((n, self.n_bodies))
         status = np.empty(n, dtype=np.intc)
-        self.fn("forward_batch")(n, self._ptr(d), self._ptr(qd), self._ptr(g), *pa, self._ptr(x), self._ptr(acc),
+        self.fn("forward_batch")(n, self._ptr(d), self._ptr(qd), self._ptr(g), *pa, *self._t("forward_batch", t),
+                                 self._ptr(x), self._ptr(acc),
                                  self._ptr(eps), self.ffi.cast("int *", status.ctypes.data))
         return x, acc, eps, status
 
@@ -152,13 +167,13 @@ class CModule:
                                      self._ptr(x), self._ptr(qd), self._ptr(acc), done)
         return t0 + dt * np.arange(nsteps + 1), x, qd, acc, st, int(done[0])
 
-    def reduced(self, x, qd, p=None):
+    def reduced(self, x, qd, p=None, t=0.0):
         """One state: a dict of the ``reduced_t`` struct's fields, and the status."""
         x = np.ascontiguousarray(x, dtype=float)
         qd = np.ascontiguousarray(qd, dtype=float)
         pa, keep = self._args_p(p)
         out = self.ffi.new(f"{self.prefix}_reduced_t *")
-        st = self.fn("reduced")(self._ptr(x), self._ptr(qd), *pa, out)
+        st = self.fn("reduced")(self._ptr(x), self._ptr(qd), *pa, *self._t("reduced", t), out)
         s, nb = self.n_drivers, self.n_bodies
         res = {
             "mu": np.array([[out.mu[q][b] for b in range(nb)] for q in range(s)]),

@@ -5,16 +5,18 @@ work (folding, common-subexpression elimination, printing) and hands the templat
 strings, numbers and lists only.
 """
 
-import re
+import itertools
 from dataclasses import dataclass
+from pathlib import Path
 
 import sympy as sp
 
-from .. import __version__
 from ..kinematics import MASS_RDET_TOL, SINGULAR_TOL
-from ..program import Program
+from ..names import IdentifierTable
+from ..quantities import GUARDS, Kind
+from .escape import ESCAPERS
 
-__all__ = ["Field", "FunctionSpec", "function_specs", "build_context", "fold_program"]
+__all__ = ["Field", "FunctionSpec", "function_specs", "build_context", "fold_program", "interface", "STATUS"]
 
 STATUS = {"OK": 0, "SINGULAR": 1, "NO_INERTIA": 2, "ASSEMBLY_FAILED": 3, "BAD_INPUT": 4, "BRANCH": 5}
 
@@ -33,13 +35,13 @@ class Field:
 class FunctionSpec:
     name: str
     doc: str
-    inputs: tuple  # subset of ("x", "qd", "p")
+    inputs: tuple  # subset of ("x", "qd", "qdd", "p")
     fields: list
     struct: str | None = None  # C: outputs through one struct pointer
 
 
 def function_specs(d):
-    """The straight-line functions generated for every mechanism (method.md 1-6)."""
+    """The straight-line functions generated for every mechanism (docs/method.md 1-6)."""
     s, nb, m = len(d.driver_names), len(d.body_names), len(d.dependent_names)
     drv, bodies, dep = d.driver_names, d.body_names, d.dependent_names
     ch = d.chain
@@ -134,18 +136,16 @@ def fold_program(program, values):
 
     Intermediates that become numbers (a term of a massless link, of absent gravity, a
     scale ``mu_q = 1``) are substituted forward, so folded code carries no term that is
-    zero for the scene.
+    zero for the scene. The symbols that remain keep their records.
     """
     subs = dict(values)
-    out = Program()
+    out = program.copy_empty()
     for sym, expr in program.assignments:
         e = expr.xreplace(subs)
         if e.is_number:
             subs[sym] = e
         else:
-            new = out.assign(sym.name, e)
-            if new != sym:
-                subs[sym] = new
+            out.assign_as(sym, program.record(sym), e)
     return out, subs
 
 
@@ -158,20 +158,19 @@ class _GlobalCSE:
     """Common-subexpression elimination once per mechanism over all outputs stacked: the
     program's intermediates and every generated function's outputs. Each function then
     takes the statements it needs, in one global order (temporaries just before their
-    first use, after what they use)."""
+    first use, after what they use). Temporaries are :class:`sympy.Dummy` symbols: no
+    spec name can equal one."""
 
     def __init__(self, program, outputs):
         names = [sym for sym, _ in program.assignments]
         exprs = [e for _, e in program.assignments] + list(outputs)
-        taken = {str(x) for e in exprs for x in e.free_symbols} | {str(x) for x in names}
-        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t_", real=True), order="canonical")
-        for t, _ in repl:
-            if str(t) in taken:
-                raise ValueError(f"temporary name {t} collides with a spec name")
+        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("cse", cls=sp.Dummy, real=True), order="canonical")
+        self.program = program
         self.defs = dict(repl)
         self.defs.update(zip(names, reduced[: len(names)]))
-        self.temps = {t for t, _ in repl}
+        self.temp_index = {t: k for k, (t, _) in enumerate(repl)}
         self.outputs = reduced[len(names):]
+        self.named_index = {sym: k for k, sym in enumerate(names)}
         self.order = []
         placed = set()
 
@@ -191,9 +190,11 @@ class _GlobalCSE:
         self._ops = {}
         self._printed = {}
 
+    def is_temp(self, sym):
+        return sym in self.temp_index
+
     def _key(self, sym):
-        name = str(sym)
-        return (0, int(name[2:])) if sym in self.temps else (1, name)
+        return (0, self.temp_index[sym]) if sym in self.temp_index else (1, self.named_index[sym])
 
     def _deps(self, expr):
         return {x for x in expr.free_symbols if x in self.defs}
@@ -212,65 +213,73 @@ class _GlobalCSE:
             self._ops[sym] = int(sp.count_ops(self.defs[sym]))
         return self._ops[sym]
 
-    def printed(self, printer, sym):
-        key = (type(printer), sym)
+    def printed(self, printer, sym, temps):
+        """The code of ``sym``'s definition with the temporaries named by ``temps``."""
+        expr = self.defs[sym]
+        key = (type(printer), sym, tuple(sorted((self.temp_index[x], temps[x]) for x in expr.free_symbols
+                                                if x in self.temp_index)))
         if key not in self._printed:
-            self._printed[key] = printer.doprint(self.defs[sym])
+            self._printed[key] = printer.doprint(expr)
         return self._printed[key]
 
 
-def _lower(cse, out_index, printer):
-    """Print one function from the global CSE: returns (statements, outputs, op count)."""
+#: How a guard quantity is tested in the generated code, and the status it gives.
+_CHECKS = {
+    Kind.BLOCK_INDICATOR: ("sing", "SINGULAR"),
+    Kind.MASS_RDET: ("rdet", "SINGULAR"),
+    Kind.MASS_DET: ("positive", "NO_INERTIA"),
+    Kind.JSTAR: ("positive", "NO_INERTIA"),
+}
+
+
+def _guards(cse, needed):
+    """The guard symbols that the quantities in ``needed`` call for (by record kind)."""
+    program = cse.program
+    out = []
+    for sym in needed:
+        rec = program.record(sym)
+        if rec is None or rec.kind not in GUARDS:
+            continue
+        want = GUARDS[rec.kind]
+        for g in cse.order:
+            grec = program.record(g)
+            if grec is not None and grec.kind is want and (want is not Kind.JSTAR or grec.driver == rec.driver):
+                out.append(g)
+    return out
+
+
+def _lower(cse, out_index, printer, table):
+    """Print one function from the global CSE: returns (statements, outputs, op count, used symbols)."""
     outs = [cse.outputs[k] for k in out_index]
     needed = cse.needed(outs)
-    guards = []
-    if any(str(sym).startswith("Jd_inv") for sym in needed):
-        # Every use of the Jacobian's inverse is guarded by the blocks' singularity checks.
-        guards += [sym for sym in cse.order if re.match(r"Jd_sing\d+$", str(sym))]
-    if any(str(sym) == "acc_inv" for sym in needed):
-        guards += [sym for sym in cse.order if str(sym) == "acc_rdet"]
-    for sym in list(needed):
-        if str(sym).startswith("eps53_"):
-            # eq. (53) divides by J*_q: guarded by J*_q > 0
-            guards += [j for j in cse.order if str(j) == "Jstar_" + str(sym)[len("eps53_"):]]
+    guards = _guards(cse, needed)
     if guards:
         needed = cse.needed(outs + guards)
-    statements = []
+    temps = {}
     for sym in needed:
-        kind = "tmp" if sym in cse.temps else "named"
-        statements.append({"kind": kind, "name": str(sym), "code": cse.printed(printer, sym)})
-        if re.match(r"Jd_sing\d+$", str(sym)):
-            statements.append({"kind": "check", "name": str(sym), "status": "SINGULAR", "test": "sing"})
-        if str(sym) == "acc_det":
-            statements.append({"kind": "check", "name": str(sym), "status": "NO_INERTIA", "test": "positive"})
-        if str(sym) == "acc_rdet":
-            statements.append({"kind": "check", "name": str(sym), "status": "SINGULAR", "test": "rdet"})
-        if str(sym).startswith("Jstar_"):
-            statements.append({"kind": "check", "name": str(sym), "status": "NO_INERTIA", "test": "positive"})
+        if cse.is_temp(sym):
+            temps[sym] = f"t{len(temps)}"
+    printer.identifiers = {**table.mapping(), **temps}
+    statements = []
+    used = set()
+    for sym in needed:
+        used |= cse.defs[sym].free_symbols
+        name = temps[sym] if cse.is_temp(sym) else table[sym]
+        statements.append({"kind": "tmp" if cse.is_temp(sym) else "named", "name": name,
+                           "code": cse.printed(printer, sym, temps)})
+        rec = cse.program.record(sym)
+        if rec is not None and rec.kind in _CHECKS:
+            test, status = _CHECKS[rec.kind]
+            statements.append({"kind": "check", "name": name, "status": status, "test": test})
+    for e in outs:
+        used |= e.free_symbols
     out_codes = [printer.doprint(e) for e in outs]
     ops = sum(cse.ops(sym) for sym in needed) + sum(int(sp.count_ops(e)) for e in outs)
-    # Number the temporaries in the order they are written, so the code reads top-down.
-    order = {st["name"]: f"t{i}" for i, st in enumerate(x for x in statements if x["kind"] == "tmp")}
-    rename = lambda text: re.sub(r"\bt_\d+\b", lambda mt: order[mt.group(0)], text)  # noqa: E731
-    for st in statements:
-        if st["kind"] == "tmp":
-            st["name"] = order[st["name"]]
-        if "code" in st:
-            st["code"] = rename(st["code"])
-    return statements, [rename(c) for c in out_codes], int(ops)
-
-
-def _uses(program, spec, symbol, subs):
-    """Whether a function's outputs depend on ``symbol`` (through the program)."""
-    outs = [sp.sympify(e).xreplace(subs) for f in spec.fields for e in f.exprs]
-    return any(symbol in e.free_symbols for e in outs) or any(
-        symbol in e.free_symbols for _, e in program.needed(outs))
+    return statements, out_codes, int(ops), used
 
 
 def _lvalues(field, struct):
     """C lvalues of a field's entries: ``out->mu[1][2]`` in a struct, ``acc[3]`` in an array."""
-    import itertools
-
     if struct:
         if field.shape == ():
             return [f"out->{field.name}"]
@@ -279,8 +288,48 @@ def _lvalues(field, struct):
     return [f"{field.name}[{i}]" for i in range(len(field.exprs))]
 
 
+def identifier_table(derived, params, prefix):
+    """The identifiers of one generated module: parameters first (they keep their spec
+    names where they can), then the scales, coordinates, rates, inputs and every
+    intermediate in program order."""
+    d = derived
+    table = IdentifierTable(prefixes=(prefix + "_", prefix.upper() + "_"))
+    for sym in list(params) + list(d.coords) + list(d.rates) + list(d.qdd) + [d.time]:
+        table.add(sym)
+    for sym, _ in d.program.assignments:
+        table.add(sym)
+    return table
+
+
+def _is_bundled(model):
+    from ..spec import BUNDLED, bundled_spec
+
+    return model.name in BUNDLED and Path(model.source).resolve() == Path(bundled_spec(model.name)).resolve()
+
+
+def interface(context):
+    """The generated module's interface as plain data (written beside the C code as
+    JSON): sizes, parameters and every function's arguments and outputs. Loaders read
+    this, never the header text."""
+    c = context
+    return {
+        "name": c["name"], "mechanism": c["mechanism"], "spec_hash": c["spec_hash"], "folded": c["fold"],
+        "time_dependent": c["time_dependent"],
+        "sizes": {"coords": c["n_coords"], "drivers": c["n_drivers"], "dependent": c["n_dep"],
+                  "bodies": c["n_bodies"], "params": c["n_params_runtime"], "residual": c["n_rows"],
+                  "blocks": c["n_blocks"]},
+        "coordinates": c["coords"], "drivers": c["drivers"], "dependent": c["dependent"], "bodies": c["bodies"],
+        "parameters": [{"name": p["name"], "identifier": p["ident"], "default": float(p["default"])}
+                       for p in c["params"]] if not c["fold"] else [],
+        "status": c["status"],
+        "functions": {f["name"]: {"inputs": f["inputs"], "scalars": f["scalars"], "struct": f["struct"],
+                                  "outputs": [{"name": fl["name"], "shape": fl["shape"]} for fl in f["fields"]],
+                                  "unused": f["unused"], "ops": f["ops"]} for f in c["functions"]},
+    }
+
+
 def build_context(derived, target, printer, fold=False):
-    """The render context of one target ("numpy" or "c")."""
+    """The render context of one target ("numpy" or "c"): plain data only."""
     d = derived
     model = d.model
     program = d.program
@@ -291,6 +340,8 @@ def build_context(derived, target, printer, fold=False):
         values.update({m: sp.Integer(1) for m in d.mu})
         program, subs = fold_program(program, values)
         params = []
+    prefix = model.name + ("_folded" if fold else "")
+    table = identifier_table(d, list(d.params), prefix)
     inputs_all = {"x": list(d.coords), "qd": list(d.rates), "qdd": list(d.qdd), "p": params}
     time_dependent = any(d.time in e.free_symbols for _, e in program.assignments)
     functions = []
@@ -300,14 +351,13 @@ def build_context(derived, target, printer, fold=False):
         outputs = [sp.sympify(e).xreplace(subs) for spec in specs for f in spec.fields for e in f.exprs]
         cache[fold] = _GlobalCSE(program, outputs)
     cse = cache[fold]
+    escape = ESCAPERS[target]
     k0 = 0
     for spec in specs:
-        groups = [inputs_all[g] for g in spec.inputs if not (g == "p" and fold)]
-        scalars = ["t"] if time_dependent and _uses(program, spec, d.time, subs) else []
-        groups += [[d.time]] if scalars else []
         n_out = sum(len(f.exprs) for f in spec.fields)
-        statements, codes, ops = _lower(cse, range(k0, k0 + n_out), printer)
+        statements, codes, ops, used = _lower(cse, range(k0, k0 + n_out), printer, table)
         k0 += n_out
+        uses_time = time_dependent and d.time in used
         fields, k = [], 0
         for f in spec.fields:
             n = len(f.exprs)
@@ -315,46 +365,50 @@ def build_context(derived, target, printer, fold=False):
                            "codes": codes[k:k + n], "scalar": f.shape == (),
                            "lvalues": _lvalues(f, spec.struct is not None)})
             k += n
-        used = set()
-        for st in statements:
-            used.update(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", st.get("code", "")))
-        for c in codes:
-            used.update(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", c))
-        unpack = {}
-        for g in spec.inputs:
-            if g == "p" and fold:
-                continue
-            unpack[g] = [{"name": str(sym), "index": i, "used": str(sym) in used} for i, sym in enumerate(inputs_all[g])]
+        inputs = [g for g in spec.inputs if not (g == "p" and fold)]
+        unpack = {g: [{"name": table[sym], "index": i, "used": sym in used} for i, sym in enumerate(inputs_all[g])]
+                  for g in inputs}
+        # Every function of a kind keeps one signature; what it does not read is marked unused.
+        unused = [g for g in inputs if not any(it["used"] for it in unpack[g])]
+        if spec.struct is None:
+            unused += [f["name"] for f in fields if f["size"] == 0]
         functions.append({
-            "name": spec.name, "doc": spec.doc, "inputs": [g for g in spec.inputs if not (g == "p" and fold)],
-            "scalars": scalars,
+            "name": spec.name, "doc": spec.doc, "inputs": inputs,
+            "scalars": ["t"] if uses_time else [],
             "unpack": unpack, "statements": statements, "fields": fields, "ops": ops, "struct": spec.struct,
             "checks": [st for st in statements if st["kind"] == "check"],
+            "unused": unused,
+            "outputs": [f.name for f in spec.fields],
         })
-    prefix = model.name + ("_folded" if fold else "")
+    # The runtime (forward, batches, RK4) takes t when the accelerations read it.
+    time_dependent = any(f["name"] == "accelerations" and f["scalars"] for f in functions)
     dep_angle = [1 if n in model.bodies else 0 for n in d.dependent_names]
+    spec_file = model.source.replace("\\", "/").split("/")[-1]
+    spec_arg = model.name if _is_bundled(model) else spec_file
+    command = (f"reducedmech generate {spec_arg} --target {target}" + (" --fold" if fold else "") + " --out .")
+    renamed = [(p.name, table[p]) for p in d.params if table[p] != p.name]
     return {
-        "version": __version__,
         "target": target,
         "name": prefix,
         "mechanism": model.name,
         "prefix": prefix,
         "PREFIX": prefix.upper(),
-        "description": model.description,
-        "spec_file": model.source.replace("\\", "/").split("/")[-1],
+        "description": escape(model.description) if model.description else "",
+        "description_lines": escape(model.description).split("\n") if model.description else [],
+        "spec_file": escape(spec_file),
         "spec_hash": model.spec_hash,
         "fold": fold,
-        "command": f"reducedmech generate {model.source.replace(chr(92), '/').split('/')[-1]} --target {target}"
-                   + (" --fold" if fold else "") + " --out DIR",
-        "coords": [str(c) for c in d.coords],
+        "command": escape(command),
+        "coords": [table[c] for c in d.coords],
         "coord_names": list(d.chain.coord_names),
-        "rates": [str(r) for r in d.rates],
+        "rates": [table[r] for r in d.rates],
         "drivers": list(d.driver_names),
         "dependent": list(d.dependent_names),
         "dep_is_angle": dep_angle,
         "bodies": list(d.body_names),
-        "params": [{"name": str(p), "default": repr(float(d.param_defaults[p.name])),
-                    "unit": model.units.get(str(p), "")} for p in d.params],
+        "params": [{"name": p.name, "ident": table[p], "default": repr(float(d.param_defaults[p.name])),
+                    "unit": ""} for p in d.params],
+        "renamed": renamed,
         "n_coords": len(d.coords), "n_drivers": len(d.driver_names), "n_dep": len(d.dependent_names),
         "n_bodies": len(d.body_names), "n_params": len(d.params), "n_rows": d.chain.n_rows,
         "n_params_runtime": 0 if fold else len(d.params),

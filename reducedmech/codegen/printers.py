@@ -10,11 +10,14 @@ from sympy.printing.precedence import precedence
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 
+from ..names import IdentifierPrinting
+
 __all__ = ["NumpyMechPrinter", "CMechPrinter"]
 
 
-class NumpyMechPrinter(NumPyPrinter):
-    """NumPy printer using the module alias ``np``."""
+class NumpyMechPrinter(IdentifierPrinting, NumPyPrinter):
+    """NumPy printer using the module alias ``np``; symbols print as the name table's
+    identifiers."""
 
     def __init__(self, settings=None):
         super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False, **(settings or {})})
@@ -46,8 +49,9 @@ class NumpyMechPrinter(NumPyPrinter):
         return f"{float(expr.p)!r}/{float(expr.q)!r}"
 
 
-class CMechPrinter(C99CodePrinter):
-    """C99 printer for double-precision code."""
+class CMechPrinter(IdentifierPrinting, C99CodePrinter):
+    """C99 printer for double-precision code; symbols print as the name table's
+    identifiers."""
 
     def __init__(self, settings=None):
         super().__init__({"math_macros": {}, **(settings or {})})

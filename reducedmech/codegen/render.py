@@ -1,25 +1,54 @@
-"""Rendering the templates: one jinja environment, templates found through
-``importlib.resources`` so that a non-editable install generates code too."""
+"""Rendering the templates: one registry of targets, one jinja environment.
 
+Templates are found in the package data ``reducedmech.templates`` (the top-level
+``templates/`` folder, mapped into the wheel) or, from a source checkout, in that
+folder itself.
+"""
+
+import json
+from dataclasses import dataclass
 from importlib import resources
+from pathlib import Path
 
 import jinja2
 
-__all__ = ["environment", "render", "TEMPLATES"]
+from .context import interface
+from .printers import CMechPrinter, NumpyMechPrinter
 
-#: target -> list of (template name, output file pattern)
-TEMPLATES = {
-    "numpy": [("numpy/MECHANISM.py.jinja", "{name}.py")],
-    "c": [("c/MECHANISM.h.jinja", "{name}.h"), ("c/MECHANISM.c.jinja", "{name}.c")],
+__all__ = ["Target", "TARGETS", "environment", "render"]
+
+
+@dataclass(frozen=True)
+class Target:
+    """A code-generation target: its printer, its templates (template -> file name
+    pattern) and whether the interface is written beside the code as JSON."""
+
+    name: str
+    printer: type
+    templates: tuple
+    interface_file: str | None = None
+
+
+TARGETS = {
+    "numpy": Target("numpy", NumpyMechPrinter, (("numpy/MECHANISM.py.jinja", "{name}.py"),)),
+    "c": Target("c", CMechPrinter, (("c/MECHANISM.h.jinja", "{name}.h"), ("c/MECHANISM.c.jinja", "{name}.c")),
+                interface_file="{name}.json"),
 }
 
 
-class _ResourceLoader(jinja2.BaseLoader):
-    """Loads templates from the package data ``reducedmech.templates`` (the top-level
-    ``templates/`` folder, mapped into the wheel)."""
+def _template_root():
+    try:
+        root = resources.files("reducedmech.templates")
+        if root.joinpath("numpy").is_dir():
+            return root
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parents[2] / "templates"
 
+
+class _Loader(jinja2.BaseLoader):
     def get_source(self, environment, template):
-        path = resources.files("reducedmech.templates")
+        path = _template_root()
         for part in template.split("/"):
             path = path.joinpath(part)
         if not path.is_file():
@@ -34,7 +63,7 @@ def environment():
     global _ENV
     if _ENV is None:
         _ENV = jinja2.Environment(
-            loader=_ResourceLoader(),
+            loader=_Loader(),
             undefined=jinja2.StrictUndefined,
             trim_blocks=True,
             lstrip_blocks=True,
@@ -47,5 +76,9 @@ def environment():
 def render(target, context):
     """Render every file of ``target``: returns ``{file name: text}``."""
     env = environment()
-    return {pattern.format(name=context["name"]): env.get_template(tpl).render(**context)
-            for tpl, pattern in TEMPLATES[target]}
+    spec = TARGETS[target]
+    files = {pattern.format(name=context["name"]): env.get_template(tpl).render(**context)
+             for tpl, pattern in spec.templates}
+    if spec.interface_file:
+        files[spec.interface_file.format(name=context["name"])] = json.dumps(interface(context), indent=1) + "\n"
+    return files

@@ -1,0 +1,125 @@
+"""Typed records of the derived quantities: what each assignment of the derivation *is*.
+
+Every intermediate the derivation assigns carries a :class:`Quantity`: its :class:`Kind`
+(influence coefficient, reduction factor, reduced inertia, a runtime guard, ...), the
+driver(s), body, coordinate or point it belongs to, the equation of the paper it
+implements and its LaTeX. Consumers — the code generator's guards, ``evaluate``, the
+notebooks, design — ask for quantities by record, never by parsing a name.
+
+Equation numbers are those of Voloder & Kljuno (2018); ``docs/method.md`` restates them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+__all__ = ["Kind", "Quantity", "GUARDS"]
+
+
+class Kind(Enum):
+    """The vocabulary of derived quantities: (readable name, LaTeX, equation, meaning).
+
+    In the templates ``{d}`` is the driver, ``{r}`` the second driver, ``{b}`` the body,
+    ``{c}`` the coordinate, ``{label}`` the point's label, ``{part}`` a component or index.
+    """
+
+    BLOCK_DET = ("Jd_det{part}", r"\det \Phi_{d,{part}}", "(5)-(7)", "determinant of a block of the loop-closure Jacobian")
+    BLOCK_INDICATOR = ("Jd_sing{part}", r"\sigma_{{part}}", "docs/method.md 10",
+                       "squared singularity indicator det^2 / prod |column|^2 of a Jacobian block")
+    BLOCK_INVERSE = ("Jd_inv{part}", r"1/\det \Phi_{d,{part}}", "(5)-(7)", "inverse determinant of a Jacobian block")
+    INFLUENCE = ("K_{d}_{c}", r"\frac{\partial {c}}{\partial \varphi_{{d}}}", "(5)-(7)",
+                 "influence coefficient of a dependent coordinate")
+    SECOND_PARTIAL = ("H_{d}_{r}_{c}", r"\frac{\partial^2 {c}}{\partial \varphi_{{d}} \partial \varphi_{{r}}}",
+                      "(8)-(11)", "second partial of a dependent coordinate, mixed terms included")
+    PRIMARY_COORD_ACC = ("acc0_{c}", r"\ddot{{c}}^{\omega}", "(8)-(11)",
+                         "acceleration of a dependent coordinate with the drivers' accelerations zero")
+    NEWTON_STEP = ("newton_{c}", r"\Delta {c}", "Newton", "Newton correction of a dependent coordinate")
+    COORD_RATE = ("d{label}", r"\dot{{label}}", "(5)", "rate of a dependent coordinate")
+    BODY_INFLUENCE = ("Kb_{b}_{d}", r"K_{{b},{d}}", "(3)", "angular influence coefficient of a body")
+    REDUCTION_FACTOR = ("mu_{b}_{d}", r"\mu_{{b},{d}}", "(3), (24)", "reduction factor of a body")
+    OMEGA = ("omega_{b}", r"\omega_{{b}}", "(2)", "angular velocity of a body")
+    PRIMARY_EPS = ("eps0_{b}", r"\varepsilon^{\omega}_{{b}}", "(34)", "primary angular acceleration of a body")
+    POINT_VELOCITY_COEFF = ("dr_{label}_{d}_{part}", r"\frac{\partial {part}_{{label}}}{\partial \varphi_{{d}}}", "(25)",
+                            "velocity coefficient of a point")
+    POINT_PRIMARY_ACC = ("a0_{label}_{part}", r"a^{\omega}_{{label},{part}}", "(34)", "primary acceleration of a point")
+    SPAN_LENGTH = ("len_{label}", r"l_{{label}}", "loads", "distance between the two ends of a spring or damper")
+    SPAN_RATE_COEFF = ("dlen_{label}_{d}", r"\frac{\partial l_{{label}}}{\partial \varphi_{{d}}}", "loads",
+                       "velocity coefficient of a spring's or damper's length")
+    SPRING_TENSION = ("tension_{label}", r"F_{{label}}", "loads", "tension of a spring")
+    DAMPER_FORCE = ("damping_{label}", r"F_{{label}}", "loads", "force of a damper")
+    RESIDUAL_NORM = ("resid2", r"\|\Phi\|^2", "loop closure", "sum of the squared loop-closure residuals")
+    LENGTH_SCALE = ("length_scale", r"\ell", "loop closure", "length scale of the spec's geometry")
+    MASS = ("M_{d}_{r}", r"M_{{d},{r}}", "(41)-(46)", "generalized mass matrix in driver coordinates")
+    FORCE = ("Q_{d}", r"Q_{{d}}", "(32)-(33)", "generalized external force")
+    INERTIAL_FORCE = ("Qin_{d}", r"Q^{in}_{{d}}", "(34), (46)", "generalized primary inertial force")
+    KINETIC = ("kinetic", "T", "energy", "kinetic energy")
+    POTENTIAL = ("potential", "V", "energy", "potential energy (gravity, springs)")
+    POWER_NC = ("power_nc", r"P_{nc}", "energy", "power of the non-conservative loads")
+    DRIVING_FORCE = ("tau_{d}", r"\tau_{{d}}", "(41)-(46)", "driving moment or force of a prescribed motion")
+    JSTAR = ("Jstar_{d}", r"J^{*}_{{d}}", "(47)-(48)", "reduced moment of inertia")
+    MEXT = ("Mext_{d}", r"M^{*}_{ext,{d}}", "(32)-(33)", "reduced moment of the external forces")
+    MIN = ("Min_{d}", r"M^{*}_{in,\omega,{d}}", "(34), (46)", "reduced moment of the primary inertial forces")
+    EPS53 = ("eps53_{d}", r"\varepsilon_{{d}}^{(53)}", "(53)", "driver acceleration by the decoupled eq. (53)")
+    JMIX = ("Jmix_{d}_{r}", r"J^{*}_{{d},{r}}", "(49)", "mixed reduced moment of inertia")
+    COUPLING = ("coupling_{d}_{r}", r"\kappa_{{d},{r}}", "(49)", "coupling ratio |M_qr| / sqrt(M_qq M_rr)")
+    MASS_DET = ("acc_det", r"\det M", "(41)-(46)", "determinant of the mass matrix in driver coordinates")
+    MASS_RDET = ("acc_rdet", r"\det \hat M", "(41)-(46)",
+                 "determinant of the mass matrix equilibrated to a unit diagonal")
+    MASS_INVERSE = ("acc_inv", r"1/\det M", "(41)-(46)", "inverse determinant of the mass matrix")
+    ACC = ("dd{label}", r"\ddot{{label}}", "(41)-(46)", "exact acceleration of a driver")
+    COORD_ACC = ("dd{label}", r"\ddot{{label}}", "(8)", "exact acceleration of a dependent coordinate")
+    EPS = ("eps_{b}", r"\varepsilon_{{b}}", "(8)", "exact angular acceleration of a body")
+
+    def __init__(self, name: str, latex: str, equation: str, meaning: str) -> None:
+        self.request_template = name
+        self.latex_template = latex
+        self.equation = equation
+        self.meaning = meaning
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """One assigned quantity. Equal records are the same quantity."""
+
+    kind: Kind
+    driver: str | None = None
+    other: str | None = None  # the second driver of H, M, J*_{q,r}, coupling
+    body: str | None = None
+    coordinate: str | None = None  # a coordinate, by its spec name (the body or prismatic joint)
+    point: tuple | None = None  # (body, local x, local y): points are keyed by body and coordinates
+    label: str | None = None  # readable label: a point's, a span's, a coordinate's symbol (display only)
+    part: str | None = None  # a component ("x", "y") or a block index
+
+    def _fields(self) -> dict[str, str]:
+        return {"d": self.driver or "", "r": self.other or "", "b": self.body or "", "c": self.coordinate or "",
+                "label": self.label or "", "part": self.part or ""}
+
+    @property
+    def request(self) -> str:
+        """The readable name this quantity asks for (the name space may suffix it)."""
+        return self.kind.request_template.format(**self._fields())
+
+    @property
+    def latex(self) -> str:
+        text = self.kind.latex_template
+        for key, value in self._fields().items():
+            text = text.replace("{" + key + "}", _latex_name(value))
+        return text
+
+    @property
+    def equation(self) -> str:
+        return self.kind.equation
+
+
+def _latex_name(name: str) -> str:
+    return name.replace("_", r"\_")
+
+
+#: The guards of generated code: a quantity of the first kind, when needed, brings in the
+#: checks of the second kind (of the same driver, for ``EPS53`` -> ``JSTAR``).
+GUARDS = {
+    Kind.BLOCK_INVERSE: Kind.BLOCK_INDICATOR,
+    Kind.MASS_INVERSE: Kind.MASS_RDET,
+    Kind.EPS53: Kind.JSTAR,
+}
