@@ -5,13 +5,9 @@ from pathlib import Path
 from ..errors import ReducedMechError
 from ..io import write_atomic
 from .context import build_context
-from .printers import CMechPrinter, NumpyMechPrinter
-from .render import render
+from .render import TARGETS, render
 
 __all__ = ["generate_files", "generate", "write_atomic", "compare_or_update", "demo", "StaleError"]
-
-PRINTERS = {"numpy": NumpyMechPrinter, "c": CMechPrinter}
-
 
 class StaleError(ReducedMechError):
     """Generated files differ from what the spec generates now."""
@@ -20,10 +16,10 @@ class StaleError(ReducedMechError):
 def generate_files(mechanism, target="all", fold=False):
     """Render the generated code in memory: ``{file name: text}``, deterministic."""
     derived = mechanism.derive().derived
-    targets = ("numpy", "c") if target == "all" else (target,)
+    targets = tuple(TARGETS) if target == "all" else (target,)
     files = {}
     for t in targets:
-        ctx = build_context(derived, t, PRINTERS[t](), fold=fold)
+        ctx = build_context(derived, t, TARGETS[t].printer(), fold=fold)
         files.update(render(t, ctx))
     return files
 
