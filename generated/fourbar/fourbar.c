@@ -920,7 +920,7 @@ int fourbar_accelerations(const double *FOURBAR_RESTRICT x, const double *FOURBA
 
 int fourbar_solve_position(const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x)
 {
-    double step[2];
+    double step[2] = {0.0};
     double prev = HUGE_VAL, scale = 1.0, resid = 0.0;
     int i, it, status = FOURBAR_ASSEMBLY_FAILED;
     for (i = 0; i < 1; ++i) x[i] = drivers[i];
@@ -997,7 +997,7 @@ size_t fourbar_forward_batch(size_t n, const double *FOURBAR_RESTRICT drivers, c
  * the exact accelerations; x receives the assembled coordinates. */
 static int fourbar_stage(double t, const double *q, const double *v, const double *gdep, const double *p, double *x, double *acc)
 {
-    double eps[3], guess[2];
+    double eps[3], guess[2] = {0.0};
     int i, status;
     for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
     status = fourbar_solve_position(q, guess, p, x);
@@ -1008,7 +1008,7 @@ static int fourbar_stage(double t, const double *q, const double *v, const doubl
 
 static int fourbar_det_signs(const double *x, const double *p, double *sign)
 {
-    double dets[1], sing[1], resid, scale;
+    double dets[1] = {0.0}, sing[1] = {0.0}, resid, scale;
     int i, status = fourbar_pose_check(x, p, dets, sing, &resid, &scale);
     for (i = 0; i < 1; ++i) sign[i] = dets[i] > 0.0 ? 1.0 : (dets[i] < 0.0 ? -1.0 : 0.0);
     return status;
@@ -1019,7 +1019,7 @@ int fourbar_simulate_rk4(const double *FOURBAR_RESTRICT drivers0, const double *
     double q[1], v[1], acc[1], x[3];
     double qs[1], vs[1], a2[1], a3[1], a4[1];
     double v2[1], v3[1], v4[1], xs[3];
-    double sign0[1], sign1[1];
+    double sign0[1] = {0.0}, sign1[1] = {0.0};
     size_t n, k;
     int i, status;
     *done = 0;

@@ -1099,7 +1099,7 @@ int paper_fivebar_folded_accelerations(const double *PAPER_FIVEBAR_FOLDED_RESTRI
 
 int paper_fivebar_folded_solve_position(const double *PAPER_FIVEBAR_FOLDED_RESTRICT drivers, const double *PAPER_FIVEBAR_FOLDED_RESTRICT guess, double *PAPER_FIVEBAR_FOLDED_RESTRICT x)
 {
-    double step[2];
+    double step[2] = {0.0};
     double prev = HUGE_VAL, scale = 1.0, resid = 0.0;
     int i, it, status = PAPER_FIVEBAR_FOLDED_ASSEMBLY_FAILED;
     for (i = 0; i < 2; ++i) x[i] = drivers[i];
@@ -1176,7 +1176,7 @@ size_t paper_fivebar_folded_forward_batch(size_t n, const double *PAPER_FIVEBAR_
  * the exact accelerations; x receives the assembled coordinates. */
 static int paper_fivebar_folded_stage(double t, const double *q, const double *v, const double *gdep, double *x, double *acc)
 {
-    double eps[4], guess[2];
+    double eps[4], guess[2] = {0.0};
     int i, status;
     for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
     status = paper_fivebar_folded_solve_position(q, guess, x);
@@ -1187,7 +1187,7 @@ static int paper_fivebar_folded_stage(double t, const double *q, const double *v
 
 static int paper_fivebar_folded_det_signs(const double *x, double *sign)
 {
-    double dets[1], sing[1], resid, scale;
+    double dets[1] = {0.0}, sing[1] = {0.0}, resid, scale;
     int i, status = paper_fivebar_folded_pose_check(x, dets, sing, &resid, &scale);
     for (i = 0; i < 1; ++i) sign[i] = dets[i] > 0.0 ? 1.0 : (dets[i] < 0.0 ? -1.0 : 0.0);
     return status;
@@ -1198,7 +1198,7 @@ int paper_fivebar_folded_simulate_rk4(const double *PAPER_FIVEBAR_FOLDED_RESTRIC
     double q[2], v[2], acc[2], x[4];
     double qs[2], vs[2], a2[2], a3[2], a4[2];
     double v2[2], v3[2], v4[2], xs[4];
-    double sign0[1], sign1[1];
+    double sign0[1] = {0.0}, sign1[1] = {0.0};
     size_t n, k;
     int i, status;
     *done = 0;

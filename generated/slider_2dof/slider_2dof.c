@@ -1403,7 +1403,7 @@ int slider_2dof_accelerations(const double *SLIDER_2DOF_RESTRICT x, const double
 
 int slider_2dof_solve_position(const double *SLIDER_2DOF_RESTRICT drivers, const double *SLIDER_2DOF_RESTRICT guess, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT x)
 {
-    double step[2];
+    double step[2] = {0.0};
     double prev = HUGE_VAL, scale = 1.0, resid = 0.0;
     int i, it, status = SLIDER_2DOF_ASSEMBLY_FAILED;
     for (i = 0; i < 2; ++i) x[i] = drivers[i];
@@ -1480,7 +1480,7 @@ size_t slider_2dof_forward_batch(size_t n, const double *SLIDER_2DOF_RESTRICT dr
  * the exact accelerations; x receives the assembled coordinates. */
 static int slider_2dof_stage(double t, const double *q, const double *v, const double *gdep, const double *p, double *x, double *acc)
 {
-    double eps[4], guess[2];
+    double eps[4], guess[2] = {0.0};
     int i, status;
     for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
     status = slider_2dof_solve_position(q, guess, p, x);
@@ -1491,7 +1491,7 @@ static int slider_2dof_stage(double t, const double *q, const double *v, const d
 
 static int slider_2dof_det_signs(const double *x, const double *p, double *sign)
 {
-    double dets[1], sing[1], resid, scale;
+    double dets[1] = {0.0}, sing[1] = {0.0}, resid, scale;
     int i, status = slider_2dof_pose_check(x, p, dets, sing, &resid, &scale);
     for (i = 0; i < 1; ++i) sign[i] = dets[i] > 0.0 ? 1.0 : (dets[i] < 0.0 ? -1.0 : 0.0);
     return status;
@@ -1502,7 +1502,7 @@ int slider_2dof_simulate_rk4(const double *SLIDER_2DOF_RESTRICT drivers0, const 
     double q[2], v[2], acc[2], x[4];
     double qs[2], vs[2], a2[2], a3[2], a4[2];
     double v2[2], v3[2], v4[2], xs[4];
-    double sign0[1], sign1[1];
+    double sign0[1] = {0.0}, sign1[1] = {0.0};
     size_t n, k;
     int i, status;
     *done = 0;

@@ -105,6 +105,14 @@ def _status_check(status, single):
         raise SingularPoseError("singular pose" if status == STATUS_SINGULAR else "the drivers carry no inertia")
 
 
+def _count(batch):
+    """The number of states in a batch shape (1 for one state)."""
+    n = 1
+    for k in batch:
+        n *= k
+    return n
+
+
 def _pack(values, batch, shape):
     """Stack scalar-or-array entries into an array of shape batch + shape."""
     out = np.empty(batch + (len(values),))
@@ -1445,9 +1453,9 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
     guess = np.asarray(guess, dtype=float)
     p = np.asarray(p, dtype=float)
     batch = np.broadcast_shapes(drivers.shape[:-1], guess.shape[:-1], p.shape[:-1])
-    pf = np.broadcast_to(p, batch + p.shape[-1:]).reshape(-1, p.shape[-1])
-    x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(-1, 2),
-                        np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(-1, 2)], axis=-1)
+    pf = np.broadcast_to(p, batch + p.shape[-1:]).reshape(_count(batch), p.shape[-1])
+    x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(_count(batch), 2),
+                        np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(_count(batch), 2)], axis=-1)
     status = np.full(x.shape[0], STATUS_ASSEMBLY_FAILED, dtype=np.int32)
     active = np.ones(x.shape[0], dtype=bool)
     prev = np.full(x.shape[0], np.inf)
@@ -1509,9 +1517,9 @@ def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000)
     v = np.asarray(qd0, dtype=float)
     g = np.asarray(guess, dtype=float)
     batch = np.broadcast_shapes(q.shape[:-1], v.shape[:-1], g.shape[:-1])
-    q = np.broadcast_to(q, batch + (2,)).reshape(-1, 2).copy()
-    v = np.broadcast_to(v, batch + (2,)).reshape(-1, 2).copy()
-    g = np.broadcast_to(g, batch + (2,)).reshape(-1, 2).copy()
+    q = np.broadcast_to(q, batch + (2,)).reshape(_count(batch), 2).copy()
+    v = np.broadcast_to(v, batch + (2,)).reshape(_count(batch), 2).copy()
+    g = np.broadcast_to(g, batch + (2,)).reshape(_count(batch), 2).copy()
     k = q.shape[0]
     X = np.full((nsteps + 1, k, 4), np.nan)
     QD = np.full((nsteps + 1, k, 2), np.nan)

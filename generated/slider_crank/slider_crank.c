@@ -693,7 +693,7 @@ int slider_crank_accelerations(const double *SLIDER_CRANK_RESTRICT x, const doub
 
 int slider_crank_solve_position(const double *SLIDER_CRANK_RESTRICT drivers, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT x)
 {
-    double step[2];
+    double step[2] = {0.0};
     double prev = HUGE_VAL, scale = 1.0, resid = 0.0;
     int i, it, status = SLIDER_CRANK_ASSEMBLY_FAILED;
     for (i = 0; i < 1; ++i) x[i] = drivers[i];
@@ -770,7 +770,7 @@ size_t slider_crank_forward_batch(size_t n, const double *SLIDER_CRANK_RESTRICT 
  * the exact accelerations; x receives the assembled coordinates. */
 static int slider_crank_stage(double t, const double *q, const double *v, const double *gdep, const double *p, double *x, double *acc)
 {
-    double eps[3], guess[2];
+    double eps[3], guess[2] = {0.0};
     int i, status;
     for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
     status = slider_crank_solve_position(q, guess, p, x);
@@ -781,7 +781,7 @@ static int slider_crank_stage(double t, const double *q, const double *v, const 
 
 static int slider_crank_det_signs(const double *x, const double *p, double *sign)
 {
-    double dets[2], sing[2], resid, scale;
+    double dets[2] = {0.0}, sing[2] = {0.0}, resid, scale;
     int i, status = slider_crank_pose_check(x, p, dets, sing, &resid, &scale);
     for (i = 0; i < 2; ++i) sign[i] = dets[i] > 0.0 ? 1.0 : (dets[i] < 0.0 ? -1.0 : 0.0);
     return status;
@@ -792,7 +792,7 @@ int slider_crank_simulate_rk4(const double *SLIDER_CRANK_RESTRICT drivers0, cons
     double q[1], v[1], acc[1], x[3];
     double qs[1], vs[1], a2[1], a3[1], a4[1];
     double v2[1], v3[1], v4[1], xs[3];
-    double sign0[2], sign1[2];
+    double sign0[2] = {0.0}, sign1[2] = {0.0};
     size_t n, k;
     int i, status;
     *done = 0;
