@@ -20,6 +20,7 @@ import sympy as sp
 from IPython.display import Math, display
 
 from reducedmech.plots import point_positions
+from reducedmech.quantities import Kind
 
 __all__ = ["fmt", "sig", "table", "names", "show_program", "show_equations", "exact", "exact_inputs", "draw"]
 
@@ -57,8 +58,9 @@ def names(derived, bodies=None, drivers=None):
     """LaTeX names for the inputs and intermediates of a derived program.
 
     ``bodies`` maps a body name to its label (the paper's member numbers), ``drivers`` a
-    driver name to the label of its partial reduced mechanism (I, II, ...). Unknown names
-    fall back to SymPy's own rendering.
+    driver name to the label of its partial reduced mechanism (I, II, ...). Every
+    intermediate's LaTeX comes from its quantity record (``derived.program.record``),
+    filled in with these labels; inputs are named here.
     """
     bodies = dict(bodies or {})
     drivers = dict(drivers or {})
@@ -66,91 +68,55 @@ def names(derived, bodies=None, drivers=None):
         bodies.setdefault(b, r"\mathrm{%s}" % b.replace("_", r"\_"))
     for q in derived.driver_names:
         drivers.setdefault(q, r"\mathrm{%s}" % q.replace("_", r"\_"))
-    coord_label = {}
-    for c in derived.coords:
-        n = c.name.split("_", 1)[1]
-        if c.name.startswith("phi_"):
-            coord_label[n] = (r"\varphi_{%s}" % bodies.get(n, n), r"\omega_{%s}" % bodies.get(n, n),
-                              r"\varepsilon_{%s}" % bodies.get(n, n))
+    model = derived.model
+    coord_tex, rate_tex = {}, {}
+    for name, c in zip(derived.chain.coord_names, derived.coords):
+        if name in model.bodies:
+            coord_tex[name] = r"\varphi_{%s}" % bodies[name]
+            rate_tex[name] = r"\omega_{%s}" % bodies[name]
         else:
-            coord_label[n] = (r"s_{\mathrm{%s}}" % n, r"\dot s_{\mathrm{%s}}" % n, r"\ddot s_{\mathrm{%s}}" % n)
-    key = sorted(set(bodies) | set(drivers) | set(coord_label), key=len, reverse=True)
-    alt = "|".join(re.escape(k) for k in key)
-
-    def one(name):
-        m = re.fullmatch(rf"(phi|dphi|s|ds)_({alt})", name)
-        if m and m.group(2) in coord_label:
-            return coord_label[m.group(2)][0 if m.group(1) in ("phi", "s") else 1]
-        m = re.fullmatch(rf"dd(?:phi|s)_({alt})", name)
-        if m:
-            return coord_label[m.group(1)][2]
-        m = re.fullmatch(rf"acc_dd(?:phi|s)_({alt})", name)
-        if m:
-            return coord_label[m.group(1)][2]
-        m = re.fullmatch(rf"mu_({alt})", name)
-        if m and m.group(1) in drivers:
-            return r"\mu_{%s}" % drivers[m.group(1)]
-        m = re.fullmatch(rf"mu_({alt})_({alt})", name)
-        if m:
-            return r"\mu_{%s,%s}" % (bodies.get(m.group(1), m.group(1)), drivers.get(m.group(2), m.group(2)))
-        m = re.fullmatch(rf"(Kb|K)_({alt})_({alt})", name)
-        if m:
-            q, j = (m.group(3), m.group(2)) if m.group(1) == "Kb" else (m.group(2), m.group(3))
-            num = coord_label[j][0] if j in coord_label else r"\theta_{%s}" % bodies.get(j, j)
-            return r"\frac{\partial %s}{\partial %s}" % (num, coord_label[q][0])
-        m = re.fullmatch(rf"acc0_({alt})", name)
-        if m:
-            return coord_label[m.group(1)][2] + r"^{\omega}"
-        m = re.fullmatch(rf"dr_C_({alt})_({alt})_([xy])", name)
-        if m:
-            return r"\frac{\partial %s_{C,%s}}{\partial %s}" % (m.group(3), bodies.get(m.group(1)), coord_label[m.group(2)][0])
-        m = re.fullmatch(rf"a0_C_({alt})_([xy])", name)
-        if m:
-            return r"a^{\omega}_{C,%s,%s}" % (bodies.get(m.group(1)), m.group(2))
-        m = re.fullmatch(rf"M_({alt})_({alt})", name)
-        if m:
-            return r"M_{%s,%s}" % (drivers[m.group(1)], drivers[m.group(2)])
-        m = re.fullmatch(rf"(Q|Qin)_({alt})", name)
-        if m:
-            return (r"Q_{%s}" if m.group(1) == "Q" else r"Q^{\mathrm{in},\omega}_{%s}") % drivers[m.group(2)]
-        m = re.fullmatch(rf"(Jstar|Mext|Min|eps53)_({alt})", name)
-        if m:
-            lab = drivers[m.group(2)]
-            return {"Jstar": r"J^{*}_{%s}", "Mext": r"M^{*}_{\mathrm{ext},%s}", "Min": r"M^{*}_{\mathrm{in},\omega,%s}",
-                    "eps53": r"\varepsilon^{(53)}_{%s}"}[m.group(1)] % lab
-        m = re.fullmatch(rf"(Jmix|coupling)_({alt})_({alt})", name)
-        if m:
-            a, b = drivers[m.group(2)], drivers[m.group(3)]
-            return (r"J^{*}_{%s,%s}" if m.group(1) == "Jmix" else r"c_{%s,%s}") % (a, b)
-        m = re.fullmatch(r"Jd_(det|inv)(\d+)", name)
-        if m:
-            return (r"\Delta_{%s}" if m.group(1) == "det" else r"\Delta_{%s}^{-1}") % m.group(2)
-        m = re.fullmatch(r"acc_(det|inv)", name)
-        if m:
-            return r"\det M" if m.group(1) == "det" else r"(\det M)^{-1}"
-        m = re.fullmatch(r"J([A-Z])(\d+)", name)  # parameters: JC3 -> J_{C3}
-        if m:
-            return r"J_{%s%s}" % (m.group(1), m.group(2))
-        m = re.fullmatch(r"([A-Za-z])(\d+)([A-Z]?)", name)  # J1A -> J_{1A}, m3 -> m_3
-        if m:
-            return r"%s_{%s%s}" % (m.group(1), m.group(2), m.group(3))
-        return None
-
+            coord_tex[name] = r"s_{\mathrm{%s}}" % name.replace("_", r"\_")
+            rate_tex[name] = r"\dot s_{\mathrm{%s}}" % name.replace("_", r"\_")
+    points = {}
+    for b, body in model.bodies.items():
+        if body.com is not None:
+            points[(b, *(sp.sympify(c) for c in body.com))] = "C,%s" % bodies[b]
     out = {}
-    syms = list(derived.coords) + list(derived.rates) + list(derived.params)
-    syms += [s for s, _ in derived.program.assignments]
-    for s in syms:
-        t = one(s.name)
-        if t is not None:
-            out[s] = t
+    for name, c in zip(derived.chain.coord_names, derived.coords):
+        out[c] = coord_tex[name]
+    for q, r in zip(derived.driver_names, derived.rates):
+        out[r] = rate_tex[q]
+    for q, m in zip(derived.driver_names, derived.mu):
+        out[m] = r"\mu_{%s}" % drivers[q]
+    for p in model.parameters:
+        out[p] = _parameter_tex(p.name)
+    for sym, _ in derived.program.assignments:
+        rec = derived.program.record(sym)
+        if rec.kind is Kind.ACC or rec.kind is Kind.COORD_ACC:
+            out[sym] = {**{q: r"\varepsilon_{%s}" % bodies[q] for q in model.bodies}}.get(
+                rec.coordinate, r"\ddot s_{\mathrm{%s}}" % rec.coordinate)
+        elif rec.kind is Kind.OMEGA and rec.body in model.bodies:
+            out[sym] = r"\omega_{%s}" % bodies[rec.body]
+        else:
+            out[sym] = rec.latex_with(bodies=bodies, drivers=drivers, coordinates=coord_tex, points=points)
     return out
+
+
+def _parameter_tex(name):
+    """A parameter's name typeset with its index: JC3 -> J_{C3}, J1A -> J_{1A}, m3 -> m_3."""
+    for pattern, form in ((r"J([A-Z])(\d+)", r"J_{%s%s}"), (r"([A-Za-z])(\d+)([A-Z]?)", r"%s_{%s%s}")):
+        m = re.fullmatch(pattern, name)
+        if m:
+            return form % m.groups()
+    return r"\mathrm{%s}" % name.replace("_", r"\_")
 
 
 def show_program(derived, targets, labels, skip=()):
     """Typeset the program's assignments that ``targets`` need, in order, as one aligned block."""
     lines = []
     for sym, e in derived.program.needed(targets):
-        if sym.name in skip or (sym.name.startswith(("Jd_sing", "coupling")) and sym not in targets):
+        rec = derived.program.record(sym)
+        if sym.name in skip or (rec.kind in (Kind.BLOCK_INDICATOR, Kind.COUPLING) and sym not in targets):
             continue
         lines.append(sp.latex(sym, symbol_names=labels) + " &= " + sp.latex(e, symbol_names=labels))
     display(Math(r"\begin{aligned}" + r"\\ ".join(lines) + r"\end{aligned}"))

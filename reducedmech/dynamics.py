@@ -193,7 +193,8 @@ def derive(model):
     residual_norm = P.assign(Quantity(Kind.RESIDUAL_NORM), sum((e**2 for e in chain.Phi), sp.Integer(0)), force=True)
     coords_all = [c for b in model.bodies.values() for pt in b.points.values() for c in pt]
     coords_all += [c for pt in model.ground.values() for c in pt]
-    length_scale = P.assign(Quantity(Kind.LENGTH_SCALE), sp.sqrt(sum((c**2 for c in coords_all), sp.Integer(0))),
+    # The largest point coordinate, as the position analysis measures lengths (tolerances).
+    length_scale = P.assign(Quantity(Kind.LENGTH_SCALE), sp.Max(*[sp.Abs(c) for c in coords_all if c != 0] or [1]),
                             force=True)
     eps_omega = {b: P.assign(Quantity(Kind.PRIMARY_EPS, body=b), sum(theta_grad[b][a] * acc0[a] for a in range(n)))
                  for b in bodies}

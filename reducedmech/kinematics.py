@@ -16,22 +16,11 @@ import sympy as sp
 
 from .errors import AssemblyError, MobilityError, SpecError
 from .model import GROUND
+from .position import PositionSolver
 from .program import block_triangular
+from .tolerances import MASS_RDET_TOL, NEWTON_MAX_ITER, SINGULAR_TOL
 
 __all__ = ["Chain", "rot", "SINGULAR_TOL", "MASS_RDET_TOL"]
-
-#: A pose is singular when a block of the loop-closure Jacobian has a squared
-#: singularity indicator ``det^2 / prod |column|^2`` below ``SINGULAR_TOL**2``, i.e. its
-#: columns are within about ``SINGULAR_TOL`` rad of linear dependence.
-SINGULAR_TOL = 1e-8
-
-#: A pose is also reported as near-singular when the generalized mass matrix in driver
-#: coordinates, equilibrated to a unit diagonal, has a determinant below this (for two
-#: drivers: a condition number above about 1e12, so its solve would lose more than 4 of
-#: the 16 digits). Near a dead centre ``M = T^T M_abs T`` squares the conditioning of the
-#: loop-closure Jacobian; the classical route in absolute coordinates does not.
-MASS_RDET_TOL = 4e-12
-
 
 def rot(theta, v):
     c, s = sp.cos(theta), sp.sin(theta)
@@ -208,7 +197,7 @@ class Chain:
         vals = [abs(float(v)) for v in self._scale_fn(list(pvals)[:len(self.model.parameters)])]
         return max([v for v in vals if v > 0] or [1.0])
 
-    def assemble(self, driver_values, guess, pvals, *, max_iter=60, where="instant"):
+    def assemble(self, driver_values, guess, pvals, *, max_iter=NEWTON_MAX_ITER, where="instant"):
         """Newton's method on ``Phi(x_dep; x_drv) = 0`` from the guesses.
 
         Parameters
@@ -230,27 +219,17 @@ class Chain:
         x = np.concatenate([np.asarray(driver_values, float), np.asarray(guess, float)])
         if not self.dependent:
             return x
-        scale = self.length_scale(pvals)
-        is_angle = np.array([str(c).startswith("phi_") for c in self.dependent])
-        tol = 1e-14 * scale
-        for _ in range(max_iter):
-            r = self.residual(x, pvals)
-            J = self.jacobian(x, pvals)[:, nd:]
-            step, *_ = np.linalg.lstsq(J, -r, rcond=None)
-            # Limit angle steps so that Newton stays on the guesses' branch.
-            big = np.max(np.abs(step[is_angle])) if is_angle.any() else 0.0
-            if big > 0.5:
-                step *= 0.5 / big
-            x[nd:] += step
-            if np.max(np.abs(step)) < 1e-15 * max(scale, 1.0) or np.max(np.abs(self.residual(x, pvals))) < tol:
-                break
-        r = np.abs(self.residual(x, pvals))
-        if not np.all(np.isfinite(r)) or r.max() > 1e-9 * scale:
+        tr = PositionSolver.for_chain(self, pvals)
+        res = tr.newton(driver_values, guess, max_iter=max_iter)
+        x = res.x
+        if not res.converged:
+            r = np.abs(res.residual)
             k = int(np.nanargmax(r))
             raise AssemblyError(
                 f"the loops cannot close: joint {self.row_joint[k]!r} stays open by {r[k]:.3g} m",
                 source=self.model.source, where=where,
                 hint=self._assembly_hint())
+        is_angle = np.asarray(tr.dep_angle, dtype=bool)
         for i in range(nd, len(x)):
             if is_angle[i - nd]:
                 x[i] = guess[i - nd] + math.remainder(x[i] - guess[i - nd], 2 * math.pi)

@@ -268,7 +268,9 @@ class Equations:
         return dict(zip(d.driver_names, vals))
 
     def mpmath_function(self):
-        """The whole program as an mpmath function ``f(coords, rates, params, (t,)) -> dict``."""
+        """The whole program as an mpmath function ``f(coords, rates, params, (t,)) -> dict``
+        keyed by :class:`~reducedmech.quantities.Quantity` (e.g. ``Quantity(Kind.ACC,
+        driver="crank", coordinate="crank")``)."""
         d = self.derived
         f = compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()), "mpmath")
         names = list(self._outputs)
@@ -329,7 +331,7 @@ class Equations:
             return vals[Quantity(kind, **keys)]
 
         return ReducedResult(
-            accelerations={q: by(Kind.ACC, driver=q, coordinate=q, label=c.name) for q, c in zip(drv, d.chain.drivers)},
+            accelerations={q: by(Kind.ACC, driver=q, coordinate=q) for q in drv},
             eps53={q: by(Kind.EPS53, driver=q) for q in drv},
             omega={b: by(Kind.OMEGA, body=b) for b in bodies},
             eps={b: by(Kind.EPS, body=b) for b in bodies},

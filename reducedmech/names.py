@@ -170,6 +170,15 @@ class IdentifierTable:
         self._used.add(ident)
         return ident
 
+    def pin(self, symbol: object, ident: str) -> str:
+        """Give ``symbol`` a name the generator itself owns (the time argument ``t``),
+        exactly as given: it must be free."""
+        if ident in self._used:
+            raise ValueError(f"identifier {ident!r} is taken")
+        self._ident[symbol] = ident
+        self._used.add(ident)
+        return ident
+
     def __getitem__(self, symbol: object) -> str:
         return self._ident[symbol]
 

@@ -1,8 +1,17 @@
-"""Plots of a simulation and drawings of the mechanism (matplotlib, Agg backend)."""
+"""Every plot reducedmech draws (matplotlib, Agg canvases, no pyplot): the law of motion
+and its energy balance, drawings and an animation of the mechanism, and the design
+analyses' charts (inverse dynamics, cycle, member contributions). The analyses compute,
+this module draws; every file goes through :mod:`reducedmech.io` (atomic writes)."""
+
+import math
+from io import BytesIO
 
 import numpy as np
 
-__all__ = ["plot_motion", "plot_energy", "draw_poses", "animate", "point_positions"]
+from . import io
+
+__all__ = ["plot_motion", "plot_energy", "draw_poses", "animate", "point_positions", "plot_torque", "plot_cycle",
+           "plot_members"]
 
 
 class _Figures:
@@ -27,6 +36,12 @@ def _plt():
     return _Figures
 
 
+def _save(fig, path):
+    """Lay the figure out and write it as a PNG (110 dpi), atomically."""
+    fig.tight_layout()
+    io.save_figure(fig, path, dpi=110)
+
+
 def point_positions(mech, coords, params):
     """World positions of every body point: ``{(body, point): array (N, 2)}``."""
     import sympy as sp
@@ -45,7 +60,8 @@ def point_positions(mech, coords, params):
     coords = np.atleast_2d(coords)
     npar = len(mech.model.parameters)
     vals = fn(coords.T, list(params[:npar]))
-    return {ref: np.stack([np.broadcast_to(vals[2 * i], coords.shape[:1]), np.broadcast_to(vals[2 * i + 1], coords.shape[:1])], axis=-1)
+    n = coords.shape[:1]
+    return {ref: np.stack([np.broadcast_to(vals[2 * i], n), np.broadcast_to(vals[2 * i + 1], n)], axis=-1)
             for i, ref in enumerate(refs)}
 
 
@@ -89,8 +105,7 @@ def draw_poses(mech, traj, path, instants=None):
     ax.set_ylabel("y [m]")
     ax.set_title(f"{traj.name}: poses at t = " + ", ".join(f"{traj.t[k]:.3g}" for k in idx) + " s")
     ax.legend(loc="best", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return fig
 
 
@@ -111,8 +126,7 @@ def plot_motion(traj, path):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     axes[0].set_title(f"{traj.name}: law of motion ({traj.method}, {traj.backend})" if s else traj.name)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return fig
 
 
@@ -131,15 +145,16 @@ def plot_energy(traj, path):
     axes[1].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    _save(fig, path)
     return fig
 
 
 def animate(mech, traj, path, frames=60, fps=20):
     """An animated GIF of the motion; returns the number of frames written."""
+    import matplotlib
+    from PIL import Image
+
     plt = _plt()
-    from matplotlib.animation import FuncAnimation, PillowWriter
 
     n = len(traj.t)
     idx = np.unique(np.linspace(0, n - 1, min(frames, n)).astype(int))
@@ -159,20 +174,113 @@ def animate(mech, traj, path, frames=60, fps=20):
         ax.set_title(f"{traj.name}  t = {traj.t[k]:.4f} s", fontsize=9)
         return arts
 
-    anim = FuncAnimation(fig, frame, frames=len(idx), blit=False)
-    import os
-    import tempfile
-
-    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix=".gif")
-    os.close(fd)
-    try:
-        anim.save(tmp, writer=PillowWriter(fps=fps))
-        mask = os.umask(0)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        plt.close(fig)
+    # The frames are rendered as PillowWriter renders them and the GIF is assembled in
+    # memory, then written atomically: no temporary movie file in the output folder.
+    dpi = matplotlib.rcParams["savefig.dpi"]
+    dpi = fig.dpi if dpi == "figure" else dpi
+    w, h = fig.get_size_inches()
+    size = (int(w * dpi), int(h * dpi))
+    images = []
+    for j in range(len(idx)):
+        frame(j)
+        buf = BytesIO()
+        fig.savefig(buf, format="rgba", dpi=dpi)
+        im = Image.frombuffer("RGBA", size, buf.getbuffer(), "raw", "RGBA", 0, 1)
+        images.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
+    out = BytesIO()
+    images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    io.write_atomic(path, out.getvalue())
+    plt.close(fig)
     return len(idx)
+
+
+# -- design analyses (reducedmech.design) ---------------------------------------------------
+
+def plot_torque(res, path):
+    """phi, omega, eps, tau of every driver and the reactions' magnitudes against time
+    (a :class:`~reducedmech.design.torque.TorqueResult`)."""
+    plt = _plt()
+    fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    for i, q in enumerate(res.driver_names):
+        axes[0].plot(res.t, res.phi[:, i], label=q)
+        axes[1].plot(res.t, res.omega[:, i], label=q)
+        axes[2].plot(res.t, res.eps[:, i], label=q)
+        axes[3].plot(res.t, res.tau[:, i], label=q)
+    for j, r in res.reactions.items():
+        if np.any(np.isfinite(r)):
+            axes[4].plot(res.t, np.hypot(r[:, 0], r[:, 1]), label=j)
+    for ax, lab in zip(axes, ("phi_q [rad, m]", "omega_q [1/s]", "eps_q [1/s^2]", "tau_q [N m, N]", "|R_j| [N]")):
+        ax.set_ylabel(lab)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title(f"{res.name}: driving moments for the prescribed motion")
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_cycle(res, path):
+    """J*_q and the mixed inertias, the coupling ratios, the singularity indicators and
+    cond(Phi_d), and the torque for constant speed, against the swept driver (a
+    :class:`~reducedmech.design.cycle.CycleResult`)."""
+    plt = _plt()
+    sw = res.sweep
+    x = np.degrees(sw.values) if res.unit == "rad" else sw.values
+    xl = f"{res.driver} [{'deg' if res.unit == 'rad' else 'm'}]"
+    s = len(res.driver_names)
+    fig, axes = plt.subplots(4, 1, figsize=(8, 11), sharex=True)
+    for q, n in enumerate(res.driver_names):
+        axes[0].plot(x, res.Jstar[:, q], label=f"J*_{n}")
+    for q in range(s):
+        for r in range(q + 1, s):
+            axes[0].plot(x, res.Jmix[:, q, r], "--", label=f"J*_{res.driver_names[q]},{res.driver_names[r]}")
+            axes[1].plot(x, res.coupling[:, q, r], label=f"{res.driver_names[q]}-{res.driver_names[r]}")
+    axes[0].set_ylabel("reduced inertia")
+    axes[1].set_ylabel("coupling ratio")
+    if s == 1:
+        axes[1].text(0.5, 0.5, "one driver: no coupling", ha="center", va="center", transform=axes[1].transAxes)
+    for k in range(res.indicator.shape[1]):
+        axes[2].semilogy(x, np.maximum(res.indicator[:, k], 1e-17), label=f"indicator block {k}")
+    axes[2].semilogy(x, 1.0 / res.cond, "k:", label="1 / cond(Phi_d)")
+    for d in sw.dead_centres:
+        xv = math.degrees(d.value) if res.unit == "rad" else d.value
+        for ax in axes:
+            ax.axvline(xv, color="r", lw=0.8, alpha=0.6)
+    axes[2].set_ylabel("singularity")
+    for q, n in enumerate(res.driver_names):
+        axes[3].plot(x, res.tau[:, q], label=f"tau_{n}")
+    axes[3].set_ylabel("torque at constant speed")
+    axes[3].set_xlabel(xl)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    axes[0].set_title(f"{res.name}: cycle of {res.driver} at {res.omega:g} {'rad/s' if res.unit == 'rad' else 'm/s'}")
+    _save(fig, path)
+    plt.close(fig)
+
+
+def plot_members(res, path, q=None):
+    """Stacked member shares of J*_q, and each member's M*_ext,q and M*_in,omega,q (a
+    :class:`~reducedmech.design.members.MembersResult`; ``q`` the partial mechanism,
+    default the swept driver)."""
+    plt = _plt()
+    q = q or res.driver
+    qi = res.driver_names.index(q)
+    x = np.degrees(res.values) if res.unit == "rad" else res.values
+    fig, axes = plt.subplots(3, 1, figsize=(8, 10), sharex=True)
+    axes[0].stackplot(x, *[res.Jstar[b][:, qi] for b in res.bodies], labels=list(res.bodies), alpha=0.85)
+    axes[0].plot(x, res.total["Jstar"][:, qi], "k", lw=1, label="J* (total)")
+    axes[0].set_ylabel(f"J*_{q} by member")
+    for k, ax, lab in (("Mext", axes[1], "M*_ext"), ("Min", axes[2], "M*_in,omega")):
+        for b in res.bodies:
+            ax.plot(x, getattr(res, k)[b][:, qi], label=b)
+        ax.plot(x, res.total[k][:, qi], "k", lw=1, label="total")
+        ax.set_ylabel(f"{lab},{q} by member")
+    axes[-1].set_xlabel(f"{res.driver} [{'deg' if res.unit == 'rad' else 'm'}]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    axes[0].set_title(f"{res.name}: member contributions, partial mechanism {q}")
+    _save(fig, path)
+    plt.close(fig)

@@ -11,7 +11,7 @@ Equation numbers are those of Voloder & Kljuno (2018); ``docs/method.md`` restat
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
 
 __all__ = ["Kind", "Quantity", "GUARDS"]
@@ -28,26 +28,27 @@ class Kind(Enum):
     BLOCK_INDICATOR = ("Jd_sing{part}", r"\sigma_{{part}}", "docs/method.md 10",
                        "squared singularity indicator det^2 / prod |column|^2 of a Jacobian block")
     BLOCK_INVERSE = ("Jd_inv{part}", r"1/\det \Phi_{d,{part}}", "(5)-(7)", "inverse determinant of a Jacobian block")
-    INFLUENCE = ("K_{d}_{c}", r"\frac{\partial {c}}{\partial \varphi_{{d}}}", "(5)-(7)",
+    INFLUENCE = ("K_{d}_{c}", r"\frac{\partial {c}}{\partial {qd}}", "(5)-(7)",
                  "influence coefficient of a dependent coordinate")
-    SECOND_PARTIAL = ("H_{d}_{r}_{c}", r"\frac{\partial^2 {c}}{\partial \varphi_{{d}} \partial \varphi_{{r}}}",
+    SECOND_PARTIAL = ("H_{d}_{r}_{c}", r"\frac{\partial^2 {c}}{\partial {qd} \partial {qr}}",
                       "(8)-(11)", "second partial of a dependent coordinate, mixed terms included")
     PRIMARY_COORD_ACC = ("acc0_{c}", r"\ddot{{c}}^{\omega}", "(8)-(11)",
                          "acceleration of a dependent coordinate with the drivers' accelerations zero")
     NEWTON_STEP = ("newton_{c}", r"\Delta {c}", "Newton", "Newton correction of a dependent coordinate")
-    COORD_RATE = ("d{label}", r"\dot{{label}}", "(5)", "rate of a dependent coordinate")
-    BODY_INFLUENCE = ("Kb_{b}_{d}", r"K_{{b},{d}}", "(3)", "angular influence coefficient of a body")
+    COORD_RATE = ("d{label}", r"\dot{{c}}", "(5)", "rate of a dependent coordinate")
+    BODY_INFLUENCE = ("Kb_{b}_{d}", r"\frac{\partial \theta_{{b}}}{\partial {qd}}", "(3)",
+                      "angular influence coefficient of a body")
     REDUCTION_FACTOR = ("mu_{b}_{d}", r"\mu_{{b},{d}}", "(3), (24)", "reduction factor of a body")
     OMEGA = ("omega_{b}", r"\omega_{{b}}", "(2)", "angular velocity of a body")
     PRIMARY_EPS = ("eps0_{b}", r"\varepsilon^{\omega}_{{b}}", "(34)", "primary angular acceleration of a body")
-    POINT_VELOCITY_COEFF = ("dr_{label}_{d}_{part}", r"\frac{\partial {part}_{{label}}}{\partial \varphi_{{d}}}", "(25)",
+    POINT_VELOCITY_COEFF = ("dr_{label}_{d}_{part}", r"\frac{\partial {part}_{{pt}}}{\partial {qd}}", "(25)",
                             "velocity coefficient of a point")
-    POINT_PRIMARY_ACC = ("a0_{label}_{part}", r"a^{\omega}_{{label},{part}}", "(34)", "primary acceleration of a point")
-    SPAN_LENGTH = ("len_{label}", r"l_{{label}}", "loads", "distance between the two ends of a spring or damper")
-    SPAN_RATE_COEFF = ("dlen_{label}_{d}", r"\frac{\partial l_{{label}}}{\partial \varphi_{{d}}}", "loads",
+    POINT_PRIMARY_ACC = ("a0_{label}_{part}", r"a^{\omega}_{{pt},{part}}", "(34)", "primary acceleration of a point")
+    SPAN_LENGTH = ("len_{label}", r"l_{{pt}}", "loads", "distance between the two ends of a spring or damper")
+    SPAN_RATE_COEFF = ("dlen_{label}_{d}", r"\frac{\partial l_{{pt}}}{\partial {qd}}", "loads",
                        "velocity coefficient of a spring's or damper's length")
-    SPRING_TENSION = ("tension_{label}", r"F_{{label}}", "loads", "tension of a spring")
-    DAMPER_FORCE = ("damping_{label}", r"F_{{label}}", "loads", "force of a damper")
+    SPRING_TENSION = ("tension_{label}", r"F_{{pt}}", "loads", "tension of a spring")
+    DAMPER_FORCE = ("damping_{label}", r"F_{{pt}}", "loads", "force of a damper")
     RESIDUAL_NORM = ("resid2", r"\|\Phi\|^2", "loop closure", "sum of the squared loop-closure residuals")
     LENGTH_SCALE = ("length_scale", r"\ell", "loop closure", "length scale of the spec's geometry")
     MASS = ("M_{d}_{r}", r"M_{{d},{r}}", "(41)-(46)", "generalized mass matrix in driver coordinates")
@@ -67,8 +68,8 @@ class Kind(Enum):
     MASS_RDET = ("acc_rdet", r"\det \hat M", "(41)-(46)",
                  "determinant of the mass matrix equilibrated to a unit diagonal")
     MASS_INVERSE = ("acc_inv", r"1/\det M", "(41)-(46)", "inverse determinant of the mass matrix")
-    ACC = ("dd{label}", r"\ddot{{label}}", "(41)-(46)", "exact acceleration of a driver")
-    COORD_ACC = ("dd{label}", r"\ddot{{label}}", "(8)", "exact acceleration of a dependent coordinate")
+    ACC = ("dd{label}", r"\ddot{{c}}", "(41)-(46)", "exact acceleration of a driver")
+    COORD_ACC = ("dd{label}", r"\ddot{{c}}", "(8)", "exact acceleration of a dependent coordinate")
     EPS = ("eps_{b}", r"\varepsilon_{{b}}", "(8)", "exact angular acceleration of a body")
 
     def __init__(self, name: str, latex: str, equation: str, meaning: str) -> None:
@@ -80,7 +81,8 @@ class Kind(Enum):
 
 @dataclass(frozen=True)
 class Quantity:
-    """One assigned quantity. Equal records are the same quantity."""
+    """One assigned quantity. Equal records are the same quantity; the ``label`` is for
+    display and takes no part in equality."""
 
     kind: Kind
     driver: str | None = None
@@ -88,7 +90,7 @@ class Quantity:
     body: str | None = None
     coordinate: str | None = None  # a coordinate, by its spec name (the body or prismatic joint)
     point: tuple | None = None  # (body, local x, local y): points are keyed by body and coordinates
-    label: str | None = None  # readable label: a point's, a span's, a coordinate's symbol (display only)
+    label: str | None = field(default=None, compare=False)  # readable label: a point's, a span's, a coordinate's symbol (display only)
     part: str | None = None  # a component ("x", "y") or a block index
 
     def _fields(self) -> dict[str, str]:
@@ -102,9 +104,34 @@ class Quantity:
 
     @property
     def latex(self) -> str:
+        """The quantity's LaTeX with the spec's names as labels."""
+        return self.latex_with()
+
+    def latex_with(self, bodies=None, drivers=None, coordinates=None, points=None) -> str:
+        """The quantity's LaTeX with labels of one's own: ``bodies`` and ``drivers`` map a
+        name to its label (a member number, a partial mechanism's numeral),
+        ``coordinates`` a coordinate's spec name to its LaTeX (``\\varphi_3``), ``points``
+        a point key to its label."""
+        bodies, drivers, coordinates, points = bodies or {}, drivers or {}, coordinates or {}, points or {}
+
+        def name(n):
+            return r"\mathrm{%s}" % _latex_name(n)
+
+        def coord(n):
+            return coordinates.get(n, r"q_{%s}" % name(n))
+
+        fill = {
+            "d": drivers.get(self.driver, name(self.driver or "")),
+            "r": drivers.get(self.other, name(self.other or "")),
+            "qd": coord(self.driver or ""), "qr": coord(self.other or ""),
+            "b": bodies.get(self.body, name(self.body or "")),
+            "c": coord(self.coordinate or ""),
+            "pt": points.get(self.point, name(self.label or "")),
+            "label": name(self.label or ""), "part": self.part or "",
+        }
         text = self.kind.latex_template
-        for key, value in self._fields().items():
-            text = text.replace("{" + key + "}", _latex_name(value))
+        for key in ("qd", "qr", "label", "part", "pt", "d", "r", "b", "c"):
+            text = text.replace("{" + key + "}", fill[key])
         return text
 
     @property

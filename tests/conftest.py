@@ -1,5 +1,6 @@
 """Shared builders for the tests: bundled and test-data mechanisms, random feasible
-states, and the independent mpmath reference (tests/reference/absolute.py)."""
+states, and the independent mpmath reference (reducedmech.reference.absolute, also
+importable as tests/reference/absolute.py; docs/method.md section 11)."""
 
 import math
 import sys
@@ -10,14 +11,13 @@ import pytest
 
 import reducedmech
 from reducedmech import SingularPoseError
+from reducedmech.bench.oracle import reference as _reference
+from reducedmech.bench.states import random_states
 
 TESTS = Path(__file__).parent
 DATA = TESTS / "data"
 SPECS = DATA / "specs"
-sys.path.insert(0, str(TESTS))
-
-from reducedmech.bench.oracle import reference as _reference  # noqa: E402  (tests/reference/absolute.py)
-from reducedmech.bench.states import random_states  # noqa: E402,F401
+sys.path.insert(0, str(TESTS))  # the test modules import this file as ``conftest``
 
 BUNDLED = ["paper_fivebar", "fourbar", "slider_crank", "slider_2dof"]
 TEST_SPECS = ["watt_sixbar", "threedof_sevenbar", "chain_sevenbody", "slider_crank_offset", "fivebar_massive"]
@@ -33,7 +33,7 @@ _MECHS = {}
 
 
 def mechanism(name):
-    """A loaded and derived mechanism, cached for the session."""
+    """A loaded and derived mechanism, cached for the whole test run."""
     if name not in _MECHS:
         mech = reducedmech.load(spec_path(name))
         mech.derive()

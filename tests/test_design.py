@@ -1,14 +1,13 @@
 """Design analysis (reducedmech.design, reducedmech.cli_design): inverse dynamics, cycle
-analysis with dead centres and flywheel, member contributions, pruning.
+analysis with dead centres and flywheel, member contributions, pruning, and their plots.
 
 Every expected value comes from a route independent of the one under test: the paper's
-reconstructed example (shared/design/paper-example.md), the forward dynamics with the
-computed torques applied, the classical method's kinetic energy, closed forms of the
-collinear (dead-centre) poses, finite differences of the body poses, and the classical
-method on the re-read pruned spec.
+reconstructed example (its consistent values, as in tests/test_paper_example.py), the
+forward dynamics with the computed torques applied, the classical method's kinetic
+energy, closed forms of the collinear (dead-centre) poses, finite differences of the body
+poses, and the classical method on the re-read pruned spec.
 """
 
-import argparse
 import csv
 import json
 import math
@@ -19,7 +18,7 @@ import pytest
 
 import reducedmech
 from reducedmech import design
-from reducedmech.cli_design import COMMANDS, main, register
+from reducedmech.cli import main
 from reducedmech.mechanism import State
 
 from conftest import DATA, SPECS, mechanism, spec_path
@@ -36,7 +35,7 @@ def load(path):
     return _LOADED[key]
 
 
-# Paper-example.md, consistent values: accelerations at the paper's pose for the two
+# The paper example's consistent values: accelerations at the paper's pose for the two
 # states, and the classical reactions F_B (rod on crank, x) and (X_E, Y_E) (rocker on beam).
 PAPER_STATES = [
     (40.0, 60.0, -353.312302839117, 14.2857142857143, 760.883280757098, 972.870662460568, -742.857142857143),
@@ -304,6 +303,11 @@ def test_prune_the_light_crank_of_a_fourbar(tmp_path):
     assert res.pruned == {"crank": "massless"}
     assert res.consistency < 1e-12
     text = out.read_text()
+    assert text.startswith("# Reduced by `reducedmech prune` from fourbar_light_crank.toml with --tol 0.001: "
+                           "crank massless.\n")
+    # The original's header comments are kept, as comments.
+    original = (DESIGN / "fourbar_light_crank.toml").read_text().splitlines()
+    assert "# The original's header:\n" + original[0] + "\n" in text
     raw = tomllib.loads(text)
     assert "mass" not in raw["bodies"]["crank"] and "inertia" not in raw["bodies"]["crank"]
     assert "mass" in raw["bodies"]["coupler"] and raw["name"] == "fourbar_light_crank_pruned"
@@ -328,7 +332,8 @@ def test_prune_the_paper_fivebar(tmp_path):
     res = design.prune(mech, 1e-3, points=60, out=tmp_path / "p.toml", timing=False)
     assert "rod" not in {c.body for c in res.candidates}
     assert res.pruned == {} and res.measured == 0.0 and res.predicted == 0.0
-    assert _error_by_classical(mech, reducedmech.load(tmp_path / "p.toml"), res.states_x[::6], res.states_qd[::6]) == 0.0
+    again = reducedmech.load(tmp_path / "p.toml")
+    assert _error_by_classical(mech, again, res.states_x[::6], res.states_qd[::6]) == 0.0
     loose = design.prune(mech, 0.3, points=60, out=tmp_path / "q.toml", timing=False)
     assert loose.pruned and loose.measured < 0.3
     measured = _error_by_classical(mech, reducedmech.load(tmp_path / "q.toml"), loose.states_x, loose.states_qd)
@@ -352,6 +357,71 @@ def test_toml_writer_values():
             "t": {"inner": {"x": 1}, "leaf": {"a": 1, "b": "y"}}, "aot": [{"k": 1, "m": {"n": 2}}, {"k": 2}],
             "weird key": 1.0, "empty": {}}
     assert tomllib.loads(design.dump_toml(data)) == data
+
+
+# -- generated-module outputs, plots and files ------------------------------------------------
+
+class _FakeReduced:
+    """A stand-in generated module whose ``reduced`` returns its inputs' tags in the
+    order its ``OUTPUTS`` names them (or, without OUTPUTS, in the historical order)."""
+
+    ORDER = ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status")
+
+    def __init__(self, order=None):
+        self.order = order or self.ORDER
+        if order is not None:
+            self.OUTPUTS = {"reduced": order, "accelerations": ("acc", "eps", "status")}
+
+    def reduced(self, x, qd, p):
+        return tuple(f"value of {n}" for n in self.order)
+
+
+@pytest.mark.parametrize("order", [None, tuple(reversed(_FakeReduced.ORDER)),
+                                   ("status", "acc", "Jstar", "Jmix", "Mext", "Min", "coupling", "mu", "eps53",
+                                    "omega", "eps")])
+def test_reduced_outputs_are_read_by_name(order):
+    from reducedmech.design.common import reduced
+
+    out = reduced(_FakeReduced(order), None, None, None)
+    assert out == {n: f"value of {n}" for n in _FakeReduced.ORDER}
+
+
+def test_reduced_outputs_of_the_generated_module_match_the_symbolic_route():
+    """The named outputs of the real generated module, against Equations.evaluate."""
+    from reducedmech.design.common import numpy_module, reduced
+
+    mech = mechanism("paper_fivebar")
+    st = mech.assemble(mech.instant(rates={"crank": 40.0, "rocker": 60.0}))
+    out = reduced(numpy_module(mech), np.array(st.coords), np.array(st.rates), np.array(st.params))
+    ev = mech.derive().evaluate(st)
+    assert out["acc"] == pytest.approx([ev.accelerations["crank"], ev.accelerations["rocker"]], rel=1e-12)
+    assert out["Jstar"] == pytest.approx([0.198125, 0.84], rel=1e-12)
+    assert int(out["status"]) == 0
+
+
+def test_plots_and_animation_are_written_whole(tmp_path):
+    """Every chart is a PNG, the animation a GIF with the frames asked for, and no
+    temporary file is left beside them."""
+    from PIL import Image
+
+    from reducedmech import plots
+    from reducedmech.io import TEMP_MARK
+
+    mech = mechanism("fourbar")
+    res = design.torque(mech, ["crank=0.7 + 12*t"], t_end=0.05, dt=0.005)
+    cyc = design.cycle(mech, "crank", 24)
+    design.plot_torque(res, tmp_path / "torque.png")
+    design.plot_cycle(cyc, tmp_path / "cycle.png")
+    design.plot_members(design.members(mech, cyc=cyc), tmp_path / "members.png")
+    assert plots.animate(mech, res, tmp_path / "motion.gif", frames=6, fps=10) == 6
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["cycle.png", "members.png", "motion.gif", "torque.png"]
+    assert not any(TEMP_MARK in n for n in names)
+    for n in ("cycle.png", "members.png", "torque.png"):
+        assert (tmp_path / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with Image.open(tmp_path / "motion.gif") as gif:
+        assert gif.format == "GIF" and gif.n_frames == 6
+        assert gif.info["duration"] == 100
 
 
 # -- command line -------------------------------------------------------------------------
@@ -407,31 +477,3 @@ def test_cli_errors_are_one_line_and_exit_2(argv, match, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("reducedmech: error:") and match in err and err.count("\n") == 1
-
-
-def test_register_adds_the_subcommands_to_a_parser():
-    parser = argparse.ArgumentParser(prog="x")
-    sub = parser.add_subparsers(dest="command")
-    seen = []
-
-    def spec_arg(p):
-        p.add_argument("spec", nargs="?", default=None)
-
-    register(sub, spec_arg, lambda spec: seen.append(spec) or mechanism("fourbar"), lambda mech, sets: ({}, None))
-    for cmd in COMMANDS:
-        args = parser.parse_args([cmd, "fourbar"])
-        assert args.command == cmd and callable(args.func) and args.spec == "fourbar"
-    args = parser.parse_args(["cycle", "fourbar", "--points", "8", "--no-plots", "--out", "/tmp/x-unused"])
-    assert args.points == 8 and args.delta is None
-
-
-def test_main_cli_has_the_design_subcommands_when_wired(tmp_path, capsys):
-    """Once reducedmech.cli calls register(), the subcommands run through its main()."""
-    from reducedmech import cli
-
-    parser = cli.build_parser()
-    choices = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices
-    if "cycle" not in choices:
-        pytest.skip("reducedmech.cli does not register the design subcommands yet")
-    assert cli.main(["cycle", "fourbar", "--points", "12", "--no-plots", "--out", str(tmp_path)]) == 0
-    assert "full turn" in capsys.readouterr().out

@@ -131,7 +131,7 @@ int fourbar_newton_step(const double *FOURBAR_RESTRICT x, const double *FOURBAR_
     const double newton_rocker = Jd_inv0*(-t1*t15 - t18*t7);
     const double newton_coupler = Jd_inv0*(-t15*t5 - t3*t18);
     const double resid2 = (t14*t14) + (t17*t17);
-    const double length_scale = sqrt(t8 + t9 + (a*a) + (d*d) + (px*px) + (py*py));
+    const double length_scale = fmax(fabs(a), fmax(fabs(b), fmax(fabs(c), fmax(fabs(d), fmax(fabs(px), fabs(py))))));
     step[0] = newton_rocker;
     step[1] = newton_coupler;
     resid[0] = resid2;
@@ -179,7 +179,7 @@ int fourbar_pose_check(const double *FOURBAR_RESTRICT x, const double *FOURBAR_R
     const double t15 = -t3;
     const double t16 = t11 + t15 + t7 - d;
     const double resid2 = (t14*t14) + (t16*t16);
-    const double length_scale = sqrt(t8 + t9 + (a*a) + (d*d) + (px*px) + (py*py));
+    const double length_scale = fmax(fabs(a), fmax(fabs(b), fmax(fabs(c), fmax(fabs(d), fmax(fabs(px), fabs(py))))));
     dets[0] = Jd_det0;
     sing[0] = Jd_sing0;
     resid[0] = resid2;
@@ -920,19 +920,20 @@ int fourbar_accelerations(const double *FOURBAR_RESTRICT x, const double *FOURBA
 
 int fourbar_solve_position(const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x)
 {
-    double step[2] = {0.0};
+    double step[2] = {0.0}, phi[2] = {0.0};
+    int converged = 0;
     double prev = HUGE_VAL, scale = 1.0, resid = 0.0;
     int i, it, status = FOURBAR_ASSEMBLY_FAILED;
     for (i = 0; i < 1; ++i) x[i] = drivers[i];
     for (i = 0; i < 2; ++i) x[1 + i] = guess[i];
-    for (it = 0; it < 50; ++it) {
+    for (it = 0; it < FOURBAR_NEWTON_MAX_ITER; ++it) {
         double big = 0.0, small = 0.0, xmax = 0.0, factor = 1.0;
         int st = fourbar_newton_step(x, p, step, &resid, &scale);
         if (st != FOURBAR_OK) { status = st; break; }
         for (i = 0; i < 2; ++i)
             if (fourbar_dep_is_angle[i] && fabs(step[i]) > big) big = fabs(step[i]);
-        /* Angle steps limited to 0.5 rad: Newton stays on the guesses' branch. */
-        if (big > 0.5) factor = 0.5 / big;
+        /* Angle steps limited: Newton stays on the guesses' branch. */
+        if (big > FOURBAR_MAX_ANGLE_STEP) factor = FOURBAR_MAX_ANGLE_STEP / big;
         for (i = 0; i < 2; ++i) {
             /* Steps and coordinates measured in rad, and in units of the length scale for displacements. */
             const double w = fourbar_dep_is_angle[i] ? 1.0 : scale;
@@ -942,16 +943,21 @@ int fourbar_solve_position(const double *FOURBAR_RESTRICT drivers, const double 
         }
         if (!(small < HUGE_VAL)) break; /* NaN or infinite input: cannot assemble */
         for (i = 0; i < 2; ++i)
-            if (!(fabs(x[1 + i]) < HUGE_VAL)) it = 50;
-        if (it == 50) break;
+            if (!(fabs(x[1 + i]) < HUGE_VAL)) it = FOURBAR_NEWTON_MAX_ITER;
+        if (it == FOURBAR_NEWTON_MAX_ITER) break;
         /* Converged: a step at rounding level, or a small step that shrank quadratically
          * (the error after it is of the order of its square: below rounding). */
         if (small <= 1e-14 * (1.0 + xmax) || (factor == 1.0 && small <= 1e-7 && small <= 1e-3 * prev)) {
-            /* ... and the loops do close (resid is that before the last, tiny step) */
-            if (resid < HUGE_VAL && scale < HUGE_VAL && sqrt(resid) <= 1e-6 * scale) status = FOURBAR_OK;
+            converged = 1;
             break;
         }
         prev = small;
+    }
+    /* The acceptance test: every loop-closure residual within RESIDUAL_TOL of the length scale. */
+    if (converged && fourbar_residual(x, p, phi) == FOURBAR_OK && scale < HUGE_VAL) {
+        status = FOURBAR_OK;
+        for (i = 0; i < 2; ++i)
+            if (!(fabs(phi[i]) <= FOURBAR_RESIDUAL_TOL * scale)) status = FOURBAR_ASSEMBLY_FAILED;
     }
     if (status != FOURBAR_OK)
         for (i = 0; i < 3; ++i) x[i] = NAN;

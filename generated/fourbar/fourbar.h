@@ -88,6 +88,13 @@ extern "C" {
 #define FOURBAR_MASS_RDET_TOL 4e-12
 #endif
 
+/* Position analysis (the same test as reducedmech's own): the loops close when every
+ * residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate);
+ * Newton's angle steps are limited to MAX_ANGLE_STEP rad, NEWTON_MAX_ITER iterations. */
+#define FOURBAR_RESIDUAL_TOL 1e-11
+#define FOURBAR_MAX_ANGLE_STEP 0.5
+#define FOURBAR_NEWTON_MAX_ITER 60
+
 enum {
     FOURBAR_OK = 0,
     FOURBAR_SINGULAR = 1,

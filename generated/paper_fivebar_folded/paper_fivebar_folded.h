@@ -58,6 +58,13 @@ extern "C" {
 #define PAPER_FIVEBAR_FOLDED_MASS_RDET_TOL 4e-12
 #endif
 
+/* Position analysis (the same test as reducedmech's own): the loops close when every
+ * residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate);
+ * Newton's angle steps are limited to MAX_ANGLE_STEP rad, NEWTON_MAX_ITER iterations. */
+#define PAPER_FIVEBAR_FOLDED_RESIDUAL_TOL 1e-11
+#define PAPER_FIVEBAR_FOLDED_MAX_ANGLE_STEP 0.5
+#define PAPER_FIVEBAR_FOLDED_NEWTON_MAX_ITER 60
+
 enum {
     PAPER_FIVEBAR_FOLDED_OK = 0,
     PAPER_FIVEBAR_FOLDED_SINGULAR = 1,

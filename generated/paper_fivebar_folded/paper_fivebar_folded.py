@@ -47,7 +47,12 @@ TIME_DEPENDENT = False
 SINGULAR_TOL = 1e-08
 #: Near-singular also when the equilibrated mass matrix's determinant is below this.
 MASS_RDET_TOL = 4e-12
-OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 62, "pose_check": 50, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "accelerations": 178, }
+#: The loops close when every residual is at most RESIDUAL_TOL times the length scale.
+RESIDUAL_TOL = 1e-11
+#: Newton's angle steps are limited to this [rad]; at most NEWTON_MAX_ITER iterations.
+MAX_ANGLE_STEP = 0.5
+NEWTON_MAX_ITER = 60
+OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "accelerations": 178, }
 #: What each function returns, in order (the last item is always the status).
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -190,7 +195,7 @@ def newton_step(x):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 62.
+    Operation count after CSE: 59.
     """
     x = np.asarray(x, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], )
@@ -231,10 +236,9 @@ def newton_step(x):
         newton_rod = Jd_inv0*(-t9*t20 - t13*t22)
         newton_beam = Jd_inv0*(t12*t20 + t16*t22)
         resid2 = t19*t19 + t21*t21
-        t23 = 0.1*np.sqrt(122)
         step = _pack([newton_rod, newton_beam], batch, (2, ))
         resid = _pack([resid2], batch, ())
-        scale = _pack([t23], batch, ())
+        scale = _pack([0.8], batch, ())
     if not single:
         bad = status != 0
         step[bad] = np.nan
@@ -259,7 +263,7 @@ def pose_check(x):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 50.
+    Operation count after CSE: 47.
     """
     x = np.asarray(x, dtype=float)
     batch = np.broadcast_shapes(x.shape[:-1], )
@@ -295,11 +299,10 @@ def pose_check(x):
         t19 = t9 + t10 + t12 + t17 + 0.1
         t20 = t13 + t14 + t16 + t18 - 0.8
         resid2 = t19*t19 + t20*t20
-        t21 = 0.1*np.sqrt(122)
         dets = _pack([Jd_det0], batch, (1, ))
         sing = _pack([Jd_sing0], batch, (1, ))
         resid = _pack([resid2], batch, ())
-        scale = _pack([t21], batch, ())
+        scale = _pack([0.8], batch, ())
     if not single:
         bad = status != 0
         dets[bad] = np.nan
@@ -1126,12 +1129,15 @@ def accelerations(x, qd):
     return acc, eps, status[()]
 
 
-def solve_position(drivers, guess, max_iter=50):
+def solve_position(drivers, guess, max_iter=NEWTON_MAX_ITER):
     """Position analysis: Newton's method on the loop closure from ``guess``.
 
     ``drivers`` (..., 2) and ``guess`` (..., 2: rod, beam)
-    give ``x`` (..., 4) and ``status``. Angle steps are limited to 0.5 rad so
-    that Newton stays on the guesses' assembly branch.
+    give ``x`` (..., 4) and ``status``. Angle steps are limited to
+    MAX_ANGLE_STEP rad so that Newton stays on the guesses' assembly branch. The loops
+    close when every residual is at most RESIDUAL_TOL times the length scale (the
+    largest point coordinate of the spec): the acceptance test of reducedmech's own
+    position analysis, with the same numbers.
     """
     drivers = np.asarray(drivers, dtype=float)
     guess = np.asarray(guess, dtype=float)
@@ -1139,14 +1145,16 @@ def solve_position(drivers, guess, max_iter=50):
     x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(_count(batch), 2),
                         np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(_count(batch), 2)], axis=-1)
     status = np.full(x.shape[0], STATUS_ASSEMBLY_FAILED, dtype=np.int32)
+    converged = np.zeros(x.shape[0], dtype=bool)
     active = np.ones(x.shape[0], dtype=bool)
     prev = np.full(x.shape[0], np.inf)
+    scale = np.full(x.shape[0], np.nan)
     for _ in range(max_iter):
         step, resid, scale, st = newton_step(x)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
-        factor = np.where(big > 0.5, 0.5 / np.where(big > 0.5, big, 1.0), 1.0)
+        factor = np.where(big > MAX_ANGLE_STEP, MAX_ANGLE_STEP / np.where(big > MAX_ANGLE_STEP, big, 1.0), 1.0)
         step = np.where(active[:, None], step * factor[:, None], 0.0)
         x[:, 2:] += step
         # Steps and coordinates in rad, and in units of the length scale for displacements.
@@ -1157,13 +1165,15 @@ def solve_position(drivers, guess, max_iter=50):
         xmax = 1.0 + np.max(np.abs(x[:, 2:]) / w, axis=-1, initial=0.0)
         # Converged: a step at rounding level, or a small step that shrank quadratically.
         done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
-        # ... and the loops do close (resid is that before the last, tiny step)
-        closes = np.isfinite(resid) & np.isfinite(scale) & (np.sqrt(resid) <= 1e-6 * scale)
-        status = np.where(done & closes, STATUS_OK, status)
+        converged |= done
         active &= ~done
         prev = small
         if not active.any():
             break
+    # The acceptance test: the loops close at the final pose.
+    phi = residual(x)[0].reshape(x.shape[0], 2)
+    closes = np.all(np.abs(phi) <= RESIDUAL_TOL * np.asarray(scale).reshape(-1, 1), axis=-1)
+    status = np.where(converged & closes & np.isfinite(scale), STATUS_OK, status)
     x[status != 0] = np.nan
     x = x.reshape(batch + (4,))
     status = status.reshape(batch)

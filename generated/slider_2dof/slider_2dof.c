@@ -135,7 +135,7 @@ int slider_2dof_newton_step(const double *SLIDER_2DOF_RESTRICT x, const double *
     const double newton_link = Jd_inv0*(-t1*t16 - t19*t7);
     const double newton_rod = Jd_inv0*(t3*t19 + t16*t5);
     const double resid2 = (t15*t15) + (t18*t18);
-    const double length_scale = sqrt(t8 + t9 + (a*a) + (h*h) + 0.072);
+    const double length_scale = fmax(0.24, fmax(fabs(a), fmax(fabs(b), fmax(fabs(c), fabs(h)))));
     step[0] = newton_link;
     step[1] = newton_rod;
     resid[0] = resid2;
@@ -183,7 +183,7 @@ int slider_2dof_pose_check(const double *SLIDER_2DOF_RESTRICT x, const double *S
     const double t16 = t3 + h;
     const double t17 = t11 + t16 + t7;
     const double resid2 = (t15*t15) + (t17*t17);
-    const double length_scale = sqrt(t8 + t9 + (a*a) + (h*h) + 0.072);
+    const double length_scale = fmax(0.24, fmax(fabs(a), fmax(fabs(b), fmax(fabs(c), fabs(h)))));
     dets[0] = Jd_det0;
     sing[0] = Jd_sing0;
     resid[0] = resid2;
@@ -1403,19 +1403,20 @@ int slider_2dof_accelerations(const double *SLIDER_2DOF_RESTRICT x, const double
 
 int slider_2dof_solve_position(const double *SLIDER_2DOF_RESTRICT drivers, const double *SLIDER_2DOF_RESTRICT guess, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT x)
 {
-    double step[2] = {0.0};
+    double step[2] = {0.0}, phi[2] = {0.0};
+    int converged = 0;
     double prev = HUGE_VAL, scale = 1.0, resid = 0.0;
     int i, it, status = SLIDER_2DOF_ASSEMBLY_FAILED;
     for (i = 0; i < 2; ++i) x[i] = drivers[i];
     for (i = 0; i < 2; ++i) x[2 + i] = guess[i];
-    for (it = 0; it < 50; ++it) {
+    for (it = 0; it < SLIDER_2DOF_NEWTON_MAX_ITER; ++it) {
         double big = 0.0, small = 0.0, xmax = 0.0, factor = 1.0;
         int st = slider_2dof_newton_step(x, p, step, &resid, &scale);
         if (st != SLIDER_2DOF_OK) { status = st; break; }
         for (i = 0; i < 2; ++i)
             if (slider_2dof_dep_is_angle[i] && fabs(step[i]) > big) big = fabs(step[i]);
-        /* Angle steps limited to 0.5 rad: Newton stays on the guesses' branch. */
-        if (big > 0.5) factor = 0.5 / big;
+        /* Angle steps limited: Newton stays on the guesses' branch. */
+        if (big > SLIDER_2DOF_MAX_ANGLE_STEP) factor = SLIDER_2DOF_MAX_ANGLE_STEP / big;
         for (i = 0; i < 2; ++i) {
             /* Steps and coordinates measured in rad, and in units of the length scale for displacements. */
             const double w = slider_2dof_dep_is_angle[i] ? 1.0 : scale;
@@ -1425,16 +1426,21 @@ int slider_2dof_solve_position(const double *SLIDER_2DOF_RESTRICT drivers, const
         }
         if (!(small < HUGE_VAL)) break; /* NaN or infinite input: cannot assemble */
         for (i = 0; i < 2; ++i)
-            if (!(fabs(x[2 + i]) < HUGE_VAL)) it = 50;
-        if (it == 50) break;
+            if (!(fabs(x[2 + i]) < HUGE_VAL)) it = SLIDER_2DOF_NEWTON_MAX_ITER;
+        if (it == SLIDER_2DOF_NEWTON_MAX_ITER) break;
         /* Converged: a step at rounding level, or a small step that shrank quadratically
          * (the error after it is of the order of its square: below rounding). */
         if (small <= 1e-14 * (1.0 + xmax) || (factor == 1.0 && small <= 1e-7 && small <= 1e-3 * prev)) {
-            /* ... and the loops do close (resid is that before the last, tiny step) */
-            if (resid < HUGE_VAL && scale < HUGE_VAL && sqrt(resid) <= 1e-6 * scale) status = SLIDER_2DOF_OK;
+            converged = 1;
             break;
         }
         prev = small;
+    }
+    /* The acceptance test: every loop-closure residual within RESIDUAL_TOL of the length scale. */
+    if (converged && slider_2dof_residual(x, p, phi) == SLIDER_2DOF_OK && scale < HUGE_VAL) {
+        status = SLIDER_2DOF_OK;
+        for (i = 0; i < 2; ++i)
+            if (!(fabs(phi[i]) <= SLIDER_2DOF_RESIDUAL_TOL * scale)) status = SLIDER_2DOF_ASSEMBLY_FAILED;
     }
     if (status != SLIDER_2DOF_OK)
         for (i = 0; i < 4; ++i) x[i] = NAN;

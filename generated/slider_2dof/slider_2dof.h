@@ -98,6 +98,13 @@ extern "C" {
 #define SLIDER_2DOF_MASS_RDET_TOL 4e-12
 #endif
 
+/* Position analysis (the same test as reducedmech's own): the loops close when every
+ * residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate);
+ * Newton's angle steps are limited to MAX_ANGLE_STEP rad, NEWTON_MAX_ITER iterations. */
+#define SLIDER_2DOF_RESIDUAL_TOL 1e-11
+#define SLIDER_2DOF_MAX_ANGLE_STEP 0.5
+#define SLIDER_2DOF_NEWTON_MAX_ITER 60
+
 enum {
     SLIDER_2DOF_OK = 0,
     SLIDER_2DOF_SINGULAR = 1,

@@ -78,6 +78,13 @@ extern "C" {
 #define SLIDER_CRANK_MASS_RDET_TOL 4e-12
 #endif
 
+/* Position analysis (the same test as reducedmech's own): the loops close when every
+ * residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate);
+ * Newton's angle steps are limited to MAX_ANGLE_STEP rad, NEWTON_MAX_ITER iterations. */
+#define SLIDER_CRANK_RESIDUAL_TOL 1e-11
+#define SLIDER_CRANK_MAX_ANGLE_STEP 0.5
+#define SLIDER_CRANK_NEWTON_MAX_ITER 60
+
 enum {
     SLIDER_CRANK_OK = 0,
     SLIDER_CRANK_SINGULAR = 1,

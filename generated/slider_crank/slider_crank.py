@@ -56,7 +56,12 @@ TIME_DEPENDENT = False
 SINGULAR_TOL = 1e-08
 #: Near-singular also when the equilibrated mass matrix's determinant is below this.
 MASS_RDET_TOL = 4e-12
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 30, "pose_check": 24, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 68, "accelerations": 101, }
+#: The loops close when every residual is at most RESIDUAL_TOL times the length scale.
+RESIDUAL_TOL = 1e-11
+#: Newton's angle steps are limited to this [rad]; at most NEWTON_MAX_ITER iterations.
+MAX_ANGLE_STEP = 0.5
+NEWTON_MAX_ITER = 60
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 29, "pose_check": 23, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 68, "accelerations": 101, }
 #: What each function returns, in order (the last item is always the status).
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -187,7 +192,7 @@ def newton_step(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 30.
+    Operation count after CSE: 29.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -203,22 +208,21 @@ def newton_step(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        t9 = t6 + t8
-        newton_rod = -t9*Jd_inv0
-        newton_guide = t1 + t4 - t8*newton_rod - s_guide
-        t10 = t1 + t4 - s_guide
-        resid2 = t9*t9 + t10*t10
-        length_scale = np.sqrt(t2 + r*r)
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        t8 = t5 + t7
+        newton_rod = -t8*Jd_inv0
+        newton_guide = t1 + t3 - t7*newton_rod - s_guide
+        t9 = t1 + t3 - s_guide
+        resid2 = t8*t8 + t9*t9
+        length_scale = np.maximum(abs(l), abs(r))
         step = _pack([newton_rod, newton_guide], batch, (2, ))
         resid = _pack([resid2], batch, ())
         scale = _pack([length_scale], batch, ())
@@ -246,7 +250,7 @@ def pose_check(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 24.
+    Operation count after CSE: 23.
     """
     x = np.asarray(x, dtype=float)
     p = np.asarray(p, dtype=float)
@@ -262,19 +266,18 @@ def pose_check(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        t9 = t6 + t8
-        t10 = t1 + t4 - s_guide
-        resid2 = t9*t9 + t10*t10
-        length_scale = np.sqrt(t2 + r*r)
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        t8 = t5 + t7
+        t9 = t1 + t3 - s_guide
+        resid2 = t8*t8 + t9*t9
+        length_scale = np.maximum(abs(l), abs(r))
         dets = _pack([Jd_det0, -1], batch, (2, ))
         sing = _pack([Jd_sing0, 1], batch, (2, ))
         resid = _pack([resid2], batch, ())
@@ -313,18 +316,17 @@ def influence(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        K_crank_rod = -t4*Jd_inv0
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        K_crank_guide = -t6 - t8*K_crank_rod
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        K_crank_rod = -t3*Jd_inv0
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        K_crank_guide = -t5 - t7*K_crank_rod
         K = _pack([K_crank_rod, K_crank_guide], batch, (2, 1, ))
     if not single:
         bad = status != 0
@@ -357,20 +359,19 @@ def second_partials(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        K_crank_rod = -t4*Jd_inv0
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        t9 = K_crank_rod*K_crank_rod
-        H_crank_crank_rod = Jd_inv0*(t9*t8 + t6)
-        H_crank_crank_guide = -t1*t9 - t4 - t8*H_crank_crank_rod
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        K_crank_rod = -t3*Jd_inv0
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        t8 = K_crank_rod*K_crank_rod
+        H_crank_crank_rod = Jd_inv0*(t8*t7 + t5)
+        H_crank_crank_guide = -t1*t8 - t3 - t7*H_crank_crank_rod
         H = _pack([H_crank_crank_rod, H_crank_crank_guide], batch, (2, 1, 1, ))
     if not single:
         bad = status != 0
@@ -407,18 +408,17 @@ def velocities(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        K_crank_rod = -t4*Jd_inv0
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        K_crank_guide = -t6 - t8*K_crank_rod
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        K_crank_rod = -t3*Jd_inv0
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        K_crank_guide = -t5 - t7*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
         ds_guide = K_crank_guide*dphi_crank
         xd = _pack([dphi_crank, dphi_rod, ds_guide], batch, (3, ))
@@ -473,41 +473,40 @@ def partial_crank(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        K_crank_rod = -t4*Jd_inv0
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        K_crank_guide = -t6 - t8*K_crank_rod
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        K_crank_rod = -t3*Jd_inv0
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        K_crank_guide = -t5 - t7*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
-        t9 = dphi_crank*dphi_crank
-        t10 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t10*t8 + t6*t9)
-        acc0_guide = -t1*t10 - t4*t9 - t8*acc0_rod
-        t11 = K_crank_rod*K_crank_rod
-        t12 = 0.008*t5
-        dr_C_crank_crank_x = -t12
-        t13 = 0.008*t3
-        dr_C_crank_crank_y = t13
-        a0_C_crank_x = -t13*t9
-        a0_C_crank_y = -t12*t9
-        t14 = -0.055*t7 + t8
-        dr_C_rod_crank_x = t14*K_crank_rod + K_crank_guide
-        t15 = -0.055*t0 + t1
-        t16 = -t15
-        dr_C_rod_crank_y = t16*K_crank_rod
-        a0_C_rod_x = t10*t15 + t14*acc0_rod + acc0_guide
-        a0_C_rod_y = t10*t14 + t16*acc0_rod
-        M_crank_crank = t11*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t17 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t17 - Fgas*K_crank_guide + M1
+        t8 = dphi_crank*dphi_crank
+        t9 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+        acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
+        t10 = K_crank_rod*K_crank_rod
+        t11 = 0.008*t4
+        dr_C_crank_crank_x = -t11
+        t12 = 0.008*t2
+        dr_C_crank_crank_y = t12
+        a0_C_crank_x = -t12*t8
+        a0_C_crank_y = -t11*t8
+        t13 = -0.055*t6 + t7
+        dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
+        t14 = -0.055*t0 + t1
+        t15 = -t14
+        dr_C_rod_crank_y = t15*K_crank_rod
+        a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
+        a0_C_rod_y = t13*t9 + t15*acc0_rod
+        M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t16 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
@@ -582,43 +581,42 @@ def reduced(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        K_crank_rod = -t4*Jd_inv0
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        K_crank_guide = -t6 - t8*K_crank_rod
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        K_crank_rod = -t3*Jd_inv0
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        K_crank_guide = -t5 - t7*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
-        t9 = dphi_crank*dphi_crank
-        t10 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t10*t8 + t6*t9)
-        acc0_guide = -t1*t10 - t4*t9 - t8*acc0_rod
-        t11 = K_crank_rod*K_crank_rod
-        t12 = 0.008*t5
-        dr_C_crank_crank_x = -t12
-        t13 = 0.008*t3
-        dr_C_crank_crank_y = t13
-        a0_C_crank_x = -t13*t9
-        a0_C_crank_y = -t12*t9
-        t14 = -0.055*t7 + t8
-        dr_C_rod_crank_x = t14*K_crank_rod + K_crank_guide
-        t15 = -0.055*t0 + t1
-        t16 = -t15
-        dr_C_rod_crank_y = t16*K_crank_rod
-        a0_C_rod_x = t10*t15 + t14*acc0_rod + acc0_guide
-        a0_C_rod_y = t10*t14 + t16*acc0_rod
-        M_crank_crank = t11*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t17 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t17 - Fgas*K_crank_guide + M1
+        t8 = dphi_crank*dphi_crank
+        t9 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+        acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
+        t10 = K_crank_rod*K_crank_rod
+        t11 = 0.008*t4
+        dr_C_crank_crank_x = -t11
+        t12 = 0.008*t2
+        dr_C_crank_crank_y = t12
+        a0_C_crank_x = -t12*t8
+        a0_C_crank_y = -t11*t8
+        t13 = -0.055*t6 + t7
+        dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
+        t14 = -0.055*t0 + t1
+        t15 = -t14
+        dr_C_rod_crank_y = t15*K_crank_rod
+        a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
+        a0_C_rod_y = t13*t9 + t15*acc0_rod
+        M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t16 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        t18 = Q_crank + Qin_crank
+        t17 = Q_crank + Qin_crank
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
@@ -627,7 +625,7 @@ def reduced(x, qd, p=DEFAULTS):
         acc_det = M_crank_crank
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        ddphi_crank = t18*acc_inv
+        ddphi_crank = t17*acc_inv
         ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
         mu = _pack([mu_crank, mu_rod_crank, 0], batch, (1, 3, ))
         Jstar = _pack([Jstar_crank], batch, (1, ))
@@ -690,43 +688,42 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        K_crank_rod = -t4*Jd_inv0
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        K_crank_guide = -t6 - t8*K_crank_rod
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        K_crank_rod = -t3*Jd_inv0
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        K_crank_guide = -t5 - t7*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
-        t9 = dphi_crank*dphi_crank
-        t10 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t10*t8 + t6*t9)
-        acc0_guide = -t1*t10 - t4*t9 - t8*acc0_rod
-        t11 = K_crank_rod*K_crank_rod
-        t12 = 0.008*t5
-        dr_C_crank_crank_x = -t12
-        t13 = 0.008*t3
-        dr_C_crank_crank_y = t13
-        a0_C_crank_x = -t13*t9
-        a0_C_crank_y = -t12*t9
-        t14 = -0.055*t7 + t8
-        dr_C_rod_crank_x = t14*K_crank_rod + K_crank_guide
-        t15 = -0.055*t0 + t1
-        t16 = -t15
-        dr_C_rod_crank_y = t16*K_crank_rod
-        a0_C_rod_x = t10*t15 + t14*acc0_rod + acc0_guide
-        a0_C_rod_y = t10*t14 + t16*acc0_rod
-        M_crank_crank = t11*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t17 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t17 - Fgas*K_crank_guide + M1
+        t8 = dphi_crank*dphi_crank
+        t9 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+        acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
+        t10 = K_crank_rod*K_crank_rod
+        t11 = 0.008*t4
+        dr_C_crank_crank_x = -t11
+        t12 = 0.008*t2
+        dr_C_crank_crank_y = t12
+        a0_C_crank_x = -t12*t8
+        a0_C_crank_y = -t11*t8
+        t13 = -0.055*t6 + t7
+        dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
+        t14 = -0.055*t0 + t1
+        t15 = -t14
+        dr_C_rod_crank_y = t15*K_crank_rod
+        a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
+        a0_C_rod_y = t13*t9 + t15*acc0_rod
+        M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t16 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        t18 = Q_crank + Qin_crank
-        tau_crank = -t18 + M_crank_crank*qdd_crank
+        t17 = Q_crank + Qin_crank
+        tau_crank = -t17 + M_crank_crank*qdd_crank
         tau = _pack([tau_crank], batch, (1, ))
     if not single:
         bad = status != 0
@@ -772,35 +769,34 @@ def energy(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        K_crank_rod = -t4*Jd_inv0
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        K_crank_guide = -t6 - t8*K_crank_rod
-        t9 = dphi_crank*dphi_crank
-        t10 = K_crank_rod*K_crank_rod
-        t11 = 0.008*t5
-        dr_C_crank_crank_x = -t11
-        t12 = 0.008*t3
-        dr_C_crank_crank_y = t12
-        t13 = -0.055*t7 + t8
-        dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
-        t14 = -0.055*t0 + t1
-        t15 = -t14
-        dr_C_rod_crank_y = t15*K_crank_rod
-        M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t16 - Fgas*K_crank_guide + M1
-        kinetic = (1.0/2.0)*t9*M_crank_crank
-        potential = 0.07848*t5*m1 - m2*(-0.53955*t7 + 9.81*t8)
-        power_nc = dphi_crank*(t16 + Q_crank)
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        K_crank_rod = -t3*Jd_inv0
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        K_crank_guide = -t5 - t7*K_crank_rod
+        t8 = dphi_crank*dphi_crank
+        t9 = K_crank_rod*K_crank_rod
+        t10 = 0.008*t4
+        dr_C_crank_crank_x = -t10
+        t11 = 0.008*t2
+        dr_C_crank_crank_y = t11
+        t12 = -0.055*t6 + t7
+        dr_C_rod_crank_x = t12*K_crank_rod + K_crank_guide
+        t13 = -0.055*t0 + t1
+        t14 = -t13
+        dr_C_rod_crank_y = t14*K_crank_rod
+        M_crank_crank = t9*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t15 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t15 - Fgas*K_crank_guide + M1
+        kinetic = (1.0/2.0)*t8*M_crank_crank
+        potential = 0.07848*t4*m1 - m2*(-0.53955*t6 + 9.81*t7)
+        power_nc = dphi_crank*(t15 + Q_crank)
         T = _pack([kinetic], batch, ())
         V = _pack([potential], batch, ())
         power = _pack([power_nc], batch, ())
@@ -848,46 +844,45 @@ def accelerations(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        t2 = l*l
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*t2)
+        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t3 = np.cos(phi_crank)
-        t4 = t3*r
-        K_crank_rod = -t4*Jd_inv0
-        t5 = np.sin(phi_crank)
-        t6 = t5*r
-        t7 = np.sin(phi_rod)
-        t8 = t7*l
-        K_crank_guide = -t6 - t8*K_crank_rod
+        t2 = np.cos(phi_crank)
+        t3 = t2*r
+        K_crank_rod = -t3*Jd_inv0
+        t4 = np.sin(phi_crank)
+        t5 = t4*r
+        t6 = np.sin(phi_rod)
+        t7 = t6*l
+        K_crank_guide = -t5 - t7*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
-        t9 = dphi_crank*dphi_crank
-        t10 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t10*t8 + t6*t9)
-        acc0_guide = -t1*t10 - t4*t9 - t8*acc0_rod
-        t11 = K_crank_rod*K_crank_rod
-        t12 = 0.008*t5
-        dr_C_crank_crank_x = -t12
-        t13 = 0.008*t3
-        dr_C_crank_crank_y = t13
-        a0_C_crank_x = -t13*t9
-        a0_C_crank_y = -t12*t9
-        t14 = -0.055*t7 + t8
-        dr_C_rod_crank_x = t14*K_crank_rod + K_crank_guide
-        t15 = -0.055*t0 + t1
-        t16 = -t15
-        dr_C_rod_crank_y = t16*K_crank_rod
-        a0_C_rod_x = t10*t15 + t14*acc0_rod + acc0_guide
-        a0_C_rod_y = t10*t14 + t16*acc0_rod
-        M_crank_crank = t11*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t17 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t17 - Fgas*K_crank_guide + M1
+        t8 = dphi_crank*dphi_crank
+        t9 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+        acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
+        t10 = K_crank_rod*K_crank_rod
+        t11 = 0.008*t4
+        dr_C_crank_crank_x = -t11
+        t12 = 0.008*t2
+        dr_C_crank_crank_y = t12
+        a0_C_crank_x = -t12*t8
+        a0_C_crank_y = -t11*t8
+        t13 = -0.055*t6 + t7
+        dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
+        t14 = -0.055*t0 + t1
+        t15 = -t14
+        dr_C_rod_crank_y = t15*K_crank_rod
+        a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
+        a0_C_rod_y = t13*t9 + t15*acc0_rod
+        M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t16 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        t18 = Q_crank + Qin_crank
+        t17 = Q_crank + Qin_crank
         acc_det = M_crank_crank
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        ddphi_crank = t18*acc_inv
+        ddphi_crank = t17*acc_inv
         ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
         acc = _pack([ddphi_crank], batch, (1, ))
         eps = _pack([ddphi_crank, ddphi_rod, 0], batch, (3, ))
@@ -899,12 +894,15 @@ def accelerations(x, qd, p=DEFAULTS):
     return acc, eps, status[()]
 
 
-def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
+def solve_position(drivers, guess, p=DEFAULTS, max_iter=NEWTON_MAX_ITER):
     """Position analysis: Newton's method on the loop closure from ``guess``.
 
     ``drivers`` (..., 1) and ``guess`` (..., 2: rod, guide)
-    give ``x`` (..., 3) and ``status``. Angle steps are limited to 0.5 rad so
-    that Newton stays on the guesses' assembly branch.
+    give ``x`` (..., 3) and ``status``. Angle steps are limited to
+    MAX_ANGLE_STEP rad so that Newton stays on the guesses' assembly branch. The loops
+    close when every residual is at most RESIDUAL_TOL times the length scale (the
+    largest point coordinate of the spec): the acceptance test of reducedmech's own
+    position analysis, with the same numbers.
     """
     drivers = np.asarray(drivers, dtype=float)
     guess = np.asarray(guess, dtype=float)
@@ -914,14 +912,16 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
     x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(_count(batch), 1),
                         np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(_count(batch), 2)], axis=-1)
     status = np.full(x.shape[0], STATUS_ASSEMBLY_FAILED, dtype=np.int32)
+    converged = np.zeros(x.shape[0], dtype=bool)
     active = np.ones(x.shape[0], dtype=bool)
     prev = np.full(x.shape[0], np.inf)
+    scale = np.full(x.shape[0], np.nan)
     for _ in range(max_iter):
         step, resid, scale, st = newton_step(x, pf)
         status = np.where(active & (st != 0), st, status)
         active &= st == 0
         big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
-        factor = np.where(big > 0.5, 0.5 / np.where(big > 0.5, big, 1.0), 1.0)
+        factor = np.where(big > MAX_ANGLE_STEP, MAX_ANGLE_STEP / np.where(big > MAX_ANGLE_STEP, big, 1.0), 1.0)
         step = np.where(active[:, None], step * factor[:, None], 0.0)
         x[:, 1:] += step
         # Steps and coordinates in rad, and in units of the length scale for displacements.
@@ -932,13 +932,15 @@ def solve_position(drivers, guess, p=DEFAULTS, max_iter=50):
         xmax = 1.0 + np.max(np.abs(x[:, 1:]) / w, axis=-1, initial=0.0)
         # Converged: a step at rounding level, or a small step that shrank quadratically.
         done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
-        # ... and the loops do close (resid is that before the last, tiny step)
-        closes = np.isfinite(resid) & np.isfinite(scale) & (np.sqrt(resid) <= 1e-6 * scale)
-        status = np.where(done & closes, STATUS_OK, status)
+        converged |= done
         active &= ~done
         prev = small
         if not active.any():
             break
+    # The acceptance test: the loops close at the final pose.
+    phi = residual(x, pf)[0].reshape(x.shape[0], 2)
+    closes = np.all(np.abs(phi) <= RESIDUAL_TOL * np.asarray(scale).reshape(-1, 1), axis=-1)
+    status = np.where(converged & closes & np.isfinite(scale), STATUS_OK, status)
     x[status != 0] = np.nan
     x = x.reshape(batch + (3,))
     status = status.reshape(batch)

@@ -1,3 +1,5 @@
+"""``python -m reducedmech.bench [--quick] [--out DIR]``."""
+
 import sys
 
 from .run import main

@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io import write_atomic
+
 __all__ = ["time_c"]
 
 _HARNESS = r"""
@@ -29,7 +31,11 @@ _HARNESS = r"""
 #define NDEP {P}_N_DEPENDENT
 
 static double now(void) {{ struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t); return t.tv_sec + 1e-9 * t.tv_nsec; }}
-static int cmp(const void *a, const void *b) {{ double x = *(const double *)a, y = *(const double *)b; return (x > y) - (x < y); }}
+static int cmp(const void *a, const void *b)
+{{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}}
 
 int main(int argc, char **argv)
 {{
@@ -98,7 +104,7 @@ def time_c(c_path, X, QD, p=None, reps=15, cc=None):
     cc = cc or os.environ.get("CC", "cc")
     with tempfile.TemporaryDirectory() as tmp:
         h = Path(tmp) / "harness.c"
-        h.write_text(src)
+        write_atomic(h, src)
         exe = Path(tmp) / "harness"
         cmd = [cc, "-std=c99", "-O2", "-I", str(c_path.parent), str(h), str(c_path), "-o", str(exe), "-lm"]
         res = subprocess.run(cmd, capture_output=True, text=True)
@@ -107,11 +113,9 @@ def time_c(c_path, X, QD, p=None, reps=15, cc=None):
         data = Path(tmp) / "states.bin"
         X = np.ascontiguousarray(X, dtype=np.float64)
         QD = np.ascontiguousarray(QD, dtype=np.float64)
-        with open(data, "wb") as fh:
-            fh.write(np.array([X.shape[0]], dtype=np.uint64).tobytes())
-            fh.write(X.tobytes())
-            fh.write(QD.tobytes())
-        out = subprocess.run([str(exe), str(data), str(reps)], capture_output=True, text=True, check=True).stdout.split()
+        write_atomic(data, np.array([X.shape[0]], dtype=np.uint64).tobytes() + X.tobytes() + QD.tobytes())
+        res = subprocess.run([str(exe), str(data), str(reps)], capture_output=True, text=True, check=True)
+        out = res.stdout.split()
     vals = [float(v) for v in out[:8]]
     keys = ("single", "batch", "forward", "floor")
     return {k: {"median": vals[i], "min": vals[4 + i], "repeats": reps} for i, k in enumerate(keys)}

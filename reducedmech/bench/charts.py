@@ -2,6 +2,7 @@
 
 import numpy as np
 
+from ..io import save_figure
 from ..plots import _plt
 
 __all__ = ["speed_accuracy", "stability", "work_precision", "derivation"]
@@ -38,7 +39,7 @@ def speed_accuracy(results, path):
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(0, -0.12), ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -54,7 +55,7 @@ def stability(results, path):
         d = np.array([r["delta"] for r in rows])
         labels = sorted({k for r in rows for k in r["errors"]})
         for label in labels:
-            e = np.array([r["errors"].get(label) if r["errors"].get(label) is not None else np.nan for r in rows], float)
+            e = np.array([np.nan if r["errors"].get(label) is None else r["errors"][label] for r in rows], float)
             line, = ax.loglog(d, np.maximum(e, 1e-17), "o-", ms=3.5, lw=1, label=label)
             rep = np.isnan(e)
             if rep.any():
@@ -78,7 +79,7 @@ def stability(results, path):
     ax.set_title("five-bar, massive members: eq. (53) vs exact", fontsize=9)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -96,7 +97,7 @@ def work_precision(results, path):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -117,7 +118,8 @@ def derivation(results, path):
     ax1.set_ylabel("peak memory of derive + codegen [MiB] (dotted)")
     axes[1].semilogy(x, [r["ops_accelerations"] for r in rows], "o-", label="generated accelerations (after CSE)")
     if kx:
-        axes[1].semilogy(kx, [rows[i].get("kane_ops", np.nan) for i in kx], "^-", label="KanesMethod M + forcing (count_ops)")
+        axes[1].semilogy(kx, [rows[i].get("kane_ops", np.nan) for i in kx], "^-",
+                         label="KanesMethod M + forcing (count_ops)")
     axes[1].set_ylabel("operation count")
     for ax in axes:
         ax.set_xticks(x)
@@ -127,5 +129,5 @@ def derivation(results, path):
     axes[0].set_title("derivation cost against mechanism size")
     axes[1].set_title("size of the generated code")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

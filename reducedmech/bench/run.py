@@ -12,16 +12,18 @@ import statistics
 import sys
 import time
 import tracemalloc
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
-from ..codegen.generate import generate_files, write_atomic
+from ..codegen.generate import generate_files
 from ..codegen.inmemory import c_module, numpy_module
+from ..io import write_atomic
 from ..mechanism import load
 from .charness import time_c
-from .oracle import load_reference, reference
+from .oracle import reference
 from .states import random_states
 
 __all__ = ["run", "measure", "main"]
@@ -104,7 +106,7 @@ def evaluators(mech, states, quick, log):
 
         with tempfile.TemporaryDirectory() as tmp:
             for fname, text in files.items():
-                (Path(tmp) / fname).write_text(text)
+                write_atomic(Path(tmp) / fname, text)
             c_path = next(Path(tmp) / f for f in files if f.endswith(".c"))
             harness = time_c(c_path, X, QD, reps=reps)
     except Exception as exc:  # noqa: BLE001 - no compiler: reported
@@ -114,13 +116,14 @@ def evaluators(mech, states, quick, log):
         acc_c, _, st = cmod.accelerations_batch(X, QD, p)
         out["C, called from C, one state"] = {"time": harness["single"], "acc": acc_c}
         out["C, called from C, batch"] = {"time": harness["batch"], "acc": acc_c}
-        out["C from the drivers (position analysis + accelerations), from C"] = {"time": harness["forward"], "acc": acc_c}
+        out["C from the drivers (position analysis + accelerations), from C"] = {"time": harness["forward"],
+                                                                                 "acc": acc_c}
         out["trig floor (sin, cos of every coordinate), C"] = {"time": harness["floor"], "acc": None}
         out["C via cffi, one state per call"] = {
             "time": measure(lambda: [cmod.accelerations(X[i], QD[i], p) for i in range(min(n, 200))],
                             per=min(n, 200), repeats=reps), "acc": acc_c}
-        out["C via cffi, batch call"] = {"time": measure(lambda: cmod.accelerations_batch(X, QD, p), per=n, repeats=reps),
-                                         "acc": acc_c}
+        out["C via cffi, batch call"] = {
+            "time": measure(lambda: cmod.accelerations_batch(X, QD, p), per=n, repeats=reps), "acc": acc_c}
     acc_np, _, _ = mod.accelerations(X, QD, p)
     out["NumPy module, one state per call"] = {
         "time": measure(lambda: [mod.accelerations(X[i], QD[i], p) for i in range(min(n, 100))], per=min(n, 100),
@@ -190,11 +193,12 @@ def peer_evaluators(mech, states, quick, log):
         if mode == "single":
             m = min(len(S), 200)
             acc = np.array([mod.accelerations_single(model, S[i]) for i in range(m)])
-            t = measure(lambda: [mod.accelerations_single(model, S[i]) for i in range(m)], per=m, repeats=reps)
+            t = measure(lambda mod=mod, model=model, m=m: [mod.accelerations_single(model, S[i]) for i in range(m)],
+                        per=m, repeats=reps)
             acc = np.vstack([acc, np.full((len(S) - m, 2), np.nan)]) if m < len(S) else acc
         else:
             acc = mod.accelerations(model, S)
-            t = measure(lambda: mod.accelerations(model, S), per=len(S), repeats=reps)
+            t = measure(lambda mod=mod, model=model: mod.accelerations(model, S), per=len(S), repeats=reps)
         out[label] = {"time": t, "acc": acc, "peer": True}
         notes[label] = model.notes
     return out, notes
@@ -216,7 +220,7 @@ def stability(quick, log):
     if quick:
         distances = [1e-2, 1e-6, 1e-10]
     cases = {"paper_fivebar": (load(), fivebar_near_collinear),
-             "fourbar_rocker_driven": (load(_test_spec("fourbar_rocker_driven")), fourbar_near_dead_centre)}
+             "fourbar_rocker_driven": (load(bench_spec("fourbar_rocker_driven")), fourbar_near_dead_centre)}
     results = {}
     for name, (mech, builder) in cases.items():
         eqs = mech.derive()
@@ -235,7 +239,7 @@ def stability(quick, log):
                 want = np.array([ref["driver_acc"][q] for q in drv])
                 row = {"delta": delta, "cond": mech.condition(st), "errors": {}}
 
-                def err(values):
+                def err(values, want=want):
                     v = np.asarray(values, float)
                     if not np.all(np.isfinite(v)):
                         return None  # reported (status code, exception or NaN)
@@ -264,7 +268,7 @@ def stability(quick, log):
             results[f"{name}, {'moving' if moving else 'at rest'}"] = rows
         log(f"  stability: {name} done")
     # eq. (53) alone against the coupling ratio at random poses
-    mech = load(_test_spec("fivebar_massive"))
+    mech = load(bench_spec("fivebar_massive"))
     eqs = mech.derive()
     rng = np.random.default_rng(53)
     pts = []
@@ -301,20 +305,25 @@ def _peer_single(state6):
     return out
 
 
-def _test_spec(name):
-    """A test-data spec of the source checkout (beside the package, or in the working folder)."""
-    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
-        path = root / "tests" / "data" / "specs" / f"{name}.toml"
-        if path.is_file():
-            return path
-    raise FileNotFoundError(f"tests/data/specs/{name}.toml: run the benchmark from a source checkout")
+#: The benchmark's own mechanisms beyond the bundled examples (package data in specs/,
+#: copies of the test suite's specs of the same names, kept equal by tests/test_bench.py).
+BENCH_SPECS = ("fourbar_rocker_driven", "fivebar_massive", "paper_fivebar_springs", "watt_sixbar",
+               "threedof_sevenbar")
+
+
+def bench_spec(name):
+    """The path of one of :data:`BENCH_SPECS`, shipped with the package (so the benchmark
+    runs from any folder after ``pip install``)."""
+    if name not in BENCH_SPECS:
+        raise ValueError(f"unknown benchmark spec {name!r}; one of {', '.join(BENCH_SPECS)}")
+    return Path(str(resources.files(__package__).joinpath("specs", f"{name}.toml")))
 
 
 # -- chart 3: work-precision of the law of motion ----------------------------------------
 def work_precision(quick, log):
     from ..simulate import simulate
 
-    mech = load(_test_spec("paper_fivebar_springs"))
+    mech = load(bench_spec("paper_fivebar_springs"))
     t_end = 1.0
     ref = simulate(mech, t_end, method="dop853", rtol=1e-10 if quick else 1e-13, progress=False)
     yref = np.r_[ref.coords[-1], ref.rates[-1, :2]]
@@ -384,13 +393,14 @@ def work_precision(quick, log):
 
 # -- chart 4: derivation cost --------------------------------------------------------------
 def derivation_cost(quick, log):
-    from ..spec import parse_spec
     from ..mechanism import Mechanism
+    from ..spec import parse_spec
     from .chains import stacked_fourbars
 
-    items = [("fourbar", load("fourbar").model), ("paper_fivebar", load().model), ("slider_crank", load("slider_crank").model),
-             ("watt_sixbar", load(_test_spec("watt_sixbar")).model),
-             ("threedof_sevenbar", load(_test_spec("threedof_sevenbar")).model)]
+    items = [("fourbar", load("fourbar").model), ("paper_fivebar", load().model),
+             ("slider_crank", load("slider_crank").model),
+             ("watt_sixbar", load(bench_spec("watt_sixbar")).model),
+             ("threedof_sevenbar", load(bench_spec("threedof_sevenbar")).model)]
     if quick:
         items = items[:2]
     for n in (range(1, 2) if quick else range(1, 7)):
@@ -441,9 +451,6 @@ def run(out, quick=False, log=print):
     t_start = time.perf_counter()
     results = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "quick": quick, "machine": _machine(),
                "versions": _versions(), "mechanisms": {}}
-    if load_reference() is None:
-        log("the 50-digit reference (tests/reference/absolute.py) was not found: run from a source checkout")
-        raise SystemExit(2)
     n_states = 100 if quick else 2000
     n_ref = 10 if quick else 1000
     rng = np.random.default_rng(2018)
@@ -492,7 +499,7 @@ def _t(results, mech, label):
 
 
 def targets(results):
-    """Every target of the benchmark issue against this run's figures (same-run ratios)."""
+    """Every target of the benchmark against this run's figures (same-run ratios)."""
     r = results
     fb = "paper_fivebar"
     floor = _t(r, fb, "trig floor (sin, cos of every coordinate), C")
@@ -521,8 +528,9 @@ def targets(results):
         else:
             add(f"C faster than {label}", None, f">= {goal}", None, "x")
     cerr = evs.get("C via cffi, batch call", {}).get("error", {}).get("max")
-    add("C exact (max relative error vs 50 digits), paper five-bar", cerr, "<= 1e-13", cerr is not None and cerr <= 1e-13)
-    big = [k for k in evs if k.startswith("NumPy module, batch of 1e+05") or k.startswith("NumPy module, batch of 1e+04")]
+    add("C exact (max relative error vs 50 digits), paper five-bar", cerr, "<= 1e-13",
+        cerr is not None and cerr <= 1e-13)
+    big = [k for k in evs if k.startswith(("NumPy module, batch of 1e+05", "NumPy module, batch of 1e+04"))]
     if big:
         t = evs[big[0]]["time"]["median"]
         add(f"{big[0]} per state", t * 1e6, "<= 1 us", t <= 1e-6, "us")
@@ -538,7 +546,8 @@ def targets(results):
             all(d["derive_and_codegen_s"] < d["kane_s"] for d in ok_all), "x")
     pf = next((d for d in der if d["mechanism"] == "paper_fivebar"), None)
     if pf:
-        add("paper five-bar derivation + codegen", pf["derive_and_codegen_s"], "< 1 s", pf["derive_and_codegen_s"] < 1, "s")
+        add("paper five-bar derivation + codegen", pf["derive_and_codegen_s"], "< 1 s", pf["derive_and_codegen_s"] < 1,
+            "s")
     return rows
 
 
@@ -555,12 +564,13 @@ def _fmt(v, unit=""):
 def summary(results):
     r = results
     lines = ["# Benchmark: speed against accuracy", "",
-             f"Run {r['date']} on {r['machine'].get('cpu', r['machine']['processor'])} ({r['machine']['cores']} cores), "
+             f"Run {r['date']} on {r['machine'].get('cpu', r['machine']['processor'])} "
+             f"({r['machine']['cores']} cores), "
              f"{'quick smoke run' if r['quick'] else 'full run'}, {r['seconds']:.0f} s. "
              f"Versions: " + ", ".join(f"{k} {v}" for k, v in r["versions"].items() if v) + ".",
              "", "Times are per state: the median of repeated timings after a warm-up (min in brackets). Errors are "
              "the normwise relative error of the driver accelerations against a 50-digit absolute-coordinate "
-             "solve (tests/reference/absolute.py), max and median over the states.", ""]
+             "solve (reducedmech.reference.absolute), max and median over the states.", ""]
     for name, m in r["mechanisms"].items():
         lines += [f"## {name} ({m['states']} states, {m['reference_states']} against the reference)", "",
                   "| evaluator | time per state | max error | median error |", "|---|---|---|---|"]
@@ -577,11 +587,13 @@ def summary(results):
     for t in r["targets"]:
         met = {True: "yes", False: "**no**", None: "n/a"}[t["met"]]
         lines.append(f"| {t['target']} | {_fmt(t['value'], t['unit'])} | {t['goal']} | {met} |")
-    lines += ["", "## Derivation cost", "", "| mechanism | bodies | loops | DOF | derive + codegen | ops (accelerations) "
-              "| peak memory | KanesMethod |", "|---|---|---|---|---|---|---|---|"]
+    lines += ["", "## Derivation cost", "",
+              "| mechanism | bodies | loops | DOF | derive + codegen | ops (accelerations) | peak memory "
+              "| KanesMethod |", "|---|---|---|---|---|---|---|---|"]
     for d in r["derivation"]:
         kane = f"{d['kane_s']:.2f} s" if "kane_s" in d else ("failed" if "kane_error" in d else "-")
-        lines.append(f"| {d['mechanism']} | {d['bodies']} | {d['loops']} | {d['dof']} | {d['derive_and_codegen_s']:.2f} s | "
+        lines.append(f"| {d['mechanism']} | {d['bodies']} | {d['loops']} | {d['dof']} | "
+                     f"{d['derive_and_codegen_s']:.2f} s | "
                      f"{d['ops_accelerations']} | {d['peak_bytes'] / 2**20:.1f} MiB | {kane} |")
     wp = r["work_precision"]
     lines += ["", "## Law of motion (work-precision, paper five-bar with springs, 1 s)", "",

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import sympy as sp
 
-from ..kinematics import MASS_RDET_TOL, SINGULAR_TOL
+from .. import tolerances
+from ..tolerances import MASS_RDET_TOL, SINGULAR_TOL
 from ..names import IdentifierTable
 from ..quantities import GUARDS, Kind
 from .escape import ESCAPERS
@@ -294,7 +295,8 @@ def identifier_table(derived, params, prefix):
     intermediate in program order."""
     d = derived
     table = IdentifierTable(prefixes=(prefix + "_", prefix.upper() + "_"))
-    for sym in list(params) + list(d.coords) + list(d.rates) + list(d.qdd) + [d.time]:
+    table.pin(d.time, "t")  # the functions' time argument
+    for sym in list(params) + list(d.coords) + list(d.rates) + list(d.qdd):
         table.add(sym)
     for sym, _ in d.program.assignments:
         table.add(sym)
@@ -417,6 +419,9 @@ def build_context(derived, target, printer, fold=False):
         "status": STATUS,
         "singular_tol": repr(SINGULAR_TOL),
         "mass_rdet_tol": repr(MASS_RDET_TOL),
+        "residual_tol": repr(tolerances.RESIDUAL_TOL),
+        "max_angle_step": repr(tolerances.MAX_ANGLE_STEP),
+        "newton_max_iter": tolerances.NEWTON_MAX_ITER,
         "functions": functions,
         "ops": {f["name"]: f["ops"] for f in functions},
     }

@@ -40,6 +40,22 @@ class NumpyMechPrinter(IdentifierPrinting, NumPyPrinter):
             return "1.0/(" + "*".join([b] * -int(exp)) + ")"
         return super()._print_Pow(expr, rational=rational)
 
+    def _print_Max(self, expr):
+        """Nested ``np.maximum`` (SymPy's default needs ``functools``, which the module does not import)."""
+        args = [self._print(a) for a in expr.args]
+        out = args[-1]
+        for a in reversed(args[:-1]):
+            out = f"np.maximum({a}, {out})"
+        return out
+
+    def _print_Min(self, expr):
+        """Nested ``np.minimum``, as for ``Max``."""
+        args = [self._print(a) for a in expr.args]
+        out = args[-1]
+        for a in reversed(args[:-1]):
+            out = f"np.minimum({a}, {out})"
+        return out
+
     def _print_Float(self, expr):
         """Shortest repr that round-trips (17 significant digits), deterministic."""
         return repr(float(expr))

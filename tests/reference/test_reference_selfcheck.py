@@ -1,7 +1,9 @@
-"""Self-check of the independent absolute-coordinate reference solver (tests/reference).
+"""Self-check of the independent absolute-coordinate reference solver
+(reducedmech.reference.absolute, re-exported as tests/reference/absolute.py).
 
+* It stays independent: it imports only mpmath and the standard library.
 * The paper five-bar (Voloder & Kljuno 2018, section 8) as reconstructed in
-  shared/design/paper-example.md, "Consistent values" table: eps1..eps4, F_B, X_E, Y_E for
+  docs/method.md section 12, table of consistent values: eps1..eps4, F_B, X_E, Y_E for
   (omega1, omega4) = (40, 60) and (40, 40), to 1e-12 relative.
 * An inclined slider-crank with gravity, a spring, a damper, body- and world-frame forces
   and an internal moment, with a crank driver or a prismatic (slider) driver, massive or
@@ -15,6 +17,7 @@
     computed here by hand (checks the reaction signs, the prismatic moment, the mass model).
 """
 
+import ast
 import json
 import math
 import sys
@@ -25,12 +28,11 @@ import mpmath
 import pytest
 from mpmath import mp, mpf
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from reference.absolute import (  # noqa: E402
+from reducedmech.reference import absolute
+from reducedmech.reference.absolute import (
     ConvergenceError,
-    SingularSystemError,
     Evaluator,
+    SingularSystemError,
     SpecFormatError,
     load_model,
     solve,
@@ -39,6 +41,32 @@ from reference.absolute import (  # noqa: E402
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "reducedmech" / "examples" / "paper_fivebar.toml"
 DPS = 50
+
+
+def test_reference_imports_only_mpmath_and_the_standard_library():
+    """The reference is an independent route: no import of reducedmech (nor of anything
+    but mpmath and the standard library), no relative import."""
+    tree = ast.parse(Path(absolute.__file__).read_text(encoding="utf-8"))
+    imported = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            imported |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"relative import from {node.module!r}"
+            imported.add(node.module.split(".")[0])
+    assert imported, "no imports found: the check would be vacuous"
+    outside = sorted(m for m in imported if m != "mpmath" and m not in sys.stdlib_module_names)
+    assert outside == [], f"the reference imports {outside}"
+    assert "mpmath" in imported
+
+
+def test_tests_reference_reexports_the_package_module():
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    try:
+        from reference import absolute as reexported
+    finally:
+        sys.path.pop(0)
+    assert reexported.solve is solve and set(reexported.__all__) == set(absolute.__all__)
 
 
 def rel_close(a, b, tol):
@@ -87,7 +115,7 @@ def pose_from_angles(spec_path, angles):
 
 PAPER_ANGLES = {"crank": math.pi / 2, "rod": 0.0, "beam": -math.pi / 2, "rocker": math.pi}
 
-# shared/design/paper-example.md, "Consistent values"
+# docs/method.md section 12, the consistent values of the paper's example
 PAPER_TABLE = {
     60: dict(eps1="-353.312302839117", eps2="285.714285714286", eps3="6935.01577287066",
              eps4="14.2857142857143", FB="760.883280757098", XE="972.870662460568",

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-#: The paper five-bar (shared/design/paper-example.md), SI units.
+#: The paper five-bar as reconstructed in docs/method.md section 12, SI units.
 DEFAULTS = {
     "L": 0.1,      # m
     "J1A": 0.08,   # kg m^2, crank about its pivot A
@@ -136,6 +136,8 @@ def mp_accelerations(states, dps=40, params=None):
     accelerations: the floor against which its double-precision reference is judged."""
     import mpmath
 
+    from ...quantities import Kind, Quantity
+
     mech, eqs = _mechanism()
     f = eqs.mpmath_function()
     out = []
@@ -147,5 +149,5 @@ def mp_accelerations(states, dps=40, params=None):
                 r = f(*args)
             except TypeError:  # newer reducedmech: a time argument as well
                 r = f(*args, (mpmath.mpf(0),))
-            out.append([float(r["acc_crank"]), float(r["acc_rocker"])])
+            out.append([float(r[Quantity(Kind.ACC, driver=q, coordinate=q)]) for q in ("crank", "rocker")])
     return np.array(out)

@@ -3,7 +3,7 @@
 A kinematic tree of hinge joints about z (MJCF) closed by an equality ``connect``
 constraint between two sites (a ball joint outside the tree: in the plane, the pin):
 
-* topology ``"D"`` (the brief's): chains A-crank-rod and H-rocker-beam, connected at D;
+* topology ``"D"`` (the obvious cut): chains A-crank-rod and H-rocker-beam, connected at D;
 * topology ``"E"``: chains A-crank-rod-beam and H-rocker, connected at E (the tiny-mass
   rod is then inside the tree, carrying the beam, and not one of the two constrained
   bodies).
