@@ -1,4 +1,4 @@
-"""The classical method (paper section 8.1; method.md section 7): Newton-Euler
+"""The classical method (paper section 8.1; docs/method.md section 7): Newton-Euler
 equations of every body with the joint reactions as unknowns, together with the
 acceleration constraints, as one coupled linear system solved numerically.
 

@@ -3,7 +3,7 @@
 A spanning tree of the joint graph, grown breadth-first from the ground, fixes every
 body's pose in terms of the coordinates: the absolute angle ``phi_<body>`` of each body
 hung on a revolute pair, and the displacement ``s_<joint>`` of each prismatic pair (a
-slider turns with its guide, so it has no angle of its own: paper Fig. 3, method.md
+slider turns with its guide, so it has no angle of its own: paper Fig. 3, docs/method.md
 section 9). Each joint outside the tree closes a loop and gives constraint rows
 ``Phi = 0``: two for a revolute pair, three for a prismatic one. The cycle basis of the
 joint graph is the set of these chords.

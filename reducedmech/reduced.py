@@ -1,6 +1,6 @@
 """Partial reduced mechanisms: reduction factors, reduced inertias and reduced moments.
 
-Vocabulary (Voloder & Kljuno 2018; method.md sections 3-6). For each driver ``q``, the
+Vocabulary (Voloder & Kljuno 2018; docs/method.md sections 3-6). For each driver ``q``, the
 *partial reduced mechanism* ``q`` is the mechanism with every other driver blocked:
 
 - ``mu_q``: the free scale of partial mechanism ``q`` (the paper takes 1); no physical

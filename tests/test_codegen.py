@@ -60,7 +60,7 @@ CONSISTENT = {(40.0, 60.0): (-353.312302839117, 285.714285714286, 6935.015772870
 
 def test_numpy_module_standalone_in_an_empty_folder(tmp_path):
     """Copied alone into an empty folder, imported where sympy and reducedmech cannot
-    be imported, the NumPy module reproduces the paper-example table to 1e-12."""
+    be imported, the NumPy module reproduces the table of docs/method.md section 12 to 1e-12."""
     shutil.copy(GEN / "paper_fivebar" / "paper_fivebar.py", tmp_path)
     script = textwrap.dedent(f"""
         import sys

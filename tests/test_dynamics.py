@@ -112,7 +112,7 @@ def test_slider_turns_with_its_guide():
 @pytest.mark.parametrize("name,limit", [("paper_fivebar", 2.0), ("threedof_sevenbar", 30.0),
                                         ("chain_sevenbody", 30.0), ("watt_sixbar", 30.0)])
 def test_derivation_time_limit(name, limit):
-    """Issue limits: the paper five-bar in under 2 s, a 3-DOF mechanism in under 30 s.
+    """Time limits: the paper five-bar in under 2 s, a 3-DOF mechanism in under 30 s.
     (A fresh derivation, not the cached one.)"""
     import reducedmech
     from conftest import spec_path

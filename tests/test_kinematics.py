@@ -54,7 +54,7 @@ def test_influence_coefficients_and_second_partials_match_finite_differences(nam
 
 
 def test_primary_acceleration_is_the_full_quadratic_form(paper, rng):
-    """eps^omega_j = sum_q sum_r H[j,q,r] qd_q qd_r with the mixed terms (method.md 2):
+    """eps^omega_j = sum_q sum_r H[j,q,r] qd_q qd_r with the mixed terms (docs/method.md section 2):
     setting the driver accelerations to zero leaves exactly this."""
     eqs = paper.derive()
     d = eqs.derived
@@ -72,7 +72,7 @@ def test_primary_acceleration_is_the_full_quadratic_form(paper, rng):
 
 def test_pivot_free_solve_at_the_paper_pose(paper):
     """SymPy's LUsolve divides by Phi_d[0, 0] = -4L sin(phi_rod), zero at the paper's own
-    pose (method.md 10); the block adjugate solve does not."""
+    pose (docs/method.md section 10); the block adjugate solve does not."""
     d = paper.derive().derived
     st = paper.assemble()
     subs = dict(zip(d.coords, st.coords)) | dict(zip(d.params, st.params))

@@ -1,6 +1,6 @@
 """The notebooks in notebooks/: each runs top to bottom from a clean kernel without an
 error, its stored outputs are not stale, and 01_paper_example prints the values of the
-design note paper-example.md.
+table of consistent values in docs/method.md section 12.
 
 Stale outputs: for every code cell (except those with the metadata ``skip_compare``), the
 stored text outputs (stdout and ``text/plain``) must match a fresh run's: the same text
@@ -30,7 +30,7 @@ KERNEL = "python3"
 # A number as printed: not glued to a name (eps1, J1A, x[0] gives 0) nor to a version (1.14.0).
 NUMBER = re.compile(r"(?<![\w.])[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?(?!\w)(?!\.\d)")
 
-# shared/design/paper-example.md, "Consistent values (what the toolkit must reproduce)":
+# docs/method.md section 12, the table of consistent values:
 # eps1..eps4 [rad/s^2], F_B, X_E, Y_E [N], to the table's 15 significant digits.
 PAPER_EXAMPLE = {
     "consistent: omega1 = 40, omega4 = 60": {
@@ -179,4 +179,4 @@ def test_paper_example_prints_the_values_of_paper_example_md(which, tmp_path_fac
             token = printed[key]
             assert _sig_digits(token) >= 15, f"{title}: {key} = {token} has fewer than 15 significant digits"
             assert abs(Decimal(token) - Decimal(value)) <= _ulp(value), \
-                f"{title}: {key} = {token}, paper-example.md: {value}"
+                f"{title}: {key} = {token}, docs/method.md: {value}"

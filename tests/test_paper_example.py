@@ -1,5 +1,5 @@
 """The paper's worked example (section 8), as reconstructed in
-shared/design/paper-example.md: its "Consistent values" table, the intermediate
+docs/method.md section 12: its table of consistent values, the intermediate
 quantities of both partial reduced mechanisms, and the paper's own printed numbers
 from its inconsistent inputs."""
 
@@ -7,7 +7,7 @@ import pytest
 
 from conftest import rel_err
 
-# paper-example.md, "Consistent values": (omega1, omega4) -> eps1..eps4, F_B, X_E, Y_E.
+# docs/method.md section 12, consistent values: (omega1, omega4) -> eps1..eps4, F_B, X_E, Y_E.
 CONSISTENT = {
     (40.0, 60.0): (-353.312302839117, 285.714285714286, 6935.01577287066, 14.2857142857143,
                    760.883280757098, 972.870662460568, -742.857142857143),
