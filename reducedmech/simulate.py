@@ -1,4 +1,4 @@
-"""The law of motion (the paper's title; method.md section 8): integrate the drivers'
+"""The law of motion (the paper's title; docs/method.md section 8): integrate the drivers'
 accelerations in time.
 
 Two routes: a fixed-step RK4 that runs inside the generated code (NumPy, or C with no
@@ -19,9 +19,18 @@ import numpy as np
 
 from .errors import ReducedMechError
 
-__all__ = ["Trajectory", "simulate", "SimulationStopped", "METHODS"]
+__all__ = ["Trajectory", "simulate", "check_settings", "SimulationStopped", "METHODS", "DEFAULT_DT", "DEFAULT_RTOL",
+           "MIN_RTOL", "MAX_STEPS"]
 
 METHODS = ("rk4", "dop853", "radau", "rk45")
+#: The fixed step of ``rk4`` and the tolerance of the adaptive methods when none is given.
+DEFAULT_DT = 1e-3
+DEFAULT_RTOL = 1e-9
+#: The smallest relative tolerance: below about a hundred rounding errors the adaptive
+#: step control chases noise.
+MIN_RTOL = 100 * np.finfo(float).eps
+#: The most steps of ``rk4``: every step's state is kept (a few hundred bytes each).
+MAX_STEPS = 2_000_000
 #: The adaptive route stops when a block's singularity indicator falls below this: the
 #: accelerations grow without bound towards a dead centre and the steps would shrink
 #: without end.
@@ -104,23 +113,16 @@ class Trajectory:
         return cols
 
     def to_npz(self, path):
-        from .codegen.generate import write_atomic
+        """Every column of :meth:`columns`, with ``status`` and ``message`` (written atomically)."""
+        from .io import write_npz
 
-        import io
-
-        buf = io.BytesIO()
-        np.savez(buf, **self.columns(), status=self.status, message=self.message)
-        write_atomic(path, buf.getvalue())
+        write_npz(path, **self.columns(), status=self.status, message=self.message)
 
     def to_csv(self, path):
-        from .codegen.generate import write_atomic
+        """The columns of :meth:`columns` as CSV, 17 significant digits (written atomically)."""
+        from .io import write_csv
 
-        cols = self.columns()
-        names = list(cols)
-        lines = [",".join(names)]
-        data = np.column_stack([cols[n] for n in names])
-        lines += [",".join(f"{v:.17g}" for v in row) for row in data]
-        write_atomic(path, "\n".join(lines) + "\n")
+        write_csv(path, self.columns())
 
 
 class _Progress:
@@ -156,7 +158,8 @@ def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_ste
     t, x, qd = t[ok], x[ok], qd[ok]
     td = {"t": t} if mod.TIME_DEPENDENT else {}
     rates, omega, _ = mod.velocities(x, qd, p) if len(t) else (np.zeros((0, x.shape[1])),) * 2 + (0,)
-    acc, eps, _ = mod.accelerations(x, qd, p, **td) if len(t) else (np.zeros((0, s)), np.zeros((0, len(mech.model.bodies))), 0)
+    acc, eps, _ = (mod.accelerations(x, qd, p, **td) if len(t) else
+                   (np.zeros((0, s)), np.zeros((0, len(mech.model.bodies))), 0))
     T, V, power, _ = mod.energy(x, qd, p, **td) if len(t) else (np.zeros(0),) * 3 + (0,)
     resid, _ = mod.residual(x, p) if len(t) else (np.zeros((0, 1)), 0)
     # Accelerations of the dependent coordinates: d/dt of their rates, from the driver
@@ -190,6 +193,67 @@ def _stop_message(mech, t, x, status):
     return f"the motion reached {what} at t = {t:.9g} s (last pose: {pose}): stopped, the steps before it are kept"
 
 
+def _number(value, flag, hint):
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ReducedMechError(f"{value!r} is not a number", where=flag, hint=hint) from None
+    if not math.isfinite(v):
+        raise ReducedMechError(f"{value!r} is not a finite number", where=flag, hint=hint)
+    return v
+
+
+def check_settings(t_end, *, dt=None, rtol=None, method="rk4", t0=0.0):
+    """Refuse settings :func:`simulate` cannot run, before any work: a
+    :class:`~reducedmech.errors.ReducedMechError` whose ``where`` names the option
+    (``--t-end``, ``--dt``, ``--rtol``, ``--method``).
+
+    ``t0`` and ``t_end`` finite with ``t_end > t0``; ``0 < dt <= t_end - t0`` and at most
+    :data:`MAX_STEPS` steps (``dt`` only with ``rk4``); ``MIN_RTOL <= rtol < 1`` (``rtol``
+    only with an adaptive method). ``None`` means the default.
+    """
+    method = str(method).lower()
+    if method not in METHODS:
+        raise ReducedMechError(f"unknown method {method!r}", where="--method", hint=f"use one of {', '.join(METHODS)}")
+    t0 = _number(t0, "--t0", "the start time in seconds, e.g. 0")
+    t_end = _number(t_end, "--t-end", "the end time in seconds, e.g. --t-end 0.5")
+    if not t_end > t0:
+        raise ReducedMechError(f"the end time {t_end:g} s is not after the start {t0:g} s", where="--t-end",
+                               hint="give a later end time, e.g. --t-end 0.5")
+    span = t_end - t0
+    if not math.isfinite(span):
+        raise ReducedMechError(f"the span {t0:g} s to {t_end:g} s is too long to be a number", where="--t-end",
+                               hint="give a shorter run")
+    if dt is not None:
+        if method != "rk4":
+            raise ReducedMechError(f"--dt goes with --method rk4, not {method}", where="--dt",
+                                   hint="give --rtol for an adaptive method")
+        dt = _number(dt, "--dt", "the step in seconds, e.g. --dt 1e-3")
+        if not dt > 0:
+            raise ReducedMechError(f"the step {dt:g} s is not positive", where="--dt", hint="e.g. --dt 1e-3")
+        if dt > span:
+            raise ReducedMechError(f"the step {dt:g} s is longer than the run ({span:g} s)", where="--dt",
+                                   hint=f"give at most --dt {span:g}, or a later --t-end")
+    if method == "rk4":
+        step = DEFAULT_DT if dt is None else dt
+        steps = span / step
+        if steps > MAX_STEPS:
+            flag = "--t-end" if dt is None else "--dt"
+            raise ReducedMechError(f"{span:g} s at a step of {step:g} s are {steps:.3g} steps, more than "
+                                   f"{MAX_STEPS:g}", where=flag,
+                                   hint="give a larger --dt or a shorter --t-end, or an adaptive method (--rtol)")
+    if rtol is not None:
+        if method == "rk4":
+            raise ReducedMechError("--rtol goes with an adaptive method", where="--rtol",
+                                   hint="use --method dop853 or radau, or --dt for rk4")
+        rtol = _number(rtol, "--rtol", "a relative tolerance, e.g. --rtol 1e-9")
+        if not MIN_RTOL <= rtol < 1:
+            raise ReducedMechError(f"the tolerance {rtol:g} is outside [{MIN_RTOL:.2g}, 1)", where="--rtol",
+                                   hint="below about 100 rounding errors the step control chases noise; "
+                                        "e.g. --rtol 1e-9")
+    return t_end, dt, rtol
+
+
 def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", instant=None, params=None,
              t0=0.0, progress=True, max_step=np.inf):
     """Integrate the law of motion from an instant (default: the spec's) to ``t_end``.
@@ -201,6 +265,10 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
         "numpy"). The others: scipy's adaptive solvers at tolerance ``rtol`` on the
         generated right-hand side (``backend`` the module that evaluates it).
     backend : {"c", "numpy"}
+    dt, rtol : float, optional
+        The step of ``rk4`` (default :data:`DEFAULT_DT`) or the tolerance of an adaptive
+        method (default :data:`DEFAULT_RTOL`); checked by :func:`check_settings`, which
+        raises before any work for a value that cannot run.
 
     Returns
     -------
@@ -208,11 +276,11 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
         With ``status`` 0, or nonzero and ``message`` set when the run stopped early
         (:func:`simulate` does not raise for that; the CLI turns it into exit code 2).
     """
-    from .codegen.inmemory import c_module, numpy_module
+    from .codegen.inmemory import numpy_module
 
-    method = method.lower()
-    if method not in METHODS:
-        raise ReducedMechError(f"unknown method {method!r}", where="--method", hint=f"use one of {', '.join(METHODS)}")
+    method = str(method).lower()
+    t_end, dt, rtol = check_settings(t_end, dt=dt, rtol=rtol, method=method, t0=t0)
+    t0 = float(t0)
     if backend not in ("c", "numpy"):
         raise ReducedMechError(f"unknown backend {backend!r}", where="--backend", hint="use c or numpy")
     st = mech.assemble(instant, params)
@@ -221,13 +289,11 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
     s = len(mech.model.drivers)
     x0 = np.array(st.coords)
     q0, v0 = x0[:s], np.array(st.rates)
-    if not t_end > t0:
-        raise ReducedMechError("t_end must be after the start time", where="--t-end")
     if method == "rk4":
-        dt = dt or 1e-3
+        dt = DEFAULT_DT if dt is None else dt
         nsteps = max(1, int(round((t_end - t0) / dt)))
         dt = (t_end - t0) / nsteps
-        cmod = c_module(mech) if backend == "c" else None
+        cmod = _c_module(mech) if backend == "c" else None
         c0 = time.process_time()
         if backend == "c":
             t, x, qd, acc, status, done = cmod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
@@ -239,20 +305,28 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
         if status != 0:
             message = message.replace(f"t = {t[done]:.9g} s", f"t = {t[done]:.9g} s (within the next step of {dt:g} s)")
         return _finish(mech, mod, "rk4", backend, t, x, qd, p, status, message, cpu, done)
-    return _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol or 1e-9, progress, max_step)
+    rtol = DEFAULT_RTOL if rtol is None else rtol
+    return _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progress, max_step)
+
+
+def _c_module(mech):
+    from .codegen.inmemory import c_module
+    from .extras import require
+
+    require("cffi", "c", "simulate --backend c")
+    return c_module(mech)
 
 
 def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progress, max_step):
-    from scipy import integrate
+    from .extras import require
 
-    from .codegen.inmemory import c_module
-
+    integrate = require("scipy.integrate", "sim", f"simulate --method {method}")
     s = len(mech.model.drivers)
     n = len(x0)
     state = {"x": x0.copy()}
     fail = {}
     if backend == "c":
-        cmod = c_module(mech)
+        cmod = _c_module(mech)
         fwd = cmod.fn("forward")
         buf_x = np.empty(n)
         buf_acc = np.empty(s)

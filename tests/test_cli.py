@@ -58,7 +58,9 @@ def test_demo_is_the_default(tmp_path, capsys):
     assert main(["--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "-353.312302839" in out and "14.285714285" in out
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper_fivebar.c", "paper_fivebar.h", "paper_fivebar.py"]
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert {"paper_fivebar.c", "paper_fivebar.h", "paper_fivebar.py"} <= set(names)
+    assert all(n.startswith("paper_fivebar.") for n in names), names  # no temporaries left
 
 
 @pytest.mark.parametrize("args,needle", [
@@ -72,3 +74,47 @@ def test_user_errors_exit_2_with_one_line(args, needle, tmp_path):
     assert needle in res.stderr
     assert "Traceback" not in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_version_is_the_installed_distributions(capsys):
+    from importlib.metadata import version
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out == f"reducedmech {version('reducedmech')}\n"
+
+
+def test_main_puts_the_signal_handlers_back(tmp_path, capsys):
+    """main() removes its temporaries on SIGINT/SIGTERM while it runs, and leaves the
+    caller's handlers as they were."""
+    import signal
+
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    assert main(["solve", "fourbar", "--json"]) == 0
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
+
+
+def test_every_subcommand_is_a_module_that_imports_alone():
+    """``reducedmech.cli.<command>`` each import in a fresh interpreter on their own
+    (no import circle) and have add_parser and run."""
+    from reducedmech.cli import COMMANDS
+
+    code = ("import importlib, sys; m = importlib.import_module(sys.argv[1]); "
+            "assert callable(m.add_parser) and callable(m.run)")
+    for name in COMMANDS:
+        res = subprocess.run([sys.executable, "-c", code, f"reducedmech.cli.{name}"], capture_output=True, text=True)
+        assert res.returncode == 0, (name, res.stderr)
+
+
+def test_version_without_metadata_is_the_packages(monkeypatch):
+    """Run from a source tree without installed metadata, --version falls back to
+    reducedmech.__version__."""
+    from importlib import metadata
+
+    import reducedmech
+    from reducedmech import cli
+
+    def missing(name):
+        raise metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(metadata, "version", missing)
+    assert cli.version() == reducedmech.__version__

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from conftest import SPECS, mechanism, rel_err
 from reducedmech.simulate import simulate
+
+from conftest import SPECS, mechanism, rel_err
 
 
 def test_conservative_energy_with_the_adaptive_route():
@@ -134,10 +135,49 @@ def test_plots_and_animation_are_written(tmp_path):
     out = tmp_path / "run"
     assert main(["simulate", str(SPECS / "paper_fivebar_springs.toml"), "--t-end", "0.5", "--dt", "1e-3",
                  "--out", str(out), "--quiet", "--frames", "24"]) == 0
-    for name in ("trajectory.csv", "trajectory.npz", "motion.png", "energy.png", "poses.png", "animation.gif"):
+    names = ("trajectory.csv", "trajectory.npz", "motion.png", "energy.png", "poses.png", "animation.gif")
+    for name in names:
         assert (out / name).stat().st_size > 1000, name
+    assert sorted(p.name for p in out.iterdir()) == sorted(names)  # and nothing else: no temporary left
     with Image.open(out / "animation.gif") as gif:
         assert gif.n_frames == 24
     header = (out / "trajectory.csv").read_text().splitlines()[0].split(",")
     for col in ("t", "phi_crank", "dphi_rocker", "ddphi_beam", "omega_rod", "eps_beam", "T", "V", "energy_error"):
         assert col in header
+
+
+@pytest.mark.parametrize("kw,where", [
+    (dict(t_end=float("inf")), "--t-end"),
+    (dict(t_end=float("nan")), "--t-end"),
+    (dict(t_end=0.0), "--t-end"),
+    (dict(t_end=0.05, dt=0.0), "--dt"),
+    (dict(t_end=0.05, dt=-1e-3), "--dt"),
+    (dict(t_end=0.05, dt=0.06), "--dt"),
+    (dict(t_end=0.05, dt=1e-12), "--dt"),
+    (dict(t_end=0.05, method="dop853", rtol=0.0), "--rtol"),
+    (dict(t_end=0.05, method="dop853", rtol=1e-15), "--rtol"),
+    (dict(t_end=0.05, method="dop853", rtol=1.0), "--rtol"),
+    (dict(t_end=0.05, method="dop853", dt=1e-3), "--dt"),
+    (dict(t_end=0.05, method="rk4", rtol=1e-9), "--rtol"),
+])
+def test_settings_that_cannot_run_are_refused_not_replaced(kw, where):
+    """A zero step or tolerance is refused, not silently replaced by the default."""
+    from reducedmech.errors import ReducedMechError
+
+    mech = mechanism("fourbar")
+    kw = dict(kw)
+    t_end = kw.pop("t_end")
+    with pytest.raises(ReducedMechError) as info:
+        simulate(mech, t_end, progress=False, **kw)
+    assert info.value.where == where
+
+
+def test_one_step_as_long_as_the_run():
+    """A step as long as the run is allowed: one RK4 step, which agrees with two half
+    steps to the method's local error (order dt^5)."""
+    mech = mechanism("paper_fivebar_springs")
+    one = simulate(mech, 0.01, dt=0.01)
+    two = simulate(mech, 0.01, dt=0.005)
+    assert one.n_steps == 1 and len(one.t) == 2 and two.n_steps == 2
+    assert np.max(np.abs(one.coords[-1] - one.coords[0])) > 1e-2  # it moved
+    assert rel_err(one.coords[-1], two.coords[-1]) < 1e-7

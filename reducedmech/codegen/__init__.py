@@ -1,5 +1,5 @@
 """Code generation: NumPy and C modules for each partial reduced mechanism."""
 
-from .generate import demo, generate, generate_files
+from .generate import generate, generate_files
 
-__all__ = ["generate", "generate_files", "demo"]
+__all__ = ["generate", "generate_files"]

@@ -6,6 +6,7 @@ import sys
 import types
 from pathlib import Path
 
+from ..io import write_atomic
 from .generate import generate_files
 
 __all__ = ["numpy_module", "c_module"]
@@ -56,7 +57,7 @@ def _c_module(mechanism, fold):
         for fname, text in files.items():
             path = folder / fname
             if not path.exists():
-                path.write_text(text, encoding="utf-8")
+                write_atomic(path, text)
         c_path = next(folder / f for f in files if f.endswith(".c"))
         _CACHE[key] = load_c(c_path)
     return _CACHE[key]

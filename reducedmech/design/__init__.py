@@ -1,7 +1,7 @@
 """Design analysis on top of the partial reduced mechanisms.
 
 Four tools, each a function returning a plain result object (and a CLI subcommand in
-:mod:`reducedmech.cli_design`):
+:mod:`reducedmech.cli`):
 
 :func:`torque` (:mod:`.torque`)
     Inverse dynamics along a prescribed driver motion (:mod:`.motion`): the driving
@@ -33,7 +33,6 @@ whatever the spec's ``angle_unit``. The reduced mechanism vocabulary (``mu``, ``
 unless the parameter vector says otherwise.
 """
 
-from ..io import write_json as _write_json  # noqa: F401 - the command line's JSON writer
 from ..plots import plot_cycle, plot_members, plot_torque
 from .common import DesignError
 from .cycle import CycleResult, cycle
