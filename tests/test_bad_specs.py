@@ -10,6 +10,7 @@ Every case runs in a subprocess, exactly as a user runs the command (four at a t
 and once more in-process through ``reducedmech.cli.main``.
 """
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -130,6 +131,94 @@ CASES = {
                                'set angle_unit = "deg"'),
     "angles_radians_as_deg": ("solve", "instant", "the loops cannot close",
                               'the angles look like radians: set angle_unit = "rad"'),
+    # -- names: a full match of an ASCII identifier; the mechanism's name is also a module and a C prefix ---------
+    "name_trailing_newline": ("generate", "name", "'fourbar\\n' is not a valid name", "use ASCII letters"),
+    "name_python_keyword": ("generate", "name", "'lambda' cannot name a mechanism: it is a Python keyword",
+                            "choose another"),
+    "name_c_keyword": ("generate", "name", "'volatile' cannot name a mechanism: it is a C or C++ keyword",
+                       "choose another"),
+    "name_shadows_module": ("generate", "name", "would shadow the module 'json'", "choose another"),
+    "name_shadows_numpy": ("generate", "name", "would shadow the module 'numpy'", "choose another"),
+    "name_double_underscore": ("generate", "name", "it must not hold '__'", "choose another"),
+    "name_leading_underscore": ("generate", "name", "it must start with a letter", "choose another"),
+    "point_name_non_ascii": ("generate", "bodies.coupler.points.P\u00e9", "the non-ASCII character '\u00e9' (U+00E9)",
+                             "use ASCII letters"),
+    "point_name_trailing_newline": ("generate", "bodies.coupler.points.P\\n", "'P\\n' is not a valid name",
+                                    "use ASCII letters"),
+    "body_name_too_long": ("generate", "bodies.rocker_" + "x" * 58, "is 65 characters long (at most 64)",
+                           "use a shorter name"),
+    "parameter_named_like_state": ("generate", "parameters.phi_rocker", "is the name of a coordinate or rate",
+                                   "rename the parameter"),
+    # -- expressions: ASCII only, decimal numbers, divisions by an exact zero ---------------------------------------
+    "expr_fullwidth_letter": ("generate", "bodies.coupler.mass.m", "the non-ASCII character '\uff4d' (U+FF4D)",
+                              "write expressions in ASCII"),
+    "expr_empty": ("generate", "bodies.coupler.mass.m", "the expression is empty", "give a number"),
+    "expr_number_too_large": ("generate", "bodies.crank.points.B[0]", "the number 1e400 is too large",
+                              "give a finite number"),
+    "expr_hex_literal": ("generate", "bodies.crank.points.B[0]", "the number '0x1' is not written in decimal",
+                         "write numbers like 12, 0.5 or 2.5e-3"),
+    "point_divide_by_zero": ("generate", "bodies.crank.points.B[0]", "divides by 'a - 0.06', which is exactly 0",
+                             "change the parameters or the expression"),
+    "divisor_float_residue": ("generate", "bodies.coupler.mass.m", "divides by 'r - 0.05', which is exactly 0",
+                              "a float residue such as 0.15 - 0.1 - 0.05 is 0 here"),
+    "load_nan": ("generate", "loads[0].moment", "'M1*0/0' divides by '0', which is exactly 0",
+                 "change the parameters or the expression"),
+    "load_divide_by_time": ("generate", "loads[0].moment", "divides by 't', which is exactly 0 at the parameters' "
+                            "values and t = 0", "change the parameters or the expression"),
+    "prismatic_axis_zero_expression": ("generate", "joints[3].axis", "the prismatic axis has zero length",
+                                       "e.g. [1, 0]"),
+    # -- a value of the wrong type ----------------------------------------------------------------------------------
+    "driver_is_table": ("generate", "drivers.list[0]", "must be the name of a body or prismatic joint (a string), "
+                        "got a table", "write the name in quotes"),
+    "load_on_is_list": ("generate", "loads[0].on", "must be the name of a body (a string), got a list",
+                        "write the name in quotes"),
+    "inertia_about_is_list": ("generate", "bodies.crank.inertia.about", "(a string), got a list",
+                              "write the name in quotes"),
+    "mass_boolean": ("generate", "bodies.crank.mass.m", "a boolean is not a number", "give a number"),
+    "description_table": ("generate", "description", "must be a string, got a table", "in quotes"),
+    "description_number": ("generate", "description", "must be a string, got a number", "in quotes"),
+    "description_too_long": ("generate", "description", "is 10001 characters long (at most 10000)", "shorten it"),
+    # -- numbers a float cannot hold, documents nested too deeply -----------------------------------------------------
+    "toml_number_overflow": ("generate", "parameters.m1", "the number 1e309 is too large for a float",
+                             "give a finite number"),
+    "toml_number_underflow": ("generate", "parameters.py", "the number 1e-400 is too small for a float",
+                              "give a finite number"),
+    "json_number_overflow": ("generate", "parameters.m1", "the number 1e400 is too large for a float",
+                             "give a finite number"),
+    "toml_huge_integer": ("generate", "line 20, column 6", "TOML syntax error: a number has 5000 digits",
+                          "give a finite number"),
+    "json_huge_integer": ("generate", "line 18, column 11", "JSON syntax error: a number has 5000 digits",
+                          "give a finite number"),
+    "toml_deeply_nested": ("generate", "line 21, column 25", "TOML syntax error: nested too deeply",
+                           "check the brackets"),
+    "json_deeply_nested": ("generate", "line 139, column 31", "JSON syntax error: nested too deeply",
+                           "check the brackets"),
+    "toml_nested_too_deep": ("generate", "parameters.X" + "[0]" * 18, "nested more than 20 levels deep",
+                             "a spec's values are numbers"),
+    # -- caps (docs/spec.md) ---------------------------------------------------------------------------------------
+    "mass_huge": ("generate", "bodies.coupler.mass.m", "mass of 1e+300 kg is beyond the cap of 1e+12 kg",
+                  "check the value and its unit"),
+    "inertia_huge": ("generate", "bodies.rocker.inertia.J", "beyond the cap of 1e+12 kg m^2",
+                     "check the value and its unit"),
+    "length_huge": ("generate", "ground.points.D[0]", "1.8e+07 m is beyond the cap of 1e+06 m",
+                    "check the value and its unit"),
+    "angle_huge": ("generate", "instant.angles.crank", "beyond the cap of 1e+06 rad", "check the value and its unit"),
+    "rate_huge": ("generate", "instant.rates.crank", "a rate of 1e+300 rad/s or m/s is beyond the cap of 1e+08",
+                  "check the value and its unit"),
+    "slider_displacement_huge": ("generate", "instant.guess.guide", "1e+09 m is beyond the cap of 1e+06 m",
+                                 "check the value and its unit"),
+    # -- springs and dampers: signs, ends that coincide ------------------------------------------------------------
+    "spring_negative_stiffness": ("generate", "loads[3].k", "stiffness must be non-negative and finite, got -200",
+                                  "k >= 0"),
+    "spring_negative_length": ("generate", "loads[3].length", "free length must be non-negative and finite, got -0.1",
+                               "free length is >= 0"),
+    "damper_negative": ("generate", "loads[3].c", "damping must be non-negative and finite, got -3", "c >= 0"),
+    "spring_same_point": ("generate", "loads[3].spring", "the two ends coincide (both are coupler.P)",
+                          "two points that are apart"),
+    "spring_coincident_points": ("generate", "loads[3].spring", "coupler.P and coupler.Q have the same coordinates",
+                                 "two points that are apart"),
+    "damper_across_pin": ("generate", "loads[3].damper", "rocker.C and coupler.C are pinned together",
+                          "two points that are apart"),
 }
 
 
@@ -251,6 +340,54 @@ def test_set_parameter_moves_the_parameters_defined_from_it(tmp_path, capsys):
     b = json.loads(capsys.readouterr().out)["accelerations"]
     for q in a:  # both moments doubled (M4 = 1.5 M1): the accelerations at rest double
         assert abs(b[q] - 2 * a[q]) < 1e-9 * abs(a[q])
+
+
+# -- what a spec path may be: a regular file (a symlink to one is fine) of at most 1 MB --------------------
+# Checked before the file is opened, so that a FIFO cannot block and a device cannot stream forever.
+
+
+def _refused_path(spec, tmp_path, message, hint):
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", "generate", str(spec), "--out", str(out)],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2, res.stderr
+    assert res.stdout == "" and "Traceback" not in res.stderr
+    assert res.stderr.count("\n") == 1, res.stderr
+    line = res.stderr.rstrip("\n")
+    assert line.startswith(f"reducedmech: error: {spec}: cannot read the spec: ") or \
+        line.startswith(f"reducedmech: error: {spec}: the spec is "), line
+    assert message in line and hint in line and line.endswith(")"), line
+    assert not out.exists()
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes here")
+def test_spec_that_is_a_fifo_is_refused_without_blocking(tmp_path):
+    fifo = tmp_path / "spec.toml"
+    os.mkfifo(fifo)
+    _refused_path(fifo, tmp_path, "it is a FIFO (named pipe), not a regular file",
+                  "give the path of a .toml or .json file")
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/zero"), reason="no /dev/zero here")
+def test_spec_symlink_to_a_device_is_refused_at_once(tmp_path):
+    link = tmp_path / "spec.toml"
+    link.symlink_to("/dev/zero")
+    _refused_path(link, tmp_path, "it is a character device, not a regular file",
+                  "give the path of a .toml or .json file")
+
+
+def test_spec_that_is_a_folder(tmp_path):
+    folder = tmp_path / "spec.toml"
+    folder.mkdir()
+    _refused_path(folder, tmp_path, "it is a folder", "give the path of a .toml or .json file")
+
+
+def test_spec_larger_than_a_megabyte(tmp_path):
+    big = tmp_path / "big.toml"
+    text = (Path(__file__).parent.parent / "reducedmech" / "examples" / "fourbar.toml").read_text()
+    big.write_text(text + "#" * (1_000_001 - len(text.encode())))
+    assert big.stat().st_size == 1_000_001
+    _refused_path(big, tmp_path, "the spec is 1000001 bytes long (at most 1000000)", "a spec is a short text file")
 
 
 def test_output_folder_that_is_a_file(tmp_path, capsys):

@@ -4,7 +4,6 @@ the reduced spec, its measured error and the speed of its generated code."""
 
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -127,14 +126,10 @@ class PruneResult:
 
 
 def _read_raw(source):
-    path = Path(str(source))
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SpecError(f"cannot read the spec again to prune it: {exc.strerror or exc}", source=str(source)) from None
-    if path.suffix.lower() == ".json":
-        return json.loads(text), text
-    return tomllib.loads(text), text
+    """The spec's document and text, read again with the spec reader's bounds."""
+    from ..spec import read_raw
+
+    return read_raw(source)
 
 
 def _cycle_states(mech, points, params, instant):
