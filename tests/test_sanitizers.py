@@ -183,8 +183,8 @@ def test_harness_catches_garbage(tmp_path):
     src = GEN / "fourbar" / "fourbar.c"
     for name, edit in [("unwritten", lambda t: t.replace("        eps[2] = NAN;\n", "", 1)),
                        ("garbage", lambda t: t.replace("        acc[0] = NAN;\n", "        acc[0] = 1.0;\n", 1)),
-                       ("overflow", lambda t: t.replace("    acc[0] = acc_ddphi_crank;\n",
-                                                        "    acc[1] = acc_ddphi_crank;\n", 1))]:
+                       ("overflow", lambda t: t.replace("    acc[0] = ddphi_crank;\n",
+                                                        "    acc[1] = ddphi_crank;\n", 1))]:
         folder = tmp_path / name
         folder.mkdir()
         text = src.read_text(encoding="utf-8")

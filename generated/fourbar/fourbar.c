@@ -1014,9 +1014,9 @@ static int fourbar_stage(double t, const double *q, const double *v, const doubl
 
 static int fourbar_det_signs(const double *x, const double *p, double *sign)
 {
-    double dets[1] = {0.0}, sing[1] = {0.0}, resid, scale;
-    int i, status = fourbar_pose_check(x, p, dets, sing, &resid, &scale);
-    for (i = 0; i < 1; ++i) sign[i] = dets[i] > 0.0 ? 1.0 : (dets[i] < 0.0 ? -1.0 : 0.0);
+    double block_dets[1] = {0.0}, block_sing[1] = {0.0}, resid, scale;
+    int i, status = fourbar_pose_check(x, p, block_dets, block_sing, &resid, &scale);
+    for (i = 0; i < 1; ++i) sign[i] = block_dets[i] > 0.0 ? 1.0 : (block_dets[i] < 0.0 ? -1.0 : 0.0);
     return status;
 }
 

@@ -1497,9 +1497,9 @@ static int slider_2dof_stage(double t, const double *q, const double *v, const d
 
 static int slider_2dof_det_signs(const double *x, const double *p, double *sign)
 {
-    double dets[1] = {0.0}, sing[1] = {0.0}, resid, scale;
-    int i, status = slider_2dof_pose_check(x, p, dets, sing, &resid, &scale);
-    for (i = 0; i < 1; ++i) sign[i] = dets[i] > 0.0 ? 1.0 : (dets[i] < 0.0 ? -1.0 : 0.0);
+    double block_dets[1] = {0.0}, block_sing[1] = {0.0}, resid, scale;
+    int i, status = slider_2dof_pose_check(x, p, block_dets, block_sing, &resid, &scale);
+    for (i = 0; i < 1; ++i) sign[i] = block_dets[i] > 0.0 ? 1.0 : (block_dets[i] < 0.0 ? -1.0 : 0.0);
     return status;
 }
 

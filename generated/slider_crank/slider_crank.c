@@ -777,9 +777,9 @@ static int slider_crank_stage(double t, const double *q, const double *v, const 
 
 static int slider_crank_det_signs(const double *x, const double *p, double *sign)
 {
-    double dets[2] = {0.0}, sing[2] = {0.0}, resid, scale;
-    int i, status = slider_crank_pose_check(x, p, dets, sing, &resid, &scale);
-    for (i = 0; i < 2; ++i) sign[i] = dets[i] > 0.0 ? 1.0 : (dets[i] < 0.0 ? -1.0 : 0.0);
+    double block_dets[2] = {0.0}, block_sing[2] = {0.0}, resid, scale;
+    int i, status = slider_crank_pose_check(x, p, block_dets, block_sing, &resid, &scale);
+    for (i = 0; i < 2; ++i) sign[i] = block_dets[i] > 0.0 ? 1.0 : (block_dets[i] < 0.0 ? -1.0 : 0.0);
     return status;
 }
 
