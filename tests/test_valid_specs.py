@@ -1,0 +1,33 @@
+"""Valid specs that once broke: each builds through the command line, its C compiles
+under the strict flags, and the reduced route agrees with the classical one."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reducedmech
+
+VALID = Path(__file__).parent / "data" / "valid"
+STRICT = ["-Wall", "-Wextra", "-Werror", "-pedantic", "-c"]
+
+
+@pytest.mark.parametrize("spec", sorted(VALID.glob("*.toml")), ids=lambda p: p.stem)
+def test_valid_spec_builds_and_agrees(spec, tmp_path):
+    out = tmp_path / "gen"
+    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", "generate", str(spec), "--target", "all",
+                          "--out", str(out)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    c = next(out.glob("*.c"))
+    for cmd in (["gcc", "-std=c99", *STRICT], ["g++", "-x", "c++", "-std=c++17", *STRICT]):
+        comp = subprocess.run([*cmd, str(c), "-o", str(tmp_path / "m.o")], capture_output=True, text=True)
+        assert comp.returncode == 0, comp.stderr
+    mech = reducedmech.load(spec)
+    st = mech.assemble()
+    red = mech.derive().evaluate(st).accelerations
+    cla = mech.classical(st).accelerations
+    for q in red:
+        assert abs(red[q] - float(cla[q])) <= 1e-9 * max(1.0, abs(float(cla[q]))), (q, red[q], cla[q])
+    assert np.all(np.isfinite(list(red.values())))
