@@ -66,7 +66,7 @@ MAX_EXPONENT = 100
 #: The largest magnitude of a number (a literal, or a power of numbers).
 MAX_NUMBER = 1e300
 #: The smallest magnitude of a non-zero number (below it a float loses it).
-MIN_NUMBER = 2.2250738585072014e-308  # the smallest normal double: below it a number loses digits or vanishes
+MIN_NUMBER = 5e-324  # the smallest double: below it a number vanishes
 #: Significant digits of the irrational steps of :func:`exact_value`.
 EXACT_DIGITS = 200
 #: :func:`is_zero` counts a value carried at EXACT_DIGITS digits as zero below this.

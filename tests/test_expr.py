@@ -152,7 +152,7 @@ def test_empty(text):
     ("1e400", "the number 1e400 is too large"),
     ("2e300*L", "the number 2e300 is too large"),
     ("1e-400", "the number 1e-400 is too small"),
-    ("1e-310", "the number 1e-310 is too small"),
+    ("1e-330", "the number 1e-330 is too small"),
     ("10**1000", "the power with exponent 1000 is too large"),
     ("L**101", "the power with exponent 101 is too large"),
     ("(2**100)**100", "too large"),
@@ -169,7 +169,6 @@ def test_number_rules(text, fragment):
     ({"a": 1}, "got a table"),
     (float("nan"), "nan is not a finite number"),
     (float("inf"), "inf is not a finite number"),
-    (1e-310, "too small"),
     (10**400, "is too large"),
 ])
 def test_number_values(value, fragment):
