@@ -64,8 +64,8 @@ class ClassicalSolver:
         pose = []
         for b in self.bodies:
             pose += [chain.origin[b][0], chain.origin[b][1], chain.theta[b]]
-        self._pose = sp.lambdify(args, pose, modules="math")
-        self._params = sp.lambdify((model.parameters,), self._param_exprs(), modules="math")
+        self._pose = sp.lambdify(args, pose, dummify=True, modules="math")
+        self._params = sp.lambdify((model.parameters,), self._param_exprs(), dummify=True, modules="math")
 
     def _param_exprs(self):
         """Every numeric spec quantity the method needs, as one flat list."""
@@ -122,7 +122,7 @@ class ClassicalSolver:
         model = self.model
         if not hasattr(self, "_loads_fn"):
             th, om, ss, ds, tt = self._state_symbols
-            self._loads_fn = sp.lambdify((th, om, ss, ds, tt, model.parameters), self._load_exprs(), modules="math")
+            self._loads_fn = sp.lambdify((th, om, ss, ds, tt, model.parameters), self._load_exprs(), dummify=True, modules="math")
         vals = iter(self._params(pvals))
         nb = len(self.bodies)
         idx = {b: i for i, b in enumerate(self.bodies)}

@@ -176,8 +176,8 @@ class Chain:
     def _lambdified(self):
         if self._numeric is None:
             args = (self.coords, self.model.parameters)
-            f = sp.lambdify(args, list(self.Phi), modules="numpy", cse=True)
-            J = sp.lambdify(args, self.Phi.jacobian(self.coords).tolist(), modules="numpy", cse=True)
+            f = sp.lambdify(args, list(self.Phi), dummify=True, modules="numpy", cse=True)
+            J = sp.lambdify(args, self.Phi.jacobian(self.coords).tolist(), dummify=True, modules="numpy", cse=True)
             self._numeric = (f, J)
         return self._numeric
 
@@ -193,7 +193,7 @@ class Chain:
         """The largest point coordinate of the spec [m] (1 if all are zero)."""
         if not hasattr(self, "_scale_fn"):
             pts = [v for b in self.model.bodies.values() for v in b.points.values()] + list(self.model.ground.values())
-            self._scale_fn = sp.lambdify((self.model.parameters,), [c for p in pts for c in p], modules="math")
+            self._scale_fn = sp.lambdify((self.model.parameters,), [c for p in pts for c in p], dummify=True, modules="math")
         vals = [abs(float(v)) for v in self._scale_fn(list(pvals)[:len(self.model.parameters)])]
         return max([v for v in vals if v > 0] or [1.0])
 

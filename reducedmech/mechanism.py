@@ -181,7 +181,7 @@ class Mechanism:
 
         chain = self.chain
         exprs = [e for b in self.model.bodies for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])]
-        return sp.lambdify((chain.coords, self.model.parameters), exprs, modules="math")
+        return sp.lambdify((chain.coords, self.model.parameters), exprs, dummify=True, modules="math")
 
     def body_poses(self, state):
         """Every body's frame origin and angle at an assembled state: ``{body: (x, y, theta)}``."""

@@ -97,21 +97,25 @@ def mangle(name: str, taken: Iterable[str] = (), reserved: frozenset[str] = RESE
            prefixes: tuple[str, ...] = ()) -> str:
     """A safe identifier for ``name``, different from every name in ``taken``.
 
-    The name itself when it is safe; otherwise, deterministically, its cleaned form with
-    ``_`` appended until it is safe, then ``_2``, ``_3``, ... until it is free.
+    The name itself when it is safe; otherwise, deterministically, its cleaned form
+    (``v_`` put before a name that begins with a reserved prefix) with ``_`` appended
+    until it is safe, then ``_2``, ``_3``, ... until it is free.
     """
     if not is_identifier(name):
         raise ValueError(f"not an ASCII identifier: {name!r}")
     taken = set(taken)
     cand = _clean(name)
+    if any(cand.startswith(pre) for pre in prefixes):
+        cand = "v_" + cand  # appending cannot free a name of the module's own prefix
     while _blocked(cand, reserved, prefixes):
         cand += "_"
     if cand not in taken:
         return cand
+    sep = "" if cand.endswith("_") else "_"  # never "__"
     k = 2
-    while f"{cand}_{k}" in taken or _blocked(f"{cand}_{k}", reserved, prefixes):
+    while f"{cand}{sep}{k}" in taken or _blocked(f"{cand}{sep}{k}", reserved, prefixes):
         k += 1
-    return f"{cand}_{k}"
+    return f"{cand}{sep}{k}"
 
 
 class NameSpace:

@@ -54,7 +54,7 @@ def point_positions(mech, coords, params):
         for b, p in refs:
             w = chain.world_local(b, mech.model.bodies[b].points[p])
             exprs += [w[0], w[1]]
-        fn = sp.lambdify((chain.coords, mech.model.parameters), exprs, modules="numpy")
+        fn = sp.lambdify((chain.coords, mech.model.parameters), exprs, dummify=True, modules="numpy")
         setattr(mech, key, (refs, fn))
     refs, fn = getattr(mech, key)
     coords = np.atleast_2d(coords)

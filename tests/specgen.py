@@ -12,8 +12,8 @@ and of the generated code's own arguments and locals, look-alikes of derived qua
 single letters, 60-character names and names whose underscores collide once joined.
 
 The draws go through a *chooser* (``choice``, ``uniform``, ``chance``):
-:class:`RandomChooser` for a seeded plain-Python stream; a test may pass one that draws
-from hypothesis instead, so that failures shrink.
+:class:`RandomChooser` for a seeded stream, :class:`PlainChooser` for the plainest
+spec of a family (readable names); any object with the three methods will do.
 
 >>> spec = fourbar(RandomChooser(3))
 >>> spec.text.startswith("name = ")
@@ -25,6 +25,7 @@ import math
 import random
 import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 
 __all__ = [
     "NAME_POOL",
@@ -64,7 +65,7 @@ PY_BUILTINS = (
 MATH_NAMES = (
     "np numpy math sympy cmath sin cos tan sqrt atan2 arctan2 fabs pow exp log floor NAN INFINITY HUGE_VAL "
     "M_PI EDOM ERANGE isnan isinf signbit fpclassify FP_NAN nan inf e E I S N O Q beta gamma zeta Lambda lamda "
-    "errno main std printf malloc free"
+    "errno main std printf malloc free pi"
 ).split()
 GENERATED_LOCALS = (
     "x qd qdd p t out status batch single step acc eps omega mu i k n it prev scale resid drivers guess phi jac "
@@ -111,6 +112,8 @@ assert all(_valid_module_name(n) for n in MECHANISM_NAMES)
 class RandomChooser:
     """Draws from a seeded :class:`random.Random` (deterministic for a seed)."""
 
+    plain = False
+
     def __init__(self, seed=0):
         self._r = random.Random(seed)
 
@@ -126,8 +129,11 @@ class RandomChooser:
 
 
 class PlainChooser(RandomChooser):
-    """Draws like :class:`RandomChooser` but :class:`Namer` gives every role its own
-    readable name: for tests about other things than names."""
+    """Asks for the plainest spec of a family: every role its own readable name, no
+    frame offsets, degrees, one mass model; only the geometry is drawn. For tests about
+    other things than names."""
+
+    plain = True
 
 
 @dataclass
@@ -150,8 +156,6 @@ class GeneratedSpec:
 
     def write(self, folder, filename=None):
         """Write the text to ``folder/filename`` (default ``NAME.toml``); returns the path."""
-        from pathlib import Path
-
         path = Path(folder) / (filename or f"{self.name}.toml")
         path.write_text(self.text, encoding="utf-8")
         return path
@@ -171,7 +175,7 @@ class Namer:
     def __init__(self, chooser, fixed=None, plain=None):
         self.ch = chooser
         self.fixed = dict(fixed or {})
-        self.plain = isinstance(chooser, PlainChooser) if plain is None else plain
+        self.plain = getattr(chooser, "plain", False) if plain is None else plain
         self.entities = set()
         self.points = {}
         self.params = set()
@@ -302,6 +306,7 @@ class _Builder:
                  angle_unit=None, offsets=True):
         self.ch = ch
         self.family = family
+        self.plain = getattr(ch, "plain", False)
         self.namer = Namer(ch, names)
         self.use_params = bool(params)
         self.geometry_params = params is True  # "inertia": parameters for masses and loads only
@@ -310,7 +315,7 @@ class _Builder:
         self.description = description
         self.mech_name = mech_name or ch.choice(MECHANISM_NAMES)
         assert _valid_module_name(self.mech_name), self.mech_name
-        self.angle_unit = angle_unit or (ch.choice(["deg", "rad"]) if not isinstance(ch, PlainChooser) else "deg")
+        self.angle_unit = angle_unit or ("deg" if self.plain else ch.choice(["deg", "rad"]))
         self.parameters = {}  # name -> value text
         self.ground = {}  # role -> (name, (x, y))
         self.bodies = {}  # role -> _Body
@@ -321,14 +326,14 @@ class _Builder:
         self.guess = {}  # coordinate name -> guess text
         self.driver_values = {}  # name -> value text (angles or displacements)
         self.rates = {}
-        self.name_joints = isinstance(ch, PlainChooser) or ch.chance(0.7)
+        self.name_joints = self.plain or ch.chance(0.7)
 
     # -- numbers and parameters ---------------------------------------------------
     def value(self, role, v, default):
         """A spec value for ``v``: a plain number, or an expression of a new parameter."""
         if not self.use_params:
             return _num(v)
-        style = 0 if isinstance(self.ch, PlainChooser) else self.ch.choice([0, 0, 1, 2, 3])
+        style = 0 if self.plain else self.ch.choice([0, 0, 1, 2, 3])
         name = self.namer.parameter(role, default)
         if style == 0:
             self.parameters[name] = _num(v)
@@ -347,7 +352,7 @@ class _Builder:
 
     def spare_parameters(self):
         """Parameters that no expression uses (they may have any name, keywords included)."""
-        if not self.use_params or isinstance(self.ch, PlainChooser):
+        if not self.use_params or self.plain:
             return
         for k in range(self.ch.choice([0, 1, 2])):
             name = self.namer.parameter(f"spare{k}", f"spare{k}", referenced=False)
@@ -370,7 +375,7 @@ class _Builder:
         name = self.namer.entity(role, role)
         theta = math.atan2(q_world[1] - p_world[1], q_world[0] - p_world[0])
         length = math.dist(p_world, q_world)
-        if self.offsets and not isinstance(self.ch, PlainChooser) and self.ch.chance(0.5):
+        if self.offsets and not self.plain and self.ch.chance(0.5):
             delta = math.radians(self.ch.uniform(-35, 35))
             o = (self.ch.uniform(-0.03, 0.03), self.ch.uniform(-0.03, 0.03))
         else:
@@ -418,7 +423,7 @@ class _Builder:
         kinds = ["mass_J", "mass_J_about", "point"] + (["rotor"] if body.grounded else [])
         if not needs_inertia:
             kinds += ["massless", "massless"]
-        kind = "mass_J" if isinstance(self.ch, PlainChooser) else self.ch.choice(kinds)
+        kind = "mass_J" if self.plain else self.ch.choice(kinds)
         r = body.role
         pts = list(body.local)
         if kind == "massless":
@@ -461,7 +466,8 @@ class _Builder:
                 if others and ch.chance(0.3):
                     lines.append(f'reacts = "{ch.choice(others).name}"')
             elif kind == "moment_state":
-                lines = [f'moment = "{_num(ch.uniform(-3, 3))}*cos(phi_{b.name}) - {_num(ch.uniform(0, 0.05))}*dphi_{b.name}"',
+                amp, damp = _num(ch.uniform(-3, 3)), _num(ch.uniform(0, 0.05))
+                lines = [f'moment = "{amp}*cos(phi_{b.name}) - {damp}*dphi_{b.name}"',
                          f'on = "{b.name}"']
             elif kind == "force" or kind == "force_time":
                 pname = ch.choice(list(b.local))
@@ -479,7 +485,8 @@ class _Builder:
                 tip = b.world(pname)
                 off = math.radians(ch.uniform(0, 360))
                 dist = ch.uniform(0.08, 0.2)
-                anchor = self.ground_point(f"K{len(self.loads)}", (tip[0] + dist * math.cos(off), tip[1] + dist * math.sin(off)))
+                anchor = self.ground_point(f"K{len(self.loads)}",
+                                           (tip[0] + dist * math.cos(off), tip[1] + dist * math.sin(off)))
                 pair = f'["ground.{anchor}", "{self.ref(b, pname)}"]'
                 if kind == "spring":
                     lines = [f"spring = {pair}", f"k = {self.value('k', ch.uniform(100, 2000), 'k')}",
@@ -771,6 +778,6 @@ def draw_spec(ch, family=None, **opts):
     """One spec of a family (drawn when not given), parameters and loads drawn too
     unless ``opts`` fix them."""
     family = family or ch.choice(list(FAMILIES))
-    opts.setdefault("params", ch.chance(0.7))
+    opts.setdefault("params", ch.choice([True, True, False, "inertia"]))
     opts.setdefault("loads", ch.choice([None, "random", "random", "all"]))
     return FAMILIES[family](ch, **opts)

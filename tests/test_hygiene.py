@@ -7,8 +7,6 @@ only numpy without creating a file, and give the accelerations of the classical
 Newton-Euler route. The helpers here are shared with ``test_random_specs.py``.
 """
 
-import contextlib
-import io
 import json
 import math
 import os
@@ -20,10 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import specgen
 
 import reducedmech
-import reducedmech.cli
-import specgen
 
 DATA = Path(__file__).parent / "data" / "hygiene"
 STRICT = ["-Wall", "-Wextra", "-Werror", "-pedantic"]
@@ -48,13 +45,16 @@ def numpy_only(tmp_path_factory):
     return folder
 
 
-def generate(spec_path, out):
-    """``reducedmech generate SPEC --target all --out OUT`` in this process: asserts exit
-    0 and returns the generated files by suffix (``.py``, ``.c``, ``.h``)."""
-    err, std = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(std):
-        rc = reducedmech.cli.main(["generate", str(spec_path), "--target", "all", "--out", str(out)])
-    assert rc == 0, f"generate exited {rc}: {err.getvalue().strip()}"
+def generate(spec_path, out, cwd=None, timeout=120):
+    """``reducedmech generate SPEC --target all --out OUT`` in a fresh process (working
+    folder ``cwd``): asserts exit 0 within ``timeout`` seconds and returns the generated
+    files by suffix (``.py``, ``.c``, ``.h``)."""
+    cmd = [sys.executable, "-m", "reducedmech.cli", "generate", str(spec_path), "--target", "all", "--out", str(out)]
+    try:
+        res = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"generate did not finish in {timeout} s")
+    assert res.returncode == 0, f"generate exited {res.returncode}: {res.stderr.strip()[-3000:]}"
     files = {}
     for suffix in (".py", ".c", ".h"):
         found = sorted(Path(out).glob(f"*{suffix}"))
@@ -63,32 +63,28 @@ def generate(spec_path, out):
     return files
 
 
-def _run_all(commands):
-    """Run the commands side by side; returns ``[(command, returncode, stderr)]``."""
-    procs = [(cmd, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)) for cmd in commands]
-    return [(cmd, p.returncode, err) for cmd, p in procs for _, err in [p.communicate()]]
-
-
 def compile_strict(c_path, workdir):
     """Compile the generated source as C99 and as C++17 with -Wall -Wextra -Werror
-    -pedantic, and its header alone, included twice, in both languages. Asserts no
-    diagnostic at all; returns the two objects (C, C++)."""
-    c_path = Path(c_path)
-    workdir = Path(workdir)
+    -pedantic, and its header alone, included twice, in both languages (side by side).
+    Asserts no diagnostic at all; returns the two objects (C, C++)."""
+    c_path, workdir = Path(c_path), Path(workdir)
     header = c_path.with_suffix(".h").name
     tu = workdir / "header_twice.c"
     tu.write_text(f'#include "{header}"\n#include "{header}"\n', encoding="utf-8")
     inc = ["-I", str(c_path.parent)]
     c_obj, cxx_obj = workdir / "module_c.o", workdir / "module_cxx.o"
-    results = _run_all([
-        [*C_COMPILE, *inc, "-c", str(c_path), "-o", str(c_obj)],
-        [*CXX_COMPILE, *inc, "-c", str(c_path), "-o", str(cxx_obj)],
-        [*C_COMPILE, *inc, "-fsyntax-only", str(tu)],
-        [*CXX_COMPILE, *inc, "-fsyntax-only", str(tu)],
-    ])
-    for cmd, rc, err in results:
+    jobs = {
+        f"C99 {c_path.name}": [*C_COMPILE, *inc, "-c", str(c_path), "-o", str(c_obj)],
+        f"C++17 {c_path.name}": [*CXX_COMPILE, *inc, "-c", str(c_path), "-o", str(cxx_obj)],
+        f"C99 {header} included twice": [*C_COMPILE, *inc, "-fsyntax-only", str(tu)],
+        f"C++17 {header} included twice": [*CXX_COMPILE, *inc, "-fsyntax-only", str(tu)],
+    }
+    procs = {what: subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for what, cmd in jobs.items()}
+    for what, proc in procs.items():
+        _, err = proc.communicate()
         first = "\n".join(err.strip().splitlines()[:12])
-        assert rc == 0 and err == "", f"{' '.join(cmd[:3])} ... {cmd[-3] if '-o' in cmd else cmd[-1]}:\n{first}"
+        assert proc.returncode == 0 and err == "", f"{what} (exit {proc.returncode}):\n{first}"
     return c_obj, cxx_obj
 
 
@@ -161,15 +157,15 @@ def build_and_check(spec_path, workdir, numpy_folder, cwd=None):
 
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    files = generate(spec_path, workdir / "gen")
+    run_dir = Path(cwd) if cwd is not None else workdir / "cwd"
+    run_dir.mkdir(exist_ok=True)
+    files = generate(spec_path, workdir / "gen", cwd=run_dir)
     mech = reducedmech.load(spec_path)
     prefix = mech.model.name
     objects = compile_strict(files[".c"], workdir)
     assert_prefixed_symbols(objects, prefix)
     state = mech.assemble()
     want = classical_accelerations(mech, state)
-    run_dir = Path(cwd) if cwd is not None else workdir / "cwd"
-    run_dir.mkdir(exist_ok=True)
     out = run_isolated(files[".py"], numpy_folder, run_dir, state)
     assert out["status"] == 0
     assert_agree(out["acc"], want, "generated NumPy against classical")
@@ -197,6 +193,7 @@ PLAIN_CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", list(PLAIN_CASES))
 def test_every_valid_spec_builds(case, tmp_path, numpy_only):
     family, opts = PLAIN_CASES[case]
@@ -205,15 +202,18 @@ def test_every_valid_spec_builds(case, tmp_path, numpy_only):
     build_and_check(path, tmp_path, numpy_only)
 
 
-# -- names that collide inside the derivation ----------------------------------------------
+# -- names that collide with derived quantities or with the generated code's own -----------
 
-COLLISION_SPECS = sorted(p.stem for p in DATA.glob("*.toml"))
+#: Hand-written specs (each file's comment says what it tries): point labels and
+#: intermediate names that collide once user names are joined with underscores,
+#: parameters named like derived quantities and temporaries, keywords everywhere, names
+#: that begin with the C prefix, Python's special names.
+NAMED_SPECS = sorted(p.stem for p in DATA.glob("*.toml"))
 
 
-@pytest.mark.parametrize("name", COLLISION_SPECS)
-def test_colliding_names_reduced_agrees_with_classical(name):
-    """Labels and intermediate names built by joining user names with underscores must
-    not merge two quantities: the reduced route must still agree with the classical."""
+@pytest.mark.parametrize("name", NAMED_SPECS)
+def test_named_spec_reduced_agrees_with_classical(name):
+    """Names must not merge two quantities: the reduced route agrees with the classical."""
     mech = reducedmech.load(DATA / f"{name}.toml")
     state = mech.assemble()
     red = mech.derive().evaluate(state)
@@ -221,8 +221,9 @@ def test_colliding_names_reduced_agrees_with_classical(name):
     assert_agree(got, classical_accelerations(mech, state), f"{name}: reduced against classical")
 
 
-@pytest.mark.parametrize("name", COLLISION_SPECS)
-def test_colliding_names_build(name, tmp_path, numpy_only):
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMED_SPECS)
+def test_named_spec_builds(name, tmp_path, numpy_only):
     build_and_check(DATA / f"{name}.toml", tmp_path, numpy_only)
 
 
@@ -231,6 +232,7 @@ def test_colliding_names_build(name, tmp_path, numpy_only):
 #: Text that would run, or break the build, if pasted unescaped into a Python docstring,
 #: a Python comment, a C comment or a string literal.
 TEXT_PAYLOADS = {
+    "plain": "a crank-rocker four-bar",
     "triple_double_quote": 'a """ b',
     "triple_single_quote": "a ''' b",
     "c_comment_close": "a */ b",
@@ -253,6 +255,7 @@ TEXT_PAYLOADS = {
 }
 #: Spec file names (what the OS allows: no '/' or NUL).
 FILE_NAMES = {
+    "plain": "textcase.toml",
     "python_concat": 'x"""+__import__("os").system("touch PWNED")+""".toml',
     "python_concat_single": "x'''+__import__('os').system('touch PWNED')+'''.toml",
     "backslash": "a\\b.toml",
@@ -269,14 +272,13 @@ FILE_NAMES = {
 }
 
 
-def _text_case(tmp_path, numpy_only, monkeypatch, description, file_name):
-    spec = specgen.pendulum(specgen.PlainChooser(5), mech_name="pend", params=True, loads="all",
-                            description=description)
+def _text_case(tmp_path, numpy_only, description, file_name):
+    spec = specgen.fourbar(specgen.PlainChooser(5), mech_name="textcase", params=True, loads=None,
+                           description=description)
     spec_dir, run_dir = tmp_path / "spec", tmp_path / "run"
     spec_dir.mkdir()
     run_dir.mkdir()
     path = spec.write(spec_dir, file_name)
-    monkeypatch.chdir(run_dir)
     _, _, files = build_and_check(path, tmp_path / "work", numpy_only, cwd=run_dir)
     gen = files[".py"].parent
     before = (_tree(gen), _tree(run_dir))
@@ -286,14 +288,16 @@ def _text_case(tmp_path, numpy_only, monkeypatch, description, file_name):
     assert not list(tmp_path.rglob("PWNED")), "a payload ran"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", list(TEXT_PAYLOADS))
-def test_description_is_inert(key, tmp_path, numpy_only, monkeypatch):
-    _text_case(tmp_path, numpy_only, monkeypatch, "pendulum: " + TEXT_PAYLOADS[key], "pend.toml")
+def test_description_is_inert(key, tmp_path, numpy_only):
+    _text_case(tmp_path, numpy_only, TEXT_PAYLOADS[key], "textcase.toml")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("key", list(FILE_NAMES))
-def test_spec_file_name_is_inert(key, tmp_path, numpy_only, monkeypatch):
-    _text_case(tmp_path, numpy_only, monkeypatch, "a plain description", FILE_NAMES[key])
+def test_spec_file_name_is_inert(key, tmp_path, numpy_only):
+    _text_case(tmp_path, numpy_only, "a plain description", FILE_NAMES[key])
 
 
 def test_toml_string_round_trips():

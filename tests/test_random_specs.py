@@ -5,11 +5,14 @@ five-bar with two drivers, Watt six-bar; parameters or plain numbers; no, some o
 kind of load) ``reducedmech generate --target all`` must succeed, the C must compile
 warning-free as C99 and C++17 and define only prefixed symbols, the NumPy module must
 import where only numpy is importable, and the generated NumPy and C modules must give
-the accelerations of the classical Newton-Euler route and of the symbolic reduced route
-at the spec's pose, whose coordinates the generator knows in closed form.
+the accelerations of the classical Newton-Euler route, as must the symbolic reduced
+route, at the spec's pose, whose coordinates the generator knows in closed form.
 
-``REDUCEDMECH_SPEC_EXAMPLES`` sets the number of examples (default 25); the draws are
-derandomized, so a run is repeatable.
+Hypothesis draws the family and a seed of specgen's own stream: a seed makes a whole,
+independent spec (hypothesis's mutations of one drawn spec would spend the few examples
+on near-copies), and a failure prints the seed that rebuilds it. The draws are
+derandomized, so a run is repeatable; ``REDUCEDMECH_SPEC_EXAMPLES`` sets the number of
+examples (default 24, spread evenly over the families).
 """
 
 import math
@@ -18,34 +21,13 @@ import tempfile
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, Phase, given, settings
-from hypothesis import strategies as st
-
 import specgen
+from hypothesis import HealthCheck, Phase, given, note, settings
+from hypothesis import strategies as st
 from test_hygiene import assert_agree, build_and_check, classical_accelerations, numpy_only  # noqa: F401 (fixture)
 
-EXAMPLES = int(os.environ.get("REDUCEDMECH_SPEC_EXAMPLES", "25"))
-#: Shrinking re-runs the whole build per step (minutes); the failing spec is printed
-#: instead. REDUCEDMECH_SPEC_SHRINK=1 turns it on.
-PHASES = [Phase.explicit, Phase.reuse, Phase.generate] + ([Phase.shrink] if os.environ.get("REDUCEDMECH_SPEC_SHRINK") else [])
-
-
-class DrawChooser:
-    """A specgen chooser that draws from hypothesis (so that a failure shrinks)."""
-
-    def __init__(self, data):
-        self._data = data
-
-    def choice(self, options):
-        return self._data.draw(st.sampled_from(list(options)))
-
-    def uniform(self, lo, hi):
-        # On a grid of 10^6 steps: hypothesis's floats would bring subnormal numbers,
-        # which a spec refuses as a degenerate value.
-        return lo + (hi - lo) * self._data.draw(st.integers(0, 10**6)) / 10**6
-
-    def chance(self, p=0.5):
-        return self._data.draw(st.booleans())
+EXAMPLES = int(os.environ.get("REDUCEDMECH_SPEC_EXAMPLES", "24"))
+PER_FAMILY = max(1, math.ceil(EXAMPLES / len(specgen.FAMILIES)))
 
 
 def _check_pose(mech, state, spec):
@@ -60,19 +42,16 @@ def _check_pose(mech, state, spec):
 
 
 @pytest.mark.slow
-@settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None, phases=PHASES,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(data=st.data(), family=st.sampled_from(list(specgen.FAMILIES)))
-def test_random_spec_builds_and_agrees(data, family, numpy_only):  # noqa: F811
-    spec = specgen.draw_spec(DrawChooser(data), family)
+@pytest.mark.parametrize("family", list(specgen.FAMILIES))
+@settings(max_examples=PER_FAMILY, deadline=None, derandomize=True, database=None,
+          phases=[Phase.explicit, Phase.generate], suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1))
+def test_random_spec_builds_and_agrees(family, seed, numpy_only):  # noqa: F811
+    spec = specgen.draw_spec(specgen.RandomChooser(seed), family)
+    note(f"the spec, specgen.draw_spec(specgen.RandomChooser({seed}), {family!r}):\n{spec.text}")
     with tempfile.TemporaryDirectory(prefix="randspec-") as tmp:
-        path = spec.write(tmp)
-        try:
-            mech, state, _ = build_and_check(path, Path(tmp) / "work", numpy_only)
-            _check_pose(mech, state, spec)
-            red = mech.derive().evaluate(state)
-            assert_agree([red.accelerations[d] for d in spec.drivers], classical_accelerations(mech, state),
-                         "reduced against classical")
-        except BaseException:
-            print(f"--- the failing spec ({spec.family}):\n{spec.text}")
-            raise
+        mech, state, _ = build_and_check(spec.write(tmp), Path(tmp) / "work", numpy_only)
+        _check_pose(mech, state, spec)
+        red = mech.derive().evaluate(state)
+        assert_agree([red.accelerations[d] for d in spec.drivers], classical_accelerations(mech, state),
+                     "reduced against classical")

@@ -48,7 +48,7 @@ class MemberTerms:
         # Mass properties as functions of the parameters.
         masses = [model.bodies[b].mass if model.bodies[b].mass is not None else 0 for b in self.bodies]
         inertias = [model.bodies[b].inertia if model.bodies[b].inertia is not None else 0 for b in self.bodies]
-        self._mass_fn = sp.lambdify((self.params,), [sp.sympify(e) for e in masses + inertias], modules="math")
+        self._mass_fn = sp.lambdify((self.params,), [sp.sympify(e) for e in masses + inertias], dummify=True, modules="math")
         # Load values as functions of the state (method: dynamics.derive's load_value).
         subs = {}
         for b in self.bodies:
@@ -74,7 +74,7 @@ class MemberTerms:
                 exprs = []
             exprs = [sp.sympify(e).xreplace(subs) for e in exprs]
             args = (self.coords, self.rates, self.params, self.tsym)
-            self._load_fns.append(sp.lambdify(args, exprs, modules="numpy"))
+            self._load_fns.append(sp.lambdify(args, exprs, dummify=True, modules="numpy"))
 
     def mass_properties(self, pvals):
         """``{body: (m, J_C)}`` at the parameter values [kg, kg m^2]."""
@@ -89,7 +89,7 @@ class MemberTerms:
             Jp = r.jacobian(self.coords)
             hess = [sp.diff(Jp[i, a], c) for i in range(2) for a in range(self.n) for c in self.coords]
             exprs = list(r) + list(Jp) + hess
-            self._points[key] = sp.lambdify((self.coords, self.params), exprs, modules="numpy", cse=True)
+            self._points[key] = sp.lambdify((self.coords, self.params), exprs, dummify=True, modules="numpy", cse=True)
         return self._points[key]
 
     def point(self, body, local, X, pv):

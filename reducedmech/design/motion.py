@@ -53,7 +53,7 @@ def _expression_motion(mech, q, text, params):
     values = mech.model.parameter_values(params)
     e = e.xreplace(values)
     exprs = [e, sp.diff(e, t), sp.diff(e, t, 2)]
-    fns = [sp.lambdify(t, ex, modules="numpy") for ex in exprs]
+    fns = [sp.lambdify(t, ex, dummify=True, modules="numpy") for ex in exprs]
     bad = [s for s in e.free_symbols if s != t]
     if bad:
         raise SpecError(f"{q}={text!r} uses {bad[0]} which has no value", source=mech.model.source,
