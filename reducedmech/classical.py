@@ -122,7 +122,8 @@ class ClassicalSolver:
         model = self.model
         if not hasattr(self, "_loads_fn"):
             th, om, ss, ds, tt = self._state_symbols
-            self._loads_fn = sp.lambdify((th, om, ss, ds, tt, model.parameters), self._load_exprs(), dummify=True, modules="math")
+            self._loads_fn = sp.lambdify((th, om, ss, ds, tt, model.parameters), self._load_exprs(), dummify=True,
+                                         modules="math")
         vals = iter(self._params(pvals))
         nb = len(self.bodies)
         idx = {b: i for i, b in enumerate(self.bodies)}

@@ -126,7 +126,6 @@ def derive(model):
     n, s = len(x), len(chain.drivers)
     drivers = [d.name for d in model.drivers]
     dep_names = list(chain.dependent_names)
-    coord_names = list(chain.coord_names)
     bodies = list(model.bodies)
 
     def input_symbol(request, **assumptions):
@@ -169,8 +168,10 @@ def derive(model):
     for b in bodies:
         g = theta_grad[b]
         for q, d in enumerate(drivers):
-            Kb[(b, d)] = P.assign(Quantity(Kind.BODY_INFLUENCE, body=b, driver=d), sum(g[a] * Tm[a, q] for a in range(n)))
-            mu_body[(b, d)] = P.assign(Quantity(Kind.REDUCTION_FACTOR, body=b, driver=d), mu[q] * Kb[(b, d)])  # eq. (3), (24)
+            Kb[(b, d)] = P.assign(Quantity(Kind.BODY_INFLUENCE, body=b, driver=d),
+                                  sum(g[a] * Tm[a, q] for a in range(n)))
+            # eq. (3), (24)
+            mu_body[(b, d)] = P.assign(Quantity(Kind.REDUCTION_FACTOR, body=b, driver=d), mu[q] * Kb[(b, d)])
         omega[b] = P.assign(Quantity(Kind.OMEGA, body=b), sum(g[a] * xd[a] for a in range(n)))
 
     # -- second order: primary accelerations (docs/method.md section 2) ---------------
@@ -280,7 +281,8 @@ def derive(model):
         if key not in spans:
             delta = ends[0][0] - ends[1][0]
             label = f"{ld.a.body}_{ld.a.point}_{ld.b.body}_{ld.b.point}"
-            length = P.assign(Quantity(Kind.SPAN_LENGTH, point=key, label=label), sp.sqrt(delta[0] ** 2 + delta[1] ** 2))
+            length = P.assign(Quantity(Kind.SPAN_LENGTH, point=key, label=label),
+                              sp.sqrt(delta[0] ** 2 + delta[1] ** 2))
             dl = [P.assign(Quantity(Kind.SPAN_RATE_COEFF, point=key, label=label, driver=d),
                            sum(delta[i] * (ends[0][1][q][i] - ends[1][1][q][i]) for i in range(2)) / length)
                   for q, d in enumerate(drivers)]
@@ -302,7 +304,8 @@ def derive(model):
         elif isinstance(ld, (Spring, Damper)):
             length, dl, label = span(ld)
             if isinstance(ld, Spring):
-                tension = P.assign(Quantity(Kind.SPRING_TENSION, label=label, part=str(index)), ld.k * (length - ld.length))
+                tension = P.assign(Quantity(Kind.SPRING_TENSION, label=label, part=str(index)),
+                                   ld.k * (length - ld.length))
                 V += ld.k * (length - ld.length) ** 2 / 2
             else:
                 tension = P.assign(Quantity(Kind.DAMPER_FORCE, label=label, part=str(index)),

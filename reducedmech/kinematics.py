@@ -52,7 +52,7 @@ class Chain:
         origin = {GROUND: sp.zeros(2, 1)}
         angle_coord, disp_coord = {}, {}
         tree, chords = [], []
-        for b, body in model.bodies.items():
+        for b in model.bodies:
             if not any(b in (j.first.body, j.second.body) for j in model.joints):
                 raise SpecError(f"body {b!r} is joined to nothing", source=src, where=f"bodies.{b}",
                                 hint="add a joint or remove the body")
@@ -145,7 +145,8 @@ class Chain:
                 f"the mechanism has mobility {gruebler} ({len(self.coords)} coordinates, {self.n_rows} loop-closure "
                 f"equations) but the spec names {len(drivers)} driver(s)",
                 source=src, where="drivers.list",
-                hint=f"name exactly {gruebler} driver(s)" if gruebler > 0 else "the mechanism cannot move: check the joints")
+                hint=f"name exactly {gruebler} driver(s)" if gruebler > 0
+                else "the mechanism cannot move: check the joints")
         self.Phi_d = self.Phi.jacobian(self.dependent) if self.dependent else sp.zeros(0, 0)
         self.Phi_i = self.Phi.jacobian(self.drivers) if self.dependent else sp.zeros(0, len(drivers))
         try:
@@ -193,7 +194,8 @@ class Chain:
         """The largest point coordinate of the spec [m] (1 if all are zero)."""
         if not hasattr(self, "_scale_fn"):
             pts = [v for b in self.model.bodies.values() for v in b.points.values()] + list(self.model.ground.values())
-            self._scale_fn = sp.lambdify((self.model.parameters,), [c for p in pts for c in p], dummify=True, modules="math")
+            self._scale_fn = sp.lambdify((self.model.parameters,), [c for p in pts for c in p], dummify=True,
+                                         modules="math")
         vals = [abs(float(v)) for v in self._scale_fn(list(pvals)[:len(self.model.parameters)])]
         return max([v for v in vals if v > 0] or [1.0])
 
@@ -246,7 +248,8 @@ class Chain:
     def _assembly_hint(self):
         if self.model.angle_unit == "rad" and any(abs(v) > 2 * math.pi for v in self.model.instant.drivers.values()):
             return "the angles look like degrees: set angle_unit = \"deg\""
-        if self.model.angle_unit == "deg" and all(abs(math.degrees(v)) <= 2 * math.pi for v in self.model.instant.drivers.values()):
+        values = self.model.instant.drivers.values()
+        if self.model.angle_unit == "deg" and all(abs(math.degrees(v)) <= 2 * math.pi for v in values):
             return "the angles look like radians: set angle_unit = \"rad\", or check the link lengths"
         return "check the link lengths, the driver values and instant.guess"
 

@@ -8,9 +8,9 @@
 """
 
 import math
-from pathlib import Path
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 
 import numpy as np
 
@@ -325,7 +325,8 @@ class Equations:
                 f"{cond_m:.3g} (equilibrated determinant {rdet:.3g} < {MASS_RDET_TOL:g}; coupling ratio near 1), "
                 f"so the reduced route would lose more than 4 of the 16 digits here",
                 source=mech.model.source, where="instant", indicator=sing, cond=cond,
-                hint="the pose is close to a dead centre; the classical route in absolute coordinates may still be regular")
+                hint="the pose is close to a dead centre; the classical route in absolute coordinates "
+                     "may still be regular")
 
         def by(kind, **keys):
             return vals[Quantity(kind, **keys)]

@@ -183,7 +183,8 @@ def solve_blocks(program, A, blocks, col_names):
     for k, (rows, cols) in enumerate(blocks):
         B = A.extract(rows, cols)
         part = str(k)
-        det = program.assign(Quantity(Kind.BLOCK_DET, part=part), B.det(method="berkowitz") if B.shape[0] > 1 else B[0, 0])
+        det_expr = B.det(method="berkowitz") if B.shape[0] > 1 else B[0, 0]
+        det = program.assign(Quantity(Kind.BLOCK_DET, part=part), det_expr)
         dets.append(det)
         norms = sp.Mul(*[sum(B[i, j] ** 2 for i in range(B.shape[0])) for j in range(B.shape[1])])
         indicators.append(program.assign(Quantity(Kind.BLOCK_INDICATOR, part=part), det**2 / norms))

@@ -24,7 +24,8 @@ class Kind(Enum):
     ``{c}`` the coordinate, ``{label}`` the point's label, ``{part}`` a component or index.
     """
 
-    BLOCK_DET = ("Jd_det{part}", r"\det \Phi_{d,{part}}", "(5)-(7)", "determinant of a block of the loop-closure Jacobian")
+    BLOCK_DET = ("Jd_det{part}", r"\det \Phi_{d,{part}}", "(5)-(7)",
+                 "determinant of a block of the loop-closure Jacobian")
     BLOCK_INDICATOR = ("Jd_sing{part}", r"\sigma_{{part}}", "docs/method.md 10",
                        "squared singularity indicator det^2 / prod |column|^2 of a Jacobian block")
     BLOCK_INVERSE = ("Jd_inv{part}", r"1/\det \Phi_{d,{part}}", "(5)-(7)", "inverse determinant of a Jacobian block")
@@ -90,7 +91,8 @@ class Quantity:
     body: str | None = None
     coordinate: str | None = None  # a coordinate, by its spec name (the body or prismatic joint)
     point: tuple | None = None  # (body, local x, local y): points are keyed by body and coordinates
-    label: str | None = field(default=None, compare=False)  # readable label: a point's, a span's, a coordinate's symbol (display only)
+    # readable label: a point's, a span's, a coordinate's symbol (display only)
+    label: str | None = field(default=None, compare=False)
     part: str | None = None  # a component ("x", "y") or a block index
 
     def _fields(self) -> dict[str, str]:
@@ -115,10 +117,10 @@ class Quantity:
         bodies, drivers, coordinates, points = bodies or {}, drivers or {}, coordinates or {}, points or {}
 
         def name(n):
-            return r"\mathrm{%s}" % _latex_name(n)
+            return r"\mathrm{" + _latex_name(n) + "}"
 
         def coord(n):
-            return coordinates.get(n, r"q_{%s}" % name(n))
+            return coordinates.get(n, "q_{" + name(n) + "}")
 
         fill = {
             "d": drivers.get(self.driver, name(self.driver or "")),

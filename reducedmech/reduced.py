@@ -57,14 +57,16 @@ def reduce_partials(program, drivers, mu, M, Q, Qin):
         out["Jstar"].append(jstar)
         out["Mext"].append(mext)
         out["Min"].append(mint)
-        out["eps53"].append(program.assign(Quantity(Kind.EPS53, driver=name), mu[q] * (mext + mint) / jstar))  # eq. (53)
+        # eq. (53)
+        out["eps53"].append(program.assign(Quantity(Kind.EPS53, driver=name), mu[q] * (mext + mint) / jstar))
     for q in range(s):
         for r in range(q + 1, s):
             key = (drivers[q], drivers[r])
             out["Jmix"][key] = program.assign(Quantity(Kind.JMIX, driver=drivers[q], other=drivers[r]),
                                               mu[q] * mu[r] * M[q, r])
             out["coupling"][key] = program.assign(
-                Quantity(Kind.COUPLING, driver=drivers[q], other=drivers[r]), sp.Abs(M[q, r]) / sp.sqrt(M[q, q] * M[r, r])
+                Quantity(Kind.COUPLING, driver=drivers[q], other=drivers[r]),
+                sp.Abs(M[q, r]) / sp.sqrt(M[q, q] * M[r, r])
             )
     return out
 

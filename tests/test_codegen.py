@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import BUNDLED, mechanism, random_states, rel_err
 from reducedmech.codegen.check import bundled_files
 from reducedmech.codegen.cload import load_c
+
+from conftest import BUNDLED, mechanism, random_states, rel_err
 
 ROOT = Path(__file__).resolve().parent.parent
 GEN = ROOT / "generated"
@@ -36,7 +37,8 @@ def test_generated_folder_is_fresh():
     on_disk = sorted(str(p.relative_to(GEN)) for p in GEN.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
     assert sorted(files) == on_disk
     for rel, text in files.items():
-        assert (GEN / rel).read_text(encoding="utf-8") == text, f"generated/{rel} is stale: run python -m reducedmech.codegen.check --update"
+        assert (GEN / rel).read_text(encoding="utf-8") == text, \
+            f"generated/{rel} is stale: run python -m reducedmech.codegen.check --update"
 
 
 def test_regeneration_is_deterministic(tmp_path):

@@ -115,6 +115,7 @@ def test_derivation_time_limit(name, limit):
     """Time limits: the paper five-bar in under 2 s, a 3-DOF mechanism in under 30 s.
     (A fresh derivation, not the cached one.)"""
     import reducedmech
+
     from conftest import spec_path
 
     eqs = reducedmech.load(spec_path(name)).derive()

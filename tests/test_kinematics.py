@@ -6,8 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from conftest import BUNDLED, TEST_SPECS, dyad_angles, mechanism, random_states, rel_err
 from reducedmech.program import block_triangular
+
+from conftest import BUNDLED, TEST_SPECS, dyad_angles, mechanism, random_states, rel_err
 
 
 def _assemble_at(mech, base, drivers):
@@ -31,7 +32,8 @@ def _fd_partials(mech, st, h1=1e-6, h2=1e-4):
                 H[:, q, q] = (_assemble_at(mech, st, q0 + h2 * e)[s:] - 2 * f0
                               + _assemble_at(mech, st, q0 - h2 * e)[s:]) / h2**2
             else:
-                H[:, q, r] = (_assemble_at(mech, st, q0 + h2 * (e + f))[s:] - _assemble_at(mech, st, q0 + h2 * (e - f))[s:]
+                H[:, q, r] = (_assemble_at(mech, st, q0 + h2 * (e + f))[s:]
+                              - _assemble_at(mech, st, q0 + h2 * (e - f))[s:]
                               - _assemble_at(mech, st, q0 - h2 * (e - f))[s:]
                               + _assemble_at(mech, st, q0 - h2 * (e + f))[s:]) / (4 * h2**2)
     return K, H

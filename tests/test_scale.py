@@ -20,12 +20,13 @@ import math
 
 import numpy as np
 import pytest
+from test_properties import PROPS, kind_of
 
 import reducedmech
-from conftest import mechanism, random_states, reference, rel_err
 from reducedmech import SingularPoseError, State
 from reducedmech.codegen.inmemory import c_module, numpy_module
-from test_properties import PROPS, kind_of
+
+from conftest import mechanism, random_states, reference, rel_err
 
 LENGTHS = [1e-6, 1e-3, 1.0, 1e3]
 MASSES = [1e-6, 1.0, 1e4]
@@ -170,7 +171,8 @@ def test_dead_centre_fallback_at_small_scale():
     """At rest at a dead centre the reduced route is singular in driver coordinates and
     Mechanism.solve offers the classical answer (test_singular); the same pose of a
     1e-6 scale copy (1 um links, 1 ug masses) must get it too."""
-    from test_singular import CASES as SINGULAR_CASES, _state
+    from test_singular import CASES as SINGULAR_CASES
+    from test_singular import _state
 
     mech = mechanism("paper_fivebar")
     st, exact = _state(mech, SINGULAR_CASES["paper_fivebar"], 1e-10, False)

@@ -6,10 +6,11 @@ import mpmath
 import numpy as np
 import pytest
 
-from conftest import mechanism, reference, rel_err
 from reducedmech import SINGULAR_TOL, SingularPoseError
 from reducedmech.bench.poses import exact_state, fivebar_near_collinear, fourbar_near_dead_centre
 from reducedmech.codegen.cload import load_c
+
+from conftest import mechanism, reference, rel_err
 
 mpmath.mp.dps = 50
 DISTANCES = [1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-9, 1e-10]

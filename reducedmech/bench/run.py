@@ -87,7 +87,8 @@ def _lambdified(mech):
     d = mech.derive().derived
     exprs = [d.program.inline(a) for a in d.acc]
     args = (d.coords, d.rates, d.params)
-    return sp.lambdify(args, exprs, modules="numpy", cse=True), sp.lambdify(args, exprs, dummify=True, modules="math", cse=True)
+    return (sp.lambdify(args, exprs, dummify=True, modules="numpy", cse=True),
+            sp.lambdify(args, exprs, dummify=True, modules="math", cse=True))
 
 
 def evaluators(mech, states, quick, log):

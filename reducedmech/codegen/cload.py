@@ -35,7 +35,8 @@ def compile_shared(c_path, extra_flags=(), cc=None):
     h_path = c_path.with_suffix(".h")
     cc = cc or os.environ.get("CC", "cc")
     flags = CFLAGS + list(extra_flags)
-    digest = hashlib.sha256(c_path.read_bytes() + h_path.read_bytes() + " ".join([cc] + flags).encode()).hexdigest()[:16]
+    source = c_path.read_bytes() + h_path.read_bytes() + " ".join([cc] + flags).encode()
+    digest = hashlib.sha256(source).hexdigest()[:16]
     out = _cache_dir() / f"{c_path.stem}-{digest}.so"
     if not out.exists():
         tmp = out.with_suffix(f".{os.getpid()}.tmp")

@@ -12,9 +12,9 @@ from pathlib import Path
 import sympy as sp
 
 from .. import tolerances
-from ..tolerances import MASS_RDET_TOL, SINGULAR_TOL
 from ..names import IdentifierTable
 from ..quantities import GUARDS, Kind
+from ..tolerances import MASS_RDET_TOL, SINGULAR_TOL
 from .escape import ESCAPERS
 
 __all__ = ["Field", "FunctionSpec", "function_specs", "build_context", "fold_program", "interface", "STATUS"]
@@ -46,37 +46,46 @@ def function_specs(d):
     s, nb, m = len(d.driver_names), len(d.body_names), len(d.dependent_names)
     drv, bodies, dep = d.driver_names, d.body_names, d.dependent_names
     ch = d.chain
+    resid_doc = "sum of the squared loop-closure residuals [m^2]"
+    scale_doc = "length scale of the spec's geometry [m]"
     specs = []
-    specs.append(FunctionSpec("residual", "Loop-closure residual Phi(x) [m, rad].", ("x", "p"),
-                              [Field("phi", (ch.n_rows,), list(ch.Phi), "loop-closure residual, one row per chord-joint equation")]))
-    specs.append(FunctionSpec("jacobian", "Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).", ("x", "p"),
-                              [Field("jac", (ch.n_rows, m), list(ch.Phi_d), "dPhi/dx_dep, row-major")]))
-    newton = d.newton_step
-    specs.append(FunctionSpec("newton_step", "One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).",
-                              ("x", "p"), [Field("step", (m,), list(newton), "Newton correction of the dependent coordinates"),
-                                           Field("resid", (), [d.residual_norm], "sum of the squared loop-closure residuals [m^2]"),
-                                           Field("scale", (), [d.length_scale], "length scale of the spec's geometry [m]")]))
-    specs.append(FunctionSpec("pose_check", "The loop-closure Jacobian's blocks at a pose: determinants (a sign "
-                              "change means another assembly branch), squared singularity indicators, and the "
-                              "residual and length scale of the loop closure.", ("x", "p"),
-                              [Field("dets", (len(d.block_dets),), list(d.block_dets), "determinants of the Jacobian's blocks"),
-                               Field("sing", (len(d.singular),), list(d.singular),
-                                     "squared singularity indicators det^2 / prod |column|^2 (0: dead centre)"),
-                               Field("resid", (), [d.residual_norm], "sum of the squared loop-closure residuals [m^2]"),
-                               Field("scale", (), [d.length_scale], "length scale of the spec's geometry [m]")]))
-    specs.append(FunctionSpec("influence", "Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).", ("x", "p"),
-                              [Field("K", (m, s), [d.K[(j, q)] for j in dep for q in drv], "dependent x driver, row-major")]))
+    specs.append(FunctionSpec(
+        "residual", "Loop-closure residual Phi(x) [m, rad].", ("x", "p"),
+        [Field("phi", (ch.n_rows,), list(ch.Phi), "loop-closure residual, one row per chord-joint equation")]))
+    specs.append(FunctionSpec(
+        "jacobian", "Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).", ("x", "p"),
+        [Field("jac", (ch.n_rows, m), list(ch.Phi_d), "dPhi/dx_dep, row-major")]))
+    specs.append(FunctionSpec(
+        "newton_step", "One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).", ("x", "p"),
+        [Field("step", (m,), list(d.newton_step), "Newton correction of the dependent coordinates"),
+         Field("resid", (), [d.residual_norm], resid_doc),
+         Field("scale", (), [d.length_scale], scale_doc)]))
+    specs.append(FunctionSpec(
+        "pose_check", "The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another "
+        "assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.",
+        ("x", "p"),
+        [Field("dets", (len(d.block_dets),), list(d.block_dets), "determinants of the Jacobian's blocks"),
+         Field("sing", (len(d.singular),), list(d.singular),
+               "squared singularity indicators det^2 / prod |column|^2 (0: dead centre)"),
+         Field("resid", (), [d.residual_norm], resid_doc),
+         Field("scale", (), [d.length_scale], scale_doc)]))
+    specs.append(FunctionSpec(
+        "influence", "Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).", ("x", "p"),
+        [Field("K", (m, s), [d.K[(j, q)] for j in dep for q in drv], "dependent x driver, row-major")]))
     Hfull = []
     for j in dep:
         for q in range(s):
             for r in range(s):
                 a, b = min(q, r), max(q, r)
                 Hfull.append(d.H[(j, drv[a], drv[b])])
-    specs.append(FunctionSpec("second_partials", "Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.",
-                              ("x", "p"), [Field("H", (m, s, s), Hfull, "dependent x driver x driver")]))
-    specs.append(FunctionSpec("velocities", "Velocity analysis: every coordinate's rate and every body's angular velocity.",
-                              ("x", "qd", "p"), [Field("xd", (len(d.coords),), list(d.coord_rates), "coordinate rates"),
-                                                 Field("omega", (nb,), [d.omega[b] for b in bodies], "body angular velocities [rad/s]")]))
+    specs.append(FunctionSpec(
+        "second_partials", "Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.", ("x", "p"),
+        [Field("H", (m, s, s), Hfull, "dependent x driver x driver")]))
+    specs.append(FunctionSpec(
+        "velocities", "Velocity analysis: every coordinate's rate and every body's angular velocity.",
+        ("x", "qd", "p"),
+        [Field("xd", (len(d.coords),), list(d.coord_rates), "coordinate rates"),
+         Field("omega", (nb,), [d.omega[b] for b in bodies], "body angular velocities [rad/s]")]))
     for q, name in enumerate(drv):
         specs.append(FunctionSpec(
             f"partial_{name}",
@@ -102,7 +111,8 @@ def function_specs(d):
                 Jmix.append(d.partials["Jmix"][key])
                 coup.append(d.partials["coupling"][key])
     specs.append(FunctionSpec(
-        "reduced", "Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations.",
+        "reduced", "Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact "
+        "accelerations.",
         ("x", "qd", "p"),
         [Field("mu", (s, nb), [d.mu_body[(b, q)] for q in drv for b in bodies], "mu_{j,q}: driver x body"),
          Field("Jstar", (s,), list(d.partials["Jstar"]), "J*_q"),

@@ -6,9 +6,9 @@ Each override says why it departs from SymPy's default printer.
 import math
 
 import sympy as sp
-from sympy.printing.precedence import precedence
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
+from sympy.printing.precedence import precedence
 
 from ..names import IdentifierPrinting
 

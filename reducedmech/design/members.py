@@ -48,7 +48,8 @@ class MemberTerms:
         # Mass properties as functions of the parameters.
         masses = [model.bodies[b].mass if model.bodies[b].mass is not None else 0 for b in self.bodies]
         inertias = [model.bodies[b].inertia if model.bodies[b].inertia is not None else 0 for b in self.bodies]
-        self._mass_fn = sp.lambdify((self.params,), [sp.sympify(e) for e in masses + inertias], dummify=True, modules="math")
+        self._mass_fn = sp.lambdify((self.params,), [sp.sympify(e) for e in masses + inertias], dummify=True,
+                                    modules="math")
         # Load values as functions of the state (method: dynamics.derive's load_value).
         subs = {}
         for b in self.bodies:
