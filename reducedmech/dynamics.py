@@ -102,11 +102,6 @@ class DerivedMechanism:
             out[rdet] = self.program.value(rdet)
         return out
 
-    def latex(self, sym):
-        """The LaTeX of an intermediate symbol, from its record (the name for an input)."""
-        rec = self.program.record(sym)
-        return rec.latex if rec is not None else sp.latex(sym)
-
 
 def derive(model):
     """Derive the partial reduced mechanisms of ``model`` symbolically.

@@ -32,10 +32,6 @@ class Program:
         for sym in inputs:
             self.names.claim(sym.name)
 
-    def claim(self, sym):
-        """Reserve the name of a further input symbol."""
-        self.names.claim(sym.name)
-
     def assign(self, quantity, expr, force=False):
         """Assign ``expr`` to the intermediate ``quantity``; returns its symbol.
 
@@ -62,10 +58,6 @@ class Program:
     def value(self, quantity):
         """The symbol (or atom) assigned to ``quantity``."""
         return self._value[quantity]
-
-    def find(self, kind, **keys):
-        """Every assigned quantity of ``kind`` whose fields match ``keys``, in program order."""
-        return [q for q in self._value if q.kind is kind and all(getattr(q, k) == v for k, v in keys.items())]
 
     def record(self, sym):
         """The quantity behind an intermediate symbol (None for an input)."""

@@ -198,6 +198,11 @@ class _GlobalCSE:
         for t, _ in repl:
             emit(t)
         self.position = {sym: k for k, sym in enumerate(self.order)}
+        self.guards = {}  # guard kind -> [(symbol, record)] in program order
+        for sym in names:
+            rec = program.record(sym)
+            if rec.kind in GUARDS.values():
+                self.guards.setdefault(rec.kind, []).append((sym, rec))
         self._ops = {}
         self._printed = {}
 
@@ -245,18 +250,14 @@ _CHECKS = {
 
 def _guards(cse, needed):
     """The guard symbols that the quantities in ``needed`` call for (by record kind)."""
-    program = cse.program
     out = []
     for sym in needed:
-        rec = program.record(sym)
+        rec = cse.program.record(sym)
         if rec is None or rec.kind not in GUARDS:
             continue
-        want = GUARDS[rec.kind]
-        for g in cse.order:
-            grec = program.record(g)
-            if grec is not None and grec.kind is want and (want is not Kind.JSTAR or grec.driver == rec.driver):
-                out.append(g)
-    return out
+        out += [g for g, grec in cse.guards.get(GUARDS[rec.kind], ())
+                if grec.kind is not Kind.JSTAR or grec.driver == rec.driver]
+    return list(dict.fromkeys(out))
 
 
 def _lower(cse, out_index, printer, table):

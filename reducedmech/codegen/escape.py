@@ -20,15 +20,14 @@ def _escape_char(ch: str) -> str:
     return f"\\U{code:08x}"
 
 
-def _printable(text: str, also: str = "") -> str:
-    """Printable ASCII kept (line breaks as ``\\n``), the rest escaped; ``also`` lists
-    printable characters to escape too."""
+def _printable(text: str) -> str:
+    """Printable ASCII kept (line breaks as ``\\n``), the rest escaped."""
     text = text.replace("\r\n", "\n")
     out = []
     for ch in text:
         if ch == "\\":
             out.append("\\\\")
-        elif ch == "\n" or (" " <= ch <= "~" and ch not in also):
+        elif ch == "\n" or " " <= ch <= "~":
             out.append(ch)
         else:
             out.append(_escape_char(ch))
