@@ -10,14 +10,15 @@ __all__ = ["ReducedMechError", "SpecError", "AssemblyError", "MobilityError", "S
 class ReducedMechError(Exception):
     """Base class: a problem with the user's input, reported without a traceback."""
 
-    def __init__(self, message, *, source=None, where=None, hint=None):
+    def __init__(self, message: str, *, source: str | None = None, where: str | None = None,
+                 hint: str | None = None) -> None:
         self.message = message
         self.source = source
         self.where = where
         self.hint = hint
         super().__init__(self.format())
 
-    def format(self):
+    def format(self) -> str:
         head = ": ".join(str(p) for p in (self.source, self.where) if p)
         text = f"{head}: {self.message}" if head else self.message
         if self.hint:
@@ -48,7 +49,8 @@ class SingularPoseError(ReducedMechError):
         The condition number of the column-equilibrated loop-closure Jacobian.
     """
 
-    def __init__(self, message, *, indicator=float("nan"), cond=float("inf"), **kw):
+    def __init__(self, message: str, *, indicator: float = float("nan"), cond: float = float("inf"),
+                 **kw: str | None) -> None:
         self.indicator = indicator
         self.cond = cond
         super().__init__(message, **kw)

@@ -8,17 +8,20 @@
 """
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
+from os import PathLike
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from .classical import ClassicalSolver
-from .dynamics import derive
+from .classical import ClassicalResult, ClassicalSolver
+from .dynamics import DerivedMechanism, derive
 from .errors import MobilityError, SingularPoseError, SpecError
 from .kinematics import MASS_RDET_TOL, SINGULAR_TOL, Chain
-from .model import Instant
+from .model import Instant, Model
 from .numeric import compile_program
 from .quantities import Kind, Quantity
 from .spec import BUNDLED, bundled_spec, load_spec
@@ -26,7 +29,7 @@ from .spec import BUNDLED, bundled_spec, load_spec
 __all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State", "Solution"]
 
 
-def _mass_condition(vals, drivers, mu):
+def _mass_condition(vals: Mapping[Quantity, float], drivers: tuple[str, ...], mu: tuple[float, ...]) -> float:
     """Condition number of the equilibrated generalized mass matrix, from J*_q and J*_{q,r}."""
     s = len(drivers)
     if s == 1:
@@ -42,13 +45,13 @@ def _mass_condition(vals, drivers, mu):
     return float(c) if np.isfinite(c) else float("inf")
 
 
-def load(path=None):
+def load(path: str | PathLike[str] | None = None) -> "Mechanism":
     """Load a spec file (TOML or JSON), or a bundled example by name (``"fourbar"``);
     with no path, the bundled paper five-bar."""
     if path is None:
-        path = bundled_spec()
-    elif str(path) in BUNDLED and not Path(str(path)).exists():
-        path = bundled_spec(str(path))
+        return Mechanism(load_spec(bundled_spec()))
+    if str(path) in BUNDLED and not Path(str(path)).exists():
+        return Mechanism(load_spec(bundled_spec(str(path))))
     return Mechanism(load_spec(path))
 
 
@@ -58,9 +61,9 @@ class State:
     parameter values (the spec's parameters, then the scales ``mu_q``) and the time
     (for loads that depend on it)."""
 
-    coords: tuple
-    rates: tuple
-    params: tuple
+    coords: tuple[float, ...]
+    rates: tuple[float, ...]
+    params: tuple[float, ...]
     t: float = 0.0
 
 
@@ -74,23 +77,23 @@ class ReducedResult:
     ``coupling`` by driver pairs.
     """
 
-    accelerations: dict
-    eps53: dict
-    omega: dict
-    eps: dict
-    mu: dict
-    Jstar: dict
-    Jmix: dict
-    Mext: dict
-    Min: dict
-    coupling: dict
-    K: dict
-    H: dict
-    coords: dict
+    accelerations: dict[str, float]
+    eps53: dict[str, float]
+    omega: dict[str, float]
+    eps: dict[str, float]
+    mu: dict[tuple[str, str], float]
+    Jstar: dict[str, float]
+    Jmix: dict[tuple[str, str], float]
+    Mext: dict[str, float]
+    Min: dict[str, float]
+    coupling: dict[tuple[str, str], float]
+    K: dict[tuple[str, str], float]
+    H: dict[tuple[str, str, str], float]
+    coords: dict[str, float]
     singularity: float
     cond: float  # of the reduced solve: max(cond of the equilibrated Phi_d, cond of the equilibrated M)
 
-    def as_dict(self):
+    def as_dict(self) -> dict[str, Any]:
         key = lambda k: "/".join(k) if isinstance(k, tuple) else k  # noqa: E731
         out = {}
         for name, value in self.__dict__.items():
@@ -108,43 +111,45 @@ class Solution:
     says which ("reduced" or "classical").
     """
 
-    accelerations: dict
+    accelerations: dict[str, float]
     source: str
     state: State
     reduced: ReducedResult | None
-    classical: object | None
+    classical: ClassicalResult | None
     singular: SingularPoseError | None = None
 
 
 class Mechanism:
     """A loaded mechanism spec."""
 
-    def __init__(self, model):
+    def __init__(self, model: Model) -> None:
         self.model = model
 
     @cached_property
-    def chain(self):
+    def chain(self) -> Chain:
         return Chain(self.model)
 
-    def derive(self):
+    def derive(self) -> "Equations":
         """Derive (once) and return the :class:`Equations`."""
         return self._equations
 
     @cached_property
-    def _equations(self):
+    def _equations(self) -> "Equations":
         return Equations(self, derive(self.model))
 
     @cached_property
-    def _classical(self):
+    def _classical(self) -> ClassicalSolver:
         return ClassicalSolver(self.chain)
 
-    def instant(self, *, drivers=None, rates=None, guess=None):
+    def instant(self, *, drivers: Mapping[str, float] | None = None, rates: Mapping[str, float] | None = None,
+                guess: Mapping[str, float] | None = None) -> Instant:
         """The spec's instant, with any of its fields replaced (dicts by name, SI/rad)."""
         inst = self.model.instant
         return Instant({**inst.drivers, **(drivers or {})}, {**inst.guess, **(guess or {})},
                        {**inst.rates, **(rates or {})})
 
-    def parameter_vector(self, params=None, mu=None):
+    def parameter_vector(self, params: Mapping[str, float] | None = None,
+                         mu: Mapping[str, float] | None = None) -> tuple[float, ...]:
         """Parameter values in the derived order (spec parameters, then ``mu_q``)."""
         params = dict(params or {})
         unknown = [k for k in params if k not in self.model.defaults]
@@ -155,7 +160,8 @@ class Mechanism:
         mu = mu or {}
         return tuple(float(v) for v in vals) + tuple(float(mu.get(d.name, 1.0)) for d in self.model.drivers)
 
-    def assemble(self, instant=None, params=None, mu=None):
+    def assemble(self, instant: Instant | None = None, params: Mapping[str, float] | None = None,
+                 mu: Mapping[str, float] | None = None) -> State:
         """Position analysis: the :class:`State` of an instant (Newton, branch of the guesses)."""
         instant = instant or self.model.instant
         chain = self.chain
@@ -176,26 +182,29 @@ class Mechanism:
         return State(tuple(float(v) for v in x), tuple(float(instant.rates[d.name]) for d in self.model.drivers), pvec)
 
     @cached_property
-    def _pose_fn(self):
+    def _pose_fn(self) -> Callable[..., list[float]]:
         import sympy as sp
 
         chain = self.chain
         exprs = [e for b in self.model.bodies for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])]
         return sp.lambdify((chain.coords, self.model.parameters), exprs, dummify=True, modules="math")
 
-    def body_poses(self, state):
+    def body_poses(self, state: State) -> dict[str, tuple[float, float, float]]:
         """Every body's frame origin and angle at an assembled state: ``{body: (x, y, theta)}``."""
         npar = len(self.model.parameters)
         vals = self._pose_fn(state.coords, state.params[:npar])
-        return {b: tuple(float(v) for v in vals[3 * i:3 * i + 3]) for i, b in enumerate(self.model.bodies)}
+        return {b: (float(vals[3 * i]), float(vals[3 * i + 1]), float(vals[3 * i + 2]))
+                for i, b in enumerate(self.model.bodies)}
 
-    def classical(self, instant=None, params=None):
+    def classical(self, instant: Instant | State | None = None,
+                  params: Mapping[str, float] | None = None) -> ClassicalResult:
         """The classical Newton-Euler method at an instant: a :class:`ClassicalResult`."""
         st = instant if isinstance(instant, State) else self.assemble(instant, params)
         npar = len(self.model.parameters)
         return self._classical.solve(np.array(st.coords), st.rates, st.params[:npar], st.t)
 
-    def solve(self, instant=None, params=None, mu=None):
+    def solve(self, instant: Instant | State | None = None, params: Mapping[str, float] | None = None,
+              mu: Mapping[str, float] | None = None) -> Solution:
         """Solve an instant by both methods: a :class:`Solution`.
 
         A singular pose is reported (``Solution.singular``), never answered with
@@ -212,12 +221,11 @@ class Mechanism:
             cla = self.classical(st)  # at rest; raises in turn where the classical route is singular too
             return Solution({k: float(v) for k, v in cla.accelerations.items()}, "classical", st, None, cla, exc)
         try:
-            cla = self.classical(st)
+            return Solution(dict(red.accelerations), "reduced", st, red, self.classical(st))
         except SingularPoseError:
-            cla = None
-        return Solution(dict(red.accelerations), "reduced", st, red, cla)
+            return Solution(dict(red.accelerations), "reduced", st, red, None)
 
-    def condition(self, state):
+    def condition(self, state: State) -> float:
         """Condition number of the column-equilibrated loop-closure Jacobian ``Phi_d``."""
         chain = self.chain
         npar = len(self.model.parameters)
@@ -231,34 +239,34 @@ class Mechanism:
 class Equations:
     """The derived partial reduced mechanisms of a :class:`Mechanism`."""
 
-    def __init__(self, mechanism, derived):
+    def __init__(self, mechanism: Mechanism, derived: DerivedMechanism) -> None:
         self.mechanism = mechanism
         self.derived = derived
 
     @property
-    def derive_seconds(self):
+    def derive_seconds(self) -> float:
         return self.derived.derive_seconds
 
     @cached_property
-    def _outputs(self):
+    def _outputs(self) -> dict[Quantity, Any]:
         return self.derived.outputs()
 
     @cached_property
-    def _indicator_fn(self):
+    def _indicator_fn(self) -> Callable[..., list[float]]:
         d = self.derived
         return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], d.singular + [d.mass_det])
 
     @cached_property
-    def _evaluate_fn(self):
+    def _evaluate_fn(self) -> Callable[..., list[float]]:
         d = self.derived
         return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()))
 
     @cached_property
-    def _inverse_fn(self):
+    def _inverse_fn(self) -> Callable[..., list[float]]:
         d = self.derived
         return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,), d.qdd], list(d.tau))
 
-    def inverse_dynamics(self, state, accelerations):
+    def inverse_dynamics(self, state: State, accelerations: Mapping[str, float]) -> dict[str, float]:
         """The driving moments (forces for sliders) that prescribed driver ``accelerations``
         (driver -> value) need at an assembled :class:`State`, beyond the spec's loads:
         ``tau = M qdd - Q - Q_in``. Returns driver -> value."""
@@ -267,7 +275,7 @@ class Equations:
         vals = self._inverse_fn(state.coords, state.rates, state.params, (state.t,), qdd)
         return dict(zip(d.driver_names, vals))
 
-    def mpmath_function(self):
+    def mpmath_function(self) -> Callable[..., dict[Quantity, Any]]:
         """The whole program as an mpmath function ``f(coords, rates, params, (t,)) -> dict``
         keyed by :class:`~reducedmech.quantities.Quantity` (e.g. ``Quantity(Kind.ACC,
         driver="crank", coordinate="crank")``)."""
@@ -276,7 +284,9 @@ class Equations:
         names = list(self._outputs)
         return lambda *args: dict(zip(names, f(*args)))
 
-    def evaluate(self, instant=None, params=None, mu=None, *, tol=SINGULAR_TOL, overrides=None):
+    def evaluate(self, instant: Instant | State | None = None, params: Mapping[str, float] | None = None,
+                 mu: Mapping[str, float] | None = None, *, tol: float = SINGULAR_TOL,
+                 overrides: Mapping[str, float] | None = None) -> ReducedResult:
         """Evaluate every derived quantity at an instant (or an assembled :class:`State`).
 
         Raises :class:`SingularPoseError` where a block of the loop-closure Jacobian has
@@ -328,7 +338,7 @@ class Equations:
                 hint="the pose is close to a dead centre; the classical route in absolute coordinates "
                      "may still be regular")
 
-        def by(kind, **keys):
+        def by(kind: Kind, **keys: Any) -> float:
             return vals[Quantity(kind, **keys)]
 
         return ReducedResult(

@@ -16,8 +16,11 @@ joints, loads, drivers and instant) builds its part of the model, in :mod:`.pars
 """
 
 from importlib import resources
+from importlib.abc import Traversable
+from os import PathLike
 
 from ..errors import SpecError
+from ..model import Model
 from .limits import CAPS, MAX_DEPTH, MAX_DESCRIPTION_LENGTH, MAX_NAME_LENGTH, MAX_SPEC_BYTES, SHADOWED_MODULES, Cap
 from .parse import parse_spec
 from .reader import check_mechanism_name, parse_value
@@ -43,14 +46,14 @@ __all__ = [
 BUNDLED = ("paper_fivebar", "fourbar", "slider_crank", "slider_2dof")
 
 
-def bundled_spec(name="paper_fivebar"):
+def bundled_spec(name: str = "paper_fivebar") -> Traversable:
     """Path of a bundled example spec (package data)."""
     if name not in BUNDLED:
         raise SpecError(f"no bundled example {name!r}", hint=f"choose one of {', '.join(BUNDLED)}")
     return resources.files("reducedmech.examples").joinpath(f"{name}.toml")
 
 
-def load_spec(path, overrides=None):
+def load_spec(path: str | PathLike[str] | Traversable, overrides: dict[str, float] | None = None) -> Model:
     """Read and validate a spec file; returns the :class:`Model`.
 
     ``overrides`` (parameter name -> number) replace parameters' values before the spec
