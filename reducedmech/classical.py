@@ -3,45 +3,140 @@ equations of every body with the joint reactions as unknowns, together with the
 acceleration constraints, as one coupled linear system solved numerically.
 
 It is the independent route that checks the reduced method and the only source of the
-joint reactions. It shares nothing with the reduced-mechanism derivation beyond the
-spec and the position analysis: the velocities are solved here in absolute coordinates
-from the joint velocity constraints.
+joint reactions. It shares nothing with the reduced-mechanism derivation beyond the spec
+and the position analysis: the velocities are solved here in absolute coordinates from
+the joint velocity constraints. Each joint kind writes its own constraint rows and
+reaction columns (:mod:`reducedmech.joints`) on a :class:`Frame` of the pose.
 """
 
+import copy
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import sympy as sp
 
 from .errors import SingularPoseError
-from .model import GROUND, Damper, Force, Gravity, Moment, Spring
+from .joints import perp
+from .loads import BodyMoment, ProbeKinematics, lower
+from .model import GROUND
+from .tolerances import ACCURACY_BOUND, UNIT_ROUNDOFF
 
-__all__ = ["ClassicalResult", "ClassicalSolver"]
+__all__ = ["ClassicalResult", "ClassicalSolver", "SOLVE_ERROR_FACTOR", "RATE_ERROR_WEIGHT"]
+
+SOLVE_ERROR_FACTOR = 10.0
+"""Each of the classical route's two LU solves (partial pivoting; the velocity system and
+the Newton-Euler system both equilibrated by their physical units, a length scale and a
+mass scale) is taken to lose up to ``SOLVE_ERROR_FACTOR * u * cond`` of the largest
+equilibrated unknown in every equilibrated unknown (``cond`` the 2-norm condition number
+of the matrix solved). Measured towards the dead centres of the paper five-bar and of the
+four-bar driven by its rocker (several crank angles and rates), the answers' errors stay
+below 0.05 of the estimate at rest and below 0.1 of it moving (tests/test_classical_bound.py
+asserts that they stay below it)."""
+
+RATE_ERROR_WEIGHT = 2.0
+"""Moving, the velocities' own error feeds the accelerations: the estimate adds this
+multiple of the change of the answer when the velocities are moved by
+``u * cond * |w|`` (equilibrated) along the velocity system's worst direction (as the
+augmented route does, :func:`reducedmech.partition.answer`). Measured moving, the answers'
+errors stay below 0.2 of the estimate with weight 1; 2 leaves a margin of about ten."""
 
 
-def _equilibrated(A, passes=8):
-    """Ruiz's iterative row and column equilibration: the rows and columns of the
-    classical systems mix kg, kg m^2, m and 1, so a raw condition number depends on the
-    units; after scaling every row and column to unit max-norm it does not."""
-    A = np.array(A, dtype=float)
-    for _ in range(passes):
-        r = np.sqrt(np.max(np.abs(A), axis=1))
-        c = np.sqrt(np.max(np.abs(A), axis=0))
-        A = A / np.where(r > 0, r, 1.0)[:, None] / np.where(c > 0, c, 1.0)[None, :]
-    return A
+def _relative(err, values):
+    """The largest absolute error (bound) over the largest value, normwise; 0 for no
+    error, ``inf`` for an error on values that are all exactly zero."""
+    e = float(np.max(err)) if len(err) else 0.0
+    v = float(np.max(np.abs(values))) if len(values) else 0.0
+    if e == 0:
+        return 0.0
+    return e / v if v > 0 else np.inf
 
 
-def _perp(v):
-    """k x v for a planar vector v."""
-    return np.array([-v[1], v[0]])
+class Frame:
+    """The numeric pose of every body at one state and, once solved, its velocities and
+    accelerations (of each body's reference point: its centre of mass, the frame origin
+    if massless): what the joints' classical rows read (:mod:`reducedmech.joints`)."""
+
+    def __init__(self, idx, pose, R, ref, ground, points):
+        self.idx, self.pose, self.R, self.ref = idx, pose, R, ref
+        self.ground, self.points = ground, points
+        self.nb = len(idx)
+        self.vel = None  # body -> (vx, vy, omega)
+        self.acc = None  # body -> (ax, ay, alpha)
+
+    def column(self, body):
+        """The first of the body's three unknowns ``(x, y, theta)``; ``None`` for the ground."""
+        return None if body == GROUND else 3 * self.idx[body]
+
+    def world(self, pref):
+        """World position of a point reference."""
+        if pref.body == GROUND:
+            return self.ground[pref.point]
+        return self.pose[self.idx[pref.body], :2] + self.R[pref.body] @ self.points[pref.body][pref.point]
+
+    def arm(self, body, pw):
+        """From the body's reference point to the world point ``pw``."""
+        return pw - self.ref[body] if body != GROUND else None
+
+    def turn(self, body, v):
+        """A vector of the body's frame in the world."""
+        return self.R[body] @ v if body != GROUND else v
+
+    def omega_of(self, body):
+        return 0.0 if body == GROUND else self.vel[body][2]
+
+    def eps_of(self, body):
+        return 0.0 if body == GROUND else self.acc[body][2]
+
+    def vpoint(self, body, pw):
+        """Velocity of the body's material point at ``pw``."""
+        if body == GROUND:
+            return np.zeros(2)
+        return self.vel[body][:2] + self.vel[body][2] * perp(self.arm(body, pw))
+
+    def apoint(self, body, pw):
+        """Acceleration of the body's material point at ``pw``."""
+        if body == GROUND:
+            return np.zeros(2)
+        rr = self.arm(body, pw)
+        return self.acc[body][:2] + self.acc[body][2] * perp(rr) - self.vel[body][2] ** 2 * rr
+
+    def material_row(self, body, pw, direction):
+        """Row vector c with c . v = direction . (velocity of body's material point at pw)."""
+        row = np.zeros(3 * self.nb)
+        i = self.column(body)
+        if i is None:
+            return row
+        row[i:i + 2] = direction
+        row[i + 2] = direction @ perp(self.arm(body, pw))
+        return row
+
+    def force_column(self, E, col, body, pw, F):
+        """The unknown ``col`` times the force ``F`` at ``pw`` on ``body``, moved to the
+        left-hand side of the body's Newton-Euler rows."""
+        i = self.column(body)
+        if i is None:
+            return
+        r = self.arm(body, pw)
+        E[i, col] -= F[0]
+        E[i + 1, col] -= F[1]
+        E[i + 2, col] -= r[0] * F[1] - r[1] * F[0]
+
+    def moment_column(self, E, col, body, M):
+        """The unknown ``col`` times the moment ``M`` on ``body``, on the left-hand side."""
+        i = self.column(body)
+        if i is not None:
+            E[i + 2, col] -= M
 
 
 @dataclass
 class ClassicalResult:
     """Accelerations and joint reactions by the classical method, SI units.
 
-    ``reactions[joint]`` is the force ``(Fx, Fy)`` the joint's second body exerts on its
-    first body (for a prismatic pair also the moment: ``(Fx, Fy, Mz)``).
+    ``reactions[joint]`` is what the joint's second body exerts on its first body, the
+    components named by the joint's ``reaction_names`` (:mod:`reducedmech.joints`): the
+    force ``(Fx, Fy)`` of a revolute pair, ``(Fx, Fy, Mz)`` of a prismatic pair (with the
+    moment), ``(Fx, Fy, Fn)`` of a gear pair (the tooth force and its normal magnitude).
     """
 
     accelerations: dict
@@ -50,6 +145,13 @@ class ClassicalResult:
     reactions: dict
     kinetic_energy: float
     cond: float
+    #: A bound on the relative (normwise) error of the driver accelerations and of the
+    #: bodies' angular accelerations, whichever is larger (docs/method.md section 13); at
+    #: most ACCURACY_BOUND, or the solve raises SingularPoseError instead (unless it was
+    #: asked not to: ``strict=False``).
+    error_estimate: float = 0.0
+    #: Condition number of the equilibrated velocity system (1 at rest: no velocity solve).
+    velocity_cond: float = 1.0
 
 
 class ClassicalSolver:
@@ -66,6 +168,8 @@ class ClassicalSolver:
             pose += [chain.origin[b][0], chain.origin[b][1], chain.theta[b]]
         self._pose = sp.lambdify(args, pose, dummify=True, modules="math")
         self._params = sp.lambdify((model.parameters,), self._param_exprs(), dummify=True, modules="math")
+        self._joint_params = sp.lambdify((model.parameters,), [e for j in model.joints for e in
+                                                               j.classical_parameters()], dummify=True, modules="math")
 
     def _param_exprs(self):
         """Every numeric spec quantity the method needs, as one flat list."""
@@ -79,51 +183,65 @@ class ClassicalSolver:
                 exprs += list(p)
         for p in model.ground.values():
             exprs += list(p)
-        for j in model.joints:
-            if j.kind == "prismatic":
-                exprs += list(j.axis) + [j.offset]
-        for ld in model.loads:
-            if isinstance(ld, (Moment, Force)):
-                continue  # may depend on the state: see _load_exprs
-            elif isinstance(ld, Gravity):
-                exprs += [ld.gx, ld.gy]
-            elif isinstance(ld, Spring):
-                exprs += [ld.k, ld.length]
-            elif isinstance(ld, Damper):
-                exprs.append(ld.c)
+        for pt in self._load_points.values():
+            exprs += list(pt.local)  # the loads' points: see _load_exprs
         return exprs
 
+    @cached_property
+    def _probe(self):
+        """The loads lowered once to primitives (:mod:`reducedmech.loads`), their points'
+        positions and velocities as placeholders that :meth:`solve` fills."""
+        probe = ProbeKinematics(self.bodies)
+        return probe, lower(self.model, probe)
+
+    @cached_property
+    def _load_points(self):
+        """Every point the loads act at or ask about, by key (the probe's first)."""
+        probe, lowering = self._probe
+        pts = {key: pt for key, (pt, _, _) in probe.points.items()}
+        for prim in lowering.primitives:
+            if not isinstance(prim, BodyMoment):
+                pts.setdefault(prim.point.key, prim.point)
+        return pts
+
     def _load_exprs(self):
-        """Moments and forces: functions of t, the body angles and angular velocities,
-        and the prismatic pairs' displacements and rates (spec names)."""
-        model = self.model
+        """The primitives' values: a moment's value, a force's two components (world or
+        body frame), functions of t, the body angles and angular velocities, the prismatic
+        pairs' displacements and rates (spec names) and the probed points' positions and
+        velocities."""
         exprs = []
-        for ld in model.loads:
-            if isinstance(ld, Moment):
-                exprs.append(ld.value)
-            elif isinstance(ld, Force):
-                exprs += [ld.fx, ld.fy]
+        for prim in self._probe[1].primitives:
+            exprs += [prim.value] if isinstance(prim, BodyMoment) else [prim.fx, prim.fy]
         return exprs
 
     @property
     def _state_symbols(self):
         model = self.model
         sym = lambda n: sp.Symbol(n, real=True)  # noqa: E731
-        prism = [j.name for j in model.joints if j.kind == "prismatic"]
+        prism = [j.coordinate.name for j in model.joints if j.coordinate is not None]
         return ([sym(f"phi_{b}") for b in self.bodies], [sym(f"dphi_{b}") for b in self.bodies],
                 [sym(f"s_{j}") for j in prism], [sym(f"ds_{j}") for j in prism], sym("t"))
 
-    def solve(self, x, rates, pvals, t=0.0, system_only=False):
+    def solve(self, x, rates, pvals, t=0.0, system_only=False, velocities=None, strict=True):
         """Accelerations and reactions at the assembled pose ``x`` with driver ``rates``.
+
+        The answer carries an estimate of its own error (:attr:`ClassicalResult.error_estimate`)
+        from the conditioning of the two solves performed; where it exceeds ACCURACY_BOUND
+        a :class:`SingularPoseError` is raised instead of an answer. With ``strict=False``
+        the answer is returned all the same and the caller judges its estimate: for the
+        reactions under a prescribed motion of constant speed, say, where the accelerations
+        vanish and no relative bound on them can hold. A system that is singular, or
+        velocities the rates do not determine at all, raise in either case.
 
         With ``system_only`` it returns the assembled linear system ``(E, f)`` instead
         (unknowns: ``(ax, ay, alpha)`` of every body's centre, then the reactions), for
-        batched solves."""
+        batched solves; ``velocities`` (every body's ``(vx, vy, omega)`` of its reference
+        point, in body order) then replaces the velocity solve."""
         model = self.model
         if not hasattr(self, "_loads_fn"):
             th, om, ss, ds, tt = self._state_symbols
-            self._loads_fn = sp.lambdify((th, om, ss, ds, tt, model.parameters), self._load_exprs(), dummify=True,
-                                         modules="math")
+            self._loads_fn = sp.lambdify((th, om, ss, ds, tt, model.parameters, self._probe[0].symbols()),
+                                         self._load_exprs(), dummify=True, modules="math")
         vals = iter(self._params(pvals))
         nb = len(self.bodies)
         idx = {b: i for i, b in enumerate(self.bodies)}
@@ -133,86 +251,77 @@ class ClassicalSolver:
             com[b] = np.array([next(vals), next(vals)])
             points[b] = {p: np.array([next(vals), next(vals)]) for p in model.bodies[b].points}
         ground = {p: np.array([next(vals), next(vals)]) for p in model.ground}
-        prism = {}
-        for j in model.joints:
-            if j.kind == "prismatic":
-                prism[j.name] = (np.array([next(vals), next(vals)]), next(vals))
+        jvals = iter(self._joint_params(pvals))
+        jparams = [tuple(next(jvals) for _ in j.classical_parameters()) for j in model.joints]
         pose = np.array(self._pose(x, pvals)).reshape(nb, 3)
         R = {b: np.array([[np.cos(pose[i, 2]), -np.sin(pose[i, 2])], [np.sin(pose[i, 2]), np.cos(pose[i, 2])]])
              for b, i in idx.items()}
         # Reference point of each body: its centre of mass (the frame origin if massless).
         ref = {b: pose[i, :2] + R[b] @ com[b] for b, i in idx.items()}
-
-        def world(pref):
-            if pref.body == GROUND:
-                return ground[pref.point]
-            return pose[idx[pref.body], :2] + R[pref.body] @ points[pref.body][pref.point]
-
-        def arm(body, pw):
-            return pw - ref[body] if body != GROUND else None
+        fr = Frame(idx, pose, R, ref, ground, points)
+        arm = fr.arm
+        joints = {j.name: (j, jp) for j, jp in zip(model.joints, jparams)}
+        # Each joint's constraint rows and reaction unknowns start at its offset.
+        offsets = np.cumsum([0] + [j.n_reactions for j in model.joints]).tolist()
+        njr = offsets[-1]
 
         # Joint velocity-constraint rows, in absolute velocities (vx, vy, omega) of ref points.
-        def rel_rows(body, pw, sign, row_x, row_y, A):
-            if body == GROUND:
-                return
-            i = 3 * idx[body]
-            r = arm(body, pw)
-            A[row_x, i] += sign
-            A[row_y, i + 1] += sign
-            A[row_x, i + 2] += sign * (-r[1])
-            A[row_y, i + 2] += sign * r[0]
-
-        njr = 2 * len(model.joints)
         nd = len(model.drivers)
         A = np.zeros((njr + nd, 3 * nb))
-        for k, j in enumerate(model.joints):
-            pw = world(j.first)
-            if j.kind == "revolute":
-                rel_rows(j.first.body, pw, 1.0, 2 * k, 2 * k + 1, A)
-                rel_rows(j.second.body, world(j.second), -1.0, 2 * k, 2 * k + 1, A)
-            else:
-                A[2 * k:2 * k + 2] = self._prismatic_rows(j, pw, world, idx, arm, R, prism)
+        for j, o, jp in zip(model.joints, offsets, jparams):
+            j.velocity_rows(fr, jp, A, o)
         for i, d in enumerate(model.drivers):
             row = njr + i
             if d.kind == "angle":
                 A[row, 3 * idx[d.name] + 2] = 1.0
             else:
-                j = next(jj for jj in model.joints if jj.name == d.name)
-                u = self._axis_world(j, R, prism)
-                # s = u.(P - Q): ds/dt = u.(v_P - v_Q) with the guide point Q (not the contact).
-                row_vec = self._material_velocity_row(j.first.body, world(j.first), u, idx, arm, nb) \
-                    - self._material_velocity_row(j.second.body, world(j.second), u, idx, arm, nb)
-                A[row] = row_vec
+                A[row] = joints[d.name][0].driver_velocity_row(fr, joints[d.name][1])
         rhs = np.zeros(njr + nd)
         rhs[njr:] = [rates[i] for i in range(nd)]
-        if not np.any(rhs):
-            v = rhs[: 3 * nb] * 0.0  # at rest: no velocity solve, so a dead centre in driver coordinates is harmless
+        vsolve = None
+        if velocities is not None:
+            v = np.asarray(velocities, dtype=float)
+        elif not np.any(rhs):
+            v = np.zeros(3 * nb)  # at rest: no velocity solve, so a dead centre in driver coordinates is harmless
         else:
-            vcond = np.linalg.cond(_equilibrated(A))
-            if not vcond < 1e14:
-                raise SingularPoseError(
-                    f"the drivers' rates do not determine the velocities at this pose (condition number {vcond:.3g}): "
-                    "a dead centre with the mechanism moving", source=model.source, where="instant", cond=vcond)
-            v = np.linalg.solve(A, rhs)
+            # Equilibrated by the rows' and the unknowns' units (as the Newton-Euler system
+            # below): the unknowns (v / ell, omega) are then of one size. (Ruiz's iterative
+            # scaling is not unique here and can leave them apart by the ratio of the units.)
+            ell = self.chain.length_scale(pvals)
+            rv = np.ones(njr + nd)
+            for j, o in zip(model.joints, offsets):
+                rv[o:o + j.n_reactions] = j.classical_scales(ell, 1.0)[0]
+            rv[njr:] = [1.0 if d.kind == "angle" else 1 / ell for d in model.drivers]
+            cv = np.tile([ell, ell, 1.0], nb)
+            vsolve = _velocity_solve(rv[:, None] * A * cv[None, :], rv * rhs, cv, model.source)
+            v = vsolve.v
         vel = {b: v[3 * i:3 * i + 3] for b, i in idx.items()}
         omega = {b: vel[b][2] for b in self.bodies}
-
-        def vpoint(body, pw):
-            if body == GROUND:
-                return np.zeros(2)
-            return vel[body][:2] + omega[body] * _perp(arm(body, pw))
+        fr.vel = vel
+        vpoint = fr.vpoint
 
         svals, dsvals = [], []
-        for j in model.joints:
-            if j.kind == "prismatic":
-                u = self._axis_world(j, R, prism)
-                pw, qw = world(j.first), world(j.second)
-                svals.append(float(u @ (pw - qw)))
-                dsvals.append(float(u @ (vpoint(j.first.body, pw) - vpoint(j.second.body, qw))))
-        load_vals = iter(self._loads_fn([pose[idx[b], 2] for b in self.bodies], [omega[b] for b in self.bodies],
-                                        svals, dsvals, t, pvals))
+        for j, jp in zip(model.joints, jparams):
+            if j.coordinate is not None:
+                s_, ds_ = j.coordinate_state(fr, jp)
+                svals.append(s_)
+                dsvals.append(ds_)
+        load_local = {key: np.array([next(vals), next(vals)]) for key in self._load_points}
 
-        # Unknowns: (ax, ay, alpha) of every body, then 2 reaction components per joint.
+        def load_point(pt):
+            """World position of a loads' point."""
+            if pt.body == GROUND:
+                return load_local[pt.key]
+            return pose[idx[pt.body], :2] + R[pt.body] @ load_local[pt.key]
+
+        probed = []
+        for pt, _, _ in self._probe[0].points.values():
+            pw = load_point(pt)
+            probed += [*pw, *vpoint(pt.body, pw)]
+        load_vals = iter(self._loads_fn([pose[idx[b], 2] for b in self.bodies], [omega[b] for b in self.bodies],
+                                        svals, dsvals, t, pvals, probed))
+
+        # Unknowns: (ax, ay, alpha) of every body, then each joint's reaction unknowns.
         n = 3 * nb + njr
         E = np.zeros((n, n))
         f = np.zeros(n)
@@ -248,65 +357,24 @@ class ClassicalSolver:
 
         row = 3 * nb
         base = 3 * nb
-        for k, j in enumerate(model.joints):
-            c0, c1 = base + 2 * k, base + 2 * k + 1
-            pw = world(j.first)
-            if j.kind == "revolute":
-                add_force(j.first.body, pw, np.array([1.0, 0.0]), c0)
-                add_force(j.first.body, pw, np.array([0.0, 1.0]), c1)
-                add_force(j.second.body, pw, np.array([-1.0, 0.0]), c0)
-                add_force(j.second.body, pw, np.array([0.0, -1.0]), c1)
-            else:
-                u = self._axis_world(j, R, prism)
-                nrm = _perp(u)
-                add_force(j.first.body, pw, nrm, c0)
-                add_force(j.second.body, pw, -nrm, c0)
-                add_moment(j.first.body, 1.0, c1)
-                add_moment(j.second.body, -1.0, c1)
-        for ld in model.loads:
-            if isinstance(ld, Moment):
+        variant = [0] * len(model.joints)
+        for j, o, jp in zip(model.joints, offsets, jparams):
+            j.apply_reactions(fr, jp, E, base + o)
+        for prim in self._probe[1].primitives:
+            if isinstance(prim, BodyMoment):
                 M = next(load_vals)
-                add_moment(ld.on, M)
-                add_moment(ld.reacts, -M)
-            elif isinstance(ld, Force):
-                F = np.array([next(load_vals), next(load_vals)])
-                if ld.frame == "body":
-                    F = R[ld.at.body] @ F
-                add_force(ld.at.body, world(ld.at), F)
-            elif isinstance(ld, Gravity):
-                g = np.array([next(vals), next(vals)])
-                for b in self.bodies:
-                    add_force(b, ref[b], mass[b] * g)
-            elif isinstance(ld, (Spring, Damper)):
-                pa, pb = world(ld.a), world(ld.b)
-                d = pa - pb
-                length = np.hypot(*d)
-                e = d / length
-                if isinstance(ld, Spring):
-                    k_, l0 = next(vals), next(vals)
-                    tension = k_ * (length - l0)
-                else:
-                    tension = next(vals) * (e @ (vpoint(ld.a.body, pa) - vpoint(ld.b.body, pb)))
-                add_force(ld.a.body, pa, -tension * e)
-                add_force(ld.b.body, pb, tension * e)
-        # Acceleration-constraint rows (the NE rows need no centripetal terms: ref = centre).
-        for k, j in enumerate(model.joints):
-            r0, r1 = row + 2 * k, row + 2 * k + 1
-            if j.kind == "revolute":
-                for sign, pref in ((1.0, j.first), (-1.0, j.second)):
-                    if pref.body == GROUND:
-                        continue
-                    i = 3 * idx[pref.body]
-                    rr = arm(pref.body, world(pref))
-                    E[r0, i] += sign
-                    E[r1, i + 1] += sign
-                    E[r0, i + 2] += sign * (-rr[1])
-                    E[r1, i + 2] += sign * rr[0]
-                    cen = -omega[pref.body] ** 2 * rr
-                    f[r0] -= sign * cen[0]
-                    f[r1] -= sign * cen[1]
+                add_moment(prim.on, M)
+                add_moment(prim.reacts, -M)
             else:
-                self._prismatic_acc_rows(j, world, idx, arm, R, prism, omega, vpoint, E, f, r0, r1)
+                F = np.array([next(load_vals), next(load_vals)])
+                if prim.point.body == GROUND:
+                    continue  # a force on the ground does no work
+                if prim.frame == "body":
+                    F = R[prim.point.body] @ F
+                add_force(prim.point.body, load_point(prim.point), F)
+        # Acceleration-constraint rows (the NE rows need no centripetal terms: ref = centre).
+        for j, o, jp in zip(model.joints, offsets, jparams):
+            j.acceleration_rows(fr, jp, E, f, row + o)
         if system_only:
             return E, f
         # Scale rows and columns by their physical units (a mass scale mc, the length scale
@@ -319,120 +387,116 @@ class ClassicalSolver:
             dr[3 * i:3 * i + 2] = 1 / (mc * ell)
             dr[3 * i + 2] = 1 / (mc * ell * ell)
             dc[3 * i:3 * i + 2] = ell
-        for k, j in enumerate(model.joints):
-            r0 = 3 * nb + 2 * k
-            dr[r0] = 1 / ell
-            dc[r0] = mc * ell
-            if j.kind == "revolute":
-                dr[r0 + 1] = 1 / ell
-                dc[r0 + 1] = mc * ell
-            else:
-                dc[r0 + 1] = mc * ell * ell  # the angle row [1/s^2], the couple [N m]
-        Es = dr[:, None] * E * dc[None, :]
-        try:
-            cond = np.linalg.cond(Es)
-            sol = dc * np.linalg.solve(Es, dr * f)
-        except np.linalg.LinAlgError:
-            raise SingularPoseError("the classical Newton-Euler system is singular at this pose",
-                                    source=model.source) from None
-        if not np.all(np.isfinite(sol)) or cond > 1e14:
-            raise SingularPoseError(f"the classical Newton-Euler system is singular (cond {cond:.3g})",
-                                    source=model.source, cond=cond)
+        for j, o in zip(model.joints, offsets):
+            rows_, cols_ = j.classical_scales(ell, mc)
+            dr[base + o:base + o + j.n_reactions] = rows_
+            dc[base + o:base + o + j.n_reactions] = cols_
+
+        def solve_scaled():
+            Es = dr[:, None] * E * dc[None, :]
+            with np.errstate(all="ignore"):
+                cond = float(np.linalg.cond(Es))
+            try:
+                ys = np.linalg.solve(Es, dr * f)
+            except np.linalg.LinAlgError:
+                ys = np.full(n, np.nan)
+            # The estimate below exceeds the bound whenever this does: report the system itself.
+            if not (np.all(np.isfinite(ys)) and SOLVE_ERROR_FACTOR * UNIT_ROUNDOFF * cond <= ACCURACY_BOUND):
+                raise SingularPoseError(f"the classical Newton-Euler system is singular at this pose (condition "
+                                        f"number {cond:.3g})", source=model.source, where="instant", cond=cond)
+            return Es, ys, cond
+
+        Es, ys, cond = solve_scaled()
+        sol = dc * ys
+        # A reaction that is not physical as applied (a gear's teeth pulling) is applied
+        # its other way (the other flank) and the system solved again; the accelerations
+        # do not depend on it.
+        redo = [k for k, (j, o) in enumerate(zip(model.joints, offsets))
+                if j.variants > 1 and not j.accepts(sol[base + o:base + o + j.n_reactions])]
+        for k in redo:
+            j, o = model.joints[k], offsets[k]
+            variant[k] = 1
+            E[:, base + o:base + o + j.n_reactions] = 0.0
+            j.apply_reactions(fr, jparams[k], E, base + o, variant[k])
+        if redo:
+            Es, ys, cond = solve_scaled()
+            sol = dc * ys
         acc = {b: sol[3 * i:3 * i + 3] for b, i in idx.items()}
         eps = {b: acc[b][2] for b in self.bodies}
+        fr.acc = acc
         reactions = {}
-        for k, j in enumerate(model.joints):
-            a, b_ = sol[base + 2 * k], sol[base + 2 * k + 1]
-            if j.kind == "revolute":
-                reactions[j.name] = (a, b_)
-            else:
-                nrm = _perp(self._axis_world(j, R, prism))
-                reactions[j.name] = (a * nrm[0], a * nrm[1], b_)
-        daccs = {}
-        for d in model.drivers:
-            if d.kind == "angle":
-                daccs[d.name] = eps[d.name]
-            else:
-                j = next(jj for jj in model.joints if jj.name == d.name)
-                daccs[d.name] = self._sdd(j, world, R, prism, omega, eps, acc, arm, vpoint)
+        for k, (j, o, jp) in enumerate(zip(model.joints, offsets, jparams)):
+            reactions[j.name] = j.reaction(fr, jp, sol[base + o:base + o + j.n_reactions], variant[k])
+        daccs = _driver_accelerations(model, joints, fr)
         T = 0.5 * sum(mass[b] * vel[b][:2] @ vel[b][:2] + inertia[b] * omega[b] ** 2 for b in self.bodies)
-        return ClassicalResult(daccs, omega, eps, reactions, float(T), float(cond))
 
-    # -- prismatic pair helpers ---------------------------------------------------------
-    def _axis_world(self, j, R, prism):
-        u_local, _ = prism[j.name]
-        return R[j.second.body] @ u_local if j.second.body != GROUND else u_local
+        # The error estimate: the acceleration solve's bound per unknown, on the drivers
+        # (their velocity rows are their accelerations' coefficients) and the bodies.
+        err = SOLVE_ERROR_FACTOR * UNIT_ROUNDOFF * cond * float(np.max(np.abs(ys))) * dc[:3 * nb]
+        groups = ((np.abs(A[njr:]) @ err, np.array(list(daccs.values()))), (err[2::3], np.array(list(eps.values()))))
+        est = max(_relative(e, values) for e, values in groups)
+        est_rates = 0.0
+        if vsolve is not None:
+            # Moving: the velocities' own error, along the velocity system's worst direction.
+            v2 = v + vsolve.worst
+            _, f2 = self.solve(x, rates, pvals, t, system_only=True, velocities=v2)
+            sol2 = dc * np.linalg.solve(Es, dr * f2)
+            fr2 = copy.copy(fr)
+            fr2.vel = {b: v2[3 * i:3 * i + 3] for b, i in idx.items()}
+            fr2.acc = {b: sol2[3 * i:3 * i + 3] for b, i in idx.items()}
+            daccs2 = _driver_accelerations(model, joints, fr2)
+            est_rates = RATE_ERROR_WEIGHT * max(
+                _relative([abs(daccs2[q] - daccs[q]) for q in daccs], list(daccs.values())),
+                _relative([abs(sol2[3 * i + 2] - eps[b]) for b, i in idx.items()], list(eps.values())))
+        if strict and not est + est_rates <= ACCURACY_BOUND:
+            if est_rates > est:
+                why = (f"the drivers' rates determine the velocities only to about {est + est_rates:.1g} here "
+                       f"(condition number {vsolve.cond:.3g} of the velocity system): a dead centre with the "
+                       "mechanism moving")
+            elif any(np.max(np.abs(values)) <= np.max(e) for e, values in groups):
+                why = (f"the accelerations are zero to within the classical method's error bound here (condition "
+                       f"number {cond:.3g} of its Newton-Euler system): no relative bound holds for them (a motion "
+                       "at constant speed, say)")
+            else:
+                why = (f"the classical method's accelerations are known only to about {est:.1g} relative here: "
+                       f"they nearly vanish against its other unknowns (condition number {cond:.3g} of its "
+                       "Newton-Euler system)")
+            raise SingularPoseError(why, source=model.source, where="instant", cond=cond)
+        return ClassicalResult(daccs, omega, eps, reactions, float(T), float(cond), float(est + est_rates),
+                               vsolve.cond if vsolve is not None else 1.0)
 
-    def _material_velocity_row(self, body, pw, direction, idx, arm, nb):
-        """Row vector c with c . v = direction . (velocity of body's material point at pw)."""
-        row = np.zeros(3 * nb)
-        if body == GROUND:
-            return row
-        i = 3 * idx[body]
-        r = arm(body, pw)
-        row[i:i + 2] = direction
-        row[i + 2] = direction @ _perp(r)
-        return row
 
-    def _prismatic_rows(self, j, pw, world, idx, arm, R, prism):
-        nb = len(self.bodies)
-        u = self._axis_world(j, R, prism)
-        nrm = _perp(u)
-        rows = np.zeros((2, 3 * nb))
-        # n . (v_P(slider) - v_P(guide material point)) = 0
-        rows[0] = self._material_velocity_row(j.first.body, pw, nrm, idx, arm, nb) \
-            - self._material_velocity_row(j.second.body, pw, nrm, idx, arm, nb)
-        # omega_slider - omega_guide = 0
-        if j.first.body != GROUND:
-            rows[1, 3 * idx[j.first.body] + 2] += 1.0
-        if j.second.body != GROUND:
-            rows[1, 3 * idx[j.second.body] + 2] -= 1.0
-        return rows
+@dataclass(frozen=True)
+class _VelocitySolve:
+    """The equilibrated velocity solve: the velocities ``v``, the condition number of the
+    equilibrated system, and ``worst``: the velocities' uncertainty ``u * cond * |w|``
+    (``w`` the equilibrated solution) along the system's worst direction."""
 
-    def _prismatic_acc_rows(self, j, world, idx, arm, R, prism, omega, vpoint, E, f, r0, r1):
-        """Second time derivative of n . (r_P - r_Q) = 0 and of theta_s - theta_g = const."""
-        slider, guide = j.first.body, j.second.body
-        pw, qw = world(j.first), world(j.second)
-        u = self._axis_world(j, R, prism)
-        nrm = _perp(u)
-        wg = omega[guide] if guide != GROUND else 0.0
-        d = pw - qw
-        vP, vQ = vpoint(slider, pw), vpoint(guide, qw)
-        dd = vP - vQ
-        # g = n . d; g' = n' . d + n . d'; g'' = n'' . d + 2 n' . d' + n . d''
-        # n' = -wg u, n'' = -ag u - wg^2 n; d'' = a_P - a_Q (material points).
-        for sign, body, point in ((1.0, slider, pw), (-1.0, guide, qw)):
-            if body == GROUND:
-                continue
-            i = 3 * idx[body]
-            rr = arm(body, point)
-            E[r0, i:i + 2] += sign * nrm
-            E[r0, i + 2] += sign * (nrm @ _perp(rr))
-            f[r0] -= sign * (nrm @ (-omega[body] ** 2 * rr))
-        if guide != GROUND:
-            E[r0, 3 * idx[guide] + 2] += -(u @ d)
-        f[r0] -= -wg ** 2 * (nrm @ d) + 2 * (-wg) * (u @ dd)
-        if slider != GROUND:
-            E[r1, 3 * idx[slider] + 2] += 1.0
-        if guide != GROUND:
-            E[r1, 3 * idx[guide] + 2] -= 1.0
+    v: np.ndarray
+    cond: float
+    worst: np.ndarray
 
-    def _sdd(self, j, world, R, prism, omega, eps, acc, arm, vpoint):
-        """s'' for s = u . (r_P - r_Q): u'' . d + 2 u' . d' + u . d''."""
-        slider, guide = j.first.body, j.second.body
-        pw, qw = world(j.first), world(j.second)
-        u = self._axis_world(j, R, prism)
-        nrm = _perp(u)
-        wg = omega[guide] if guide != GROUND else 0.0
-        ag = eps[guide] if guide != GROUND else 0.0
-        d = pw - qw
-        dd = vpoint(slider, pw) - vpoint(guide, qw)
 
-        def apoint(body, point):
-            if body == GROUND:
-                return np.zeros(2)
-            rr = arm(body, point)
-            return acc[body][:2] + acc[body][2] * _perp(rr) - omega[body] ** 2 * rr
+def _velocity_solve(As, bs, c, source):
+    """Solve the equilibrated velocity system ``As w = bs`` (joint rows, then the driver
+    rows) for the velocities ``v = c w``; raises where it does not determine them at all."""
+    with np.errstate(all="ignore"):
+        _, sv, vt = np.linalg.svd(As)
+    vcond = float(sv[0] / sv[-1]) if sv[-1] > 0 else np.inf
+    if not SOLVE_ERROR_FACTOR * UNIT_ROUNDOFF * vcond < 1.0:
+        raise SingularPoseError(f"the drivers' rates do not determine the velocities at this pose (condition "
+                                f"number {vcond:.3g}): a dead centre with the mechanism moving",
+                                source=source, where="instant", cond=vcond)
+    w = np.linalg.solve(As, bs)
+    return _VelocitySolve(c * w, vcond, c * vt[-1] * (UNIT_ROUNDOFF * vcond * float(np.linalg.norm(w))))
 
-        ddd = apoint(slider, pw) - apoint(guide, qw)
-        return float((ag * nrm - wg ** 2 * u) @ d + 2 * wg * (nrm @ dd) + u @ ddd)
+
+def _driver_accelerations(model, joints, fr):
+    """Every driver's acceleration from the frame's accelerations (and velocities)."""
+    out = {}
+    for d in model.drivers:
+        if d.kind == "angle":
+            out[d.name] = float(fr.acc[d.name][2])
+        else:
+            out[d.name] = joints[d.name][0].driver_acceleration(fr, joints[d.name][1])
+    return out

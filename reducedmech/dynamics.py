@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import sympy as sp
 
 from .kinematics import Chain, rot
-from .model import GROUND, Damper, Force, Gravity, Moment, Spring
+from .loads import BodyMoment, lower
 from .program import Program, solve_blocks
 from .quantities import Kind, Quantity
 from .reduced import reduce_partials, symmetric_solve
@@ -103,13 +103,61 @@ class DerivedMechanism:
         return out
 
 
+class _DerivationKinematics:
+    """The derivation's :class:`~reducedmech.loads.Kinematics`: expressions of the
+    coordinates ``x`` and the driver rates. A point's velocity is ``sum_q dr/dphi_q qd_q``
+    from its velocity coefficients (assigned once per point, as for the centres of mass);
+    named terms become typed intermediates of the program."""
+
+    def __init__(self, program, model, chain, point, qd, omega, state_subs):
+        self.program, self.model, self.chain = program, model, chain
+        self._point, self._qd, self._omega, self._subs = point, qd, omega, state_subs
+        self._count = 0
+
+    def _moving(self, pt):
+        return pt.body in self.model.bodies
+
+    def position(self, pt):
+        if not self._moving(pt):
+            return pt.local
+        r, _, _ = self._point(pt.body, pt.local, pt.label)
+        return (r[0], r[1])
+
+    def velocity(self, pt):
+        if not self._moving(pt):
+            return (sp.Integer(0), sp.Integer(0))
+        _, dr, _ = self._point(pt.body, pt.local, pt.label)
+        return tuple(sum(dr[q][i] * self._qd[q] for q in range(len(self._qd))) for i in range(2))
+
+    def angle(self, body):
+        return self.chain.theta[body] if body in self.model.bodies else sp.Integer(0)
+
+    def rate(self, body):
+        return self._omega[body] if body in self.model.bodies else sp.Integer(0)
+
+    def state(self, expr):
+        return sp.sympify(expr).xreplace(self._subs)
+
+    def named(self, kind, label, expr, key=None):
+        P = self.program
+        if key is not None:
+            quantity = Quantity(kind, label=label, point=key)
+            if quantity in P:
+                return P.value(quantity)
+        else:
+            quantity = Quantity(kind, label=label, part=str(self._count))
+            self._count += 1
+        return P.assign(quantity, expr)
+
+
 def derive(model):
     """Derive the partial reduced mechanisms of ``model`` symbolically.
 
     Implements docs/method.md sections 1-6: ``K = -Phi_d^{-1} Phi_i`` (eq. 5-7) by a
     pivot-free block solve, the full second partials ``H`` with the mixed terms, the
     primary accelerations ``eps^omega`` from the velocity-product term, the point
-    velocity coefficients, the generalized mass matrix and forces, then
+    velocity coefficients, the generalized mass matrix, the generalized forces of the
+    loads lowered to primitives (:mod:`reducedmech.loads`), then
     :func:`reduced.reduce_partials` and the exact coupled solve. Every intermediate is a
     typed :class:`~reducedmech.quantities.Quantity` of the program.
     """
@@ -213,9 +261,6 @@ def derive(model):
             points[key] = (r, dr, a0)
         return points[key]
 
-    def point_ref(ref):
-        return point(ref.body, model.point_local(ref), f"{ref.body}_{ref.point}")
-
     # Loads may use t and the state: phi_/dphi_ of every body, s_/ds_ of every prismatic pair
     # (the spec's symbols, by the spec's names).
     state_subs = {}
@@ -226,16 +271,9 @@ def derive(model):
         state_subs.setdefault(c, c)
         state_subs[sp.Symbol(f"d{c.name}", real=True)] = xd[a]
 
-    def load_value(e):
-        return sp.sympify(e).xreplace(state_subs)
-
-    # -- generalized mass matrix, forces, primary inertial forces ---------------------
+    # -- generalized mass matrix, primary inertial forces -------------------------------
     Mm = sp.zeros(s, s)
-    Q = [sp.Integer(0)] * s
-    Qc = [sp.Integer(0)] * s  # the conservative part (gravity, springs): -dV/dphi_q
-    V = sp.Integer(0)
     Qin = [sp.Integer(0)] * s
-    gravity = [ld for ld in model.loads if isinstance(ld, Gravity)]
     for b, body in model.bodies.items():
         if body.massless:
             continue
@@ -251,64 +289,32 @@ def derive(model):
             qin = Jc * eps_omega[b] * Kb[(b, drivers[q])]
             if body.mass is not None:
                 qin += body.mass * (a0[0] * dr[q][0] + a0[1] * dr[q][1])
-                for g in gravity:
-                    Q[q] += body.mass * (g.gx * dr[q][0] + g.gy * dr[q][1])
-                    Qc[q] += body.mass * (g.gx * dr[q][0] + g.gy * dr[q][1])
             Qin[q] -= qin  # eq. (34), (46)
-        if body.mass is not None:
-            rc = chain.world_local(b, body.com)
-            for g in gravity:
-                V -= body.mass * (g.gx * rc[0] + g.gy * rc[1])
-    spans = {}
 
-    def span(ld):
-        """Length of a spring or damper and its velocity coefficients, once per pair of points."""
-        ends, keys = [], []
-        for ref in (ld.a, ld.b):
-            if ref.body == GROUND:
-                ends.append((chain.world(ref), [[0, 0]] * s))
-                keys.append((GROUND, *(sp.sympify(c) for c in model.point_local(ref))))
-            else:
-                r, dr, _ = point_ref(ref)
-                ends.append((r, dr))
-                keys.append((ref.body, *(sp.sympify(c) for c in model.point_local(ref))))
-        key = tuple(keys)
-        if key not in spans:
-            delta = ends[0][0] - ends[1][0]
-            label = f"{ld.a.body}_{ld.a.point}_{ld.b.body}_{ld.b.point}"
-            length = P.assign(Quantity(Kind.SPAN_LENGTH, point=key, label=label),
-                              sp.sqrt(delta[0] ** 2 + delta[1] ** 2))
-            dl = [P.assign(Quantity(Kind.SPAN_RATE_COEFF, point=key, label=label, driver=d),
-                           sum(delta[i] * (ends[0][1][q][i] - ends[1][1][q][i]) for i in range(2)) / length)
-                  for q, d in enumerate(drivers)]
-            spans[key] = (length, dl, label)
-        return spans[key]
+    # -- generalized forces of the loads' primitives (eq. 32-33) -----------------------
+    def body_kb(body, d):
+        return Kb[(body, d)] if body in model.bodies else 0
 
-    for index, ld in enumerate(model.loads):
-        if isinstance(ld, Moment):
-            for q, d in enumerate(drivers):
-                react = Kb[(ld.reacts, d)] if ld.reacts in model.bodies else 0
-                Q[q] += load_value(ld.value) * (Kb[(ld.on, d)] - react)
-        elif isinstance(ld, Force):
-            _, dr, _ = point_ref(ld.at)
-            f = sp.Matrix([load_value(ld.fx), load_value(ld.fy)])
-            if ld.frame == "body":
-                f = rot(chain.theta[ld.at.body], f)
-            for q in range(s):
-                Q[q] += f[0] * dr[q][0] + f[1] * dr[q][1]
-        elif isinstance(ld, (Spring, Damper)):
-            length, dl, label = span(ld)
-            if isinstance(ld, Spring):
-                tension = P.assign(Quantity(Kind.SPRING_TENSION, label=label, part=str(index)),
-                                   ld.k * (length - ld.length))
-                V += ld.k * (length - ld.length) ** 2 / 2
-            else:
-                tension = P.assign(Quantity(Kind.DAMPER_FORCE, label=label, part=str(index)),
-                                   ld.c * sum(dl[q] * qd[q] for q in range(s)))
-            for q in range(s):
-                Q[q] -= tension * dl[q]
-                if isinstance(ld, Spring):
-                    Qc[q] -= tension * dl[q]
+    kin = _DerivationKinematics(P, model, chain, point, qd, omega, state_subs)
+    lowering = lower(model, kin)
+    Q = [sp.Integer(0)] * s
+    Qc = [sp.Integer(0)] * s  # the conservative primitives' part: -dV/dphi_q
+    for prim in lowering.primitives:
+        if isinstance(prim, BodyMoment):
+            gen = [prim.value * (body_kb(prim.on, d) - body_kb(prim.reacts, d)) for d in drivers]
+        else:
+            if prim.point.body not in model.bodies:
+                continue  # a force on the ground does no work
+            _, dr, _ = point(prim.point.body, prim.point.local, prim.point.label)
+            f = sp.Matrix([prim.fx, prim.fy])
+            if prim.frame == "body":
+                f = rot(chain.theta[prim.point.body], f)
+            gen = [f[0] * dr[q][0] + f[1] * dr[q][1] for q in range(s)]
+        for q in range(s):
+            Q[q] += gen[q]
+            if prim.conservative:
+                Qc[q] += gen[q]
+    V = lowering.potential
     for q in range(s):
         for r in range(q, s):
             Mm[q, r] = P.assign(Quantity(Kind.MASS, driver=drivers[q], other=drivers[r]), Mm[q, r])

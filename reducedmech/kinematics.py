@@ -1,12 +1,16 @@
-"""Loop closure and position analysis in relative (minimal) coordinates.
+"""Loop closure and position analysis in relative (minimal) coordinates
+(docs/method.md section 1).
 
-A spanning tree of the joint graph, grown breadth-first from the ground, fixes every
-body's pose in terms of the coordinates: the absolute angle ``phi_<body>`` of each body
-hung on a revolute pair, and the displacement ``s_<joint>`` of each prismatic pair (a
-slider turns with its guide, so it has no angle of its own: paper Fig. 3, docs/method.md
-section 9). Each joint outside the tree closes a loop and gives constraint rows
-``Phi = 0``: two for a revolute pair, three for a prismatic one. The cycle basis of the
-joint graph is the set of these chords.
+A spanning tree of the joint graph, grown breadth-first from the ground over the joints
+that can be tree edges, fixes every body's pose in terms of the coordinates: each tree
+edge places the body it hangs and introduces one coordinate
+(:meth:`reducedmech.joints.JointKind.place`): the absolute angle ``phi_<body>`` of a body
+hung on a revolute pair, the displacement ``s_<joint>`` of a prismatic pair (a slider
+turns with its guide, so it has no angle of its own: paper Fig. 3, docs/method.md
+section 9). Each joint outside the tree closes a loop and gives its constraint rows
+``Phi = 0`` (:meth:`~reducedmech.joints.JointKind.closure`): two for a revolute pair,
+three for a prismatic one, one for a gear pair (never a tree edge). The cycle basis of
+the joint graph is the set of these chords.
 """
 
 import math
@@ -15,16 +19,13 @@ import numpy as np
 import sympy as sp
 
 from .errors import AssemblyError, MobilityError, SpecError
+from .joints import rot
 from .model import GROUND
 from .position import PositionSolver
 from .program import block_triangular
 from .tolerances import MASS_RDET_TOL, NEWTON_MAX_ITER, SINGULAR_TOL
 
 __all__ = ["Chain", "rot", "SINGULAR_TOL", "MASS_RDET_TOL"]
-
-def rot(theta, v):
-    c, s = sp.cos(theta), sp.sin(theta)
-    return sp.Matrix([c * v[0] - s * v[1], s * v[0] + c * v[1]])
 
 
 class Chain:
@@ -36,13 +37,18 @@ class Chain:
         All coordinates, drivers first (in driver order), then the dependent ones.
     coord_names : tuple[str]
         The body or joint name behind each coordinate.
+    coord_is_angle : tuple[bool]
+        Per coordinate: an angle [rad] (else a displacement [m]).
     drivers, dependent : tuple[sympy.Symbol]
     theta : dict[str, sympy.Expr]
         Every body's absolute angle, linear in the coordinates.
     origin : dict[str, sympy.Matrix]
         Every body's frame origin in the world.
     Phi : sympy.Matrix
-        The loop-closure residual, one row block per chord joint.
+        The loop-closure residual, one row block per chord joint (``row_joint`` names
+        the joint of each row).
+    tree, chords : tuple[reducedmech.joints.JointKind]
+        The spanning tree's edges and the other joints.
     """
 
     def __init__(self, model):
@@ -50,54 +56,43 @@ class Chain:
         src = model.source
         theta = {GROUND: sp.Integer(0)}
         origin = {GROUND: sp.zeros(2, 1)}
-        angle_coord, disp_coord = {}, {}
+        coordinates = []  # every Coordinate, in order of discovery
+        angle_coord = {}
         tree, chords = [], []
         for b in model.bodies:
-            if not any(b in (j.first.body, j.second.body) for j in model.joints):
+            if not any(b in j.bodies for j in model.joints):
                 raise SpecError(f"body {b!r} is joined to nothing", source=src, where=f"bodies.{b}",
                                 hint="add a joint or remove the body")
-        # Grow the tree from the ground, preferring prismatic pairs (a slider hung on
-        # its guide needs one coordinate, s, instead of an angle and a displacement);
-        # otherwise in order of discovery, then of the spec.
+
+        def world(ref):
+            return self._world(ref, theta, origin)
+
+        # Grow the tree from the ground over the joints that can be tree edges, by their
+        # preference (a slider hung on its guide needs one coordinate, s, instead of an
+        # angle and a displacement), then in order of discovery, then of the spec.
         order = [GROUND]
         used = set()
         while True:
             cands = []
             for j in model.joints:
-                if j.name in used:
+                if j.name in used or not j.tree_edge:
                     continue
-                ends = (j.first.body, j.second.body)
-                known = [b for b in ends if b in theta]
+                known = [b for b in (j.first.body, j.second.body) if b in theta]
                 if len(known) != 1:
                     continue
-                cands.append((j.kind != "prismatic", order.index(known[0]), model.joints.index(j), j, known[0]))
+                cands.append((j.tree_preference, order.index(known[0]), model.joints.index(j), j, known[0]))
             if not cands:
                 break
             *_, j, known = min(cands, key=lambda c: c[:3])
-            other = j.second.body if j.first.body == known else j.first.body
             used.add(j.name)
             tree.append(j)
-            order.append(other)
-            if j.kind == "revolute":
-                kp, op = (j.first, j.second) if j.first.body == known else (j.second, j.first)
-                phi = sp.Symbol(f"phi_{other}", real=True)
-                angle_coord[other] = phi
-                theta[other] = phi
-                origin[other] = self._world(kp, theta, origin) - rot(phi, model.point_local(op))
-            else:
-                s = sp.Symbol(f"s_{j.name}", real=True)
-                disp_coord[j.name] = s
-                P, Q = j.first, j.second  # slider point, guide point
-                if known == Q.body:
-                    theta[P.body] = theta[Q.body] + j.offset
-                    u = rot(theta[Q.body], j.axis)
-                    pw = self._world(Q, theta, origin) + s * u
-                    origin[P.body] = pw - rot(theta[P.body], model.point_local(P))
-                else:
-                    theta[Q.body] = theta[P.body] - j.offset
-                    u = rot(theta[Q.body], j.axis)
-                    qw = self._world(P, theta, origin) - s * u
-                    origin[Q.body] = qw - rot(theta[Q.body], model.point_local(Q))
+            placed = j.place(known, world, theta, model.point_local)
+            order.append(placed.body)
+            theta[placed.body] = placed.theta
+            origin[placed.body] = placed.origin
+            coordinates.append(placed.coordinate)
+            if placed.coordinate.angle:
+                angle_coord[placed.coordinate.name] = placed.coordinate.symbol
         missing = [b for b in model.bodies if b not in theta]
         if missing:
             raise SpecError(f"bodies {', '.join(map(repr, missing))} are not connected to the ground",
@@ -108,23 +103,19 @@ class Chain:
             if j.name in used:
                 continue
             chords.append(j)
-            if j.kind == "revolute":
-                res = self._world(j.first, theta, origin) - self._world(j.second, theta, origin)
-                rows += list(res)
-                row_joint += [j.name] * 2
-            else:
-                s = sp.Symbol(f"s_{j.name}", real=True)
-                disp_coord[j.name] = s
-                u = rot(theta[j.second.body], j.axis)
-                res = self._world(j.first, theta, origin) - self._world(j.second, theta, origin) - s * u
-                rows += list(res) + [theta[j.first.body] - theta[j.second.body] - j.offset]
-                row_joint += [j.name] * 3
+            if j.coordinate is not None:
+                coordinates.append(j.coordinate)
+            res = j.closure(world, theta)
+            rows += res
+            row_joint += [j.name] * len(res)
         self.theta, self.origin = theta, origin
         self.tree, self.chords = tuple(tree), tuple(chords)
         self.Phi = sp.Matrix(rows) if rows else sp.zeros(0, 1)
         self.row_joint = tuple(row_joint)
 
-        by_name = {**angle_coord, **disp_coord}
+        # Angles first, then displacements, each in order of discovery.
+        coordinates = [c for c in coordinates if c.angle] + [c for c in coordinates if not c.angle]
+        by_name = {c.name: c.symbol for c in coordinates}
         drivers = []
         for i, d in enumerate(model.drivers):
             if d.kind == "angle" and d.name not in angle_coord:
@@ -132,12 +123,14 @@ class Chain:
                     f"the angle of {d.name!r} is not a coordinate: its prismatic pair makes it turn with its guide",
                     source=src, where=f"drivers.list[{i}]", hint="drive the guide's angle or the pair's displacement")
             drivers.append(by_name[d.name])
-        dependent = [c for c in list(angle_coord.values()) + list(disp_coord.values()) if c not in drivers]
+        dependent = [c.symbol for c in coordinates if c.symbol not in drivers]
         self.drivers, self.dependent = tuple(drivers), tuple(dependent)
         self.coords = self.drivers + self.dependent
         names = {v: k for k, v in by_name.items()}
         self.coord_names = tuple(names[c] for c in self.coords)
         self.dependent_names = tuple(names[c] for c in self.dependent)
+        is_angle = {c.symbol: c.angle for c in coordinates}
+        self.coord_is_angle = tuple(is_angle[c] for c in self.coords)
         self.n_rows = len(rows)
         gruebler = len(self.coords) - self.n_rows
         if gruebler != len(drivers):

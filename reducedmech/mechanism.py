@@ -20,11 +20,14 @@ import numpy as np
 from .classical import ClassicalResult, ClassicalSolver
 from .dynamics import DerivedMechanism, derive
 from .errors import MobilityError, SingularPoseError, SpecError
-from .kinematics import MASS_RDET_TOL, SINGULAR_TOL, Chain
+from .kinematics import SINGULAR_TOL, Chain
 from .model import Instant, Model
 from .numeric import compile_program
+from .partition import AugmentedAnswer, AugmentedSystem
+from .partition import answer as partition_answer
 from .quantities import Kind, Quantity
 from .spec import BUNDLED, bundled_spec, load_spec
+from .tolerances import ACCURACY_BOUND, MASS_ERROR_FACTOR, REDUCED_ERROR_FACTOR, UNIT_ROUNDOFF
 
 __all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State", "Solution"]
 
@@ -39,9 +42,14 @@ def _mass_condition(vals: Mapping[Quantity, float], drivers: tuple[str, ...], mu
         M[q, q] = vals[Quantity(Kind.JSTAR, driver=drivers[q])] / mu[q] ** 2
         for r in range(q + 1, s):
             M[q, r] = M[r, q] = vals[Quantity(Kind.JMIX, driver=drivers[q], other=drivers[r])] / (mu[q] * mu[r])
-    d = 1.0 / np.sqrt(np.abs(np.diag(M)))
+    if not np.all(np.isfinite(M)):
+        return float("inf")
     with np.errstate(all="ignore"):
-        c = np.linalg.cond(M * d[:, None] * d[None, :])
+        d = 1.0 / np.sqrt(np.abs(np.diag(M)))
+        try:
+            c = np.linalg.cond(M * d[:, None] * d[None, :])
+        except np.linalg.LinAlgError:
+            return float("inf")
     return float(c) if np.isfinite(c) else float("inf")
 
 
@@ -72,7 +80,13 @@ class ReducedResult:
     """The reduced-mechanism route's results at one state (SI units, rad).
 
     ``accelerations`` are the exact driver accelerations; ``eps53`` the paper's
-    decoupled eq. (53) for each driver. ``mu[(body, driver)]`` are the reduction factors
+    decoupled eq. (53) for each driver. ``route`` says which solve answered: ``"reduced"``
+    (the driver chart's partial reduced mechanisms) or ``"augmented"`` (all coordinates
+    with the loop closure as constraints, near a dead centre of the driver chart);
+    ``error_estimate`` bounds the relative error of ``accelerations`` and ``eps``
+    (at most :data:`~reducedmech.tolerances.ACCURACY_BOUND`). ``reduced_valid`` is False
+    where the driver chart's quantities (mu, J*, the reduced moments, K, H) do not meet
+    that bound; they are NaN where they are not defined. ``mu[(body, driver)]`` are the reduction factors
     ``mu_{j,q}``; ``Jstar``, ``Mext``, ``Min`` are indexed by driver; ``Jmix`` and
     ``coupling`` by driver pairs.
     """
@@ -92,12 +106,20 @@ class ReducedResult:
     coords: dict[str, float]
     singularity: float
     cond: float  # of the reduced solve: max(cond of the equilibrated Phi_d, cond of the equilibrated M)
+    route: str = "reduced"
+    error_estimate: float = 0.0
+    reduced_valid: bool = True
 
     def as_dict(self) -> dict[str, Any]:
         key = lambda k: "/".join(k) if isinstance(k, tuple) else k  # noqa: E731
-        out = {}
+        out: dict[str, Any] = {}
         for name, value in self.__dict__.items():
-            out[name] = {key(k): float(v) for k, v in value.items()} if isinstance(value, dict) else float(value)
+            if isinstance(value, dict):
+                out[name] = {key(k): float(v) for k, v in value.items()}
+            elif isinstance(value, (str, bool)):
+                out[name] = value
+            else:
+                out[name] = float(value)
         return out
 
 
@@ -105,10 +127,11 @@ class ReducedResult:
 class Solution:
     """Both methods at one instant.
 
-    ``accelerations`` is the answer: the exact reduced-mechanism accelerations, or, where
-    the pose is singular in driver coordinates (``singular`` holds the report), the
-    classical method's, which stays regular there for a mechanism at rest; ``source``
-    says which ("reduced" or "classical").
+    ``accelerations`` is the answer, within :data:`~reducedmech.tolerances.ACCURACY_BOUND`:
+    the reduced mechanisms' (``source`` "reduced"), near a dead centre of the driver chart
+    the augmented route's ("augmented"), or, where neither meets the bound
+    (``singular`` holds the report) and the mechanism is at rest, the classical
+    method's ("classical").
     """
 
     accelerations: dict[str, float]
@@ -136,6 +159,26 @@ class Mechanism:
     @cached_property
     def _equations(self) -> "Equations":
         return Equations(self, derive(self.model))
+
+    @cached_property
+    def augmented(self) -> AugmentedSystem:
+        """The augmented equations in all coordinates (:mod:`reducedmech.partition`)."""
+        return AugmentedSystem(self)
+
+    @cached_property
+    def _eps_fn(self) -> Callable[..., list[float]]:
+        import sympy as sp
+
+        chain = self.chain
+        grads = [[sp.diff(chain.theta[b], c) for c in chain.coords] for b in self.model.bodies]
+        return sp.lambdify((self.model.parameters,), grads, dummify=True, modules="math")
+
+    def augmented_answer(self, state: State) -> AugmentedAnswer:
+        """The augmented route at an assembled state in the driver chart (used near its
+        dead centres): all accelerations, the bodies' and an error estimate."""
+        npar = len(self.model.parameters)
+        grads = np.asarray(self._eps_fn(list(state.params[:npar])), dtype=float)
+        return partition_answer(self.augmented, state, grads, list(self.model.bodies))
 
     @cached_property
     def _classical(self) -> ClassicalSolver:
@@ -197,11 +240,16 @@ class Mechanism:
                 for i, b in enumerate(self.model.bodies)}
 
     def classical(self, instant: Instant | State | None = None,
-                  params: Mapping[str, float] | None = None) -> ClassicalResult:
-        """The classical Newton-Euler method at an instant: a :class:`ClassicalResult`."""
+                  params: Mapping[str, float] | None = None, *, strict: bool = True) -> ClassicalResult:
+        """The classical Newton-Euler method at an instant: a :class:`ClassicalResult`.
+
+        Raises :class:`SingularPoseError` where its error estimate passes the accuracy
+        bound; ``strict=False`` returns the answer with its ``error_estimate`` instead
+        (e.g. for a state of equilibrium, whose accelerations vanish: no relative bound
+        holds for them)."""
         st = instant if isinstance(instant, State) else self.assemble(instant, params)
         npar = len(self.model.parameters)
-        return self._classical.solve(np.array(st.coords), st.rates, st.params[:npar], st.t)
+        return self._classical.solve(np.array(st.coords), st.rates, st.params[:npar], st.t, strict=strict)
 
     def solve(self, instant: Instant | State | None = None, params: Mapping[str, float] | None = None,
               mu: Mapping[str, float] | None = None) -> Solution:
@@ -221,9 +269,9 @@ class Mechanism:
             cla = self.classical(st)  # at rest; raises in turn where the classical route is singular too
             return Solution({k: float(v) for k, v in cla.accelerations.items()}, "classical", st, None, cla, exc)
         try:
-            return Solution(dict(red.accelerations), "reduced", st, red, self.classical(st))
+            return Solution(dict(red.accelerations), red.route, st, red, self.classical(st))
         except SingularPoseError:
-            return Solution(dict(red.accelerations), "reduced", st, red, None)
+            return Solution(dict(red.accelerations), red.route, st, red, None)
 
     def condition(self, state: State) -> float:
         """Condition number of the column-equilibrated loop-closure Jacobian ``Phi_d``."""
@@ -275,6 +323,17 @@ class Equations:
         vals = self._inverse_fn(state.coords, state.rates, state.params, (state.t,), qdd)
         return dict(zip(d.driver_names, vals))
 
+    def driver_chart_accelerations(self, state: State) -> dict[str, float]:
+        """The driver chart's accelerations with no guard (NaN where a block is exactly
+        singular): what the reduced route alone gives, for studies of its failure."""
+        d = self.derived
+        try:
+            with np.errstate(all="ignore"):
+                vals = dict(zip(self._outputs, self._evaluate_fn(state.coords, state.rates, state.params, (state.t,))))
+        except (ArithmeticError, ValueError):
+            return dict.fromkeys(d.driver_names, math.nan)
+        return {q: float(vals[Quantity(Kind.ACC, driver=q, coordinate=q)]) for q in d.driver_names}
+
     def mpmath_function(self) -> Callable[..., dict[Quantity, Any]]:
         """The whole program as an mpmath function ``f(coords, rates, params, (t,)) -> dict``
         keyed by :class:`~reducedmech.quantities.Quantity` (e.g. ``Quantity(Kind.ACC,
@@ -303,17 +362,6 @@ class Equations:
         d = self.derived
         ind = self._indicator_fn(st.coords, st.rates, st.params, (st.t,))
         sing = min([math.sqrt(abs(v)) for v in ind[:-1]] or [1.0])
-        if sing < tol:
-            cond = mech.condition(st)
-            raise SingularPoseError(
-                f"singular pose: the loop-closure Jacobian is (nearly) singular (indicator {sing:.3g} < {tol:g}, "
-                f"condition number {cond:.3g}); influence coefficients are unbounded here",
-                source=mech.model.source, where="instant", indicator=sing, cond=cond,
-                hint="move the drivers away from the dead-centre pose")
-        if not ind[-1] > 0:
-            raise SingularPoseError("the drivers carry no inertia: the generalized mass matrix is singular",
-                                    source=mech.model.source, where="bodies",
-                                    hint="give a mass or an inertia to a body that moves with each driver")
         if overrides:
             names = tuple(sorted(overrides))
             unknown = [n for n in names if n not in {sym.name for sym, _ in d.program.assignments}]
@@ -323,20 +371,41 @@ class Equations:
                                  overrides=names)
             vals = dict(zip(self._outputs, fn(st.coords, st.rates, st.params, (st.t,), dict(overrides))))
         else:
-            vals = dict(zip(self._outputs, self._evaluate_fn(st.coords, st.rates, st.params, (st.t,))))
+            try:
+                with np.errstate(all="ignore"):  # an exactly singular block or mass matrix: guarded below
+                    vals = dict(zip(self._outputs, self._evaluate_fn(st.coords, st.rates, st.params, (st.t,))))
+            except (ArithmeticError, ValueError):  # a division by an exactly singular block
+                vals = dict.fromkeys(self._outputs, math.nan)
         drv, bodies = d.driver_names, d.body_names
         cond_phi = mech.condition(st)
         cond_m = _mass_condition(vals, drv, st.params[len(mech.model.parameters):])
         cond = max(cond_phi, cond_m)
-        rdet = vals.get(Quantity(Kind.MASS_RDET), 1.0)
-        if not rdet >= MASS_RDET_TOL:
+        estimate = UNIT_ROUNDOFF * (REDUCED_ERROR_FACTOR * cond_phi ** 2 + MASS_ERROR_FACTOR * cond_m)
+        valid = sing >= tol and estimate <= ACCURACY_BOUND
+        if valid and not ind[-1] > 0:
+            raise SingularPoseError("the drivers carry no inertia: the generalized mass matrix is singular",
+                                    source=mech.model.source, where="bodies",
+                                    hint="give a mass or an inertia to a body that moves with each driver")
+        valid = valid and bool(ind[-1] > 0)
+        route = "reduced"
+        if overrides and not valid:
             raise SingularPoseError(
-                f"near-singular pose: the reduced mass matrix in driver coordinates has condition number "
-                f"{cond_m:.3g} (equilibrated determinant {rdet:.3g} < {MASS_RDET_TOL:g}; coupling ratio near 1), "
-                f"so the reduced route would lose more than 4 of the 16 digits here",
-                source=mech.model.source, where="instant", indicator=sing, cond=cond,
-                hint="the pose is close to a dead centre; the classical route in absolute coordinates "
-                     "may still be regular")
+                f"near-singular pose: the driver chart's solve would lose more than the bound here (estimated "
+                f"error {estimate:.2g}, condition numbers {cond_phi:.3g} of Phi_d, {cond_m:.3g} of M)",
+                source=mech.model.source, where="instant", indicator=sing, cond=cond)
+        if not valid:
+            aug = mech.augmented_answer(st)
+            if not aug.error_estimate <= ACCURACY_BOUND:
+                raise SingularPoseError(f"singular pose: {aug.why}", source=mech.model.source, where="instant",
+                                        indicator=sing, cond=max(cond_phi, aug.cond),
+                                        hint="move the drivers away from this pose" if "rank" in aug.why or
+                                        "inertia" in aug.why else "give the instant at rest, or a pose a little "
+                                        "away from the dead centre")
+            route, estimate = "augmented", aug.error_estimate
+            for q, name in enumerate(drv):
+                vals[Quantity(Kind.ACC, driver=name, coordinate=name)] = float(aug.accelerations[q])
+            for b in bodies:
+                vals[Quantity(Kind.EPS, body=b)] = float(aug.eps[b])
 
         def by(kind: Kind, **keys: Any) -> float:
             return vals[Quantity(kind, **keys)]
@@ -357,4 +426,7 @@ class Equations:
             coords=dict(zip(d.chain.coord_names, st.coords)),
             singularity=sing,
             cond=cond,
+            route=route,
+            error_estimate=float(estimate),
+            reduced_valid=bool(valid),
         )

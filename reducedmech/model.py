@@ -6,8 +6,12 @@ symbols, so a derivation keeps the parameters as runtime inputs.
 """
 
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import sympy as sp
+
+from .loads import BodyMoment, Kinematics, Lowering, PointForce, centre_of_mass, point_of, pull, span
+from .quantities import Kind
 
 __all__ = [
     "GROUND",
@@ -60,55 +64,94 @@ class Body:
 
 @dataclass(frozen=True)
 class Joint:
-    """A revolute or prismatic pair between ``first`` and ``second``.
-
-    For a prismatic pair ``first`` is the slider's point and ``second`` the guide's;
-    ``axis`` is the unit direction in the guide's frame and ``offset`` the slider's fixed
-    angle relative to the guide [rad].
-    """
+    """A joint between the bodies of the points ``first`` and ``second``: the common base
+    of the joint kinds of :mod:`reducedmech.joints` (revolute and prismatic pairs, gear
+    pairs), which add their own fields and implement the joint protocol
+    (:class:`reducedmech.joints.JointKind`). ``kind`` is the kind's spec key."""
 
     name: str
-    kind: str
     first: PointRef
     second: PointRef
-    axis: tuple | None = None
-    offset: sp.Expr = sp.Integer(0)
+
+    kind: ClassVar[str] = ""
 
 
 @dataclass(frozen=True)
 class Moment:
+    """A moment ``value`` [N m] on the body ``on``, reacting on ``reacts`` (default the
+    ground); ``value`` may depend on ``t`` and the state."""
+
     value: sp.Expr
     on: str
     reacts: str = GROUND
 
+    def to_loads(self, model: "Model", kin: Kinematics) -> Lowering:
+        return Lowering((BodyMoment(kin.state(self.value), self.on, self.reacts),))
+
 
 @dataclass(frozen=True)
 class Force:
+    """A force ``(fx, fy)`` [N] at a point, in the world frame or the body's frame;
+    it may depend on ``t`` and the state."""
+
     fx: sp.Expr
     fy: sp.Expr
     at: PointRef
     frame: str = "world"
 
+    def to_loads(self, model: "Model", kin: Kinematics) -> Lowering:
+        return Lowering((PointForce(point_of(model, self.at), kin.state(self.fx), kin.state(self.fy), self.frame),))
+
 
 @dataclass(frozen=True)
 class Gravity:
+    """Gravity ``(gx, gy)`` [m/s^2]: each body's weight at its centre of mass."""
+
     gx: sp.Expr
     gy: sp.Expr
+
+    def to_loads(self, model: "Model", kin: Kinematics) -> Lowering:
+        forces, V = [], sp.Integer(0)
+        for name, body in model.bodies.items():
+            if body.mass is None:
+                continue
+            c = centre_of_mass(name, body)
+            forces.append(PointForce(c, body.mass * self.gx, body.mass * self.gy, conservative=True, weight=True))
+            r = kin.position(c)
+            V -= body.mass * (self.gx * r[0] + self.gy * r[1])
+        return Lowering(tuple(forces), V)
 
 
 @dataclass(frozen=True)
 class Spring:
+    """A linear spring between two points: stiffness ``k`` [N/m], free length ``length``
+    [m]; tension ``k (l - length)``, potential ``k (l - length)^2 / 2``."""
+
     a: PointRef
     b: PointRef
     k: sp.Expr
     length: sp.Expr = sp.Integer(0)
 
+    def to_loads(self, model: "Model", kin: Kinematics) -> Lowering:
+        s = span(kin, point_of(model, self.a), point_of(model, self.b))
+        stretch = s.length - self.length
+        tension = kin.named(Kind.SPRING_TENSION, s.label, self.k * stretch)
+        return Lowering(pull(s, tension, conservative=True), self.k * stretch ** 2 / 2)
+
 
 @dataclass(frozen=True)
 class Damper:
+    """A linear viscous damper between two points: ``c`` [N s/m]; tension ``c dl/dt``."""
+
     a: PointRef
     b: PointRef
     c: sp.Expr
+
+    def to_loads(self, model: "Model", kin: Kinematics) -> Lowering:
+        s = span(kin, point_of(model, self.a), point_of(model, self.b))
+        va, vb = kin.velocity(s.a), kin.velocity(s.b)
+        rate = (s.delta[0] * (va[0] - vb[0]) + s.delta[1] * (va[1] - vb[1])) / s.length
+        return Lowering(pull(s, kin.named(Kind.DAMPER_FORCE, s.label, self.c * rate), conservative=False))
 
 
 @dataclass(frozen=True)

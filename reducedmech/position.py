@@ -85,8 +85,7 @@ class PositionSolver:
         """The solver of a :class:`~reducedmech.kinematics.Chain` at the parameter values
         ``p`` (the spec's parameters first; anything after them is ignored)."""
         pv = tuple(p)[:len(chain.model.parameters)]
-        angles = [str(c).startswith("phi_") for c in chain.coords]
-        return cls(chain, pv, len(chain.drivers), angles, chain.length_scale(pv))
+        return cls(chain, pv, len(chain.drivers), chain.coord_is_angle, chain.length_scale(pv))
 
     # -- the equations -------------------------------------------------------------------
     def residual(self, x) -> np.ndarray:

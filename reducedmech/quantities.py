@@ -46,8 +46,6 @@ class Kind(Enum):
                             "velocity coefficient of a point")
     POINT_PRIMARY_ACC = ("a0_{label}_{part}", r"a^{\omega}_{{pt},{part}}", "(34)", "primary acceleration of a point")
     SPAN_LENGTH = ("len_{label}", r"l_{{pt}}", "loads", "distance between the two ends of a spring or damper")
-    SPAN_RATE_COEFF = ("dlen_{label}_{d}", r"\frac{\partial l_{{pt}}}{\partial {qd}}", "loads",
-                       "velocity coefficient of a spring's or damper's length")
     SPRING_TENSION = ("tension_{label}", r"F_{{pt}}", "loads", "tension of a spring")
     DAMPER_FORCE = ("damping_{label}", r"F_{{pt}}", "loads", "force of a damper")
     RESIDUAL_NORM = ("resid2", r"\|\Phi\|^2", "loop closure", "sum of the squared loop-closure residuals")

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ReducedMechError
+from .tolerances import SINGULAR_TOL
 
 __all__ = ["Trajectory", "simulate", "check_settings", "SimulationStopped", "METHODS", "DEFAULT_DT", "DEFAULT_RTOL",
            "MIN_RTOL", "MAX_STEPS"]
@@ -31,10 +32,11 @@ DEFAULT_RTOL = 1e-9
 MIN_RTOL = 100 * np.finfo(float).eps
 #: The most steps of ``rk4``: every step's state is kept (a few hundred bytes each).
 MAX_STEPS = 2_000_000
-#: The adaptive route stops when a block's singularity indicator falls below this: the
-#: accelerations grow without bound towards a dead centre and the steps would shrink
-#: without end.
-APPROACH_TOL = 1e-4
+#: The adaptive route hands over from the generated code (driver chart) to integration in
+#: the charts of coordinate partitioning (:mod:`reducedmech.switching`) when a block's
+#: singularity indicator falls below this: three times the indicator below which the
+#: driver chart stops meeting the accuracy bound (SINGULAR_TOL).
+APPROACH_TOL = 3 * SINGULAR_TOL
 _STATUS_TEXT = {1: "a singular pose (dead centre)", 2: "drivers without inertia",
                 3: "a pose where the loops cannot close (past a dead centre)",
                 5: "a change of assembly branch (it passed a dead centre)"}
@@ -56,7 +58,9 @@ class Trajectory:
     ``coord_names``), its rate and acceleration; ``omega``, ``eps``: every body's angular
     velocity and acceleration; ``T``, ``V``: kinetic and potential energy; ``work``: the
     work of the non-conservative loads since the start; ``residual``: the loop-closure
-    residual's largest entry at each step.
+    residual's largest entry at each step. ``chart`` indexes ``chart_labels``, the
+    independent coordinates integrated at each step (``"drivers"``: the driver chart, in
+    the generated code); ``switches`` lists ``(t, from, to)`` for each change of chart.
     """
 
     name: str
@@ -75,6 +79,9 @@ class Trajectory:
     V: np.ndarray
     work: np.ndarray
     residual: np.ndarray
+    chart: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    chart_labels: tuple = ()
+    switches: tuple = ()
     status: int = 0
     message: str = ""
     cpu_seconds: float = 0.0
@@ -110,13 +117,17 @@ class Trajectory:
         for i, b in enumerate(self.body_names):
             cols[f"eps_{b}"] = self.eps[:, i]
         cols.update(T=self.T, V=self.V, work=self.work, energy_error=self.energy_error, residual=self.residual)
+        if len(self.chart) == len(self.t):
+            cols["chart"] = self.chart
         return cols
 
     def to_npz(self, path):
         """Every column of :meth:`columns`, with ``status`` and ``message`` (written atomically)."""
         from .io import write_npz
 
-        write_npz(path, **self.columns(), status=self.status, message=self.message)
+        write_npz(path, **self.columns(), status=self.status, message=self.message,
+                  chart_labels=np.array(self.chart_labels or ("drivers",)),
+                  switch_times=np.array([s[0] for s in self.switches], dtype=float))
 
     def to_csv(self, path):
         """The columns of :meth:`columns` as CSV, 17 significant digits (written atomically)."""
@@ -372,11 +383,15 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
     signs0 = np.sign(mod.pose_check(x0, p)[0])
     bar = _Progress(t0, t_end, progress)
     status, message = 0, ""
+    handover = False
     while solver.status == "running":
         try:
             solver.step()
         except _Stop:
             t_bad, st = fail["first"]
+            if st == 1:
+                handover = True
+                break
             status, message = st, _stop_message(mech, t_bad, xs[-1], st)
             break
         if solver.status == "failed":
@@ -390,6 +405,9 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
                 st = 5
             elif np.sqrt(np.min(sing)) < APPROACH_TOL:
                 st = 1  # closing in on a dead centre: the steps would shrink without end
+        if st in (1, 5):
+            handover = True  # the driver chart is failing here: go on in the charts of partitioning
+            break
         if st != 0:
             status, message = st, _stop_message(mech, solver.t, xs[-1], st)
             break
@@ -399,7 +417,48 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
         vs.append(y[s:2 * s].copy())
         ws.append(y[2 * s])
         bar.update(solver.t)
+    run = None
+    if handover:
+        from .switching import integrate_in_charts
+
+        aug = mech.augmented
+        x_last = xs[-1]
+        xd_last = aug.rates(x_last, aug.driver_chart(x_last, p), vs[-1], p)
+        run = integrate_in_charts(mech, solver_cls, ts[-1], t_end, x_last, xd_last, p, rtol, work0=ws[-1],
+                                  max_step=max_step, progress=bar, aug=aug)
+        status, message = run.status, run.message
     bar.close()
     cpu = time.process_time() - c0
-    return _finish(mech, mod, method, backend, np.array(ts), np.array(xs), np.array(vs), p, status, message, cpu,
+    traj = _finish(mech, mod, method, backend, np.array(ts), np.array(xs), np.array(vs), p, 0, "", cpu,
                    len(ts) - 1, work=np.array(ws))
+    if run is not None:
+        traj = _join_chart_run(mech, traj, run)
+    traj.status, traj.message = int(status), message
+    return traj
+
+
+def _join_chart_run(mech, traj, run):
+    """The trajectory of the generated code (driver chart) followed by the steps taken in
+    the charts of coordinate partitioning (their first entry repeats the last step)."""
+    chain = mech.chain
+    p = traj.params
+    npar = len(mech.model.parameters)
+    grads = np.asarray(mech._eps_fn(list(p[:npar])), dtype=float)
+    x, xd, xdd = (np.array(v[1:]).reshape(-1, len(chain.coords)) for v in (run.x, run.xd, run.xdd))
+    driver_label = mech.augmented.driver_chart(np.array(run.x[0]), p).label(chain.coord_names)
+    labels = ["drivers"] + sorted(set(run.chart[1:]) - {driver_label})
+    index = {lab: i for i, lab in enumerate(labels)}
+    index[driver_label] = 0
+    resid = np.array([np.max(np.abs(chain.residual(xi, p[:npar]))) if chain.n_rows else 0.0 for xi in x])
+    cat = np.concatenate
+    return Trajectory(
+        name=traj.name, method=traj.method, backend=traj.backend, t=cat([traj.t, run.t[1:]]),
+        coord_names=traj.coord_names, body_names=traj.body_names, driver_names=traj.driver_names,
+        coords=cat([traj.coords, x]), rates=cat([traj.rates, xd]), accs=cat([traj.accs, xdd]),
+        omega=cat([traj.omega, xd @ grads.T]), eps=cat([traj.eps, xdd @ grads.T]),
+        T=cat([traj.T, run.T[1:]]), V=cat([traj.V, run.V[1:]]), work=cat([traj.work, run.work[1:]]),
+        residual=cat([traj.residual, resid]),
+        chart=cat([np.zeros(len(traj.t), dtype=int), [index[c] for c in run.chart[1:]]]).astype(int),
+        chart_labels=tuple(labels), switches=tuple(run.switches), cpu_seconds=traj.cpu_seconds,
+        n_steps=traj.n_steps + run.n_steps, params=traj.params,
+    )

@@ -10,6 +10,11 @@ are plain module constants so that a test or a caller can read them, not setting
 """
 
 __all__ = [
+    "ACCURACY_BOUND",
+    "UNIT_ROUNDOFF",
+    "REDUCED_ERROR_FACTOR",
+    "MASS_ERROR_FACTOR",
+    "AUGMENTED_ERROR_FACTOR",
     "SINGULAR_TOL",
     "MASS_RDET_TOL",
     "RESIDUAL_TOL",
@@ -29,16 +34,44 @@ __all__ = [
     "FOLD_AHEAD_TOL",
 ]
 
-SINGULAR_TOL = 1e-8
-"""A pose is singular when a block of the loop-closure Jacobian has a squared singularity
-indicator ``det^2 / prod |column|^2`` below ``SINGULAR_TOL**2``: its columns are within
-about ``SINGULAR_TOL`` rad of linear dependence."""
+ACCURACY_BOUND = 1e-10
+"""What status OK guarantees: the driver accelerations and the bodies' angular
+accelerations are each within this relative error, normwise (the largest error over the
+largest value), of the exact answer for the inputs as received. Every route checks an
+estimate of its own error against it (docs/method.md section 13) and reports instead of
+answering beyond it."""
 
-MASS_RDET_TOL = 4e-12
-"""A pose is also reported as near-singular when the generalized mass matrix in driver
-coordinates, equilibrated to a unit diagonal, has a determinant below this. Near a dead
-centre ``M = T^T M_abs T`` squares the conditioning of the loop-closure Jacobian; the
-classical route in absolute coordinates does not."""
+UNIT_ROUNDOFF = 2.0**-53
+"""Half the spacing of doubles at 1: the relative rounding error of one operation."""
+
+REDUCED_ERROR_FACTOR = 8.0
+"""The driver chart's solve (``K`` from ``Phi_d``, then ``T^T M T``) loses up to
+``REDUCED_ERROR_FACTOR * u * cond(Phi_d)^2`` near a dead centre: the reduced mass matrix
+squares the condition of the dependent block (``cond`` of the column-equilibrated
+block). Measured on the paper five-bar towards its dead centre, at rest and moving, the
+drivers' accelerations lose up to ``0.1 u cond^2`` and the bodies' up to ``2.2 u cond^2``."""
+
+MASS_ERROR_FACTOR = 4.0
+"""The reduced route's solve with the generalized mass matrix adds up to
+``MASS_ERROR_FACTOR * u * cond(M)`` (``M`` equilibrated to a unit diagonal)."""
+
+AUGMENTED_ERROR_FACTOR = 10.0
+"""The augmented system's LU solve (partial pivoting, symmetric equilibration) loses up to
+``AUGMENTED_ERROR_FACTOR * u * cond`` of the equilibrated system."""
+
+SINGULAR_TOL = 6e-3
+"""The generated code answers in the driver chart only while every block of the
+loop-closure Jacobian has a squared singularity indicator ``det^2 / prod |column|^2`` of
+at least ``SINGULAR_TOL**2``. A 2 x 2 block with unit columns at an angle ``delta`` has
+indicator ``|sin delta|`` and condition ``cot(delta / 2) ~ 2 / delta``, so the reduced
+route's estimate ``REDUCED_ERROR_FACTOR * u * (2 / indicator)^2`` meets ACCURACY_BOUND
+down to ``sqrt(REDUCED_ERROR_FACTOR * 4 * u / ACCURACY_BOUND) = 5.96e-3``."""
+
+MASS_RDET_TOL = 1e-5
+"""The generated code also reports a pose where the generalized mass matrix in driver
+coordinates, equilibrated to a unit diagonal, has a determinant below this: a 2 x 2 such
+matrix has condition about ``2 / det``, so the solve's ``MASS_ERROR_FACTOR * u * cond``
+stays within ACCURACY_BOUND above about 9e-6."""
 
 RESIDUAL_TOL = 1e-11
 """The one acceptance test: the loops close at ``x`` when every loop-closure residual is

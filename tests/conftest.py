@@ -19,7 +19,7 @@ DATA = TESTS / "data"
 SPECS = DATA / "specs"
 sys.path.insert(0, str(TESTS))  # the test modules import this file as ``conftest``
 
-BUNDLED = ["paper_fivebar", "fourbar", "slider_crank", "slider_2dof"]
+BUNDLED = ["paper_fivebar", "fourbar", "slider_crank", "slider_2dof", "geared_fivebar"]
 TEST_SPECS = ["watt_sixbar", "threedof_sevenbar", "chain_sevenbody", "slider_crank_offset", "fivebar_massive"]
 
 

@@ -48,11 +48,15 @@ def test_regeneration_is_deterministic(tmp_path):
     mech = reducedmech.load()
     a = generate(mech, tmp_path / "a")
     b = generate(reducedmech.load(), tmp_path / "b")
+    assert [Path(p).name for p in a] == [Path(p).name for p in b]
     for pa, pb in zip(sorted(a), sorted(b)):
         assert Path(pa).read_bytes() == Path(pb).read_bytes()
-    head = Path(sorted(a)[0]).read_text().splitlines()[:4]
-    assert any("reducedmech" in line and "paper_fivebar" in line for line in head)
-    assert any("Do not edit" in line for line in head)
+    for path in a:
+        if Path(path).suffix == ".json" or Path(path).name.startswith("_reducedmech_runtime"):
+            continue  # data, and the runtime (the same for every mechanism)
+        head = Path(path).read_text().splitlines()[:4]
+        assert any("reducedmech" in line and "paper_fivebar" in line for line in head), path
+        assert any("Do not edit" in line for line in head), path
     assert not any(str(tmp_path) in Path(p).read_text() for p in a)  # no absolute paths
 
 
@@ -61,9 +65,11 @@ CONSISTENT = {(40.0, 60.0): (-353.312302839117, 285.714285714286, 6935.015772870
 
 
 def test_numpy_module_standalone_in_an_empty_folder(tmp_path):
-    """Copied alone into an empty folder, imported where sympy and reducedmech cannot
-    be imported, the NumPy module reproduces the table of docs/method.md section 12 to 1e-12."""
+    """Copied with its runtime alone into an empty folder, imported where sympy and
+    reducedmech cannot be imported, the NumPy module reproduces the table of
+    docs/method.md section 12 to 1e-12."""
     shutil.copy(GEN / "paper_fivebar" / "paper_fivebar.py", tmp_path)
+    shutil.copy(GEN / "paper_fivebar" / "_reducedmech_runtime.py", tmp_path)
     script = textwrap.dedent(f"""
         import sys
         for blocked in ("sympy", "reducedmech", "mpmath", "jinja2"):
@@ -233,3 +239,17 @@ def test_numpy_functions_take_batches_with_leading_axes(paper, rng):
     H, status = mod.second_partials(X, mod.DEFAULTS)
     assert H.shape == (3, 4, 2, 2, 2)
     assert np.allclose(H, np.swapaxes(H, -1, -2), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("target", ["numpy", "c"])
+def test_render_context_is_plain_data(target):
+    """The templates see plain data only: the context survives a JSON round trip and
+    renders the same files from it."""
+    import json
+
+    from reducedmech.codegen.context import build_context
+    from reducedmech.codegen.render import TARGETS, render
+
+    derived = mechanism("slider_2dof").derive().derived
+    ctx = build_context(derived, target, TARGETS[target].printer())
+    assert render(target, json.loads(json.dumps(ctx))) == render(target, ctx)

@@ -57,7 +57,7 @@ def generate(spec_path, out, cwd=None, timeout=120):
     assert res.returncode == 0, f"generate exited {res.returncode}: {res.stderr.strip()[-3000:]}"
     files = {}
     for suffix in (".py", ".c", ".h"):
-        found = sorted(Path(out).glob(f"*{suffix}"))
+        found = sorted(p for p in Path(out).glob(f"*{suffix}") if not p.name.startswith("_reducedmech_runtime"))
         assert len(found) == 1, f"expected one {suffix} file in {out}, found {found}"
         files[suffix] = found[0]
     return files
@@ -89,18 +89,27 @@ def compile_strict(c_path, workdir):
 
 
 def defined_symbols(obj, demangle=False):
-    """Names of the symbols an object file defines (``nm --defined-only``)."""
+    """``(type, name)`` of the symbols an object file defines (``nm --defined-only``); a
+    lower-case type is a local symbol (internal linkage)."""
     res = subprocess.run(["nm", "--defined-only", *(["-C"] if demangle else []), str(obj)],
                          capture_output=True, text=True, check=True)
-    return [line.split(None, 2)[2] for line in res.stdout.splitlines() if len(line.split(None, 2)) == 3]
+    return [tuple(line.split(None, 2)[1:]) for line in res.stdout.splitlines() if len(line.split(None, 2)) == 3]
+
+
+#: The static runtime's functions (internal linkage, the same in every module).
+RUNTIME_PREFIX = "reducedmech_"
 
 
 def assert_prefixed_symbols(objects, prefix):
+    """Every external symbol carries the module's prefix; a local one the module's prefix
+    or the runtime's (static inline functions that were not inlined)."""
     for obj, demangle in zip(objects, (False, True)):
-        names = defined_symbols(obj, demangle)
-        assert names, f"{obj} defines nothing"
-        stray = [n for n in names if not n.startswith(prefix + "_")]
+        symbols = defined_symbols(obj, demangle)
+        assert symbols, f"{obj} defines nothing"
+        stray = [n for kind, n in symbols if not n.startswith(prefix + "_")
+                 and not (kind.islower() and n.startswith(RUNTIME_PREFIX))]
         assert not stray, f"symbols outside the prefix {prefix}_ in {Path(obj).name}: {stray}"
+        assert any(kind.isupper() and n.startswith(prefix + "_") for kind, n in symbols)
 
 
 _ISOLATED = textwrap.dedent("""
@@ -146,7 +155,7 @@ def assert_agree(got, want, what):
 
 
 def classical_accelerations(mech, state):
-    cla = mech.classical(state)
+    cla = mech.classical(state, strict=False)  # some scenes rest in equilibrium: zero accelerations
     return [float(cla.accelerations[d.name]) for d in mech.model.drivers]
 
 

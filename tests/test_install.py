@@ -37,7 +37,8 @@ def test_tests_use_the_installed_wheel():
 
 def test_templates_are_package_data():
     base = resources.files("reducedmech.templates")
-    for name in ("numpy/MECHANISM.py.jinja", "c/MECHANISM.h.jinja", "c/MECHANISM.c.jinja"):
+    for name in ("numpy/MECHANISM.py.jinja", "c/MECHANISM.h.jinja", "c/MECHANISM.c.jinja",
+                 "numpy/_reducedmech_runtime.py", "c/_reducedmech_runtime.h"):
         assert base.joinpath(*name.split("/")).is_file()
 
 
@@ -166,3 +167,56 @@ def test_citations_of_the_method_name_existing_sections():
                 bad.append(f"{path.relative_to(ROOT)}: {m.group(0)!r}")
     assert count > 0, "no citations found: the check would be vacuous"
     assert bad == []
+
+
+def test_typed_marker_ships():
+    assert resources.files("reducedmech").joinpath("py.typed").is_file()
+
+
+def _import_graph():
+    """Module -> modules of the package it imports at module level (not inside functions)."""
+    import ast
+
+    src = ROOT / "reducedmech"
+    mods = {}
+    for f in src.rglob("*.py"):
+        parts = f.relative_to(ROOT).with_suffix("").parts
+        mods[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = f
+    graph = {}
+    for m, f in mods.items():
+        pkg = m if f.name == "__init__.py" else m.rsplit(".", 1)[0]
+        out = set()
+        for node in ast.parse(f.read_text(encoding="utf-8")).body:
+            if isinstance(node, ast.ImportFrom):
+                base = pkg.split(".")[:len(pkg.split(".")) - node.level + 1] if node.level else []
+                target = ".".join(base + ([node.module] if node.module else []))
+                for a in node.names:
+                    hit = f"{target}.{a.name}" if f"{target}.{a.name}" in mods else target
+                    if hit in mods and hit != m:
+                        out.add(hit)
+            elif isinstance(node, ast.Import):
+                out |= {a.name for a in node.names if a.name in mods}
+        graph[m] = out
+    return graph, mods
+
+
+def test_modules_are_small_and_import_no_circle():
+    graph, mods = _import_graph()
+    assert len(graph) > 40, "the package's modules were not found: the check would be vacuous"
+    long = {m: n for m, f in mods.items() if (n := len(f.read_text(encoding="utf-8").splitlines())) > 600}
+    assert long == {}, "split these modules (at most 600 lines each)"
+    state, circle = {}, []
+
+    def visit(m, path):
+        state[m] = "open"
+        for n in sorted(graph[m]):
+            if state.get(n) == "open" and not m.startswith(n + "."):  # a package importing its own child is no circle
+                circle.append(path[path.index(n):] + [n] if n in path else [m, n])
+            elif n not in state:
+                visit(n, path + [n])
+        state[m] = "done"
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert circle == []

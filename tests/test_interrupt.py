@@ -65,6 +65,8 @@ def _check_whole(path):
         assert data.endswith(b"\n")
     elif name.endswith(".c"):
         assert data.rstrip().endswith(b"}") and data.endswith(b"\n"), name
+    elif name == "_reducedmech_runtime.h":
+        assert data.rstrip().endswith(b"#endif /* REDUCEDMECH_RUNTIME */"), name
     elif name.endswith(".h"):
         stem = name[:-2].upper()
         assert data.rstrip().endswith(f"#endif /* {stem}_H */".encode()), name

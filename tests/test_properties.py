@@ -370,7 +370,7 @@ def test_reduced_equals_classical(topo, data):
     mech, state = build(des, inline=data.draw(st.booleans(), label="inline"))
     assume(mech.condition(state) < 1e3)
     red = mech.derive().evaluate(state)
-    cla = mech.classical(state)
+    cla = mech.classical(state, strict=False)  # the comparison is against absolute scales
     drivers, bodies = _drivers(mech), _bodies(mech)
     acc_scale, _ = scales(red)
     assert close([red.accelerations[q] for q in drivers], [cla.accelerations[q] for q in drivers], 1e-9, acc_scale)
@@ -623,7 +623,9 @@ def rescaled(des, L):
 def _solve_both(des, inline):
     mech, state = build(des, inline)
     assume(mech.condition(state) < 1e3)
-    return mech, state, mech.derive().evaluate(state), mech.classical(state)
+    # strict=False: a drawn scene may be in equilibrium (zero accelerations, no relative bound);
+    # the checks below compare against absolute scales
+    return mech, state, mech.derive().evaluate(state), mech.classical(state, strict=False)
 
 
 def _reactions(mech, cla, force_factor=1.0, moment_factor=1.0, R=None):

@@ -192,6 +192,7 @@ def test_harness_catches_garbage(tmp_path):
         assert bad != text
         (folder / "fourbar.c").write_text(bad, encoding="utf-8")
         shutil.copy(src.with_suffix(".h"), folder / "fourbar.h")
+        shutil.copy(src.parent / "_reducedmech_runtime.h", folder)
         exe, _ = build(folder / "fourbar.c", folder)
         res = run(exe, iterations=300, skip=_skips(src))
         if name == "overflow":

@@ -167,19 +167,22 @@ def test_classical_condition_number_is_unit_free(name):
     assert not bad, f"unit scale {one:.3g}; {bad}"
 
 
-def test_dead_centre_fallback_at_small_scale():
-    """At rest at a dead centre the reduced route is singular in driver coordinates and
-    Mechanism.solve offers the classical answer (test_singular); the same pose of a
-    1e-6 scale copy (1 um links, 1 ug masses) must get it too."""
+def test_dead_centre_answer_at_small_scale():
+    """At rest 1e-10 rad from a dead centre the driver chart fails and Mechanism.solve
+    answers by the augmented equations in all coordinates (test_singular); the same pose
+    of a 1e-6 scale copy (1 um links, 1 ug masses) must get the same answer: the route's
+    error estimate and its conditioning are free of units."""
     from test_singular import CASES as SINGULAR_CASES
     from test_singular import _state
 
     mech = mechanism("paper_fivebar")
     st, exact = _state(mech, SINGULAR_CASES["paper_fivebar"], 1e-10, False)
-    assert mech.solve(st).source == "classical"  # unit scale: answered
+    unit = mech.solve(st)
+    assert unit.source == "augmented"
     lam = sig = 1e-6
     params = {n: v * lam ** POWERS[kind_of(n)][0] * sig ** POWERS[kind_of(n)][1]
               for n, v in mech.model.defaults.items()}
     small = State(st.coords, st.rates, mech.parameter_vector(params))
     sol = mech.solve(small)
-    assert sol.source == "classical" and math.isfinite(sol.accelerations["crank"])
+    assert sol.source == "augmented" and math.isfinite(sol.accelerations["crank"])
+    assert sol.reduced.error_estimate <= 1e-10

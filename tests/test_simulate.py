@@ -69,12 +69,14 @@ def _classical_integration(mech, t_end, rtol=1e-12, params=None):
 
 def test_paper_loads_agree_with_the_classical_method_until_the_dead_centre():
     """Under the paper's loads from the paper's instant the five-bar reaches a dead
-    centre (rod and beam collinear) at t = 0.01044 s; over [0, 0.009] s the reduced
-    route agrees with an independent integration of the classical method to 1e-8."""
+    centre of its driver chart (rod and beam collinear) at t = 0.01044 s and passes it
+    (tests/test_simulate_through.py checks the run beyond against an independent one);
+    over [0, 0.009] s the reduced route agrees with an independent integration of the
+    classical method to 1e-8."""
     mech = mechanism("paper_fivebar")
     full = simulate(mech, 0.05, method="dop853", rtol=1e-12, progress=False)
-    assert full.status in (1, 3) and 0.0104 < full.t[-1] < 0.0105  # singular, or the loop stops closing past it
-    assert "t = 0.0104" in full.message and "rod =" in full.message
+    assert full.status == 0 and full.t[-1] == pytest.approx(0.05), full.message
+    assert any(0.0100 < s[0] < 0.0115 for s in full.switches), full.switches
     tr = simulate(mech, 0.009, method="dop853", rtol=1e-12, progress=False)
     ref = _classical_integration(mech, 0.009)
     assert tr.status == 0 and ref.success
@@ -124,7 +126,7 @@ def test_dead_centre_stops_the_cli_with_exit_2_and_keeps_the_steps(tmp_path):
     rows = (out / "trajectory.csv").read_text().strip().splitlines()
     assert 100 < len(rows) - 1 < 106  # the steps before the dead centre
     data = np.load(out / "trajectory.npz")
-    assert int(data["status"]) == 3 and len(data["t"]) == len(rows) - 1
+    assert int(data["status"]) in (1, 3) and len(data["t"]) == len(rows) - 1  # singular, or the loops open past it
 
 
 def test_plots_and_animation_are_written(tmp_path):

@@ -1,20 +1,29 @@
-"""Singular poses (dead centres) at distances 1e-2 ... 1e-10 rad: below the threshold
-every route reports, above it the answer matches a 50-digit reference to within
-100 * cond * 2.2e-16 relative. The poses are built here in mpmath from the geometry."""
+"""Dead centres of the driver chart at distances 1e-1 ... 1e-14 rad: every answer with
+status OK meets the stated bound (ACCURACY_BOUND, relative, normwise, drivers and bodies)
+against a 50-digit reference; at rest every pose is answered (the physics is regular
+there: the augmented route takes over from the driver chart); moving, a pose is reported
+only within the documented distance, where the drivers' rates no longer determine the
+dependent rates to the bound. The poses are built here in mpmath from the geometry."""
 
 import mpmath
 import numpy as np
 import pytest
 
-from reducedmech import SINGULAR_TOL, SingularPoseError
+from reducedmech import SingularPoseError
 from reducedmech.bench.poses import exact_state, fivebar_near_collinear, fourbar_near_dead_centre
 from reducedmech.codegen.cload import load_c
+from reducedmech.tolerances import ACCURACY_BOUND
 
 from conftest import mechanism, reference, rel_err
 
 mpmath.mp.dps = 50
-DISTANCES = [1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-9, 1e-10]
-
+DISTANCES = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-9, 1e-10, 1e-12, 1e-14]
+#: The documented distances [rad] (docs/method.md section 13) within which a pose may be
+#: reported, at rest and moving. Moving, the drivers' rates no longer fix the dependent
+#: rates to the bound; at rest, the four-bar's driving rocker has an acceleration that
+#: vanishes at the dead centre (in proportion to the distance), so its relative error
+#: grows as the distance shrinks, whatever the method.
+REPORT_DISTANCE = {"paper_fivebar": (0.0, 1e-5), "fourbar_rocker_driven": (1e-3, 1e-5)}
 
 CASES = {"paper_fivebar": fivebar_near_collinear, "fourbar_rocker_driven": fourbar_near_dead_centre}
 
@@ -28,39 +37,31 @@ def _state(mech, builder, delta, moving):
 
 @pytest.mark.parametrize("moving", [False, True], ids=["at_rest", "moving"])
 @pytest.mark.parametrize("name", list(CASES))
-def test_dead_centre_reported_below_threshold_accurate_above(name, moving):
-    """``cond`` is the condition number of the reduced solve as reported with the result:
-    the larger of the equilibrated loop-closure Jacobian's and the equilibrated mass
-    matrix's (near the five-bar's dead centre ``M = T^T M_abs T`` squares the first)."""
+def test_every_answer_meets_the_bound_and_reports_only_near_the_pose(name, moving):
     mech = mechanism(name)
     eqs = mech.derive()
     drivers = [d.name for d in mech.model.drivers]
-    reported, answered = [], []
+    routes = set()
     for delta in DISTANCES:
         st, exact = _state(mech, CASES[name], delta, moving)
         ref = reference(mech, st, dps=50, drivers=exact, max_iter=400)
-        want = np.array([ref["driver_acc"][q] for q in drivers])
+        want = [ref["driver_acc"][q] for q in drivers]
+        want_eps = [ref["alpha"][b] for b in mech.model.bodies]
         try:
             res = eqs.evaluate(st)
         except SingularPoseError as exc:
-            assert exc.cond > 1e8 and "singular" in exc.format()
-            reported.append(delta)
-            if moving:
-                with pytest.raises(SingularPoseError):
-                    mech.solve(st)  # moving through a dead centre: no answer is offered
-            else:
-                sol = mech.solve(st)  # at rest the classical route stays regular: offered, flagged
-                assert sol.source == "classical" and sol.singular is not None
-                got = [sol.classical.eps[b] for b in mech.model.bodies]
-                assert rel_err(got, [ref["alpha"][b] for b in mech.model.bodies]) < 1e-8
+            assert delta < REPORT_DISTANCE[name][moving], (delta, exc.format())
+            assert "dead centre" in exc.format() and "\n" not in exc.format()
             continue
-        got = np.array([res.accelerations[q] for q in drivers])
-        bound = 100 * res.cond * 2.2e-16
-        assert np.max(np.abs(got - want)) <= bound * np.max(np.abs(want)), (delta, res.cond)
-        answered.append(delta)
-    assert all(d in reported for d in DISTANCES if d < SINGULAR_TOL)  # below the threshold: always reported
-    assert all(d in answered for d in DISTANCES if d >= 1e-3)
-    assert all(a > r for a in answered for r in reported)  # one threshold, no flip-flopping
+        routes.add(res.route)
+        assert res.error_estimate <= ACCURACY_BOUND
+        err = max(rel_err([res.accelerations[q] for q in drivers], want),
+                  rel_err([res.eps[b] for b in mech.model.bodies], want_eps))
+        assert err <= ACCURACY_BOUND, (delta, res.route, err)
+        sol = mech.solve(st)
+        assert sol.source == res.route
+        assert rel_err([sol.accelerations[q] for q in drivers], want) <= ACCURACY_BOUND
+    assert routes == {"reduced", "augmented"}  # both routes were exercised
 
 
 @pytest.mark.parametrize("name", ["paper_fivebar"])
@@ -71,7 +72,7 @@ def test_generated_code_reports_singular_poses(name):
     cmod = load_c(GEN / name / f"{name}.c")
     mod = _module(name)
     near, _ = _state(mech, CASES[name], 1e-10, True)
-    far, _ = _state(mech, CASES[name], 1e-3, True)
+    far, _ = _state(mech, CASES[name], 3e-2, True)
     acc, eps, status = cmod.accelerations(near.coords, near.rates, near.params)
     assert status == 1 and np.isnan(acc).all()
     acc, eps, status = cmod.accelerations(far.coords, far.rates, far.params)

@@ -6,9 +6,9 @@
  *
  * Crank-rocker four-bar (Grashof), 1 DOF, driver the crank angle; moment on the crank, gravity, a force at the coupler point
  *
- * Needs only libm; no allocation. Every function returns a status code
- * (FOURBAR_OK, FOURBAR_SINGULAR, FOURBAR_NO_INERTIA, FOURBAR_ASSEMBLY_FAILED,
- * FOURBAR_BRANCH) and writes
+ * Needs only libm, and _reducedmech_runtime.h beside fourbar.c (the runtime, the same
+ * file for every generated module); no allocation. Every function returns a status code
+ * (FOURBAR_OK, FOURBAR_SINGULAR, FOURBAR_NO_INERTIA, FOURBAR_ASSEMBLY_FAILED, FOURBAR_BRANCH) and writes
  * its outputs through pointers; on a nonzero status the outputs hold NaN.
  *
  * Coordinates x[3] (drivers first), SI units and rad:
@@ -57,6 +57,7 @@ extern "C" {
 #define FOURBAR_N_BODIES 3
 #define FOURBAR_N_PARAMS 16
 #define FOURBAR_N_RESIDUAL 2
+#define FOURBAR_N_BLOCKS 1
 /* Named indices into the parameter array p (defaults in fourbar_defaults). */
 #define FOURBAR_P_a 0
 #define FOURBAR_P_b 1
@@ -78,21 +79,25 @@ extern "C" {
 #define FOURBAR_X_phi_crank 0
 #define FOURBAR_X_phi_rocker 1
 #define FOURBAR_X_phi_coupler 2
+
+/* Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md). */
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef FOURBAR_SINGULAR_TOL
-#define FOURBAR_SINGULAR_TOL 1e-08
+#define FOURBAR_SINGULAR_TOL 0.006
 #endif
-/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit
- * diagonal, has a determinant below MASS_RDET_TOL (its solve would lose > 4 digits). */
+/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this. */
 #ifndef FOURBAR_MASS_RDET_TOL
-#define FOURBAR_MASS_RDET_TOL 4e-12
+#define FOURBAR_MASS_RDET_TOL 1e-05
 #endif
-
-/* Position analysis (the same test as reducedmech's own): the loops close when every
- * residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate);
- * Newton's angle steps are limited to MAX_ANGLE_STEP rad, NEWTON_MAX_ITER iterations. */
+/* The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis. */
 #define FOURBAR_RESIDUAL_TOL 1e-11
+/* Newton stops once the residual's norm is at most NEWTON_STOP_TOL times the length scale, or once the error left by a quadratically converging step is below it. */
+#define FOURBAR_NEWTON_STOP_TOL 1e-14
+/* Newton stops once its step is at most STEP_TOL (1 + max |x|). */
+#define FOURBAR_STEP_TOL 1e-15
+/* Newton's angle steps are limited to this [rad]: Newton stays on the guesses' branch. */
 #define FOURBAR_MAX_ANGLE_STEP 0.5
+/* At most this many Newton iterations. */
 #define FOURBAR_NEWTON_MAX_ITER 60
 
 enum {

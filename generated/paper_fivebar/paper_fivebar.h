@@ -6,9 +6,9 @@
  *
  * Voloder & Kljuno (2018) section 8: 2-DOF five-bar, drivers crank and rocker
  *
- * Needs only libm; no allocation. Every function returns a status code
- * (PAPER_FIVEBAR_OK, PAPER_FIVEBAR_SINGULAR, PAPER_FIVEBAR_NO_INERTIA, PAPER_FIVEBAR_ASSEMBLY_FAILED,
- * PAPER_FIVEBAR_BRANCH) and writes
+ * Needs only libm, and _reducedmech_runtime.h beside paper_fivebar.c (the runtime, the same
+ * file for every generated module); no allocation. Every function returns a status code
+ * (PAPER_FIVEBAR_OK, PAPER_FIVEBAR_SINGULAR, PAPER_FIVEBAR_NO_INERTIA, PAPER_FIVEBAR_ASSEMBLY_FAILED, PAPER_FIVEBAR_BRANCH) and writes
  * its outputs through pointers; on a nonzero status the outputs hold NaN.
  *
  * Coordinates x[4] (drivers first), SI units and rad:
@@ -52,6 +52,7 @@ extern "C" {
 #define PAPER_FIVEBAR_N_BODIES 4
 #define PAPER_FIVEBAR_N_PARAMS 9
 #define PAPER_FIVEBAR_N_RESIDUAL 2
+#define PAPER_FIVEBAR_N_BLOCKS 1
 /* Named indices into the parameter array p (defaults in paper_fivebar_defaults). */
 #define PAPER_FIVEBAR_P_L 0
 #define PAPER_FIVEBAR_P_J1A 1
@@ -67,21 +68,25 @@ extern "C" {
 #define PAPER_FIVEBAR_X_phi_rocker 1
 #define PAPER_FIVEBAR_X_phi_rod 2
 #define PAPER_FIVEBAR_X_phi_beam 3
+
+/* Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md). */
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef PAPER_FIVEBAR_SINGULAR_TOL
-#define PAPER_FIVEBAR_SINGULAR_TOL 1e-08
+#define PAPER_FIVEBAR_SINGULAR_TOL 0.006
 #endif
-/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit
- * diagonal, has a determinant below MASS_RDET_TOL (its solve would lose > 4 digits). */
+/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this. */
 #ifndef PAPER_FIVEBAR_MASS_RDET_TOL
-#define PAPER_FIVEBAR_MASS_RDET_TOL 4e-12
+#define PAPER_FIVEBAR_MASS_RDET_TOL 1e-05
 #endif
-
-/* Position analysis (the same test as reducedmech's own): the loops close when every
- * residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate);
- * Newton's angle steps are limited to MAX_ANGLE_STEP rad, NEWTON_MAX_ITER iterations. */
+/* The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis. */
 #define PAPER_FIVEBAR_RESIDUAL_TOL 1e-11
+/* Newton stops once the residual's norm is at most NEWTON_STOP_TOL times the length scale, or once the error left by a quadratically converging step is below it. */
+#define PAPER_FIVEBAR_NEWTON_STOP_TOL 1e-14
+/* Newton stops once its step is at most STEP_TOL (1 + max |x|). */
+#define PAPER_FIVEBAR_STEP_TOL 1e-15
+/* Newton's angle steps are limited to this [rad]: Newton stays on the guesses' branch. */
 #define PAPER_FIVEBAR_MAX_ANGLE_STEP 0.5
+/* At most this many Newton iterations. */
 #define PAPER_FIVEBAR_NEWTON_MAX_ITER 60
 
 enum {

@@ -5,7 +5,8 @@ Do not edit: regenerate with `reducedmech generate paper_fivebar --target numpy 
 
 Voloder & Kljuno (2018) section 8: 2-DOF five-bar, drivers crank and rocker
 
-Needs numpy only. Every function takes one state (1-D arrays) or a batch (arrays with
+Needs numpy only, and _reducedmech_runtime.py beside this file (the runtime, the same file
+for every generated module). Every function takes one state (1-D arrays) or a batch (arrays with
 leading batch axes) and never loops over the batch in Python. Each returns a tuple
 whose last item is ``status``: 0 ok, 1 singular pose, 2 drivers without inertia,
 3 failed assembly, 5 left the assembly branch (simulate_rk4). For one state a nonzero status raises
@@ -35,6 +36,21 @@ Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, beam, rocker.
 
 import numpy as np
 
+try:
+    import _reducedmech_runtime as _runtime
+except ImportError:  # imported by its path: the runtime is the file beside this one
+    import importlib.util as _util
+    import os as _os
+    import sys as _sys
+
+    _spec = _util.spec_from_file_location(
+        "_reducedmech_runtime", _os.path.join(_os.path.dirname(_os.path.abspath(__file__)), "_reducedmech_runtime.py"))
+    _runtime = _util.module_from_spec(_spec)
+    _sys.modules["_reducedmech_runtime"] = _runtime
+    _spec.loader.exec_module(_runtime)
+if getattr(_runtime, "API", None) != 1:
+    raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
+
 NAME = "paper_fivebar"
 SPEC_HASH = "33fd7ec86b67"
 GENERATOR = "reducedmech"
@@ -52,17 +68,23 @@ STATUS_NO_INERTIA = 2
 STATUS_ASSEMBLY_FAILED = 3
 STATUS_BRANCH = 5
 TIME_DEPENDENT = False
-#: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
-SINGULAR_TOL = 1e-08
-#: Near-singular also when the equilibrated mass matrix's determinant is below this.
-MASS_RDET_TOL = 4e-12
-#: The loops close when every residual is at most RESIDUAL_TOL times the length scale.
+# Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md).
+#: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.
+SINGULAR_TOL = 0.006
+#: Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this.
+MASS_RDET_TOL = 1e-05
+#: The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis.
 RESIDUAL_TOL = 1e-11
-#: Newton's angle steps are limited to this [rad]; at most NEWTON_MAX_ITER iterations.
+#: Newton stops once the residual's norm is at most NEWTON_STOP_TOL times the length scale, or once the error left by a quadratically converging step is below it.
+NEWTON_STOP_TOL = 1e-14
+#: Newton stops once its step is at most STEP_TOL (1 + max |x|).
+STEP_TOL = 1e-15
+#: Newton's angle steps are limited to this [rad]: Newton stays on the guesses' branch.
 MAX_ANGLE_STEP = 0.5
+#: At most this many Newton iterations.
 NEWTON_MAX_ITER = 60
 OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 67, "pose_check": 55, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 209, "inverse_dynamics": 166, "energy": 96, "accelerations": 185, }
-#: What each function returns, in order (the last item is always the status).
+#: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
     "jacobian": ("jac", "status"),
@@ -82,37 +104,8 @@ OUTPUTS = {
     "simulate_rk4": ("t", "x", "qd", "acc", "status", "done"),
 }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
-
-
-class SingularPoseError(ArithmeticError):
-    """The loop-closure Jacobian is singular (dead centre), or the drivers carry no inertia."""
-
-
-class AssemblyError(ArithmeticError):
-    """The position analysis did not converge: the loops cannot close."""
-
-
-def _status_check(status, single):
-    if single and status != 0:
-        if status == STATUS_ASSEMBLY_FAILED:
-            raise AssemblyError("the loops cannot close at these driver values")
-        raise SingularPoseError("singular pose" if status == STATUS_SINGULAR else "the drivers carry no inertia")
-
-
-def _count(batch):
-    """The number of states in a batch shape (1 for one state)."""
-    n = 1
-    for k in batch:
-        n *= k
-    return n
-
-
-def _pack(values, batch, shape):
-    """Stack scalar-or-array entries into an array of shape batch + shape."""
-    out = np.empty(batch + (len(values),))
-    for i, v in enumerate(values):
-        out[..., i] = v
-    return out.reshape(batch + shape)[()]
+SingularPoseError = _runtime.SingularPoseError
+AssemblyError = _runtime.AssemblyError
 
 
 def residual(x, p=DEFAULTS):
@@ -126,10 +119,7 @@ def residual(x, p=DEFAULTS):
 
     Operation count after CSE: 29.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -159,9 +149,8 @@ def residual(x, p=DEFAULTS):
         t19 = -t16
         t20 = t9 + t11 + t13 + t18 + L
         t21 = t14 + t15 + t17 + t19 - 8*L
-        phi = _pack([t21, t20], batch, (2, ))
-    _status_check(status, single)
-    return phi, status[()]
+        phi = _runtime.pack([t21, t20], batch, (2, ))
+    return _runtime.finish(_MECHANISM, status, (phi,))
 
 
 def jacobian(x, p=DEFAULTS):
@@ -175,10 +164,7 @@ def jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 11.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_rod = x[..., 2]
     phi_beam = x[..., 3]
     L = p[..., 0]
@@ -193,9 +179,8 @@ def jacobian(x, p=DEFAULTS):
         t6 = t4*t2
         t7 = t4*t3
         t8 = t0*t4
-        jac = _pack([-t6, -t5, t8, t7], batch, (2, 2, ))
-    _status_check(status, single)
-    return jac, status[()]
+        jac = _runtime.pack([-t6, -t5, t8, t7], batch, (2, 2, ))
+    return _runtime.finish(_MECHANISM, status, (jac,))
 
 
 def newton_step(x, p=DEFAULTS):
@@ -213,10 +198,7 @@ def newton_step(x, p=DEFAULTS):
 
     Operation count after CSE: 67.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -259,16 +241,10 @@ def newton_step(x, p=DEFAULTS):
         newton_beam = Jd_inv0*(t16*t24 + t20*t26)
         resid2 = t23*t23 + t25*t25
         length_scale = 8*abs(L)
-        step = _pack([newton_rod, newton_beam], batch, (2, ))
-        resid = _pack([resid2], batch, ())
-        scale = _pack([length_scale], batch, ())
-    if not single:
-        bad = status != 0
-        step[bad] = np.nan
-        resid[bad] = np.nan
-        scale[bad] = np.nan
-    _status_check(status, single)
-    return step, resid, scale, status[()]
+        step = _runtime.pack([newton_rod, newton_beam], batch, (2, ))
+        resid = _runtime.pack([resid2], batch, ())
+        scale = _runtime.pack([length_scale], batch, ())
+    return _runtime.finish(_MECHANISM, status, (step, resid, scale,))
 
 
 def pose_check(x, p=DEFAULTS):
@@ -288,10 +264,7 @@ def pose_check(x, p=DEFAULTS):
 
     Operation count after CSE: 55.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -329,18 +302,11 @@ def pose_check(x, p=DEFAULTS):
         t24 = t17 + t18 + t20 + t22 - 8*L
         resid2 = t23*t23 + t24*t24
         length_scale = 8*abs(L)
-        dets = _pack([Jd_det0], batch, (1, ))
-        sing = _pack([Jd_sing0], batch, (1, ))
-        resid = _pack([resid2], batch, ())
-        scale = _pack([length_scale], batch, ())
-    if not single:
-        bad = status != 0
-        dets[bad] = np.nan
-        sing[bad] = np.nan
-        resid[bad] = np.nan
-        scale[bad] = np.nan
-    _status_check(status, single)
-    return dets, sing, resid, scale, status[()]
+        dets = _runtime.pack([Jd_det0], batch, (1, ))
+        sing = _runtime.pack([Jd_sing0], batch, (1, ))
+        resid = _runtime.pack([resid2], batch, ())
+        scale = _runtime.pack([length_scale], batch, ())
+    return _runtime.finish(_MECHANISM, status, (dets, sing, resid, scale,))
 
 
 def influence(x, p=DEFAULTS):
@@ -354,10 +320,7 @@ def influence(x, p=DEFAULTS):
 
     Operation count after CSE: 54.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -387,12 +350,8 @@ def influence(x, p=DEFAULTS):
         t13 = np.sin(phi_rocker)
         K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
         K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
-        K = _pack([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], batch, (2, 2, ))
-    if not single:
-        bad = status != 0
-        K[bad] = np.nan
-    _status_check(status, single)
-    return K, status[()]
+        K = _runtime.pack([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], batch, (2, 2, ))
+    return _runtime.finish(_MECHANISM, status, (K,))
 
 
 def second_partials(x, p=DEFAULTS):
@@ -406,10 +365,7 @@ def second_partials(x, p=DEFAULTS):
 
     Operation count after CSE: 121.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -469,12 +425,8 @@ def second_partials(x, p=DEFAULTS):
         t37 = t20*t33 + t23*t34 + t36
         H_rocker_rocker_rod = Jd_inv0*(-t15*t35 - t20*t37)
         H_rocker_rocker_beam = Jd_inv0*(t19*t35 + t23*t37)
-        H = _pack([H_crank_crank_rod, H_crank_rocker_rod, H_crank_rocker_rod, H_rocker_rocker_rod, H_crank_crank_beam, H_crank_rocker_beam, H_crank_rocker_beam, H_rocker_rocker_beam], batch, (2, 2, 2, ))
-    if not single:
-        bad = status != 0
-        H[bad] = np.nan
-    _status_check(status, single)
-    return H, status[()]
+        H = _runtime.pack([H_crank_crank_rod, H_crank_rocker_rod, H_crank_rocker_rod, H_rocker_rocker_rod, H_crank_crank_beam, H_crank_rocker_beam, H_crank_rocker_beam, H_rocker_rocker_beam], batch, (2, 2, 2, ))
+    return _runtime.finish(_MECHANISM, status, (H,))
 
 
 def velocities(x, qd, p=DEFAULTS):
@@ -490,11 +442,7 @@ def velocities(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 60.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -528,14 +476,9 @@ def velocities(x, qd, p=DEFAULTS):
         K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
         dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-        xd = _pack([dphi_crank, dphi_rocker, dphi_rod, dphi_beam], batch, (4, ))
-        omega = _pack([dphi_crank, dphi_rod, dphi_beam, dphi_rocker], batch, (4, ))
-    if not single:
-        bad = status != 0
-        xd[bad] = np.nan
-        omega[bad] = np.nan
-    _status_check(status, single)
-    return xd, omega, status[()]
+        xd = _runtime.pack([dphi_crank, dphi_rocker, dphi_rod, dphi_beam], batch, (4, ))
+        omega = _runtime.pack([dphi_crank, dphi_rod, dphi_beam, dphi_rocker], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (xd, omega,))
 
 
 def partial_crank(x, qd, p=DEFAULTS):
@@ -557,11 +500,7 @@ def partial_crank(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 135.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -637,20 +576,12 @@ def partial_crank(x, qd, p=DEFAULTS):
         Mext_crank = M1*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
-        mu = _pack([mu_crank, mu_rod_crank, mu_beam_crank, 0], batch, (4, ))
-        Jstar = _pack([Jstar_crank], batch, ())
-        Mext = _pack([Mext_crank], batch, ())
-        Min = _pack([Min_crank], batch, ())
-        eps53 = _pack([eps53_crank], batch, ())
-    if not single:
-        bad = status != 0
-        mu[bad] = np.nan
-        Jstar[bad] = np.nan
-        Mext[bad] = np.nan
-        Min[bad] = np.nan
-        eps53[bad] = np.nan
-    _status_check(status, single)
-    return mu, Jstar, Mext, Min, eps53, status[()]
+        mu = _runtime.pack([mu_crank, mu_rod_crank, mu_beam_crank, 0], batch, (4, ))
+        Jstar = _runtime.pack([Jstar_crank], batch, ())
+        Mext = _runtime.pack([Mext_crank], batch, ())
+        Min = _runtime.pack([Min_crank], batch, ())
+        eps53 = _runtime.pack([eps53_crank], batch, ())
+    return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
 def partial_rocker(x, qd, p=DEFAULTS):
@@ -672,11 +603,7 @@ def partial_rocker(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 139.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -753,20 +680,12 @@ def partial_rocker(x, qd, p=DEFAULTS):
         Mext_rocker = M4*mu_rocker
         Min_rocker = Qin_rocker*mu_rocker
         eps53_rocker = mu_rocker*(Mext_rocker + Min_rocker)/Jstar_rocker
-        mu = _pack([0, mu_rod_rocker, mu_beam_rocker, mu_rocker], batch, (4, ))
-        Jstar = _pack([Jstar_rocker], batch, ())
-        Mext = _pack([Mext_rocker], batch, ())
-        Min = _pack([Min_rocker], batch, ())
-        eps53 = _pack([eps53_rocker], batch, ())
-    if not single:
-        bad = status != 0
-        mu[bad] = np.nan
-        Jstar[bad] = np.nan
-        Mext[bad] = np.nan
-        Min[bad] = np.nan
-        eps53[bad] = np.nan
-    _status_check(status, single)
-    return mu, Jstar, Mext, Min, eps53, status[()]
+        mu = _runtime.pack([0, mu_rod_rocker, mu_beam_rocker, mu_rocker], batch, (4, ))
+        Jstar = _runtime.pack([Jstar_rocker], batch, ())
+        Mext = _runtime.pack([Mext_rocker], batch, ())
+        Min = _runtime.pack([Min_rocker], batch, ())
+        eps53 = _runtime.pack([eps53_rocker], batch, ())
+    return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
 def reduced(x, qd, p=DEFAULTS):
@@ -798,11 +717,7 @@ def reduced(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 209.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -912,30 +827,17 @@ def reduced(x, qd, p=DEFAULTS):
         ddphi_rocker = acc_inv*(-t41*M_crank_rocker + t42*M_crank_crank)
         ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
-        mu = _pack([mu_crank, mu_rod_crank, mu_beam_crank, 0, 0, mu_rod_rocker, mu_beam_rocker, mu_rocker], batch, (2, 4, ))
-        Jstar = _pack([Jstar_crank, Jstar_rocker], batch, (2, ))
-        Mext = _pack([Mext_crank, Mext_rocker], batch, (2, ))
-        Min = _pack([Min_crank, Min_rocker], batch, (2, ))
-        eps53 = _pack([eps53_crank, eps53_rocker], batch, (2, ))
-        Jmix = _pack([Jstar_crank, Jmix_crank_rocker, Jmix_crank_rocker, Jstar_rocker], batch, (2, 2, ))
-        coupling = _pack([1, coupling_crank_rocker, coupling_crank_rocker, 1], batch, (2, 2, ))
-        acc = _pack([ddphi_crank, ddphi_rocker], batch, (2, ))
-        omega = _pack([dphi_crank, dphi_rod, dphi_beam, dphi_rocker], batch, (4, ))
-        eps = _pack([ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], batch, (4, ))
-    if not single:
-        bad = status != 0
-        mu[bad] = np.nan
-        Jstar[bad] = np.nan
-        Mext[bad] = np.nan
-        Min[bad] = np.nan
-        eps53[bad] = np.nan
-        Jmix[bad] = np.nan
-        coupling[bad] = np.nan
-        acc[bad] = np.nan
-        omega[bad] = np.nan
-        eps[bad] = np.nan
-    _status_check(status, single)
-    return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
+        mu = _runtime.pack([mu_crank, mu_rod_crank, mu_beam_crank, 0, 0, mu_rod_rocker, mu_beam_rocker, mu_rocker], batch, (2, 4, ))
+        Jstar = _runtime.pack([Jstar_crank, Jstar_rocker], batch, (2, ))
+        Mext = _runtime.pack([Mext_crank, Mext_rocker], batch, (2, ))
+        Min = _runtime.pack([Min_crank, Min_rocker], batch, (2, ))
+        eps53 = _runtime.pack([eps53_crank, eps53_rocker], batch, (2, ))
+        Jmix = _runtime.pack([Jstar_crank, Jmix_crank_rocker, Jmix_crank_rocker, Jstar_rocker], batch, (2, 2, ))
+        coupling = _runtime.pack([1, coupling_crank_rocker, coupling_crank_rocker, 1], batch, (2, 2, ))
+        acc = _runtime.pack([ddphi_crank, ddphi_rocker], batch, (2, ))
+        omega = _runtime.pack([dphi_crank, dphi_rod, dphi_beam, dphi_rocker], batch, (4, ))
+        eps = _runtime.pack([ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps,))
 
 
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
@@ -949,12 +851,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
 
     Operation count after CSE: 166.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    qdd = np.asarray(qdd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], qdd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, qdd, p, batch = _runtime.broadcast((x, qd, qdd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -1039,12 +936,8 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         tau_crank = -t41 + M_crank_crank*qdd_crank + M_crank_rocker*qdd_rocker
         t42 = M4 + Qin_rocker
         tau_rocker = -t42 + M_crank_rocker*qdd_crank + M_rocker_rocker*qdd_rocker
-        tau = _pack([tau_crank, tau_rocker], batch, (2, ))
-    if not single:
-        bad = status != 0
-        tau[bad] = np.nan
-    _status_check(status, single)
-    return tau, status[()]
+        tau = _runtime.pack([tau_crank, tau_rocker], batch, (2, ))
+    return _runtime.finish(_MECHANISM, status, (tau,))
 
 
 def energy(x, qd, p=DEFAULTS):
@@ -1062,11 +955,7 @@ def energy(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 96.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -1124,16 +1013,10 @@ def energy(x, qd, p=DEFAULTS):
         M_rocker_rocker = t21*JC3 + J4H + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
         kinetic = (1.0/2.0)*t15*M_crank_crank + (1.0/2.0)*t16*M_rocker_rocker + M_crank_rocker*dphi_crank*dphi_rocker
         power_nc = M1*dphi_crank + M4*dphi_rocker
-        T = _pack([kinetic], batch, ())
-        V = _pack([0], batch, ())
-        power = _pack([power_nc], batch, ())
-    if not single:
-        bad = status != 0
-        T[bad] = np.nan
-        V[bad] = np.nan
-        power[bad] = np.nan
-    _status_check(status, single)
-    return T, V, power, status[()]
+        T = _runtime.pack([kinetic], batch, ())
+        V = _runtime.pack([0], batch, ())
+        power = _runtime.pack([power_nc], batch, ())
+    return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
 def accelerations(x, qd, p=DEFAULTS):
@@ -1149,11 +1032,7 @@ def accelerations(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 185.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
     phi_rod = x[..., 2]
@@ -1245,79 +1124,68 @@ def accelerations(x, qd, p=DEFAULTS):
         ddphi_rocker = acc_inv*(-t41*M_crank_rocker + t42*M_crank_crank)
         ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
-        acc = _pack([ddphi_crank, ddphi_rocker], batch, (2, ))
-        eps = _pack([ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], batch, (4, ))
-    if not single:
-        bad = status != 0
-        acc[bad] = np.nan
-        eps[bad] = np.nan
-    _status_check(status, single)
-    return acc, eps, status[()]
+        acc = _runtime.pack([ddphi_crank, ddphi_rocker], batch, (2, ))
+        eps = _runtime.pack([ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (acc, eps,))
+
+
+# The kernels as the runtime calls them.
+def _rt_residual(x, p):
+    return residual(x, p)
+
+
+def _rt_newton_step(x, p):
+    return newton_step(x, p)
+
+
+def _rt_pose_check(x, p):
+    return pose_check(x, p)
+
+
+def _rt_accelerations(x, qd, p, t):
+    return accelerations(x, qd, p)
+
+
+_MECHANISM = _runtime.Mechanism(
+    residual=_rt_residual,
+    newton_step=_rt_newton_step,
+    pose_check=_rt_pose_check,
+    accelerations=_rt_accelerations,
+    dep_is_angle=_DEP_IS_ANGLE,
+    n_drivers=2,
+    n_dep=2,
+    n_bodies=4,
+    n_rows=2,
+    n_blocks=1,
+    residual_tol=RESIDUAL_TOL,
+    newton_stop_tol=NEWTON_STOP_TOL,
+    step_tol=STEP_TOL,
+    max_angle_step=MAX_ANGLE_STEP,
+    newton_max_iter=NEWTON_MAX_ITER,
+    ok=STATUS_OK,
+    singular=STATUS_SINGULAR,
+    assembly_failed=STATUS_ASSEMBLY_FAILED,
+    branch=STATUS_BRANCH,
+)
 
 
 def solve_position(drivers, guess, p=DEFAULTS, max_iter=NEWTON_MAX_ITER):
     """Position analysis: Newton's method on the loop closure from ``guess``.
 
-    ``drivers`` (..., 2) and ``guess`` (..., 2: rod, beam)
-    give ``x`` (..., 4) and ``status``. Angle steps are limited to
-    MAX_ANGLE_STEP rad so that Newton stays on the guesses' assembly branch. The loops
-    close when every residual is at most RESIDUAL_TOL times the length scale (the
-    largest point coordinate of the spec): the acceptance test of reducedmech's own
-    position analysis, with the same numbers.
+    ``drivers`` (..., 2) and ``guess`` (..., 2: rod, beam) give ``x`` (..., 4)
+    and ``status``. Angle steps are limited to MAX_ANGLE_STEP rad so that Newton stays on the
+    guesses' assembly branch. The loops close when every residual is at most RESIDUAL_TOL
+    times the length scale (the largest point coordinate of the spec): the acceptance test
+    of reducedmech's own position analysis, with the same numbers.
     """
-    drivers = np.asarray(drivers, dtype=float)
-    guess = np.asarray(guess, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(drivers.shape[:-1], guess.shape[:-1], p.shape[:-1])
-    pf = np.broadcast_to(p, batch + p.shape[-1:]).reshape(_count(batch), p.shape[-1])
-    x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(_count(batch), 2),
-                        np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(_count(batch), 2)], axis=-1)
-    status = np.full(x.shape[0], STATUS_ASSEMBLY_FAILED, dtype=np.int32)
-    converged = np.zeros(x.shape[0], dtype=bool)
-    active = np.ones(x.shape[0], dtype=bool)
-    prev = np.full(x.shape[0], np.inf)
-    scale = np.full(x.shape[0], np.nan)
-    for _ in range(max_iter):
-        step, resid, scale, st = newton_step(x, pf)
-        status = np.where(active & (st != 0), st, status)
-        active &= st == 0
-        big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
-        factor = np.where(big > MAX_ANGLE_STEP, MAX_ANGLE_STEP / np.where(big > MAX_ANGLE_STEP, big, 1.0), 1.0)
-        step = np.where(active[:, None], step * factor[:, None], 0.0)
-        x[:, 2:] += step
-        # Steps and coordinates in rad, and in units of the length scale for displacements.
-        w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
-        small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
-        bad = ~np.isfinite(small) | ~np.all(np.isfinite(x), axis=-1)  # NaN or infinite input: cannot assemble
-        active &= ~bad
-        xmax = 1.0 + np.max(np.abs(x[:, 2:]) / w, axis=-1, initial=0.0)
-        # Converged: a step at rounding level, or a small step that shrank quadratically.
-        done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
-        converged |= done
-        active &= ~done
-        prev = small
-        if not active.any():
-            break
-    # The acceptance test: the loops close at the final pose.
-    phi = residual(x, pf)[0].reshape(x.shape[0], 2)
-    closes = np.all(np.abs(phi) <= RESIDUAL_TOL * np.asarray(scale).reshape(-1, 1), axis=-1)
-    status = np.where(converged & closes & np.isfinite(scale), STATUS_OK, status)
-    x[status != 0] = np.nan
-    x = x.reshape(batch + (4,))
-    status = status.reshape(batch)
-    _status_check(status, batch == ())
-    return x, status[()]
+    return _runtime.solve_position(_MECHANISM, drivers, guess, p, max_iter)
 
 
 def forward(drivers, qd, guess, p=DEFAULTS):
     """Forward dynamics from the drivers alone: position analysis, then the exact
-    accelerations. Returns ``x, acc, eps, status``."""
-    x, status = solve_position(drivers, guess, p)
-    acc, eps, st = accelerations(x, qd, p)
-    status = np.where(np.asarray(status) != 0, status, st)
-    if np.ndim(status) and np.ndim(x) > 1:
-        x = np.where((np.asarray(status) != 0)[..., None], np.nan, x)
-    return x, acc, eps, status[()]
+    accelerations. Returns ``x, acc, eps, status``.
+    """
+    return _runtime.forward(_MECHANISM, drivers, qd, guess, p, 0.0)
 
 
 def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000):
@@ -1333,61 +1201,4 @@ def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000)
     the number of completed steps. A state whose status turns nonzero (singular pose,
     failed assembly, a change of assembly branch) stops there; its later rows are NaN.
     """
-    q = np.asarray(drivers0, dtype=float)
-    v = np.asarray(qd0, dtype=float)
-    g = np.asarray(guess, dtype=float)
-    batch = np.broadcast_shapes(q.shape[:-1], v.shape[:-1], g.shape[:-1])
-    q = np.broadcast_to(q, batch + (2,)).reshape(_count(batch), 2).copy()
-    v = np.broadcast_to(v, batch + (2,)).reshape(_count(batch), 2).copy()
-    g = np.broadcast_to(g, batch + (2,)).reshape(_count(batch), 2).copy()
-    k = q.shape[0]
-    X = np.full((nsteps + 1, k, 4), np.nan)
-    QD = np.full((nsteps + 1, k, 2), np.nan)
-    ACC = np.full((nsteps + 1, k, 2), np.nan)
-    status = np.zeros(k, dtype=np.int32)
-    done = np.zeros(k, dtype=np.int64)
-
-    def stage(t, q, v, g):
-        x, st = solve_position(q, g, p)
-        acc, _, st2 = accelerations(x, v, p)
-        return x, acc, np.where(st != 0, st, st2)
-
-    def signs(x):
-        dets = pose_check(x, p)[0]
-        return np.sign(dets)
-
-    x, acc, st = stage(t0, q, v, g)
-    status = np.where(status == 0, st, status)
-    X[0], QD[0], ACC[0] = x, v, acc
-    sign0 = signs(x)
-    for n in range(nsteps):
-        active = status == 0
-        if not active.any():
-            break
-        t = t0 + n * dt
-        gd = x[:, 2:]
-        x2, a2, s2 = stage(t + dt / 2, q + dt / 2 * v, v + dt / 2 * acc, gd)
-        x3, a3, s3 = stage(t + dt / 2, q + dt / 2 * (v + dt / 2 * acc), v + dt / 2 * a2, x2[:, 2:])
-        v3 = v + dt / 2 * a2
-        x4, a4, s4 = stage(t + dt, q + dt * v3, v + dt * a3, x3[:, 2:])
-        v4 = v + dt * a3
-        q_new = q + dt / 6 * (v + 2 * (v + dt / 2 * acc) + 2 * v3 + v4)
-        v_new = v + dt / 6 * (acc + 2 * a2 + 2 * a3 + a4)
-        x_new, acc_new, s1 = stage(t + dt, q_new, v_new, x4[:, 2:])
-        st = s2
-        for s_ in (s3, s4, s1):
-            st = np.where(st != 0, st, s_)
-        flipped = (st == 0) & np.any(signs(x_new) != sign0, axis=-1)
-        st = np.where(flipped, STATUS_BRANCH, st)
-        status = np.where(active, st, status)
-        ok = active & (st == 0)
-        q = np.where(ok[:, None], q_new, q)
-        v = np.where(ok[:, None], v_new, v)
-        x = np.where(ok[:, None], x_new, x)
-        acc = np.where(ok[:, None], acc_new, acc)
-        X[n + 1][ok], QD[n + 1][ok], ACC[n + 1][ok] = x_new[ok], v_new[ok], acc_new[ok]
-        done += ok
-    shape = batch
-    t = t0 + dt * np.arange(nsteps + 1)
-    return (t, X.reshape((nsteps + 1,) + shape + (4,)), QD.reshape((nsteps + 1,) + shape + (2,)),
-            ACC.reshape((nsteps + 1,) + shape + (2,)), status.reshape(shape)[()], done.reshape(shape)[()])
+    return _runtime.simulate_rk4(_MECHANISM, drivers0, qd0, guess, p, t0, dt, nsteps)

@@ -9,6 +9,11 @@
 
 #include <math.h>
 
+#include "_reducedmech_runtime.h"
+#if REDUCEDMECH_RUNTIME != 1
+#error "_reducedmech_runtime.h is from another version of reducedmech: regenerate this module"
+#endif
+
 #define PAPER_FIVEBAR_FOLDED_SING_TOL2 (PAPER_FIVEBAR_FOLDED_SINGULAR_TOL * PAPER_FIVEBAR_FOLDED_SINGULAR_TOL)
 
 static const int paper_fivebar_folded_dep_is_angle[2] = { 1, 1 };
@@ -1095,163 +1100,81 @@ int paper_fivebar_folded_accelerations(const double *PAPER_FIVEBAR_FOLDED_RESTRI
     return PAPER_FIVEBAR_FOLDED_OK;
 }
 
+/* The kernels as the runtime calls them. */
+static int paper_fivebar_folded_rt_residual(const double *x, const double *p, double *phi)
+{
+    (void)p;
+    return paper_fivebar_folded_residual(x, phi);
+}
+
+static int paper_fivebar_folded_rt_newton_step(const double *x, const double *p, double *step, double *resid, double *scale)
+{
+    (void)p;
+    return paper_fivebar_folded_newton_step(x, step, resid, scale);
+}
+
+static int paper_fivebar_folded_rt_pose_check(const double *x, const double *p, double *dets, double *sing, double *resid, double *scale)
+{
+    (void)p;
+    return paper_fivebar_folded_pose_check(x, dets, sing, resid, scale);
+}
+
+static int paper_fivebar_folded_rt_accelerations(const double *x, const double *qd, const double *p, double t, double *acc, double *eps)
+{
+    (void)p;
+    (void)t;
+    return paper_fivebar_folded_accelerations(x, qd, acc, eps);
+}
+
+static const reducedmech_mechanism paper_fivebar_folded_mechanism = {
+    paper_fivebar_folded_rt_residual, /* residual */
+    paper_fivebar_folded_rt_newton_step, /* newton_step */
+    paper_fivebar_folded_rt_pose_check, /* pose_check */
+    paper_fivebar_folded_rt_accelerations, /* accelerations */
+    paper_fivebar_folded_dep_is_angle, /* dep_is_angle */
+    PAPER_FIVEBAR_FOLDED_N_DRIVERS, /* n_drivers */
+    PAPER_FIVEBAR_FOLDED_N_DEPENDENT, /* n_dep */
+    PAPER_FIVEBAR_FOLDED_N_BODIES, /* n_bodies */
+    PAPER_FIVEBAR_FOLDED_N_RESIDUAL, /* n_rows */
+    PAPER_FIVEBAR_FOLDED_N_BLOCKS, /* n_blocks */
+    PAPER_FIVEBAR_FOLDED_RESIDUAL_TOL, /* residual_tol */
+    PAPER_FIVEBAR_FOLDED_NEWTON_STOP_TOL, /* newton_stop_tol */
+    PAPER_FIVEBAR_FOLDED_STEP_TOL, /* step_tol */
+    PAPER_FIVEBAR_FOLDED_MAX_ANGLE_STEP, /* max_angle_step */
+    PAPER_FIVEBAR_FOLDED_NEWTON_MAX_ITER, /* newton_max_iter */
+    PAPER_FIVEBAR_FOLDED_OK, /* ok */
+    PAPER_FIVEBAR_FOLDED_SINGULAR, /* singular */
+    PAPER_FIVEBAR_FOLDED_ASSEMBLY_FAILED, /* assembly_failed */
+    PAPER_FIVEBAR_FOLDED_BRANCH /* branch */
+};
+
+#define PAPER_FIVEBAR_FOLDED_WORK REDUCEDMECH_WORK(PAPER_FIVEBAR_FOLDED_N_DRIVERS, PAPER_FIVEBAR_FOLDED_N_DEPENDENT, PAPER_FIVEBAR_FOLDED_N_BODIES, PAPER_FIVEBAR_FOLDED_N_RESIDUAL, PAPER_FIVEBAR_FOLDED_N_BLOCKS)
+
 int paper_fivebar_folded_solve_position(const double *PAPER_FIVEBAR_FOLDED_RESTRICT drivers, const double *PAPER_FIVEBAR_FOLDED_RESTRICT guess, double *PAPER_FIVEBAR_FOLDED_RESTRICT x)
 {
-    double step[2] = {0.0}, phi[2] = {0.0};
-    int converged = 0;
-    double prev = HUGE_VAL, scale = 1.0, resid = 0.0;
-    int i, it, status = PAPER_FIVEBAR_FOLDED_ASSEMBLY_FAILED;
-    for (i = 0; i < 2; ++i) x[i] = drivers[i];
-    for (i = 0; i < 2; ++i) x[2 + i] = guess[i];
-    for (it = 0; it < PAPER_FIVEBAR_FOLDED_NEWTON_MAX_ITER; ++it) {
-        double big = 0.0, small = 0.0, xmax = 0.0, factor = 1.0;
-        int st = paper_fivebar_folded_newton_step(x, step, &resid, &scale);
-        if (st != PAPER_FIVEBAR_FOLDED_OK) { status = st; break; }
-        for (i = 0; i < 2; ++i)
-            if (paper_fivebar_folded_dep_is_angle[i] && fabs(step[i]) > big) big = fabs(step[i]);
-        /* Angle steps limited: Newton stays on the guesses' branch. */
-        if (big > PAPER_FIVEBAR_FOLDED_MAX_ANGLE_STEP) factor = PAPER_FIVEBAR_FOLDED_MAX_ANGLE_STEP / big;
-        for (i = 0; i < 2; ++i) {
-            /* Steps and coordinates measured in rad, and in units of the length scale for displacements. */
-            const double w = paper_fivebar_folded_dep_is_angle[i] ? 1.0 : scale;
-            x[2 + i] += factor * step[i];
-            if (!(fabs(factor * step[i]) / w <= small)) small = fabs(factor * step[i]) / w; /* NaN-safe */
-            if (fabs(x[2 + i]) / w > xmax) xmax = fabs(x[2 + i]) / w;
-        }
-        if (!(small < HUGE_VAL)) break; /* NaN or infinite input: cannot assemble */
-        for (i = 0; i < 2; ++i)
-            if (!(fabs(x[2 + i]) < HUGE_VAL)) it = PAPER_FIVEBAR_FOLDED_NEWTON_MAX_ITER;
-        if (it == PAPER_FIVEBAR_FOLDED_NEWTON_MAX_ITER) break;
-        /* Converged: a step at rounding level, or a small step that shrank quadratically
-         * (the error after it is of the order of its square: below rounding). */
-        if (small <= 1e-14 * (1.0 + xmax) || (factor == 1.0 && small <= 1e-7 && small <= 1e-3 * prev)) {
-            converged = 1;
-            break;
-        }
-        prev = small;
-    }
-    /* The acceptance test: every loop-closure residual within RESIDUAL_TOL of the length scale. */
-    if (converged && paper_fivebar_folded_residual(x, phi) == PAPER_FIVEBAR_FOLDED_OK && scale < HUGE_VAL) {
-        status = PAPER_FIVEBAR_FOLDED_OK;
-        for (i = 0; i < 2; ++i)
-            if (!(fabs(phi[i]) <= PAPER_FIVEBAR_FOLDED_RESIDUAL_TOL * scale)) status = PAPER_FIVEBAR_FOLDED_ASSEMBLY_FAILED;
-    }
-    if (status != PAPER_FIVEBAR_FOLDED_OK)
-        for (i = 0; i < 4; ++i) x[i] = NAN;
-    return status;
+    double work[PAPER_FIVEBAR_FOLDED_WORK];
+    return reducedmech_solve_position(&paper_fivebar_folded_mechanism, drivers, guess, NULL, x, work);
 }
 
 int paper_fivebar_folded_forward(const double *PAPER_FIVEBAR_FOLDED_RESTRICT drivers, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, const double *PAPER_FIVEBAR_FOLDED_RESTRICT guess, double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT eps)
 {
-    int i;
-    int status = paper_fivebar_folded_solve_position(drivers, guess, x);
-    if (status != PAPER_FIVEBAR_FOLDED_OK) {
-        for (i = 0; i < 2; ++i) acc[i] = NAN;
-        for (i = 0; i < 4; ++i) eps[i] = NAN;
-        return status;
-    }
-    status = paper_fivebar_folded_accelerations(x, qd, acc, eps);
-    if (status != PAPER_FIVEBAR_FOLDED_OK)
-        for (i = 0; i < 4; ++i) x[i] = NAN;
-    return status;
+    double work[PAPER_FIVEBAR_FOLDED_WORK];
+    return reducedmech_forward(&paper_fivebar_folded_mechanism, drivers, qd, guess, NULL, 0.0, x, acc, eps, work);
 }
 
 size_t paper_fivebar_folded_accelerations_batch(size_t n, const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, double *PAPER_FIVEBAR_FOLDED_RESTRICT acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT eps, int *PAPER_FIVEBAR_FOLDED_RESTRICT status)
 {
-    size_t k, bad = 0;
-    for (k = 0; k < n; ++k) {
-        status[k] = paper_fivebar_folded_accelerations(x + k * 4, qd + k * 2, acc + k * 2, eps + k * 4);
-        bad += status[k] != PAPER_FIVEBAR_FOLDED_OK;
-    }
-    return bad;
+    return reducedmech_accelerations_batch(&paper_fivebar_folded_mechanism, n, x, qd, NULL, 0.0, acc, eps, status);
 }
 
 size_t paper_fivebar_folded_forward_batch(size_t n, const double *PAPER_FIVEBAR_FOLDED_RESTRICT drivers, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, const double *PAPER_FIVEBAR_FOLDED_RESTRICT guess, double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT eps, int *PAPER_FIVEBAR_FOLDED_RESTRICT status)
 {
-    size_t k, bad = 0;
-    for (k = 0; k < n; ++k) {
-        status[k] = paper_fivebar_folded_forward(drivers + k * 2, qd + k * 2, guess + k * 2, x + k * 4, acc + k * 2, eps + k * 4);
-        bad += status[k] != PAPER_FIVEBAR_FOLDED_OK;
-    }
-    return bad;
-}
-
-/* One stage of the law of motion: position analysis from the dependent guess gdep, then
- * the exact accelerations; x receives the assembled coordinates. */
-static int paper_fivebar_folded_stage(double t, const double *q, const double *v, const double *gdep, double *x, double *acc)
-{
-    double eps[4], guess[2] = {0.0};
-    int i, status;
-    for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
-    status = paper_fivebar_folded_solve_position(q, guess, x);
-    (void)t;
-    if (status != PAPER_FIVEBAR_FOLDED_OK) return status;
-    return paper_fivebar_folded_accelerations(x, v, acc, eps);
-}
-
-static int paper_fivebar_folded_det_signs(const double *x, double *sign)
-{
-    double block_dets[1] = {0.0}, block_sing[1] = {0.0}, resid, scale;
-    int i, status = paper_fivebar_folded_pose_check(x, block_dets, block_sing, &resid, &scale);
-    for (i = 0; i < 1; ++i) sign[i] = block_dets[i] > 0.0 ? 1.0 : (block_dets[i] < 0.0 ? -1.0 : 0.0);
-    return status;
+    double work[PAPER_FIVEBAR_FOLDED_WORK];
+    return reducedmech_forward_batch(&paper_fivebar_folded_mechanism, n, drivers, qd, guess, NULL, 0.0, x, acc, eps, status, work);
 }
 
 int paper_fivebar_folded_simulate_rk4(const double *PAPER_FIVEBAR_FOLDED_RESTRICT drivers0, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd0, const double *PAPER_FIVEBAR_FOLDED_RESTRICT guess, double t0, double dt, size_t nsteps, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_x, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_qd, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_acc, size_t *PAPER_FIVEBAR_FOLDED_RESTRICT done)
 {
-    double q[2], v[2], acc[2], x[4];
-    double qs[2], vs[2], a2[2], a3[2], a4[2];
-    double v2[2], v3[2], v4[2], xs[4];
-    double sign0[1] = {0.0}, sign1[1] = {0.0};
-    size_t n, k;
-    int i, status;
-    *done = 0;
-    for (k = 0; k < (nsteps + 1) * 4; ++k) traj_x[k] = NAN;
-    for (k = 0; k < (nsteps + 1) * 2; ++k) traj_qd[k] = traj_acc[k] = NAN;
-    for (i = 0; i < 2; ++i) { q[i] = drivers0[i]; v[i] = qd0[i]; }
-    status = paper_fivebar_folded_stage(t0, q, v, guess, x, acc);
-    if (status != PAPER_FIVEBAR_FOLDED_OK) return status;
-    paper_fivebar_folded_det_signs(x, sign0);
-    for (i = 0; i < 4; ++i) traj_x[i] = x[i];
-    for (i = 0; i < 2; ++i) { traj_qd[i] = v[i]; traj_acc[i] = acc[i]; }
-    for (n = 0; n < nsteps; ++n) {
-        const double t = t0 + (double)n * dt;
-        for (i = 0; i < 2; ++i) {
-            v2[i] = v[i] + 0.5 * dt * acc[i];
-            qs[i] = q[i] + 0.5 * dt * v[i];
-            vs[i] = v2[i];
-        }
-        status = paper_fivebar_folded_stage(t + 0.5 * dt, qs, vs, x + 2, xs, a2);
-        if (status != PAPER_FIVEBAR_FOLDED_OK) return status;
-        for (i = 0; i < 2; ++i) {
-            v3[i] = v[i] + 0.5 * dt * a2[i];
-            qs[i] = q[i] + 0.5 * dt * v2[i];
-            vs[i] = v3[i];
-        }
-        status = paper_fivebar_folded_stage(t + 0.5 * dt, qs, vs, xs + 2, xs, a3);
-        if (status != PAPER_FIVEBAR_FOLDED_OK) return status;
-        for (i = 0; i < 2; ++i) {
-            v4[i] = v[i] + dt * a3[i];
-            qs[i] = q[i] + dt * v3[i];
-            vs[i] = v4[i];
-        }
-        status = paper_fivebar_folded_stage(t + dt, qs, vs, xs + 2, xs, a4);
-        if (status != PAPER_FIVEBAR_FOLDED_OK) return status;
-        for (i = 0; i < 2; ++i) {
-            q[i] += dt / 6.0 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
-            v[i] += dt / 6.0 * (acc[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
-        }
-        status = paper_fivebar_folded_stage(t + dt, q, v, xs + 2, x, acc);
-        if (status != PAPER_FIVEBAR_FOLDED_OK) return status;
-        paper_fivebar_folded_det_signs(x, sign1);
-        for (i = 0; i < 1; ++i)
-            if (sign1[i] != sign0[i]) return PAPER_FIVEBAR_FOLDED_BRANCH;
-        for (i = 0; i < 4; ++i) traj_x[(n + 1) * 4 + i] = x[i];
-        for (i = 0; i < 2; ++i) {
-            traj_qd[(n + 1) * 2 + i] = v[i];
-            traj_acc[(n + 1) * 2 + i] = acc[i];
-        }
-        *done = n + 1;
-    }
-    return PAPER_FIVEBAR_FOLDED_OK;
+    double work[PAPER_FIVEBAR_FOLDED_WORK];
+    return reducedmech_simulate_rk4(&paper_fivebar_folded_mechanism, drivers0, qd0, guess, NULL, t0, dt, nsteps, traj_x, traj_qd, traj_acc, done, work);
 }

@@ -6,9 +6,9 @@
  *
  * 2-DOF crank-rod-link-slider five-bar, drivers the crank angle and the slider displacement; moment on the crank, force on the slider, gravity, a spring from the ground to the elbow C
  *
- * Needs only libm; no allocation. Every function returns a status code
- * (SLIDER_2DOF_OK, SLIDER_2DOF_SINGULAR, SLIDER_2DOF_NO_INERTIA, SLIDER_2DOF_ASSEMBLY_FAILED,
- * SLIDER_2DOF_BRANCH) and writes
+ * Needs only libm, and _reducedmech_runtime.h beside slider_2dof.c (the runtime, the same
+ * file for every generated module); no allocation. Every function returns a status code
+ * (SLIDER_2DOF_OK, SLIDER_2DOF_SINGULAR, SLIDER_2DOF_NO_INERTIA, SLIDER_2DOF_ASSEMBLY_FAILED, SLIDER_2DOF_BRANCH) and writes
  * its outputs through pointers; on a nonzero status the outputs hold NaN.
  *
  * Coordinates x[4] (drivers first), SI units and rad:
@@ -64,6 +64,7 @@ extern "C" {
 #define SLIDER_2DOF_N_BODIES 4
 #define SLIDER_2DOF_N_PARAMS 18
 #define SLIDER_2DOF_N_RESIDUAL 2
+#define SLIDER_2DOF_N_BLOCKS 1
 /* Named indices into the parameter array p (defaults in slider_2dof_defaults). */
 #define SLIDER_2DOF_P_a 0
 #define SLIDER_2DOF_P_b 1
@@ -88,21 +89,25 @@ extern "C" {
 #define SLIDER_2DOF_X_s_slide 1
 #define SLIDER_2DOF_X_phi_link 2
 #define SLIDER_2DOF_X_phi_rod 3
+
+/* Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md). */
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef SLIDER_2DOF_SINGULAR_TOL
-#define SLIDER_2DOF_SINGULAR_TOL 1e-08
+#define SLIDER_2DOF_SINGULAR_TOL 0.006
 #endif
-/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit
- * diagonal, has a determinant below MASS_RDET_TOL (its solve would lose > 4 digits). */
+/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this. */
 #ifndef SLIDER_2DOF_MASS_RDET_TOL
-#define SLIDER_2DOF_MASS_RDET_TOL 4e-12
+#define SLIDER_2DOF_MASS_RDET_TOL 1e-05
 #endif
-
-/* Position analysis (the same test as reducedmech's own): the loops close when every
- * residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate);
- * Newton's angle steps are limited to MAX_ANGLE_STEP rad, NEWTON_MAX_ITER iterations. */
+/* The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis. */
 #define SLIDER_2DOF_RESIDUAL_TOL 1e-11
+/* Newton stops once the residual's norm is at most NEWTON_STOP_TOL times the length scale, or once the error left by a quadratically converging step is below it. */
+#define SLIDER_2DOF_NEWTON_STOP_TOL 1e-14
+/* Newton stops once its step is at most STEP_TOL (1 + max |x|). */
+#define SLIDER_2DOF_STEP_TOL 1e-15
+/* Newton's angle steps are limited to this [rad]: Newton stays on the guesses' branch. */
 #define SLIDER_2DOF_MAX_ANGLE_STEP 0.5
+/* At most this many Newton iterations. */
 #define SLIDER_2DOF_NEWTON_MAX_ITER 60
 
 enum {

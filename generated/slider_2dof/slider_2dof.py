@@ -5,7 +5,8 @@ Do not edit: regenerate with `reducedmech generate slider_2dof --target numpy --
 
 2-DOF crank-rod-link-slider five-bar, drivers the crank angle and the slider displacement; moment on the crank, force on the slider, gravity, a spring from the ground to the elbow C
 
-Needs numpy only. Every function takes one state (1-D arrays) or a batch (arrays with
+Needs numpy only, and _reducedmech_runtime.py beside this file (the runtime, the same file
+for every generated module). Every function takes one state (1-D arrays) or a batch (arrays with
 leading batch axes) and never loops over the batch in Python. Each returns a tuple
 whose last item is ``status``: 0 ok, 1 singular pose, 2 drivers without inertia,
 3 failed assembly, 5 left the assembly branch (simulate_rk4). For one state a nonzero status raises
@@ -46,6 +47,21 @@ Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, link, slider.
 
 import numpy as np
 
+try:
+    import _reducedmech_runtime as _runtime
+except ImportError:  # imported by its path: the runtime is the file beside this one
+    import importlib.util as _util
+    import os as _os
+    import sys as _sys
+
+    _spec = _util.spec_from_file_location(
+        "_reducedmech_runtime", _os.path.join(_os.path.dirname(_os.path.abspath(__file__)), "_reducedmech_runtime.py"))
+    _runtime = _util.module_from_spec(_spec)
+    _sys.modules["_reducedmech_runtime"] = _runtime
+    _spec.loader.exec_module(_runtime)
+if getattr(_runtime, "API", None) != 1:
+    raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
+
 NAME = "slider_2dof"
 SPEC_HASH = "7c8d9ff3a8e5"
 GENERATOR = "reducedmech"
@@ -63,17 +79,23 @@ STATUS_NO_INERTIA = 2
 STATUS_ASSEMBLY_FAILED = 3
 STATUS_BRANCH = 5
 TIME_DEPENDENT = False
-#: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL**2.
-SINGULAR_TOL = 1e-08
-#: Near-singular also when the equilibrated mass matrix's determinant is below this.
-MASS_RDET_TOL = 4e-12
-#: The loops close when every residual is at most RESIDUAL_TOL times the length scale.
+# Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md).
+#: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.
+SINGULAR_TOL = 0.006
+#: Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this.
+MASS_RDET_TOL = 1e-05
+#: The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis.
 RESIDUAL_TOL = 1e-11
-#: Newton's angle steps are limited to this [rad]; at most NEWTON_MAX_ITER iterations.
+#: Newton stops once the residual's norm is at most NEWTON_STOP_TOL times the length scale, or once the error left by a quadratically converging step is below it.
+NEWTON_STOP_TOL = 1e-14
+#: Newton stops once its step is at most STEP_TOL (1 + max |x|).
+STEP_TOL = 1e-15
+#: Newton's angle steps are limited to this [rad]: Newton stays on the guesses' branch.
 MAX_ANGLE_STEP = 0.5
+#: At most this many Newton iterations.
 NEWTON_MAX_ITER = 60
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 194, "partial_slide": 173, "reduced": 302, "inverse_dynamics": 264, "energy": 199, "accelerations": 278, }
-#: What each function returns, in order (the last item is always the status).
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 193, "partial_slide": 172, "reduced": 298, "inverse_dynamics": 260, "energy": 199, "accelerations": 274, }
+#: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
     "jacobian": ("jac", "status"),
@@ -93,37 +115,8 @@ OUTPUTS = {
     "simulate_rk4": ("t", "x", "qd", "acc", "status", "done"),
 }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
-
-
-class SingularPoseError(ArithmeticError):
-    """The loop-closure Jacobian is singular (dead centre), or the drivers carry no inertia."""
-
-
-class AssemblyError(ArithmeticError):
-    """The position analysis did not converge: the loops cannot close."""
-
-
-def _status_check(status, single):
-    if single and status != 0:
-        if status == STATUS_ASSEMBLY_FAILED:
-            raise AssemblyError("the loops cannot close at these driver values")
-        raise SingularPoseError("singular pose" if status == STATUS_SINGULAR else "the drivers carry no inertia")
-
-
-def _count(batch):
-    """The number of states in a batch shape (1 for one state)."""
-    n = 1
-    for k in batch:
-        n *= k
-    return n
-
-
-def _pack(values, batch, shape):
-    """Stack scalar-or-array entries into an array of shape batch + shape."""
-    out = np.empty(batch + (len(values),))
-    for i, v in enumerate(values):
-        out[..., i] = v
-    return out.reshape(batch + shape)[()]
+SingularPoseError = _runtime.SingularPoseError
+AssemblyError = _runtime.AssemblyError
 
 
 def residual(x, p=DEFAULTS):
@@ -137,10 +130,7 @@ def residual(x, p=DEFAULTS):
 
     Operation count after CSE: 18.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
     phi_link = x[..., 2]
@@ -167,9 +157,8 @@ def residual(x, p=DEFAULTS):
         t13 = t1 + t11 + t12
         t14 = t3 + h
         t15 = t9 + t14 + t7
-        phi = _pack([t13, t15], batch, (2, ))
-    _status_check(status, single)
-    return phi, status[()]
+        phi = _runtime.pack([t13, t15], batch, (2, ))
+    return _runtime.finish(_MECHANISM, status, (phi,))
 
 
 def jacobian(x, p=DEFAULTS):
@@ -183,10 +172,7 @@ def jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 10.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_link = x[..., 2]
     phi_rod = x[..., 3]
     b = p[..., 1]
@@ -201,9 +187,8 @@ def jacobian(x, p=DEFAULTS):
         t5 = t4*c
         t6 = np.sin(phi_rod)
         t7 = t6*b
-        jac = _pack([-t3, -t7, t5, t1], batch, (2, 2, ))
-    _status_check(status, single)
-    return jac, status[()]
+        jac = _runtime.pack([-t3, -t7, t5, t1], batch, (2, 2, ))
+    return _runtime.finish(_MECHANISM, status, (jac,))
 
 
 def newton_step(x, p=DEFAULTS):
@@ -221,10 +206,7 @@ def newton_step(x, p=DEFAULTS):
 
     Operation count after CSE: 59.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
     phi_link = x[..., 2]
@@ -263,16 +245,10 @@ def newton_step(x, p=DEFAULTS):
         newton_rod = Jd_inv0*(t3*t19 + t16*t5)
         resid2 = t15*t15 + t18*t18
         length_scale = np.maximum(0.24, np.maximum(abs(a), np.maximum(abs(b), np.maximum(abs(c), abs(h)))))
-        step = _pack([newton_link, newton_rod], batch, (2, ))
-        resid = _pack([resid2], batch, ())
-        scale = _pack([length_scale], batch, ())
-    if not single:
-        bad = status != 0
-        step[bad] = np.nan
-        resid[bad] = np.nan
-        scale[bad] = np.nan
-    _status_check(status, single)
-    return step, resid, scale, status[()]
+        step = _runtime.pack([newton_link, newton_rod], batch, (2, ))
+        resid = _runtime.pack([resid2], batch, ())
+        scale = _runtime.pack([length_scale], batch, ())
+    return _runtime.finish(_MECHANISM, status, (step, resid, scale,))
 
 
 def pose_check(x, p=DEFAULTS):
@@ -292,10 +268,7 @@ def pose_check(x, p=DEFAULTS):
 
     Operation count after CSE: 47.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
     phi_link = x[..., 2]
@@ -329,18 +302,11 @@ def pose_check(x, p=DEFAULTS):
         t17 = t11 + t16 + t7
         resid2 = t15*t15 + t17*t17
         length_scale = np.maximum(0.24, np.maximum(abs(a), np.maximum(abs(b), np.maximum(abs(c), abs(h)))))
-        dets = _pack([Jd_det0], batch, (1, ))
-        sing = _pack([Jd_sing0], batch, (1, ))
-        resid = _pack([resid2], batch, ())
-        scale = _pack([length_scale], batch, ())
-    if not single:
-        bad = status != 0
-        dets[bad] = np.nan
-        sing[bad] = np.nan
-        resid[bad] = np.nan
-        scale[bad] = np.nan
-    _status_check(status, single)
-    return dets, sing, resid, scale, status[()]
+        dets = _runtime.pack([Jd_det0], batch, (1, ))
+        sing = _runtime.pack([Jd_sing0], batch, (1, ))
+        resid = _runtime.pack([resid2], batch, ())
+        scale = _runtime.pack([length_scale], batch, ())
+    return _runtime.finish(_MECHANISM, status, (dets, sing, resid, scale,))
 
 
 def influence(x, p=DEFAULTS):
@@ -354,10 +320,7 @@ def influence(x, p=DEFAULTS):
 
     Operation count after CSE: 44.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_link = x[..., 2]
     phi_rod = x[..., 3]
@@ -388,12 +351,8 @@ def influence(x, p=DEFAULTS):
         K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
         K_slide_link = -t1*Jd_inv0
         K_slide_rod = t5*Jd_inv0
-        K = _pack([K_crank_link, K_slide_link, K_crank_rod, K_slide_rod], batch, (2, 2, ))
-    if not single:
-        bad = status != 0
-        K[bad] = np.nan
-    _status_check(status, single)
-    return K, status[()]
+        K = _runtime.pack([K_crank_link, K_slide_link, K_crank_rod, K_slide_rod], batch, (2, 2, ))
+    return _runtime.finish(_MECHANISM, status, (K,))
 
 
 def second_partials(x, p=DEFAULTS):
@@ -407,10 +366,7 @@ def second_partials(x, p=DEFAULTS):
 
     Operation count after CSE: 98.
     """
-    x = np.asarray(x, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_link = x[..., 2]
     phi_rod = x[..., 3]
@@ -460,12 +416,8 @@ def second_partials(x, p=DEFAULTS):
         t26 = t1*t24 + t23*t5
         H_slide_slide_link = Jd_inv0*(-t1*t26 - t25*t7)
         H_slide_slide_rod = Jd_inv0*(t3*t25 + t26*t5)
-        H = _pack([H_crank_crank_link, H_crank_slide_link, H_crank_slide_link, H_slide_slide_link, H_crank_crank_rod, H_crank_slide_rod, H_crank_slide_rod, H_slide_slide_rod], batch, (2, 2, 2, ))
-    if not single:
-        bad = status != 0
-        H[bad] = np.nan
-    _status_check(status, single)
-    return H, status[()]
+        H = _runtime.pack([H_crank_crank_link, H_crank_slide_link, H_crank_slide_link, H_slide_slide_link, H_crank_crank_rod, H_crank_slide_rod, H_crank_slide_rod, H_slide_slide_rod], batch, (2, 2, 2, ))
+    return _runtime.finish(_MECHANISM, status, (H,))
 
 
 def velocities(x, qd, p=DEFAULTS):
@@ -481,11 +433,7 @@ def velocities(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 50.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_link = x[..., 2]
     phi_rod = x[..., 3]
@@ -520,14 +468,9 @@ def velocities(x, qd, p=DEFAULTS):
         K_slide_rod = t5*Jd_inv0
         dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
         dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
-        xd = _pack([dphi_crank, ds_slide, dphi_link, dphi_rod], batch, (4, ))
-        omega = _pack([dphi_crank, dphi_rod, dphi_link, 0], batch, (4, ))
-    if not single:
-        bad = status != 0
-        xd[bad] = np.nan
-        omega[bad] = np.nan
-    _status_check(status, single)
-    return xd, omega, status[()]
+        xd = _runtime.pack([dphi_crank, ds_slide, dphi_link, dphi_rod], batch, (4, ))
+        omega = _runtime.pack([dphi_crank, dphi_rod, dphi_link, 0], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (xd, omega,))
 
 
 def partial_crank(x, qd, p=DEFAULTS):
@@ -547,13 +490,9 @@ def partial_crank(x, qd, p=DEFAULTS):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 194.
+    Operation count after CSE: 193.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
     phi_link = x[..., 2]
@@ -642,37 +581,34 @@ def partial_crank(x, qd, p=DEFAULTS):
         t35 = t29 + 0.24
         t36 = t28 + 0.12
         len_ground_K_link_C = np.sqrt(t35*t35 + t36*t36)
-        t37 = 1.0/(len_ground_K_link_C)
-        dlen_ground_K_link_C_crank = t37*(-t35*dr_link_C_crank_y - t36*dr_link_C_crank_x)
-        t38 = -l0 + len_ground_K_link_C
-        tension_ground_K_link_C = t38*k_
+        t37 = -l0 + len_ground_K_link_C
+        tension_ground_K_link_C = t37*k_
         M_crank_crank = t24*JC3 + t25*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
-        t39 = JC2*K_crank_rod
-        t40 = JC3*K_crank_link
+        t38 = JC2*K_crank_rod
+        t39 = JC3*K_crank_link
+        t40 = 9.81*dr_C_crank_crank_y*m1
         t41 = 9.81*m3
-        t42 = 9.81*m2
-        t43 = t41*dr_C_link_crank_y + t42*dr_C_rod_crank_y + dlen_ground_K_link_C_crank*tension_ground_K_link_C + 9.81*dr_C_crank_crank_y*m1
-        Q_crank = -t43 + M1
-        Qin_crank = -t39*acc0_rod - t40*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+        t42 = t41*dr_C_link_crank_y
+        t43 = 9.81*m2
+        t44 = t43*dr_C_rod_crank_y
+        t45 = tension_ground_K_link_C/len_ground_K_link_C
+        t46 = t35*t45
+        t47 = t46*dr_link_C_crank_y
+        t48 = t36*t45
+        t49 = t48*dr_link_C_crank_x
+        Q_crank = -t40 - t42 - t44 + t47 + t49 + M1
+        Qin_crank = -t38*acc0_rod - t39*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
         Min_crank = Qin_crank*mu_crank
         eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
-        mu = _pack([mu_crank, mu_rod_crank, mu_link_crank, 0], batch, (4, ))
-        Jstar = _pack([Jstar_crank], batch, ())
-        Mext = _pack([Mext_crank], batch, ())
-        Min = _pack([Min_crank], batch, ())
-        eps53 = _pack([eps53_crank], batch, ())
-    if not single:
-        bad = status != 0
-        mu[bad] = np.nan
-        Jstar[bad] = np.nan
-        Mext[bad] = np.nan
-        Min[bad] = np.nan
-        eps53[bad] = np.nan
-    _status_check(status, single)
-    return mu, Jstar, Mext, Min, eps53, status[()]
+        mu = _runtime.pack([mu_crank, mu_rod_crank, mu_link_crank, 0], batch, (4, ))
+        Jstar = _runtime.pack([Jstar_crank], batch, ())
+        Mext = _runtime.pack([Mext_crank], batch, ())
+        Min = _runtime.pack([Min_crank], batch, ())
+        eps53 = _runtime.pack([eps53_crank], batch, ())
+    return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
 def partial_slide(x, qd, p=DEFAULTS):
@@ -692,13 +628,9 @@ def partial_slide(x, qd, p=DEFAULTS):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 173.
+    Operation count after CSE: 172.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
     phi_link = x[..., 2]
@@ -780,35 +712,28 @@ def partial_slide(x, qd, p=DEFAULTS):
         t33 = t27 + 0.24
         t34 = t26 + 0.12
         len_ground_K_link_C = np.sqrt(t33*t33 + t34*t34)
-        t35 = 1.0/(len_ground_K_link_C)
-        dlen_ground_K_link_C_slide = t35*(-t33*dr_link_C_slide_y - t34*dr_link_C_slide_x)
-        t36 = -l0 + len_ground_K_link_C
-        tension_ground_K_link_C = t36*k_
+        t35 = -l0 + len_ground_K_link_C
+        tension_ground_K_link_C = t35*k_
         M_slide_slide = t24*JC3 + t25*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
-        t37 = 9.81*m3
-        t38 = 9.81*m2
-        t39 = t37*dr_C_link_slide_y + t38*dr_C_rod_slide_y + dlen_ground_K_link_C_slide*tension_ground_K_link_C
-        Q_slide = -t39 - Fs
+        t36 = 9.81*m3
+        t37 = 9.81*m2
+        t38 = tension_ground_K_link_C/len_ground_K_link_C
+        t39 = t33*t38
+        t40 = t34*t38
+        t41 = t36*dr_C_link_slide_y + t37*dr_C_rod_slide_y - t39*dr_link_C_slide_y - t40*dr_link_C_slide_x
+        Q_slide = -t41 - Fs
         Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
         Jstar_slide = M_slide_slide*mu_slide*mu_slide
         status = np.where((status == 0) & ~(Jstar_slide > 0.0), 2, status)
         Mext_slide = Q_slide*mu_slide
         Min_slide = Qin_slide*mu_slide
         eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
-        mu = _pack([0, mu_rod_slide, mu_link_slide, 0], batch, (4, ))
-        Jstar = _pack([Jstar_slide], batch, ())
-        Mext = _pack([Mext_slide], batch, ())
-        Min = _pack([Min_slide], batch, ())
-        eps53 = _pack([eps53_slide], batch, ())
-    if not single:
-        bad = status != 0
-        mu[bad] = np.nan
-        Jstar[bad] = np.nan
-        Mext[bad] = np.nan
-        Min[bad] = np.nan
-        eps53[bad] = np.nan
-    _status_check(status, single)
-    return mu, Jstar, Mext, Min, eps53, status[()]
+        mu = _runtime.pack([0, mu_rod_slide, mu_link_slide, 0], batch, (4, ))
+        Jstar = _runtime.pack([Jstar_slide], batch, ())
+        Mext = _runtime.pack([Mext_slide], batch, ())
+        Min = _runtime.pack([Min_slide], batch, ())
+        eps53 = _runtime.pack([eps53_slide], batch, ())
+    return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
 def reduced(x, qd, p=DEFAULTS):
@@ -838,13 +763,9 @@ def reduced(x, qd, p=DEFAULTS):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 302.
+    Operation count after CSE: 298.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
     phi_link = x[..., 2]
@@ -949,23 +870,27 @@ def reduced(x, qd, p=DEFAULTS):
         t40 = t31 + 0.24
         t41 = t30 + 0.12
         len_ground_K_link_C = np.sqrt(t40*t40 + t41*t41)
-        t42 = 1.0/(len_ground_K_link_C)
-        dlen_ground_K_link_C_crank = t42*(-t40*dr_link_C_crank_y - t41*dr_link_C_crank_x)
-        dlen_ground_K_link_C_slide = t42*(-t40*dr_link_C_slide_y - t41*dr_link_C_slide_x)
-        t43 = -l0 + len_ground_K_link_C
-        tension_ground_K_link_C = t43*k_
+        t42 = -l0 + len_ground_K_link_C
+        tension_ground_K_link_C = t42*k_
         M_crank_crank = t24*JC3 + t25*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
-        t44 = JC2*K_crank_rod
-        t45 = JC3*K_crank_link
-        M_crank_slide = t44*K_slide_rod + t45*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+        t43 = JC2*K_crank_rod
+        t44 = JC3*K_crank_link
+        M_crank_slide = t43*K_slide_rod + t44*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
         M_slide_slide = t28*JC3 + t29*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+        t45 = 9.81*dr_C_crank_crank_y*m1
         t46 = 9.81*m3
-        t47 = 9.81*m2
-        t48 = t46*dr_C_link_crank_y + t47*dr_C_rod_crank_y + dlen_ground_K_link_C_crank*tension_ground_K_link_C + 9.81*dr_C_crank_crank_y*m1
-        Q_crank = -t48 + M1
-        t49 = t46*dr_C_link_slide_y + t47*dr_C_rod_slide_y + dlen_ground_K_link_C_slide*tension_ground_K_link_C
-        Q_slide = -t49 - Fs
-        Qin_crank = -t44*acc0_rod - t45*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+        t47 = t46*dr_C_link_crank_y
+        t48 = 9.81*m2
+        t49 = t48*dr_C_rod_crank_y
+        t50 = tension_ground_K_link_C/len_ground_K_link_C
+        t51 = t40*t50
+        t52 = t51*dr_link_C_crank_y
+        t53 = t41*t50
+        t54 = t53*dr_link_C_crank_x
+        Q_crank = -t45 - t47 - t49 + t52 + t54 + M1
+        t55 = t46*dr_C_link_slide_y + t48*dr_C_rod_slide_y - t51*dr_link_C_slide_y - t53*dr_link_C_slide_x
+        Q_slide = -t55 - Fs
+        Qin_crank = -t43*acc0_rod - t44*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
         Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
@@ -978,43 +903,30 @@ def reduced(x, qd, p=DEFAULTS):
         Min_slide = Qin_slide*mu_slide
         eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
         Jmix_crank_slide = M_crank_slide*mu_crank*mu_slide
-        t50 = M_crank_crank*M_slide_slide
-        coupling_crank_slide = abs(M_crank_slide)/np.sqrt(t50)
-        acc_det = t50 - M_crank_slide*M_crank_slide
+        t56 = M_crank_crank*M_slide_slide
+        coupling_crank_slide = abs(M_crank_slide)/np.sqrt(t56)
+        acc_det = t56 - M_crank_slide*M_crank_slide
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_rdet = acc_det/(M_crank_crank*M_slide_slide)
         status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
-        t51 = Q_slide + Qin_slide
-        t52 = Q_crank + Qin_crank
-        ddphi_crank = acc_inv*(-t51*M_crank_slide + t52*M_slide_slide)
-        dds_slide = acc_inv*(t51*M_crank_crank - t52*M_crank_slide)
+        t57 = Q_slide + Qin_slide
+        t58 = Q_crank + Qin_crank
+        ddphi_crank = acc_inv*(-t57*M_crank_slide + t58*M_slide_slide)
+        dds_slide = acc_inv*(t57*M_crank_crank - t58*M_crank_slide)
         ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
         ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
-        mu = _pack([mu_crank, mu_rod_crank, mu_link_crank, 0, 0, mu_rod_slide, mu_link_slide, 0], batch, (2, 4, ))
-        Jstar = _pack([Jstar_crank, Jstar_slide], batch, (2, ))
-        Mext = _pack([Mext_crank, Mext_slide], batch, (2, ))
-        Min = _pack([Min_crank, Min_slide], batch, (2, ))
-        eps53 = _pack([eps53_crank, eps53_slide], batch, (2, ))
-        Jmix = _pack([Jstar_crank, Jmix_crank_slide, Jmix_crank_slide, Jstar_slide], batch, (2, 2, ))
-        coupling = _pack([1, coupling_crank_slide, coupling_crank_slide, 1], batch, (2, 2, ))
-        acc = _pack([ddphi_crank, dds_slide], batch, (2, ))
-        omega = _pack([dphi_crank, dphi_rod, dphi_link, 0], batch, (4, ))
-        eps = _pack([ddphi_crank, ddphi_rod, ddphi_link, 0], batch, (4, ))
-    if not single:
-        bad = status != 0
-        mu[bad] = np.nan
-        Jstar[bad] = np.nan
-        Mext[bad] = np.nan
-        Min[bad] = np.nan
-        eps53[bad] = np.nan
-        Jmix[bad] = np.nan
-        coupling[bad] = np.nan
-        acc[bad] = np.nan
-        omega[bad] = np.nan
-        eps[bad] = np.nan
-    _status_check(status, single)
-    return mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps, status[()]
+        mu = _runtime.pack([mu_crank, mu_rod_crank, mu_link_crank, 0, 0, mu_rod_slide, mu_link_slide, 0], batch, (2, 4, ))
+        Jstar = _runtime.pack([Jstar_crank, Jstar_slide], batch, (2, ))
+        Mext = _runtime.pack([Mext_crank, Mext_slide], batch, (2, ))
+        Min = _runtime.pack([Min_crank, Min_slide], batch, (2, ))
+        eps53 = _runtime.pack([eps53_crank, eps53_slide], batch, (2, ))
+        Jmix = _runtime.pack([Jstar_crank, Jmix_crank_slide, Jmix_crank_slide, Jstar_slide], batch, (2, 2, ))
+        coupling = _runtime.pack([1, coupling_crank_slide, coupling_crank_slide, 1], batch, (2, 2, ))
+        acc = _runtime.pack([ddphi_crank, dds_slide], batch, (2, ))
+        omega = _runtime.pack([dphi_crank, dphi_rod, dphi_link, 0], batch, (4, ))
+        eps = _runtime.pack([ddphi_crank, ddphi_rod, ddphi_link, 0], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps,))
 
 
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
@@ -1026,14 +938,9 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         driving moments or forces [N m or N]
     status : ndarray of int or int
 
-    Operation count after CSE: 264.
+    Operation count after CSE: 260.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    qdd = np.asarray(qdd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], qdd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, qdd, p, batch = _runtime.broadcast((x, qd, qdd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
     phi_link = x[..., 2]
@@ -1134,32 +1041,32 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t40 = t31 + 0.24
         t41 = t30 + 0.12
         len_ground_K_link_C = np.sqrt(t40*t40 + t41*t41)
-        t42 = 1.0/(len_ground_K_link_C)
-        dlen_ground_K_link_C_crank = t42*(-t40*dr_link_C_crank_y - t41*dr_link_C_crank_x)
-        dlen_ground_K_link_C_slide = t42*(-t40*dr_link_C_slide_y - t41*dr_link_C_slide_x)
-        t43 = -l0 + len_ground_K_link_C
-        tension_ground_K_link_C = t43*k_
+        t42 = -l0 + len_ground_K_link_C
+        tension_ground_K_link_C = t42*k_
         M_crank_crank = t24*JC3 + t25*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
-        t44 = JC2*K_crank_rod
-        t45 = JC3*K_crank_link
-        M_crank_slide = t44*K_slide_rod + t45*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+        t43 = JC2*K_crank_rod
+        t44 = JC3*K_crank_link
+        M_crank_slide = t43*K_slide_rod + t44*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
         M_slide_slide = t28*JC3 + t29*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+        t45 = 9.81*dr_C_crank_crank_y*m1
         t46 = 9.81*m3
-        t47 = 9.81*m2
-        t48 = t46*dr_C_link_crank_y + t47*dr_C_rod_crank_y + dlen_ground_K_link_C_crank*tension_ground_K_link_C + 9.81*dr_C_crank_crank_y*m1
-        Q_crank = -t48 + M1
-        t49 = t46*dr_C_link_slide_y + t47*dr_C_rod_slide_y + dlen_ground_K_link_C_slide*tension_ground_K_link_C
-        Q_slide = -t49 - Fs
-        Qin_crank = -t44*acc0_rod - t45*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+        t47 = t46*dr_C_link_crank_y
+        t48 = 9.81*m2
+        t49 = t48*dr_C_rod_crank_y
+        t50 = tension_ground_K_link_C/len_ground_K_link_C
+        t51 = t40*t50
+        t52 = t51*dr_link_C_crank_y
+        t53 = t41*t50
+        t54 = t53*dr_link_C_crank_x
+        Q_crank = -t45 - t47 - t49 + t52 + t54 + M1
+        t55 = t46*dr_C_link_slide_y + t48*dr_C_rod_slide_y - t51*dr_link_C_slide_y - t53*dr_link_C_slide_x
+        Q_slide = -t55 - Fs
+        Qin_crank = -t43*acc0_rod - t44*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
         Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
         tau_crank = M_crank_crank*qdd_crank + M_crank_slide*qdd_slide - Q_crank - Qin_crank
         tau_slide = M_crank_slide*qdd_crank + M_slide_slide*qdd_slide - Q_slide - Qin_slide
-        tau = _pack([tau_crank, tau_slide], batch, (2, ))
-    if not single:
-        bad = status != 0
-        tau[bad] = np.nan
-    _status_check(status, single)
-    return tau, status[()]
+        tau = _runtime.pack([tau_crank, tau_slide], batch, (2, ))
+    return _runtime.finish(_MECHANISM, status, (tau,))
 
 
 def energy(x, qd, p=DEFAULTS):
@@ -1177,11 +1084,7 @@ def energy(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 199.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
     phi_link = x[..., 2]
@@ -1259,36 +1162,34 @@ def energy(x, qd, p=DEFAULTS):
         t29 = t22 + 0.24
         t30 = t21 + 0.12
         len_ground_K_link_C = np.sqrt(t29*t29 + t30*t30)
-        t31 = 1.0/(len_ground_K_link_C)
-        dlen_ground_K_link_C_crank = t31*(-t29*dr_link_C_crank_y - t30*dr_link_C_crank_x)
-        dlen_ground_K_link_C_slide = t31*(-t29*dr_link_C_slide_y - t30*dr_link_C_slide_x)
-        t32 = -l0 + len_ground_K_link_C
-        tension_ground_K_link_C = t32*k_
+        t31 = -l0 + len_ground_K_link_C
+        tension_ground_K_link_C = t31*k_
         M_crank_crank = t15*JC3 + t16*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
-        t33 = JC2*K_crank_rod
-        t34 = JC3*K_crank_link
-        M_crank_slide = t33*K_slide_rod + t34*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+        t32 = JC2*K_crank_rod
+        t33 = JC3*K_crank_link
+        M_crank_slide = t32*K_slide_rod + t33*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
         M_slide_slide = t19*JC3 + t20*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+        t34 = 9.81*dr_C_crank_crank_y*m1
         t35 = 9.81*m3
-        t36 = 9.81*m2
-        t37 = t35*dr_C_link_crank_y + t36*dr_C_rod_crank_y + dlen_ground_K_link_C_crank*tension_ground_K_link_C + 9.81*dr_C_crank_crank_y*m1
-        Q_crank = -t37 + M1
-        t38 = t35*dr_C_link_slide_y + t36*dr_C_rod_slide_y + dlen_ground_K_link_C_slide*tension_ground_K_link_C
-        Q_slide = -t38 - Fs
+        t36 = t35*dr_C_link_crank_y
+        t37 = 9.81*m2
+        t38 = t37*dr_C_rod_crank_y
+        t39 = tension_ground_K_link_C/len_ground_K_link_C
+        t40 = t29*t39
+        t41 = t40*dr_link_C_crank_y
+        t42 = t30*t39
+        t43 = t42*dr_link_C_crank_x
+        Q_crank = -t34 - t36 - t38 + t41 + t43 + M1
+        t44 = t35*dr_C_link_slide_y + t37*dr_C_rod_slide_y - t40*dr_link_C_slide_y - t42*dr_link_C_slide_x
+        Q_slide = -t44 - Fs
         kinetic = (1.0/2.0)*t14*M_crank_crank + M_crank_slide*dphi_crank*ds_slide + (1.0/2.0)*M_slide_slide*ds_slide*ds_slide
-        t39 = 9.81*h
-        potential = 0.34335*t10*m1 + (1.0/2.0)*t32*t32*k_ - t39*m4 - m2*(-9.81*t11 - 4.905*t7) - m3*(4.905*t3 + t39)
-        power_nc = dphi_crank*(t37 + Q_crank) + ds_slide*(t38 + Q_slide)
-        T = _pack([kinetic], batch, ())
-        V = _pack([potential], batch, ())
-        power = _pack([power_nc], batch, ())
-    if not single:
-        bad = status != 0
-        T[bad] = np.nan
-        V[bad] = np.nan
-        power[bad] = np.nan
-    _status_check(status, single)
-    return T, V, power, status[()]
+        t45 = 9.81*h
+        potential = 0.34335*t10*m1 + (1.0/2.0)*t31*t31*k_ - t45*m4 - m2*(-9.81*t11 - 4.905*t7) - m3*(4.905*t3 + t45)
+        power_nc = dphi_crank*(t34 + t36 + t38 - t41 - t43 + Q_crank) + ds_slide*(t44 + Q_slide)
+        T = _runtime.pack([kinetic], batch, ())
+        V = _runtime.pack([potential], batch, ())
+        power = _runtime.pack([power_nc], batch, ())
+    return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
 def accelerations(x, qd, p=DEFAULTS):
@@ -1302,13 +1203,9 @@ def accelerations(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 278.
+    Operation count after CSE: 274.
     """
-    x = np.asarray(x, dtype=float)
-    qd = np.asarray(qd, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(x.shape[:-1], qd.shape[:-1], p.shape[:-1], )
-    single = batch == ()
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
     phi_link = x[..., 2]
@@ -1407,109 +1304,102 @@ def accelerations(x, qd, p=DEFAULTS):
         t40 = t31 + 0.24
         t41 = t30 + 0.12
         len_ground_K_link_C = np.sqrt(t40*t40 + t41*t41)
-        t42 = 1.0/(len_ground_K_link_C)
-        dlen_ground_K_link_C_crank = t42*(-t40*dr_link_C_crank_y - t41*dr_link_C_crank_x)
-        dlen_ground_K_link_C_slide = t42*(-t40*dr_link_C_slide_y - t41*dr_link_C_slide_x)
-        t43 = -l0 + len_ground_K_link_C
-        tension_ground_K_link_C = t43*k_
+        t42 = -l0 + len_ground_K_link_C
+        tension_ground_K_link_C = t42*k_
         M_crank_crank = t24*JC3 + t25*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
-        t44 = JC2*K_crank_rod
-        t45 = JC3*K_crank_link
-        M_crank_slide = t44*K_slide_rod + t45*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+        t43 = JC2*K_crank_rod
+        t44 = JC3*K_crank_link
+        M_crank_slide = t43*K_slide_rod + t44*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
         M_slide_slide = t28*JC3 + t29*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+        t45 = 9.81*dr_C_crank_crank_y*m1
         t46 = 9.81*m3
-        t47 = 9.81*m2
-        t48 = t46*dr_C_link_crank_y + t47*dr_C_rod_crank_y + dlen_ground_K_link_C_crank*tension_ground_K_link_C + 9.81*dr_C_crank_crank_y*m1
-        Q_crank = -t48 + M1
-        t49 = t46*dr_C_link_slide_y + t47*dr_C_rod_slide_y + dlen_ground_K_link_C_slide*tension_ground_K_link_C
-        Q_slide = -t49 - Fs
-        Qin_crank = -t44*acc0_rod - t45*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+        t47 = t46*dr_C_link_crank_y
+        t48 = 9.81*m2
+        t49 = t48*dr_C_rod_crank_y
+        t50 = tension_ground_K_link_C/len_ground_K_link_C
+        t51 = t40*t50
+        t52 = t51*dr_link_C_crank_y
+        t53 = t41*t50
+        t54 = t53*dr_link_C_crank_x
+        Q_crank = -t45 - t47 - t49 + t52 + t54 + M1
+        t55 = t46*dr_C_link_slide_y + t48*dr_C_rod_slide_y - t51*dr_link_C_slide_y - t53*dr_link_C_slide_x
+        Q_slide = -t55 - Fs
+        Qin_crank = -t43*acc0_rod - t44*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
         Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
-        t50 = M_crank_crank*M_slide_slide
-        acc_det = t50 - M_crank_slide*M_crank_slide
+        t56 = M_crank_crank*M_slide_slide
+        acc_det = t56 - M_crank_slide*M_crank_slide
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_rdet = acc_det/(M_crank_crank*M_slide_slide)
         status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
-        t51 = Q_slide + Qin_slide
-        t52 = Q_crank + Qin_crank
-        ddphi_crank = acc_inv*(-t51*M_crank_slide + t52*M_slide_slide)
-        dds_slide = acc_inv*(t51*M_crank_crank - t52*M_crank_slide)
+        t57 = Q_slide + Qin_slide
+        t58 = Q_crank + Qin_crank
+        ddphi_crank = acc_inv*(-t57*M_crank_slide + t58*M_slide_slide)
+        dds_slide = acc_inv*(t57*M_crank_crank - t58*M_crank_slide)
         ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
         ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
-        acc = _pack([ddphi_crank, dds_slide], batch, (2, ))
-        eps = _pack([ddphi_crank, ddphi_rod, ddphi_link, 0], batch, (4, ))
-    if not single:
-        bad = status != 0
-        acc[bad] = np.nan
-        eps[bad] = np.nan
-    _status_check(status, single)
-    return acc, eps, status[()]
+        acc = _runtime.pack([ddphi_crank, dds_slide], batch, (2, ))
+        eps = _runtime.pack([ddphi_crank, ddphi_rod, ddphi_link, 0], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (acc, eps,))
+
+
+# The kernels as the runtime calls them.
+def _rt_residual(x, p):
+    return residual(x, p)
+
+
+def _rt_newton_step(x, p):
+    return newton_step(x, p)
+
+
+def _rt_pose_check(x, p):
+    return pose_check(x, p)
+
+
+def _rt_accelerations(x, qd, p, t):
+    return accelerations(x, qd, p)
+
+
+_MECHANISM = _runtime.Mechanism(
+    residual=_rt_residual,
+    newton_step=_rt_newton_step,
+    pose_check=_rt_pose_check,
+    accelerations=_rt_accelerations,
+    dep_is_angle=_DEP_IS_ANGLE,
+    n_drivers=2,
+    n_dep=2,
+    n_bodies=4,
+    n_rows=2,
+    n_blocks=1,
+    residual_tol=RESIDUAL_TOL,
+    newton_stop_tol=NEWTON_STOP_TOL,
+    step_tol=STEP_TOL,
+    max_angle_step=MAX_ANGLE_STEP,
+    newton_max_iter=NEWTON_MAX_ITER,
+    ok=STATUS_OK,
+    singular=STATUS_SINGULAR,
+    assembly_failed=STATUS_ASSEMBLY_FAILED,
+    branch=STATUS_BRANCH,
+)
 
 
 def solve_position(drivers, guess, p=DEFAULTS, max_iter=NEWTON_MAX_ITER):
     """Position analysis: Newton's method on the loop closure from ``guess``.
 
-    ``drivers`` (..., 2) and ``guess`` (..., 2: link, rod)
-    give ``x`` (..., 4) and ``status``. Angle steps are limited to
-    MAX_ANGLE_STEP rad so that Newton stays on the guesses' assembly branch. The loops
-    close when every residual is at most RESIDUAL_TOL times the length scale (the
-    largest point coordinate of the spec): the acceptance test of reducedmech's own
-    position analysis, with the same numbers.
+    ``drivers`` (..., 2) and ``guess`` (..., 2: link, rod) give ``x`` (..., 4)
+    and ``status``. Angle steps are limited to MAX_ANGLE_STEP rad so that Newton stays on the
+    guesses' assembly branch. The loops close when every residual is at most RESIDUAL_TOL
+    times the length scale (the largest point coordinate of the spec): the acceptance test
+    of reducedmech's own position analysis, with the same numbers.
     """
-    drivers = np.asarray(drivers, dtype=float)
-    guess = np.asarray(guess, dtype=float)
-    p = np.asarray(p, dtype=float)
-    batch = np.broadcast_shapes(drivers.shape[:-1], guess.shape[:-1], p.shape[:-1])
-    pf = np.broadcast_to(p, batch + p.shape[-1:]).reshape(_count(batch), p.shape[-1])
-    x = np.concatenate([np.broadcast_to(drivers, batch + drivers.shape[-1:]).reshape(_count(batch), 2),
-                        np.broadcast_to(guess, batch + guess.shape[-1:]).reshape(_count(batch), 2)], axis=-1)
-    status = np.full(x.shape[0], STATUS_ASSEMBLY_FAILED, dtype=np.int32)
-    converged = np.zeros(x.shape[0], dtype=bool)
-    active = np.ones(x.shape[0], dtype=bool)
-    prev = np.full(x.shape[0], np.inf)
-    scale = np.full(x.shape[0], np.nan)
-    for _ in range(max_iter):
-        step, resid, scale, st = newton_step(x, pf)
-        status = np.where(active & (st != 0), st, status)
-        active &= st == 0
-        big = np.max(np.abs(np.where(_DEP_IS_ANGLE, step, 0.0)), axis=-1, initial=0.0)
-        factor = np.where(big > MAX_ANGLE_STEP, MAX_ANGLE_STEP / np.where(big > MAX_ANGLE_STEP, big, 1.0), 1.0)
-        step = np.where(active[:, None], step * factor[:, None], 0.0)
-        x[:, 2:] += step
-        # Steps and coordinates in rad, and in units of the length scale for displacements.
-        w = np.where(_DEP_IS_ANGLE, 1.0, np.asarray(scale)[..., None])
-        small = np.max(np.abs(step) / w, axis=-1, initial=0.0)
-        bad = ~np.isfinite(small) | ~np.all(np.isfinite(x), axis=-1)  # NaN or infinite input: cannot assemble
-        active &= ~bad
-        xmax = 1.0 + np.max(np.abs(x[:, 2:]) / w, axis=-1, initial=0.0)
-        # Converged: a step at rounding level, or a small step that shrank quadratically.
-        done = active & ((small <= 1e-14 * xmax) | ((factor == 1.0) & (small <= 1e-7) & (small <= 1e-3 * prev)))
-        converged |= done
-        active &= ~done
-        prev = small
-        if not active.any():
-            break
-    # The acceptance test: the loops close at the final pose.
-    phi = residual(x, pf)[0].reshape(x.shape[0], 2)
-    closes = np.all(np.abs(phi) <= RESIDUAL_TOL * np.asarray(scale).reshape(-1, 1), axis=-1)
-    status = np.where(converged & closes & np.isfinite(scale), STATUS_OK, status)
-    x[status != 0] = np.nan
-    x = x.reshape(batch + (4,))
-    status = status.reshape(batch)
-    _status_check(status, batch == ())
-    return x, status[()]
+    return _runtime.solve_position(_MECHANISM, drivers, guess, p, max_iter)
 
 
 def forward(drivers, qd, guess, p=DEFAULTS):
     """Forward dynamics from the drivers alone: position analysis, then the exact
-    accelerations. Returns ``x, acc, eps, status``."""
-    x, status = solve_position(drivers, guess, p)
-    acc, eps, st = accelerations(x, qd, p)
-    status = np.where(np.asarray(status) != 0, status, st)
-    if np.ndim(status) and np.ndim(x) > 1:
-        x = np.where((np.asarray(status) != 0)[..., None], np.nan, x)
-    return x, acc, eps, status[()]
+    accelerations. Returns ``x, acc, eps, status``.
+    """
+    return _runtime.forward(_MECHANISM, drivers, qd, guess, p, 0.0)
 
 
 def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000):
@@ -1525,61 +1415,4 @@ def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000)
     the number of completed steps. A state whose status turns nonzero (singular pose,
     failed assembly, a change of assembly branch) stops there; its later rows are NaN.
     """
-    q = np.asarray(drivers0, dtype=float)
-    v = np.asarray(qd0, dtype=float)
-    g = np.asarray(guess, dtype=float)
-    batch = np.broadcast_shapes(q.shape[:-1], v.shape[:-1], g.shape[:-1])
-    q = np.broadcast_to(q, batch + (2,)).reshape(_count(batch), 2).copy()
-    v = np.broadcast_to(v, batch + (2,)).reshape(_count(batch), 2).copy()
-    g = np.broadcast_to(g, batch + (2,)).reshape(_count(batch), 2).copy()
-    k = q.shape[0]
-    X = np.full((nsteps + 1, k, 4), np.nan)
-    QD = np.full((nsteps + 1, k, 2), np.nan)
-    ACC = np.full((nsteps + 1, k, 2), np.nan)
-    status = np.zeros(k, dtype=np.int32)
-    done = np.zeros(k, dtype=np.int64)
-
-    def stage(t, q, v, g):
-        x, st = solve_position(q, g, p)
-        acc, _, st2 = accelerations(x, v, p)
-        return x, acc, np.where(st != 0, st, st2)
-
-    def signs(x):
-        dets = pose_check(x, p)[0]
-        return np.sign(dets)
-
-    x, acc, st = stage(t0, q, v, g)
-    status = np.where(status == 0, st, status)
-    X[0], QD[0], ACC[0] = x, v, acc
-    sign0 = signs(x)
-    for n in range(nsteps):
-        active = status == 0
-        if not active.any():
-            break
-        t = t0 + n * dt
-        gd = x[:, 2:]
-        x2, a2, s2 = stage(t + dt / 2, q + dt / 2 * v, v + dt / 2 * acc, gd)
-        x3, a3, s3 = stage(t + dt / 2, q + dt / 2 * (v + dt / 2 * acc), v + dt / 2 * a2, x2[:, 2:])
-        v3 = v + dt / 2 * a2
-        x4, a4, s4 = stage(t + dt, q + dt * v3, v + dt * a3, x3[:, 2:])
-        v4 = v + dt * a3
-        q_new = q + dt / 6 * (v + 2 * (v + dt / 2 * acc) + 2 * v3 + v4)
-        v_new = v + dt / 6 * (acc + 2 * a2 + 2 * a3 + a4)
-        x_new, acc_new, s1 = stage(t + dt, q_new, v_new, x4[:, 2:])
-        st = s2
-        for s_ in (s3, s4, s1):
-            st = np.where(st != 0, st, s_)
-        flipped = (st == 0) & np.any(signs(x_new) != sign0, axis=-1)
-        st = np.where(flipped, STATUS_BRANCH, st)
-        status = np.where(active, st, status)
-        ok = active & (st == 0)
-        q = np.where(ok[:, None], q_new, q)
-        v = np.where(ok[:, None], v_new, v)
-        x = np.where(ok[:, None], x_new, x)
-        acc = np.where(ok[:, None], acc_new, acc)
-        X[n + 1][ok], QD[n + 1][ok], ACC[n + 1][ok] = x_new[ok], v_new[ok], acc_new[ok]
-        done += ok
-    shape = batch
-    t = t0 + dt * np.arange(nsteps + 1)
-    return (t, X.reshape((nsteps + 1,) + shape + (4,)), QD.reshape((nsteps + 1,) + shape + (2,)),
-            ACC.reshape((nsteps + 1,) + shape + (2,)), status.reshape(shape)[()], done.reshape(shape)[()])
+    return _runtime.simulate_rk4(_MECHANISM, drivers0, qd0, guess, p, t0, dt, nsteps)

@@ -9,6 +9,11 @@
 
 #include <math.h>
 
+#include "_reducedmech_runtime.h"
+#if REDUCEDMECH_RUNTIME != 1
+#error "_reducedmech_runtime.h is from another version of reducedmech: regenerate this module"
+#endif
+
 #define SLIDER_CRANK_SING_TOL2 (SLIDER_CRANK_SINGULAR_TOL * SLIDER_CRANK_SINGULAR_TOL)
 
 const double slider_crank_defaults[11] = {
@@ -681,163 +686,77 @@ int slider_crank_accelerations(const double *SLIDER_CRANK_RESTRICT x, const doub
     return SLIDER_CRANK_OK;
 }
 
+/* The kernels as the runtime calls them. */
+static int slider_crank_rt_residual(const double *x, const double *p, double *phi)
+{
+    return slider_crank_residual(x, p, phi);
+}
+
+static int slider_crank_rt_newton_step(const double *x, const double *p, double *step, double *resid, double *scale)
+{
+    return slider_crank_newton_step(x, p, step, resid, scale);
+}
+
+static int slider_crank_rt_pose_check(const double *x, const double *p, double *dets, double *sing, double *resid, double *scale)
+{
+    return slider_crank_pose_check(x, p, dets, sing, resid, scale);
+}
+
+static int slider_crank_rt_accelerations(const double *x, const double *qd, const double *p, double t, double *acc, double *eps)
+{
+    (void)t;
+    return slider_crank_accelerations(x, qd, p, acc, eps);
+}
+
+static const reducedmech_mechanism slider_crank_mechanism = {
+    slider_crank_rt_residual, /* residual */
+    slider_crank_rt_newton_step, /* newton_step */
+    slider_crank_rt_pose_check, /* pose_check */
+    slider_crank_rt_accelerations, /* accelerations */
+    slider_crank_dep_is_angle, /* dep_is_angle */
+    SLIDER_CRANK_N_DRIVERS, /* n_drivers */
+    SLIDER_CRANK_N_DEPENDENT, /* n_dep */
+    SLIDER_CRANK_N_BODIES, /* n_bodies */
+    SLIDER_CRANK_N_RESIDUAL, /* n_rows */
+    SLIDER_CRANK_N_BLOCKS, /* n_blocks */
+    SLIDER_CRANK_RESIDUAL_TOL, /* residual_tol */
+    SLIDER_CRANK_NEWTON_STOP_TOL, /* newton_stop_tol */
+    SLIDER_CRANK_STEP_TOL, /* step_tol */
+    SLIDER_CRANK_MAX_ANGLE_STEP, /* max_angle_step */
+    SLIDER_CRANK_NEWTON_MAX_ITER, /* newton_max_iter */
+    SLIDER_CRANK_OK, /* ok */
+    SLIDER_CRANK_SINGULAR, /* singular */
+    SLIDER_CRANK_ASSEMBLY_FAILED, /* assembly_failed */
+    SLIDER_CRANK_BRANCH /* branch */
+};
+
+#define SLIDER_CRANK_WORK REDUCEDMECH_WORK(SLIDER_CRANK_N_DRIVERS, SLIDER_CRANK_N_DEPENDENT, SLIDER_CRANK_N_BODIES, SLIDER_CRANK_N_RESIDUAL, SLIDER_CRANK_N_BLOCKS)
+
 int slider_crank_solve_position(const double *SLIDER_CRANK_RESTRICT drivers, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT x)
 {
-    double step[2] = {0.0}, phi[2] = {0.0};
-    int converged = 0;
-    double prev = HUGE_VAL, scale = 1.0, resid = 0.0;
-    int i, it, status = SLIDER_CRANK_ASSEMBLY_FAILED;
-    for (i = 0; i < 1; ++i) x[i] = drivers[i];
-    for (i = 0; i < 2; ++i) x[1 + i] = guess[i];
-    for (it = 0; it < SLIDER_CRANK_NEWTON_MAX_ITER; ++it) {
-        double big = 0.0, small = 0.0, xmax = 0.0, factor = 1.0;
-        int st = slider_crank_newton_step(x, p, step, &resid, &scale);
-        if (st != SLIDER_CRANK_OK) { status = st; break; }
-        for (i = 0; i < 2; ++i)
-            if (slider_crank_dep_is_angle[i] && fabs(step[i]) > big) big = fabs(step[i]);
-        /* Angle steps limited: Newton stays on the guesses' branch. */
-        if (big > SLIDER_CRANK_MAX_ANGLE_STEP) factor = SLIDER_CRANK_MAX_ANGLE_STEP / big;
-        for (i = 0; i < 2; ++i) {
-            /* Steps and coordinates measured in rad, and in units of the length scale for displacements. */
-            const double w = slider_crank_dep_is_angle[i] ? 1.0 : scale;
-            x[1 + i] += factor * step[i];
-            if (!(fabs(factor * step[i]) / w <= small)) small = fabs(factor * step[i]) / w; /* NaN-safe */
-            if (fabs(x[1 + i]) / w > xmax) xmax = fabs(x[1 + i]) / w;
-        }
-        if (!(small < HUGE_VAL)) break; /* NaN or infinite input: cannot assemble */
-        for (i = 0; i < 2; ++i)
-            if (!(fabs(x[1 + i]) < HUGE_VAL)) it = SLIDER_CRANK_NEWTON_MAX_ITER;
-        if (it == SLIDER_CRANK_NEWTON_MAX_ITER) break;
-        /* Converged: a step at rounding level, or a small step that shrank quadratically
-         * (the error after it is of the order of its square: below rounding). */
-        if (small <= 1e-14 * (1.0 + xmax) || (factor == 1.0 && small <= 1e-7 && small <= 1e-3 * prev)) {
-            converged = 1;
-            break;
-        }
-        prev = small;
-    }
-    /* The acceptance test: every loop-closure residual within RESIDUAL_TOL of the length scale. */
-    if (converged && slider_crank_residual(x, p, phi) == SLIDER_CRANK_OK && scale < HUGE_VAL) {
-        status = SLIDER_CRANK_OK;
-        for (i = 0; i < 2; ++i)
-            if (!(fabs(phi[i]) <= SLIDER_CRANK_RESIDUAL_TOL * scale)) status = SLIDER_CRANK_ASSEMBLY_FAILED;
-    }
-    if (status != SLIDER_CRANK_OK)
-        for (i = 0; i < 3; ++i) x[i] = NAN;
-    return status;
+    double work[SLIDER_CRANK_WORK];
+    return reducedmech_solve_position(&slider_crank_mechanism, drivers, guess, p, x, work);
 }
 
 int slider_crank_forward(const double *SLIDER_CRANK_RESTRICT drivers, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT x, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps)
 {
-    int i;
-    int status = slider_crank_solve_position(drivers, guess, p, x);
-    if (status != SLIDER_CRANK_OK) {
-        for (i = 0; i < 1; ++i) acc[i] = NAN;
-        for (i = 0; i < 3; ++i) eps[i] = NAN;
-        return status;
-    }
-    status = slider_crank_accelerations(x, qd, p, acc, eps);
-    if (status != SLIDER_CRANK_OK)
-        for (i = 0; i < 3; ++i) x[i] = NAN;
-    return status;
+    double work[SLIDER_CRANK_WORK];
+    return reducedmech_forward(&slider_crank_mechanism, drivers, qd, guess, p, 0.0, x, acc, eps, work);
 }
 
 size_t slider_crank_accelerations_batch(size_t n, const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps, int *SLIDER_CRANK_RESTRICT status)
 {
-    size_t k, bad = 0;
-    for (k = 0; k < n; ++k) {
-        status[k] = slider_crank_accelerations(x + k * 3, qd + k * 1, p, acc + k * 1, eps + k * 3);
-        bad += status[k] != SLIDER_CRANK_OK;
-    }
-    return bad;
+    return reducedmech_accelerations_batch(&slider_crank_mechanism, n, x, qd, p, 0.0, acc, eps, status);
 }
 
 size_t slider_crank_forward_batch(size_t n, const double *SLIDER_CRANK_RESTRICT drivers, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT x, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps, int *SLIDER_CRANK_RESTRICT status)
 {
-    size_t k, bad = 0;
-    for (k = 0; k < n; ++k) {
-        status[k] = slider_crank_forward(drivers + k * 1, qd + k * 1, guess + k * 2, p, x + k * 3, acc + k * 1, eps + k * 3);
-        bad += status[k] != SLIDER_CRANK_OK;
-    }
-    return bad;
-}
-
-/* One stage of the law of motion: position analysis from the dependent guess gdep, then
- * the exact accelerations; x receives the assembled coordinates. */
-static int slider_crank_stage(double t, const double *q, const double *v, const double *gdep, const double *p, double *x, double *acc)
-{
-    double eps[3], guess[2] = {0.0};
-    int i, status;
-    for (i = 0; i < 2; ++i) guess[i] = gdep[i]; /* gdep may point into x: no aliasing of restrict arguments */
-    status = slider_crank_solve_position(q, guess, p, x);
-    (void)t;
-    if (status != SLIDER_CRANK_OK) return status;
-    return slider_crank_accelerations(x, v, p, acc, eps);
-}
-
-static int slider_crank_det_signs(const double *x, const double *p, double *sign)
-{
-    double block_dets[2] = {0.0}, block_sing[2] = {0.0}, resid, scale;
-    int i, status = slider_crank_pose_check(x, p, block_dets, block_sing, &resid, &scale);
-    for (i = 0; i < 2; ++i) sign[i] = block_dets[i] > 0.0 ? 1.0 : (block_dets[i] < 0.0 ? -1.0 : 0.0);
-    return status;
+    double work[SLIDER_CRANK_WORK];
+    return reducedmech_forward_batch(&slider_crank_mechanism, n, drivers, qd, guess, p, 0.0, x, acc, eps, status, work);
 }
 
 int slider_crank_simulate_rk4(const double *SLIDER_CRANK_RESTRICT drivers0, const double *SLIDER_CRANK_RESTRICT qd0, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double t0, double dt, size_t nsteps, double *SLIDER_CRANK_RESTRICT traj_x, double *SLIDER_CRANK_RESTRICT traj_qd, double *SLIDER_CRANK_RESTRICT traj_acc, size_t *SLIDER_CRANK_RESTRICT done)
 {
-    double q[1], v[1], acc[1], x[3];
-    double qs[1], vs[1], a2[1], a3[1], a4[1];
-    double v2[1], v3[1], v4[1], xs[3];
-    double sign0[2] = {0.0}, sign1[2] = {0.0};
-    size_t n, k;
-    int i, status;
-    *done = 0;
-    for (k = 0; k < (nsteps + 1) * 3; ++k) traj_x[k] = NAN;
-    for (k = 0; k < (nsteps + 1) * 1; ++k) traj_qd[k] = traj_acc[k] = NAN;
-    for (i = 0; i < 1; ++i) { q[i] = drivers0[i]; v[i] = qd0[i]; }
-    status = slider_crank_stage(t0, q, v, guess, p, x, acc);
-    if (status != SLIDER_CRANK_OK) return status;
-    slider_crank_det_signs(x, p, sign0);
-    for (i = 0; i < 3; ++i) traj_x[i] = x[i];
-    for (i = 0; i < 1; ++i) { traj_qd[i] = v[i]; traj_acc[i] = acc[i]; }
-    for (n = 0; n < nsteps; ++n) {
-        const double t = t0 + (double)n * dt;
-        for (i = 0; i < 1; ++i) {
-            v2[i] = v[i] + 0.5 * dt * acc[i];
-            qs[i] = q[i] + 0.5 * dt * v[i];
-            vs[i] = v2[i];
-        }
-        status = slider_crank_stage(t + 0.5 * dt, qs, vs, x + 1, p, xs, a2);
-        if (status != SLIDER_CRANK_OK) return status;
-        for (i = 0; i < 1; ++i) {
-            v3[i] = v[i] + 0.5 * dt * a2[i];
-            qs[i] = q[i] + 0.5 * dt * v2[i];
-            vs[i] = v3[i];
-        }
-        status = slider_crank_stage(t + 0.5 * dt, qs, vs, xs + 1, p, xs, a3);
-        if (status != SLIDER_CRANK_OK) return status;
-        for (i = 0; i < 1; ++i) {
-            v4[i] = v[i] + dt * a3[i];
-            qs[i] = q[i] + dt * v3[i];
-            vs[i] = v4[i];
-        }
-        status = slider_crank_stage(t + dt, qs, vs, xs + 1, p, xs, a4);
-        if (status != SLIDER_CRANK_OK) return status;
-        for (i = 0; i < 1; ++i) {
-            q[i] += dt / 6.0 * (v[i] + 2.0 * v2[i] + 2.0 * v3[i] + v4[i]);
-            v[i] += dt / 6.0 * (acc[i] + 2.0 * a2[i] + 2.0 * a3[i] + a4[i]);
-        }
-        status = slider_crank_stage(t + dt, q, v, xs + 1, p, x, acc);
-        if (status != SLIDER_CRANK_OK) return status;
-        slider_crank_det_signs(x, p, sign1);
-        for (i = 0; i < 2; ++i)
-            if (sign1[i] != sign0[i]) return SLIDER_CRANK_BRANCH;
-        for (i = 0; i < 3; ++i) traj_x[(n + 1) * 3 + i] = x[i];
-        for (i = 0; i < 1; ++i) {
-            traj_qd[(n + 1) * 1 + i] = v[i];
-            traj_acc[(n + 1) * 1 + i] = acc[i];
-        }
-        *done = n + 1;
-    }
-    return SLIDER_CRANK_OK;
+    double work[SLIDER_CRANK_WORK];
+    return reducedmech_simulate_rk4(&slider_crank_mechanism, drivers0, qd0, guess, p, t0, dt, nsteps, traj_x, traj_qd, traj_acc, done, work);
 }

@@ -6,9 +6,9 @@
  *
  * In-line slider-crank, 1 DOF, driver the crank angle; piston on a prismatic ground guide; load moment on the crank, gas force on the piston, gravity
  *
- * Needs only libm; no allocation. Every function returns a status code
- * (SLIDER_CRANK_OK, SLIDER_CRANK_SINGULAR, SLIDER_CRANK_NO_INERTIA, SLIDER_CRANK_ASSEMBLY_FAILED,
- * SLIDER_CRANK_BRANCH) and writes
+ * Needs only libm, and _reducedmech_runtime.h beside slider_crank.c (the runtime, the same
+ * file for every generated module); no allocation. Every function returns a status code
+ * (SLIDER_CRANK_OK, SLIDER_CRANK_SINGULAR, SLIDER_CRANK_NO_INERTIA, SLIDER_CRANK_ASSEMBLY_FAILED, SLIDER_CRANK_BRANCH) and writes
  * its outputs through pointers; on a nonzero status the outputs hold NaN.
  *
  * Coordinates x[3] (drivers first), SI units and rad:
@@ -52,6 +52,7 @@ extern "C" {
 #define SLIDER_CRANK_N_BODIES 3
 #define SLIDER_CRANK_N_PARAMS 11
 #define SLIDER_CRANK_N_RESIDUAL 2
+#define SLIDER_CRANK_N_BLOCKS 2
 /* Named indices into the parameter array p (defaults in slider_crank_defaults). */
 #define SLIDER_CRANK_P_r 0
 #define SLIDER_CRANK_P_l 1
@@ -68,21 +69,25 @@ extern "C" {
 #define SLIDER_CRANK_X_phi_crank 0
 #define SLIDER_CRANK_X_phi_rod 1
 #define SLIDER_CRANK_X_s_guide 2
+
+/* Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md). */
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef SLIDER_CRANK_SINGULAR_TOL
-#define SLIDER_CRANK_SINGULAR_TOL 1e-08
+#define SLIDER_CRANK_SINGULAR_TOL 0.006
 #endif
-/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit
- * diagonal, has a determinant below MASS_RDET_TOL (its solve would lose > 4 digits). */
+/* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this. */
 #ifndef SLIDER_CRANK_MASS_RDET_TOL
-#define SLIDER_CRANK_MASS_RDET_TOL 4e-12
+#define SLIDER_CRANK_MASS_RDET_TOL 1e-05
 #endif
-
-/* Position analysis (the same test as reducedmech's own): the loops close when every
- * residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate);
- * Newton's angle steps are limited to MAX_ANGLE_STEP rad, NEWTON_MAX_ITER iterations. */
+/* The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis. */
 #define SLIDER_CRANK_RESIDUAL_TOL 1e-11
+/* Newton stops once the residual's norm is at most NEWTON_STOP_TOL times the length scale, or once the error left by a quadratically converging step is below it. */
+#define SLIDER_CRANK_NEWTON_STOP_TOL 1e-14
+/* Newton stops once its step is at most STEP_TOL (1 + max |x|). */
+#define SLIDER_CRANK_STEP_TOL 1e-15
+/* Newton's angle steps are limited to this [rad]: Newton stays on the guesses' branch. */
 #define SLIDER_CRANK_MAX_ANGLE_STEP 0.5
+/* At most this many Newton iterations. */
 #define SLIDER_CRANK_NEWTON_MAX_ITER 60
 
 enum {

@@ -218,9 +218,9 @@ def stability(quick, log):
 
     from .poses import exact_state, fivebar_near_collinear, fourbar_near_dead_centre
 
-    distances = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10]
+    distances = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-12, 1e-14]
     if quick:
-        distances = [1e-2, 1e-6, 1e-10]
+        distances = [1e-2, 1e-6, 1e-10, 1e-14]
     cases = {"paper_fivebar": (load(), fivebar_near_collinear),
              "fourbar_rocker_driven": (load(bench_spec("fourbar_rocker_driven")), fourbar_near_dead_centre)}
     results = {}
@@ -247,12 +247,15 @@ def stability(quick, log):
                         return None  # reported (status code, exception or NaN)
                     return float(np.max(np.abs(v - want)) / np.max(np.abs(want)))
 
+                alone = eqs.driver_chart_accelerations(st)
+                row["errors"]["driver chart alone"] = err([alone[q] for q in drv])
                 try:
                     res = eqs.evaluate(st)
-                    row["errors"]["reducedmech evaluate"] = err([res.accelerations[q] for q in drv])
+                    row["errors"]["reducedmech evaluate (switched)"] = err([res.accelerations[q] for q in drv])
                     row["cond_reduced"] = res.cond
+                    row["route"] = res.route
                 except SingularPoseError:
-                    row["errors"]["reducedmech evaluate"] = None
+                    row["errors"]["reducedmech evaluate (switched)"] = None
                 if cmod is not None:
                     acc, _, status = cmod.accelerations(np.array(st.coords), np.array(st.rates), np.array(st.params))
                     row["errors"]["generated C"] = err(acc) if status == 0 else None

@@ -97,6 +97,8 @@ def run(args) -> int:
               f"eps = {traj.accs[-1, i]:.12g}")
     print(f"  max loop-closure residual {np.max(traj.residual):.2e}; max |energy balance error| "
           f"{np.max(np.abs(traj.energy_error)):.2e} (relative)")
+    for t_switch, before, after in traj.switches:
+        print(f"  chart switch at t = {t_switch:.9g} s: independent coordinates {before} -> {after}")
     print(out.describe())
     if traj.status != 0:
         raise SimulationStopped(traj.message, traj, source=mech.model.source)

@@ -58,7 +58,11 @@ def run(args) -> int:
         lines.append("  the classical method in absolute coordinates is still regular here; its answer, flagged:")
     if cla is None:
         lines.append("  (the classical method is singular at this pose)")
-    lines.append(f"  {'driver':<12} {'exact (reduced)':>22} {'eq. (53) alone':>22} {'classical':>22} {'|diff|':>10}")
+    if red is not None and red.route == "augmented":
+        lines.append("  near a dead centre of the driver coordinates: answered by the augmented equations in all "
+                     f"coordinates (estimated relative error {red.error_estimate:.1g})")
+    head = "exact (augmented)" if red is not None and red.route == "augmented" else "exact (reduced)"
+    lines.append(f"  {'driver':<12} {head:>22} {'eq. (53) alone':>22} {'classical':>22} {'|diff|':>10}")
     for q in mech.model.drivers:
         c = float(cla.accelerations[q.name]) if cla is not None else float("nan")
         if red is not None:
@@ -67,7 +71,9 @@ def run(args) -> int:
         else:
             lines.append(f"  {q.name:<12} {'-':>22} {'-':>22} {c:22.15g}")
     if red is not None:
-        lines.append("partial reduced mechanisms (mu_q = 1):")
+        lines.append("partial reduced mechanisms (mu_q = 1):" if red.reduced_valid else
+                     "partial reduced mechanisms (mu_q = 1), NOT to the accuracy bound here (the driver "
+                     "coordinates are near a dead centre; NaN where undefined):")
         for q in mech.model.drivers:
             n = q.name
             mus = ", ".join(f"{b}={red.mu[(b, n)]:.6g}" for b in mech.model.bodies)

@@ -4,7 +4,8 @@
 >>> mod = load_c("generated/paper_fivebar/paper_fivebar.c")
 >>> acc, eps, status = mod.accelerations(x, qd, mod.defaults)
 
-The shared library is built with the system C compiler (``cc``, override with ``CC``)
+The declarations cffi needs come from the module's interface (``NAME.json``), never
+from the header's text. The shared library is built with the system C compiler (``cc``, override with ``CC``)
 with ``-std=c99 -O2 -Wall -Wextra -Werror -pedantic`` into a cache folder keyed by the
 source's hash, so repeated loads do not recompile.
 """
@@ -18,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .signatures import cdef
+
 __all__ = ["load_c", "CModule", "compile_shared", "CFLAGS"]
 
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
@@ -30,12 +33,17 @@ def _cache_dir():
 
 
 def compile_shared(c_path, extra_flags=(), cc=None):
-    """Compile ``c_path`` (its header beside it) into a shared library; returns its path."""
+    """Compile ``c_path`` (its header and the runtime beside it) into a shared library;
+    returns its path."""
+    from .render import TARGETS
+
     c_path = Path(c_path)
     h_path = c_path.with_suffix(".h")
+    runtime = c_path.parent / TARGETS["c"].runtime[1]
     cc = cc or os.environ.get("CC", "cc")
     flags = CFLAGS + list(extra_flags)
-    source = c_path.read_bytes() + h_path.read_bytes() + " ".join([cc] + flags).encode()
+    source = (c_path.read_bytes() + h_path.read_bytes() + (runtime.read_bytes() if runtime.is_file() else b"")
+              + " ".join([cc] + flags).encode())
     digest = hashlib.sha256(source).hexdigest()[:16]
     out = _cache_dir() / f"{c_path.stem}-{digest}.so"
     if not out.exists():
@@ -46,13 +54,6 @@ def compile_shared(c_path, extra_flags=(), cc=None):
             raise RuntimeError(f"compiling {c_path} failed:\n{' '.join(cmd)}\n{res.stderr}")
         os.replace(tmp, out)
     return out
-
-
-def _cdef(header_text, prefix):
-    """The declarations between the header's cdef markers, for cffi (which drops
-    comments itself)."""
-    block = header_text.split("/* cdef-begin */", 1)[1].split("/* cdef-end */", 1)[0]
-    return block.replace(f"{prefix.upper()}_RESTRICT", "")
 
 
 class CModule:
@@ -66,11 +67,10 @@ class CModule:
         import cffi
 
         c_path = Path(c_path)
-        header = c_path.with_suffix(".h").read_text(encoding="utf-8")
         self.interface = json.loads(c_path.with_suffix(".json").read_text(encoding="utf-8"))
         self.prefix = self.interface["name"]
         self.ffi = cffi.FFI()
-        self.ffi.cdef(_cdef(header, self.prefix))
+        self.ffi.cdef(cdef(self.interface))
         self.path = compile_shared(c_path, extra_flags, cc)
         self.lib = self.ffi.dlopen(str(self.path))
         sizes = self.interface["sizes"]
@@ -86,10 +86,7 @@ class CModule:
 
     def takes_time(self, name):
         """Whether the generated function ``name`` takes the time ``t``."""
-        f = self.interface["functions"].get(name)
-        if f is not None:
-            return "t" in f["scalars"]
-        return self.time_dependent  # the runtime functions (forward, batches) take t when anything does
+        return "t" in self.interface["functions"][name]["scalars"]
 
     def _t(self, name, t):
         return [float(t)] if self.takes_time(name) else []
@@ -168,6 +165,17 @@ class CModule:
                                      self._ptr(x), self._ptr(qd), self._ptr(acc), done)
         return t0 + dt * np.arange(nsteps + 1), x, qd, acc, st, int(done[0])
 
+    def struct_fields(self, struct, out):
+        """The fields of an output struct ``out`` (``NAME_<struct>_t *``) as arrays, by the
+        interface's field list (all doubles: the struct has no padding)."""
+        flat = np.frombuffer(self.ffi.buffer(out), dtype=np.float64).copy()
+        res, k = {}, 0
+        for f in self.interface["structs"][struct]:
+            n = int(np.prod(f["shape"], dtype=int))
+            res[f["name"]] = flat[k:k + n].reshape(f["shape"]) if f["shape"] else float(flat[k])
+            k += n
+        return res
+
     def reduced(self, x, qd, p=None, t=0.0):
         """One state: a dict of the ``reduced_t`` struct's fields, and the status."""
         x = np.ascontiguousarray(x, dtype=float)
@@ -175,17 +183,7 @@ class CModule:
         pa, keep = self._args_p(p)
         out = self.ffi.new(f"{self.prefix}_reduced_t *")
         st = self.fn("reduced")(self._ptr(x), self._ptr(qd), *pa, *self._t("reduced", t), out)
-        s, nb = self.n_drivers, self.n_bodies
-        res = {
-            "mu": np.array([[out.mu[q][b] for b in range(nb)] for q in range(s)]),
-            "Jmix": np.array([[out.Jmix[q][r] for r in range(s)] for q in range(s)]),
-            "coupling": np.array([[out.coupling[q][r] for r in range(s)] for q in range(s)]),
-        }
-        for name in ("Jstar", "Mext", "Min", "eps53", "acc"):
-            res[name] = np.array([getattr(out, name)[q] for q in range(s)])
-        for name in ("omega", "eps"):
-            res[name] = np.array([getattr(out, name)[b] for b in range(nb)])
-        return res, st
+        return self.struct_fields("reduced", out), st
 
 
 def load_c(c_path, extra_flags=(), cc=None):

@@ -14,12 +14,42 @@ import sympy as sp
 from .. import tolerances
 from ..names import IdentifierTable
 from ..quantities import GUARDS, Kind
-from ..tolerances import MASS_RDET_TOL, SINGULAR_TOL
 from .escape import ESCAPERS
+from .signatures import (
+    MECHANISM_FIELDS,
+    RETURNED,
+    RUNTIME_API,
+    RUNTIME_ENTRIES,
+    RUNTIME_KERNELS,
+    Arg,
+    c_prototype,
+    c_struct,
+)
 
-__all__ = ["Field", "FunctionSpec", "function_specs", "build_context", "fold_program", "interface", "STATUS"]
+__all__ = ["Field", "FunctionSpec", "function_specs", "build_context", "fold_program", "interface", "STATUS",
+           "TOLERANCES", "RUNTIME_PREFIXES"]
 
-STATUS = {"OK": 0, "SINGULAR": 1, "NO_INERTIA": 2, "ASSEMBLY_FAILED": 3, "BAD_INPUT": 4, "BRANCH": 5}
+STATUS = {"OK": 0, "SINGULAR": 1, "NO_INERTIA": 2, "ASSEMBLY_FAILED": 3, "BRANCH": 5}
+
+#: The tolerances a generated module carries (values from :mod:`reducedmech.tolerances`):
+#: (name, comment, whether a C build may override the macro).
+TOLERANCES = (
+    ("SINGULAR_TOL", "A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.", True),
+    ("MASS_RDET_TOL", "Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit "
+                      "diagonal, has a determinant below this.", True),
+    ("RESIDUAL_TOL", "The loops close when every residual is at most RESIDUAL_TOL times the length scale "
+                     "(the largest point coordinate): the acceptance test of reducedmech's own position analysis.",
+     False),
+    ("NEWTON_STOP_TOL", "Newton stops once the residual's norm is at most NEWTON_STOP_TOL times the length scale, "
+                        "or once the error left by a quadratically converging step is below it.", False),
+    ("STEP_TOL", "Newton stops once its step is at most STEP_TOL (1 + max |x|).", False),
+    ("MAX_ANGLE_STEP", "Newton's angle steps are limited to this [rad]: Newton stays on the guesses' branch.", False),
+    ("NEWTON_MAX_ITER", "At most this many Newton iterations.", False),
+)
+
+#: Identifier beginnings of the static runtime (its functions, types and macros): no
+#: quantity of a generated module takes one.
+RUNTIME_PREFIXES = ("reducedmech_", "REDUCEDMECH_")
 
 
 @dataclass
@@ -305,7 +335,7 @@ def identifier_table(derived, params, prefix):
     names where they can), then the scales, coordinates, rates, inputs and every
     intermediate in program order."""
     d = derived
-    table = IdentifierTable(prefixes=(prefix + "_", prefix.upper() + "_"))
+    table = IdentifierTable(prefixes=(prefix + "_", prefix.upper() + "_", *RUNTIME_PREFIXES))
     table.pin(d.time, "t")  # the functions' time argument
     for sym in list(params) + list(d.coords) + list(d.rates) + list(d.qdd):
         table.add(sym)
@@ -322,23 +352,117 @@ def _is_bundled(model):
 
 def interface(context):
     """The generated module's interface as plain data (written beside the C code as
-    JSON): sizes, parameters and every function's arguments and outputs. Loaders read
-    this, never the header text."""
+    JSON): sizes, parameters, the output structs and every function's arguments (name
+    and kind, :mod:`~reducedmech.codegen.signatures`) and outputs. Loaders read this,
+    never the header text."""
     c = context
+    functions = {}
+    for f in c["functions"] + c["entries"]:
+        functions[f["name"]] = {
+            "returns": f["returns"], "args": f["args"], "runtime": f["runtime"],
+            "inputs": [a["name"] for a in f["args"] if a["kind"] == "in"],
+            "scalars": [a["name"] for a in f["args"] if a["kind"] == "scalar"],
+            "struct": f.get("struct"),
+            "outputs": [{"name": o["name"], "shape": o["shape"]} for o in f["output_shapes"]],
+            "unused": f["unused"], "ops": f.get("ops")}
     return {
         "name": c["name"], "mechanism": c["mechanism"], "spec_hash": c["spec_hash"], "folded": c["fold"],
-        "time_dependent": c["time_dependent"],
-        "sizes": {"coords": c["n_coords"], "drivers": c["n_drivers"], "dependent": c["n_dep"],
-                  "bodies": c["n_bodies"], "params": c["n_params_runtime"], "residual": c["n_rows"],
-                  "blocks": c["n_blocks"]},
+        "time_dependent": c["time_dependent"], "runtime_api": c["runtime_api"], "runtime_file": c["runtime_file"],
+        "sizes": c["sizes"],
         "coordinates": c["coords"], "drivers": c["drivers"], "dependent": c["dependent"], "bodies": c["bodies"],
         "parameters": [{"name": p["name"], "identifier": p["ident"], "default": float(p["default"])}
                        for p in c["params"]] if not c["fold"] else [],
         "status": c["status"],
-        "functions": {f["name"]: {"inputs": f["inputs"], "scalars": f["scalars"], "struct": f["struct"],
-                                  "outputs": [{"name": fl["name"], "shape": fl["shape"]} for fl in f["fields"]],
-                                  "unused": f["unused"], "ops": f["ops"]} for f in c["functions"]},
+        "structs": c["structs"],
+        "functions": functions,
     }
+
+
+def _arg(a, **extra):
+    """An argument as plain data (its NumPy default, if any, under ``default``)."""
+    out = {"name": a.name, "kind": a.kind}
+    if a.default is not None:
+        out["default"] = a.default
+    out.update(extra)
+    return out
+
+
+def _py_params(args):
+    """A NumPy function's parameter list: its inputs (outputs are returned), with defaults."""
+    return ", ".join(a["name"] + (f"={a['default']}" if a.get("default") else "") for a in args
+                     if a["kind"] not in RETURNED)
+
+
+#: What the runtime is passed for an argument the module does not have.
+_ABSENT = {"c": {"p": "NULL", "t": "0.0"}, "numpy": {"p": "None", "t": "0.0"}}
+
+
+def _entries(target, prefix, fold, time_dependent, sizes, fmt):
+    """The entry points that call the runtime (:data:`RUNTIME_ENTRIES`) for one target."""
+    restrict = prefix.upper() + "_RESTRICT"
+    mech = f"&{prefix}_mechanism" if target == "c" else "_MECHANISM"
+    out = []
+    for e in RUNTIME_ENTRIES:
+        if target not in e.targets:
+            continue
+        args, call = [], [mech]
+        for a in e.args:
+            if target not in a.targets:
+                continue
+            if (a.name == "p" and fold) or (a.name == "t" and not time_dependent):
+                call.append(_ABSENT[target][a.name])
+                continue
+            args.append(_arg(a))
+            if target == "c" or a.kind not in RETURNED:
+                call.append(a.name)
+        if e.work and target == "c":
+            call.append("work")
+        shapes = [{"name": a.name, "shape": [sizes.get(n, n) for n in a.shape]} for a in e.args
+                  if a.kind in RETURNED and target in a.targets]
+        out.append({
+            "name": e.name, "returns": e.c_returns if target == "c" else "tuple", "args": args, "runtime": True,
+            "doc": (e.c_doc if target == "c" else e.py_doc).format(**fmt), "call": call, "work": e.work,
+            "py_returns": list(e.returns), "output_shapes": shapes, "unused": [],
+            "c_prototype": c_prototype(prefix, e.name, e.c_returns, args, restrict),
+            "py_params": _py_params(args)})
+    return out
+
+
+def _adapters(target, prefix, functions):
+    """The kernels as the runtime calls them (:data:`RUNTIME_KERNELS`): the uniform
+    arguments, those the kernel does not take (marked unused) and the kernel's call."""
+    by_name = {f["name"]: f for f in functions}
+    out = []
+    for name, uniform in RUNTIME_KERNELS.items():
+        kernel = [a["name"] for a in by_name[name]["args"] if target == "c" or a["kind"] not in RETURNED]
+        names = [a.name for a in uniform if target == "c" or a.kind not in RETURNED]
+        if not set(kernel) <= set(names):
+            raise AssertionError(f"{name} takes {kernel}: the runtime passes {names}")
+        args = [_arg(a) for a in uniform]
+        out.append({"name": name, "args": args, "call": kernel, "unused": [n for n in names if n not in kernel],
+                    "c_prototype": c_prototype(prefix, "rt_" + name, "int", args),
+                    "py_params": ", ".join(names)})
+    return out
+
+
+def _mechanism_fields(target, prefix, sizes):
+    """The runtime's mechanism table: (field, the module's expression for it)."""
+    up = prefix.upper()
+    out = []
+    for field, source in MECHANISM_FIELDS:
+        kind, _, what = source.partition(":")
+        if kind == "kernel":
+            value = f"{prefix}_rt_{field}" if target == "c" else f"_rt_{field}"
+        elif kind == "dep_is_angle":
+            value = f"{prefix}_dep_is_angle" if target == "c" else "_DEP_IS_ANGLE"
+        elif kind == "size":
+            value = f"{up}_N_{what.upper()}" if target == "c" else str(sizes[what])
+        elif kind == "tol":
+            value = f"{up}_{what}" if target == "c" else what
+        else:
+            value = f"{up}_{what}" if target == "c" else f"STATUS_{what}"
+        out.append({"field": field, "value": value})
+    return out
 
 
 def build_context(derived, target, printer, fold=False):
@@ -385,13 +509,21 @@ def build_context(derived, target, printer, fold=False):
         unused = [g for g in inputs if not any(it["used"] for it in unpack[g])]
         if spec.struct is None:
             unused += [f["name"] for f in fields if f["size"] == 0]
+        scalars = ["t"] if uses_time else []
+        args = ([_arg(Arg(g, "in", "DEFAULTS" if g == "p" else None)) for g in inputs]
+                + [_arg(Arg(sc, "scalar", "0.0")) for sc in scalars]
+                + ([_arg(Arg("out", "struct"), struct=spec.struct)] if spec.struct
+                   else [_arg(Arg(f.name, "out")) for f in spec.fields]))
         functions.append({
-            "name": spec.name, "doc": spec.doc, "inputs": inputs,
-            "scalars": ["t"] if uses_time else [],
+            "name": spec.name, "doc": spec.doc, "inputs": inputs, "scalars": scalars,
+            "args": args, "returns": "int", "runtime": False,
+            "c_prototype": c_prototype(prefix, spec.name, "int", args, prefix.upper() + "_RESTRICT"),
+            "py_params": _py_params(args),
             "unpack": unpack, "statements": statements, "fields": fields, "ops": ops, "struct": spec.struct,
             "checks": [st for st in statements if st["kind"] == "check"],
             "unused": unused,
             "outputs": [f.name for f in spec.fields],
+            "output_shapes": [{"name": f.name, "shape": list(f.shape)} for f in spec.fields],
         })
     # The runtime (forward, batches, RK4) takes t when the accelerations read it.
     time_dependent = any(f["name"] == "accelerations" and f["scalars"] for f in functions)
@@ -400,6 +532,17 @@ def build_context(derived, target, printer, fold=False):
     spec_arg = model.name if _is_bundled(model) else spec_file
     command = (f"reducedmech generate {spec_arg} --target {target}" + (" --fold" if fold else "") + " --out .")
     renamed = [(p.name, table[p]) for p in d.params if table[p] != p.name]
+    sizes = {"coords": len(d.coords), "drivers": len(d.driver_names), "dependent": len(d.dependent_names),
+             "bodies": len(d.body_names), "params": 0 if fold else len(d.params), "residual": d.chain.n_rows,
+             "blocks": len(d.block_dets)}
+    structs = {}
+    for f in functions:
+        if f["struct"] and f["struct"] not in structs:
+            structs[f["struct"]] = f["output_shapes"]
+    fmt = {"n_coords": sizes["coords"], "n_drivers": sizes["drivers"], "n_dep": sizes["dependent"],
+           "dependent": ", ".join(d.dependent_names), "PREFIX": prefix.upper()}
+    from .render import TARGETS
+
     return {
         "target": target,
         "name": prefix,
@@ -422,17 +565,21 @@ def build_context(derived, target, printer, fold=False):
         "params": [{"name": p.name, "ident": table[p], "default": repr(float(d.param_defaults[p.name])),
                     "unit": ""} for p in d.params],
         "renamed": renamed,
-        "n_coords": len(d.coords), "n_drivers": len(d.driver_names), "n_dep": len(d.dependent_names),
-        "n_bodies": len(d.body_names), "n_params": len(d.params), "n_rows": d.chain.n_rows,
-        "n_params_runtime": 0 if fold else len(d.params),
+        "sizes": sizes,
+        "n_coords": sizes["coords"], "n_drivers": sizes["drivers"], "n_dep": sizes["dependent"],
+        "n_bodies": sizes["bodies"], "n_params": len(d.params), "n_rows": sizes["residual"],
+        "n_blocks": sizes["blocks"],
         "time_dependent": time_dependent,
-        "n_blocks": len(d.block_dets),
         "status": STATUS,
-        "singular_tol": repr(SINGULAR_TOL),
-        "mass_rdet_tol": repr(MASS_RDET_TOL),
-        "residual_tol": repr(tolerances.RESIDUAL_TOL),
-        "max_angle_step": repr(tolerances.MAX_ANGLE_STEP),
-        "newton_max_iter": tolerances.NEWTON_MAX_ITER,
+        "tolerances": [{"name": name, "value": repr(getattr(tolerances, name)), "doc": doc, "override": override}
+                       for name, doc, override in TOLERANCES],
         "functions": functions,
+        "structs": structs,
+        "c_structs": [c_struct(prefix, name, fields) for name, fields in structs.items()],
+        "entries": _entries(target, prefix, fold, time_dependent, sizes, fmt),
+        "adapters": _adapters(target, prefix, functions),
+        "mechanism_fields": _mechanism_fields(target, prefix, sizes),
+        "runtime_api": RUNTIME_API,
+        "runtime_file": TARGETS[target].runtime[1],
         "ops": {f["name"]: f["ops"] for f in functions},
     }

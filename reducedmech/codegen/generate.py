@@ -14,25 +14,28 @@ class StaleError(ReducedMechError):
 
 
 def generate_files(mechanism, target="all", fold=False):
-    """Render the generated code in memory: ``{file name: text}``, deterministic."""
+    """Render the generated code in memory: ``{file name: text}``, deterministic; the
+    module's own files first, then the static runtime of each target."""
     derived = mechanism.derive().derived
     targets = tuple(TARGETS) if target == "all" else (target,)
-    files = {}
+    files, runtimes = {}, {}
     for t in targets:
         ctx = build_context(derived, t, TARGETS[t].printer(), fold=fold)
-        files.update(render(t, ctx))
+        for name, text in render(t, ctx).items():
+            (runtimes if name == TARGETS[t].runtime[1] else files)[name] = text
+    files.update(runtimes)
     return files
 
 
 def compare_or_update(files, out, update):
     """Compare ``files`` with the folder ``out`` (update=False) or write them.
 
-    Returns the list of paths written or, when comparing, raises :class:`StaleError`
-    naming the first differing file.
+    Returns the list of paths written (in the order of ``files``) or, when comparing,
+    raises :class:`StaleError` naming the first differing file.
     """
     out = Path(out)
     paths = []
-    for name, text in sorted(files.items()):
+    for name, text in files.items():
         path = out / name
         if update:
             write_atomic(path, text)

@@ -23,15 +23,45 @@ def numpy_module(mechanism, fold=False):
     return mod
 
 
+#: The name the runtime is imported by in a generated NumPy module, and the name the
+#: runtime of the in-memory modules is registered under (a mechanism name holds no ``__``).
+_RUNTIME_IMPORT = "_reducedmech_runtime"
+_RUNTIME_MODULE = "reducedmech_generated__runtime"
+
+
+def _runtime(text):
+    """The NumPy runtime imported from its text, once per process and text."""
+    key = ("numpy-runtime", hashlib.sha256(text.encode()).hexdigest())
+    if key not in _CACHE:
+        mod = types.ModuleType(_RUNTIME_MODULE)
+        mod.__file__ = f"<generated {_RUNTIME_IMPORT}.py>"
+        sys.modules[mod.__name__] = mod  # its error classes pickle by this name
+        exec(compile(text, mod.__file__, "exec"), mod.__dict__)
+        _CACHE[key] = mod
+    return _CACHE[key]
+
+
 def _numpy_module(mechanism, fold):
+    from .render import TARGETS
+
     files = generate_files(mechanism, "numpy", fold=fold)
+    runtime = _runtime(files.pop(TARGETS["numpy"].runtime[1]))
     (name, text), = files.items()
     key = ("numpy", hashlib.sha256(text.encode()).hexdigest())
     if key not in _CACHE:
         mod = types.ModuleType(f"reducedmech_generated_{name[:-3]}")
         mod.__file__ = f"<generated {name}>"
         sys.modules[mod.__name__] = mod  # dataclass-free module, but keep pickling of errors sane
-        exec(compile(text, mod.__file__, "exec"), mod.__dict__)
+        # The module imports its runtime by name: this process's runtime, for the import only.
+        saved = sys.modules.get(_RUNTIME_IMPORT)
+        sys.modules[_RUNTIME_IMPORT] = runtime
+        try:
+            exec(compile(text, mod.__file__, "exec"), mod.__dict__)
+        finally:
+            if saved is None:
+                del sys.modules[_RUNTIME_IMPORT]
+            else:
+                sys.modules[_RUNTIME_IMPORT] = saved
         _CACHE[key] = mod
     return _CACHE[key]
 

@@ -2,7 +2,8 @@
 
 Templates are found in the package data ``reducedmech.templates`` (the top-level
 ``templates/`` folder, mapped into the wheel) or, from a source checkout, in that
-folder itself.
+folder itself. Each target has one static runtime file there, written beside the
+generated files as it is (the same bytes for every mechanism).
 """
 
 import json
@@ -15,24 +16,49 @@ import jinja2
 from .context import interface
 from .printers import CMechPrinter, NumpyMechPrinter
 
-__all__ = ["Target", "TARGETS", "environment", "render"]
+__all__ = ["Target", "TARGETS", "environment", "render", "runtime_text", "load_numpy", "load_c"]
+
+
+def load_numpy(folder, name):
+    """Import the generated NumPy module ``name`` written into ``folder`` (its runtime beside it)."""
+    import importlib.util
+    import sys
+
+    path = Path(folder) / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"reducedmech_loaded_{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def load_c(folder, name):
+    """Compile (cached) and load the generated C module ``name`` written into ``folder``."""
+    from .cload import load_c as load
+
+    return load(Path(folder) / f"{name}.c")
 
 
 @dataclass(frozen=True)
 class Target:
     """A code-generation target: its printer, its templates (template -> file name
-    pattern) and whether the interface is written beside the code as JSON."""
+    pattern), its static runtime (file in the templates -> file name), whether the
+    interface is written beside the code as JSON, and its build step (``load(folder,
+    name)``: build the written files and load the module)."""
 
     name: str
     printer: type
     templates: tuple
+    runtime: tuple
+    load: object
     interface_file: str | None = None
 
 
 TARGETS = {
-    "numpy": Target("numpy", NumpyMechPrinter, (("numpy/MECHANISM.py.jinja", "{name}.py"),)),
+    "numpy": Target("numpy", NumpyMechPrinter, (("numpy/MECHANISM.py.jinja", "{name}.py"),),
+                    ("numpy/_reducedmech_runtime.py", "_reducedmech_runtime.py"), load_numpy),
     "c": Target("c", CMechPrinter, (("c/MECHANISM.h.jinja", "{name}.h"), ("c/MECHANISM.c.jinja", "{name}.c")),
-                interface_file="{name}.json"),
+                ("c/_reducedmech_runtime.h", "_reducedmech_runtime.h"), load_c, interface_file="{name}.json"),
 }
 
 
@@ -73,12 +99,24 @@ def environment():
     return _ENV
 
 
+def runtime_text(target):
+    """The static runtime file of ``target``: ``(file name, text)``, as it is stored."""
+    source, name = TARGETS[target].runtime
+    path = _template_root()
+    for part in source.split("/"):
+        path = path.joinpath(part)
+    return name, path.read_bytes().decode("utf-8")
+
+
 def render(target, context):
-    """Render every file of ``target``: returns ``{file name: text}``."""
+    """Render every file of ``target``: returns ``{file name: text}``, the module's own
+    files first, then the runtime."""
     env = environment()
     spec = TARGETS[target]
     files = {pattern.format(name=context["name"]): env.get_template(tpl).render(**context)
              for tpl, pattern in spec.templates}
     if spec.interface_file:
         files[spec.interface_file.format(name=context["name"])] = json.dumps(interface(context), indent=1) + "\n"
+    name, text = runtime_text(target)
+    files[name] = text
     return files

@@ -9,7 +9,9 @@ import numpy as np
 import sympy as sp
 
 from .. import io
-from ..model import GROUND, Damper, Force, Gravity, Moment, Spring
+from ..kinematics import rot
+from ..loads import BodyMoment, ProbeKinematics, lower
+from ..model import GROUND
 from .common import numpy_module
 from .cycle import cycle
 
@@ -28,9 +30,10 @@ class MemberTerms:
 
     ``M_j[q, r] = m_j dr_Cj/dphi_q . dr_Cj/dphi_r + J_Cj K_jq K_jr``,
     ``Qin_j[q] = -(m_j a0_Cj . dr_Cj/dphi_q + J_Cj eps0_j K_jq)``, ``Qg_j[q] = m_j g . dr_Cj/dphi_q``
-    and ``Qext_j[q]`` the generalized force of the loads acting on the member (a moment
-    on it, its reaction on it, a force at one of its points, a spring's or damper's pull
-    on its end) plus ``Qg_j``. Summed over the members they give ``M``, ``Q_in`` and ``Q``.
+    and ``Qext_j[q]`` the generalized force of the loads' primitives acting on the member
+    (:mod:`reducedmech.loads`: a moment on it or its reaction, a force at one of its
+    points: a spring's or damper's pull on its end, its weight), ``Qg_j`` the part of its
+    weight. Summed over the members they give ``M``, ``Q_in`` and ``Q``.
     """
 
     def __init__(self, mech):
@@ -50,7 +53,9 @@ class MemberTerms:
         inertias = [model.bodies[b].inertia if model.bodies[b].inertia is not None else 0 for b in self.bodies]
         self._mass_fn = sp.lambdify((self.params,), [sp.sympify(e) for e in masses + inertias], dummify=True,
                                     modules="math")
-        # Load values as functions of the state (method: dynamics.derive's load_value).
+        # The loads' primitives, their values as functions of the state: the spec's state
+        # symbols (as dynamics.derive reads them) and the probed points' positions and
+        # velocities, which terms() fills; forces in the world frame.
         subs = {}
         for b in self.bodies:
             subs[sp.Symbol(f"phi_{b}", real=True)] = chain.theta[b]
@@ -58,24 +63,20 @@ class MemberTerms:
         for c, r in zip(self.coords, self.rates):
             subs.setdefault(c, c)
             subs[sp.Symbol(f"d{c.name}", real=True)] = r
-        self._state_subs = subs
-        self._load_fns = []
-        for ld in model.loads:
-            if isinstance(ld, Moment):
-                exprs = [ld.value]
-            elif isinstance(ld, Force):
-                exprs = [ld.fx, ld.fy]
-            elif isinstance(ld, Gravity):
-                exprs = [ld.gx, ld.gy]
-            elif isinstance(ld, Spring):
-                exprs = [ld.k, ld.length]
-            elif isinstance(ld, Damper):
-                exprs = [ld.c]
-            else:  # pragma: no cover - the spec knows no other load
-                exprs = []
-            exprs = [sp.sympify(e).xreplace(subs) for e in exprs]
-            args = (self.coords, self.rates, self.params, self.tsym)
-            self._load_fns.append(sp.lambdify(args, exprs, dummify=True, modules="numpy"))
+        self._probe = ProbeKinematics(self.bodies)
+        self.primitives = lower(model, self._probe).primitives
+        exprs = []
+        for prim in self.primitives:
+            if isinstance(prim, BodyMoment):
+                exprs.append(prim.value)
+            else:
+                f = sp.Matrix([prim.fx, prim.fy])
+                if prim.frame == "body" and prim.point.body != GROUND:
+                    f = rot(chain.theta[prim.point.body], f)
+                exprs += list(f)
+        exprs = [sp.sympify(e).xreplace(subs) for e in exprs]
+        args = (self.coords, self.rates, self.params, self.tsym, self._probe.symbols())
+        self._load_fn = sp.lambdify(args, exprs, dummify=True, modules="numpy")
 
     def mass_properties(self, pvals):
         """``{body: (m, J_C)}`` at the parameter values [kg, kg m^2]."""
@@ -143,11 +144,6 @@ class MemberTerms:
                 cache[key] = (r, dr, v, a0)
             return cache[key]
 
-        gvals = []
-        for k, ld in enumerate(self.model.loads):
-            if isinstance(ld, Gravity):
-                gx, gy = self._load_fns[k](tuple(X.T), tuple(XD.T), tuple(pv[:len(self.params)]), tt)
-                gvals.append((float(gx), float(gy)))
         for b, body in self.model.bodies.items():
             m, J = props[b]
             o = out[b]
@@ -159,42 +155,28 @@ class MemberTerms:
                 _, dr, _, a0 = kin(b, body.com)
                 o["M"] += m * np.einsum("niq,nir->nqr", dr, dr)
                 o["Qin"] -= m * np.einsum("ni,niq->nq", a0, dr)
-                for gx, gy in gvals:
-                    o["Qg"] += m * (gx * dr[:, 0, :] + gy * dr[:, 1, :])
-            o["Qext"] += o["Qg"]
-        for k, ld in enumerate(self.model.loads):
-            if isinstance(ld, Gravity):
+        probed = []
+        for pt, _, _ in self._probe.points.values():
+            r, _, v, _ = kin(pt.body, pt.local)
+            probed += [r[:, 0], r[:, 1], v[:, 0], v[:, 1]]
+        vals = self._load_fn(tuple(X.T), tuple(XD.T), tuple(pv[:len(self.params)]), tt, probed)
+        vals = iter([np.broadcast_to(np.asarray(v, float), (N,)) for v in vals])
+        for prim in self.primitives:
+            if isinstance(prim, BodyMoment):
+                M = next(vals)
+                for b, sign in ((prim.on, 1.0), (prim.reacts, -1.0)):
+                    if b in out:
+                        out[b]["Qext"] += sign * M[:, None] * Kb[b]
                 continue
-            vals = self._load_fns[k](tuple(X.T), tuple(XD.T), tuple(pv[:len(self.params)]), tt)
-            vals = [np.broadcast_to(np.asarray(v, float), (N,)) for v in vals]
-            if isinstance(ld, Moment):
-                out[ld.on]["Qext"] += vals[0][:, None] * Kb[ld.on]
-                if ld.reacts in out:
-                    out[ld.reacts]["Qext"] -= vals[0][:, None] * Kb[ld.reacts]
-            elif isinstance(ld, Force):
-                b = ld.at.body
-                if b not in out:
-                    continue
-                fx, fy = vals
-                if ld.frame == "body":
-                    th = X @ self.theta_grad[b] + float(sp.sympify(self.chain.theta[b] - sum(
-                        float(g) * c for g, c in zip(self.theta_grad[b], self.coords))).subs(
-                        dict(zip(self.params, pv))))
-                    fx, fy = np.cos(th) * fx - np.sin(th) * fy, np.sin(th) * fx + np.cos(th) * fy
-                _, dr, _, _ = kin(b, self.model.point_local(ld.at))
-                out[b]["Qext"] += fx[:, None] * dr[:, 0, :] + fy[:, None] * dr[:, 1, :]
-            else:  # spring or damper between two points
-                ends = [kin(ref.body, self.model.point_local(ref)) for ref in (ld.a, ld.b)]
-                d = ends[0][0] - ends[1][0]
-                length = np.hypot(d[:, 0], d[:, 1])
-                e = d / length[:, None]
-                if isinstance(ld, Spring):
-                    tension = vals[0] * (length - vals[1])
-                else:
-                    tension = vals[0] * np.einsum("ni,ni->n", e, ends[0][2] - ends[1][2])
-                for sign, ref, (_, dr, _, _) in ((-1.0, ld.a, ends[0]), (1.0, ld.b, ends[1])):
-                    if ref.body in out:
-                        out[ref.body]["Qext"] += sign * tension[:, None] * np.einsum("ni,nis->ns", e, dr)
+            fx, fy = next(vals), next(vals)
+            b = prim.point.body
+            if b not in out:
+                continue  # a force on the ground does no work
+            _, dr, _, _ = kin(b, prim.point.local)
+            gen = fx[:, None] * dr[:, 0, :] + fy[:, None] * dr[:, 1, :]
+            out[b]["Qext"] += gen
+            if prim.weight:
+                out[b]["Qg"] += gen
         return out
 
 

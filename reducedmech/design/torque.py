@@ -4,19 +4,21 @@ every driver needs, ``tau = M qdd - Q - Q_in`` (the generated NumPy module's
 Newton-Euler method with ``tau`` applied as extra loads (:func:`driven_mechanism`)."""
 
 import weakref
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import sympy as sp
 
 from .. import io
-from ..model import GROUND, Force, Moment
+from ..model import GROUND, Moment
 from .common import DesignError, numpy_module, solver, time_kw
 from .motion import parse_motion, time_grid
 
 __all__ = ["driven_mechanism", "TorqueResult", "torque"]
 
 _DRIVEN = weakref.WeakKeyDictionary()
+#: CSV column suffixes of the reaction components (R_<joint>_<suffix>).
+_COLUMN = {"Fx": "x", "Fy": "y", "Mz": "M"}
 
 
 def driven_mechanism(mech):
@@ -25,9 +27,10 @@ def driven_mechanism(mech):
     Adds, per driver ``q``, a parameter ``drive_<q>`` (default 0; a free name is picked if
     the spec or the derivation already uses it) and a load that is exactly the generalized force ``tau_q``
     conjugate to the driver coordinate: for an angle driver a moment on the driver body
-    reacting on the ground; for a prismatic driver a force ``tau_q`` along the axis on the
-    slider at its point, reacting on the guide at the guide's point (the pair has no
-    moment: the two points lie on the axis line). Returns ``(mechanism, {q: parameter
+    reacting on the ground; for a displacement driver the joint's driving loads
+    (:meth:`reducedmech.joints.JointKind.driving_loads`: for a prismatic pair a force
+    ``tau_q`` along the axis on the slider at its point, reacting on the guide at the
+    guide's point). Returns ``(mechanism, {q: parameter
     name})``; the new parameters come after the spec's, before the scales ``mu_q``.
     """
     from ..mechanism import Mechanism
@@ -55,15 +58,7 @@ def driven_mechanism(mech):
         if d.kind == "angle":
             loads.append(Moment(sym, d.name, GROUND))
         else:
-            j = next(jj for jj in model.joints if jj.name == d.name)
-            ax, off = j.axis, j.offset
-            if j.first.body != GROUND:
-                # In the slider's frame the axis is turned back by the joint's offset angle.
-                ux = sp.cos(off) * ax[0] + sp.sin(off) * ax[1]
-                uy = -sp.sin(off) * ax[0] + sp.cos(off) * ax[1]
-                loads.append(Force(sym * ux, sym * uy, j.first, "body"))
-            if j.second.body != GROUND:
-                loads.append(Force(-sym * ax[0], -sym * ax[1], j.second, "body"))
+            loads += next(j for j in model.joints if j.name == d.name).driving_loads(sym)
     aug = replace(model, name=f"{model.name}_driven", parameters=tuple(model.parameters) + tuple(syms),
                   defaults={**model.defaults, **{n: 0.0 for n in names.values()}}, loads=tuple(loads),
                   spec_hash=f"{model.spec_hash}+tau")
@@ -83,9 +78,11 @@ class TorqueResult:
     symbols ``coord_symbols``: ``phi_<body>``, ``s_<joint>``, the CSV's column names of the
     driver values); ``phi``, ``omega``, ``eps``, ``tau`` (N, s) per driver: the prescribed motion and the
     driving moment [N m] (force [N] for a slider) each driver needs beyond the spec's loads;
-    ``power`` = ``tau * omega`` [W]. ``reactions[joint]`` (N, 2) or (N, 3): the force of the
-    joint's second body on its first (and the moment, prismatic pairs) under that motion,
-    from the classical method with ``tau`` applied (NaN where it is singular).
+    ``power`` = ``tau * omega`` [W]. ``reactions[joint]`` (N, k): the reaction of the
+    joint's second body on its first under that motion, its components named by
+    ``reaction_names[joint]`` (``Fx, Fy`` of a revolute pair, ``Fx, Fy, Mz`` of a prismatic
+    pair, ``Fx, Fy, Fn`` of a gear pair), from the classical method with ``tau`` applied
+    (NaN where it is singular).
     ``check`` holds the largest differences of the forward dynamics with ``tau`` applied
     from the prescribed accelerations, relative to their scale: ``reduced`` (generated
     NumPy module of :func:`driven_mechanism`) and ``classical``.
@@ -106,6 +103,7 @@ class TorqueResult:
     describe: dict
     params: tuple
     coord_symbols: tuple = ()
+    reaction_names: dict = field(default_factory=dict)
 
     @property
     def power(self):
@@ -126,8 +124,9 @@ class TorqueResult:
         for i, q in enumerate(self.driver_names):
             cols[f"power_{q}"] = self.power[:, i]
         for j, r in self.reactions.items():
-            for k, ax in enumerate(("x", "y", "M")[: r.shape[1]]):
-                cols[f"R_{j}_{ax}"] = r[:, k]
+            names = self.reaction_names.get(j, ("Fx", "Fy", "Mz")[: r.shape[1]])
+            for k, name in enumerate(names):
+                cols[f"R_{j}_{_COLUMN.get(name, name)}"] = r[:, k]
             cols[f"R_{j}_abs"] = np.hypot(r[:, 0], r[:, 1])
         return cols
 
@@ -231,7 +230,7 @@ def torque(mech, motions=None, *, t_end=None, dt=None, t0=0.0, table=None, param
     check = {"reduced": float(np.max(np.abs(np.asarray(acc) - eps) / scale)),
              "acc_scale": [float(v) for v in scale]}
     joints = tuple(j.name for j in model.joints)
-    reac = {j.name: np.full((len(t), 3 if j.kind == "prismatic" else 2), np.nan) for j in model.joints}
+    reac = {j.name: np.full((len(t), len(j.reaction_names)), np.nan) for j in model.joints}
     if reactions:
         from ..errors import SingularPoseError
 
@@ -239,7 +238,9 @@ def torque(mech, motions=None, *, t_end=None, dt=None, t0=0.0, table=None, param
         worst = 0.0
         for k in range(len(t)):
             try:
-                res = classical.solve(X[k], omega[k], tuple(P[k, :npar + s]), float(t[k]))
+                # strict=False: a prescribed motion at constant speed has zero accelerations,
+                # for which no relative bound holds; the reactions are what is read here
+                res = classical.solve(X[k], omega[k], tuple(P[k, :npar + s]), float(t[k]), strict=False)
             except SingularPoseError:
                 continue
             for j, v in res.reactions.items():
@@ -248,4 +249,5 @@ def torque(mech, motions=None, *, t_end=None, dt=None, t0=0.0, table=None, param
                                    for i, q in enumerate(motion.drivers)))
         check["classical"] = float(worst)
     return TorqueResult(model.name, motion.drivers, tuple(mech.chain.coord_names), joints, t, X, phi, omega, eps, tau,
-                        reac, check, motion.describe, tuple(pvec), tuple(str(c) for c in mech.chain.coords))
+                        reac, check, motion.describe, tuple(pvec), tuple(str(c) for c in mech.chain.coords),
+                        {j.name: j.reaction_names for j in model.joints})

@@ -43,7 +43,7 @@ __all__ = [
     "SHADOWED_MODULES",
 ]
 
-BUNDLED = ("paper_fivebar", "fourbar", "slider_crank", "slider_2dof")
+BUNDLED = ("paper_fivebar", "fourbar", "slider_crank", "slider_2dof", "geared_fivebar")
 
 
 def bundled_spec(name: str = "paper_fivebar") -> Traversable:

@@ -22,7 +22,7 @@ class Coincidence:
             else:
                 by_coords[key] = (body, point)
         for j in joints:
-            if j.kind == "revolute":
+            if j.pins:
                 self._union((j.first.body, j.first.point), (j.second.body, j.second.point))
 
     def _find(self, p):

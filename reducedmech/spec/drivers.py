@@ -23,10 +23,11 @@ def read_drivers(f, raw, joints):
         r.name_ref(d, where, "a body or prismatic joint", 'list = ["crank"]')
         if d in bodies:
             drivers.append(Driver(d, "angle"))
-        elif d in jointmap and jointmap[d].kind == "prismatic":
-            drivers.append(Driver(d, "displacement"))
+        elif d in jointmap and jointmap[d].driver_kind is not None:
+            drivers.append(Driver(d, jointmap[d].driver_kind))
         elif d in jointmap:
-            raise r.error(where, f"{d!r} is a revolute joint", "name the body whose angle drives, or a prismatic joint")
+            message, hint = jointmap[d].not_drivable
+            raise r.error(where, f"{d!r} {message}", hint)
         else:
             close = difflib.get_close_matches(d, list(bodies) + list(jointmap), n=1)
             raise r.error(where, f"unknown driver {d!r}",
@@ -68,10 +69,10 @@ def read_instant(f, raw, joints, drivers):
     for key, value in guess_t.items():
         if key in bodies:
             guess[key] = f.angle(value, f"instant.guess.{key}")
-        elif key in jointmap and jointmap[key].kind == "prismatic":
+        elif key in jointmap and jointmap[key].has_coordinate:
             guess[key] = f.field(value, f"instant.guess.{key}", "length").value
         else:
-            coords = list(bodies) + [j for j in jointmap if jointmap[j].kind == "prismatic"]
+            coords = list(bodies) + [j for j in jointmap if jointmap[j].has_coordinate]
             close = difflib.get_close_matches(str(key), coords, n=1)
             raise r.error(f"instant.guess.{key}", f"unknown coordinate {key!r}",
                           f"did you mean {close[0]!r}?" if close else

@@ -1,19 +1,15 @@
-"""The ``[[loads]]`` list: moments, forces, gravity, springs and dampers."""
+"""The ``[[loads]]`` list: moments, forces, gravity, springs and dampers.
+
+One table, :data:`_KINDS`, names each load kind's key, its fields and its reader; the
+reader checks the fields and builds the load (a class of :mod:`reducedmech.model`, which
+lowers itself to primitives: :mod:`reducedmech.loads`).
+"""
 
 from ..model import GROUND, Damper, Force, Gravity, Moment, Spring
 from .coincidence import Coincidence
 from .reader import type_name
 
 __all__ = ["read_loads", "LOAD_KINDS", "LOAD_KEYS"]
-
-LOAD_KINDS = ("moment", "force", "gravity", "spring", "damper")
-LOAD_KEYS = {
-    "moment": ("moment", "on", "reacts"),
-    "force": ("force", "at", "frame"),
-    "gravity": ("gravity",),
-    "spring": ("spring", "k", "length"),
-    "damper": ("damper", "c"),
-}
 
 
 def read_loads(f, raw, joints):
@@ -35,7 +31,7 @@ def read_loads(f, raw, joints):
                           "write one load per [[loads]] table")
         kind = kinds[0]
         r.known_keys(lt, LOAD_KEYS[kind], where)
-        loads.append(_READERS[kind](f, lt, where, kind, coincident))
+        loads.append(_KINDS[kind][1](f, lt, where, kind, coincident))
     return loads
 
 
@@ -101,4 +97,14 @@ def _damper(f, lt, where, kind, coincident):
     return Damper(a, b, f.field(lt["c"], f"{where}.c", "damping").expr)
 
 
-_READERS = {"moment": _moment, "force": _force, "gravity": _gravity, "spring": _spring, "damper": _damper}
+#: kind -> (the keys of its table, the kind's own key first; its reader), in the order
+#: the messages list them.
+_KINDS = {
+    "moment": (("moment", "on", "reacts"), _moment),
+    "force": (("force", "at", "frame"), _force),
+    "gravity": (("gravity",), _gravity),
+    "spring": (("spring", "k", "length"), _spring),
+    "damper": (("damper", "c"), _damper),
+}
+LOAD_KINDS = tuple(_KINDS)
+LOAD_KEYS = {kind: keys for kind, (keys, _) in _KINDS.items()}

@@ -4,6 +4,7 @@ time and state symbols a load may use."""
 import sympy as sp
 
 from ..expr import ExpressionError, exact_value, parse_expression, real_value, used_names
+from ..joints import JOINT_KINDS
 from .reader import describe
 
 __all__ = ["parameters", "state_symbols", "RESERVED_PARAMETERS"]
@@ -20,7 +21,7 @@ def state_symbols(raw):
         names += [f"phi_{b}", f"dphi_{b}"]
     joints = raw.get("joints") if isinstance(raw.get("joints"), list) else []
     for i, j in enumerate(joints):
-        if isinstance(j, dict) and "prismatic" in j:
+        if isinstance(j, dict) and any(kind in j and cls.has_coordinate for kind, cls in JOINT_KINDS.items()):
             name = j.get("name", f"j{i + 1}")
             names += [f"s_{name}", f"ds_{name}"]
     return {n: sp.Symbol(n, real=True) for n in names}

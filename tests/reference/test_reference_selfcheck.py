@@ -44,20 +44,25 @@ DPS = 50
 
 
 def test_reference_imports_only_mpmath_and_the_standard_library():
-    """The reference is an independent route: no import of reducedmech (nor of anything
-    but mpmath and the standard library), no relative import."""
-    tree = ast.parse(Path(absolute.__file__).read_text(encoding="utf-8"))
-    imported = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            imported |= {a.name.split(".")[0] for a in node.names}
-        elif isinstance(node, ast.ImportFrom):
-            assert node.level == 0, f"relative import from {node.module!r}"
-            imported.add(node.module.split(".")[0])
-    assert imported, "no imports found: the check would be vacuous"
+    """The reference is an independent route: no module of reducedmech/reference imports
+    anything but mpmath, the standard library and (relative, one level) its sibling
+    modules there: nothing of the derivation."""
+    folder = Path(absolute.__file__).parent
+    siblings = {p.stem for p in folder.glob("*.py")}
+    imported, relative = set(), set()
+    for path in sorted(folder.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                imported |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level:
+                assert node.level == 1 and node.module in siblings, \
+                    f"{path.name}: import from {'.' * node.level}{node.module or ''}"
+                relative.add(node.module)
+            elif isinstance(node, ast.ImportFrom):
+                imported.add(node.module.split(".")[0])
+    assert "mpmath" in imported and relative, "no imports found: the check would be vacuous"
     outside = sorted(m for m in imported if m != "mpmath" and m not in sys.stdlib_module_names)
     assert outside == [], f"the reference imports {outside}"
-    assert "mpmath" in imported
 
 
 def test_tests_reference_reexports_the_package_module():

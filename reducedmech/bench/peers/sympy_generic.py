@@ -20,10 +20,11 @@ The translation:
 * a ``RigidBody`` per body with mass at the centre of mass and the inertia about it;
   massless bodies are left out; a rotor (inertia, no mass) is a ``RigidBody`` of zero mass;
   a point mass a ``RigidBody`` of zero inertia;
-* loads: moments (with their reaction on a second body), forces at points (world or body
-  frame), gravity on every body with a mass, linear springs and dampers between points
-  (as equal and opposite forces along the line of the points); load expressions may use
-  ``t``, ``phi_<body>`` and ``dphi_<body>`` as in a spec;
+* loads: every load of the model lowered to its primitives (:mod:`reducedmech.loads`:
+  moments with their reaction on a second body, forces at points, world or body frame —
+  gravity at every centre of mass, a spring's or damper's equal and opposite pull along
+  the line of its points), in Kane's terms: the points' positions and velocities from
+  their ``Point`` objects, ``t``, ``phi_<body>`` and ``dphi_<body>`` as in a spec;
 * ``KanesMethod(...).kanes_equations(bodies, loads)``; its ``mass_matrix`` (``o x o``: the
   ``p`` Kane rows over all ``o`` speed derivatives, then the ``m`` differentiated velocity
   constraints) and ``forcing``. Prismatic pairs raise ``NotImplementedError``.
@@ -78,7 +79,8 @@ def translate(mech, solver="auto"):
     import sympy as sp
     import sympy.physics.mechanics as me
 
-    from ...model import GROUND, Damper, Force, Gravity, Moment, Spring
+    from ...loads import BodyMoment, lower
+    from ...model import GROUND
 
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
@@ -164,6 +166,7 @@ def translate(mech, solver="auto"):
 
     # bodies
     rigid = []
+    material = {}  # BodyPoint key -> Point: the centres of mass, then the loads' points
     for b, body in model.bodies.items():
         if body.massless:
             continue
@@ -176,46 +179,59 @@ def translate(mech, solver="auto"):
             C, m = body_origin[b], sp.Integer(0)
         J = body.inertia if body.inertia is not None else sp.Integer(0)
         rigid.append(me.RigidBody(b, C, F, m, (me.inertia(F, 0, 0, J), C)))
+        if body.mass is not None:
+            material[(b, *(sp.sympify(c) for c in body.com))] = C
 
-    # loads (their expressions may use t and the state)
+    # loads, as primitives (their expressions may use t and the state)
     state = {sp.Symbol("t", real=True): t}
     for b in bodies:
         state[sp.Symbol(f"phi_{b}", real=True)] = q[b]
         state[sp.Symbol(f"dphi_{b}", real=True)] = u[b]
 
-    def val(e):
-        return sp.sympify(e).xreplace(state)
+    def material_point(pt):
+        """The Point of a material point (a body's, or the ground's at its world coordinates)."""
+        if pt.key not in material:
+            if pt.body == GROUND:
+                P = origin.locatenew(f"ground_{pt.label}", vec(N, pt.local))
+                P.set_vel(N, 0)
+            else:
+                P = body_origin[pt.body].locatenew(pt.label, vec(frame[pt.body], pt.local))
+                P.v2pt_theory(body_origin[pt.body], N, frame[pt.body])
+            material[pt.key] = P
+        return material[pt.key]
+
+    class KaneKinematics:
+        """reducedmech.loads.Kinematics in Kane's terms (q, u and their Points)."""
+
+        def position(self, pt):
+            r = material_point(pt).pos_from(origin)
+            return (r.dot(N.x), r.dot(N.y))
+
+        def velocity(self, pt):
+            v = material_point(pt).vel(N)
+            return (v.dot(N.x), v.dot(N.y))
+
+        def angle(self, body):
+            return q[body] if body in q else sp.Integer(0)
+
+        def rate(self, body):
+            return u[body] if body in u else sp.Integer(0)
+
+        def state(self, expr):
+            return sp.sympify(expr).xreplace(state)
+
+        def named(self, kind, label, expr, key=None):
+            return expr
 
     loads = []
-    for ld in model.loads:
-        if isinstance(ld, Moment):
-            loads.append((frame[ld.on], val(ld.value) * N.z))
-            if ld.reacts in model.bodies:
-                loads.append((frame[ld.reacts], -val(ld.value) * N.z))
-        elif isinstance(ld, Force):
-            Fr = N if ld.frame == "world" else frame[ld.at.body]
-            loads.append((points[(ld.at.body, ld.at.point)], val(ld.fx) * Fr.x + val(ld.fy) * Fr.y))
-        elif isinstance(ld, Gravity):
-            for rb in rigid:
-                if rb.mass != 0:
-                    loads.append((rb.masscenter, rb.mass * (ld.gx * N.x + ld.gy * N.y)))
-        elif isinstance(ld, (Spring, Damper)):
-            Pa, Pb = points[(ld.a.body, ld.a.point)], points[(ld.b.body, ld.b.point)]
-            d = Pa.pos_from(Pb)
-            dx, dy = d.dot(N.x), d.dot(N.y)
-            length = sp.sqrt(dx**2 + dy**2)
-            if isinstance(ld, Spring):
-                tension = ld.k * (length - ld.length)
-            else:
-                dv = Pa.vel(N) - Pb.vel(N)
-                tension = ld.c * (dx * dv.dot(N.x) + dy * dv.dot(N.y)) / length
-            f = tension / length * (dx * N.x + dy * N.y)  # pulls a towards b
-            if ld.a.body != GROUND:
-                loads.append((Pa, -f))
-            if ld.b.body != GROUND:
-                loads.append((Pb, f))
-        else:  # pragma: no cover - a new load kind
-            raise NotImplementedError(f"load {ld!r} is not translated")
+    for prim in lower(model, KaneKinematics()).primitives:
+        if isinstance(prim, BodyMoment):
+            for body, sign in ((prim.on, 1), (prim.reacts, -1)):
+                if body in model.bodies:
+                    loads.append((frame[body], sign * prim.value * N.z))
+        elif prim.point.body != GROUND:  # a force on the ground does no work
+            Fr = N if prim.frame == "world" else frame[prim.point.body]
+            loads.append((material_point(prim.point), prim.fx * Fr.x + prim.fy * Fr.y))
 
     kd = [q[b].diff(t) - u[b] for b in order]
     m = len(dependent)

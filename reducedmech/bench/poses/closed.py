@@ -1,11 +1,9 @@
-"""Poses near dead centres, built exactly in mpmath from the geometry alone (they do not
-use reducedmech's position analysis): the paper five-bar with its rod and beam at an
-angle ``delta`` from collinear, and the bundled four-bar driven by its rocker with crank
-and coupler at ``delta`` from collinear."""
+"""Closed-form poses near dead centres for two mechanisms (kept for the benchmark and the
+tests): the paper five-bar with rod and beam near collinear and the four-bar driven by
+its rocker with crank and coupler near collinear."""
+
 
 import mpmath
-
-__all__ = ["fivebar_near_collinear", "fourbar_near_dead_centre", "exact_state"]
 
 
 def _u(a):
@@ -52,7 +50,7 @@ def fourbar_near_dead_centre(delta):
 def exact_state(mech, builder, delta, rates):
     """A :class:`reducedmech.State` of the exact pose rounded once to floats (no float
     position analysis), and the exact driver values as strings for a reference solver."""
-    from ..mechanism import State
+    from ...mechanism import State
 
     drivers, guess = builder(delta)
     names = [d.name for d in mech.model.drivers] + list(mech.chain.dependent_names)

@@ -1,0 +1,196 @@
+"""Signatures of the generated functions, as data.
+
+Every generated function has a list of arguments, each a name and a *kind*; the kind
+fixes its C type (:data:`C_TYPES`) and whether the NumPy module takes it (outputs are
+returned there, not passed). This module holds:
+
+- the kinds and their C types, used for the C header's prototypes (through the render
+  context) and for the declarations a loader hands to cffi (:func:`cdef`, from the
+  interface JSON): one mapping for both;
+- the entry points that call the static runtime (:data:`RUNTIME_ENTRIES`): position
+  analysis, forward dynamics, batches, RK4, with the arguments a folded build or a
+  time-independent mechanism drops and what the runtime is passed instead;
+- the kernels the runtime calls and the uniform arguments it calls them with
+  (:data:`RUNTIME_KERNELS`), and the fields of the runtime's mechanism table in the
+  order of the runtime's C struct (:data:`MECHANISM_FIELDS`).
+"""
+
+from dataclasses import dataclass
+
+__all__ = ["C_TYPES", "RETURNED", "Arg", "Entry", "RUNTIME_ENTRIES", "RUNTIME_KERNELS", "MECHANISM_FIELDS",
+           "RUNTIME_API", "c_type", "c_prototype", "c_struct", "cdef"]
+
+#: The version of the runtime's interface (the runtime files carry the same number; a
+#: generated module refuses a runtime of another one).
+RUNTIME_API = 1
+
+#: C type of each argument kind (``struct``: a pointer to the module's ``NAME_<struct>_t``).
+C_TYPES = {
+    "in": "const double *",      # an input array
+    "out": "double *",           # an output array (NumPy: returned)
+    "scalar": "double",          # a scalar input (t, t0, dt)
+    "count": "size_t",           # a count (n, nsteps)
+    "status": "int *",           # per-state status codes (NumPy: returned)
+    "count_out": "size_t *",     # a count written back (NumPy: returned)
+}
+
+#: Kinds that the NumPy module returns instead of taking.
+RETURNED = frozenset({"out", "status", "count_out", "struct"})
+
+
+@dataclass(frozen=True)
+class Arg:
+    """One argument: ``name`` and ``kind``; ``default`` is the NumPy default expression;
+    ``targets`` the targets that have it; ``shape`` (outputs of the entry points) its
+    shape: sizes of the interface (``"coords"``, ...) or row counts (``"n"``)."""
+
+    name: str
+    kind: str
+    default: str | None = None
+    targets: tuple = ("numpy", "c")
+    shape: tuple = ()
+
+
+@dataclass(frozen=True)
+class Entry:
+    """An entry point of the generated module that calls the static runtime: the
+    runtime's function of the same name takes the module's mechanism table, then these
+    arguments (``p`` in a folded build and ``t`` for a time-independent mechanism are
+    not the module's arguments: the runtime gets ``NULL``/``None`` and ``0.0``), then,
+    when ``work``, scratch space. ``returns`` are the NumPy module's results, in order."""
+
+    name: str
+    c_returns: str
+    args: tuple
+    returns: tuple
+    c_doc: str
+    py_doc: str
+    work: bool = False
+    targets: tuple = ("numpy", "c")
+
+
+_P = Arg("p", "in", "DEFAULTS")
+_T = Arg("t", "scalar", "0.0")
+
+RUNTIME_ENTRIES = (
+    Entry("solve_position", "int",
+          (Arg("drivers", "in"), Arg("guess", "in"), _P, Arg("max_iter", "count", "NEWTON_MAX_ITER", ("numpy",)),
+           Arg("x", "out", shape=("coords",))),
+          ("x", "status"),
+          "Position analysis: Newton on the loop closure from guess[{n_dep}] ({dependent}); writes x[{n_coords}].",
+          "Position analysis: Newton's method on the loop closure from ``guess``.\n\n"
+          "``drivers`` (..., {n_drivers}) and ``guess`` (..., {n_dep}: {dependent}) give ``x`` (..., {n_coords})\n"
+          "and ``status``. Angle steps are limited to MAX_ANGLE_STEP rad so that Newton stays on the\n"
+          "guesses' assembly branch. The loops close when every residual is at most RESIDUAL_TOL\n"
+          "times the length scale (the largest point coordinate of the spec): the acceptance test\n"
+          "of reducedmech's own position analysis, with the same numbers.",
+          work=True),
+    Entry("forward", "int",
+          (Arg("drivers", "in"), Arg("qd", "in"), Arg("guess", "in"), _P, _T,
+           Arg("x", "out", shape=("coords",)), Arg("acc", "out", shape=("drivers",)),
+           Arg("eps", "out", shape=("bodies",))),
+          ("x", "acc", "eps", "status"),
+          "Forward dynamics from the drivers alone: solve_position, then accelerations.",
+          "Forward dynamics from the drivers alone: position analysis, then the exact\n"
+          "accelerations. Returns ``x, acc, eps, status``.",
+          work=True),
+    Entry("accelerations_batch", "size_t",
+          (Arg("n", "count"), Arg("x", "in"), Arg("qd", "in"), _P, _T,
+           Arg("acc", "out", shape=("n", "drivers")), Arg("eps", "out", shape=("n", "bodies")),
+           Arg("status", "status", shape=("n",))),
+          (),
+          "accelerations over n states (x: n x {n_coords}, qd: n x {n_drivers}, row-major; one parameter set);\n"
+          " * status[i] per state; returns the number of states with a nonzero status.",
+          "", targets=("c",)),
+    Entry("forward_batch", "size_t",
+          (Arg("n", "count"), Arg("drivers", "in"), Arg("qd", "in"), Arg("guess", "in"), _P, _T,
+           Arg("x", "out", shape=("n", "coords")), Arg("acc", "out", shape=("n", "drivers")),
+           Arg("eps", "out", shape=("n", "bodies")), Arg("status", "status", shape=("n",))),
+          (),
+          "forward over n states (drivers: n x {n_drivers}, qd: n x {n_drivers}, guess: n x {n_dep}).",
+          "", work=True, targets=("c",)),
+    Entry("simulate_rk4", "int",
+          (Arg("drivers0", "in"), Arg("qd0", "in"), Arg("guess", "in"), _P, Arg("t0", "scalar", "0.0"),
+           Arg("dt", "scalar", "1e-3"), Arg("nsteps", "count", "1000"),
+           Arg("traj_x", "out", shape=("nsteps + 1", "coords")), Arg("traj_qd", "out", shape=("nsteps + 1", "drivers")),
+           Arg("traj_acc", "out", shape=("nsteps + 1", "drivers")), Arg("done", "count_out")),
+          ("t", "x", "qd", "acc", "status", "done"),
+          "Law of motion, fixed-step RK4 over nsteps steps of dt from t0; the state is the drivers\n"
+          " * and their rates, every stage does the position analysis (warm-started) and the exact\n"
+          " * accelerations. Writes (nsteps + 1) rows of traj_x (x {n_coords}), traj_qd and traj_acc\n"
+          " * (x {n_drivers}); rows after a failure hold NaN. *done: the steps completed. Returns the\n"
+          " * status ({PREFIX}_BRANCH: the motion passed a dead centre onto the other assembly branch).",
+          "Law of motion by the classical fixed-step Runge-Kutta method (order 4).\n\n"
+          "The state is the drivers and their rates; every stage does the position analysis\n"
+          "(Newton warm-started from the last dependent coordinates, on the same branch) and\n"
+          "the exact accelerations. ``drivers0``, ``qd0`` (..., {n_drivers}) and ``guess``\n"
+          "(..., {n_dep}) may carry batch axes: the batch is integrated at once.\n\n"
+          "Returns ``t`` (nsteps + 1,), ``x`` (nsteps + 1, ..., {n_coords}), ``qd`` and ``acc``\n"
+          "(nsteps + 1, ..., {n_drivers}) at the step points, ``status`` (...) and ``done`` (...),\n"
+          "the number of completed steps. A state whose status turns nonzero (singular pose,\n"
+          "failed assembly, a change of assembly branch) stops there; its later rows are NaN.",
+          work=True),
+)
+
+#: The kernels the runtime calls, with the uniform arguments it passes (in this order):
+#: ``p`` is NULL/None in a folded build, ``t`` is 0.0 for a mechanism without time.
+RUNTIME_KERNELS = {
+    "residual": (Arg("x", "in"), _P, Arg("phi", "out")),
+    "newton_step": (Arg("x", "in"), _P, Arg("step", "out"), Arg("resid", "out"), Arg("scale", "out")),
+    "pose_check": (Arg("x", "in"), _P, Arg("dets", "out"), Arg("sing", "out"), Arg("resid", "out"),
+                   Arg("scale", "out")),
+    "accelerations": (Arg("x", "in"), Arg("qd", "in"), _P, _T, Arg("acc", "out"), Arg("eps", "out")),
+}
+
+#: The runtime's mechanism table, in the order of the C struct ``reducedmech_mechanism``
+#: (a C++-compatible initializer is positional): (field, what fills it).
+MECHANISM_FIELDS = (
+    ("residual", "kernel"), ("newton_step", "kernel"), ("pose_check", "kernel"), ("accelerations", "kernel"),
+    ("dep_is_angle", "dep_is_angle"),
+    ("n_drivers", "size:drivers"), ("n_dep", "size:dependent"), ("n_bodies", "size:bodies"),
+    ("n_rows", "size:residual"), ("n_blocks", "size:blocks"),
+    ("residual_tol", "tol:RESIDUAL_TOL"), ("newton_stop_tol", "tol:NEWTON_STOP_TOL"), ("step_tol", "tol:STEP_TOL"),
+    ("max_angle_step", "tol:MAX_ANGLE_STEP"), ("newton_max_iter", "tol:NEWTON_MAX_ITER"),
+    ("ok", "status:OK"), ("singular", "status:SINGULAR"), ("assembly_failed", "status:ASSEMBLY_FAILED"),
+    ("branch", "status:BRANCH"),
+)
+
+
+def c_type(arg, prefix):
+    """The C type of an argument (a dict or :class:`Arg`) of the module ``prefix``."""
+    kind = arg["kind"] if isinstance(arg, dict) else arg.kind
+    if kind == "struct":
+        return f"{prefix}_{arg['struct']}_t *"
+    return C_TYPES[kind]
+
+
+def c_prototype(prefix, name, returns, args, restrict=""):
+    """``returns prefix_name(args)``; pointers get ``restrict`` (a macro name or '')."""
+    params = []
+    for a in args:
+        ctype = c_type(a, prefix)
+        if not ctype.endswith("*"):
+            ctype += " "
+        elif restrict:
+            ctype += restrict + " "
+        params.append(ctype + a["name"])
+    return f"{returns} {prefix}_{name}({', '.join(params)})"
+
+
+def c_struct(prefix, name, fields):
+    """The typedef of ``prefix_name_t`` whose members are ``fields`` (name, shape)."""
+    lines = ["typedef struct {"]
+    lines += [f"    double {f['name']}" + "".join(f"[{n}]" for n in f["shape"]) + ";" for f in fields]
+    lines.append(f"}} {prefix}_{name}_t;")
+    return "\n".join(lines)
+
+
+def cdef(interface):
+    """The declarations of a generated C module for cffi, from its interface (the
+    module's NAME.json): the output structs, the parameter defaults and every function."""
+    prefix = interface["name"]
+    out = [c_struct(prefix, name, fields) for name, fields in interface["structs"].items()]
+    if not interface["folded"]:
+        out.append(f"extern const double {prefix}_defaults[{interface['sizes']['params']}];")
+    out += [c_prototype(prefix, name, f["returns"], f["args"]) + ";" for name, f in interface["functions"].items()]
+    return "\n".join(out) + "\n"

@@ -1,0 +1,69 @@
+"""The law of motion through the dead centres of the driver chart (docs/method.md
+section 13): ``simulate`` with an adaptive method switches to the charts of coordinate
+partitioning and goes on, against the independent absolute-coordinate integration of
+tests/reference/trajectory.py (which shares no code with the package)."""
+
+import numpy as np
+import pytest
+from reference import trajectory
+
+from reducedmech.simulate import simulate
+
+from conftest import mechanism, spec_path
+
+#: (spec, end time, reference step, the driver chart's dead centres in that time [s])
+RUNS = {"paper_fivebar": (0.03, 1e-4, [0.010438]), "slider_2dof": (0.2, 2e-4, [0.0929, 0.1110, 0.1353])}
+
+
+@pytest.fixture(scope="module")
+def runs():
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            t_end, h, _ = RUNS[name]
+            ref = trajectory.integrate(trajectory.load(spec_path(name)), t_end, h)
+            tr = simulate(mechanism(name), t_end, method="dop853", rtol=1e-12, progress=False)
+            cache[name] = (ref, tr)
+        return cache[name]
+
+    return get
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(RUNS))
+def test_simulate_passes_every_dead_centre_and_agrees_with_the_independent_run(name, runs):
+    ref, tr = runs(name)
+    t_end, _, dead = RUNS[name]
+    assert tr.status == 0, tr.message
+    assert tr.t[-1] == pytest.approx(t_end, abs=1e-12)
+    assert len(ref.dead_centres) == len(dead)
+    worst = 0.0
+    for k in range(0, len(tr.t), max(1, len(tr.t) // 200)):
+        q, v = ref.at(tr.t[k])
+        drv, rates = ref.model.drivers_of(q, v)
+        worst = max(worst, float(np.max(np.abs(drv - tr.drivers[k]))))
+    assert worst < 1e-8, worst
+    # the run really left the driver chart around each dead centre, and came back
+    switch_times = [s[0] for s in tr.switches]
+    for t_dead in dead:
+        assert any(abs(ts - t_dead) < 5e-3 for ts in switch_times) or any(
+            tr.chart[(tr.t > t_dead - 1e-3) & (tr.t < t_dead + 1e-3)] != 0), (t_dead, tr.switches)
+    assert tr.chart[-1] == 0  # back in the driver chart at the end
+    assert np.max(np.abs(tr.energy_error)) < 1e-9
+    assert np.max(tr.residual) < 1e-12
+
+
+@pytest.mark.slow
+def test_the_driver_chart_branch_flips_across_the_dead_centre(runs):
+    """Across the five-bar's dead centre the relative angle of rod and beam changes sign
+    (a legitimate flip of the driver chart's assembly branch), smoothly."""
+    _, tr = runs("paper_fivebar")
+    names = list(tr.coord_names)
+    rel = tr.coords[:, names.index("phi_beam")] - tr.coords[:, names.index("phi_rod")]
+    rel = np.remainder(rel + np.pi, 2 * np.pi) - np.pi
+    before, after = rel[tr.t < 0.0100], rel[tr.t > 0.0110]
+    assert np.sign(before[-1]) != np.sign(after[0])
+    k = np.flatnonzero(np.sign(rel[1:]) != np.sign(rel[:-1]))
+    assert len(k) == 1 and abs(tr.t[k[0]] - 0.010438) < 2e-4  # one crossing, at the dead centre
+    assert max(abs(rel[k[0]]), abs(rel[k[0] + 1])) < 0.05  # through zero, not a jump
