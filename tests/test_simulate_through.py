@@ -67,3 +67,17 @@ def test_the_driver_chart_branch_flips_across_the_dead_centre(runs):
     k = np.flatnonzero(np.sign(rel[1:]) != np.sign(rel[:-1]))
     assert len(k) == 1 and abs(tr.t[k[0]] - 0.010438) < 2e-4  # one crossing, at the dead centre
     assert max(abs(rel[k[0]]), abs(rel[k[0] + 1])) < 0.05  # through zero, not a jump
+
+
+@pytest.mark.slow
+def test_radau_passes_the_dead_centre_too(runs):
+    """The implicit Radau method goes through the five-bar's dead centre in the charts
+    of partitioning as DOP853 does (its Jacobian by differences of the same right-hand
+    side), to the independent run within 1e-8 rad at a tolerance of 1e-10."""
+    ref, _ = runs("paper_fivebar")
+    tr = simulate(mechanism("paper_fivebar"), 0.03, method="radau", rtol=1e-10, progress=False)
+    assert tr.status == 0, tr.message
+    assert tr.t[-1] == pytest.approx(0.03, abs=1e-12) and tr.switches
+    worst = max(float(np.max(np.abs(ref.model.drivers_of(ref.at(t)[0]) - tr.drivers[k])))
+                for k, t in enumerate(tr.t))
+    assert worst < 1e-8, worst
