@@ -23,7 +23,7 @@ from .errors import MobilityError, SingularPoseError, SpecError
 from .kinematics import SINGULAR_TOL, Chain
 from .model import Instant, Model
 from .numeric import compile_program
-from .partition import AugmentedAnswer, AugmentedSystem
+from .partition import AugmentedAnswer, AugmentedSystem, equilibrated_cond
 from .partition import answer as partition_answer
 from .quantities import Kind, Quantity
 from .spec import BUNDLED, bundled_spec, load_spec
@@ -166,19 +166,24 @@ class Mechanism:
         return AugmentedSystem(self)
 
     @cached_property
-    def _eps_fn(self) -> Callable[..., list[float]]:
+    def _angle_gradients_fn(self) -> Callable[..., list[list[float]]]:
         import sympy as sp
 
         chain = self.chain
         grads = [[sp.diff(chain.theta[b], c) for c in chain.coords] for b in self.model.bodies]
         return sp.lambdify((self.model.parameters,), grads, dummify=True, modules="math")
 
+    def angle_gradients(self, params: tuple[float, ...]) -> np.ndarray:
+        """``d(theta_body)/dx`` (bodies x coordinates): every body's angle is linear in the
+        coordinates, so its angular velocity and acceleration are these rows times the
+        coordinates' rates and accelerations. ``params``: the spec's parameters first."""
+        npar = len(self.model.parameters)
+        return np.asarray(self._angle_gradients_fn(list(params[:npar])), dtype=float)
+
     def augmented_answer(self, state: State) -> AugmentedAnswer:
         """The augmented route at an assembled state in the driver chart (used near its
         dead centres): all accelerations, the bodies' and an error estimate."""
-        npar = len(self.model.parameters)
-        grads = np.asarray(self._eps_fn(list(state.params[:npar])), dtype=float)
-        return partition_answer(self.augmented, state, grads, list(self.model.bodies))
+        return partition_answer(self.augmented, state, self.angle_gradients(state.params), list(self.model.bodies))
 
     @cached_property
     def _classical(self) -> ClassicalSolver:
@@ -279,9 +284,7 @@ class Mechanism:
         npar = len(self.model.parameters)
         if not chain.dependent:
             return 1.0
-        J = chain.jacobian(np.array(state.coords), state.params[:npar])[:, len(chain.drivers):]
-        J = J / np.maximum(np.linalg.norm(J, axis=0), 1e-300)
-        return float(np.linalg.cond(J))
+        return equilibrated_cond(chain.jacobian(np.array(state.coords), state.params[:npar])[:, len(chain.drivers):])
 
 
 class Equations:

@@ -137,12 +137,13 @@ class AugmentedSystem:
         return np.asarray(self._gamma_fn(list(map(float, x)), list(map(float, xd)), list(params[:self.npar])),
                           dtype=float)
 
-    def accelerations(self, x, xd, params, t=0.0, *, with_error=False):
+    def accelerations(self, x, xd, params, t=0.0, *, with_error=False, dynamics=None):
         """All coordinates' accelerations from the augmented system, the multipliers and
         the system's equilibrated condition number; ``with_error`` adds a bound on each
         acceleration's absolute error: ``AUGMENTED_ERROR_FACTOR * u * cond * |y_s|``
-        in the equilibrated unknowns ``y_s``, scaled back to each coordinate."""
-        M, h, _, _ = self.dynamics(x, xd, params, t)
+        in the equilibrated unknowns ``y_s``, scaled back to each coordinate.
+        ``dynamics`` is :meth:`dynamics` at the same state when the caller has it."""
+        M, h, _, _ = dynamics if dynamics is not None else self.dynamics(x, xd, params, t)
         n, m = self.n, self.m
         J = self.jacobian(x, params)
         A = np.zeros((n + m, n + m))
@@ -207,10 +208,6 @@ class AugmentedSystem:
         J = self.jacobian(x, params)
         return 1.0 / equilibrated_cond(J)
 
-    def kinetic(self, x, xd, params, t=0.0):
-        M, _, V, P = self.dynamics(x, xd, params, t)
-        xd = np.asarray(xd, float)
-        return 0.5 * float(xd @ M @ xd), V, P
 
 
 def _symmetric_scaling(A, n):
@@ -234,23 +231,12 @@ def _symmetric_scaling(A, n):
 
 
 def _pivot_columns(J, m):
-    """The ``m`` columns a Householder QR with column pivoting picks first."""
-    A = np.array(J, dtype=float)
-    rows, n = A.shape
-    perm = list(range(n))
-    for k in range(min(m, rows)):
-        norms = np.linalg.norm(A[k:, k:], axis=0)
-        p = k + int(np.argmax(norms))
-        A[:, [k, p]] = A[:, [p, k]]
-        perm[k], perm[p] = perm[p], perm[k]
-        v = A[k:, k].copy()
-        alpha = np.linalg.norm(v)
-        if alpha == 0:
-            continue
-        v[0] += np.copysign(alpha, v[0])
-        v /= np.linalg.norm(v)
-        A[k:, k:] -= 2 * np.outer(v, v @ A[k:, k:])
-    return tuple(perm[:m])
+    """The ``m`` columns a QR factorisation with column pivoting picks first (SciPy, the
+    ``[sim]`` extra: charts are chosen only while integrating)."""
+    from scipy.linalg import qr
+
+    _, perm = qr(np.asarray(J, dtype=float), mode="r", pivoting=True)
+    return tuple(int(i) for i in perm[:m])
 
 
 @dataclass(frozen=True)

@@ -443,7 +443,7 @@ def _join_chart_run(mech, traj, run):
     chain = mech.chain
     p = traj.params
     npar = len(mech.model.parameters)
-    grads = np.asarray(mech._eps_fn(list(p[:npar])), dtype=float)
+    grads = mech.angle_gradients(p)
     x, xd, xdd = (np.array(v[1:]).reshape(-1, len(chain.coords)) for v in (run.x, run.xd, run.xdd))
     driver_label = mech.augmented.driver_chart(np.array(run.x[0]), p).label(chain.coord_names)
     labels = ["drivers"] + sorted(set(run.chart[1:]) - {driver_label})

@@ -123,8 +123,9 @@ def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, w
     if chart.cond > RETURN_COND:
         chart = aug.choose_chart(x, params)
 
-    def record(t, x, xd, xdd, w, chart):
-        T, V, _ = aug.kinetic(x, xd, params, t)
+    def record(t, x, xd, xdd, dyn, w, chart):
+        M, _, V, _ = dyn
+        T = 0.5 * float(xd @ M @ xd)
         run.t.append(t)
         run.x.append(x.copy())
         run.xd.append(xd.copy())
@@ -134,8 +135,9 @@ def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, w
         run.work.append(w)
         run.chart.append(chart.label(names))
 
-    xdd0, _, _ = aug.accelerations(x, xd, params, t0)
-    record(t0, x, xd, xdd0, work0, chart)
+    dyn0 = aug.dynamics(x, xd, params, t0)
+    xdd0, _, _ = aug.accelerations(x, xd, params, t0, dynamics=dyn0)
+    record(t0, x, xd, xdd0, dyn0, work0, chart)
     t, w = t0, work0
     first_step, retries = None, 0
     while t < t_end:
@@ -148,15 +150,15 @@ def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, w
             xg[ind] = y[:k]
             xf = _close_loops(aug, chart, xg, params, scale, angle)
             xdf = aug.rates(xf, chart, y[k:2 * k], params)
-            xddf, _, condA = aug.accelerations(xf, xdf, params, tt)
+            dyn = aug.dynamics(xf, xdf, params, tt)  # once: the accelerations and the power both read it
+            xddf, _, _ = aug.accelerations(xf, xdf, params, tt, dynamics=dyn)
             if not np.all(np.isfinite(xddf)):
                 raise _Fail(1, "the augmented system is singular: the mechanism is at a true singularity")
-            return xf, xdf, xddf
+            return xf, xdf, xddf, dyn
 
         def rhs(tt, y, full=full, ind=ind, k=k):
-            xf, xdf, xddf = full(tt, y)
-            _, _, _, P = aug.dynamics(xf, xdf, params, tt)
-            return np.concatenate([xdf[ind], xddf[ind], [P]])
+            _, xdf, xddf, dyn = full(tt, y)
+            return np.concatenate([xdf[ind], xddf[ind], [dyn[3]]])
 
         y0 = np.concatenate([x[ind], xd[ind], [w]])
         yscale = np.concatenate([np.maximum(np.abs(x[ind]), 1.0), np.maximum(np.abs(xd[ind]), 1.0), [1.0]])
@@ -173,7 +175,7 @@ def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, w
                 solver.step()
                 if solver.status == "failed":
                     raise _Fail(4, f"the integrator failed ({solver.message})")
-                x, xd, xdd = full(solver.t, solver.y)
+                x, xd, xdd, dyn = full(solver.t, solver.y)
             except _Fail as exc:
                 if exc.status == 3 and retries < MAX_RETRIES and run.n_steps:
                     retries += 1  # a trial point past the chart's reach: again, shorter, from the last step
@@ -196,7 +198,7 @@ def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, w
             t, w = solver.t, float(solver.y[-1])
             state["x"] = x.copy()
             run.n_steps += 1
-            record(t, x, xd, xdd, w, chart)
+            record(t, x, xd, xdd, dyn, w, chart)
             if progress is not None:
                 progress.update(t)
             new = _next_chart(aug, x, chart, params)
