@@ -31,7 +31,7 @@ from .numeric import compile_program
 from .quantities import Kind, Quantity
 from .tolerances import ACCURACY_BOUND, AUGMENTED_ERROR_FACTOR, UNIT_ROUNDOFF
 
-__all__ = ["AugmentedSystem", "AugmentedAnswer", "Chart", "answer", "equilibrated_cond", "UNIT_ROUNDOFF"]
+__all__ = ["AugmentedSystem", "tree_model", "AugmentedAnswer", "Chart", "answer", "equilibrated_cond", "UNIT_ROUNDOFF"]
 
 
 
@@ -61,6 +61,24 @@ class Chart:
         return "+".join(names[i] for i in self.independent)
 
 
+def tree_model(model, chain):
+    """The spanning tree of ``model`` with every tree coordinate a driver (its partial
+    reduced mechanism is the tree's mass matrix and forces in all coordinates), and the
+    indices of those coordinates among ``chain``'s. A chord's displacement is left out:
+    massless, it enters only the loop-closure rows."""
+    tree_names = {j.name for j in chain.tree}
+    drivers, index = [], []
+    for i, (is_angle, name) in enumerate(zip(chain.coord_is_angle, chain.coord_names)):
+        if is_angle:
+            drivers.append(Driver(name, "angle"))
+        elif name in tree_names:
+            drivers.append(Driver(name, "displacement"))
+        else:
+            continue
+        index.append(i)
+    return replace(model, joints=tuple(chain.tree), drivers=tuple(drivers)), tuple(index)
+
+
 class AugmentedSystem:
     """The augmented equations of motion of a :class:`~reducedmech.mechanism.Mechanism`
     in all its relative coordinates (numeric, from the symbolic derivation)."""
@@ -77,20 +95,8 @@ class AugmentedSystem:
         """The derivation of the spanning tree with every tree coordinate a driver."""
         from .dynamics import derive
 
-        chain, model = self.chain, self.mech.model
-        tree_names = {j.name for j in chain.tree}
-        drivers, index = [], []
-        for i, (is_angle, name) in enumerate(zip(chain.coord_is_angle, chain.coord_names)):
-            if is_angle:
-                drivers.append(Driver(name, "angle"))
-            elif name in tree_names:
-                drivers.append(Driver(name, "displacement"))
-            else:
-                continue  # a chord's displacement: massless, it only enters the closure rows
-            index.append(i)
-        tree_model = replace(model, joints=tuple(chain.tree), drivers=tuple(drivers))
-        dm = derive(tree_model)
-        return dm, tuple(index)
+        model, index = tree_model(self.mech.model, self.chain)
+        return derive(model), index
 
     @cached_property
     def _dynamics_fn(self):

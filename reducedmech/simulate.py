@@ -162,11 +162,17 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_steps, work=None):
-    """Post-process the step points in one batched call each: rates, accelerations, energy."""
+def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_steps, work=None, xd_all=None,
+            chart=None):
+    """Post-process the step points in one batched call each: rates, accelerations, energy.
+    ``xd_all`` (all coordinates' rates) and ``chart`` (1 where the run was in all
+    coordinates) come with the generated RK4: its steps off the driver chart are
+    post-processed from the augmented equations instead (:func:`_off_chart`)."""
     s = len(mech.model.drivers)
     ok = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(qd), axis=1)
     t, x, qd = t[ok], x[ok], qd[ok]
+    if xd_all is not None:
+        xd_all, chart = xd_all[ok], np.asarray(chart)[ok]
     td = {"t": t} if mod.TIME_DEPENDENT else {}
     rates, omega, _ = mod.velocities(x, qd, p) if len(t) else (np.zeros((0, x.shape[1])),) * 2 + (0,)
     acc, eps, _ = (mod.accelerations(x, qd, p, **td) if len(t) else
@@ -181,6 +187,14 @@ def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_ste
         K, _ = mod.influence(x, p)
         H, _ = mod.second_partials(x, p)
         accs[:, s:] = np.einsum("nja,na->nj", K, acc) + np.einsum("njab,na,nb->nj", H, qd, qd)
+    off = np.zeros(len(t), dtype=bool)
+    if xd_all is not None and len(t):
+        off = (chart == 1) | ~np.isfinite(np.asarray(T, dtype=float)) | ~np.all(np.isfinite(rates), axis=-1)
+        if off.any():
+            rates, omega, accs, eps = (np.array(a, dtype=float) for a in (rates, omega, accs, eps))
+            T, V, power = (np.array(a, dtype=float).reshape(len(t)) for a in (T, V, power))
+            for k in np.nonzero(off)[0]:
+                rates[k], omega[k], accs[k], eps[k], T[k], V[k], power[k] = _off_chart(mech, x[k], xd_all[k], p, t[k])
     if work is None:
         # Trapezoid rule on the power (RK4 route): exact zero for conservative scenes.
         work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))]) if len(t) else power
@@ -192,7 +206,28 @@ def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_ste
         coords=x, rates=rates, accs=accs, omega=omega, eps=eps, T=np.asarray(T), V=np.asarray(V),
         work=np.asarray(work), residual=np.max(np.abs(resid), axis=-1) if len(t) else np.zeros(0),
         status=int(status), message=message, cpu_seconds=cpu, n_steps=n_steps, params=tuple(p),
+        **({} if xd_all is None else _rk4_charts(t, off)),
     )
+
+
+def _off_chart(mech, x, xd, p, t):
+    """One step point of the generated RK4 taken in all coordinates: rates, angular
+    velocities, accelerations, angular accelerations, kinetic and potential energy and
+    the power of the non-conservative loads, from the augmented equations."""
+    aug = mech.augmented
+    grads = mech.angle_gradients(tuple(p))
+    M, _, V, power = aug.dynamics(x, xd, p, t)
+    xdd = aug.accelerations(x, xd, p, t)[0]
+    return xd, grads @ xd, xdd, grads @ xdd, 0.5 * float(xd @ M @ xd), V, power
+
+
+def _rk4_charts(t, off):
+    """The chart record of a generated RK4 run: 0 the drivers, 1 all coordinates."""
+    chart = off.astype(int)
+    switches = tuple((float(t[k]), "drivers" if chart[k - 1] == 0 else "all coordinates",
+                      "all coordinates" if chart[k] == 1 else "drivers")
+                     for k in range(1, len(chart)) if chart[k] != chart[k - 1])
+    return {"chart": chart, "chart_labels": ("drivers", "all coordinates"), "switches": switches}
 
 
 def _stop_message(mech, t, x, status):
@@ -307,15 +342,16 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
         cmod = _c_module(mech) if backend == "c" else None
         c0 = time.process_time()
         if backend == "c":
-            t, x, qd, acc, status, done = cmod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
+            t, x, xd, acc, chart, status, done = cmod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
         else:
-            t, x, qd, acc, status, done = mod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
+            t, x, xd, acc, chart, status, done = mod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
             status, done = int(status), int(done)
         cpu = time.process_time() - c0
         message = "" if status == 0 else _stop_message(mech, t[done], x[done], status)
         if status != 0:
             message = message.replace(f"t = {t[done]:.9g} s", f"t = {t[done]:.9g} s (within the next step of {dt:g} s)")
-        return _finish(mech, mod, "rk4", backend, t, x, qd, p, status, message, cpu, done)
+        return _finish(mech, mod, "rk4", backend, t, x, xd[:, :s], p, status, message, cpu, done, xd_all=xd,
+                       chart=chart)
     rtol = DEFAULT_RTOL if rtol is None else rtol
     return _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progress, max_step)
 

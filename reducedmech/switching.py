@@ -18,21 +18,10 @@ import numpy as np
 
 from .partition import AugmentedSystem
 from .position import PositionSolver
-from .tolerances import MAX_ANGLE_JUMP
+from .tolerances import CHART_SWITCH_COND, MAX_ANGLE_JUMP, RETURN_COND
 
 __all__ = ["CHART_SWITCH_COND", "ChartRun", "integrate_in_charts"]
 
-CHART_SWITCH_COND = 1e3
-"""The active chart is replaced once the condition number of its (column-equilibrated)
-dependent block exceeds this: the rates it completes would lose 3 digits more than a
-well-chosen chart's. The bundled mechanisms' best charts stay below 20 at their driver
-chart's dead centres."""
-
-RETURN_COND = 10.0
-"""The integration goes back to the driver chart once its dependent block's condition is
-below this. Near a fold of the driver chart the drivers' feasible range ends, so an
-adaptive step taken there can land where its loops cannot close; the margin keeps the
-trial points away from it (for a dyad about 0.2 rad from its dead centre)."""
 
 MAX_RETRIES = 20
 """Restarts from the last accepted step, with a step four times shorter each, when a trial

@@ -15,6 +15,9 @@ __all__ = [
     "REDUCED_ERROR_FACTOR",
     "MASS_ERROR_FACTOR",
     "AUGMENTED_ERROR_FACTOR",
+    "CHART_SWITCH_COND",
+    "RETURN_COND",
+    "RK4_SWITCH_COND",
     "SINGULAR_TOL",
     "MASS_RDET_TOL",
     "RESIDUAL_TOL",
@@ -58,6 +61,26 @@ MASS_ERROR_FACTOR = 4.0
 AUGMENTED_ERROR_FACTOR = 10.0
 """The augmented system's LU solve (partial pivoting, symmetric equilibration) loses up to
 ``AUGMENTED_ERROR_FACTOR * u * cond`` of the equilibrated system."""
+
+CHART_SWITCH_COND = 1e3
+"""The active chart is replaced once the condition number of its (column-equilibrated)
+dependent block exceeds this: the rates it completes would lose 3 digits more than a
+well-chosen chart's. The bundled mechanisms' best charts stay below 20 at their driver
+chart's dead centres."""
+
+RK4_SWITCH_COND = 20.0
+"""The generated fixed-step RK4 leaves the driver chart for all coordinates once its
+dependent block's condition passes this (and comes back below RETURN_COND): a fixed step
+cannot shrink where the driver chart's equations bend sharply near a dead centre. On the
+paper five-bar at a step of 1e-5 s the drivers stay within 1e-8 rad of an independent
+run through its dead centre with 20, against 4e-4 rad with CHART_SWITCH_COND."""
+
+RETURN_COND = 10.0
+"""The integration (reducedmech's and the generated RK4) goes back to the driver chart
+once its dependent block's condition is below this. Near a fold of the driver chart the
+drivers' feasible range ends, so an adaptive step taken there can land where its loops
+cannot close; the margin keeps the trial points away from it (for a dyad about 0.2 rad
+from its dead centre)."""
 
 SINGULAR_TOL = 6e-3
 """The generated code answers in the driver chart only while every block of the

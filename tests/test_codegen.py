@@ -219,7 +219,7 @@ def test_folded_build_matches_and_carries_fewer_terms(rng):
     assert rel_err(e2, e1) < 1e-12
     for fn, ops in folded.OPERATION_COUNTS.items():
         assert ops <= full.OPERATION_COUNTS[fn]
-    assert folded.OPERATION_COUNTS["accelerations"] < full.OPERATION_COUNTS["accelerations"]
+    assert folded.OPERATION_COUNTS["accelerations_driver_chart"] < full.OPERATION_COUNTS["accelerations_driver_chart"]
     text = (GEN / "paper_fivebar_folded" / "paper_fivebar_folded.c").read_text()
     body = text.split("static const int", 1)[1]
     for name in ("mu_crank", "mu_rocker", "J1A", "m3", "JC3", "J4H", "M1", "M4"):

@@ -422,15 +422,8 @@ def test_reference_answers_moving_exactly_at_the_dead_centre(label, sweeps):
 #: What the current code fails, measured: (dead centre, route, motion) -> reason.
 #: The generated code has the driver chart only (the augmented route is not generated yet):
 #: near a dead centre it reports SINGULAR where the inputs still determine the answer.
-_GENERATED = "generated code: driver chart only, SINGULAR near the dead centre where the answer is determined"
-XFAIL = {
-    ('paper_fivebar#1', 'numpy', 'at_rest'): _GENERATED,
-    ('paper_fivebar#1', 'c', 'at_rest'): _GENERATED,
-    ('slider_2dof#1', 'numpy', 'at_rest'): _GENERATED,
-    ('slider_2dof#1', 'c', 'at_rest'): _GENERATED,
-    ('fivebar_massive#1', 'numpy', 'at_rest'): _GENERATED,
-    ('fivebar_massive#1', 'c', 'at_rest'): _GENERATED,
-}
+#: (dead centre, route, motion) -> why the route is expected to fail there (none now).
+XFAIL: dict = {}
 
 
 def _params():

@@ -1,6 +1,7 @@
 """The name table: identifiers are safe, injective and deterministic."""
 
 import keyword
+import re
 
 import pytest
 
@@ -43,3 +44,29 @@ def test_namespace_suffixes_taken_names():
     assert ns.allocate("K_a_b") == "K_a_b_2"
     assert ns.allocate("K_a_b") == "K_a_b_3"
     assert ns.allocate("mu", key="k") == ns.allocate("other", key="k")
+
+
+def test_every_name_of_the_generated_code_is_reserved():
+    """A spec name can never equal an argument, an output field or a module constant of
+    the generated code (a parameter called ``gamma`` would shadow the augmented kernel's
+    output of that name): every one of them, read from the interfaces of the committed
+    modules and from the NumPy modules' constants, is in the reserved set."""
+    import json
+    from pathlib import Path
+
+    from reducedmech.names import RESERVED
+
+    root = Path(__file__).resolve().parents[1] / "generated"
+    seen = set()
+    for path in sorted(root.glob("*/*.json")):
+        iface = json.loads(path.read_text(encoding="utf-8"))
+        for f in iface["functions"].values():
+            seen |= {a["name"] for a in f["args"]} | {o["name"] for o in f["outputs"]}
+        for fields in iface["structs"].values():
+            seen |= {f["name"] for f in fields}
+        module = path.with_suffix(".py").read_text(encoding="utf-8")
+        seen |= set(re.findall(r"^(\w+) = ", module, flags=re.M))
+        defs = set(re.findall(r"^def (\w+)\(", module, flags=re.M))
+        assert all(d.startswith("_rt_") or d in {f for f in iface["functions"]} for d in defs), defs
+    assert len(seen) > 40
+    assert sorted(seen - RESERVED) == []

@@ -41,7 +41,8 @@ SAN_ENV = {"ASAN_OPTIONS": "detect_leaks=0:abort_on_error=0:halt_on_error=1",
            "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1"}
 #: Generated functions the harness calls; those marked optional are called when the header has them.
 REQUIRED = ("residual", "jacobian", "newton_step", "influence", "second_partials", "velocities", "reduced",
-            "energy", "accelerations", "solve_position", "forward", "accelerations_batch", "forward_batch",
+            "energy", "accelerations_driver_chart", "accelerations",
+            "solve_position", "forward", "accelerations_batch", "forward_batch",
             "simulate_rk4")
 OPTIONAL = ("pose_check", "inverse_dynamics")
 

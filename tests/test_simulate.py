@@ -3,13 +3,16 @@ an independent integration of the classical method, C against NumPy, stops at de
 centres, continuous angles, a seven-body three-loop mechanism, and the outputs."""
 
 import dataclasses
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+import reducedmech.spec
 from reducedmech.simulate import simulate
 
 from conftest import SPECS, mechanism, rel_err
@@ -114,19 +117,45 @@ def test_seven_bodies_three_loops_with_spring_and_damper():
     assert rel_err(rk.coords[-1], tr.coords[-1]) < 1e-7
 
 
-def test_dead_centre_stops_the_cli_with_exit_2_and_keeps_the_steps(tmp_path):
+def test_fixed_step_cli_goes_through_the_dead_centre(tmp_path):
+    """The paper five-bar's dead centre of the driver chart (t = 0.010438 s) is no stop for
+    the fixed-step route: it goes on in all coordinates and comes back, and says so."""
     out = tmp_path / "sim"
-    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", "simulate", "--t-end", "0.05", "--dt", "1e-4",
-                          "--out", str(out), "--quiet", "--frames", "12"], capture_output=True, text=True,
+    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", "simulate", "--t-end", "0.02", "--dt", "1e-5",
+                          "--out", str(out), "--frames", "12"], capture_output=True, text=True,
                          cwd=tmp_path)  # not the checkout: the installed package, not its sources
+    assert res.returncode == 0, res.stderr
+    assert "drivers -> all coordinates" in res.stdout and "all coordinates -> drivers" in res.stdout
+    data = np.load(out / "trajectory.npz")
+    assert int(data["status"]) == 0 and data["t"][-1] == pytest.approx(0.02)
+    switches = data["switch_times"]
+    assert len(switches) == 2 and switches[0] < 0.010438 < switches[1], switches
+    assert np.all(np.isfinite(data["T"])) and np.all(np.isfinite(data["eps_beam"]))
+
+
+def test_a_stop_exits_2_with_one_line_and_keeps_the_steps(tmp_path):
+    """A run that stops (a slider-crank whose only mass is the piston: its reduced inertia
+    vanishes at the dead centre, the crank's acceleration grows without bound and the
+    fixed step loses the loop closure) exits 2 with one line and keeps the steps before."""
+    text = (Path(reducedmech.spec.bundled_spec("slider_crank"))).read_text(encoding="utf-8")
+    for line in ('mass = { m = "m1", at = [0.008, 0] }\n', 'inertia = { J = "J1A", about = "A" }\n',
+                 'mass = { m = "m2", at = [0.055, 0] }\n', 'inertia = { J = "JC2", about = "com" }\n'):
+        assert line in text
+        text = text.replace(line, "")
+    text = re.sub(r"^(m1|J1A|m2|JC2) = .*\n", "", text, flags=re.M)
+    spec = tmp_path / "light_slider_crank.toml"
+    spec.write_text(text.replace('name = "slider_crank"', 'name = "light_slider_crank"'), encoding="utf-8")
+    out = tmp_path / "sim"
+    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", "simulate", str(spec), "--t-end", "0.02",
+                          "--dt", "1e-3", "--out", str(out), "--quiet", "--frames", "4"], capture_output=True,
+                         text=True, cwd=tmp_path)
     assert res.returncode == 2
     err = res.stderr.strip().splitlines()
     assert len(err) == 1 and "Traceback" not in res.stderr
-    assert "t = 0.010" in err[0] and "crank =" in err[0] and "stopped" in err[0]
+    assert "crank =" in err[0] and "stopped" in err[0]
     rows = (out / "trajectory.csv").read_text().strip().splitlines()
-    assert 100 < len(rows) - 1 < 106  # the steps before the dead centre
     data = np.load(out / "trajectory.npz")
-    assert int(data["status"]) in (1, 3) and len(data["t"]) == len(rows) - 1  # singular, or the loops open past it
+    assert int(data["status"]) != 0 and 1 < len(data["t"]) == len(rows) - 1 < 20
 
 
 def test_plots_and_animation_are_written(tmp_path):

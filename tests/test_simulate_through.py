@@ -81,3 +81,43 @@ def test_radau_passes_the_dead_centre_too(runs):
     worst = max(float(np.max(np.abs(ref.model.drivers_of(ref.at(t)[0]) - tr.drivers[k])))
                 for k, t in enumerate(tr.t))
     assert worst < 1e-8, worst
+
+
+#: The generated RK4's step [s] per spec (C and NumPy alike).
+RK4_STEP = {"paper_fivebar": 1e-5, "slider_2dof": 2.5e-5}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", ["c", "numpy"])
+@pytest.mark.parametrize("name", list(RUNS))
+def test_generated_rk4_passes_every_dead_centre_and_agrees_with_the_independent_run(name, backend, runs):
+    """The generated modules' fixed-step RK4 leaves the drivers' chart for all
+    coordinates around each dead centre, comes back, and stays on the independent run."""
+    from reducedmech.codegen.inmemory import c_module, numpy_module
+
+    ref, _ = runs(name)
+    t_end, _, dead = RUNS[name]
+    mech = mechanism(name)
+    st = mech.assemble()
+    s = len(mech.model.drivers)
+    x0 = np.array(st.coords)
+    dt = RK4_STEP[name]
+    nsteps = int(round(t_end / dt))
+    mod = c_module(mech) if backend == "c" else numpy_module(mech)
+    t, x, xd, acc, chart, status, done = mod.simulate_rk4(x0[:s], np.array(st.rates), x0[s:], np.array(st.params),
+                                                         0.0, dt, nsteps)
+    assert int(status) == 0 and int(done) == nsteps
+    chart = np.asarray(chart)
+    worst = 0.0
+    for k in range(0, nsteps + 1, max(1, nsteps // 300)):
+        q, v = ref.at(t[k])
+        drv, rates = ref.model.drivers_of(q, v)
+        worst = max(worst, float(np.max(np.abs(drv - x[k, :s]))), float(np.max(np.abs(rates - xd[k, :s]))) * dt)
+    assert worst < 5e-8, worst
+    for t_dead in dead:  # in all coordinates across each dead centre
+        k = int(round(t_dead / dt))
+        assert chart[k] == 1, (t_dead, t[np.nonzero(np.diff(chart))[0] + 1])
+    assert chart[0] == 0 and chart[-1] == 0
+    # the loops stay closed
+    resid, _ = numpy_module(mech).residual(x, np.array(st.params))
+    assert np.max(np.abs(resid)) < 1e-12

@@ -10,11 +10,13 @@ tolerances and status codes) and calls it from thin wrappers. Needs numpy only.
 import numpy as np
 
 #: The interface version; a generated module refuses a runtime of another one.
-API = 1
+API = 2
 
 
 class SingularPoseError(ArithmeticError):
-    """The loop-closure Jacobian is singular (dead centre), or the drivers carry no inertia."""
+    """No answer within ACCURACY_BOUND: the loops lose a constraint at this pose, the
+    drivers' rates do not determine the motion (moving, at a dead centre of the drivers),
+    or the mass matrix on the constraint manifold is singular."""
 
 
 class AssemblyError(ArithmeticError):
@@ -25,9 +27,10 @@ class Mechanism:
     """What the runtime needs of a generated module.
 
     The kernels are called as ``residual(x, p)``, ``newton_step(x, p)``,
-    ``pose_check(x, p)`` and ``accelerations(x, qd, p, t)`` (``p`` is None in a folded
-    build); ``dep_is_angle`` marks the dependent coordinates that are angles; the
-    tolerances are those of the module's constants; ``ok``, ``singular``,
+    ``pose_check(x, p)``, ``accelerations_driver_chart(x, qd, p, t)``,
+    ``constraint_jacobian(x, p)`` and ``augmented(x, xd, p, t)`` (``p`` is None in a
+    folded build); ``dep_is_angle`` marks the dependent coordinates that are angles; the
+    tolerances are those of the module's constants; ``ok``, ``singular``, ``no_inertia``,
     ``assembly_failed`` and ``branch`` its status codes.
     """
 
@@ -78,7 +81,10 @@ def raise_for(m, status):
     if status != m.ok:
         if status == m.assembly_failed:
             raise AssemblyError("the loops cannot close at these driver values")
-        raise SingularPoseError("singular pose" if status == m.singular else "the drivers carry no inertia")
+        raise SingularPoseError(
+            "singular pose: the loops lose a constraint here, or the drivers' rates do not determine the motion "
+            "to ACCURACY_BOUND (docs/method.md section 13)" if status == m.singular else
+            "the mass matrix on the constraint manifold is singular here (a part moves without inertia)")
 
 
 def _rows(a, batch, n):
@@ -151,23 +157,260 @@ def solve_position(m, drivers, guess, p, max_iter):
     return x, status[()]
 
 
+def _flat(a):
+    return np.asarray(a, dtype=float)
+
+
+def accelerations(m, x, qd, p, t):
+    """Exact driver and body accelerations at assembled poses: the driver chart's closed
+    form, and where it reports SINGULAR, the augmented equations in all coordinates
+    (:func:`augmented_accelerations`). Returns ``acc, eps, status``."""
+    x, qd, t = _flat(x), _flat(qd), _flat(t)
+    nd, nc = m.n_drivers, m.n_drivers + m.n_dep
+    shapes = [x.shape[:-1], qd.shape[:-1], t.shape]
+    if p is not None:
+        p = _flat(p)
+        shapes.append(p.shape[:-1])
+    batch = np.broadcast_shapes(*shapes)
+    n = count(batch)
+    X, V = _rows(x, batch, nc), _rows(qd, batch, nd)
+    P = None if p is None else _rows(p, batch, p.shape[-1])
+    T = np.broadcast_to(t, batch).reshape(n)
+    acc, eps, status = m.accelerations_driver_chart(X, V, P, T)
+    acc = np.array(acc, dtype=float).reshape(n, nd)
+    eps = np.array(eps, dtype=float).reshape(n, m.n_bodies)
+    status = np.array(status, dtype=np.int32).reshape(n)
+    redo = status == m.singular
+    if redo.any():
+        a2, e2, s2 = augmented_accelerations(m, X[redo], V[redo], None if P is None else P[redo], T[redo])
+        acc[redo], eps[redo], status[redo] = a2, e2, s2
+    acc[status != m.ok] = np.nan
+    eps[status != m.ok] = np.nan
+    status = status.reshape(batch)
+    if batch == ():
+        raise_for(m, status)
+    return acc.reshape(batch + (nd,)), eps.reshape(batch + (m.n_bodies,)), status[()]
+
+
+def equilibrated_cond(A):
+    """2-norm condition numbers of the matrices ``A`` (k, r, c) with their columns scaled
+    to unit length (``inf`` where singular)."""
+    if A.shape[-1] == 0 or A.shape[-2] == 0:
+        return np.ones(A.shape[0])
+    norms = np.linalg.norm(A, axis=-2)
+    B = A / np.where(norms > 0, norms, 1.0)[:, None, :]
+    B = np.where(np.isfinite(B), B, 0.0)
+    sv = np.linalg.svd(B, compute_uv=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = sv[:, 0] / sv[:, -1]
+    return np.where((norms > 0).all(axis=-1) & np.isfinite(k), k, np.inf)
+
+
+def _symmetric_scaling(M, J):
+    """The diagonal scaling of the augmented system (docs/method.md section 13): each
+    coordinate by its mass matrix row, ``1 / sqrt(max_j |M_cj|)`` (a coordinate without
+    inertia takes the median of the others), each constraint row by its largest scaled
+    Jacobian entry."""
+    k, n = M.shape[0], M.shape[-1]
+    mrow = np.max(np.abs(M), axis=-1, initial=0.0)
+    good = mrow > 0
+    dc = 1.0 / np.sqrt(np.where(good, mrow, 1.0))
+    med = np.array([np.median(dc[i][good[i]]) if good[i].any() else 1.0 for i in range(k)])
+    dc = np.where(good, dc, med[:, None])
+    jr = np.max(np.abs(J) * dc[:, None, :], axis=-1, initial=0.0)
+    dr = np.where(jr > 0, 1.0 / np.where(jr > 0, jr, 1.0), 1.0)
+    return np.concatenate([dc, dr], axis=-1)
+
+
+def _relative(err, values):
+    """The largest error over the largest value, row-wise (0 for no error; inf where
+    every value vanishes)."""
+    e = np.max(err, axis=-1, initial=0.0)
+    v = np.max(np.abs(values), axis=-1, initial=0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(e == 0, 0.0, np.where(v > 0, e / np.where(v > 0, v, 1.0), np.inf))
+
+
+def _solve(A, b, ok):
+    """``A y = b`` row-wise where ``ok`` (NaN elsewhere)."""
+    y = np.full(b.shape, np.nan)
+    if ok.any():
+        y[ok] = np.linalg.solve(A[ok], b[ok][..., None])[..., 0]
+    return y
+
+
+def augmented_accelerations(m, x, qd, p, t):
+    """The augmented route at ``k`` assembled poses ``x`` (k, n) with driver rates ``qd``
+    (docs/method.md section 13): the dependent rates from ``Phi_D xd_D = -Phi_I qd``, the
+    augmented system equilibrated and solved by LU, and its error estimate: ``u cond
+    AUGMENTED_ERROR_FACTOR`` for the solve, plus (moving) twice the change of the answer
+    when the dependent rates move by their own uncertainty along the worst direction of
+    ``Phi_D``. OK where the estimate is within ACCURACY_BOUND. Returns ``acc, eps, status``."""
+    k, nd = x.shape[0], m.n_drivers
+    n, r = nd + m.n_dep, m.n_rows
+    u = m.unit_roundoff
+    J = np.asarray(m.constraint_jacobian(x, p)[0], dtype=float).reshape(k, r, n)
+    moving = np.any(qd != 0, axis=-1)
+    xd = np.zeros((k, n))
+    xd[:, :nd] = qd
+    dep_cond = equilibrated_cond(J[:, :, nd:])
+    rates_ok = ~moving | (dep_cond * u < 1.0)
+    with np.errstate(all="ignore"):
+        xd[:, nd:] = _solve(J[:, :, nd:], -(J[:, :, :nd] @ qd[..., None])[..., 0], moving & rates_ok)
+    xd[~moving, nd:] = 0.0
+    xd[~rates_ok] = 0.0
+
+    def system(xd):
+        M, h, gamma, grad, _ = m.augmented(x, xd, p, t)
+        return (np.asarray(M, dtype=float).reshape(k, n, n), np.asarray(h, dtype=float).reshape(k, n),
+                np.asarray(gamma, dtype=float).reshape(k, r), np.asarray(grad, dtype=float).reshape(k, -1, n))
+
+    M, h, gamma, grad = system(xd)
+    A = np.zeros((k, n + r, n + r))
+    A[:, :n, :n] = M
+    A[:, :n, n:] = np.swapaxes(J, -1, -2)
+    A[:, n:, :n] = J
+    d = _symmetric_scaling(M, J)
+    As = A * d[:, :, None] * d[:, None, :]
+    cond = equilibrated_cond(As)
+    solvable = rates_ok & (m.augmented_error_factor * u * cond <= m.accuracy_bound)
+    with np.errstate(all="ignore"):
+        ys = _solve(As, np.concatenate([h, -gamma], axis=-1) * d, solvable)
+        xdd = (ys * d)[:, :n]
+        eps = (grad @ xdd[..., None])[..., 0]
+        err = (m.augmented_error_factor * u * cond * np.max(np.abs(ys), axis=-1, initial=0.0))[:, None] * d[:, :n]
+        est = np.maximum(_relative(err[:, :nd], xdd[:, :nd]), _relative((np.abs(grad) @ err[..., None])[..., 0], eps))
+        if r and (moving & solvable).any():
+            Jd = J[:, :, nd:]
+            norms = np.linalg.norm(Jd, axis=-2)
+            norms = np.where(norms > 0, norms, 1.0)
+            vt = np.linalg.svd(np.where(np.isfinite(Jd), Jd, 0.0) / norms[:, None, :])[2]
+            worst = vt[:, -1, :] / norms
+            size = u * dep_cond * np.linalg.norm(xd[:, nd:], axis=-1) / np.maximum(np.linalg.norm(worst, axis=-1),
+                                                                                  1e-300)
+            xd2 = xd.copy()
+            xd2[:, nd:] += np.where(moving, size, 0.0)[:, None] * worst
+            _, h2, gamma2, _ = system(xd2)
+            ys2 = _solve(As, np.concatenate([h2, -gamma2], axis=-1) * d, solvable)
+            xdd2 = (ys2 * d)[:, :n]
+            eps2 = (grad @ xdd2[..., None])[..., 0]
+            est = est + np.where(moving, 2 * np.maximum(_relative(np.abs(xdd2[:, :nd] - xdd[:, :nd]), xdd[:, :nd]),
+                                                        _relative(np.abs(eps2 - eps), eps)), 0.0)
+    status = np.where(est <= m.accuracy_bound, m.ok, m.singular).astype(np.int32)
+    full_rank = equilibrated_cond(J) * 1e3 * u < 1.0 if r else np.ones(k, dtype=bool)
+    status = np.where(rates_ok & ~solvable & full_rank, m.no_inertia, status)
+    return xdd[:, :nd], eps, status
+
+
 def forward(m, drivers, qd, guess, p, t):
     """Forward dynamics from the drivers alone: position analysis, then the exact
     accelerations. Returns ``x, acc, eps, status``."""
     x, status = solve_position(m, drivers, guess, p, m.newton_max_iter)
-    acc, eps, st = m.accelerations(x, qd, p, t)
+    acc, eps, st = accelerations(m, x, qd, p, t)
     status = np.where(np.asarray(status) != m.ok, status, st)
     if np.ndim(status) and np.ndim(x) > 1:
         x = np.where((np.asarray(status) != m.ok)[..., None], np.nan, x)
     return x, acc, eps, status[()]
 
 
+def _jacobian(m, x, p):
+    k, n = x.shape[0], m.n_drivers + m.n_dep
+    return np.asarray(m.constraint_jacobian(x, p)[0], dtype=float).reshape(k, m.n_rows, n)
+
+
+def _rates(m, x, qd, p):
+    """All coordinates' rates from the drivers' (``Phi_D xd_D = -Phi_I qd``) and the
+    equilibrated condition number of ``Phi_D`` (inf where singular), row-wise."""
+    nd, k = m.n_drivers, x.shape[0]
+    xd = np.zeros((k, nd + m.n_dep))
+    xd[:, :nd] = qd
+    if not m.n_rows:
+        return xd, np.ones(k)
+    J = _jacobian(m, x, p)
+    cond = equilibrated_cond(J[:, :, nd:])
+    ok = cond * m.unit_roundoff < 1.0
+    with np.errstate(all="ignore"):
+        xd[:, nd:] = _solve(J[:, :, nd:], -(J[:, :, :nd] @ qd[..., None])[..., 0], ok)
+    return xd, np.where(ok, cond, np.inf)
+
+
+def _all_accelerations(m, t, x, xd, p):
+    """All coordinates' accelerations from the augmented system at (x, xd), row-wise,
+    and where they exist (the solve meets ACCURACY_BOUND)."""
+    k, n, r = x.shape[0], m.n_drivers + m.n_dep, m.n_rows
+    J = _jacobian(m, x, p)
+    M, h, gamma, _, _ = m.augmented(x, xd, p, t)
+    M = np.asarray(M, dtype=float).reshape(k, n, n)
+    A = np.zeros((k, n + r, n + r))
+    A[:, :n, :n] = M
+    A[:, :n, n:] = np.swapaxes(J, -1, -2)
+    A[:, n:, :n] = J
+    d = _symmetric_scaling(M, J)
+    As = A * d[:, :, None] * d[:, None, :]
+    ok = m.augmented_error_factor * m.unit_roundoff * equilibrated_cond(As) <= m.accuracy_bound
+    b = np.concatenate([np.asarray(h, dtype=float).reshape(k, n), -np.asarray(gamma, dtype=float).reshape(k, r)],
+                       axis=-1)
+    with np.errstate(all="ignore"):
+        return (_solve(As, b * d, ok) * d)[:, :n], ok
+
+
+def _project(m, x, xd, p, scale):
+    """Back onto the constraint manifold after a step in all coordinates: positions by
+    minimum-norm Newton steps ``x -= Phi_x^T (Phi_x Phi_x^T)^-1 Phi``, then rates by
+    ``xd -= Phi_x^T (Phi_x Phi_x^T)^-1 Phi_x xd``; returns where the loops close."""
+    k = x.shape[0]
+    if not m.n_rows:
+        return x, xd, np.ones(k, dtype=bool)
+    x, xd = x.copy(), xd.copy()
+    active = np.ones(k, dtype=bool)
+    with np.errstate(all="ignore"):
+        for _ in range(m.newton_max_iter):
+            phi = np.asarray(m.residual(x, p)[0], dtype=float).reshape(k, -1)
+            active &= ~(np.max(np.abs(phi), axis=-1) <= m.newton_stop_tol * scale)
+            if not active.any():
+                break
+            J = _jacobian(m, x, p)
+            G = J @ np.swapaxes(J, -1, -2)
+            ok = active & np.isfinite(G).all(axis=(-1, -2)) & (np.abs(np.linalg.det(np.where(
+                np.isfinite(G), G, 0.0))) > 0)
+            z = _solve(G, phi, ok)
+            x = np.where(ok[:, None], x - (np.swapaxes(J, -1, -2) @ np.nan_to_num(z)[..., None])[..., 0], x)
+            active &= ok
+        phi = np.asarray(m.residual(x, p)[0], dtype=float).reshape(k, -1)
+        closed = np.max(np.abs(phi), axis=-1) <= m.residual_tol * scale
+        J = _jacobian(m, x, p)
+        G = J @ np.swapaxes(J, -1, -2)
+        z = _solve(G, (J @ xd[..., None])[..., 0], closed)
+        xd = xd - (np.swapaxes(J, -1, -2) @ np.nan_to_num(z)[..., None])[..., 0]
+    return x, xd, closed
+
+
+def _step_all(m, t, dt, X, XD, A0, p, scale):
+    """One RK4 step of ``dt`` in all coordinates (the augmented accelerations at every
+    stage), then back onto the manifold. Returns ``X, XD, ok``."""
+    v2 = XD + dt / 2 * A0
+    a2, ok2 = _all_accelerations(m, t + dt / 2, X + dt / 2 * XD, v2, p)
+    v3 = XD + dt / 2 * a2
+    a3, ok3 = _all_accelerations(m, t + dt / 2, X + dt / 2 * v2, v3, p)
+    v4 = XD + dt * a3
+    a4, ok4 = _all_accelerations(m, t + dt, X + dt * v3, v4, p)
+    X1 = X + dt / 6 * (XD + 2 * v2 + 2 * v3 + v4)
+    XD1 = XD + dt / 6 * (A0 + 2 * a2 + 2 * a3 + a4)
+    X1, XD1, closed = _project(m, X1, XD1, p, scale)
+    return X1, XD1, ok2 & ok3 & ok4 & closed
+
+
 def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
-    """Law of motion by the classical fixed-step Runge-Kutta method (order 4): every
-    stage does the position analysis (warm-started from the last dependent coordinates)
-    and the exact accelerations; a state whose status turns nonzero (singular pose,
-    failed assembly, a change of sign of a Jacobian block's determinant: another assembly
-    branch) stops there. Returns ``t, x, qd, acc, status, done``."""
+    """Law of motion by the classical fixed-step Runge-Kutta method (order 4). In the
+    drivers' chart (every stage does the position analysis, warm-started from the last
+    dependent coordinates, and the exact accelerations) while the condition number of its
+    dependent block stays below RK4_SWITCH_COND and no block's determinant changes
+    sign; else, from the step's start, in all coordinates (the augmented accelerations,
+    a projection back onto the loop closure after each step) until that condition is
+    below RETURN_COND, when the drivers' chart takes over again with its determinants'
+    signs as they are then. A state whose status turns nonzero stops there. Returns ``t,
+    x, xd, acc, chart, status, done`` (``xd``: all coordinates' rates; chart: 0 the
+    drivers', 1 all coordinates)."""
     q = np.asarray(drivers0, dtype=float)
     v = np.asarray(qd0, dtype=float)
     g = np.asarray(guess, dtype=float)
@@ -177,14 +420,15 @@ def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
     q, v, g = _rows(q, batch, s).copy(), _rows(v, batch, s).copy(), _rows(g, batch, ndep).copy()
     k = q.shape[0]
     X = np.full((nsteps + 1, k, nc), np.nan)
-    QD = np.full((nsteps + 1, k, s), np.nan)
+    XD = np.full((nsteps + 1, k, nc), np.nan)
     ACC = np.full((nsteps + 1, k, s), np.nan)
+    CHART = np.full((nsteps + 1, k), np.nan)
     status = np.zeros(k, dtype=np.int32)
     done = np.zeros(k, dtype=np.int64)
 
     def stage(t, q, v, g):
         x, st = solve_position(m, q, g, p, m.newton_max_iter)
-        acc, _, st2 = m.accelerations(x, v, p, t)
+        acc, _, st2 = accelerations(m, x, v, p, t)
         return x, acc, np.where(st != m.ok, st, st2)
 
     def signs(x):
@@ -192,13 +436,21 @@ def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
 
     x, acc, st = stage(t0, q, v, g)
     status = np.where(status == m.ok, st, status)
-    X[0], QD[0], ACC[0] = x, v, acc
     sign0 = signs(x)
+    scale = np.asarray(m.pose_check(x, p)[3], dtype=float).reshape(k)
+    xd, cond = _rates(m, np.nan_to_num(x), v, p)
+    chart = (cond > m.chart_switch_cond) & (status == m.ok)
+    xdd = np.zeros((k, nc))
+    if chart.any():
+        xdd[chart], ok = _all_accelerations(m, t0, x[chart], xd[chart], p)
+        status[chart] = np.where(ok, status[chart], m.singular)
+    X[0], XD[0], ACC[0], CHART[0] = x, xd, acc, chart
     for n in range(nsteps):
         active = status == m.ok
         if not active.any():
             break
         t = t0 + n * dt
+        # The drivers' chart.
         x2, a2, s2 = stage(t + dt / 2, q + dt / 2 * v, v + dt / 2 * acc, x[:, s:])
         v2 = v + dt / 2 * acc
         x3, a3, s3 = stage(t + dt / 2, q + dt / 2 * v2, v + dt / 2 * a2, x2[:, s:])
@@ -211,16 +463,40 @@ def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
         st = s2
         for s_ in (s3, s4, s1):
             st = np.where(st != m.ok, st, s_)
-        flipped = (st == m.ok) & np.any(signs(x_new) != sign0, axis=-1)
-        st = np.where(flipped, m.branch, st)
-        status = np.where(active, st, status)
-        ok = active & (st == m.ok)
+        xd_new, cond = _rates(m, np.nan_to_num(x_new), v_new, p)
+        good = (st == m.ok) & np.all(signs(x_new) == sign0, axis=-1) & (cond <= m.chart_switch_cond)
+        # Where the drivers' chart fails or is about to: the step again in all coordinates.
+        redo = active & (chart | ~good)
+        enter = redo & ~chart
+        if enter.any():
+            xdd[enter], ok = _all_accelerations(m, t, x[enter], xd[enter], p)
+            status[enter] = np.where(ok, status[enter], m.singular)
+            redo &= status == m.ok
+        if redo.any():
+            X1, XD1, ok = _step_all(m, t, dt, x[redo], xd[redo], xdd[redo], p, scale[redo])
+            A1, ok1 = _all_accelerations(m, t + dt, X1, XD1, p)
+            ok &= ok1
+            x_new[redo], xd_new[redo], acc_new[redo] = X1, XD1, A1[:, :s]
+            q_new[redo], v_new[redo] = X1[:, :s], XD1[:, :s]
+            xdd[redo] = A1
+            status[redo] = np.where(ok, m.ok, m.singular)
+        chart = np.where(redo, True, chart)
+        ok = active & (status == m.ok)
+        back = ok & chart & (_rates(m, np.nan_to_num(x_new), v_new, p)[1] < m.return_cond)
+        if back.any():
+            sign0[back] = signs(x_new[back])
+        chart = chart & ~back
+        status = np.where(active & ~redo, st, status)
+        ok = active & (status == m.ok)
         q = np.where(ok[:, None], q_new, q)
         v = np.where(ok[:, None], v_new, v)
         x = np.where(ok[:, None], x_new, x)
+        xd = np.where(ok[:, None], xd_new, xd)
         acc = np.where(ok[:, None], acc_new, acc)
-        X[n + 1][ok], QD[n + 1][ok], ACC[n + 1][ok] = x_new[ok], v_new[ok], acc_new[ok]
+        X[n + 1][ok], XD[n + 1][ok], ACC[n + 1][ok] = x_new[ok], xd_new[ok], acc_new[ok]
+        CHART[n + 1][ok] = chart[ok]
         done += ok
     t = t0 + dt * np.arange(nsteps + 1)
-    return (t, X.reshape((nsteps + 1,) + batch + (nc,)), QD.reshape((nsteps + 1,) + batch + (s,)),
-            ACC.reshape((nsteps + 1,) + batch + (s,)), status.reshape(batch)[()], done.reshape(batch)[()])
+    return (t, X.reshape((nsteps + 1,) + batch + (nc,)), XD.reshape((nsteps + 1,) + batch + (nc,)),
+            ACC.reshape((nsteps + 1,) + batch + (s,)), CHART.reshape((nsteps + 1,) + batch)[()],
+            status.reshape(batch)[()], done.reshape(batch)[()])

@@ -99,6 +99,16 @@ extern "C" {
 #define FOURBAR_MAX_ANGLE_STEP 0.5
 /* At most this many Newton iterations. */
 #define FOURBAR_NEWTON_MAX_ITER 60
+/* Status OK: the driver and body accelerations are within this relative error (normwise) of the exact answer for the inputs as received. */
+#define FOURBAR_ACCURACY_BOUND 1e-10
+/* The relative rounding error of one double operation (2^-53). */
+#define FOURBAR_UNIT_ROUNDOFF 1.1102230246251565e-16
+/* The augmented route's solve loses up to AUGMENTED_ERROR_FACTOR u cond of its equilibrated system (the error estimate behind its status OK). */
+#define FOURBAR_AUGMENTED_ERROR_FACTOR 10.0
+/* simulate_rk4 leaves the drivers' chart for all coordinates once the condition number of its (column-equilibrated) dependent block passes this. */
+#define FOURBAR_RK4_SWITCH_COND 20.0
+/* simulate_rk4 goes back to the drivers' chart once that condition number is below this. */
+#define FOURBAR_RETURN_COND 10.0
 
 enum {
     FOURBAR_OK = 0,
@@ -154,7 +164,18 @@ int fourbar_reduced(const double *FOURBAR_RESTRICT x, const double *FOURBAR_REST
 int fourbar_inverse_dynamics(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT qdd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT tau);
 /* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
 int fourbar_energy(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT T, double *FOURBAR_RESTRICT V, double *FOURBAR_RESTRICT power);
-/* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */
+/* Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route. */
+int fourbar_accelerations_driver_chart(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps);
+/* The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major). */
+int fourbar_constraint_jacobian(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT jac_x);
+/* The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd. */
+int fourbar_augmented(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT xd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT mass, double *FOURBAR_RESTRICT force, double *FOURBAR_RESTRICT gamma, double *FOURBAR_RESTRICT grad);
+/* Exact driver accelerations and every body's angular acceleration at an assembled pose x[3]
+ * with driver rates qd[1]: the driver chart's closed form, and near its dead centres the
+ * augmented equations in all coordinates (docs/method.md section 13). FOURBAR_OK: both within
+ * FOURBAR_ACCURACY_BOUND (relative, normwise) of the exact answer for these inputs;
+ * FOURBAR_SINGULAR: the loops lose a constraint here, or the drivers' rates do not fix the motion
+ * to that accuracy; FOURBAR_NO_INERTIA: the mass matrix on the constraint manifold is singular. */
 int fourbar_accelerations(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps);
 /* Position analysis: Newton on the loop closure from guess[2] (rocker, coupler); writes x[3]. */
 int fourbar_solve_position(const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x);
@@ -165,12 +186,16 @@ int fourbar_forward(const double *FOURBAR_RESTRICT drivers, const double *FOURBA
 size_t fourbar_accelerations_batch(size_t n, const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status);
 /* forward over n states (drivers: n x 1, qd: n x 1, guess: n x 2). */
 size_t fourbar_forward_batch(size_t n, const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status);
-/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0; the state is the drivers
- * and their rates, every stage does the position analysis (warm-started) and the exact
- * accelerations. Writes (nsteps + 1) rows of traj_x (x 3), traj_qd and traj_acc
- * (x 1); rows after a failure hold NaN. *done: the steps completed. Returns the
- * status (FOURBAR_BRANCH: the motion passed a dead centre onto the other assembly branch). */
-int fourbar_simulate_rk4(const double *FOURBAR_RESTRICT drivers0, const double *FOURBAR_RESTRICT qd0, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *FOURBAR_RESTRICT traj_x, double *FOURBAR_RESTRICT traj_qd, double *FOURBAR_RESTRICT traj_acc, size_t *FOURBAR_RESTRICT done);
+/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0. In the drivers' chart (the
+ * drivers and their rates; every stage does the position analysis, warm-started, and the
+ * exact accelerations) while its dependent block is well conditioned; through its dead
+ * centres in all coordinates (the augmented accelerations, the state projected back onto
+ * the loop closure after each step), back once the drivers' chart is good again. Writes
+ * (nsteps + 1) rows of traj_x and traj_xd (x 3: all coordinates and their rates),
+ * traj_acc (x 1) and traj_chart (0: drivers' chart, 1: all coordinates); rows
+ * after a failure hold NaN.
+ * *done: the steps completed. Returns the status. */
+int fourbar_simulate_rk4(const double *FOURBAR_RESTRICT drivers0, const double *FOURBAR_RESTRICT qd0, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *FOURBAR_RESTRICT traj_x, double *FOURBAR_RESTRICT traj_xd, double *FOURBAR_RESTRICT traj_acc, double *FOURBAR_RESTRICT traj_chart, size_t *FOURBAR_RESTRICT done);
 /* cdef-end */
 
 #ifdef __cplusplus

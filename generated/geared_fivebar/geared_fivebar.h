@@ -97,6 +97,16 @@ extern "C" {
 #define GEARED_FIVEBAR_MAX_ANGLE_STEP 0.5
 /* At most this many Newton iterations. */
 #define GEARED_FIVEBAR_NEWTON_MAX_ITER 60
+/* Status OK: the driver and body accelerations are within this relative error (normwise) of the exact answer for the inputs as received. */
+#define GEARED_FIVEBAR_ACCURACY_BOUND 1e-10
+/* The relative rounding error of one double operation (2^-53). */
+#define GEARED_FIVEBAR_UNIT_ROUNDOFF 1.1102230246251565e-16
+/* The augmented route's solve loses up to AUGMENTED_ERROR_FACTOR u cond of its equilibrated system (the error estimate behind its status OK). */
+#define GEARED_FIVEBAR_AUGMENTED_ERROR_FACTOR 10.0
+/* simulate_rk4 leaves the drivers' chart for all coordinates once the condition number of its (column-equilibrated) dependent block passes this. */
+#define GEARED_FIVEBAR_RK4_SWITCH_COND 20.0
+/* simulate_rk4 goes back to the drivers' chart once that condition number is below this. */
+#define GEARED_FIVEBAR_RETURN_COND 10.0
 
 enum {
     GEARED_FIVEBAR_OK = 0,
@@ -152,7 +162,18 @@ int geared_fivebar_reduced(const double *GEARED_FIVEBAR_RESTRICT x, const double
 int geared_fivebar_inverse_dynamics(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT qdd, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT tau);
 /* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
 int geared_fivebar_energy(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT T, double *GEARED_FIVEBAR_RESTRICT V, double *GEARED_FIVEBAR_RESTRICT power);
-/* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */
+/* Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route. */
+int geared_fivebar_accelerations_driver_chart(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps);
+/* The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major). */
+int geared_fivebar_constraint_jacobian(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT jac_x);
+/* The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd. */
+int geared_fivebar_augmented(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT xd, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT mass, double *GEARED_FIVEBAR_RESTRICT force, double *GEARED_FIVEBAR_RESTRICT gamma, double *GEARED_FIVEBAR_RESTRICT grad);
+/* Exact driver accelerations and every body's angular acceleration at an assembled pose x[4]
+ * with driver rates qd[1]: the driver chart's closed form, and near its dead centres the
+ * augmented equations in all coordinates (docs/method.md section 13). GEARED_FIVEBAR_OK: both within
+ * GEARED_FIVEBAR_ACCURACY_BOUND (relative, normwise) of the exact answer for these inputs;
+ * GEARED_FIVEBAR_SINGULAR: the loops lose a constraint here, or the drivers' rates do not fix the motion
+ * to that accuracy; GEARED_FIVEBAR_NO_INERTIA: the mass matrix on the constraint manifold is singular. */
 int geared_fivebar_accelerations(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps);
 /* Position analysis: Newton on the loop closure from guess[3] (crank2, link1, link2); writes x[4]. */
 int geared_fivebar_solve_position(const double *GEARED_FIVEBAR_RESTRICT drivers, const double *GEARED_FIVEBAR_RESTRICT guess, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT x);
@@ -163,12 +184,16 @@ int geared_fivebar_forward(const double *GEARED_FIVEBAR_RESTRICT drivers, const 
 size_t geared_fivebar_accelerations_batch(size_t n, const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps, int *GEARED_FIVEBAR_RESTRICT status);
 /* forward over n states (drivers: n x 1, qd: n x 1, guess: n x 3). */
 size_t geared_fivebar_forward_batch(size_t n, const double *GEARED_FIVEBAR_RESTRICT drivers, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT guess, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT x, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps, int *GEARED_FIVEBAR_RESTRICT status);
-/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0; the state is the drivers
- * and their rates, every stage does the position analysis (warm-started) and the exact
- * accelerations. Writes (nsteps + 1) rows of traj_x (x 4), traj_qd and traj_acc
- * (x 1); rows after a failure hold NaN. *done: the steps completed. Returns the
- * status (GEARED_FIVEBAR_BRANCH: the motion passed a dead centre onto the other assembly branch). */
-int geared_fivebar_simulate_rk4(const double *GEARED_FIVEBAR_RESTRICT drivers0, const double *GEARED_FIVEBAR_RESTRICT qd0, const double *GEARED_FIVEBAR_RESTRICT guess, const double *GEARED_FIVEBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *GEARED_FIVEBAR_RESTRICT traj_x, double *GEARED_FIVEBAR_RESTRICT traj_qd, double *GEARED_FIVEBAR_RESTRICT traj_acc, size_t *GEARED_FIVEBAR_RESTRICT done);
+/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0. In the drivers' chart (the
+ * drivers and their rates; every stage does the position analysis, warm-started, and the
+ * exact accelerations) while its dependent block is well conditioned; through its dead
+ * centres in all coordinates (the augmented accelerations, the state projected back onto
+ * the loop closure after each step), back once the drivers' chart is good again. Writes
+ * (nsteps + 1) rows of traj_x and traj_xd (x 4: all coordinates and their rates),
+ * traj_acc (x 1) and traj_chart (0: drivers' chart, 1: all coordinates); rows
+ * after a failure hold NaN.
+ * *done: the steps completed. Returns the status. */
+int geared_fivebar_simulate_rk4(const double *GEARED_FIVEBAR_RESTRICT drivers0, const double *GEARED_FIVEBAR_RESTRICT qd0, const double *GEARED_FIVEBAR_RESTRICT guess, const double *GEARED_FIVEBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *GEARED_FIVEBAR_RESTRICT traj_x, double *GEARED_FIVEBAR_RESTRICT traj_xd, double *GEARED_FIVEBAR_RESTRICT traj_acc, double *GEARED_FIVEBAR_RESTRICT traj_chart, size_t *GEARED_FIVEBAR_RESTRICT done);
 /* cdef-end */
 
 #ifdef __cplusplus

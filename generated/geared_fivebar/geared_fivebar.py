@@ -9,7 +9,7 @@ Needs numpy only, and _reducedmech_runtime.py beside this file (the runtime, the
 for every generated module). Every function takes one state (1-D arrays) or a batch (arrays with
 leading batch axes) and never loops over the batch in Python. Each returns a tuple
 whose last item is ``status``: 0 ok, 1 singular pose, 2 drivers without inertia,
-3 failed assembly, 5 left the assembly branch (simulate_rk4). For one state a nonzero status raises
+3 failed assembly (5 is reserved). For one state a nonzero status raises
 :class:`SingularPoseError` (or :class:`AssemblyError`); for a batch the bad states hold
 NaN and ``status`` says which.
 
@@ -52,7 +52,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 1:
+if getattr(_runtime, "API", None) != 2:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "geared_fivebar"
@@ -87,7 +87,17 @@ STEP_TOL = 1e-15
 MAX_ANGLE_STEP = 0.5
 #: At most this many Newton iterations.
 NEWTON_MAX_ITER = 60
-OPERATION_COUNTS = { "residual": 29, "jacobian": 15, "newton_step": 85, "pose_check": 63, "influence": 52, "second_partials": 72, "velocities": 54, "partial_crank1": 171, "reduced": 180, "inverse_dynamics": 163, "energy": 107, "accelerations": 169, }
+#: Status OK: the driver and body accelerations are within this relative error (normwise) of the exact answer for the inputs as received.
+ACCURACY_BOUND = 1e-10
+#: The relative rounding error of one double operation (2^-53).
+UNIT_ROUNDOFF = 1.1102230246251565e-16
+#: The augmented route's solve loses up to AUGMENTED_ERROR_FACTOR u cond of its equilibrated system (the error estimate behind its status OK).
+AUGMENTED_ERROR_FACTOR = 10.0
+#: simulate_rk4 leaves the drivers' chart for all coordinates once the condition number of its (column-equilibrated) dependent block passes this.
+RK4_SWITCH_COND = 20.0
+#: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
+RETURN_COND = 10.0
+OPERATION_COUNTS = { "residual": 29, "jacobian": 15, "newton_step": 85, "pose_check": 63, "influence": 52, "second_partials": 72, "velocities": 54, "partial_crank1": 171, "reduced": 180, "inverse_dynamics": 163, "energy": 107, "accelerations_driver_chart": 169, "constraint_jacobian": 20, "augmented": 121, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -101,10 +111,13 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
+    "accelerations_driver_chart": ("acc", "eps", "status"),
+    "constraint_jacobian": ("jac_x", "status"),
+    "augmented": ("mass", "force", "gamma", "grad", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
-    "simulate_rk4": ("t", "x", "qd", "acc", "status", "done"),
+    "simulate_rk4": ("t", "x", "xd", "acc", "chart", "status", "done"),
 }
 _DEP_IS_ANGLE = np.array([1, 1, 1, ], dtype=bool)
 SingularPoseError = _runtime.SingularPoseError
@@ -921,8 +934,8 @@ def energy(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
-def accelerations(x, qd, p=DEFAULTS):
-    """Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).
+def accelerations_driver_chart(x, qd, p=DEFAULTS):
+    """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
     Returns
     -------
@@ -1030,6 +1043,151 @@ def accelerations(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def constraint_jacobian(x, p=DEFAULTS):
+    """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
+
+    Returns
+    -------
+    jac_x : ndarray, shape (..., 3, 4)
+        dPhi/dx, row-major
+    status : ndarray of int or int
+
+    Operation count after CSE: 20.
+    """
+    x, p, batch = _runtime.broadcast((x, p,), ())
+    phi_crank1 = x[..., 0]
+    phi_crank2 = x[..., 1]
+    phi_link1 = x[..., 2]
+    phi_link2 = x[..., 3]
+    r1 = p[..., 1]
+    r2 = p[..., 2]
+    l1 = p[..., 3]
+    l2 = p[..., 4]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = r1*np.sin(phi_crank1)
+        t1 = -t0
+        t2 = r1*np.cos(phi_crank1)
+        t3 = l1*np.sin(phi_link1)
+        t4 = l1*np.cos(phi_link1)
+        t5 = r2*np.sin(phi_crank2)
+        t6 = r2*np.cos(phi_crank2)
+        t7 = np.sin(phi_link2)
+        t8 = t7*l2
+        t9 = np.cos(phi_link2)
+        t10 = t9*l2
+        t11 = -t3
+        jac_x = _runtime.pack([t1, t5, t11, t8, t2, -t6, t4, -t10, 1, 2, 0, 0], batch, (3, 4, ))
+    return _runtime.finish(_MECHANISM, status, (jac_x,))
+
+
+def augmented(x, xd, p=DEFAULTS):
+    """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
+
+    Returns
+    -------
+    mass : ndarray, shape (..., 4, 4)
+        the tree's mass matrix in all coordinates, row-major
+    force : ndarray, shape (..., 4)
+        the tree's generalized forces and primary inertial forces
+    gamma : ndarray, shape (..., 3)
+        (Phi_x xd)_x xd: the loop closure's velocity-product term
+    grad : ndarray, shape (..., 4, 4)
+        d(theta_body)/dx: body x coordinate, row-major
+    status : ndarray of int or int
+
+    Operation count after CSE: 121.
+    """
+    x, xd, p, batch = _runtime.broadcast((x, xd, p,), ())
+    phi_crank1 = x[..., 0]
+    phi_crank2 = x[..., 1]
+    phi_link1 = x[..., 2]
+    phi_link2 = x[..., 3]
+    dphi_crank1 = xd[..., 0]
+    dphi_crank2 = xd[..., 1]
+    dphi_link1 = xd[..., 2]
+    dphi_link2 = xd[..., 3]
+    r1 = p[..., 1]
+    r2 = p[..., 2]
+    l1 = p[..., 3]
+    l2 = p[..., 4]
+    J1 = p[..., 6]
+    J2 = p[..., 8]
+    ml = p[..., 9]
+    Jl = p[..., 10]
+    M1 = p[..., 11]
+    P = p[..., 12]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = r1*np.sin(phi_crank1)
+        t1 = -t0
+        dr_C_link1_crank1_x = t1
+        t2 = r1*np.cos(phi_crank1)
+        dr_C_link1_crank1_y = t2
+        t3 = l1*np.sin(phi_link1)
+        t4 = (1.0/2.0)*t3
+        dr_C_link1_link1_x = -t4
+        t5 = l1*np.cos(phi_link1)
+        t6 = (1.0/2.0)*t5
+        dr_C_link1_link1_y = t6
+        t7 = dphi_crank1*dphi_crank1
+        t8 = t2*t7
+        t9 = dphi_link1*dphi_link1
+        a0_C_link1_x = -t6*t9 - t8
+        t10 = t0*t7
+        a0_C_link1_y = -t10 - t4*t9
+        t11 = r2*np.sin(phi_crank2)
+        dr_C_link2_crank2_x = -t11
+        t12 = r2*np.cos(phi_crank2)
+        dr_C_link2_crank2_y = t12
+        t13 = np.sin(phi_link2)
+        t14 = t13*l2
+        t15 = (1.0/2.0)*t14
+        dr_C_link2_link2_x = -t15
+        t16 = np.cos(phi_link2)
+        t17 = t16*l2
+        t18 = (1.0/2.0)*t17
+        dr_C_link2_link2_y = t18
+        t19 = dphi_crank2*dphi_crank2
+        t20 = t12*t19
+        t21 = dphi_link2*dphi_link2
+        a0_C_link2_x = -t18*t21 - t20
+        t22 = t11*t19
+        a0_C_link2_y = -t15*t21 - t22
+        dr_link1_C_crank1_y = t2
+        dr_link1_C_link1_y = t5
+        t23 = t5*t9 + t8
+        t24 = t10 + t3*t9
+        M_crank1_crank1 = J1 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y)
+        M_crank1_link1 = ml*(dr_C_link1_crank1_x*dr_C_link1_link1_x + dr_C_link1_crank1_y*dr_C_link1_link1_y)
+        M_crank2_crank2 = J2 + ml*(dr_C_link2_crank2_x*dr_C_link2_crank2_x + dr_C_link2_crank2_y*dr_C_link2_crank2_y)
+        M_crank2_link2 = ml*(dr_C_link2_crank2_x*dr_C_link2_link2_x + dr_C_link2_crank2_y*dr_C_link2_link2_y)
+        M_link1_link1 = Jl + ml*(dr_C_link1_link1_x*dr_C_link1_link1_x + dr_C_link1_link1_y*dr_C_link1_link1_y)
+        M_link2_link2 = Jl + ml*(dr_C_link2_link2_x*dr_C_link2_link2_x + dr_C_link2_link2_y*dr_C_link2_link2_y)
+        t25 = 9.81*ml
+        t26 = t25*dr_C_link1_crank1_y
+        Q_crank1 = -t26 + M1 - P*dr_link1_C_crank1_y
+        t27 = t25*dr_C_link2_crank2_y
+        Q_crank2 = -t27
+        t28 = t25*dr_C_link1_link1_y
+        Q_link1 = -t28 - P*dr_link1_C_link1_y
+        t29 = t25*dr_C_link2_link2_y
+        Q_link2 = -t29
+        Qin_crank1 = -ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y)
+        Qin_crank2 = -ml*(a0_C_link2_x*dr_C_link2_crank2_x + a0_C_link2_y*dr_C_link2_crank2_y)
+        Qin_link1 = -ml*(a0_C_link1_x*dr_C_link1_link1_x + a0_C_link1_y*dr_C_link1_link1_y)
+        Qin_link2 = -ml*(a0_C_link2_x*dr_C_link2_link2_x + a0_C_link2_y*dr_C_link2_link2_y)
+        t30 = Q_crank1 + Qin_crank1
+        t31 = Q_link1 + Qin_link1
+        t32 = Q_crank2 + Qin_crank2
+        t33 = Q_link2 + Qin_link2
+        mass = _runtime.pack([M_crank1_crank1, 0, M_crank1_link1, 0, 0, M_crank2_crank2, 0, M_crank2_link2, M_crank1_link1, 0, M_link1_link1, 0, 0, M_crank2_link2, 0, M_link2_link2], batch, (4, 4, ))
+        force = _runtime.pack([t30, t32, t31, t33], batch, (4, ))
+        gamma = _runtime.pack([t16*t21*l2 + t20 - t23, t13*t21*l2 + t22 - t24, 0], batch, (3, ))
+        grad = _runtime.pack([1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], batch, (4, 4, ))
+    return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -1043,15 +1201,25 @@ def _rt_pose_check(x, p):
     return pose_check(x, p)
 
 
-def _rt_accelerations(x, qd, p, t):
-    return accelerations(x, qd, p)
+def _rt_accelerations_driver_chart(x, qd, p, t):
+    return accelerations_driver_chart(x, qd, p)
+
+
+def _rt_constraint_jacobian(x, p):
+    return constraint_jacobian(x, p)
+
+
+def _rt_augmented(x, xd, p, t):
+    return augmented(x, xd, p)
 
 
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
     pose_check=_rt_pose_check,
-    accelerations=_rt_accelerations,
+    accelerations_driver_chart=_rt_accelerations_driver_chart,
+    constraint_jacobian=_rt_constraint_jacobian,
+    augmented=_rt_augmented,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=1,
     n_dep=3,
@@ -1063,11 +1231,29 @@ _MECHANISM = _runtime.Mechanism(
     step_tol=STEP_TOL,
     max_angle_step=MAX_ANGLE_STEP,
     newton_max_iter=NEWTON_MAX_ITER,
+    accuracy_bound=ACCURACY_BOUND,
+    unit_roundoff=UNIT_ROUNDOFF,
+    augmented_error_factor=AUGMENTED_ERROR_FACTOR,
+    chart_switch_cond=RK4_SWITCH_COND,
+    return_cond=RETURN_COND,
     ok=STATUS_OK,
     singular=STATUS_SINGULAR,
+    no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
 )
+
+
+def accelerations(x, qd, p=DEFAULTS):
+    """Exact driver accelerations and every body's angular acceleration.
+
+    ``x`` (..., 4) an assembled pose, ``qd`` (..., 1) the drivers' rates. The driver
+    chart's closed form answers where it meets ACCURACY_BOUND; near its dead centres the
+    augmented equations in all coordinates do (docs/method.md section 13). Status OK:
+    ``acc`` and ``eps`` are within ACCURACY_BOUND (relative, normwise) of the exact answer for
+    these inputs. Returns ``acc, eps, status``.
+    """
+    return _runtime.accelerations(_MECHANISM, x, qd, p, 0.0)
 
 
 def solve_position(drivers, guess, p=DEFAULTS, max_iter=NEWTON_MAX_ITER):
@@ -1092,14 +1278,18 @@ def forward(drivers, qd, guess, p=DEFAULTS):
 def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000):
     """Law of motion by the classical fixed-step Runge-Kutta method (order 4).
 
-    The state is the drivers and their rates; every stage does the position analysis
-    (Newton warm-started from the last dependent coordinates, on the same branch) and
-    the exact accelerations. ``drivers0``, ``qd0`` (..., 1) and ``guess``
-    (..., 3) may carry batch axes: the batch is integrated at once.
+    In the drivers' chart (the drivers and their rates; every stage does the position
+    analysis, Newton warm-started on the same branch, and the exact accelerations) while
+    the condition number of its dependent block stays below RK4_SWITCH_COND; through its
+    dead centres in all coordinates (the augmented accelerations at every stage, the state
+    projected back onto the loop closure after each step), back in the drivers' chart
+    once that condition is below RETURN_COND. ``drivers0``, ``qd0`` (..., 1) and
+    ``guess`` (..., 3) may carry batch axes.
 
-    Returns ``t`` (nsteps + 1,), ``x`` (nsteps + 1, ..., 4), ``qd`` and ``acc``
-    (nsteps + 1, ..., 1) at the step points, ``status`` (...) and ``done`` (...),
-    the number of completed steps. A state whose status turns nonzero (singular pose,
-    failed assembly, a change of assembly branch) stops there; its later rows are NaN.
+    Returns ``t`` (nsteps + 1,), ``x`` and ``xd`` (nsteps + 1, ..., 4: all coordinates
+    and their rates), ``acc`` (nsteps + 1, ..., 1) at the step points, ``chart`` (nsteps + 1, ...: 0 the drivers'
+    chart, 1 all coordinates), ``status`` (...) and ``done`` (...), the number of completed
+    steps. A state whose status turns nonzero (singular pose, failed assembly) stops there;
+    its later rows are NaN.
     """
     return _runtime.simulate_rk4(_MECHANISM, drivers0, qd0, guess, p, t0, dt, nsteps)

@@ -88,6 +88,16 @@ extern "C" {
 #define PAPER_FIVEBAR_MAX_ANGLE_STEP 0.5
 /* At most this many Newton iterations. */
 #define PAPER_FIVEBAR_NEWTON_MAX_ITER 60
+/* Status OK: the driver and body accelerations are within this relative error (normwise) of the exact answer for the inputs as received. */
+#define PAPER_FIVEBAR_ACCURACY_BOUND 1e-10
+/* The relative rounding error of one double operation (2^-53). */
+#define PAPER_FIVEBAR_UNIT_ROUNDOFF 1.1102230246251565e-16
+/* The augmented route's solve loses up to AUGMENTED_ERROR_FACTOR u cond of its equilibrated system (the error estimate behind its status OK). */
+#define PAPER_FIVEBAR_AUGMENTED_ERROR_FACTOR 10.0
+/* simulate_rk4 leaves the drivers' chart for all coordinates once the condition number of its (column-equilibrated) dependent block passes this. */
+#define PAPER_FIVEBAR_RK4_SWITCH_COND 20.0
+/* simulate_rk4 goes back to the drivers' chart once that condition number is below this. */
+#define PAPER_FIVEBAR_RETURN_COND 10.0
 
 enum {
     PAPER_FIVEBAR_OK = 0,
@@ -145,7 +155,18 @@ int paper_fivebar_reduced(const double *PAPER_FIVEBAR_RESTRICT x, const double *
 int paper_fivebar_inverse_dynamics(const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT qdd, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT tau);
 /* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
 int paper_fivebar_energy(const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT T, double *PAPER_FIVEBAR_RESTRICT V, double *PAPER_FIVEBAR_RESTRICT power);
-/* Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49). */
+/* Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route. */
+int paper_fivebar_accelerations_driver_chart(const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps);
+/* The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major). */
+int paper_fivebar_constraint_jacobian(const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT jac_x);
+/* The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd. */
+int paper_fivebar_augmented(const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT xd, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT mass, double *PAPER_FIVEBAR_RESTRICT force, double *PAPER_FIVEBAR_RESTRICT gamma, double *PAPER_FIVEBAR_RESTRICT grad);
+/* Exact driver accelerations and every body's angular acceleration at an assembled pose x[4]
+ * with driver rates qd[2]: the driver chart's closed form, and near its dead centres the
+ * augmented equations in all coordinates (docs/method.md section 13). PAPER_FIVEBAR_OK: both within
+ * PAPER_FIVEBAR_ACCURACY_BOUND (relative, normwise) of the exact answer for these inputs;
+ * PAPER_FIVEBAR_SINGULAR: the loops lose a constraint here, or the drivers' rates do not fix the motion
+ * to that accuracy; PAPER_FIVEBAR_NO_INERTIA: the mass matrix on the constraint manifold is singular. */
 int paper_fivebar_accelerations(const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps);
 /* Position analysis: Newton on the loop closure from guess[2] (rod, beam); writes x[4]. */
 int paper_fivebar_solve_position(const double *PAPER_FIVEBAR_RESTRICT drivers, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT x);
@@ -156,12 +177,16 @@ int paper_fivebar_forward(const double *PAPER_FIVEBAR_RESTRICT drivers, const do
 size_t paper_fivebar_accelerations_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status);
 /* forward over n states (drivers: n x 2, qd: n x 2, guess: n x 2). */
 size_t paper_fivebar_forward_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT drivers, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT x, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status);
-/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0; the state is the drivers
- * and their rates, every stage does the position analysis (warm-started) and the exact
- * accelerations. Writes (nsteps + 1) rows of traj_x (x 4), traj_qd and traj_acc
- * (x 2); rows after a failure hold NaN. *done: the steps completed. Returns the
- * status (PAPER_FIVEBAR_BRANCH: the motion passed a dead centre onto the other assembly branch). */
-int paper_fivebar_simulate_rk4(const double *PAPER_FIVEBAR_RESTRICT drivers0, const double *PAPER_FIVEBAR_RESTRICT qd0, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *PAPER_FIVEBAR_RESTRICT traj_x, double *PAPER_FIVEBAR_RESTRICT traj_qd, double *PAPER_FIVEBAR_RESTRICT traj_acc, size_t *PAPER_FIVEBAR_RESTRICT done);
+/* Law of motion, fixed-step RK4 over nsteps steps of dt from t0. In the drivers' chart (the
+ * drivers and their rates; every stage does the position analysis, warm-started, and the
+ * exact accelerations) while its dependent block is well conditioned; through its dead
+ * centres in all coordinates (the augmented accelerations, the state projected back onto
+ * the loop closure after each step), back once the drivers' chart is good again. Writes
+ * (nsteps + 1) rows of traj_x and traj_xd (x 4: all coordinates and their rates),
+ * traj_acc (x 2) and traj_chart (0: drivers' chart, 1: all coordinates); rows
+ * after a failure hold NaN.
+ * *done: the steps completed. Returns the status. */
+int paper_fivebar_simulate_rk4(const double *PAPER_FIVEBAR_RESTRICT drivers0, const double *PAPER_FIVEBAR_RESTRICT qd0, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *PAPER_FIVEBAR_RESTRICT traj_x, double *PAPER_FIVEBAR_RESTRICT traj_xd, double *PAPER_FIVEBAR_RESTRICT traj_acc, double *PAPER_FIVEBAR_RESTRICT traj_chart, size_t *PAPER_FIVEBAR_RESTRICT done);
 /* cdef-end */
 
 #ifdef __cplusplus

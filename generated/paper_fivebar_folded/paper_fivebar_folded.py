@@ -9,7 +9,7 @@ Needs numpy only, and _reducedmech_runtime.py beside this file (the runtime, the
 for every generated module). Every function takes one state (1-D arrays) or a batch (arrays with
 leading batch axes) and never loops over the batch in Python. Each returns a tuple
 whose last item is ``status``: 0 ok, 1 singular pose, 2 drivers without inertia,
-3 failed assembly, 5 left the assembly branch (simulate_rk4). For one state a nonzero status raises
+3 failed assembly (5 is reserved). For one state a nonzero status raises
 :class:`SingularPoseError` (or :class:`AssemblyError`); for a batch the bad states hold
 NaN and ``status`` says which.
 
@@ -39,7 +39,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 1:
+if getattr(_runtime, "API", None) != 2:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "paper_fivebar_folded"
@@ -74,7 +74,17 @@ STEP_TOL = 1e-15
 MAX_ANGLE_STEP = 0.5
 #: At most this many Newton iterations.
 NEWTON_MAX_ITER = 60
-OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "accelerations": 178, }
+#: Status OK: the driver and body accelerations are within this relative error (normwise) of the exact answer for the inputs as received.
+ACCURACY_BOUND = 1e-10
+#: The relative rounding error of one double operation (2^-53).
+UNIT_ROUNDOFF = 1.1102230246251565e-16
+#: The augmented route's solve loses up to AUGMENTED_ERROR_FACTOR u cond of its equilibrated system (the error estimate behind its status OK).
+AUGMENTED_ERROR_FACTOR = 10.0
+#: simulate_rk4 leaves the drivers' chart for all coordinates once the condition number of its (column-equilibrated) dependent block passes this.
+RK4_SWITCH_COND = 20.0
+#: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
+RETURN_COND = 10.0
+OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "accelerations_driver_chart": 178, "constraint_jacobian": 20, "augmented": 74, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -89,10 +99,13 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
+    "accelerations_driver_chart": ("acc", "eps", "status"),
+    "constraint_jacobian": ("jac_x", "status"),
+    "augmented": ("mass", "force", "gamma", "grad", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
-    "simulate_rk4": ("t", "x", "qd", "acc", "status", "done"),
+    "simulate_rk4": ("t", "x", "xd", "acc", "chart", "status", "done"),
 }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 SingularPoseError = _runtime.SingularPoseError
@@ -917,8 +930,8 @@ def energy(x, qd):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
-def accelerations(x, qd):
-    """Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).
+def accelerations_driver_chart(x, qd):
+    """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
     Returns
     -------
@@ -1016,6 +1029,104 @@ def accelerations(x, qd):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def constraint_jacobian(x):
+    """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
+
+    Returns
+    -------
+    jac_x : ndarray, shape (..., 2, 4)
+        dPhi/dx, row-major
+    status : ndarray of int or int
+
+    Operation count after CSE: 20.
+    """
+    x, batch = _runtime.broadcast((x,), ())
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = 0.4*np.sin(phi_rocker)
+        t1 = 0.4*np.cos(phi_rocker)
+        t2 = np.sin(phi_beam)
+        t3 = np.cos(phi_beam)
+        t4 = 0.3*np.sin(phi_crank)
+        t5 = 0.4*np.sin(phi_rod)
+        t6 = 0.4*t2
+        t7 = 0.3*np.cos(phi_crank)
+        t8 = 0.4*np.cos(phi_rod)
+        t9 = 0.4*t3
+        jac_x = _runtime.pack([-t4, t0, -t5, -t6, t7, -t1, t8, t9], batch, (2, 4, ))
+    return _runtime.finish(_MECHANISM, status, (jac_x,))
+
+
+def augmented(x, xd):
+    """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
+
+    Returns
+    -------
+    mass : ndarray, shape (..., 4, 4)
+        the tree's mass matrix in all coordinates, row-major
+    force : ndarray, shape (..., 4)
+        the tree's generalized forces and primary inertial forces
+    gamma : ndarray, shape (..., 2)
+        (Phi_x xd)_x xd: the loop closure's velocity-product term
+    grad : ndarray, shape (..., 4, 4)
+        d(theta_body)/dx: body x coordinate, row-major
+    status : ndarray of int or int
+
+    Operation count after CSE: 74.
+    """
+    x, xd, batch = _runtime.broadcast((x, xd,), ())
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    dphi_crank = xd[..., 0]
+    dphi_rocker = xd[..., 1]
+    dphi_rod = xd[..., 2]
+    dphi_beam = xd[..., 3]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = 0.4*np.sin(phi_rocker)
+        dr_C_beam_rocker_x = -t0
+        t1 = 0.4*np.cos(phi_rocker)
+        dr_C_beam_rocker_y = t1
+        t2 = np.sin(phi_beam)
+        t3 = 0.2*t2
+        dr_C_beam_beam_x = t3
+        t4 = np.cos(phi_beam)
+        t5 = 0.2*t4
+        dr_C_beam_beam_y = -t5
+        t6 = dphi_beam*dphi_beam
+        t7 = dphi_rocker*dphi_rocker
+        t8 = -t1*t7
+        a0_C_beam_x = t5*t6 + t8
+        t9 = -t0*t7
+        a0_C_beam_y = t3*t6 + t9
+        M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+        t10 = 4*dr_C_beam_rocker_x
+        t11 = 4*dr_C_beam_rocker_y
+        M_rocker_beam = t10*dr_C_beam_beam_x + t11*dr_C_beam_beam_y
+        M_beam_beam = 4*dr_C_beam_beam_x*dr_C_beam_beam_x + 4*dr_C_beam_beam_y*dr_C_beam_beam_y + 0.05
+        t12 = dphi_crank*dphi_crank
+        Qin_rocker = -t10*a0_C_beam_x - t11*a0_C_beam_y
+        Qin_beam = -4*a0_C_beam_x*dr_C_beam_beam_x - 4*a0_C_beam_y*dr_C_beam_beam_y
+        t13 = 0.3*np.sin(phi_crank)
+        t14 = 0.4*np.sin(phi_rod)
+        t15 = 0.4*t2
+        t16 = 0.3*np.cos(phi_crank)
+        t17 = 0.4*np.cos(phi_rod)
+        t18 = 0.4*t4
+        t19 = dphi_rod*dphi_rod
+        mass = _runtime.pack([0.08, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], batch, (4, 4, ))
+        force = _runtime.pack([200, Qin_rocker + 300, 0, Qin_beam], batch, (4, ))
+        gamma = _runtime.pack([-t12*t16 - t17*t19 - t18*t6 - t8, -t12*t13 - t14*t19 - t15*t6 - t9], batch, (2, ))
+        grad = _runtime.pack([1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], batch, (4, 4, ))
+    return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x)
@@ -1029,15 +1140,25 @@ def _rt_pose_check(x, p):
     return pose_check(x)
 
 
-def _rt_accelerations(x, qd, p, t):
-    return accelerations(x, qd)
+def _rt_accelerations_driver_chart(x, qd, p, t):
+    return accelerations_driver_chart(x, qd)
+
+
+def _rt_constraint_jacobian(x, p):
+    return constraint_jacobian(x)
+
+
+def _rt_augmented(x, xd, p, t):
+    return augmented(x, xd)
 
 
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
     pose_check=_rt_pose_check,
-    accelerations=_rt_accelerations,
+    accelerations_driver_chart=_rt_accelerations_driver_chart,
+    constraint_jacobian=_rt_constraint_jacobian,
+    augmented=_rt_augmented,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=2,
     n_dep=2,
@@ -1049,11 +1170,29 @@ _MECHANISM = _runtime.Mechanism(
     step_tol=STEP_TOL,
     max_angle_step=MAX_ANGLE_STEP,
     newton_max_iter=NEWTON_MAX_ITER,
+    accuracy_bound=ACCURACY_BOUND,
+    unit_roundoff=UNIT_ROUNDOFF,
+    augmented_error_factor=AUGMENTED_ERROR_FACTOR,
+    chart_switch_cond=RK4_SWITCH_COND,
+    return_cond=RETURN_COND,
     ok=STATUS_OK,
     singular=STATUS_SINGULAR,
+    no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
 )
+
+
+def accelerations(x, qd):
+    """Exact driver accelerations and every body's angular acceleration.
+
+    ``x`` (..., 4) an assembled pose, ``qd`` (..., 2) the drivers' rates. The driver
+    chart's closed form answers where it meets ACCURACY_BOUND; near its dead centres the
+    augmented equations in all coordinates do (docs/method.md section 13). Status OK:
+    ``acc`` and ``eps`` are within ACCURACY_BOUND (relative, normwise) of the exact answer for
+    these inputs. Returns ``acc, eps, status``.
+    """
+    return _runtime.accelerations(_MECHANISM, x, qd, None, 0.0)
 
 
 def solve_position(drivers, guess, max_iter=NEWTON_MAX_ITER):
@@ -1078,14 +1217,18 @@ def forward(drivers, qd, guess):
 def simulate_rk4(drivers0, qd0, guess, t0=0.0, dt=1e-3, nsteps=1000):
     """Law of motion by the classical fixed-step Runge-Kutta method (order 4).
 
-    The state is the drivers and their rates; every stage does the position analysis
-    (Newton warm-started from the last dependent coordinates, on the same branch) and
-    the exact accelerations. ``drivers0``, ``qd0`` (..., 2) and ``guess``
-    (..., 2) may carry batch axes: the batch is integrated at once.
+    In the drivers' chart (the drivers and their rates; every stage does the position
+    analysis, Newton warm-started on the same branch, and the exact accelerations) while
+    the condition number of its dependent block stays below RK4_SWITCH_COND; through its
+    dead centres in all coordinates (the augmented accelerations at every stage, the state
+    projected back onto the loop closure after each step), back in the drivers' chart
+    once that condition is below RETURN_COND. ``drivers0``, ``qd0`` (..., 2) and
+    ``guess`` (..., 2) may carry batch axes.
 
-    Returns ``t`` (nsteps + 1,), ``x`` (nsteps + 1, ..., 4), ``qd`` and ``acc``
-    (nsteps + 1, ..., 2) at the step points, ``status`` (...) and ``done`` (...),
-    the number of completed steps. A state whose status turns nonzero (singular pose,
-    failed assembly, a change of assembly branch) stops there; its later rows are NaN.
+    Returns ``t`` (nsteps + 1,), ``x`` and ``xd`` (nsteps + 1, ..., 4: all coordinates
+    and their rates), ``acc`` (nsteps + 1, ..., 2) at the step points, ``chart`` (nsteps + 1, ...: 0 the drivers'
+    chart, 1 all coordinates), ``status`` (...) and ``done`` (...), the number of completed
+    steps. A state whose status turns nonzero (singular pose, failed assembly) stops there;
+    its later rows are NaN.
     """
     return _runtime.simulate_rk4(_MECHANISM, drivers0, qd0, guess, None, t0, dt, nsteps)

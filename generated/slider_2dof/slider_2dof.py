@@ -9,7 +9,7 @@ Needs numpy only, and _reducedmech_runtime.py beside this file (the runtime, the
 for every generated module). Every function takes one state (1-D arrays) or a batch (arrays with
 leading batch axes) and never loops over the batch in Python. Each returns a tuple
 whose last item is ``status``: 0 ok, 1 singular pose, 2 drivers without inertia,
-3 failed assembly, 5 left the assembly branch (simulate_rk4). For one state a nonzero status raises
+3 failed assembly (5 is reserved). For one state a nonzero status raises
 :class:`SingularPoseError` (or :class:`AssemblyError`); for a batch the bad states hold
 NaN and ``status`` says which.
 
@@ -59,7 +59,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 1:
+if getattr(_runtime, "API", None) != 2:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "slider_2dof"
@@ -94,7 +94,17 @@ STEP_TOL = 1e-15
 MAX_ANGLE_STEP = 0.5
 #: At most this many Newton iterations.
 NEWTON_MAX_ITER = 60
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 193, "partial_slide": 172, "reduced": 298, "inverse_dynamics": 260, "energy": 199, "accelerations": 274, }
+#: Status OK: the driver and body accelerations are within this relative error (normwise) of the exact answer for the inputs as received.
+ACCURACY_BOUND = 1e-10
+#: The relative rounding error of one double operation (2^-53).
+UNIT_ROUNDOFF = 1.1102230246251565e-16
+#: The augmented route's solve loses up to AUGMENTED_ERROR_FACTOR u cond of its equilibrated system (the error estimate behind its status OK).
+AUGMENTED_ERROR_FACTOR = 10.0
+#: simulate_rk4 leaves the drivers' chart for all coordinates once the condition number of its (column-equilibrated) dependent block passes this.
+RK4_SWITCH_COND = 20.0
+#: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
+RETURN_COND = 10.0
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 193, "partial_slide": 172, "reduced": 298, "inverse_dynamics": 260, "energy": 199, "accelerations_driver_chart": 274, "constraint_jacobian": 16, "augmented": 135, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -109,10 +119,13 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
+    "accelerations_driver_chart": ("acc", "eps", "status"),
+    "constraint_jacobian": ("jac_x", "status"),
+    "augmented": ("mass", "force", "gamma", "grad", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
-    "simulate_rk4": ("t", "x", "qd", "acc", "status", "done"),
+    "simulate_rk4": ("t", "x", "xd", "acc", "chart", "status", "done"),
 }
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 SingularPoseError = _runtime.SingularPoseError
@@ -1192,8 +1205,8 @@ def energy(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
-def accelerations(x, qd, p=DEFAULTS):
-    """Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).
+def accelerations_driver_chart(x, qd, p=DEFAULTS):
+    """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
     Returns
     -------
@@ -1343,6 +1356,158 @@ def accelerations(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def constraint_jacobian(x, p=DEFAULTS):
+    """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
+
+    Returns
+    -------
+    jac_x : ndarray, shape (..., 2, 4)
+        dPhi/dx, row-major
+    status : ndarray of int or int
+
+    Operation count after CSE: 16.
+    """
+    x, p, batch = _runtime.broadcast((x, p,), ())
+    phi_crank = x[..., 0]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_crank)
+        t1 = np.cos(phi_crank)
+        t2 = t0*a
+        t3 = -t2
+        t4 = t1*a
+        t5 = b*np.sin(phi_rod)
+        t6 = b*np.cos(phi_rod)
+        t7 = c*np.sin(phi_link)
+        t8 = c*np.cos(phi_link)
+        jac_x = _runtime.pack([t3, -1, -t7, -t5, t4, 0, t8, t6], batch, (2, 4, ))
+    return _runtime.finish(_MECHANISM, status, (jac_x,))
+
+
+def augmented(x, xd, p=DEFAULTS):
+    """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
+
+    Returns
+    -------
+    mass : ndarray, shape (..., 4, 4)
+        the tree's mass matrix in all coordinates, row-major
+    force : ndarray, shape (..., 4)
+        the tree's generalized forces and primary inertial forces
+    gamma : ndarray, shape (..., 2)
+        (Phi_x xd)_x xd: the loop closure's velocity-product term
+    grad : ndarray, shape (..., 4, 4)
+        d(theta_body)/dx: body x coordinate, row-major
+    status : ndarray of int or int
+
+    Operation count after CSE: 135.
+    """
+    x, xd, p, batch = _runtime.broadcast((x, xd, p,), ())
+    phi_crank = x[..., 0]
+    s_slide = x[..., 1]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
+    dphi_crank = xd[..., 0]
+    dphi_link = xd[..., 2]
+    dphi_rod = xd[..., 3]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    h = p[..., 3]
+    m1 = p[..., 4]
+    J1A = p[..., 5]
+    m2 = p[..., 6]
+    JC2 = p[..., 7]
+    m3 = p[..., 8]
+    JC3 = p[..., 9]
+    m4 = p[..., 10]
+    M1 = p[..., 12]
+    Fs = p[..., 13]
+    k_ = p[..., 14]
+    l0 = p[..., 15]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_crank)
+        t1 = 0.035*t0
+        dr_C_crank_crank_x = -t1
+        t2 = np.cos(phi_crank)
+        t3 = 0.035*t2
+        dr_C_crank_crank_y = t3
+        t4 = dphi_crank*dphi_crank
+        a0_C_crank_x = -t3*t4
+        a0_C_crank_y = -t1*t4
+        t5 = t0*a
+        t6 = -t5
+        dr_C_rod_crank_x = t6
+        t7 = t2*a
+        dr_C_rod_crank_y = t7
+        t8 = b*np.sin(phi_rod)
+        t9 = (1.0/2.0)*t8
+        dr_C_rod_rod_x = -t9
+        t10 = b*np.cos(phi_rod)
+        t11 = (1.0/2.0)*t10
+        dr_C_rod_rod_y = t11
+        t12 = t4*t7
+        t13 = dphi_rod*dphi_rod
+        a0_C_rod_x = -t11*t13 - t12
+        t14 = t4*t5
+        a0_C_rod_y = -t13*t9 - t14
+        t15 = c*np.sin(phi_link)
+        t16 = (1.0/2.0)*t15
+        dr_C_link_link_x = t16
+        t17 = c*np.cos(phi_link)
+        t18 = (1.0/2.0)*t17
+        dr_C_link_link_y = -t18
+        t19 = dphi_link*dphi_link
+        a0_C_link_x = t18*t19
+        a0_C_link_y = t16*t19
+        dr_link_C_link_x = t15
+        dr_link_C_link_y = -t17
+        t20 = t17*t19
+        t21 = t15*t19
+        t22 = t15 + h + 0.24
+        t23 = t17 - s_slide + 0.12
+        len_ground_K_link_C = np.sqrt(t22*t22 + t23*t23)
+        t24 = -l0 + len_ground_K_link_C
+        tension_ground_K_link_C = t24*k_
+        M_crank_crank = J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        M_crank_rod = m2*(dr_C_rod_crank_x*dr_C_rod_rod_x + dr_C_rod_crank_y*dr_C_rod_rod_y)
+        M_slide_slide = m3 + m4
+        M_slide_link = dr_C_link_link_x*m3
+        M_link_link = JC3 + m3*(dr_C_link_link_x*dr_C_link_link_x + dr_C_link_link_y*dr_C_link_link_y)
+        M_rod_rod = JC2 + m2*(dr_C_rod_rod_x*dr_C_rod_rod_x + dr_C_rod_rod_y*dr_C_rod_rod_y)
+        t25 = 9.81*m2
+        t26 = t25*dr_C_rod_crank_y + 9.81*dr_C_crank_crank_y*m1
+        Q_crank = -t26 + M1
+        t27 = tension_ground_K_link_C/len_ground_K_link_C
+        t28 = t23*t27
+        t29 = -t28
+        Q_slide = -t29 - Fs
+        t30 = 9.81*dr_C_link_link_y*m3
+        t31 = t22*t27*dr_link_C_link_y
+        t32 = t28*dr_link_C_link_x
+        Q_link = -t30 + t31 + t32
+        t33 = t25*dr_C_rod_rod_y
+        Q_rod = -t33
+        Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+        Qin_slide = -a0_C_link_x*m3
+        Qin_link = -m3*(a0_C_link_x*dr_C_link_link_x + a0_C_link_y*dr_C_link_link_y)
+        Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
+        t34 = Q_crank + Qin_crank
+        t35 = Q_rod + Qin_rod
+        t36 = Q_link + Qin_link
+        t37 = Q_slide + Qin_slide
+        mass = _runtime.pack([M_crank_crank, 0, 0, M_crank_rod, 0, M_slide_slide, M_slide_link, 0, 0, M_slide_link, M_link_link, 0, M_crank_rod, 0, 0, M_rod_rod], batch, (4, 4, ))
+        force = _runtime.pack([t34, t37, t36, t35], batch, (4, ))
+        gamma = _runtime.pack([-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], batch, (2, ))
+        grad = _runtime.pack([1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 0], batch, (4, 4, ))
+    return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -1356,15 +1521,25 @@ def _rt_pose_check(x, p):
     return pose_check(x, p)
 
 
-def _rt_accelerations(x, qd, p, t):
-    return accelerations(x, qd, p)
+def _rt_accelerations_driver_chart(x, qd, p, t):
+    return accelerations_driver_chart(x, qd, p)
+
+
+def _rt_constraint_jacobian(x, p):
+    return constraint_jacobian(x, p)
+
+
+def _rt_augmented(x, xd, p, t):
+    return augmented(x, xd, p)
 
 
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
     pose_check=_rt_pose_check,
-    accelerations=_rt_accelerations,
+    accelerations_driver_chart=_rt_accelerations_driver_chart,
+    constraint_jacobian=_rt_constraint_jacobian,
+    augmented=_rt_augmented,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=2,
     n_dep=2,
@@ -1376,11 +1551,29 @@ _MECHANISM = _runtime.Mechanism(
     step_tol=STEP_TOL,
     max_angle_step=MAX_ANGLE_STEP,
     newton_max_iter=NEWTON_MAX_ITER,
+    accuracy_bound=ACCURACY_BOUND,
+    unit_roundoff=UNIT_ROUNDOFF,
+    augmented_error_factor=AUGMENTED_ERROR_FACTOR,
+    chart_switch_cond=RK4_SWITCH_COND,
+    return_cond=RETURN_COND,
     ok=STATUS_OK,
     singular=STATUS_SINGULAR,
+    no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
 )
+
+
+def accelerations(x, qd, p=DEFAULTS):
+    """Exact driver accelerations and every body's angular acceleration.
+
+    ``x`` (..., 4) an assembled pose, ``qd`` (..., 2) the drivers' rates. The driver
+    chart's closed form answers where it meets ACCURACY_BOUND; near its dead centres the
+    augmented equations in all coordinates do (docs/method.md section 13). Status OK:
+    ``acc`` and ``eps`` are within ACCURACY_BOUND (relative, normwise) of the exact answer for
+    these inputs. Returns ``acc, eps, status``.
+    """
+    return _runtime.accelerations(_MECHANISM, x, qd, p, 0.0)
 
 
 def solve_position(drivers, guess, p=DEFAULTS, max_iter=NEWTON_MAX_ITER):
@@ -1405,14 +1598,18 @@ def forward(drivers, qd, guess, p=DEFAULTS):
 def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000):
     """Law of motion by the classical fixed-step Runge-Kutta method (order 4).
 
-    The state is the drivers and their rates; every stage does the position analysis
-    (Newton warm-started from the last dependent coordinates, on the same branch) and
-    the exact accelerations. ``drivers0``, ``qd0`` (..., 2) and ``guess``
-    (..., 2) may carry batch axes: the batch is integrated at once.
+    In the drivers' chart (the drivers and their rates; every stage does the position
+    analysis, Newton warm-started on the same branch, and the exact accelerations) while
+    the condition number of its dependent block stays below RK4_SWITCH_COND; through its
+    dead centres in all coordinates (the augmented accelerations at every stage, the state
+    projected back onto the loop closure after each step), back in the drivers' chart
+    once that condition is below RETURN_COND. ``drivers0``, ``qd0`` (..., 2) and
+    ``guess`` (..., 2) may carry batch axes.
 
-    Returns ``t`` (nsteps + 1,), ``x`` (nsteps + 1, ..., 4), ``qd`` and ``acc``
-    (nsteps + 1, ..., 2) at the step points, ``status`` (...) and ``done`` (...),
-    the number of completed steps. A state whose status turns nonzero (singular pose,
-    failed assembly, a change of assembly branch) stops there; its later rows are NaN.
+    Returns ``t`` (nsteps + 1,), ``x`` and ``xd`` (nsteps + 1, ..., 4: all coordinates
+    and their rates), ``acc`` (nsteps + 1, ..., 2) at the step points, ``chart`` (nsteps + 1, ...: 0 the drivers'
+    chart, 1 all coordinates), ``status`` (...) and ``done`` (...), the number of completed
+    steps. A state whose status turns nonzero (singular pose, failed assembly) stops there;
+    its later rows are NaN.
     """
     return _runtime.simulate_rk4(_MECHANISM, drivers0, qd0, guess, p, t0, dt, nsteps)

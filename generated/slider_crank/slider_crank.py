@@ -9,7 +9,7 @@ Needs numpy only, and _reducedmech_runtime.py beside this file (the runtime, the
 for every generated module). Every function takes one state (1-D arrays) or a batch (arrays with
 leading batch axes) and never loops over the batch in Python. Each returns a tuple
 whose last item is ``status``: 0 ok, 1 singular pose, 2 drivers without inertia,
-3 failed assembly, 5 left the assembly branch (simulate_rk4). For one state a nonzero status raises
+3 failed assembly (5 is reserved). For one state a nonzero status raises
 :class:`SingularPoseError` (or :class:`AssemblyError`); for a batch the bad states hold
 NaN and ``status`` says which.
 
@@ -48,7 +48,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 1:
+if getattr(_runtime, "API", None) != 2:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "slider_crank"
@@ -83,7 +83,17 @@ STEP_TOL = 1e-15
 MAX_ANGLE_STEP = 0.5
 #: At most this many Newton iterations.
 NEWTON_MAX_ITER = 60
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 29, "pose_check": 23, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 68, "accelerations": 101, }
+#: Status OK: the driver and body accelerations are within this relative error (normwise) of the exact answer for the inputs as received.
+ACCURACY_BOUND = 1e-10
+#: The relative rounding error of one double operation (2^-53).
+UNIT_ROUNDOFF = 1.1102230246251565e-16
+#: The augmented route's solve loses up to AUGMENTED_ERROR_FACTOR u cond of its equilibrated system (the error estimate behind its status OK).
+AUGMENTED_ERROR_FACTOR = 10.0
+#: simulate_rk4 leaves the drivers' chart for all coordinates once the condition number of its (column-equilibrated) dependent block passes this.
+RK4_SWITCH_COND = 20.0
+#: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
+RETURN_COND = 10.0
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 29, "pose_check": 23, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 68, "accelerations_driver_chart": 101, "constraint_jacobian": 11, "augmented": 68, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -97,10 +107,13 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
+    "accelerations_driver_chart": ("acc", "eps", "status"),
+    "constraint_jacobian": ("jac_x", "status"),
+    "augmented": ("mass", "force", "gamma", "grad", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
-    "simulate_rk4": ("t", "x", "qd", "acc", "status", "done"),
+    "simulate_rk4": ("t", "x", "xd", "acc", "chart", "status", "done"),
 }
 _DEP_IS_ANGLE = np.array([1, 0, ], dtype=bool)
 SingularPoseError = _runtime.SingularPoseError
@@ -704,8 +717,8 @@ def energy(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
-def accelerations(x, qd, p=DEFAULTS):
-    """Exact driver accelerations and every body's angular acceleration (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).
+def accelerations_driver_chart(x, qd, p=DEFAULTS):
+    """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
     Returns
     -------
@@ -780,6 +793,113 @@ def accelerations(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def constraint_jacobian(x, p=DEFAULTS):
+    """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
+
+    Returns
+    -------
+    jac_x : ndarray, shape (..., 2, 3)
+        dPhi/dx, row-major
+    status : ndarray of int or int
+
+    Operation count after CSE: 11.
+    """
+    x, p, batch = _runtime.broadcast((x, p,), ())
+    phi_crank = x[..., 0]
+    phi_rod = x[..., 1]
+    r = p[..., 0]
+    l = p[..., 1]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_crank)
+        t1 = np.cos(phi_crank)
+        t2 = np.sin(phi_rod)
+        t3 = t2*l
+        t4 = np.cos(phi_rod)
+        t5 = t4*l
+        t6 = t0*r
+        t7 = t1*r
+        jac_x = _runtime.pack([-t6, -t3, -1, t7, t5, 0], batch, (2, 3, ))
+    return _runtime.finish(_MECHANISM, status, (jac_x,))
+
+
+def augmented(x, xd, p=DEFAULTS):
+    """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
+
+    Returns
+    -------
+    mass : ndarray, shape (..., 3, 3)
+        the tree's mass matrix in all coordinates, row-major
+    force : ndarray, shape (..., 3)
+        the tree's generalized forces and primary inertial forces
+    gamma : ndarray, shape (..., 2)
+        (Phi_x xd)_x xd: the loop closure's velocity-product term
+    grad : ndarray, shape (..., 3, 3)
+        d(theta_body)/dx: body x coordinate, row-major
+    status : ndarray of int or int
+
+    Operation count after CSE: 68.
+    """
+    x, xd, p, batch = _runtime.broadcast((x, xd, p,), ())
+    phi_crank = x[..., 0]
+    phi_rod = x[..., 1]
+    dphi_crank = xd[..., 0]
+    dphi_rod = xd[..., 1]
+    r = p[..., 0]
+    l = p[..., 1]
+    m1 = p[..., 2]
+    J1A = p[..., 3]
+    m2 = p[..., 4]
+    JC2 = p[..., 5]
+    m3 = p[..., 6]
+    M1 = p[..., 8]
+    Fgas = p[..., 9]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_crank)
+        t1 = 0.008*t0
+        dr_C_crank_crank_x = -t1
+        t2 = np.cos(phi_crank)
+        t3 = 0.008*t2
+        dr_C_crank_crank_y = t3
+        t4 = dphi_crank*dphi_crank
+        a0_C_crank_x = -t3*t4
+        a0_C_crank_y = -t1*t4
+        t5 = np.sin(phi_rod)
+        t6 = t5*l
+        t7 = -0.055*t5 + t6
+        dr_C_rod_rod_x = t7
+        t8 = np.cos(phi_rod)
+        t9 = t8*l
+        t10 = -0.055*t8 + t9
+        dr_C_rod_rod_y = -t10
+        t11 = dphi_rod*dphi_rod
+        a0_C_rod_x = t10*t11
+        a0_C_rod_y = t11*t7
+        M_crank_crank = J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1
+        M_rod_rod = JC2 + m2*(dr_C_rod_rod_x*dr_C_rod_rod_x + dr_C_rod_rod_y*dr_C_rod_rod_y)
+        M_rod_guide = dr_C_rod_rod_x*m2
+        M_guide_guide = m2 + m3
+        t12 = 9.81*dr_C_crank_crank_y*m1
+        Q_crank = -t12 + M1
+        t13 = 9.81*dr_C_rod_rod_y*m2
+        Q_rod = -t13
+        Q_guide = -Fgas
+        Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y)
+        Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
+        Qin_guide = -a0_C_rod_x*m2
+        t14 = Q_crank + Qin_crank
+        t15 = Q_rod + Qin_rod
+        t16 = Q_guide + Qin_guide
+        t17 = t0*r
+        t18 = t2*r
+        mass = _runtime.pack([M_crank_crank, 0, 0, 0, M_rod_rod, M_rod_guide, 0, M_rod_guide, M_guide_guide], batch, (3, 3, ))
+        force = _runtime.pack([t14, t15, t16], batch, (3, ))
+        gamma = _runtime.pack([-t11*t9 - t18*t4, -t11*t6 - t17*t4], batch, (2, ))
+        grad = _runtime.pack([1, 0, 0, 0, 1, 0, 0, 0, 0], batch, (3, 3, ))
+    return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -793,15 +913,25 @@ def _rt_pose_check(x, p):
     return pose_check(x, p)
 
 
-def _rt_accelerations(x, qd, p, t):
-    return accelerations(x, qd, p)
+def _rt_accelerations_driver_chart(x, qd, p, t):
+    return accelerations_driver_chart(x, qd, p)
+
+
+def _rt_constraint_jacobian(x, p):
+    return constraint_jacobian(x, p)
+
+
+def _rt_augmented(x, xd, p, t):
+    return augmented(x, xd, p)
 
 
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
     pose_check=_rt_pose_check,
-    accelerations=_rt_accelerations,
+    accelerations_driver_chart=_rt_accelerations_driver_chart,
+    constraint_jacobian=_rt_constraint_jacobian,
+    augmented=_rt_augmented,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=1,
     n_dep=2,
@@ -813,11 +943,29 @@ _MECHANISM = _runtime.Mechanism(
     step_tol=STEP_TOL,
     max_angle_step=MAX_ANGLE_STEP,
     newton_max_iter=NEWTON_MAX_ITER,
+    accuracy_bound=ACCURACY_BOUND,
+    unit_roundoff=UNIT_ROUNDOFF,
+    augmented_error_factor=AUGMENTED_ERROR_FACTOR,
+    chart_switch_cond=RK4_SWITCH_COND,
+    return_cond=RETURN_COND,
     ok=STATUS_OK,
     singular=STATUS_SINGULAR,
+    no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
 )
+
+
+def accelerations(x, qd, p=DEFAULTS):
+    """Exact driver accelerations and every body's angular acceleration.
+
+    ``x`` (..., 3) an assembled pose, ``qd`` (..., 1) the drivers' rates. The driver
+    chart's closed form answers where it meets ACCURACY_BOUND; near its dead centres the
+    augmented equations in all coordinates do (docs/method.md section 13). Status OK:
+    ``acc`` and ``eps`` are within ACCURACY_BOUND (relative, normwise) of the exact answer for
+    these inputs. Returns ``acc, eps, status``.
+    """
+    return _runtime.accelerations(_MECHANISM, x, qd, p, 0.0)
 
 
 def solve_position(drivers, guess, p=DEFAULTS, max_iter=NEWTON_MAX_ITER):
@@ -842,14 +990,18 @@ def forward(drivers, qd, guess, p=DEFAULTS):
 def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000):
     """Law of motion by the classical fixed-step Runge-Kutta method (order 4).
 
-    The state is the drivers and their rates; every stage does the position analysis
-    (Newton warm-started from the last dependent coordinates, on the same branch) and
-    the exact accelerations. ``drivers0``, ``qd0`` (..., 1) and ``guess``
-    (..., 2) may carry batch axes: the batch is integrated at once.
+    In the drivers' chart (the drivers and their rates; every stage does the position
+    analysis, Newton warm-started on the same branch, and the exact accelerations) while
+    the condition number of its dependent block stays below RK4_SWITCH_COND; through its
+    dead centres in all coordinates (the augmented accelerations at every stage, the state
+    projected back onto the loop closure after each step), back in the drivers' chart
+    once that condition is below RETURN_COND. ``drivers0``, ``qd0`` (..., 1) and
+    ``guess`` (..., 2) may carry batch axes.
 
-    Returns ``t`` (nsteps + 1,), ``x`` (nsteps + 1, ..., 3), ``qd`` and ``acc``
-    (nsteps + 1, ..., 1) at the step points, ``status`` (...) and ``done`` (...),
-    the number of completed steps. A state whose status turns nonzero (singular pose,
-    failed assembly, a change of assembly branch) stops there; its later rows are NaN.
+    Returns ``t`` (nsteps + 1,), ``x`` and ``xd`` (nsteps + 1, ..., 3: all coordinates
+    and their rates), ``acc`` (nsteps + 1, ..., 1) at the step points, ``chart`` (nsteps + 1, ...: 0 the drivers'
+    chart, 1 all coordinates), ``status`` (...) and ``done`` (...), the number of completed
+    steps. A state whose status turns nonzero (singular pose, failed assembly) stops there;
+    its later rows are NaN.
     """
     return _runtime.simulate_rk4(_MECHANISM, drivers0, qd0, guess, p, t0, dt, nsteps)

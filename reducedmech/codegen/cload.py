@@ -152,18 +152,19 @@ class CModule:
         return x, acc, eps, status
 
     def simulate_rk4(self, drivers0, qd0, guess, p=None, t0=0.0, dt=1e-3, nsteps=1000):
-        """Fixed-step RK4 in C: ``(t, x, qd, acc, status, done)`` like the NumPy module's."""
+        """Fixed-step RK4 in C: ``(t, x, xd, acc, chart, status, done)`` like the NumPy module's."""
         d = np.ascontiguousarray(drivers0, dtype=float)
         v = np.ascontiguousarray(qd0, dtype=float)
         g = np.ascontiguousarray(guess, dtype=float)
         pa, keep = self._args_p(p)
         x = np.empty((nsteps + 1, self.n_coords))
-        qd = np.empty((nsteps + 1, self.n_drivers))
+        xd = np.empty((nsteps + 1, self.n_coords))
         acc = np.empty((nsteps + 1, self.n_drivers))
+        chart = np.empty(nsteps + 1)
         done = self.ffi.new("size_t *")
         st = self.fn("simulate_rk4")(self._ptr(d), self._ptr(v), self._ptr(g), *pa, float(t0), float(dt), int(nsteps),
-                                     self._ptr(x), self._ptr(qd), self._ptr(acc), done)
-        return t0 + dt * np.arange(nsteps + 1), x, qd, acc, st, int(done[0])
+                                     self._ptr(x), self._ptr(xd), self._ptr(acc), self._ptr(chart), done)
+        return t0 + dt * np.arange(nsteps + 1), x, xd, acc, chart, st, int(done[0])
 
     def struct_fields(self, struct, out):
         """The fields of an output struct ``out`` (``NAME_<struct>_t *``) as arrays, by the

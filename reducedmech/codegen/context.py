@@ -6,7 +6,6 @@ strings, numbers and lists only.
 """
 
 import itertools
-from dataclasses import dataclass
 from pathlib import Path
 
 import sympy as sp
@@ -15,6 +14,7 @@ from .. import tolerances
 from ..names import IdentifierTable
 from ..quantities import GUARDS, Kind
 from .escape import ESCAPERS
+from .functions import Field, FunctionSpec, function_specs
 from .signatures import (
     MECHANISM_FIELDS,
     RETURNED,
@@ -45,131 +45,19 @@ TOLERANCES = (
     ("STEP_TOL", "Newton stops once its step is at most STEP_TOL (1 + max |x|).", False),
     ("MAX_ANGLE_STEP", "Newton's angle steps are limited to this [rad]: Newton stays on the guesses' branch.", False),
     ("NEWTON_MAX_ITER", "At most this many Newton iterations.", False),
+    ("ACCURACY_BOUND", "Status OK: the driver and body accelerations are within this relative error "
+                       "(normwise) of the exact answer for the inputs as received.", False),
+    ("UNIT_ROUNDOFF", "The relative rounding error of one double operation (2^-53).", False),
+    ("AUGMENTED_ERROR_FACTOR", "The augmented route's solve loses up to AUGMENTED_ERROR_FACTOR u cond of its "
+                               "equilibrated system (the error estimate behind its status OK).", False),
+    ("RK4_SWITCH_COND", "simulate_rk4 leaves the drivers' chart for all coordinates once the condition number "
+                        "of its (column-equilibrated) dependent block passes this.", False),
+    ("RETURN_COND", "simulate_rk4 goes back to the drivers' chart once that condition number is below this.", False),
 )
 
 #: Identifier beginnings of the static runtime (its functions, types and macros): no
 #: quantity of a generated module takes one.
-RUNTIME_PREFIXES = ("reducedmech_", "REDUCEDMECH_")
-
-
-@dataclass
-class Field:
-    """One output of a generated function: a name, a shape and its entries (row-major)."""
-
-    name: str
-    shape: tuple
-    exprs: list
-    doc: str
-
-
-@dataclass
-class FunctionSpec:
-    name: str
-    doc: str
-    inputs: tuple  # subset of ("x", "qd", "qdd", "p")
-    fields: list
-    struct: str | None = None  # C: outputs through one struct pointer
-
-
-def function_specs(d):
-    """The straight-line functions generated for every mechanism (docs/method.md 1-6)."""
-    s, nb, m = len(d.driver_names), len(d.body_names), len(d.dependent_names)
-    drv, bodies, dep = d.driver_names, d.body_names, d.dependent_names
-    ch = d.chain
-    resid_doc = "sum of the squared loop-closure residuals [m^2]"
-    scale_doc = "length scale of the spec's geometry [m]"
-    specs = []
-    specs.append(FunctionSpec(
-        "residual", "Loop-closure residual Phi(x) [m, rad].", ("x", "p"),
-        [Field("phi", (ch.n_rows,), list(ch.Phi), "loop-closure residual, one row per chord-joint equation")]))
-    specs.append(FunctionSpec(
-        "jacobian", "Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).", ("x", "p"),
-        [Field("jac", (ch.n_rows, m), list(ch.Phi_d), "dPhi/dx_dep, row-major")]))
-    specs.append(FunctionSpec(
-        "newton_step", "One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).", ("x", "p"),
-        [Field("step", (m,), list(d.newton_step), "Newton correction of the dependent coordinates"),
-         Field("resid", (), [d.residual_norm], resid_doc),
-         Field("scale", (), [d.length_scale], scale_doc)]))
-    specs.append(FunctionSpec(
-        "pose_check", "The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another "
-        "assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.",
-        ("x", "p"),
-        [Field("dets", (len(d.block_dets),), list(d.block_dets), "determinants of the Jacobian's blocks"),
-         Field("sing", (len(d.singular),), list(d.singular),
-               "squared singularity indicators det^2 / prod |column|^2 (0: dead centre)"),
-         Field("resid", (), [d.residual_norm], resid_doc),
-         Field("scale", (), [d.length_scale], scale_doc)]))
-    specs.append(FunctionSpec(
-        "influence", "Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).", ("x", "p"),
-        [Field("K", (m, s), [d.K[(j, q)] for j in dep for q in drv], "dependent x driver, row-major")]))
-    Hfull = []
-    for j in dep:
-        for q in range(s):
-            for r in range(s):
-                a, b = min(q, r), max(q, r)
-                Hfull.append(d.H[(j, drv[a], drv[b])])
-    specs.append(FunctionSpec(
-        "second_partials", "Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.", ("x", "p"),
-        [Field("H", (m, s, s), Hfull, "dependent x driver x driver")]))
-    specs.append(FunctionSpec(
-        "velocities", "Velocity analysis: every coordinate's rate and every body's angular velocity.",
-        ("x", "qd", "p"),
-        [Field("xd", (len(d.coords),), list(d.coord_rates), "coordinate rates"),
-         Field("omega", (nb,), [d.omega[b] for b in bodies], "body angular velocities [rad/s]")]))
-    for q, name in enumerate(drv):
-        specs.append(FunctionSpec(
-            f"partial_{name}",
-            f"Partial reduced mechanism {q + 1} (driver {name}; the other drivers blocked): "
-            "reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), "
-            "and eps_q by the paper's decoupled eq. (53).",
-            ("x", "qd", "p"),
-            [Field("mu", (nb,), [d.mu_body[(b, name)] for b in bodies], "reduction factors mu_{j,q} of every body"),
-             Field("Jstar", (), [d.partials["Jstar"][q]], "reduced moment of inertia J*_q"),
-             Field("Mext", (), [d.partials["Mext"][q]], "reduced moment of the external forces"),
-             Field("Min", (), [d.partials["Min"][q]], "reduced moment of the primary inertial forces"),
-             Field("eps53", (), [d.partials["eps53"][q]], "acceleration of the driver by eq. (53) alone")],
-            struct="partial"))
-    Jmix = []
-    coup = []
-    for q in range(s):
-        for r in range(s):
-            if q == r:
-                Jmix.append(d.partials["Jstar"][q])
-                coup.append(sp.Integer(1))
-            else:
-                key = (drv[min(q, r)], drv[max(q, r)])
-                Jmix.append(d.partials["Jmix"][key])
-                coup.append(d.partials["coupling"][key])
-    specs.append(FunctionSpec(
-        "reduced", "Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact "
-        "accelerations.",
-        ("x", "qd", "p"),
-        [Field("mu", (s, nb), [d.mu_body[(b, q)] for q in drv for b in bodies], "mu_{j,q}: driver x body"),
-         Field("Jstar", (s,), list(d.partials["Jstar"]), "J*_q"),
-         Field("Mext", (s,), list(d.partials["Mext"]), "M*_ext,q"),
-         Field("Min", (s,), list(d.partials["Min"]), "M*_in,omega,q"),
-         Field("eps53", (s,), list(d.partials["eps53"]), "eq. (53) accelerations"),
-         Field("Jmix", (s, s), Jmix, "mixed reduced inertias J*_{q,r} (J*_q on the diagonal)"),
-         Field("coupling", (s, s), coup, "coupling ratios |M_qr|/sqrt(M_qq M_rr) (1 on the diagonal)"),
-         Field("acc", (s,), list(d.acc), "exact driver accelerations"),
-         Field("omega", (nb,), [d.omega[b] for b in bodies], "body angular velocities"),
-         Field("eps", (nb,), [d.eps[b] for b in bodies], "body angular accelerations (exact)")],
-        struct="reduced"))
-    specs.append(FunctionSpec(
-        "inverse_dynamics", "Inverse dynamics: the driving moments (forces, for sliders) that the prescribed "
-        "driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).",
-        ("x", "qd", "qdd", "p"), [Field("tau", (s,), list(d.tau), "driving moments or forces [N m or N]")]))
-    specs.append(FunctionSpec(
-        "energy", "Kinetic energy T, potential energy V (gravity, springs) and the power of the "
-        "non-conservative loads: dT/dt + dV/dt = power along the motion.", ("x", "qd", "p"),
-        [Field("T", (), [d.kinetic], "kinetic energy [J]"), Field("V", (), [d.potential], "potential energy [J]"),
-         Field("power", (), [d.power_nc], "power of the non-conservative loads [W]")]))
-    specs.append(FunctionSpec(
-        "accelerations", "Exact driver accelerations and every body's angular acceleration (the coupled "
-        "Lagrange-d'Alembert equations, eq. 41-46 without eq. 49).", ("x", "qd", "p"),
-        [Field("acc", (s,), list(d.acc), "driver accelerations [rad/s^2 or m/s^2]"),
-         Field("eps", (nb,), [d.eps[b] for b in bodies], "body angular accelerations [rad/s^2]")]))
-    return specs
+RUNTIME_PREFIXES = ("reducedmech_", "REDUCEDMECH_", "_rt_")
 
 
 def fold_program(program, values):
@@ -465,36 +353,19 @@ def _mechanism_fields(target, prefix, sizes):
     return out
 
 
-def build_context(derived, target, printer, fold=False):
-    """The render context of one target ("numpy" or "c"): plain data only."""
-    d = derived
-    model = d.model
-    program = d.program
-    subs = {}
-    params = list(d.params)
-    if fold:
-        values = {p: _number(d.param_defaults[p.name]) for p in d.params}
-        values.update({m: sp.Integer(1) for m in d.mu})
-        program, subs = fold_program(program, values)
-        params = []
-    prefix = model.name + ("_folded" if fold else "")
-    table = identifier_table(d, list(d.params), prefix)
-    inputs_all = {"x": list(d.coords), "qd": list(d.rates), "qdd": list(d.qdd), "p": params}
-    time_dependent = any(d.time in e.free_symbols for _, e in program.assignments)
+def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, checks=True):
+    """The render data of the functions ``specs``, lowered from one global CSE
+    (``time``: the time symbol when the program reads it, else None; ``checks``: keep
+    the guards' status checks)."""
     functions = []
-    specs = function_specs(d)
-    cache = d.__dict__.setdefault("_cse_cache", {})
-    if fold not in cache:
-        outputs = [sp.sympify(e).xreplace(subs) for spec in specs for f in spec.fields for e in f.exprs]
-        cache[fold] = _GlobalCSE(program, outputs)
-    cse = cache[fold]
-    escape = ESCAPERS[target]
     k0 = 0
     for spec in specs:
         n_out = sum(len(f.exprs) for f in spec.fields)
         statements, codes, ops, used = _lower(cse, range(k0, k0 + n_out), printer, table)
+        if not checks:
+            statements = [st for st in statements if st["kind"] != "check"]
         k0 += n_out
-        uses_time = time_dependent and d.time in used
+        uses_time = time is not None and time in used
         fields, k = [], 0
         for f in spec.fields:
             n = len(f.exprs)
@@ -525,8 +396,60 @@ def build_context(derived, target, printer, fold=False):
             "outputs": [f.name for f in spec.fields],
             "output_shapes": [{"name": f.name, "shape": list(f.shape)} for f in spec.fields],
         })
+    return functions
+
+
+def _augmented_functions(d, fold, printer, base, prefix):
+    """The augmented route's kernels (:mod:`~reducedmech.codegen.augmented`), from the
+    tree's own program and CSE. Massless links are fine there: no guard is checked."""
+    from .augmented import augmented_specs
+    from .augmented import identifier_table as augmented_table
+
+    cache = d.__dict__.setdefault("_cse_cache", {})
+    key = ("augmented", fold)
+    program, specs, inputs, scales, dm = augmented_specs(d)
+    if key not in cache:
+        values = {mu: sp.Integer(1) for mu in scales}
+        if fold:
+            values.update({p: _number(d.param_defaults[p.name]) for p in inputs["p"]})
+        folded, subs = fold_program(program, values)
+        outputs = [sp.sympify(e).xreplace(subs) for spec in specs for f in spec.fields for e in f.exprs]
+        cache[key] = (_GlobalCSE(folded, outputs), any(d.time in e.free_symbols for _, e in folded.assignments)
+                      or any(d.time in sp.sympify(e).free_symbols for e in outputs))
+    cse, time_dependent = cache[key]
+    table = augmented_table(d, dm, inputs["p"], inputs["xd"], prefix, base)
+    inputs = {**inputs, "p": [] if fold else inputs["p"]}
+    return _lower_specs(specs, cse, printer, table, inputs, fold, d.time if time_dependent else None, prefix,
+                        checks=False)
+
+
+def build_context(derived, target, printer, fold=False):
+    """The render context of one target ("numpy" or "c"): plain data only."""
+    d = derived
+    model = d.model
+    program = d.program
+    subs = {}
+    params = list(d.params)
+    if fold:
+        values = {p: _number(d.param_defaults[p.name]) for p in d.params}
+        values.update({m: sp.Integer(1) for m in d.mu})
+        program, subs = fold_program(program, values)
+        params = []
+    prefix = model.name + ("_folded" if fold else "")
+    escape = ESCAPERS[target]
+    table = identifier_table(d, list(d.params), prefix)
+    inputs_all = {"x": list(d.coords), "qd": list(d.rates), "qdd": list(d.qdd), "p": params}
+    time_dependent = any(d.time in e.free_symbols for _, e in program.assignments)
+    specs = function_specs(d)
+    cache = d.__dict__.setdefault("_cse_cache", {})
+    if fold not in cache:
+        outputs = [sp.sympify(e).xreplace(subs) for spec in specs for f in spec.fields for e in f.exprs]
+        cache[fold] = _GlobalCSE(program, outputs)
+    functions = _lower_specs(specs, cache[fold], printer, table, inputs_all, fold,
+                             d.time if time_dependent else None, prefix)
+    functions += _augmented_functions(d, fold, printer, table, prefix)
     # The runtime (forward, batches, RK4) takes t when the accelerations read it.
-    time_dependent = any(f["name"] == "accelerations" and f["scalars"] for f in functions)
+    time_dependent = any(f["name"] in ("accelerations_driver_chart", "augmented") and f["scalars"] for f in functions)
     dep_angle = [1 if n in model.bodies else 0 for n in d.dependent_names]
     spec_file = model.source.replace("\\", "/").split("/")[-1]
     spec_arg = model.name if _is_bundled(model) else spec_file

@@ -22,7 +22,7 @@ __all__ = ["C_TYPES", "RETURNED", "Arg", "Entry", "RUNTIME_ENTRIES", "RUNTIME_KE
 
 #: The version of the runtime's interface (the runtime files carry the same number; a
 #: generated module refuses a runtime of another one).
-RUNTIME_API = 1
+RUNTIME_API = 2
 
 #: C type of each argument kind (``struct``: a pointer to the module's ``NAME_<struct>_t``).
 C_TYPES = {
@@ -73,6 +73,23 @@ _P = Arg("p", "in", "DEFAULTS")
 _T = Arg("t", "scalar", "0.0")
 
 RUNTIME_ENTRIES = (
+    Entry("accelerations", "int",
+          (Arg("x", "in"), Arg("qd", "in"), _P, _T, Arg("acc", "out", shape=("drivers",)),
+           Arg("eps", "out", shape=("bodies",))),
+          ("acc", "eps", "status"),
+          "Exact driver accelerations and every body's angular acceleration at an assembled pose x[{n_coords}]\n"
+          " * with driver rates qd[{n_drivers}]: the driver chart's closed form, and near its dead centres the\n"
+          " * augmented equations in all coordinates (docs/method.md section 13). {PREFIX}_OK: both within\n"
+          " * {PREFIX}_ACCURACY_BOUND (relative, normwise) of the exact answer for these inputs;\n"
+          " * {PREFIX}_SINGULAR: the loops lose a constraint here, or the drivers' rates do not fix the motion\n"
+          " * to that accuracy; {PREFIX}_NO_INERTIA: the mass matrix on the constraint manifold is singular.",
+          "Exact driver accelerations and every body's angular acceleration.\n\n"
+          "``x`` (..., {n_coords}) an assembled pose, ``qd`` (..., {n_drivers}) the drivers' rates. The driver\n"
+          "chart's closed form answers where it meets ACCURACY_BOUND; near its dead centres the\n"
+          "augmented equations in all coordinates do (docs/method.md section 13). Status OK:\n"
+          "``acc`` and ``eps`` are within ACCURACY_BOUND (relative, normwise) of the exact answer for\n"
+          "these inputs. Returns ``acc, eps, status``.",
+          work=True),
     Entry("solve_position", "int",
           (Arg("drivers", "in"), Arg("guess", "in"), _P, Arg("max_iter", "count", "NEWTON_MAX_ITER", ("numpy",)),
            Arg("x", "out", shape=("coords",))),
@@ -101,7 +118,7 @@ RUNTIME_ENTRIES = (
           (),
           "accelerations over n states (x: n x {n_coords}, qd: n x {n_drivers}, row-major; one parameter set);\n"
           " * status[i] per state; returns the number of states with a nonzero status.",
-          "", targets=("c",)),
+          "", work=True, targets=("c",)),
     Entry("forward_batch", "size_t",
           (Arg("n", "count"), Arg("drivers", "in"), Arg("qd", "in"), Arg("guess", "in"), _P, _T,
            Arg("x", "out", shape=("n", "coords")), Arg("acc", "out", shape=("n", "drivers")),
@@ -112,23 +129,32 @@ RUNTIME_ENTRIES = (
     Entry("simulate_rk4", "int",
           (Arg("drivers0", "in"), Arg("qd0", "in"), Arg("guess", "in"), _P, Arg("t0", "scalar", "0.0"),
            Arg("dt", "scalar", "1e-3"), Arg("nsteps", "count", "1000"),
-           Arg("traj_x", "out", shape=("nsteps + 1", "coords")), Arg("traj_qd", "out", shape=("nsteps + 1", "drivers")),
-           Arg("traj_acc", "out", shape=("nsteps + 1", "drivers")), Arg("done", "count_out")),
-          ("t", "x", "qd", "acc", "status", "done"),
-          "Law of motion, fixed-step RK4 over nsteps steps of dt from t0; the state is the drivers\n"
-          " * and their rates, every stage does the position analysis (warm-started) and the exact\n"
-          " * accelerations. Writes (nsteps + 1) rows of traj_x (x {n_coords}), traj_qd and traj_acc\n"
-          " * (x {n_drivers}); rows after a failure hold NaN. *done: the steps completed. Returns the\n"
-          " * status ({PREFIX}_BRANCH: the motion passed a dead centre onto the other assembly branch).",
+           Arg("traj_x", "out", shape=("nsteps + 1", "coords")), Arg("traj_xd", "out", shape=("nsteps + 1", "coords")),
+           Arg("traj_acc", "out", shape=("nsteps + 1", "drivers")), Arg("traj_chart", "out", shape=("nsteps + 1",)),
+           Arg("done", "count_out")),
+          ("t", "x", "xd", "acc", "chart", "status", "done"),
+          "Law of motion, fixed-step RK4 over nsteps steps of dt from t0. In the drivers' chart (the\n"
+          " * drivers and their rates; every stage does the position analysis, warm-started, and the\n"
+          " * exact accelerations) while its dependent block is well conditioned; through its dead\n"
+          " * centres in all coordinates (the augmented accelerations, the state projected back onto\n"
+          " * the loop closure after each step), back once the drivers' chart is good again. Writes\n"
+          " * (nsteps + 1) rows of traj_x and traj_xd (x {n_coords}: all coordinates and their rates),\n"
+          " * traj_acc (x {n_drivers}) and traj_chart (0: drivers' chart, 1: all coordinates); rows\n"
+          " * after a failure hold NaN.\n"
+          " * *done: the steps completed. Returns the status.",
           "Law of motion by the classical fixed-step Runge-Kutta method (order 4).\n\n"
-          "The state is the drivers and their rates; every stage does the position analysis\n"
-          "(Newton warm-started from the last dependent coordinates, on the same branch) and\n"
-          "the exact accelerations. ``drivers0``, ``qd0`` (..., {n_drivers}) and ``guess``\n"
-          "(..., {n_dep}) may carry batch axes: the batch is integrated at once.\n\n"
-          "Returns ``t`` (nsteps + 1,), ``x`` (nsteps + 1, ..., {n_coords}), ``qd`` and ``acc``\n"
-          "(nsteps + 1, ..., {n_drivers}) at the step points, ``status`` (...) and ``done`` (...),\n"
-          "the number of completed steps. A state whose status turns nonzero (singular pose,\n"
-          "failed assembly, a change of assembly branch) stops there; its later rows are NaN.",
+          "In the drivers' chart (the drivers and their rates; every stage does the position\n"
+          "analysis, Newton warm-started on the same branch, and the exact accelerations) while\n"
+          "the condition number of its dependent block stays below RK4_SWITCH_COND; through its\n"
+          "dead centres in all coordinates (the augmented accelerations at every stage, the state\n"
+          "projected back onto the loop closure after each step), back in the drivers' chart\n"
+          "once that condition is below RETURN_COND. ``drivers0``, ``qd0`` (..., {n_drivers}) and\n"
+          "``guess`` (..., {n_dep}) may carry batch axes.\n\n"
+          "Returns ``t`` (nsteps + 1,), ``x`` and ``xd`` (nsteps + 1, ..., {n_coords}: all coordinates\n"
+          "and their rates), ``acc`` (nsteps + 1, ..., {n_drivers}) at the step points, ``chart`` (nsteps + 1, ...: 0 the drivers'\n"
+          "chart, 1 all coordinates), ``status`` (...) and ``done`` (...), the number of completed\n"
+          "steps. A state whose status turns nonzero (singular pose, failed assembly) stops there;\n"
+          "its later rows are NaN.",
           work=True),
 )
 
@@ -139,19 +165,27 @@ RUNTIME_KERNELS = {
     "newton_step": (Arg("x", "in"), _P, Arg("step", "out"), Arg("resid", "out"), Arg("scale", "out")),
     "pose_check": (Arg("x", "in"), _P, Arg("dets", "out"), Arg("sing", "out"), Arg("resid", "out"),
                    Arg("scale", "out")),
-    "accelerations": (Arg("x", "in"), Arg("qd", "in"), _P, _T, Arg("acc", "out"), Arg("eps", "out")),
+    "accelerations_driver_chart": (Arg("x", "in"), Arg("qd", "in"), _P, _T, Arg("acc", "out"), Arg("eps", "out")),
+    "constraint_jacobian": (Arg("x", "in"), _P, Arg("jac_x", "out")),
+    "augmented": (Arg("x", "in"), Arg("xd", "in"), _P, _T, Arg("mass", "out"), Arg("force", "out"),
+                  Arg("gamma", "out"), Arg("grad", "out")),
 }
 
 #: The runtime's mechanism table, in the order of the C struct ``reducedmech_mechanism``
 #: (a C++-compatible initializer is positional): (field, what fills it).
 MECHANISM_FIELDS = (
-    ("residual", "kernel"), ("newton_step", "kernel"), ("pose_check", "kernel"), ("accelerations", "kernel"),
+    ("residual", "kernel"), ("newton_step", "kernel"), ("pose_check", "kernel"),
+    ("accelerations_driver_chart", "kernel"), ("constraint_jacobian", "kernel"), ("augmented", "kernel"),
     ("dep_is_angle", "dep_is_angle"),
     ("n_drivers", "size:drivers"), ("n_dep", "size:dependent"), ("n_bodies", "size:bodies"),
     ("n_rows", "size:residual"), ("n_blocks", "size:blocks"),
     ("residual_tol", "tol:RESIDUAL_TOL"), ("newton_stop_tol", "tol:NEWTON_STOP_TOL"), ("step_tol", "tol:STEP_TOL"),
     ("max_angle_step", "tol:MAX_ANGLE_STEP"), ("newton_max_iter", "tol:NEWTON_MAX_ITER"),
-    ("ok", "status:OK"), ("singular", "status:SINGULAR"), ("assembly_failed", "status:ASSEMBLY_FAILED"),
+    ("accuracy_bound", "tol:ACCURACY_BOUND"), ("unit_roundoff", "tol:UNIT_ROUNDOFF"),
+    ("augmented_error_factor", "tol:AUGMENTED_ERROR_FACTOR"), ("chart_switch_cond", "tol:RK4_SWITCH_COND"),
+    ("return_cond", "tol:RETURN_COND"),
+    ("ok", "status:OK"), ("singular", "status:SINGULAR"), ("no_inertia", "status:NO_INERTIA"),
+    ("assembly_failed", "status:ASSEMBLY_FAILED"),
     ("branch", "status:BRANCH"),
 )
 

@@ -278,12 +278,12 @@ def prune(mech, tol=1e-3, *, points=180, params=None, instant=None, out=None, ti
         spec_text = dump_toml(new, header)
     if out is not None:
         io.write_atomic(out, spec_text)
-    ops = {"numpy": {"original": int(mod.OPERATION_COUNTS["accelerations"]),
-                     "pruned": int(pmod.OPERATION_COUNTS["accelerations"])}}
+    ops = {"numpy": {"original": int(mod.OPERATION_COUNTS["accelerations_driver_chart"]),
+                     "pruned": int(pmod.OPERATION_COUNTS["accelerations_driver_chart"])}}
     timings = {}
     if timing:
-        ops["numpy_folded"] = {"original": int(numpy_module(mech, fold=True).OPERATION_COUNTS["accelerations"]),
-                               "pruned": int(numpy_module(pmech, fold=True).OPERATION_COUNTS["accelerations"])}
+        ops["numpy_folded"] = {"original": int(numpy_module(mech, fold=True).OPERATION_COUNTS["accelerations_driver_chart"]),
+                               "pruned": int(numpy_module(pmech, fold=True).OPERATION_COUNTS["accelerations_driver_chart"])}
         if getattr(mod, "TIME_DEPENDENT", False):
             timings["note"] = "loads depend on time: the C batch timing is skipped"
         else:

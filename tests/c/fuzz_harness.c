@@ -39,7 +39,7 @@
  *                 whatever the inputs (closed-wild, closed-nan-wild: wild and huge ones);
  *   batch         a batch call equals the single calls row by row, returns the number of
  *                 nonzero statuses and writes nothing past n;
- *   consistency   reduced and accelerations agree (status, and acc to rounding), for
+ *   consistency   reduced and accelerations_driver_chart agree (status, and acc to rounding), for
  *                 finite moderate inputs;
  *   traj          simulate_rk4: *done in range, rows after it NaN.
  * Usage: fuzz_NAME ITERATIONS SEED [TAG...] [-v]: the checks of the given tags are
@@ -114,6 +114,12 @@
 #endif
 #ifndef TA_accelerations
 #define TA_accelerations
+#endif
+#ifndef TA_accelerations_driver_chart
+#define TA_accelerations_driver_chart
+#endif
+#ifndef TA_augmented
+#define TA_augmented
 #endif
 #ifndef TA_solve_position
 #define TA_solve_position
@@ -486,14 +492,15 @@ static void iteration(int kind)
     o[0].p = T; o[0].n = 1; o[1].p = V; o[1].n = 1; o[2].p = power; o[2].n = 1;
     RUN("energy", o, 3, S(0) | S(1), FN(energy)(x, qd, PA TA(energy) T, V, power));
     o[0].p = acc; o[0].n = ND; o[1].p = eps; o[1].n = NB;
-    RUN("accelerations", o, 2, S(0) | S(1) | S(2), FN(accelerations)(x, qd, PA TA(accelerations) acc, eps));
+    RUN("accelerations_driver_chart", o, 2, S(0) | S(1) | S(2),
+        FN(accelerations_driver_chart)(x, qd, PA TA(accelerations_driver_chart) acc, eps));
     {
-        /* The accelerations equal reduced's (same status; values to rounding), for finite
-         * moderate inputs (with NaN inputs each may name another failure: reduced also
-         * uses the scales mu_q). */
+        /* The driver chart's accelerations equal reduced's (same status; values to
+         * rounding), for finite moderate inputs (with NaN inputs each may name another
+         * failure: reduced also uses the scales mu_q). */
         int s_ = FN(reduced)(x, qd, PA TA(reduced) &red);
-        char what[96];
-        snprintf(what, sizeof what, "reduced gives status %d, accelerations %d", s_, last_status);
+        char what[112];
+        snprintf(what, sizeof what, "reduced gives status %d, accelerations_driver_chart %d", s_, last_status);
         if (moderate) CHECK("consistency", "reduced", s_ == last_status, what);
         if (moderate && s_ != last_status && verbose) {
             print_vec("x", x, NC);
@@ -506,7 +513,20 @@ static void iteration(int kind)
         if (s_ == 0 && last_status == 0 && moderate && all_finite(acc, ND))
             for (i = 0; i < ND; ++i)
                 CHECK("consistency", "reduced", fabs(red.acc[i] - acc[i]) <= 1e-12 * fmax(fabs(acc[i]), fabs(red.acc[i])) + 1e-300,
-                      "reduced.acc differs from accelerations");
+                      "reduced.acc differs from accelerations_driver_chart");
+    }
+    {
+        /* The module's accelerations: the driver chart where it answers (the same
+         * numbers), the augmented route where it reports SINGULAR. */
+        double acc_dc[ND], eps_dc[NB > 0 ? NB : 1];
+        const int s_dc = FN(accelerations_driver_chart)(x, qd, PA TA(accelerations_driver_chart) acc_dc, eps_dc);
+        o[0].p = acc; o[0].n = ND; o[1].p = eps; o[1].n = NB;
+        RUN("accelerations", o, 2, S(0) | S(1) | S(2), FN(accelerations)(x, qd, PA TA(accelerations) acc, eps));
+        if (s_dc == 0)
+            for (i = 0; i < ND; ++i)
+                CHECK("consistency", "accelerations",
+                      last_status == 0 && (acc[i] == acc_dc[i] || (isnan(acc[i]) && isnan(acc_dc[i]))),
+                      "accelerations differs from the driver chart where that answers");
     }
 
     o[0].p = xs; o[0].n = NC;
@@ -580,33 +600,35 @@ static void iteration(int kind)
     /* The law of motion, a few RK4 steps. */
     {
         size_t nsteps = (size_t)(rnd() % (NSTEPS_MAX + 1)), done = 12345, done2 = 54321, k, r;
-        double tx[(NSTEPS_MAX + 1) * NC], tqd[(NSTEPS_MAX + 1) * ND], tacc[(NSTEPS_MAX + 1) * ND];
+        double tx[(NSTEPS_MAX + 1) * NC], tqd[(NSTEPS_MAX + 1) * NC], tacc[(NSTEPS_MAX + 1) * ND];
+        double tchart[NSTEPS_MAX + 1];
         double t0 = (kind == K_WILD && rnd() % 3 == 0) ? special() : uni(-1.0, 1.0);
         double dt = (kind == K_WILD && rnd() % 3 == 0) ? special() : uni(1e-4, 2e-3);
         int s1, s2;
         if (kind == K_HUGE) dt = 1e300;
         o[0].p = tx; o[0].n = (nsteps + 1) * NC;
-        o[1].p = tqd; o[1].n = (nsteps + 1) * ND;
+        o[1].p = tqd; o[1].n = (nsteps + 1) * NC;
         o[2].p = tacc; o[2].n = (nsteps + 1) * ND;
-        fill_outs(o, 3, SENT_A);
-        s1 = FN(simulate_rk4)(drv, qd, guess, PA t0, dt, nsteps, tx, tqd, tacc, &done);
-        save_outs(o, 3);
-        fill_outs(o, 3, SENT_B);
-        s2 = FN(simulate_rk4)(drv, qd, guess, PA t0, dt, nsteps, tx, tqd, tacc, &done2);
+        o[3].p = tchart; o[3].n = nsteps + 1;
+        fill_outs(o, 4, SENT_A);
+        s1 = FN(simulate_rk4)(drv, qd, guess, PA t0, dt, nsteps, tx, tqd, tacc, tchart, &done);
+        save_outs(o, 4);
+        fill_outs(o, 4, SENT_B);
+        s2 = FN(simulate_rk4)(drv, qd, guess, PA t0, dt, nsteps, tx, tqd, tacc, tchart, &done2);
         ++n_calls;
         seen("simulate_rk4", s1);
         CHECK("status", "simulate_rk4", s1 == 0 || s1 == 1 || s1 == 2 || s1 == 3 || s1 == 5, "status not in {0,1,2,3,5}");
-        CHECK("written", "simulate_rk4", s1 == s2 && done == done2 && same_outs(o, 3), "outputs not all written, or not deterministic");
+        CHECK("written", "simulate_rk4", s1 == s2 && done == done2 && same_outs(o, 4), "outputs not all written, or not deterministic");
         CHECK("traj", "simulate_rk4", done <= nsteps && (s1 != 0 || done == nsteps), "*done out of range");
         for (r = 0; r <= nsteps; ++r) {
             int valid = (r <= done) && !(s1 != 0 && done == 0 && all_nan(tx, NC));
             if (r > done || !valid) {
-                CHECK("traj", "simulate_rk4", all_nan(tx + r * NC, NC) && all_nan(tqd + r * ND, ND) && all_nan(tacc + r * ND, ND),
+                CHECK("traj", "simulate_rk4", all_nan(tx + r * NC, NC) && all_nan(tqd + r * NC, NC) && all_nan(tacc + r * ND, ND),
                       "a row after the last completed step is not NaN");
             } else {
                 check_closed("simulate_rk4", tx + r * NC, p);
                 if (moderate)
-                    CHECK(finite_tag("simulate_rk4"), "simulate_rk4", all_finite(tqd + r * ND, ND) && all_finite(tacc + r * ND, ND),
+                    CHECK(finite_tag("simulate_rk4"), "simulate_rk4", all_finite(tqd + r * NC, NC) && all_finite(tacc + r * ND, ND),
                           "a completed row is not finite");
             }
         }
