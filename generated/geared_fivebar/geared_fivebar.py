@@ -1287,9 +1287,9 @@ def simulate_rk4(drivers0, qd0, guess, p=DEFAULTS, t0=0.0, dt=1e-3, nsteps=1000)
     ``guess`` (..., 3) may carry batch axes.
 
     Returns ``t`` (nsteps + 1,), ``x`` and ``xd`` (nsteps + 1, ..., 4: all coordinates
-    and their rates), ``acc`` (nsteps + 1, ..., 1) at the step points, ``chart`` (nsteps + 1, ...: 0 the drivers'
-    chart, 1 all coordinates), ``status`` (...) and ``done`` (...), the number of completed
-    steps. A state whose status turns nonzero (singular pose, failed assembly) stops there;
-    its later rows are NaN.
+    and their rates), ``acc`` (nsteps + 1, ..., 1) at the step points, ``chart``
+    (nsteps + 1, ...: 0 the drivers' chart, 1 all coordinates), ``status`` (...) and ``done``
+    (...), the number of completed steps. A state whose status turns nonzero (singular
+    pose, failed assembly) stops there; its later rows are NaN.
     """
     return _runtime.simulate_rk4(_MECHANISM, drivers0, qd0, guess, p, t0, dt, nsteps)

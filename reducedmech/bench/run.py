@@ -430,7 +430,8 @@ def derivation_cost(quick, log):
         mod = numpy_module(mech)
         row = {"mechanism": label, "bodies": len(model.bodies), "loops": len(mech.chain.chords),
                "dof": len(model.drivers), "derive_s": eqs.derive_seconds, "derive_and_codegen_s": t2 - t0,
-               "codegen_s": t2 - t1, "peak_bytes": peak, "ops_accelerations": mod.OPERATION_COUNTS["accelerations_driver_chart"],
+               "codegen_s": t2 - t1, "peak_bytes": peak,
+               "ops_accelerations": mod.OPERATION_COUNTS["accelerations_driver_chart"],
                "files_bytes": sum(len(v) for v in files.values())}
         if sympy_generic is not None and all(j.kind == "revolute" for j in model.joints):
             try:

@@ -151,10 +151,10 @@ RUNTIME_ENTRIES = (
           "once that condition is below RETURN_COND. ``drivers0``, ``qd0`` (..., {n_drivers}) and\n"
           "``guess`` (..., {n_dep}) may carry batch axes.\n\n"
           "Returns ``t`` (nsteps + 1,), ``x`` and ``xd`` (nsteps + 1, ..., {n_coords}: all coordinates\n"
-          "and their rates), ``acc`` (nsteps + 1, ..., {n_drivers}) at the step points, ``chart`` (nsteps + 1, ...: 0 the drivers'\n"
-          "chart, 1 all coordinates), ``status`` (...) and ``done`` (...), the number of completed\n"
-          "steps. A state whose status turns nonzero (singular pose, failed assembly) stops there;\n"
-          "its later rows are NaN.",
+          "and their rates), ``acc`` (nsteps + 1, ..., {n_drivers}) at the step points, ``chart``\n"
+          "(nsteps + 1, ...: 0 the drivers' chart, 1 all coordinates), ``status`` (...) and ``done``\n"
+          "(...), the number of completed steps. A state whose status turns nonzero (singular\n"
+          "pose, failed assembly) stops there; its later rows are NaN.",
           work=True),
 )
 

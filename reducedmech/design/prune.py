@@ -282,8 +282,9 @@ def prune(mech, tol=1e-3, *, points=180, params=None, instant=None, out=None, ti
                      "pruned": int(pmod.OPERATION_COUNTS["accelerations_driver_chart"])}}
     timings = {}
     if timing:
-        ops["numpy_folded"] = {"original": int(numpy_module(mech, fold=True).OPERATION_COUNTS["accelerations_driver_chart"]),
-                               "pruned": int(numpy_module(pmech, fold=True).OPERATION_COUNTS["accelerations_driver_chart"])}
+        kernel = "accelerations_driver_chart"
+        ops["numpy_folded"] = {"original": int(numpy_module(mech, fold=True).OPERATION_COUNTS[kernel]),
+                               "pruned": int(numpy_module(pmech, fold=True).OPERATION_COUNTS[kernel])}
         if getattr(mod, "TIME_DEPENDENT", False):
             timings["note"] = "loads depend on time: the C batch timing is skipped"
         else:
