@@ -96,7 +96,7 @@ def test_numpy_module_standalone_in_an_empty_folder(tmp_path):
     assert res.stdout.strip() == "ok"
 
 
-C_FILES = sorted(GEN.glob("*/*.c"))
+C_FILES = sorted(p for p in GEN.glob("*/*.c") if not p.name.endswith("_ext.c"))
 
 
 @pytest.mark.parametrize("path", C_FILES, ids=lambda p: p.stem)

@@ -31,7 +31,7 @@ pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parent.parent
 GEN = ROOT / "generated"
 HARNESS = Path(__file__).parent / "c" / "fuzz_harness.c"
-C_FILES = sorted(GEN.glob("*/*.c"))
+C_FILES = sorted(p for p in GEN.glob("*/*.c") if not p.name.endswith("_ext.c"))
 SAN_FLAGS = ["-std=c99", "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
              "-Wall", "-Wextra"]
 ITERATIONS = 3000

@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import __version__
 from ..codegen.generate import generate_files
-from ..codegen.inmemory import c_module, numpy_module
+from ..codegen.inmemory import c_module, extension_module, numpy_module
 from ..io import write_atomic
 from ..mechanism import load
 from .charness import time_c
@@ -109,7 +109,7 @@ def evaluators(mech, states, quick, log):
         with tempfile.TemporaryDirectory() as tmp:
             for fname, text in files.items():
                 write_atomic(Path(tmp) / fname, text)
-            c_path = next(Path(tmp) / f for f in files if f.endswith(".c"))
+            c_path = next(Path(tmp) / f for f in files if f.endswith(".c") and not f.endswith("_ext.c"))
             harness = time_c(c_path, X, QD, reps=reps)
     except Exception as exc:  # noqa: BLE001 - no compiler: reported
         log(f"  C skipped: {exc}")
@@ -126,6 +126,22 @@ def evaluators(mech, states, quick, log):
                             per=min(n, 200), repeats=reps), "acc": acc_c}
         out["C via cffi, batch call"] = {
             "time": measure(lambda: cmod.accelerations_batch(X, QD, p), per=n, repeats=reps), "acc": acc_c}
+        ext = extension_module(mech)
+        m = min(n, 2000)
+        Xt, QDt, pt = [tuple(r) for r in X[:m]], [tuple(r) for r in QD[:m]], tuple(p)
+        acc_e = np.array([ext.accelerations(Xt[i], QDt[i], pt)[0] for i in range(m)])
+        out["C via the CPython extension, one state per call (tuples in and out)"] = {
+            "time": measure(lambda: [ext.accelerations(Xt[i], QDt[i], pt) for i in range(m)], per=m, repeats=reps),
+            "acc": acc_e}
+        acc_a, eps_a = np.empty(s := QD.shape[1]), np.empty(len(mech.model.bodies))
+        out["C via the CPython extension, one state per call (arrays in, into arrays)"] = {
+            "time": measure(lambda: [ext.accelerations_into(X[i], QD[i], p, acc_a, eps_a) for i in range(m)],
+                            per=m, repeats=reps), "acc": acc_e}
+        acc_b, eps_b, st_b = np.empty((n, s)), np.empty((n, len(mech.model.bodies))), np.empty(n, dtype=np.intc)
+        ext.accelerations_batch(X, QD, p, acc_b, eps_b, st_b)
+        out["C via the CPython extension, batch call"] = {
+            "time": measure(lambda: ext.accelerations_batch(X, QD, p, acc_b, eps_b, st_b), per=n, repeats=reps),
+            "acc": acc_b.copy()}
     acc_np, _, _ = mod.accelerations(X, QD, p)
     out["NumPy module, one state per call"] = {
         "time": measure(lambda: [mod.accelerations(X[i], QD[i], p) for i in range(min(n, 100))], per=min(n, 100),

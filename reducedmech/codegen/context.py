@@ -13,7 +13,7 @@ import sympy as sp
 from .. import tolerances
 from ..names import IdentifierTable
 from ..quantities import GUARDS, Kind
-from .escape import ESCAPERS
+from .escape import ESCAPERS, c_string_literal
 from .functions import Field, FunctionSpec, function_specs
 from .signatures import (
     MECHANISM_FIELDS,
@@ -503,6 +503,12 @@ def build_context(derived, target, printer, fold=False):
         "adapters": _adapters(target, prefix, functions),
         "mechanism_fields": _mechanism_fields(target, prefix, sizes),
         "runtime_api": RUNTIME_API,
+        # the CPython extension's call signatures and its name strings (C literals)
+        "p_arg": "" if fold else ", p=None", "t_arg": ", t=0.0" if time_dependent else "",
+        "p_pos": "" if fold else "p, ", "t_pos": "t, " if time_dependent else "",
+        "c_literals": {"coords": [c_string_literal(str(n)) for n in d.chain.coord_names],
+                       "drivers": [c_string_literal(n) for n in d.driver_names],
+                       "bodies": [c_string_literal(n) for n in d.body_names]},
         "runtime_file": TARGETS[target].runtime[1],
         "ops": {f["name"]: f["ops"] for f in functions},
     }

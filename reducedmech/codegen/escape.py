@@ -8,7 +8,7 @@ text can neither end its comment or string nor hide a character the reader canno
 
 from __future__ import annotations
 
-__all__ = ["python_docstring_text", "c_comment_text", "ESCAPERS"]
+__all__ = ["python_docstring_text", "c_comment_text", "c_string_literal", "ESCAPERS"]
 
 
 def _escape_char(ch: str) -> str:
@@ -55,6 +55,17 @@ def c_comment_text(text: str) -> str:
     while "*/" in out or "/*" in out or "??" in out:
         out = out.replace("*/", "* /").replace("/*", "/ *").replace("??", "? ?")
     return out
+
+
+def c_string_literal(text: str) -> str:
+    """A C string literal (quotes included) of ``text``'s UTF-8 bytes: printable ASCII
+    kept but for the quote, the backslash and ``?`` (trigraphs), every other byte as a
+    three-digit octal escape (which, unlike ``\\x``, cannot run into the next character)."""
+    out = []
+    for b in text.encode("utf-8"):
+        ch = chr(b)
+        out.append(ch if " " <= ch <= "~" and ch not in '"\\?' else f"\\{b:03o}")
+    return '"' + "".join(out) + '"'
 
 
 ESCAPERS = {"numpy": python_docstring_text, "c": c_comment_text}

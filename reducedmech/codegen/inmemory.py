@@ -9,7 +9,7 @@ from pathlib import Path
 from ..io import write_atomic
 from .generate import generate_files
 
-__all__ = ["numpy_module", "c_module"]
+__all__ = ["numpy_module", "c_module", "extension_module"]
 
 _CACHE = {}
 
@@ -75,19 +75,38 @@ def c_module(mechanism, fold=False):
     return mod
 
 
-def _c_module(mechanism, fold):
-    from .cload import _cache_dir, load_c
+def extension_module(mechanism, fold=False):
+    """The generated CPython extension of a mechanism (``NAME_ext``), built (cached by
+    content) and imported."""
+    per_mech = mechanism.__dict__.setdefault("_generated_modules", {})
+    if ("ext", fold) not in per_mech:
+        from .extension import load_extension
+
+        per_mech[("ext", fold)] = load_extension(_c_sources(mechanism, fold))
+    return per_mech[("ext", fold)]
+
+
+def _c_sources(mechanism, fold):
+    """The generated C files of a mechanism written once into the cache (by content); the
+    path of its NAME.c."""
+    from .cload import _cache_dir
 
     files = generate_files(mechanism, "c", fold=fold)
     digest = hashlib.sha256("".join(files[k] for k in sorted(files)).encode()).hexdigest()[:16]
-    key = ("c", digest)
+    folder = Path(_cache_dir()) / f"src-{digest}"
+    folder.mkdir(parents=True, exist_ok=True)
+    for fname, text in files.items():
+        path = folder / fname
+        if not path.exists():
+            write_atomic(path, text)
+    return next(folder / f for f in files if f.endswith(".c") and not f.endswith("_ext.c"))
+
+
+def _c_module(mechanism, fold):
+    from .cload import load_c
+
+    c_path = _c_sources(mechanism, fold)
+    key = ("c", c_path.parent.name)
     if key not in _CACHE:
-        folder = Path(_cache_dir()) / f"src-{digest}"
-        folder.mkdir(parents=True, exist_ok=True)
-        for fname, text in files.items():
-            path = folder / fname
-            if not path.exists():
-                write_atomic(path, text)
-        c_path = next(folder / f for f in files if f.endswith(".c"))
         _CACHE[key] = load_c(c_path)
     return _CACHE[key]

@@ -57,7 +57,8 @@ class Target:
 TARGETS = {
     "numpy": Target("numpy", NumpyMechPrinter, (("numpy/MECHANISM.py.jinja", "{name}.py"),),
                     ("numpy/_reducedmech_runtime.py", "_reducedmech_runtime.py"), load_numpy),
-    "c": Target("c", CMechPrinter, (("c/MECHANISM.h.jinja", "{name}.h"), ("c/MECHANISM.c.jinja", "{name}.c")),
+    "c": Target("c", CMechPrinter, (("c/MECHANISM.h.jinja", "{name}.h"), ("c/MECHANISM.c.jinja", "{name}.c"),
+                                    ("c/MECHANISM_ext.c.jinja", "{name}_ext.c")),
                 ("c/_reducedmech_runtime.h", "_reducedmech_runtime.h"), load_c, interface_file="{name}.json"),
 }
 
