@@ -39,6 +39,8 @@ Parameters ``p`` (default ``DEFAULTS``):
 Bodies (order of ``omega``, ``eps`` and ``mu``): crank, coupler, rocker.
 """
 
+import math
+
 import numpy as np
 
 try:
@@ -136,6 +138,11 @@ def residual(x, p=DEFAULTS):
 
     Operation count after CSE: 18.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_residual_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -164,6 +171,28 @@ def residual(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (phi,))
 
 
+def _residual_1(x, p):
+    """residual for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    a, b, c, d, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = math.cos(phi_coupler)
+    t6 = t5*b
+    t7 = math.cos(phi_crank)
+    t8 = t7*a
+    t9 = math.sin(phi_crank)
+    t10 = t9*a
+    t11 = t1 + t10 - t4*c
+    t12 = -t3
+    t13 = t8 + t12 + t6 - d
+    return ([t13, t11], ), 0
+
+
 def jacobian(x, p=DEFAULTS):
     """Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).
 
@@ -175,6 +204,11 @@ def jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 10.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_rocker = x[..., 1]
     phi_coupler = x[..., 2]
@@ -195,6 +229,23 @@ def jacobian(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (jac,))
 
 
+def _jacobian_1(x, p):
+    """jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    _, phi_rocker, phi_coupler = x
+    _, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    t8 = -t3
+    return ([t5, -t1, t8, t7], ), 0
+
+
 def newton_step(x, p=DEFAULTS):
     """One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).
 
@@ -210,6 +261,11 @@ def newton_step(x, p=DEFAULTS):
 
     Operation count after CSE: 64.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_newton_step_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -255,6 +311,42 @@ def newton_step(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (step, resid, scale,))
 
 
+def _newton_step_1(x, p):
+    """newton_step for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    a, b, c, d, px, py, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    t14 = t1 + t13 - t4*c
+    t15 = -t14
+    t16 = -t3
+    t17 = t11 + t16 + t7 - d
+    t18 = -t17
+    newton_rocker = Jd_inv0*(-t1*t15 - t18*t7)
+    newton_coupler = Jd_inv0*(-t15*t5 - t3*t18)
+    resid2 = t14*t14 + t17*t17
+    length_scale = max(abs(a), max(abs(b), max(abs(c), max(abs(d), max(abs(px), abs(py))))))
+    return ([newton_rocker, newton_coupler], [resid2], [length_scale], ), 0
+
+
 def pose_check(x, p=DEFAULTS):
     """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
 
@@ -272,6 +364,11 @@ def pose_check(x, p=DEFAULTS):
 
     Operation count after CSE: 51.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_pose_check_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), (1, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -313,6 +410,37 @@ def pose_check(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (dets, sing, resid, scale,))
 
 
+def _pose_check_1(x, p):
+    """pose_check for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    a, b, c, d, px, py, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    t14 = t1 + t13 - t4*c
+    t15 = -t3
+    t16 = t11 + t15 + t7 - d
+    resid2 = t14*t14 + t16*t16
+    length_scale = max(abs(a), max(abs(b), max(abs(c), max(abs(d), max(abs(px), abs(py))))))
+    return ([Jd_det0], [Jd_sing0], [resid2], [length_scale], ), 0
+
+
 def influence(x, p=DEFAULTS):
     """Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).
 
@@ -324,6 +452,11 @@ def influence(x, p=DEFAULTS):
 
     Operation count after CSE: 41.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_influence_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 1, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -357,6 +490,35 @@ def influence(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (K,))
 
 
+def _influence_1(x, p):
+    """influence for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+    K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
+    return ([K_crank_rocker, K_crank_coupler], ), 0
+
+
 def second_partials(x, p=DEFAULTS):
     """Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.
 
@@ -368,6 +530,11 @@ def second_partials(x, p=DEFAULTS):
 
     Operation count after CSE: 61.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_second_partials_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 1, 1, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -407,6 +574,41 @@ def second_partials(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (H,))
 
 
+def _second_partials_1(x, p):
+    """second_partials for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+    K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
+    t14 = K_crank_coupler*K_crank_coupler
+    t15 = K_crank_rocker*K_crank_rocker
+    t16 = t1*t14 + t13 - t15*t5
+    t17 = t11 + t14*t7 - t15*t3
+    H_crank_crank_rocker = Jd_inv0*(-t1*t16 - t17*t7)
+    H_crank_crank_coupler = Jd_inv0*(-t16*t5 - t17*t3)
+    return ([H_crank_crank_rocker, H_crank_crank_coupler], ), 0
+
+
 def velocities(x, qd, p=DEFAULTS):
     """Velocity analysis: every coordinate's rate and every body's angular velocity.
 
@@ -420,6 +622,11 @@ def velocities(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 43.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_velocities_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, ), (3, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -457,6 +664,38 @@ def velocities(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (xd, omega,))
 
 
+def _velocities_1(x, qd, p):
+    """velocities for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    dphi_crank, = qd
+    a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+    K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
+    dphi_rocker = K_crank_rocker*dphi_crank
+    dphi_coupler = K_crank_coupler*dphi_crank
+    return ([dphi_crank, dphi_rocker, dphi_coupler], [dphi_crank, dphi_coupler, dphi_rocker], ), 0
+
+
 def partial_crank(x, qd, p=DEFAULTS):
     """Partial reduced mechanism 1 (driver crank; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
@@ -476,6 +715,11 @@ def partial_crank(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 185.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_partial_crank_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, ), (), (), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -580,6 +824,91 @@ def partial_crank(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
+def _partial_crank_1(x, qd, p):
+    """partial_crank for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    dphi_crank, = qd
+    a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, mu_crank = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+    K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
+    dphi_rocker = K_crank_rocker*dphi_crank
+    dphi_coupler = K_crank_coupler*dphi_crank
+    mu_coupler_crank = K_crank_coupler*mu_crank
+    mu_rocker_crank = K_crank_rocker*mu_crank
+    t14 = dphi_crank*dphi_crank
+    t15 = t13*t14
+    t16 = dphi_coupler*dphi_coupler
+    t17 = dphi_rocker*dphi_rocker
+    t18 = t17*t5
+    t19 = t1*t16 + t15 - t18
+    t20 = t11*t14
+    t21 = t17*t3
+    t22 = t16*t7 + t20 - t21
+    acc0_rocker = Jd_inv0*(-t1*t19 - t22*t7)
+    acc0_coupler = Jd_inv0*(-t19*t5 - t22*t3)
+    t23 = K_crank_coupler*K_crank_coupler
+    t24 = K_crank_rocker*K_crank_rocker
+    t25 = 0.02*t12
+    dr_C_crank_crank_x = -t25
+    t26 = 0.02*t10
+    dr_C_crank_crank_y = t26
+    a0_C_crank_x = -t14*t26
+    a0_C_crank_y = -t14*t25
+    t27 = -t13
+    t28 = -0.095*t0 - 0.025*t6
+    dr_C_coupler_crank_x = t27 + t28*K_crank_coupler
+    t29 = 0.025*t0 - 0.095*t6
+    t30 = -t29
+    dr_C_coupler_crank_y = t11 + t30*K_crank_coupler
+    t31 = -t20
+    a0_C_coupler_x = t16*t29 + t28*acc0_coupler + t31
+    t32 = -t15
+    a0_C_coupler_y = t16*t28 + t30*acc0_coupler + t32
+    t33 = (1.0/2.0)*K_crank_rocker
+    dr_C_rocker_crank_x = -t33*t5
+    dr_C_rocker_crank_y = t3*t33
+    t34 = (1.0/2.0)*acc0_rocker
+    a0_C_rocker_x = -1.0/2.0*t21 - t34*t5
+    a0_C_rocker_y = -1.0/2.0*t18 + t3*t34
+    t35 = -t0*px - t6*py
+    dr_coupler_P_crank_x = t27 + t35*K_crank_coupler
+    t36 = -t0*py + t6*px
+    dr_coupler_P_crank_y = t11 + t36*K_crank_coupler
+    M_crank_crank = t23*JC2 + t24*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+    t37 = 9.81*dr_C_coupler_crank_y*m2
+    t38 = 9.81*dr_C_crank_crank_y*m1
+    t39 = 9.81*dr_C_rocker_crank_y*m3
+    Q_crank = -t37 - t38 - t39 + FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1
+    Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
+    Jstar_crank = M_crank_crank*mu_crank*mu_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Mext_crank = Q_crank*mu_crank
+    Min_crank = Qin_crank*mu_crank
+    eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
+    return ([mu_crank, mu_coupler_crank, mu_rocker_crank], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
+
+
 def reduced(x, qd, p=DEFAULTS):
     """Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations.
 
@@ -609,6 +938,11 @@ def reduced(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 192.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_reduced_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, 3, ), (1, ), (1, ), (1, ), (1, ), (1, 1, ), (1, 1, ), (1, ), (3, ), (3, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -725,6 +1059,99 @@ def reduced(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps,))
 
 
+def _reduced_1(x, qd, p):
+    """reduced for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    dphi_crank, = qd
+    a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, mu_crank = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+    K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
+    dphi_rocker = K_crank_rocker*dphi_crank
+    dphi_coupler = K_crank_coupler*dphi_crank
+    mu_coupler_crank = K_crank_coupler*mu_crank
+    mu_rocker_crank = K_crank_rocker*mu_crank
+    t14 = dphi_crank*dphi_crank
+    t15 = t13*t14
+    t16 = dphi_coupler*dphi_coupler
+    t17 = dphi_rocker*dphi_rocker
+    t18 = t17*t5
+    t19 = t1*t16 + t15 - t18
+    t20 = t11*t14
+    t21 = t17*t3
+    t22 = t16*t7 + t20 - t21
+    acc0_rocker = Jd_inv0*(-t1*t19 - t22*t7)
+    acc0_coupler = Jd_inv0*(-t19*t5 - t22*t3)
+    t23 = K_crank_coupler*K_crank_coupler
+    t24 = K_crank_rocker*K_crank_rocker
+    t25 = 0.02*t12
+    dr_C_crank_crank_x = -t25
+    t26 = 0.02*t10
+    dr_C_crank_crank_y = t26
+    a0_C_crank_x = -t14*t26
+    a0_C_crank_y = -t14*t25
+    t27 = -t13
+    t28 = -0.095*t0 - 0.025*t6
+    dr_C_coupler_crank_x = t27 + t28*K_crank_coupler
+    t29 = 0.025*t0 - 0.095*t6
+    t30 = -t29
+    dr_C_coupler_crank_y = t11 + t30*K_crank_coupler
+    t31 = -t20
+    a0_C_coupler_x = t16*t29 + t28*acc0_coupler + t31
+    t32 = -t15
+    a0_C_coupler_y = t16*t28 + t30*acc0_coupler + t32
+    t33 = (1.0/2.0)*K_crank_rocker
+    dr_C_rocker_crank_x = -t33*t5
+    dr_C_rocker_crank_y = t3*t33
+    t34 = (1.0/2.0)*acc0_rocker
+    a0_C_rocker_x = -1.0/2.0*t21 - t34*t5
+    a0_C_rocker_y = -1.0/2.0*t18 + t3*t34
+    t35 = -t0*px - t6*py
+    dr_coupler_P_crank_x = t27 + t35*K_crank_coupler
+    t36 = -t0*py + t6*px
+    dr_coupler_P_crank_y = t11 + t36*K_crank_coupler
+    M_crank_crank = t23*JC2 + t24*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+    t37 = 9.81*dr_C_coupler_crank_y*m2
+    t38 = 9.81*dr_C_crank_crank_y*m1
+    t39 = 9.81*dr_C_rocker_crank_y*m3
+    Q_crank = -t37 - t38 - t39 + FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1
+    Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
+    t40 = Q_crank + Qin_crank
+    Jstar_crank = M_crank_crank*mu_crank*mu_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Mext_crank = Q_crank*mu_crank
+    Min_crank = Qin_crank*mu_crank
+    eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
+    acc_det = M_crank_crank
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank = t40*acc_inv
+    ddphi_rocker = K_crank_rocker*ddphi_crank + acc0_rocker
+    ddphi_coupler = K_crank_coupler*ddphi_crank + acc0_coupler
+    return ([mu_crank, mu_coupler_crank, mu_rocker_crank], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], [Jstar_crank], [1], [ddphi_crank], [dphi_crank, dphi_coupler, dphi_rocker], [ddphi_crank, ddphi_coupler, ddphi_rocker], ), 0
+
+
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
 
@@ -736,6 +1163,11 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
 
     Operation count after CSE: 179.
     """
+    one = _runtime.one_state((x, qd, qdd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_inverse_dynamics_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), ))
     x, qd, qdd, p, batch = _runtime.broadcast((x, qd, qdd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -831,6 +1263,86 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (tau,))
 
 
+def _inverse_dynamics_1(x, qd, qdd, p):
+    """inverse_dynamics for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    dphi_crank, = qd
+    qdd_crank, = qdd
+    a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+    K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
+    dphi_rocker = K_crank_rocker*dphi_crank
+    dphi_coupler = K_crank_coupler*dphi_crank
+    t14 = dphi_crank*dphi_crank
+    t15 = t13*t14
+    t16 = dphi_coupler*dphi_coupler
+    t17 = dphi_rocker*dphi_rocker
+    t18 = t17*t5
+    t19 = t1*t16 + t15 - t18
+    t20 = t11*t14
+    t21 = t17*t3
+    t22 = t16*t7 + t20 - t21
+    acc0_rocker = Jd_inv0*(-t1*t19 - t22*t7)
+    acc0_coupler = Jd_inv0*(-t19*t5 - t22*t3)
+    t23 = K_crank_coupler*K_crank_coupler
+    t24 = K_crank_rocker*K_crank_rocker
+    t25 = 0.02*t12
+    dr_C_crank_crank_x = -t25
+    t26 = 0.02*t10
+    dr_C_crank_crank_y = t26
+    a0_C_crank_x = -t14*t26
+    a0_C_crank_y = -t14*t25
+    t27 = -t13
+    t28 = -0.095*t0 - 0.025*t6
+    dr_C_coupler_crank_x = t27 + t28*K_crank_coupler
+    t29 = 0.025*t0 - 0.095*t6
+    t30 = -t29
+    dr_C_coupler_crank_y = t11 + t30*K_crank_coupler
+    t31 = -t20
+    a0_C_coupler_x = t16*t29 + t28*acc0_coupler + t31
+    t32 = -t15
+    a0_C_coupler_y = t16*t28 + t30*acc0_coupler + t32
+    t33 = (1.0/2.0)*K_crank_rocker
+    dr_C_rocker_crank_x = -t33*t5
+    dr_C_rocker_crank_y = t3*t33
+    t34 = (1.0/2.0)*acc0_rocker
+    a0_C_rocker_x = -1.0/2.0*t21 - t34*t5
+    a0_C_rocker_y = -1.0/2.0*t18 + t3*t34
+    t35 = -t0*px - t6*py
+    dr_coupler_P_crank_x = t27 + t35*K_crank_coupler
+    t36 = -t0*py + t6*px
+    dr_coupler_P_crank_y = t11 + t36*K_crank_coupler
+    M_crank_crank = t23*JC2 + t24*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+    t37 = 9.81*dr_C_coupler_crank_y*m2
+    t38 = 9.81*dr_C_crank_crank_y*m1
+    t39 = 9.81*dr_C_rocker_crank_y*m3
+    Q_crank = -t37 - t38 - t39 + FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1
+    Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
+    t40 = Q_crank + Qin_crank
+    tau_crank = -t40 + M_crank_crank*qdd_crank
+    return ([tau_crank], ), 0
+
+
 def energy(x, qd, p=DEFAULTS):
     """Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion.
 
@@ -846,6 +1358,11 @@ def energy(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 128.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_energy_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -921,6 +1438,64 @@ def energy(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
+def _energy_1(x, qd, p):
+    """energy for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    dphi_crank, = qd
+    a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+    K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
+    t14 = dphi_crank*dphi_crank
+    t15 = K_crank_coupler*K_crank_coupler
+    t16 = K_crank_rocker*K_crank_rocker
+    t17 = 0.02*t12
+    dr_C_crank_crank_x = -t17
+    t18 = 0.02*t10
+    dr_C_crank_crank_y = t18
+    t19 = -t13
+    t20 = -0.095*t0 - 0.025*t6
+    dr_C_coupler_crank_x = t19 + t20*K_crank_coupler
+    t21 = 0.025*t0 - 0.095*t6
+    t22 = -t21
+    dr_C_coupler_crank_y = t11 + t22*K_crank_coupler
+    t23 = (1.0/2.0)*K_crank_rocker
+    dr_C_rocker_crank_x = -t23*t5
+    dr_C_rocker_crank_y = t3*t23
+    t24 = -t0*px - t6*py
+    dr_coupler_P_crank_x = t19 + t24*K_crank_coupler
+    t25 = -t0*py + t6*px
+    dr_coupler_P_crank_y = t11 + t25*K_crank_coupler
+    M_crank_crank = t15*JC2 + t16*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+    t26 = 9.81*dr_C_coupler_crank_y*m2
+    t27 = 9.81*dr_C_crank_crank_y*m1
+    t28 = 9.81*dr_C_rocker_crank_y*m3
+    Q_crank = -t26 - t27 - t28 + FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1
+    kinetic = (1.0/2.0)*t14*M_crank_crank
+    potential = 0.1962*t12*m1 + 4.905*t5*m3 - m2*(-0.93195*t0 - 9.81*t13 - 0.24525*t6)
+    power_nc = dphi_crank*(t26 + t27 + t28 + Q_crank)
+    return ([kinetic], [potential], [power_nc], ), 0
+
+
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
     """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
@@ -934,6 +1509,11 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 183.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_accelerations_driver_chart_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), (3, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1034,6 +1614,91 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def _accelerations_driver_chart_1(x, qd, p):
+    """accelerations_driver_chart for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    dphi_crank, = qd
+    a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, _ = p
+    t0 = math.sin(phi_coupler)
+    t1 = t0*b
+    t2 = math.cos(phi_rocker)
+    t3 = t2*c
+    t4 = math.sin(phi_rocker)
+    t5 = t4*c
+    t6 = math.cos(phi_coupler)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = math.sin(phi_crank)
+    t13 = t12*a
+    K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
+    K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
+    dphi_rocker = K_crank_rocker*dphi_crank
+    dphi_coupler = K_crank_coupler*dphi_crank
+    t14 = dphi_crank*dphi_crank
+    t15 = t13*t14
+    t16 = dphi_coupler*dphi_coupler
+    t17 = dphi_rocker*dphi_rocker
+    t18 = t17*t5
+    t19 = t1*t16 + t15 - t18
+    t20 = t11*t14
+    t21 = t17*t3
+    t22 = t16*t7 + t20 - t21
+    acc0_rocker = Jd_inv0*(-t1*t19 - t22*t7)
+    acc0_coupler = Jd_inv0*(-t19*t5 - t22*t3)
+    t23 = K_crank_coupler*K_crank_coupler
+    t24 = K_crank_rocker*K_crank_rocker
+    t25 = 0.02*t12
+    dr_C_crank_crank_x = -t25
+    t26 = 0.02*t10
+    dr_C_crank_crank_y = t26
+    a0_C_crank_x = -t14*t26
+    a0_C_crank_y = -t14*t25
+    t27 = -t13
+    t28 = -0.095*t0 - 0.025*t6
+    dr_C_coupler_crank_x = t27 + t28*K_crank_coupler
+    t29 = 0.025*t0 - 0.095*t6
+    t30 = -t29
+    dr_C_coupler_crank_y = t11 + t30*K_crank_coupler
+    t31 = -t20
+    a0_C_coupler_x = t16*t29 + t28*acc0_coupler + t31
+    t32 = -t15
+    a0_C_coupler_y = t16*t28 + t30*acc0_coupler + t32
+    t33 = (1.0/2.0)*K_crank_rocker
+    dr_C_rocker_crank_x = -t33*t5
+    dr_C_rocker_crank_y = t3*t33
+    t34 = (1.0/2.0)*acc0_rocker
+    a0_C_rocker_x = -1.0/2.0*t21 - t34*t5
+    a0_C_rocker_y = -1.0/2.0*t18 + t3*t34
+    t35 = -t0*px - t6*py
+    dr_coupler_P_crank_x = t27 + t35*K_crank_coupler
+    t36 = -t0*py + t6*px
+    dr_coupler_P_crank_y = t11 + t36*K_crank_coupler
+    M_crank_crank = t23*JC2 + t24*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+    t37 = 9.81*dr_C_coupler_crank_y*m2
+    t38 = 9.81*dr_C_crank_crank_y*m1
+    t39 = 9.81*dr_C_rocker_crank_y*m3
+    Q_crank = -t37 - t38 - t39 + FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1
+    Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
+    t40 = Q_crank + Qin_crank
+    acc_det = M_crank_crank
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank = t40*acc_inv
+    ddphi_rocker = K_crank_rocker*ddphi_crank + acc0_rocker
+    ddphi_coupler = K_crank_coupler*ddphi_crank + acc0_coupler
+    return ([ddphi_crank], [ddphi_crank, ddphi_coupler, ddphi_rocker], ), 0
+
+
 def constraint_jacobian(x, p=DEFAULTS):
     """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
 
@@ -1045,6 +1710,11 @@ def constraint_jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 15.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_constraint_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 3, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1071,6 +1741,27 @@ def constraint_jacobian(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (jac_x,))
 
 
+def _constraint_jacobian_1(x, p):
+    """constraint_jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    a, b, c, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_crank)
+    t1 = math.cos(phi_crank)
+    t2 = t0*a
+    t3 = -t2
+    t4 = t1*a
+    t5 = math.sin(phi_coupler)
+    t6 = math.cos(phi_coupler)
+    t7 = math.sin(phi_rocker)
+    t8 = t7*c
+    t9 = math.cos(phi_rocker)
+    t10 = t9*c
+    t11 = t5*b
+    t12 = t6*b
+    return ([t3, t8, -t11, t4, -t10, t12], ), 0
+
+
 def augmented(x, xd, p=DEFAULTS):
     """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
 
@@ -1088,6 +1779,11 @@ def augmented(x, xd, p=DEFAULTS):
 
     Operation count after CSE: 128.
     """
+    one = _runtime.one_state((x, xd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_augmented_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, 3, ), (3, ), (2, ), (3, 3, ), ))
     x, xd, p, batch = _runtime.broadcast((x, xd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1180,6 +1876,77 @@ def augmented(x, xd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
 
 
+def _augmented_1(x, xd, p):
+    """augmented for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    dphi_crank, dphi_rocker, dphi_coupler = xd
+    a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy = p
+    t0 = math.sin(phi_crank)
+    t1 = 0.02*t0
+    dr_C_crank_crank_x = -t1
+    t2 = math.cos(phi_crank)
+    t3 = 0.02*t2
+    dr_C_crank_crank_y = t3
+    t4 = dphi_crank*dphi_crank
+    a0_C_crank_x = -t3*t4
+    a0_C_crank_y = -t1*t4
+    t5 = t0*a
+    t6 = -t5
+    dr_C_coupler_crank_x = t6
+    t7 = t2*a
+    dr_C_coupler_crank_y = t7
+    t8 = math.sin(phi_coupler)
+    t9 = math.cos(phi_coupler)
+    t10 = -0.095*t8 - 0.025*t9
+    dr_C_coupler_coupler_x = t10
+    t11 = 0.025*t8 - 0.095*t9
+    dr_C_coupler_coupler_y = -t11
+    t12 = t4*t7
+    t13 = dphi_coupler*dphi_coupler
+    a0_C_coupler_x = t11*t13 - t12
+    t14 = t4*t5
+    a0_C_coupler_y = t10*t13 - t14
+    t15 = math.sin(phi_rocker)
+    t16 = t15*c
+    t17 = (1.0/2.0)*t16
+    dr_C_rocker_rocker_x = -t17
+    t18 = math.cos(phi_rocker)
+    t19 = t18*c
+    t20 = (1.0/2.0)*t19
+    dr_C_rocker_rocker_y = t20
+    t21 = dphi_rocker*dphi_rocker
+    a0_C_rocker_x = -t20*t21
+    a0_C_rocker_y = -t17*t21
+    dr_coupler_P_crank_x = t6
+    dr_coupler_P_crank_y = t7
+    t22 = -t8*px - t9*py
+    dr_coupler_P_coupler_x = t22
+    t23 = -t8*py + t9*px
+    dr_coupler_P_coupler_y = t23
+    M_crank_crank = J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y)
+    M_crank_coupler = m2*(dr_C_coupler_coupler_x*dr_C_coupler_crank_x + dr_C_coupler_coupler_y*dr_C_coupler_crank_y)
+    M_rocker_rocker = JC3 + m3*(dr_C_rocker_rocker_x*dr_C_rocker_rocker_x + dr_C_rocker_rocker_y*dr_C_rocker_rocker_y)
+    M_coupler_coupler = JC2 + m2*(dr_C_coupler_coupler_x*dr_C_coupler_coupler_x + dr_C_coupler_coupler_y*dr_C_coupler_coupler_y)
+    t24 = 9.81*m2
+    t25 = t24*dr_C_coupler_crank_y
+    t26 = 9.81*dr_C_crank_crank_y*m1
+    Q_crank = -t25 - t26 + FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1
+    t27 = 9.81*dr_C_rocker_rocker_y*m3
+    Q_rocker = -t27
+    t28 = t24*dr_C_coupler_coupler_y
+    Q_coupler = -t28 + FPx*dr_coupler_P_coupler_x + FPy*dr_coupler_P_coupler_y
+    Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y)
+    Qin_rocker = -m3*(a0_C_rocker_x*dr_C_rocker_rocker_x + a0_C_rocker_y*dr_C_rocker_rocker_y)
+    Qin_coupler = -m2*(a0_C_coupler_x*dr_C_coupler_coupler_x + a0_C_coupler_y*dr_C_coupler_coupler_y)
+    t29 = Q_rocker + Qin_rocker
+    t30 = Q_crank + Qin_crank
+    t31 = Q_coupler + Qin_coupler
+    t32 = t8*b
+    t33 = t9*b
+    return ([M_crank_crank, 0, M_crank_coupler, 0, M_rocker_rocker, 0, M_crank_coupler, 0, M_coupler_coupler], [t30, t29, t31], [-t12 - t13*t33 + t18*t21*c, -t13*t32 - t14 + t15*t21*c], [1, 0, 0, 0, 0, 1, 0, 1, 0], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -1203,6 +1970,18 @@ def _rt_constraint_jacobian(x, p):
 
 def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
+
+
+def _rt_residual_1(x, p):
+    return _residual_1(x, p)
+
+
+def _rt_newton_step_1(x, p):
+    return _newton_step_1(x, p)
+
+
+def _rt_accelerations_driver_chart_1(x, qd, p, t):
+    return _accelerations_driver_chart_1(x, qd, p)
 
 
 _MECHANISM = _runtime.Mechanism(
@@ -1233,6 +2012,9 @@ _MECHANISM = _runtime.Mechanism(
     no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
+    accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
+    newton_step_1=_rt_newton_step_1,
+    residual_1=_rt_residual_1,
 )
 
 

@@ -38,6 +38,8 @@ Parameters ``p`` (default ``DEFAULTS``):
 Bodies (order of ``omega``, ``eps`` and ``mu``): crank1, crank2, link1, link2.
 """
 
+import math
+
 import numpy as np
 
 try:
@@ -135,6 +137,11 @@ def residual(x, p=DEFAULTS):
 
     Operation count after CSE: 29.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_residual_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -168,6 +175,31 @@ def residual(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (phi,))
 
 
+def _residual_1(x, p):
+    """residual for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    d, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    t6 = r1*math.sin(phi_crank1)
+    t7 = math.sin(phi_crank2)
+    t8 = t7*r2
+    t9 = r1*math.cos(phi_crank1)
+    t10 = r2*math.cos(phi_crank2)
+    t11 = t4*l2
+    t12 = t5*l1
+    t13 = -t9 + t10 - t12 + t3 + d
+    t14 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
+    t15 = t1 - t8 - t11 + t6
+    t16 = -t13
+    return ([t16, t15, t14], ), 0
+
+
 def jacobian(x, p=DEFAULTS):
     """Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).
 
@@ -179,6 +211,11 @@ def jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 15.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, 3, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank2 = x[..., 1]
     phi_link1 = x[..., 2]
@@ -204,6 +241,26 @@ def jacobian(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (jac,))
 
 
+def _jacobian_1(x, p):
+    """jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    _, phi_crank2, phi_link1, phi_link2 = x
+    _, _, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    t6 = math.sin(phi_crank2)
+    t7 = t6*r2
+    t8 = r2*math.cos(phi_crank2)
+    t9 = t4*l2
+    t10 = t5*l1
+    t11 = -t1
+    return ([t7, t11, t9, -t8, t10, -t3, 2, 0, 0], ), 0
+
+
 def newton_step(x, p=DEFAULTS):
     """One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).
 
@@ -219,6 +276,11 @@ def newton_step(x, p=DEFAULTS):
 
     Operation count after CSE: 85.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_newton_step_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -268,6 +330,46 @@ def newton_step(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (step, resid, scale,))
 
 
+def _newton_step_1(x, p):
+    """newton_step for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    d, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = r1*math.cos(phi_crank1)
+    t12 = r2*math.cos(phi_crank2)
+    t13 = t4*l2
+    t14 = t5*l1
+    newton_crank2 = -1.0/2.0*phi_crank1 - phi_crank2 + (2.0/3.0)*math.pi
+    t15 = -t1
+    t16 = t10 + t12*newton_crank2 + t13 + t15 - t8
+    t17 = -t11 + t12 - t14 + t3 + d
+    t18 = -t10*newton_crank2 + t17
+    newton_link1 = Jd_inv1*(t13*t16 + t3*t18)
+    newton_link2 = Jd_inv1*(t1*t16 + t14*t18)
+    t19 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
+    t20 = t1 - t10 - t13 + t8
+    t21 = -t17
+    resid2 = t19*t19 + t20*t20 + t21*t21
+    length_scale = max(abs(d), max(abs(l1), max(abs(l2), max(abs(r1), abs(r2)))))
+    return ([newton_crank2, newton_link1, newton_link2], [resid2], [length_scale], ), 0
+
+
 def pose_check(x, p=DEFAULTS):
     """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
 
@@ -285,6 +387,11 @@ def pose_check(x, p=DEFAULTS):
 
     Operation count after CSE: 63.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_pose_check_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (2, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -328,6 +435,39 @@ def pose_check(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (dets, sing, resid, scale,))
 
 
+def _pose_check_1(x, p):
+    """pose_check for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    d, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = r1*math.cos(phi_crank1)
+    t12 = r2*math.cos(phi_crank2)
+    t13 = t4*l2
+    t14 = t5*l1
+    t15 = -t11 + t12 - t14 + t3 + d
+    t16 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
+    t17 = t1 - t10 - t13 + t8
+    t18 = -t15
+    resid2 = t16*t16 + t17*t17 + t18*t18
+    length_scale = max(abs(d), max(abs(l1), max(abs(l2), max(abs(r1), abs(r2)))))
+    return ([2, Jd_det1], [1, Jd_sing1], [resid2], [length_scale], ), 0
+
+
 def influence(x, p=DEFAULTS):
     """Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).
 
@@ -339,6 +479,11 @@ def influence(x, p=DEFAULTS):
 
     Operation count after CSE: 52.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_influence_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, 1, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -378,6 +523,39 @@ def influence(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (K,))
 
 
+def _influence_1(x, p):
+    """influence for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    _, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = (1.0/2.0)*t10 + t8
+    t12 = r1*math.cos(phi_crank1)
+    t13 = r2*math.cos(phi_crank2)
+    t14 = (1.0/2.0)*t13
+    t15 = -t12 - t14
+    t16 = t4*l2
+    K_crank1_link1 = Jd_inv1*(t11*t3 + t15*t16)
+    t17 = t5*l1
+    K_crank1_link2 = Jd_inv1*(t1*t15 + t11*t17)
+    return ([-1.0/2.0, K_crank1_link1, K_crank1_link2], ), 0
+
+
 def second_partials(x, p=DEFAULTS):
     """Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.
 
@@ -389,6 +567,11 @@ def second_partials(x, p=DEFAULTS):
 
     Operation count after CSE: 72.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_second_partials_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, 1, 1, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -434,6 +617,45 @@ def second_partials(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (H,))
 
 
+def _second_partials_1(x, p):
+    """second_partials for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    _, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = (1.0/2.0)*t10 + t8
+    t12 = r1*math.cos(phi_crank1)
+    t13 = r2*math.cos(phi_crank2)
+    t14 = (1.0/2.0)*t13
+    t15 = -t12 - t14
+    t16 = t4*l2
+    K_crank1_link1 = Jd_inv1*(t11*t3 + t15*t16)
+    t17 = t5*l1
+    K_crank1_link2 = Jd_inv1*(t1*t15 + t11*t17)
+    t18 = K_crank1_link1*K_crank1_link1
+    t19 = K_crank1_link2*K_crank1_link2
+    t20 = t1*t18 - 1.0/4.0*t10 - t16*t19 + t8
+    t21 = t12 - 1.0/4.0*t13 + t17*t18 - t3*t19
+    H_crank1_crank1_link1 = Jd_inv1*(t16*t20 + t3*t21)
+    H_crank1_crank1_link2 = Jd_inv1*(t1*t20 + t17*t21)
+    return ([0, H_crank1_crank1_link1, H_crank1_crank1_link2], ), 0
+
+
 def velocities(x, qd, p=DEFAULTS):
     """Velocity analysis: every coordinate's rate and every body's angular velocity.
 
@@ -447,6 +669,11 @@ def velocities(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 54.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_velocities_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (4, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -491,6 +718,43 @@ def velocities(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (xd, omega,))
 
 
+def _velocities_1(x, qd, p):
+    """velocities for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    dphi_crank1, = qd
+    _, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = (1.0/2.0)*t10 + t8
+    t12 = r1*math.cos(phi_crank1)
+    t13 = r2*math.cos(phi_crank2)
+    t14 = (1.0/2.0)*t13
+    t15 = -t12 - t14
+    t16 = t4*l2
+    K_crank1_link1 = Jd_inv1*(t11*t3 + t15*t16)
+    t17 = t5*l1
+    K_crank1_link2 = Jd_inv1*(t1*t15 + t11*t17)
+    dphi_crank2 = -1.0/2.0*dphi_crank1
+    dphi_link1 = K_crank1_link1*dphi_crank1
+    dphi_link2 = K_crank1_link2*dphi_crank1
+    return ([dphi_crank1, dphi_crank2, dphi_link1, dphi_link2], [dphi_crank1, dphi_crank2, dphi_link1, dphi_link2], ), 0
+
+
 def partial_crank1(x, qd, p=DEFAULTS):
     """Partial reduced mechanism 1 (driver crank1; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
@@ -510,6 +774,11 @@ def partial_crank1(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 171.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_partial_crank1_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (), (), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -610,6 +879,90 @@ def partial_crank1(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
+def _partial_crank1_1(x, qd, p):
+    """partial_crank1 for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    dphi_crank1, = qd
+    _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, mu_crank1 = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = (1.0/2.0)*t10 + t8
+    t12 = r1*math.cos(phi_crank1)
+    t13 = r2*math.cos(phi_crank2)
+    t14 = (1.0/2.0)*t13
+    t15 = -t12 - t14
+    t16 = t4*l2
+    K_crank1_link1 = Jd_inv1*(t11*t3 + t15*t16)
+    t17 = t5*l1
+    K_crank1_link2 = Jd_inv1*(t1*t15 + t11*t17)
+    dphi_crank2 = -1.0/2.0*dphi_crank1
+    dphi_link1 = K_crank1_link1*dphi_crank1
+    dphi_link2 = K_crank1_link2*dphi_crank1
+    mu_crank2_crank1 = -1.0/2.0*mu_crank1
+    mu_link1_crank1 = K_crank1_link1*mu_crank1
+    mu_link2_crank1 = K_crank1_link2*mu_crank1
+    t18 = dphi_link2*dphi_link2
+    t19 = t16*t18
+    t20 = dphi_crank2*dphi_crank2
+    t21 = t10*t20
+    t22 = dphi_crank1*dphi_crank1
+    t23 = t22*t8
+    t24 = dphi_link1*dphi_link1
+    t25 = t1*t24
+    t26 = t23 + t25
+    t27 = -t19 - t21 + t26
+    t28 = t18*t3
+    t29 = t13*t20
+    t30 = t12*t22
+    t31 = t17*t24
+    t32 = t30 + t31
+    t33 = -t28 - t29 + t32
+    acc0_link1 = Jd_inv1*(t16*t27 + t3*t33)
+    acc0_link2 = Jd_inv1*(t1*t27 + t17*t33)
+    t34 = K_crank1_link1*K_crank1_link1
+    t35 = K_crank1_link2*K_crank1_link2
+    t36 = t1*K_crank1_link1
+    dr_C_link1_crank1_x = -1.0/2.0*t36 - t8
+    t37 = t17*K_crank1_link1
+    dr_C_link1_crank1_y = t12 + (1.0/2.0)*t37
+    t38 = t1*acc0_link1
+    a0_C_link1_x = -t30 - 1.0/2.0*t31 - 1.0/2.0*t38
+    a0_C_link1_y = -t23 - 1.0/2.0*t25 + (1.0/2.0)*t5*acc0_link1*l1
+    t39 = (1.0/2.0)*K_crank1_link2
+    dr_C_link2_crank1_x = -t16*t39 + (1.0/2.0)*t9*r2
+    dr_C_link2_crank1_y = -t14 + t3*t39
+    a0_C_link2_x = -1.0/2.0*t16*acc0_link2 - 1.0/2.0*t28 - t29
+    a0_C_link2_y = -1.0/2.0*t19 + (1.0/2.0)*t2*acc0_link2*l2 - t21
+    dr_link1_C_crank1_y = t12 + t37
+    M_crank1_crank1 = t34*Jl + t35*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
+    t40 = 9.81*ml
+    t41 = t40*dr_C_link1_crank1_y + t40*dr_C_link2_crank1_y
+    Q_crank1 = -t41 + M1 - P*dr_link1_C_crank1_y
+    Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
+    Jstar_crank1 = M_crank1_crank1*mu_crank1*mu_crank1
+    if not (Jstar_crank1 > 0.0):
+        return None, 2
+    Mext_crank1 = Q_crank1*mu_crank1
+    Min_crank1 = Qin_crank1*mu_crank1
+    eps53_crank1 = mu_crank1*(Mext_crank1 + Min_crank1)/Jstar_crank1
+    return ([mu_crank1, mu_crank2_crank1, mu_link1_crank1, mu_link2_crank1], [Jstar_crank1], [Mext_crank1], [Min_crank1], [eps53_crank1], ), 0
+
+
 def reduced(x, qd, p=DEFAULTS):
     """Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations.
 
@@ -639,6 +992,11 @@ def reduced(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 180.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_reduced_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, 4, ), (1, ), (1, ), (1, ), (1, ), (1, 1, ), (1, 1, ), (1, ), (4, ), (4, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -752,6 +1110,99 @@ def reduced(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps,))
 
 
+def _reduced_1(x, qd, p):
+    """reduced for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    dphi_crank1, = qd
+    _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, mu_crank1 = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = (1.0/2.0)*t10 + t8
+    t12 = r1*math.cos(phi_crank1)
+    t13 = r2*math.cos(phi_crank2)
+    t14 = (1.0/2.0)*t13
+    t15 = -t12 - t14
+    t16 = t4*l2
+    K_crank1_link1 = Jd_inv1*(t11*t3 + t15*t16)
+    t17 = t5*l1
+    K_crank1_link2 = Jd_inv1*(t1*t15 + t11*t17)
+    dphi_crank2 = -1.0/2.0*dphi_crank1
+    dphi_link1 = K_crank1_link1*dphi_crank1
+    dphi_link2 = K_crank1_link2*dphi_crank1
+    mu_crank2_crank1 = -1.0/2.0*mu_crank1
+    mu_link1_crank1 = K_crank1_link1*mu_crank1
+    mu_link2_crank1 = K_crank1_link2*mu_crank1
+    t18 = dphi_link2*dphi_link2
+    t19 = t16*t18
+    t20 = dphi_crank2*dphi_crank2
+    t21 = t10*t20
+    t22 = dphi_crank1*dphi_crank1
+    t23 = t22*t8
+    t24 = dphi_link1*dphi_link1
+    t25 = t1*t24
+    t26 = t23 + t25
+    t27 = -t19 - t21 + t26
+    t28 = t18*t3
+    t29 = t13*t20
+    t30 = t12*t22
+    t31 = t17*t24
+    t32 = t30 + t31
+    t33 = -t28 - t29 + t32
+    acc0_link1 = Jd_inv1*(t16*t27 + t3*t33)
+    acc0_link2 = Jd_inv1*(t1*t27 + t17*t33)
+    t34 = K_crank1_link1*K_crank1_link1
+    t35 = K_crank1_link2*K_crank1_link2
+    t36 = t1*K_crank1_link1
+    dr_C_link1_crank1_x = -1.0/2.0*t36 - t8
+    t37 = t17*K_crank1_link1
+    dr_C_link1_crank1_y = t12 + (1.0/2.0)*t37
+    t38 = t1*acc0_link1
+    a0_C_link1_x = -t30 - 1.0/2.0*t31 - 1.0/2.0*t38
+    a0_C_link1_y = -t23 - 1.0/2.0*t25 + (1.0/2.0)*t5*acc0_link1*l1
+    t39 = (1.0/2.0)*K_crank1_link2
+    dr_C_link2_crank1_x = -t16*t39 + (1.0/2.0)*t9*r2
+    dr_C_link2_crank1_y = -t14 + t3*t39
+    a0_C_link2_x = -1.0/2.0*t16*acc0_link2 - 1.0/2.0*t28 - t29
+    a0_C_link2_y = -1.0/2.0*t19 + (1.0/2.0)*t2*acc0_link2*l2 - t21
+    dr_link1_C_crank1_y = t12 + t37
+    M_crank1_crank1 = t34*Jl + t35*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
+    t40 = 9.81*ml
+    t41 = t40*dr_C_link1_crank1_y + t40*dr_C_link2_crank1_y
+    Q_crank1 = -t41 + M1 - P*dr_link1_C_crank1_y
+    Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
+    t42 = Q_crank1 + Qin_crank1
+    Jstar_crank1 = M_crank1_crank1*mu_crank1*mu_crank1
+    if not (Jstar_crank1 > 0.0):
+        return None, 2
+    Mext_crank1 = Q_crank1*mu_crank1
+    Min_crank1 = Qin_crank1*mu_crank1
+    eps53_crank1 = mu_crank1*(Mext_crank1 + Min_crank1)/Jstar_crank1
+    acc_det = M_crank1_crank1
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank1 = t42*acc_inv
+    ddphi_crank2 = -1.0/2.0*ddphi_crank1
+    ddphi_link1 = K_crank1_link1*ddphi_crank1 + acc0_link1
+    ddphi_link2 = K_crank1_link2*ddphi_crank1 + acc0_link2
+    return ([mu_crank1, mu_crank2_crank1, mu_link1_crank1, mu_link2_crank1], [Jstar_crank1], [Mext_crank1], [Min_crank1], [eps53_crank1], [Jstar_crank1], [1], [ddphi_crank1], [dphi_crank1, dphi_crank2, dphi_link1, dphi_link2], [ddphi_crank1, ddphi_crank2, ddphi_link1, ddphi_link2], ), 0
+
+
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
 
@@ -763,6 +1214,11 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
 
     Operation count after CSE: 163.
     """
+    one = _runtime.one_state((x, qd, qdd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_inverse_dynamics_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), ))
     x, qd, qdd, p, batch = _runtime.broadcast((x, qd, qdd, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -853,6 +1309,84 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (tau,))
 
 
+def _inverse_dynamics_1(x, qd, qdd, p):
+    """inverse_dynamics for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    dphi_crank1, = qd
+    qdd_crank1, = qdd
+    _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = (1.0/2.0)*t10 + t8
+    t12 = r1*math.cos(phi_crank1)
+    t13 = r2*math.cos(phi_crank2)
+    t14 = (1.0/2.0)*t13
+    t15 = -t12 - t14
+    t16 = t4*l2
+    K_crank1_link1 = Jd_inv1*(t11*t3 + t15*t16)
+    t17 = t5*l1
+    K_crank1_link2 = Jd_inv1*(t1*t15 + t11*t17)
+    dphi_crank2 = -1.0/2.0*dphi_crank1
+    dphi_link1 = K_crank1_link1*dphi_crank1
+    dphi_link2 = K_crank1_link2*dphi_crank1
+    t18 = dphi_link2*dphi_link2
+    t19 = t16*t18
+    t20 = dphi_crank2*dphi_crank2
+    t21 = t10*t20
+    t22 = dphi_crank1*dphi_crank1
+    t23 = t22*t8
+    t24 = dphi_link1*dphi_link1
+    t25 = t1*t24
+    t26 = t23 + t25
+    t27 = -t19 - t21 + t26
+    t28 = t18*t3
+    t29 = t13*t20
+    t30 = t12*t22
+    t31 = t17*t24
+    t32 = t30 + t31
+    t33 = -t28 - t29 + t32
+    acc0_link1 = Jd_inv1*(t16*t27 + t3*t33)
+    acc0_link2 = Jd_inv1*(t1*t27 + t17*t33)
+    t34 = K_crank1_link1*K_crank1_link1
+    t35 = K_crank1_link2*K_crank1_link2
+    t36 = t1*K_crank1_link1
+    dr_C_link1_crank1_x = -1.0/2.0*t36 - t8
+    t37 = t17*K_crank1_link1
+    dr_C_link1_crank1_y = t12 + (1.0/2.0)*t37
+    t38 = t1*acc0_link1
+    a0_C_link1_x = -t30 - 1.0/2.0*t31 - 1.0/2.0*t38
+    a0_C_link1_y = -t23 - 1.0/2.0*t25 + (1.0/2.0)*t5*acc0_link1*l1
+    t39 = (1.0/2.0)*K_crank1_link2
+    dr_C_link2_crank1_x = -t16*t39 + (1.0/2.0)*t9*r2
+    dr_C_link2_crank1_y = -t14 + t3*t39
+    a0_C_link2_x = -1.0/2.0*t16*acc0_link2 - 1.0/2.0*t28 - t29
+    a0_C_link2_y = -1.0/2.0*t19 + (1.0/2.0)*t2*acc0_link2*l2 - t21
+    dr_link1_C_crank1_y = t12 + t37
+    M_crank1_crank1 = t34*Jl + t35*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
+    t40 = 9.81*ml
+    t41 = t40*dr_C_link1_crank1_y + t40*dr_C_link2_crank1_y
+    Q_crank1 = -t41 + M1 - P*dr_link1_C_crank1_y
+    Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
+    t42 = Q_crank1 + Qin_crank1
+    tau_crank1 = -t42 + M_crank1_crank1*qdd_crank1
+    return ([tau_crank1], ), 0
+
+
 def energy(x, qd, p=DEFAULTS):
     """Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion.
 
@@ -868,6 +1402,11 @@ def energy(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 107.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_energy_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -934,6 +1473,58 @@ def energy(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
+def _energy_1(x, qd, p):
+    """energy for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    dphi_crank1, = qd
+    _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = (1.0/2.0)*t10 + t8
+    t12 = r1*math.cos(phi_crank1)
+    t13 = r2*math.cos(phi_crank2)
+    t14 = (1.0/2.0)*t13
+    t15 = -t12 - t14
+    t16 = t4*l2
+    K_crank1_link1 = Jd_inv1*(t11*t3 + t15*t16)
+    t17 = t5*l1
+    K_crank1_link2 = Jd_inv1*(t1*t15 + t11*t17)
+    t18 = dphi_crank1*dphi_crank1
+    t19 = K_crank1_link1*K_crank1_link1
+    t20 = K_crank1_link2*K_crank1_link2
+    t21 = t1*K_crank1_link1
+    dr_C_link1_crank1_x = -1.0/2.0*t21 - t8
+    t22 = t17*K_crank1_link1
+    dr_C_link1_crank1_y = t12 + (1.0/2.0)*t22
+    t23 = (1.0/2.0)*K_crank1_link2
+    dr_C_link2_crank1_x = -t16*t23 + (1.0/2.0)*t9*r2
+    dr_C_link2_crank1_y = -t14 + t3*t23
+    dr_link1_C_crank1_y = t12 + t22
+    M_crank1_crank1 = t19*Jl + t20*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
+    t24 = 9.81*ml
+    t25 = t24*dr_C_link1_crank1_y + t24*dr_C_link2_crank1_y
+    Q_crank1 = -t25 + M1 - P*dr_link1_C_crank1_y
+    kinetic = (1.0/2.0)*t18*M_crank1_crank1
+    potential = -ml*(-4.905*t1 - 9.81*t8) - ml*(-9.81*t10 - 4.905*t16)
+    power_nc = dphi_crank1*(t25 + Q_crank1)
+    return ([kinetic], [potential], [power_nc], ), 0
+
+
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
     """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
@@ -947,6 +1538,11 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 169.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_accelerations_driver_chart_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), (4, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -1043,6 +1639,90 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def _accelerations_driver_chart_1(x, qd, p):
+    """accelerations_driver_chart for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    dphi_crank1, = qd
+    _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, _ = p
+    t0 = math.sin(phi_link1)
+    t1 = t0*l1
+    t2 = math.cos(phi_link2)
+    t3 = t2*l2
+    t4 = math.sin(phi_link2)
+    t5 = math.cos(phi_link1)
+    Jd_det1 = -t1*t3 + t4*t5*l1*l2
+    t6 = l1*l1
+    t7 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t0*t0*t6 + t5*t5*t6)*(t2*t2*t7 + t4*t4*t7))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t8 = r1*math.sin(phi_crank1)
+    t9 = math.sin(phi_crank2)
+    t10 = t9*r2
+    t11 = (1.0/2.0)*t10 + t8
+    t12 = r1*math.cos(phi_crank1)
+    t13 = r2*math.cos(phi_crank2)
+    t14 = (1.0/2.0)*t13
+    t15 = -t12 - t14
+    t16 = t4*l2
+    K_crank1_link1 = Jd_inv1*(t11*t3 + t15*t16)
+    t17 = t5*l1
+    K_crank1_link2 = Jd_inv1*(t1*t15 + t11*t17)
+    dphi_crank2 = -1.0/2.0*dphi_crank1
+    dphi_link1 = K_crank1_link1*dphi_crank1
+    dphi_link2 = K_crank1_link2*dphi_crank1
+    t18 = dphi_link2*dphi_link2
+    t19 = t16*t18
+    t20 = dphi_crank2*dphi_crank2
+    t21 = t10*t20
+    t22 = dphi_crank1*dphi_crank1
+    t23 = t22*t8
+    t24 = dphi_link1*dphi_link1
+    t25 = t1*t24
+    t26 = t23 + t25
+    t27 = -t19 - t21 + t26
+    t28 = t18*t3
+    t29 = t13*t20
+    t30 = t12*t22
+    t31 = t17*t24
+    t32 = t30 + t31
+    t33 = -t28 - t29 + t32
+    acc0_link1 = Jd_inv1*(t16*t27 + t3*t33)
+    acc0_link2 = Jd_inv1*(t1*t27 + t17*t33)
+    t34 = K_crank1_link1*K_crank1_link1
+    t35 = K_crank1_link2*K_crank1_link2
+    t36 = t1*K_crank1_link1
+    dr_C_link1_crank1_x = -1.0/2.0*t36 - t8
+    t37 = t17*K_crank1_link1
+    dr_C_link1_crank1_y = t12 + (1.0/2.0)*t37
+    t38 = t1*acc0_link1
+    a0_C_link1_x = -t30 - 1.0/2.0*t31 - 1.0/2.0*t38
+    a0_C_link1_y = -t23 - 1.0/2.0*t25 + (1.0/2.0)*t5*acc0_link1*l1
+    t39 = (1.0/2.0)*K_crank1_link2
+    dr_C_link2_crank1_x = -t16*t39 + (1.0/2.0)*t9*r2
+    dr_C_link2_crank1_y = -t14 + t3*t39
+    a0_C_link2_x = -1.0/2.0*t16*acc0_link2 - 1.0/2.0*t28 - t29
+    a0_C_link2_y = -1.0/2.0*t19 + (1.0/2.0)*t2*acc0_link2*l2 - t21
+    dr_link1_C_crank1_y = t12 + t37
+    M_crank1_crank1 = t34*Jl + t35*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
+    t40 = 9.81*ml
+    t41 = t40*dr_C_link1_crank1_y + t40*dr_C_link2_crank1_y
+    Q_crank1 = -t41 + M1 - P*dr_link1_C_crank1_y
+    Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
+    t42 = Q_crank1 + Qin_crank1
+    acc_det = M_crank1_crank1
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank1 = t42*acc_inv
+    ddphi_crank2 = -1.0/2.0*ddphi_crank1
+    ddphi_link1 = K_crank1_link1*ddphi_crank1 + acc0_link1
+    ddphi_link2 = K_crank1_link2*ddphi_crank1 + acc0_link2
+    return ([ddphi_crank1], [ddphi_crank1, ddphi_crank2, ddphi_link1, ddphi_link2], ), 0
+
+
 def constraint_jacobian(x, p=DEFAULTS):
     """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
 
@@ -1054,6 +1734,11 @@ def constraint_jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 20.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_constraint_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, 4, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -1081,6 +1766,26 @@ def constraint_jacobian(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (jac_x,))
 
 
+def _constraint_jacobian_1(x, p):
+    """constraint_jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    _, r1, r2, l1, l2, _, _, _, _, _, _, _, _ = p
+    t0 = r1*math.sin(phi_crank1)
+    t1 = -t0
+    t2 = r1*math.cos(phi_crank1)
+    t3 = l1*math.sin(phi_link1)
+    t4 = l1*math.cos(phi_link1)
+    t5 = r2*math.sin(phi_crank2)
+    t6 = r2*math.cos(phi_crank2)
+    t7 = math.sin(phi_link2)
+    t8 = t7*l2
+    t9 = math.cos(phi_link2)
+    t10 = t9*l2
+    t11 = -t3
+    return ([t1, t5, t11, t8, t2, -t6, t4, -t10, 1, 2, 0, 0], ), 0
+
+
 def augmented(x, xd, p=DEFAULTS):
     """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
 
@@ -1098,6 +1803,11 @@ def augmented(x, xd, p=DEFAULTS):
 
     Operation count after CSE: 121.
     """
+    one = _runtime.one_state((x, xd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_augmented_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, 4, ), (4, ), (3, ), (4, 4, ), ))
     x, xd, p, batch = _runtime.broadcast((x, xd, p,), ())
     phi_crank1 = x[..., 0]
     phi_crank2 = x[..., 1]
@@ -1188,6 +1898,77 @@ def augmented(x, xd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
 
 
+def _augmented_1(x, xd, p):
+    """augmented for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    dphi_crank1, dphi_crank2, dphi_link1, dphi_link2 = xd
+    _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P = p
+    t0 = r1*math.sin(phi_crank1)
+    t1 = -t0
+    dr_C_link1_crank1_x = t1
+    t2 = r1*math.cos(phi_crank1)
+    dr_C_link1_crank1_y = t2
+    t3 = l1*math.sin(phi_link1)
+    t4 = (1.0/2.0)*t3
+    dr_C_link1_link1_x = -t4
+    t5 = l1*math.cos(phi_link1)
+    t6 = (1.0/2.0)*t5
+    dr_C_link1_link1_y = t6
+    t7 = dphi_crank1*dphi_crank1
+    t8 = t2*t7
+    t9 = dphi_link1*dphi_link1
+    a0_C_link1_x = -t6*t9 - t8
+    t10 = t0*t7
+    a0_C_link1_y = -t10 - t4*t9
+    t11 = r2*math.sin(phi_crank2)
+    dr_C_link2_crank2_x = -t11
+    t12 = r2*math.cos(phi_crank2)
+    dr_C_link2_crank2_y = t12
+    t13 = math.sin(phi_link2)
+    t14 = t13*l2
+    t15 = (1.0/2.0)*t14
+    dr_C_link2_link2_x = -t15
+    t16 = math.cos(phi_link2)
+    t17 = t16*l2
+    t18 = (1.0/2.0)*t17
+    dr_C_link2_link2_y = t18
+    t19 = dphi_crank2*dphi_crank2
+    t20 = t12*t19
+    t21 = dphi_link2*dphi_link2
+    a0_C_link2_x = -t18*t21 - t20
+    t22 = t11*t19
+    a0_C_link2_y = -t15*t21 - t22
+    dr_link1_C_crank1_y = t2
+    dr_link1_C_link1_y = t5
+    t23 = t5*t9 + t8
+    t24 = t10 + t3*t9
+    M_crank1_crank1 = J1 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y)
+    M_crank1_link1 = ml*(dr_C_link1_crank1_x*dr_C_link1_link1_x + dr_C_link1_crank1_y*dr_C_link1_link1_y)
+    M_crank2_crank2 = J2 + ml*(dr_C_link2_crank2_x*dr_C_link2_crank2_x + dr_C_link2_crank2_y*dr_C_link2_crank2_y)
+    M_crank2_link2 = ml*(dr_C_link2_crank2_x*dr_C_link2_link2_x + dr_C_link2_crank2_y*dr_C_link2_link2_y)
+    M_link1_link1 = Jl + ml*(dr_C_link1_link1_x*dr_C_link1_link1_x + dr_C_link1_link1_y*dr_C_link1_link1_y)
+    M_link2_link2 = Jl + ml*(dr_C_link2_link2_x*dr_C_link2_link2_x + dr_C_link2_link2_y*dr_C_link2_link2_y)
+    t25 = 9.81*ml
+    t26 = t25*dr_C_link1_crank1_y
+    Q_crank1 = -t26 + M1 - P*dr_link1_C_crank1_y
+    t27 = t25*dr_C_link2_crank2_y
+    Q_crank2 = -t27
+    t28 = t25*dr_C_link1_link1_y
+    Q_link1 = -t28 - P*dr_link1_C_link1_y
+    t29 = t25*dr_C_link2_link2_y
+    Q_link2 = -t29
+    Qin_crank1 = -ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y)
+    Qin_crank2 = -ml*(a0_C_link2_x*dr_C_link2_crank2_x + a0_C_link2_y*dr_C_link2_crank2_y)
+    Qin_link1 = -ml*(a0_C_link1_x*dr_C_link1_link1_x + a0_C_link1_y*dr_C_link1_link1_y)
+    Qin_link2 = -ml*(a0_C_link2_x*dr_C_link2_link2_x + a0_C_link2_y*dr_C_link2_link2_y)
+    t30 = Q_crank1 + Qin_crank1
+    t31 = Q_link1 + Qin_link1
+    t32 = Q_crank2 + Qin_crank2
+    t33 = Q_link2 + Qin_link2
+    return ([M_crank1_crank1, 0, M_crank1_link1, 0, 0, M_crank2_crank2, 0, M_crank2_link2, M_crank1_link1, 0, M_link1_link1, 0, 0, M_crank2_link2, 0, M_link2_link2], [t30, t32, t31, t33], [t16*t21*l2 + t20 - t23, t13*t21*l2 + t22 - t24, 0], [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -1211,6 +1992,18 @@ def _rt_constraint_jacobian(x, p):
 
 def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
+
+
+def _rt_residual_1(x, p):
+    return _residual_1(x, p)
+
+
+def _rt_newton_step_1(x, p):
+    return _newton_step_1(x, p)
+
+
+def _rt_accelerations_driver_chart_1(x, qd, p, t):
+    return _accelerations_driver_chart_1(x, qd, p)
 
 
 _MECHANISM = _runtime.Mechanism(
@@ -1241,6 +2034,9 @@ _MECHANISM = _runtime.Mechanism(
     no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
+    accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
+    newton_step_1=_rt_newton_step_1,
+    residual_1=_rt_residual_1,
 )
 
 

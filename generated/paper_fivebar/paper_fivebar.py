@@ -34,6 +34,8 @@ Parameters ``p`` (default ``DEFAULTS``):
 Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, beam, rocker.
 """
 
+import math
+
 import numpy as np
 
 try:
@@ -132,6 +134,11 @@ def residual(x, p=DEFAULTS):
 
     Operation count after CSE: 29.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_residual_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -166,6 +173,36 @@ def residual(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (phi,))
 
 
+def _residual_1(x, p):
+    """residual for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    L, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = math.sin(phi_rod)
+    t3 = math.cos(phi_beam)
+    t4 = math.cos(phi_crank)
+    t5 = math.sin(phi_crank)
+    t6 = math.cos(phi_rocker)
+    t7 = math.sin(phi_rocker)
+    t8 = 4*L
+    t9 = t1*t8
+    t10 = 3*L
+    t11 = t5*t10
+    t12 = t7*t8
+    t13 = t8*t2
+    t14 = t8*t3
+    t15 = t10*t4
+    t16 = t6*t8
+    t17 = t0*t8
+    t18 = -t12
+    t19 = -t16
+    t20 = t9 + t11 + t13 + t18 + L
+    t21 = t14 + t15 + t17 + t19 - 8*L
+    return ([t21, t20], ), 0
+
+
 def jacobian(x, p=DEFAULTS):
     """Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).
 
@@ -177,6 +214,11 @@ def jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 11.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_rod = x[..., 2]
     phi_beam = x[..., 3]
@@ -196,6 +238,23 @@ def jacobian(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (jac,))
 
 
+def _jacobian_1(x, p):
+    """jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    _, _, phi_rod, phi_beam = x
+    L, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = math.sin(phi_rod)
+    t3 = math.cos(phi_beam)
+    t4 = 4*L
+    t5 = t1*t4
+    t6 = t4*t2
+    t7 = t4*t3
+    t8 = t0*t4
+    return ([-t6, -t5, t8, t7], ), 0
+
+
 def newton_step(x, p=DEFAULTS):
     """One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).
 
@@ -211,6 +270,11 @@ def newton_step(x, p=DEFAULTS):
 
     Operation count after CSE: 67.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_newton_step_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -260,6 +324,50 @@ def newton_step(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (step, resid, scale,))
 
 
+def _newton_step_1(x, p):
+    """newton_step for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    L, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = math.sin(phi_crank)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    t11 = 4*L
+    t12 = t2*t11
+    t13 = 3*L
+    t14 = t8*t13
+    t15 = t10*t11
+    t16 = t11*t5
+    t17 = t11*t6
+    t18 = t13*t7
+    t19 = t9*t11
+    t20 = t0*t11
+    t21 = -t15
+    t22 = -t19
+    t23 = t12 + t14 + t16 + t21 + L
+    t24 = -t23
+    t25 = t17 + t18 + t20 + t22 - 8*L
+    t26 = -t25
+    newton_rod = Jd_inv0*(-t12*t24 - t17*t26)
+    newton_beam = Jd_inv0*(t16*t24 + t20*t26)
+    resid2 = t23*t23 + t25*t25
+    length_scale = 8*abs(L)
+    return ([newton_rod, newton_beam], [resid2], [length_scale], ), 0
+
+
 def pose_check(x, p=DEFAULTS):
     """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
 
@@ -277,6 +385,11 @@ def pose_check(x, p=DEFAULTS):
 
     Operation count after CSE: 55.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_pose_check_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), (1, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -322,6 +435,45 @@ def pose_check(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (dets, sing, resid, scale,))
 
 
+def _pose_check_1(x, p):
+    """pose_check for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    L, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t7 = math.cos(phi_crank)
+    t8 = math.sin(phi_crank)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    t11 = 4*L
+    t12 = t2*t11
+    t13 = 3*L
+    t14 = t8*t13
+    t15 = t10*t11
+    t16 = t11*t5
+    t17 = t11*t6
+    t18 = t13*t7
+    t19 = t9*t11
+    t20 = t0*t11
+    t21 = -t15
+    t22 = -t19
+    t23 = t12 + t14 + t16 + t21 + L
+    t24 = t17 + t18 + t20 + t22 - 8*L
+    resid2 = t23*t23 + t24*t24
+    length_scale = 8*abs(L)
+    return ([Jd_det0], [Jd_sing0], [resid2], [length_scale], ), 0
+
+
 def influence(x, p=DEFAULTS):
     """Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).
 
@@ -333,6 +485,11 @@ def influence(x, p=DEFAULTS):
 
     Operation count after CSE: 54.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_influence_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -367,6 +524,37 @@ def influence(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (K,))
 
 
+def _influence_1(x, p):
+    """influence for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    L, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = 12*t1
+    t9 = t7*t8
+    t10 = math.sin(phi_crank)
+    t11 = t10*t8
+    K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+    K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+    t12 = math.cos(phi_rocker)
+    t13 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    return ([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], ), 0
+
+
 def second_partials(x, p=DEFAULTS):
     """Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.
 
@@ -378,6 +566,11 @@ def second_partials(x, p=DEFAULTS):
 
     Operation count after CSE: 121.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_second_partials_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, 2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -442,6 +635,67 @@ def second_partials(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (H,))
 
 
+def _second_partials_1(x, p):
+    """second_partials for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    L, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = 12*t1
+    t9 = t7*t8
+    t10 = math.sin(phi_crank)
+    t11 = t10*t8
+    K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+    K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+    t12 = math.cos(phi_rocker)
+    t13 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t14 = 4*L
+    t15 = t2*t14
+    t16 = 3*L
+    t17 = t10*t16
+    t18 = t13*t14
+    t19 = t14*t5
+    t20 = t14*t6
+    t21 = t16*t7
+    t22 = t12*t14
+    t23 = t0*t14
+    t24 = K_crank_beam*K_crank_beam
+    t25 = K_crank_rod*K_crank_rod
+    t26 = t15*t24 + t17 + t19*t25
+    t27 = t20*t24 + t21 + t23*t25
+    H_crank_crank_rod = Jd_inv0*(-t15*t26 - t20*t27)
+    H_crank_crank_beam = Jd_inv0*(t19*t26 + t23*t27)
+    t28 = K_crank_beam*K_rocker_beam
+    t29 = K_crank_rod*K_rocker_rod
+    t30 = t15*t28 + t19*t29
+    t31 = t20*t28 + t23*t29
+    H_crank_rocker_rod = Jd_inv0*(-t15*t30 - t20*t31)
+    H_crank_rocker_beam = Jd_inv0*(t19*t30 + t23*t31)
+    t32 = -t18
+    t33 = K_rocker_beam*K_rocker_beam
+    t34 = K_rocker_rod*K_rocker_rod
+    t35 = t15*t33 + t19*t34 + t32
+    t36 = -t22
+    t37 = t20*t33 + t23*t34 + t36
+    H_rocker_rocker_rod = Jd_inv0*(-t15*t35 - t20*t37)
+    H_rocker_rocker_beam = Jd_inv0*(t19*t35 + t23*t37)
+    return ([H_crank_crank_rod, H_crank_rocker_rod, H_crank_rocker_rod, H_rocker_rocker_rod, H_crank_crank_beam, H_crank_rocker_beam, H_crank_rocker_beam, H_rocker_rocker_beam], ), 0
+
+
 def velocities(x, qd, p=DEFAULTS):
     """Velocity analysis: every coordinate's rate and every body's angular velocity.
 
@@ -455,6 +709,11 @@ def velocities(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 60.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_velocities_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (4, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -494,6 +753,40 @@ def velocities(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (xd, omega,))
 
 
+def _velocities_1(x, qd, p):
+    """velocities for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    L, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = 12*t1
+    t9 = t7*t8
+    t10 = math.sin(phi_crank)
+    t11 = t10*t8
+    K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+    K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+    t12 = math.cos(phi_rocker)
+    t13 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    return ([dphi_crank, dphi_rocker, dphi_rod, dphi_beam], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], ), 0
+
+
 def partial_crank(x, qd, p=DEFAULTS):
     """Partial reduced mechanism 1 (driver crank; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
@@ -513,6 +806,11 @@ def partial_crank(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 135.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_partial_crank_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (), (), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -597,6 +895,78 @@ def partial_crank(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
+def _partial_crank_1(x, qd, p):
+    """partial_crank for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    L, J1A, m3, JC3, _, M1, _, mu_crank, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = 12*t1
+    t9 = t7*t8
+    t10 = math.sin(phi_crank)
+    t11 = t10*t8
+    K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+    K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+    t12 = math.cos(phi_rocker)
+    t13 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    mu_rod_crank = K_crank_rod*mu_crank
+    mu_beam_crank = K_crank_beam*mu_crank
+    t14 = 4*L
+    t15 = t2*t14
+    t16 = dphi_beam*dphi_beam
+    t17 = dphi_crank*dphi_crank
+    t18 = 3*L
+    t19 = t10*t18
+    t20 = dphi_rocker*dphi_rocker
+    t21 = t13*t14
+    t22 = t20*t21
+    t23 = dphi_rod*dphi_rod
+    t24 = t14*t5
+    t25 = t16*t15 + t17*t19 - t22 + t23*t24
+    t26 = t14*t6
+    t27 = t18*t7
+    t28 = t12*t14
+    t29 = -t20*t28
+    t30 = t0*t14
+    t31 = t16*t26 + t17*t27 + t23*t30 + t29
+    acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+    t32 = K_crank_beam*K_crank_beam
+    t33 = 2*L
+    t34 = t33*K_crank_beam
+    dr_C_beam_crank_x = t2*t34
+    dr_C_beam_crank_y = -t34*t6
+    t35 = t33*acc0_beam
+    a0_C_beam_x = t2*t35 + t16*t33*t6 + t29
+    a0_C_beam_y = 2*t2*t16*L - t22 - t35*t6
+    M_crank_crank = t32*JC3 + J1A + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+    t36 = JC3*K_crank_beam
+    Qin_crank = -t36*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+    Jstar_crank = M_crank_crank*mu_crank*mu_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Mext_crank = M1*mu_crank
+    Min_crank = Qin_crank*mu_crank
+    eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
+    return ([mu_crank, mu_rod_crank, mu_beam_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
+
+
 def partial_rocker(x, qd, p=DEFAULTS):
     """Partial reduced mechanism 2 (driver rocker; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
@@ -616,6 +986,11 @@ def partial_rocker(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 139.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_partial_rocker_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (), (), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -701,6 +1076,79 @@ def partial_rocker(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
+def _partial_rocker_1(x, qd, p):
+    """partial_rocker for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    L, _, m3, JC3, J4H, _, M4, _, mu_rocker = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = 12*t1
+    t9 = t7*t8
+    t10 = math.sin(phi_crank)
+    t11 = t10*t8
+    K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+    K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+    t12 = math.cos(phi_rocker)
+    t13 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    mu_rod_rocker = K_rocker_rod*mu_rocker
+    mu_beam_rocker = K_rocker_beam*mu_rocker
+    t14 = 4*L
+    t15 = t2*t14
+    t16 = dphi_beam*dphi_beam
+    t17 = dphi_crank*dphi_crank
+    t18 = 3*L
+    t19 = t10*t18
+    t20 = dphi_rocker*dphi_rocker
+    t21 = t13*t14
+    t22 = t20*t21
+    t23 = dphi_rod*dphi_rod
+    t24 = t14*t5
+    t25 = t16*t15 + t17*t19 - t22 + t23*t24
+    t26 = t14*t6
+    t27 = t18*t7
+    t28 = t12*t14
+    t29 = -t20*t28
+    t30 = t0*t14
+    t31 = t16*t26 + t17*t27 + t23*t30 + t29
+    acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+    t32 = -t21
+    t33 = K_rocker_beam*K_rocker_beam
+    t34 = -t28
+    t35 = 2*L
+    t36 = t35*K_rocker_beam
+    dr_C_beam_rocker_x = t2*t36 + t32
+    dr_C_beam_rocker_y = -t34 - t36*t6
+    t37 = t35*acc0_beam
+    a0_C_beam_x = t2*t37 + t16*t35*t6 + t29
+    a0_C_beam_y = 2*t2*t16*L - t22 - t37*t6
+    M_rocker_rocker = t33*JC3 + J4H + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+    Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
+    Jstar_rocker = M_rocker_rocker*mu_rocker*mu_rocker
+    if not (Jstar_rocker > 0.0):
+        return None, 2
+    Mext_rocker = M4*mu_rocker
+    Min_rocker = Qin_rocker*mu_rocker
+    eps53_rocker = mu_rocker*(Mext_rocker + Min_rocker)/Jstar_rocker
+    return ([0, mu_rod_rocker, mu_beam_rocker, mu_rocker], [Jstar_rocker], [Mext_rocker], [Min_rocker], [eps53_rocker], ), 0
+
+
 def reduced(x, qd, p=DEFAULTS):
     """Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations.
 
@@ -730,6 +1178,11 @@ def reduced(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 209.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_reduced_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 4, ), (2, ), (2, ), (2, ), (2, ), (2, 2, ), (2, 2, ), (2, ), (4, ), (4, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -853,6 +1306,112 @@ def reduced(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps,))
 
 
+def _reduced_1(x, qd, p):
+    """reduced for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    L, J1A, m3, JC3, J4H, M1, M4, mu_crank, mu_rocker = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = 12*t1
+    t9 = t7*t8
+    t10 = math.sin(phi_crank)
+    t11 = t10*t8
+    K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+    K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+    t12 = math.cos(phi_rocker)
+    t13 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    mu_rod_crank = K_crank_rod*mu_crank
+    mu_rod_rocker = K_rocker_rod*mu_rocker
+    mu_beam_crank = K_crank_beam*mu_crank
+    mu_beam_rocker = K_rocker_beam*mu_rocker
+    t14 = 4*L
+    t15 = t2*t14
+    t16 = dphi_beam*dphi_beam
+    t17 = dphi_crank*dphi_crank
+    t18 = 3*L
+    t19 = t10*t18
+    t20 = dphi_rocker*dphi_rocker
+    t21 = t13*t14
+    t22 = t20*t21
+    t23 = dphi_rod*dphi_rod
+    t24 = t14*t5
+    t25 = t16*t15 + t17*t19 - t22 + t23*t24
+    t26 = t14*t6
+    t27 = t18*t7
+    t28 = t12*t14
+    t29 = -t20*t28
+    t30 = t0*t14
+    t31 = t16*t26 + t17*t27 + t23*t30 + t29
+    acc0_rod = Jd_inv0*(-t15*t25 - t26*t31)
+    acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+    t32 = K_crank_beam*K_crank_beam
+    t33 = -t21
+    t34 = K_rocker_beam*K_rocker_beam
+    t35 = -t28
+    t36 = 2*L
+    t37 = t36*K_crank_beam
+    dr_C_beam_crank_x = t2*t37
+    dr_C_beam_crank_y = -t37*t6
+    t38 = t36*K_rocker_beam
+    dr_C_beam_rocker_x = t2*t38 + t33
+    dr_C_beam_rocker_y = -t35 - t38*t6
+    t39 = t36*acc0_beam
+    a0_C_beam_x = t2*t39 + t16*t36*t6 + t29
+    a0_C_beam_y = 2*t2*t16*L - t22 - t39*t6
+    M_crank_crank = t32*JC3 + J1A + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+    t40 = JC3*K_crank_beam
+    M_crank_rocker = t40*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+    M_rocker_rocker = t34*JC3 + J4H + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+    Qin_crank = -t40*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+    Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
+    t41 = M1 + Qin_crank
+    t42 = M4 + Qin_rocker
+    Jstar_crank = M_crank_crank*mu_crank*mu_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Mext_crank = M1*mu_crank
+    Min_crank = Qin_crank*mu_crank
+    eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
+    Jstar_rocker = M_rocker_rocker*mu_rocker*mu_rocker
+    if not (Jstar_rocker > 0.0):
+        return None, 2
+    Mext_rocker = M4*mu_rocker
+    Min_rocker = Qin_rocker*mu_rocker
+    eps53_rocker = mu_rocker*(Mext_rocker + Min_rocker)/Jstar_rocker
+    Jmix_crank_rocker = M_crank_rocker*mu_crank*mu_rocker
+    t43 = M_crank_crank*M_rocker_rocker
+    coupling_crank_rocker = abs(M_crank_rocker)/math.sqrt(t43)
+    acc_det = t43 - M_crank_rocker*M_crank_rocker
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+    if not (acc_rdet >= MASS_RDET_TOL):
+        return None, 1
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank = acc_inv*(t41*M_rocker_rocker - t42*M_crank_rocker)
+    ddphi_rocker = acc_inv*(-t41*M_crank_rocker + t42*M_crank_crank)
+    ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
+    ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
+    return ([mu_crank, mu_rod_crank, mu_beam_crank, 0, 0, mu_rod_rocker, mu_beam_rocker, mu_rocker], [Jstar_crank, Jstar_rocker], [Mext_crank, Mext_rocker], [Min_crank, Min_rocker], [eps53_crank, eps53_rocker], [Jstar_crank, Jmix_crank_rocker, Jmix_crank_rocker, Jstar_rocker], [1, coupling_crank_rocker, coupling_crank_rocker, 1], [ddphi_crank, ddphi_rocker], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
+
+
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
 
@@ -864,6 +1423,11 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
 
     Operation count after CSE: 166.
     """
+    one = _runtime.one_state((x, qd, qdd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_inverse_dynamics_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
     x, qd, qdd, p, batch = _runtime.broadcast((x, qd, qdd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -953,6 +1517,84 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (tau,))
 
 
+def _inverse_dynamics_1(x, qd, qdd, p):
+    """inverse_dynamics for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    qdd_crank, qdd_rocker = qdd
+    L, J1A, m3, JC3, J4H, M1, M4, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = 12*t1
+    t9 = t7*t8
+    t10 = math.sin(phi_crank)
+    t11 = t10*t8
+    K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+    K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+    t12 = math.cos(phi_rocker)
+    t13 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    t14 = 4*L
+    t15 = t2*t14
+    t16 = dphi_beam*dphi_beam
+    t17 = dphi_crank*dphi_crank
+    t18 = 3*L
+    t19 = t10*t18
+    t20 = dphi_rocker*dphi_rocker
+    t21 = t13*t14
+    t22 = t20*t21
+    t23 = dphi_rod*dphi_rod
+    t24 = t14*t5
+    t25 = t16*t15 + t17*t19 - t22 + t23*t24
+    t26 = t14*t6
+    t27 = t18*t7
+    t28 = t12*t14
+    t29 = -t20*t28
+    t30 = t0*t14
+    t31 = t16*t26 + t17*t27 + t23*t30 + t29
+    acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+    t32 = K_crank_beam*K_crank_beam
+    t33 = -t21
+    t34 = K_rocker_beam*K_rocker_beam
+    t35 = -t28
+    t36 = 2*L
+    t37 = t36*K_crank_beam
+    dr_C_beam_crank_x = t2*t37
+    dr_C_beam_crank_y = -t37*t6
+    t38 = t36*K_rocker_beam
+    dr_C_beam_rocker_x = t2*t38 + t33
+    dr_C_beam_rocker_y = -t35 - t38*t6
+    t39 = t36*acc0_beam
+    a0_C_beam_x = t2*t39 + t16*t36*t6 + t29
+    a0_C_beam_y = 2*t2*t16*L - t22 - t39*t6
+    M_crank_crank = t32*JC3 + J1A + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+    t40 = JC3*K_crank_beam
+    M_crank_rocker = t40*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+    M_rocker_rocker = t34*JC3 + J4H + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+    Qin_crank = -t40*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+    Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
+    t41 = M1 + Qin_crank
+    tau_crank = -t41 + M_crank_crank*qdd_crank + M_crank_rocker*qdd_rocker
+    t42 = M4 + Qin_rocker
+    tau_rocker = -t42 + M_crank_rocker*qdd_crank + M_rocker_rocker*qdd_rocker
+    return ([tau_crank, tau_rocker], ), 0
+
+
 def energy(x, qd, p=DEFAULTS):
     """Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion.
 
@@ -968,6 +1610,11 @@ def energy(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 96.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_energy_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1032,6 +1679,58 @@ def energy(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
+def _energy_1(x, qd, p):
+    """energy for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    L, J1A, m3, JC3, J4H, M1, M4, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = 12*t1
+    t9 = t7*t8
+    t10 = math.sin(phi_crank)
+    t11 = t10*t8
+    K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+    t12 = math.cos(phi_rocker)
+    t13 = math.sin(phi_rocker)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t14 = 4*L
+    t15 = dphi_crank*dphi_crank
+    t16 = dphi_rocker*dphi_rocker
+    t17 = t13*t14
+    t18 = t12*t14
+    t19 = K_crank_beam*K_crank_beam
+    t20 = -t17
+    t21 = K_rocker_beam*K_rocker_beam
+    t22 = -t18
+    t23 = 2*L
+    t24 = t23*K_crank_beam
+    dr_C_beam_crank_x = t2*t24
+    dr_C_beam_crank_y = -t24*t6
+    t25 = t23*K_rocker_beam
+    dr_C_beam_rocker_x = t2*t25 + t20
+    dr_C_beam_rocker_y = -t22 - t25*t6
+    M_crank_crank = t19*JC3 + J1A + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+    t26 = JC3*K_crank_beam
+    M_crank_rocker = t26*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+    M_rocker_rocker = t21*JC3 + J4H + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+    kinetic = (1.0/2.0)*t15*M_crank_crank + (1.0/2.0)*t16*M_rocker_rocker + M_crank_rocker*dphi_crank*dphi_rocker
+    power_nc = M1*dphi_crank + M4*dphi_rocker
+    return ([kinetic], [0], [power_nc], ), 0
+
+
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
     """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
@@ -1045,6 +1744,11 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 185.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_accelerations_driver_chart_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (4, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1142,6 +1846,94 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def _accelerations_driver_chart_1(x, qd, p):
+    """accelerations_driver_chart for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    L, J1A, m3, JC3, J4H, M1, M4, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = L*L
+    t2 = math.sin(phi_beam)
+    t3 = 16*t1
+    t4 = t2*t3
+    t5 = math.sin(phi_rod)
+    t6 = math.cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t7 = math.cos(phi_crank)
+    t8 = 12*t1
+    t9 = t7*t8
+    t10 = math.sin(phi_crank)
+    t11 = t10*t8
+    K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
+    K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
+    t12 = math.cos(phi_rocker)
+    t13 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    t14 = 4*L
+    t15 = t2*t14
+    t16 = dphi_beam*dphi_beam
+    t17 = dphi_crank*dphi_crank
+    t18 = 3*L
+    t19 = t10*t18
+    t20 = dphi_rocker*dphi_rocker
+    t21 = t13*t14
+    t22 = t20*t21
+    t23 = dphi_rod*dphi_rod
+    t24 = t14*t5
+    t25 = t16*t15 + t17*t19 - t22 + t23*t24
+    t26 = t14*t6
+    t27 = t18*t7
+    t28 = t12*t14
+    t29 = -t20*t28
+    t30 = t0*t14
+    t31 = t16*t26 + t17*t27 + t23*t30 + t29
+    acc0_rod = Jd_inv0*(-t15*t25 - t26*t31)
+    acc0_beam = Jd_inv0*(t24*t25 + t30*t31)
+    t32 = K_crank_beam*K_crank_beam
+    t33 = -t21
+    t34 = K_rocker_beam*K_rocker_beam
+    t35 = -t28
+    t36 = 2*L
+    t37 = t36*K_crank_beam
+    dr_C_beam_crank_x = t2*t37
+    dr_C_beam_crank_y = -t37*t6
+    t38 = t36*K_rocker_beam
+    dr_C_beam_rocker_x = t2*t38 + t33
+    dr_C_beam_rocker_y = -t35 - t38*t6
+    t39 = t36*acc0_beam
+    a0_C_beam_x = t2*t39 + t16*t36*t6 + t29
+    a0_C_beam_y = 2*t2*t16*L - t22 - t39*t6
+    M_crank_crank = t32*JC3 + J1A + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+    t40 = JC3*K_crank_beam
+    M_crank_rocker = t40*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+    M_rocker_rocker = t34*JC3 + J4H + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+    Qin_crank = -t40*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+    Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
+    t41 = M1 + Qin_crank
+    t42 = M4 + Qin_rocker
+    t43 = M_crank_crank*M_rocker_rocker
+    acc_det = t43 - M_crank_rocker*M_crank_rocker
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+    if not (acc_rdet >= MASS_RDET_TOL):
+        return None, 1
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank = acc_inv*(t41*M_rocker_rocker - t42*M_crank_rocker)
+    ddphi_rocker = acc_inv*(-t41*M_crank_rocker + t42*M_crank_crank)
+    ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
+    ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
+    return ([ddphi_crank, ddphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
+
+
 def constraint_jacobian(x, p=DEFAULTS):
     """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
 
@@ -1153,6 +1945,11 @@ def constraint_jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 22.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_constraint_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 4, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1177,6 +1974,26 @@ def constraint_jacobian(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (jac_x,))
 
 
+def _constraint_jacobian_1(x, p):
+    """constraint_jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    L, _, _, _, _, _, _ = p
+    t0 = 4*L
+    t1 = t0*math.sin(phi_rocker)
+    t2 = t0*math.cos(phi_rocker)
+    t3 = math.sin(phi_beam)
+    t4 = math.cos(phi_beam)
+    t5 = 3*L
+    t6 = t5*math.sin(phi_crank)
+    t7 = t0*math.sin(phi_rod)
+    t8 = t0*t3
+    t9 = t5*math.cos(phi_crank)
+    t10 = t0*math.cos(phi_rod)
+    t11 = t0*t4
+    return ([-t6, t1, -t7, -t8, t9, -t2, t10, t11], ), 0
+
+
 def augmented(x, xd, p=DEFAULTS):
     """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
 
@@ -1194,6 +2011,11 @@ def augmented(x, xd, p=DEFAULTS):
 
     Operation count after CSE: 74.
     """
+    one = _runtime.one_state((x, xd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_augmented_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, 4, ), (4, ), (2, ), (4, 4, ), ))
     x, xd, p, batch = _runtime.broadcast((x, xd, p,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1252,6 +2074,48 @@ def augmented(x, xd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
 
 
+def _augmented_1(x, xd, p):
+    """augmented for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker, dphi_rod, dphi_beam = xd
+    L, J1A, m3, JC3, J4H, M1, M4 = p
+    t0 = 4*L
+    t1 = t0*math.sin(phi_rocker)
+    dr_C_beam_rocker_x = -t1
+    t2 = t0*math.cos(phi_rocker)
+    dr_C_beam_rocker_y = t2
+    t3 = math.sin(phi_beam)
+    t4 = 2*L
+    t5 = t3*t4
+    dr_C_beam_beam_x = t5
+    t6 = math.cos(phi_beam)
+    t7 = t4*t6
+    dr_C_beam_beam_y = -t7
+    t8 = dphi_beam*dphi_beam
+    t9 = dphi_rocker*dphi_rocker
+    t10 = -t2*t9
+    a0_C_beam_x = t10 + t7*t8
+    t11 = -t1*t9
+    a0_C_beam_y = t11 + t5*t8
+    M_rocker_rocker = J4H + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+    M_rocker_beam = m3*(dr_C_beam_beam_x*dr_C_beam_rocker_x + dr_C_beam_beam_y*dr_C_beam_rocker_y)
+    M_beam_beam = JC3 + m3*(dr_C_beam_beam_x*dr_C_beam_beam_x + dr_C_beam_beam_y*dr_C_beam_beam_y)
+    t12 = dphi_crank*dphi_crank
+    Qin_rocker = -m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
+    Qin_beam = -m3*(a0_C_beam_x*dr_C_beam_beam_x + a0_C_beam_y*dr_C_beam_beam_y)
+    t13 = M4 + Qin_rocker
+    t14 = 3*L
+    t15 = t14*math.sin(phi_crank)
+    t16 = t0*math.sin(phi_rod)
+    t17 = t0*t3
+    t18 = t14*math.cos(phi_crank)
+    t19 = t0*math.cos(phi_rod)
+    t20 = t0*t6
+    t21 = dphi_rod*dphi_rod
+    return ([J1A, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], [M1, t13, 0, Qin_beam], [-t10 - t12*t18 - t19*t21 - t20*t8, -t11 - t12*t15 - t16*t21 - t17*t8], [1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -1275,6 +2139,18 @@ def _rt_constraint_jacobian(x, p):
 
 def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
+
+
+def _rt_residual_1(x, p):
+    return _residual_1(x, p)
+
+
+def _rt_newton_step_1(x, p):
+    return _newton_step_1(x, p)
+
+
+def _rt_accelerations_driver_chart_1(x, qd, p, t):
+    return _accelerations_driver_chart_1(x, qd, p)
 
 
 _MECHANISM = _runtime.Mechanism(
@@ -1305,6 +2181,9 @@ _MECHANISM = _runtime.Mechanism(
     no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
+    accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
+    newton_step_1=_rt_newton_step_1,
+    residual_1=_rt_residual_1,
 )
 
 

@@ -25,6 +25,8 @@ Parameters are folded in as constants (specialised build): the functions take no
 Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, beam, rocker.
 """
 
+import math
+
 import numpy as np
 
 try:
@@ -123,6 +125,11 @@ def residual(x):
 
     Operation count after CSE: 26.
     """
+    one = _runtime.one_state((x,), ())
+    if one is not None:
+        out = _runtime.call_one(_residual_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
     x, batch = _runtime.broadcast((x,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -154,6 +161,33 @@ def residual(x):
     return _runtime.finish(_MECHANISM, status, (phi,))
 
 
+def _residual_1(x):
+    """residual for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = math.sin(phi_rod)
+    t3 = math.cos(phi_beam)
+    t4 = math.cos(phi_crank)
+    t5 = math.sin(phi_crank)
+    t6 = math.cos(phi_rocker)
+    t7 = math.sin(phi_rocker)
+    t8 = 0.4*t1
+    t9 = 0.3*t5
+    t10 = 0.4*t7
+    t11 = 0.4*t2
+    t12 = 0.4*t3
+    t13 = 0.3*t4
+    t14 = 0.4*t6
+    t15 = 0.4*t0
+    t16 = -t10
+    t17 = -t14
+    t18 = t8 + t9 + t11 + t16 + 0.1
+    t19 = t12 + t13 + t15 + t17 - 0.8
+    return ([t19, t18], ), 0
+
+
 def jacobian(x):
     """Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).
 
@@ -165,6 +199,11 @@ def jacobian(x):
 
     Operation count after CSE: 10.
     """
+    one = _runtime.one_state((x,), ())
+    if one is not None:
+        out = _runtime.call_one(_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, ), ))
     x, batch = _runtime.broadcast((x,), ())
     phi_rod = x[..., 2]
     phi_beam = x[..., 3]
@@ -182,6 +221,21 @@ def jacobian(x):
     return _runtime.finish(_MECHANISM, status, (jac,))
 
 
+def _jacobian_1(x):
+    """jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    _, _, phi_rod, phi_beam = x
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = math.sin(phi_rod)
+    t3 = math.cos(phi_beam)
+    t4 = 0.4*t1
+    t5 = 0.4*t2
+    t6 = 0.4*t3
+    t7 = 0.4*t0
+    return ([-t5, -t4, t7, t6], ), 0
+
+
 def newton_step(x):
     """One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).
 
@@ -197,6 +251,11 @@ def newton_step(x):
 
     Operation count after CSE: 59.
     """
+    one = _runtime.one_state((x,), ())
+    if one is not None:
+        out = _runtime.call_one(_newton_step_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (), (), ))
     x, batch = _runtime.broadcast((x,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -240,6 +299,44 @@ def newton_step(x):
     return _runtime.finish(_MECHANISM, status, (step, resid, scale,))
 
 
+def _newton_step_1(x):
+    """newton_step for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = math.sin(phi_crank)
+    t7 = math.cos(phi_rocker)
+    t8 = math.sin(phi_rocker)
+    t9 = 0.4*t1
+    t10 = 0.3*t6
+    t11 = 0.4*t8
+    t12 = 0.4*t3
+    t13 = 0.4*t4
+    t14 = 0.3*t5
+    t15 = 0.4*t7
+    t16 = 0.4*t0
+    t17 = -t11
+    t18 = -t15
+    t19 = t9 + t10 + t12 + t17 + 0.1
+    t20 = -t19
+    t21 = t13 + t14 + t16 + t18 - 0.8
+    t22 = -t21
+    newton_rod = Jd_inv0*(-t9*t20 - t13*t22)
+    newton_beam = Jd_inv0*(t12*t20 + t16*t22)
+    resid2 = t19*t19 + t21*t21
+    return ([newton_rod, newton_beam], [resid2], [0.8], ), 0
+
+
 def pose_check(x):
     """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
 
@@ -257,6 +354,11 @@ def pose_check(x):
 
     Operation count after CSE: 47.
     """
+    one = _runtime.one_state((x,), ())
+    if one is not None:
+        out = _runtime.call_one(_pose_check_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), (1, ), (), (), ))
     x, batch = _runtime.broadcast((x,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -296,6 +398,39 @@ def pose_check(x):
     return _runtime.finish(_MECHANISM, status, (dets, sing, resid, scale,))
 
 
+def _pose_check_1(x):
+    """pose_check for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t5 = math.cos(phi_crank)
+    t6 = math.sin(phi_crank)
+    t7 = math.cos(phi_rocker)
+    t8 = math.sin(phi_rocker)
+    t9 = 0.4*t1
+    t10 = 0.3*t6
+    t11 = 0.4*t8
+    t12 = 0.4*t3
+    t13 = 0.4*t4
+    t14 = 0.3*t5
+    t15 = 0.4*t7
+    t16 = 0.4*t0
+    t17 = -t11
+    t18 = -t15
+    t19 = t9 + t10 + t12 + t17 + 0.1
+    t20 = t13 + t14 + t16 + t18 - 0.8
+    resid2 = t19*t19 + t20*t20
+    return ([Jd_det0], [Jd_sing0], [resid2], [0.8], ), 0
+
+
 def influence(x):
     """Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).
 
@@ -307,6 +442,11 @@ def influence(x):
 
     Operation count after CSE: 48.
     """
+    one = _runtime.one_state((x,), ())
+    if one is not None:
+        out = _runtime.call_one(_influence_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, ), ))
     x, batch = _runtime.broadcast((x,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -337,6 +477,33 @@ def influence(x):
     return _runtime.finish(_MECHANISM, status, (K,))
 
 
+def _influence_1(x):
+    """influence for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = 0.12*t5
+    t7 = math.sin(phi_crank)
+    t8 = 0.12*t7
+    K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+    K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    return ([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], ), 0
+
+
 def second_partials(x):
     """Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.
 
@@ -348,6 +515,11 @@ def second_partials(x):
 
     Operation count after CSE: 113.
     """
+    one = _runtime.one_state((x,), ())
+    if one is not None:
+        out = _runtime.call_one(_second_partials_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, 2, ), ))
     x, batch = _runtime.broadcast((x,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -406,6 +578,61 @@ def second_partials(x):
     return _runtime.finish(_MECHANISM, status, (H,))
 
 
+def _second_partials_1(x):
+    """second_partials for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = 0.12*t5
+    t7 = math.sin(phi_crank)
+    t8 = 0.12*t7
+    K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+    K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    t11 = 0.4*t1
+    t12 = 0.3*t7
+    t13 = 0.4*t10
+    t14 = 0.4*t3
+    t15 = 0.4*t4
+    t16 = 0.3*t5
+    t17 = 0.4*t9
+    t18 = 0.4*t0
+    t19 = K_crank_beam*K_crank_beam
+    t20 = K_crank_rod*K_crank_rod
+    t21 = t11*t19 + t12 + t14*t20
+    t22 = t15*t19 + t16 + t18*t20
+    H_crank_crank_rod = Jd_inv0*(-t11*t21 - t15*t22)
+    H_crank_crank_beam = Jd_inv0*(t14*t21 + t18*t22)
+    t23 = K_crank_beam*K_rocker_beam
+    t24 = K_crank_rod*K_rocker_rod
+    t25 = t11*t23 + t14*t24
+    t26 = t15*t23 + t18*t24
+    H_crank_rocker_rod = Jd_inv0*(-t11*t25 - t15*t26)
+    H_crank_rocker_beam = Jd_inv0*(t14*t25 + t18*t26)
+    t27 = -t13
+    t28 = K_rocker_beam*K_rocker_beam
+    t29 = K_rocker_rod*K_rocker_rod
+    t30 = t11*t28 + t14*t29 + t27
+    t31 = -t17
+    t32 = t15*t28 + t18*t29 + t31
+    H_rocker_rocker_rod = Jd_inv0*(-t11*t30 - t15*t32)
+    H_rocker_rocker_beam = Jd_inv0*(t14*t30 + t18*t32)
+    return ([H_crank_crank_rod, H_crank_rocker_rod, H_crank_rocker_rod, H_rocker_rocker_rod, H_crank_crank_beam, H_crank_rocker_beam, H_crank_rocker_beam, H_rocker_rocker_beam], ), 0
+
+
 def velocities(x, qd):
     """Velocity analysis: every coordinate's rate and every body's angular velocity.
 
@@ -419,6 +646,11 @@ def velocities(x, qd):
 
     Operation count after CSE: 54.
     """
+    one = _runtime.one_state((x, qd,), ())
+    if one is not None:
+        out = _runtime.call_one(_velocities_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (4, ), ))
     x, qd, batch = _runtime.broadcast((x, qd,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -454,6 +686,36 @@ def velocities(x, qd):
     return _runtime.finish(_MECHANISM, status, (xd, omega,))
 
 
+def _velocities_1(x, qd):
+    """velocities for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = 0.12*t5
+    t7 = math.sin(phi_crank)
+    t8 = 0.12*t7
+    K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+    K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    return ([dphi_crank, dphi_rocker, dphi_rod, dphi_beam], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], ), 0
+
+
 def partial_crank(x, qd):
     """Partial reduced mechanism 1 (driver crank; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
@@ -473,6 +735,11 @@ def partial_crank(x, qd):
 
     Operation count after CSE: 120.
     """
+    one = _runtime.one_state((x, qd,), ())
+    if one is not None:
+        out = _runtime.call_one(_partial_crank_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (), (), (), (), ))
     x, qd, batch = _runtime.broadcast((x, qd,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -546,6 +813,72 @@ def partial_crank(x, qd):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
+def _partial_crank_1(x, qd):
+    """partial_crank for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = 0.12*t5
+    t7 = math.sin(phi_crank)
+    t8 = 0.12*t7
+    K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+    K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    mu_rod_crank = K_crank_rod
+    mu_beam_crank = K_crank_beam
+    t11 = 0.4*t1
+    t12 = dphi_beam*dphi_beam
+    t13 = dphi_crank*dphi_crank
+    t14 = 0.3*t7
+    t15 = dphi_rocker*dphi_rocker
+    t16 = 0.4*t10
+    t17 = t15*t16
+    t18 = dphi_rod*dphi_rod
+    t19 = 0.4*t3
+    t20 = t12*t11 + t13*t14 - t17 + t18*t19
+    t21 = 0.4*t4
+    t22 = 0.3*t5
+    t23 = 0.4*t9
+    t24 = -t15*t23
+    t25 = 0.4*t0
+    t26 = t12*t21 + t13*t22 + t18*t25 + t24
+    acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+    t27 = K_crank_beam*K_crank_beam
+    t28 = 0.2*K_crank_beam
+    dr_C_beam_crank_x = t1*t28
+    dr_C_beam_crank_y = -t4*t28
+    t29 = 0.2*t4
+    a0_C_beam_x = 0.2*t1*acc0_beam + t12*t29 + t24
+    a0_C_beam_y = 0.2*t1*t12 - t17 - t29*acc0_beam
+    M_crank_crank = 0.05*t27 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    t30 = 0.05*K_crank_beam
+    t31 = 4*dr_C_beam_crank_x
+    t32 = 4*dr_C_beam_crank_y
+    Qin_crank = -t30*acc0_beam - t31*a0_C_beam_x - t32*a0_C_beam_y
+    Jstar_crank = M_crank_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Min_crank = Qin_crank
+    eps53_crank = (Min_crank + 200)/Jstar_crank
+    return ([1, mu_rod_crank, mu_beam_crank, 0], [Jstar_crank], [200], [Min_crank], [eps53_crank], ), 0
+
+
 def partial_rocker(x, qd):
     """Partial reduced mechanism 2 (driver rocker; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
@@ -565,6 +898,11 @@ def partial_rocker(x, qd):
 
     Operation count after CSE: 124.
     """
+    one = _runtime.one_state((x, qd,), ())
+    if one is not None:
+        out = _runtime.call_one(_partial_rocker_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (), (), (), (), ))
     x, qd, batch = _runtime.broadcast((x, qd,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -637,6 +975,71 @@ def partial_rocker(x, qd):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
+def _partial_rocker_1(x, qd):
+    """partial_rocker for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = 0.12*t5
+    t7 = math.sin(phi_crank)
+    t8 = 0.12*t7
+    K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+    K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    mu_rod_rocker = K_rocker_rod
+    mu_beam_rocker = K_rocker_beam
+    t11 = 0.4*t1
+    t12 = dphi_beam*dphi_beam
+    t13 = dphi_crank*dphi_crank
+    t14 = 0.3*t7
+    t15 = dphi_rocker*dphi_rocker
+    t16 = 0.4*t10
+    t17 = t15*t16
+    t18 = dphi_rod*dphi_rod
+    t19 = 0.4*t3
+    t20 = t12*t11 + t13*t14 - t17 + t18*t19
+    t21 = 0.4*t4
+    t22 = 0.3*t5
+    t23 = 0.4*t9
+    t24 = -t15*t23
+    t25 = 0.4*t0
+    t26 = t12*t21 + t13*t22 + t18*t25 + t24
+    acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+    t27 = -t16
+    t28 = K_rocker_beam*K_rocker_beam
+    t29 = -t23
+    t30 = 0.2*K_rocker_beam
+    dr_C_beam_rocker_x = t1*t30 + t27
+    dr_C_beam_rocker_y = -t29 - t4*t30
+    t31 = 0.2*t4
+    a0_C_beam_x = 0.2*t1*acc0_beam + t12*t31 + t24
+    a0_C_beam_y = 0.2*t1*t12 - t17 - t31*acc0_beam
+    M_rocker_rocker = 0.05*t28 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+    Jstar_rocker = M_rocker_rocker
+    if not (Jstar_rocker > 0.0):
+        return None, 2
+    Min_rocker = Qin_rocker
+    eps53_rocker = (Min_rocker + 300)/Jstar_rocker
+    return ([0, mu_rod_rocker, mu_beam_rocker, 1], [Jstar_rocker], [300], [Min_rocker], [eps53_rocker], ), 0
+
+
 def reduced(x, qd):
     """Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations.
 
@@ -666,6 +1069,11 @@ def reduced(x, qd):
 
     Operation count after CSE: 186.
     """
+    one = _runtime.one_state((x, qd,), ())
+    if one is not None:
+        out = _runtime.call_one(_reduced_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 4, ), (2, ), (2, ), (2, ), (2, ), (2, 2, ), (2, 2, ), (2, ), (4, ), (4, ), ))
     x, qd, batch = _runtime.broadcast((x, qd,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -774,6 +1182,105 @@ def reduced(x, qd):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps,))
 
 
+def _reduced_1(x, qd):
+    """reduced for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = 0.12*t5
+    t7 = math.sin(phi_crank)
+    t8 = 0.12*t7
+    K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+    K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    mu_rod_crank = K_crank_rod
+    mu_rod_rocker = K_rocker_rod
+    mu_beam_crank = K_crank_beam
+    mu_beam_rocker = K_rocker_beam
+    t11 = 0.4*t1
+    t12 = dphi_beam*dphi_beam
+    t13 = dphi_crank*dphi_crank
+    t14 = 0.3*t7
+    t15 = dphi_rocker*dphi_rocker
+    t16 = 0.4*t10
+    t17 = t15*t16
+    t18 = dphi_rod*dphi_rod
+    t19 = 0.4*t3
+    t20 = t12*t11 + t13*t14 - t17 + t18*t19
+    t21 = 0.4*t4
+    t22 = 0.3*t5
+    t23 = 0.4*t9
+    t24 = -t15*t23
+    t25 = 0.4*t0
+    t26 = t12*t21 + t13*t22 + t18*t25 + t24
+    acc0_rod = Jd_inv0*(-t11*t20 - t21*t26)
+    acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+    t27 = K_crank_beam*K_crank_beam
+    t28 = -t16
+    t29 = K_rocker_beam*K_rocker_beam
+    t30 = -t23
+    t31 = 0.2*K_crank_beam
+    dr_C_beam_crank_x = t1*t31
+    dr_C_beam_crank_y = -t4*t31
+    t32 = 0.2*K_rocker_beam
+    dr_C_beam_rocker_x = t1*t32 + t28
+    dr_C_beam_rocker_y = -t30 - t4*t32
+    t33 = 0.2*t4
+    a0_C_beam_x = 0.2*t1*acc0_beam + t12*t33 + t24
+    a0_C_beam_y = 0.2*t1*t12 - t17 - t33*acc0_beam
+    M_crank_crank = 0.05*t27 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    t34 = 0.05*K_crank_beam
+    t35 = 4*dr_C_beam_crank_x
+    t36 = 4*dr_C_beam_crank_y
+    M_crank_rocker = t34*K_rocker_beam + t35*dr_C_beam_rocker_x + t36*dr_C_beam_rocker_y
+    M_rocker_rocker = 0.05*t29 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    Qin_crank = -t34*acc0_beam - t35*a0_C_beam_x - t36*a0_C_beam_y
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+    Jstar_crank = M_crank_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Min_crank = Qin_crank
+    eps53_crank = (Min_crank + 200)/Jstar_crank
+    Jstar_rocker = M_rocker_rocker
+    if not (Jstar_rocker > 0.0):
+        return None, 2
+    Min_rocker = Qin_rocker
+    eps53_rocker = (Min_rocker + 300)/Jstar_rocker
+    Jmix_crank_rocker = M_crank_rocker
+    t37 = M_crank_crank*M_rocker_rocker
+    coupling_crank_rocker = abs(M_crank_rocker)/math.sqrt(t37)
+    acc_det = t37 - M_crank_rocker*M_crank_rocker
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+    if not (acc_rdet >= MASS_RDET_TOL):
+        return None, 1
+    acc_inv = 1.0/(acc_det)
+    t38 = Qin_rocker + 300
+    t39 = Qin_crank + 200
+    ddphi_crank = acc_inv*(-t38*M_crank_rocker + t39*M_rocker_rocker)
+    ddphi_rocker = acc_inv*(t38*M_crank_crank - t39*M_crank_rocker)
+    ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
+    ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
+    return ([1, mu_rod_crank, mu_beam_crank, 0, 0, mu_rod_rocker, mu_beam_rocker, 1], [Jstar_crank, Jstar_rocker], [200, 300], [Min_crank, Min_rocker], [eps53_crank, eps53_rocker], [Jstar_crank, Jmix_crank_rocker, Jmix_crank_rocker, Jstar_rocker], [1, coupling_crank_rocker, coupling_crank_rocker, 1], [ddphi_crank, ddphi_rocker], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
+
+
 def inverse_dynamics(x, qd, qdd):
     """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
 
@@ -785,6 +1292,11 @@ def inverse_dynamics(x, qd, qdd):
 
     Operation count after CSE: 159.
     """
+    one = _runtime.one_state((x, qd, qdd,), ())
+    if one is not None:
+        out = _runtime.call_one(_inverse_dynamics_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
     x, qd, qdd, batch = _runtime.broadcast((x, qd, qdd,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -861,6 +1373,77 @@ def inverse_dynamics(x, qd, qdd):
     return _runtime.finish(_MECHANISM, status, (tau,))
 
 
+def _inverse_dynamics_1(x, qd, qdd):
+    """inverse_dynamics for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    qdd_crank, qdd_rocker = qdd
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = 0.12*t5
+    t7 = math.sin(phi_crank)
+    t8 = 0.12*t7
+    K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+    K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    t11 = 0.4*t1
+    t12 = dphi_beam*dphi_beam
+    t13 = dphi_crank*dphi_crank
+    t14 = 0.3*t7
+    t15 = dphi_rocker*dphi_rocker
+    t16 = 0.4*t10
+    t17 = t15*t16
+    t18 = dphi_rod*dphi_rod
+    t19 = 0.4*t3
+    t20 = t12*t11 + t13*t14 - t17 + t18*t19
+    t21 = 0.4*t4
+    t22 = 0.3*t5
+    t23 = 0.4*t9
+    t24 = -t15*t23
+    t25 = 0.4*t0
+    t26 = t12*t21 + t13*t22 + t18*t25 + t24
+    acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+    t27 = K_crank_beam*K_crank_beam
+    t28 = -t16
+    t29 = K_rocker_beam*K_rocker_beam
+    t30 = -t23
+    t31 = 0.2*K_crank_beam
+    dr_C_beam_crank_x = t1*t31
+    dr_C_beam_crank_y = -t4*t31
+    t32 = 0.2*K_rocker_beam
+    dr_C_beam_rocker_x = t1*t32 + t28
+    dr_C_beam_rocker_y = -t30 - t4*t32
+    t33 = 0.2*t4
+    a0_C_beam_x = 0.2*t1*acc0_beam + t12*t33 + t24
+    a0_C_beam_y = 0.2*t1*t12 - t17 - t33*acc0_beam
+    M_crank_crank = 0.05*t27 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    t34 = 0.05*K_crank_beam
+    t35 = 4*dr_C_beam_crank_x
+    t36 = 4*dr_C_beam_crank_y
+    M_crank_rocker = t34*K_rocker_beam + t35*dr_C_beam_rocker_x + t36*dr_C_beam_rocker_y
+    M_rocker_rocker = 0.05*t29 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    Qin_crank = -t34*acc0_beam - t35*a0_C_beam_x - t36*a0_C_beam_y
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+    tau_crank = M_crank_crank*qdd_crank + M_crank_rocker*qdd_rocker - Qin_crank - 200
+    tau_rocker = M_crank_rocker*qdd_crank + M_rocker_rocker*qdd_rocker - Qin_rocker - 300
+    return ([tau_crank, tau_rocker], ), 0
+
+
 def energy(x, qd):
     """Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion.
 
@@ -876,6 +1459,11 @@ def energy(x, qd):
 
     Operation count after CSE: 92.
     """
+    one = _runtime.one_state((x, qd,), ())
+    if one is not None:
+        out = _runtime.call_one(_energy_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((), (), (), ))
     x, qd, batch = _runtime.broadcast((x, qd,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -930,6 +1518,54 @@ def energy(x, qd):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
+def _energy_1(x, qd):
+    """energy for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = 0.12*t5
+    t7 = math.sin(phi_crank)
+    t8 = 0.12*t7
+    K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    t11 = dphi_crank*dphi_crank
+    t12 = dphi_rocker*dphi_rocker
+    t13 = 0.4*t10
+    t14 = 0.4*t9
+    t15 = K_crank_beam*K_crank_beam
+    t16 = -t13
+    t17 = K_rocker_beam*K_rocker_beam
+    t18 = -t14
+    t19 = 0.2*K_crank_beam
+    dr_C_beam_crank_x = t1*t19
+    dr_C_beam_crank_y = -t4*t19
+    t20 = 0.2*K_rocker_beam
+    dr_C_beam_rocker_x = t1*t20 + t16
+    dr_C_beam_rocker_y = -t18 - t4*t20
+    M_crank_crank = 0.05*t15 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    t21 = 0.05*K_crank_beam
+    t22 = 4*dr_C_beam_crank_x
+    t23 = 4*dr_C_beam_crank_y
+    M_crank_rocker = t21*K_rocker_beam + t22*dr_C_beam_rocker_x + t23*dr_C_beam_rocker_y
+    M_rocker_rocker = 0.05*t17 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    kinetic = (1.0/2.0)*t11*M_crank_crank + (1.0/2.0)*t12*M_rocker_rocker + M_crank_rocker*dphi_crank*dphi_rocker
+    power_nc = 200*dphi_crank + 300*dphi_rocker
+    return ([kinetic], [0], [power_nc], ), 0
+
+
 def accelerations_driver_chart(x, qd):
     """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
@@ -943,6 +1579,11 @@ def accelerations_driver_chart(x, qd):
 
     Operation count after CSE: 178.
     """
+    one = _runtime.one_state((x, qd,), ())
+    if one is not None:
+        out = _runtime.call_one(_accelerations_driver_chart_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (4, ), ))
     x, qd, batch = _runtime.broadcast((x, qd,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1029,6 +1670,89 @@ def accelerations_driver_chart(x, qd):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def _accelerations_driver_chart_1(x, qd):
+    """accelerations_driver_chart for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    t0 = math.cos(phi_rod)
+    t1 = math.sin(phi_beam)
+    t2 = 0.16*t1
+    t3 = math.sin(phi_rod)
+    t4 = math.cos(phi_beam)
+    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t5 = math.cos(phi_crank)
+    t6 = 0.12*t5
+    t7 = math.sin(phi_crank)
+    t8 = 0.12*t7
+    K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
+    K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
+    t9 = math.cos(phi_rocker)
+    t10 = math.sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
+    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    t11 = 0.4*t1
+    t12 = dphi_beam*dphi_beam
+    t13 = dphi_crank*dphi_crank
+    t14 = 0.3*t7
+    t15 = dphi_rocker*dphi_rocker
+    t16 = 0.4*t10
+    t17 = t15*t16
+    t18 = dphi_rod*dphi_rod
+    t19 = 0.4*t3
+    t20 = t12*t11 + t13*t14 - t17 + t18*t19
+    t21 = 0.4*t4
+    t22 = 0.3*t5
+    t23 = 0.4*t9
+    t24 = -t15*t23
+    t25 = 0.4*t0
+    t26 = t12*t21 + t13*t22 + t18*t25 + t24
+    acc0_rod = Jd_inv0*(-t11*t20 - t21*t26)
+    acc0_beam = Jd_inv0*(t19*t20 + t25*t26)
+    t27 = K_crank_beam*K_crank_beam
+    t28 = -t16
+    t29 = K_rocker_beam*K_rocker_beam
+    t30 = -t23
+    t31 = 0.2*K_crank_beam
+    dr_C_beam_crank_x = t1*t31
+    dr_C_beam_crank_y = -t4*t31
+    t32 = 0.2*K_rocker_beam
+    dr_C_beam_rocker_x = t1*t32 + t28
+    dr_C_beam_rocker_y = -t30 - t4*t32
+    t33 = 0.2*t4
+    a0_C_beam_x = 0.2*t1*acc0_beam + t12*t33 + t24
+    a0_C_beam_y = 0.2*t1*t12 - t17 - t33*acc0_beam
+    M_crank_crank = 0.05*t27 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    t34 = 0.05*K_crank_beam
+    t35 = 4*dr_C_beam_crank_x
+    t36 = 4*dr_C_beam_crank_y
+    M_crank_rocker = t34*K_rocker_beam + t35*dr_C_beam_rocker_x + t36*dr_C_beam_rocker_y
+    M_rocker_rocker = 0.05*t29 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    Qin_crank = -t34*acc0_beam - t35*a0_C_beam_x - t36*a0_C_beam_y
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+    t37 = M_crank_crank*M_rocker_rocker
+    acc_det = t37 - M_crank_rocker*M_crank_rocker
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+    if not (acc_rdet >= MASS_RDET_TOL):
+        return None, 1
+    acc_inv = 1.0/(acc_det)
+    t38 = Qin_rocker + 300
+    t39 = Qin_crank + 200
+    ddphi_crank = acc_inv*(-t38*M_crank_rocker + t39*M_rocker_rocker)
+    ddphi_rocker = acc_inv*(t38*M_crank_crank - t39*M_crank_rocker)
+    ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
+    ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
+    return ([ddphi_crank, ddphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
+
+
 def constraint_jacobian(x):
     """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
 
@@ -1040,6 +1764,11 @@ def constraint_jacobian(x):
 
     Operation count after CSE: 20.
     """
+    one = _runtime.one_state((x,), ())
+    if one is not None:
+        out = _runtime.call_one(_constraint_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 4, ), ))
     x, batch = _runtime.broadcast((x,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1061,6 +1790,23 @@ def constraint_jacobian(x):
     return _runtime.finish(_MECHANISM, status, (jac_x,))
 
 
+def _constraint_jacobian_1(x):
+    """constraint_jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    t0 = 0.4*math.sin(phi_rocker)
+    t1 = 0.4*math.cos(phi_rocker)
+    t2 = math.sin(phi_beam)
+    t3 = math.cos(phi_beam)
+    t4 = 0.3*math.sin(phi_crank)
+    t5 = 0.4*math.sin(phi_rod)
+    t6 = 0.4*t2
+    t7 = 0.3*math.cos(phi_crank)
+    t8 = 0.4*math.cos(phi_rod)
+    t9 = 0.4*t3
+    return ([-t4, t0, -t5, -t6, t7, -t1, t8, t9], ), 0
+
+
 def augmented(x, xd):
     """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
 
@@ -1078,6 +1824,11 @@ def augmented(x, xd):
 
     Operation count after CSE: 74.
     """
+    one = _runtime.one_state((x, xd,), ())
+    if one is not None:
+        out = _runtime.call_one(_augmented_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, 4, ), (4, ), (2, ), (4, 4, ), ))
     x, xd, batch = _runtime.broadcast((x, xd,), ())
     phi_crank = x[..., 0]
     phi_rocker = x[..., 1]
@@ -1127,6 +1878,45 @@ def augmented(x, xd):
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
 
 
+def _augmented_1(x, xd):
+    """augmented for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker, dphi_rod, dphi_beam = xd
+    t0 = 0.4*math.sin(phi_rocker)
+    dr_C_beam_rocker_x = -t0
+    t1 = 0.4*math.cos(phi_rocker)
+    dr_C_beam_rocker_y = t1
+    t2 = math.sin(phi_beam)
+    t3 = 0.2*t2
+    dr_C_beam_beam_x = t3
+    t4 = math.cos(phi_beam)
+    t5 = 0.2*t4
+    dr_C_beam_beam_y = -t5
+    t6 = dphi_beam*dphi_beam
+    t7 = dphi_rocker*dphi_rocker
+    t8 = -t1*t7
+    a0_C_beam_x = t5*t6 + t8
+    t9 = -t0*t7
+    a0_C_beam_y = t3*t6 + t9
+    M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    t10 = 4*dr_C_beam_rocker_x
+    t11 = 4*dr_C_beam_rocker_y
+    M_rocker_beam = t10*dr_C_beam_beam_x + t11*dr_C_beam_beam_y
+    M_beam_beam = 4*dr_C_beam_beam_x*dr_C_beam_beam_x + 4*dr_C_beam_beam_y*dr_C_beam_beam_y + 0.05
+    t12 = dphi_crank*dphi_crank
+    Qin_rocker = -t10*a0_C_beam_x - t11*a0_C_beam_y
+    Qin_beam = -4*a0_C_beam_x*dr_C_beam_beam_x - 4*a0_C_beam_y*dr_C_beam_beam_y
+    t13 = 0.3*math.sin(phi_crank)
+    t14 = 0.4*math.sin(phi_rod)
+    t15 = 0.4*t2
+    t16 = 0.3*math.cos(phi_crank)
+    t17 = 0.4*math.cos(phi_rod)
+    t18 = 0.4*t4
+    t19 = dphi_rod*dphi_rod
+    return ([0.08, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], [200, Qin_rocker + 300, 0, Qin_beam], [-t12*t16 - t17*t19 - t18*t6 - t8, -t12*t13 - t14*t19 - t15*t6 - t9], [1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x)
@@ -1150,6 +1940,18 @@ def _rt_constraint_jacobian(x, p):
 
 def _rt_augmented(x, xd, p, t):
     return augmented(x, xd)
+
+
+def _rt_residual_1(x, p):
+    return _residual_1(x)
+
+
+def _rt_newton_step_1(x, p):
+    return _newton_step_1(x)
+
+
+def _rt_accelerations_driver_chart_1(x, qd, p, t):
+    return _accelerations_driver_chart_1(x, qd)
 
 
 _MECHANISM = _runtime.Mechanism(
@@ -1180,6 +1982,9 @@ _MECHANISM = _runtime.Mechanism(
     no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
+    accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
+    newton_step_1=_rt_newton_step_1,
+    residual_1=_rt_residual_1,
 )
 
 

@@ -7,6 +7,8 @@ generated module describes itself to it by a :class:`Mechanism` (its kernels, si
 tolerances and status codes) and calls it from thin wrappers. Needs numpy only.
 """
 
+import math
+
 import numpy as np
 
 #: The interface version; a generated module refuses a runtime of another one.
@@ -37,6 +39,7 @@ class Mechanism:
     def __init__(self, **fields):
         self.__dict__.update(fields)
         self.dep_is_angle = np.array(self.dep_is_angle, dtype=bool).reshape(-1)
+        self.dep_is_angle_1 = [bool(a) for a in self.dep_is_angle]
 
 
 def count(batch):
@@ -87,6 +90,60 @@ def raise_for(m, status):
             "the mass matrix on the constraint manifold is singular here (a part moves without inertia)")
 
 
+def one_state(arrays, scalars=()):
+    """The inputs of one state as flat lists of numbers (1-D arrays, lists or tuples of
+    numbers; scalars as numbers), or None for anything else (a batch: the NumPy path)."""
+    out = []
+    for a in arrays:
+        kind = type(a)
+        if kind is np.ndarray:
+            if a.ndim != 1:
+                return None
+            out.append(a.tolist())
+        elif (kind is list or kind is tuple) and a and type(a[0]) in _NUMBERS:
+            out.append(a)
+        else:
+            return None
+    for v in scalars:
+        if type(v) in _NUMBERS:
+            out.append(v)
+        elif type(v) is np.ndarray and v.ndim == 0:
+            out.append(float(v))
+        else:
+            return None
+    return out
+
+
+_NUMBERS = (float, int, np.float64)
+
+
+def call_one(fn, args):
+    """``fn(*args)`` on plain floats, or None where Python's floats refuse what NumPy's
+    arrays allow (a division by zero, an overflow, a domain error, a wrong length): the
+    NumPy path then gives the status of that state."""
+    try:
+        return fn(*args)
+    except (ArithmeticError, ValueError, TypeError, IndexError):
+        return None
+
+
+def finish_one(m, out, shapes):
+    """The results of a one-state call as the NumPy path gives them: arrays (NumPy
+    scalars for a scalar field) and ``status``; a nonzero status raises."""
+    values, status = out
+    if status:
+        raise_for(m, status)
+    res = []
+    for v, shape in zip(values, shapes):
+        n = len(shape)
+        res.append(np.array(v) if n == 1 else np.float64(v[0]) if n == 0 else np.array(v).reshape(shape))
+    res.append(_OK)
+    return tuple(res)
+
+
+_OK = np.int32(0)
+
+
 def _rows(a, batch, n):
     """``a`` (..., n) broadcast to ``batch`` and flattened to (count(batch), n)."""
     return np.broadcast_to(a, batch + (n,)).reshape(count(batch), n)
@@ -102,8 +159,16 @@ def solve_position(m, drivers, guess, p, max_iter):
     in length scales for displacements) leaves an error ``d (d / d_prev)^2`` of quadratic
     convergence at most NEWTON_STOP_TOL. Angle steps are shortened to MAX_ANGLE_STEP.
     Then the acceptance test: every coordinate finite, every residual at most
-    RESIDUAL_TOL times the length scale. Returns ``x`` and ``status``.
+    RESIDUAL_TOL times the length scale. Returns ``x`` and ``status``. One state runs on
+    plain floats (:func:`_solve_position_1`), the same steps and tests.
     """
+    one = one_state((drivers, guess) if p is None else (drivers, guess, p))
+    if one is not None:
+        out = _solve_position_1(m, one[0], one[1], None if p is None else one[2], max_iter)
+        if out is not None:
+            x, status = out
+            raise_for(m, status)
+            return np.array(x), _OK
     drivers = np.asarray(drivers, dtype=float)
     guess = np.asarray(guess, dtype=float)
     s, ndep = drivers.shape[-1], guess.shape[-1]
@@ -164,7 +229,17 @@ def _flat(a):
 def accelerations(m, x, qd, p, t):
     """Exact driver and body accelerations at assembled poses: the driver chart's closed
     form, and where it reports SINGULAR, the augmented equations in all coordinates
-    (:func:`augmented_accelerations`). Returns ``acc, eps, status``."""
+    (:func:`augmented_accelerations`). Returns ``acc, eps, status``. One state (1-D
+    inputs) runs on plain floats where the driver chart answers."""
+    one = one_state((x, qd) if p is None else (x, qd, p), (t,))
+    if one is not None:
+        if p is None:
+            one.insert(2, None)
+        out = call_one(m.accelerations_driver_chart_1, one)
+        if out is not None and out[1] != m.singular:
+            if out[1]:
+                raise_for(m, out[1])
+            return np.array(out[0][0]), np.array(out[0][1]), _OK
     x, qd, t = _flat(x), _flat(qd), _flat(t)
     nd, nc = m.n_drivers, m.n_drivers + m.n_dep
     shapes = [x.shape[:-1], qd.shape[:-1], t.shape]
@@ -302,11 +377,67 @@ def augmented_accelerations(m, x, qd, p, t):
     return xdd[:, :nd], eps, status
 
 
+def _solve_position_1(m, drivers, guess, p, max_iter):
+    """:func:`solve_position` for one state on plain floats: ``(x, status)``, or None
+    where Python's floats refuse (the NumPy path then answers)."""
+    nd = len(drivers)
+    x = [float(v) for v in drivers] + [float(v) for v in guess]
+    status, failed, scale, prev = m.assembly_failed, False, math.nan, 0.0
+    angle = m.dep_is_angle_1
+    for _ in range(max_iter):
+        out = call_one(m.newton_step_1, (x, p))
+        if out is None:
+            return None
+        values, st = out
+        if st:
+            status, failed = st, True
+            break
+        step, resid, scale = values[0], values[1][0], values[2][0]
+        stop = m.newton_stop_tol * scale
+        if not resid > stop * stop:  # at rounding level, or not finite
+            break
+        big = 0.0
+        for a, v in zip(angle, step):
+            if a and abs(v) > big:
+                big = abs(v)
+        factor = m.max_angle_step / big if big > m.max_angle_step else 1.0
+        d = dmax = 0.0
+        for i, v in enumerate(step):
+            di = abs(factor * v)
+            x[nd + i] += factor * v
+            if not di <= dmax:  # NaN-safe
+                dmax = di
+            w = di if angle[i] else di / scale
+            if not w <= d:
+                d = w
+        xmax = 0.0
+        for v in x:
+            if abs(v) > xmax:
+                xmax = abs(v)
+        if dmax <= m.step_tol * (1.0 + xmax):
+            break
+        if factor == 1.0 and prev > 0.0 and d * (d / prev) * (d / prev) <= m.newton_stop_tol:
+            break
+        prev = d if factor == 1.0 else 0.0
+    if not failed:
+        out = call_one(m.residual_1, (x, p))
+        if out is None:
+            return None
+        phi = out[0][0]
+        status = m.ok if (abs(scale) < math.inf and all(abs(v) <= m.residual_tol * scale for v in phi)
+                          and all(abs(v) < math.inf for v in x)) else m.assembly_failed
+    if status != m.ok:
+        x = [math.nan] * len(x)
+    return x, status
+
+
 def forward(m, drivers, qd, guess, p, t):
     """Forward dynamics from the drivers alone: position analysis, then the exact
     accelerations. Returns ``x, acc, eps, status``."""
     x, status = solve_position(m, drivers, guess, p, m.newton_max_iter)
     acc, eps, st = accelerations(m, x, qd, p, t)
+    if status is _OK and st is _OK:  # one state (a nonzero status raised)
+        return x, acc, eps, _OK
     status = np.where(np.asarray(status) != m.ok, status, st)
     if np.ndim(status) and np.ndim(x) > 1:
         x = np.where((np.asarray(status) != m.ok)[..., None], np.nan, x)

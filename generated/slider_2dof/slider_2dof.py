@@ -45,6 +45,8 @@ another identifier (spec name -> identifier): k -> k_.
 Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, link, slider.
 """
 
+import math
+
 import numpy as np
 
 try:
@@ -143,6 +145,11 @@ def residual(x, p=DEFAULTS):
 
     Operation count after CSE: 18.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_residual_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -174,6 +181,30 @@ def residual(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (phi,))
 
 
+def _residual_1(x, p):
+    """residual for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    t8 = math.sin(phi_crank)
+    t9 = t8*a
+    t10 = math.cos(phi_crank)
+    t11 = t10*a
+    t12 = t5 - s_slide
+    t13 = t1 + t11 + t12
+    t14 = t3 + h
+    t15 = t9 + t14 + t7
+    return ([t13, t15], ), 0
+
+
 def jacobian(x, p=DEFAULTS):
     """Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).
 
@@ -185,6 +216,11 @@ def jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 10.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_link = x[..., 2]
     phi_rod = x[..., 3]
@@ -204,6 +240,22 @@ def jacobian(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (jac,))
 
 
+def _jacobian_1(x, p):
+    """jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    _, _, phi_link, phi_rod = x
+    _, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    return ([-t3, -t7, t5, t1], ), 0
+
+
 def newton_step(x, p=DEFAULTS):
     """One Newton step dx_dep = -Phi_d^-1 Phi (block-wise, pivot-free).
 
@@ -219,6 +271,11 @@ def newton_step(x, p=DEFAULTS):
 
     Operation count after CSE: 59.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_newton_step_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -264,6 +321,43 @@ def newton_step(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (step, resid, scale,))
 
 
+def _newton_step_1(x, p):
+    """newton_step for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    t13 = t12*a
+    t14 = t5 - s_slide
+    t15 = t1 + t13 + t14
+    t16 = -t15
+    t17 = t3 + h
+    t18 = t11 + t17 + t7
+    t19 = -t18
+    newton_link = Jd_inv0*(-t1*t16 - t19*t7)
+    newton_rod = Jd_inv0*(t3*t19 + t16*t5)
+    resid2 = t15*t15 + t18*t18
+    length_scale = max(0.24, max(abs(a), max(abs(b), max(abs(c), abs(h)))))
+    return ([newton_link, newton_rod], [resid2], [length_scale], ), 0
+
+
 def pose_check(x, p=DEFAULTS):
     """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
 
@@ -281,6 +375,11 @@ def pose_check(x, p=DEFAULTS):
 
     Operation count after CSE: 47.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_pose_check_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), (1, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -322,6 +421,38 @@ def pose_check(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (dets, sing, resid, scale,))
 
 
+def _pose_check_1(x, p):
+    """pose_check for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    t13 = t12*a
+    t14 = t5 - s_slide
+    t15 = t1 + t13 + t14
+    t16 = t3 + h
+    t17 = t11 + t16 + t7
+    resid2 = t15*t15 + t17*t17
+    length_scale = max(0.24, max(abs(a), max(abs(b), max(abs(c), abs(h)))))
+    return ([Jd_det0], [Jd_sing0], [resid2], [length_scale], ), 0
+
+
 def influence(x, p=DEFAULTS):
     """Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).
 
@@ -333,6 +464,11 @@ def influence(x, p=DEFAULTS):
 
     Operation count after CSE: 44.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_influence_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_link = x[..., 2]
@@ -368,6 +504,37 @@ def influence(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (K,))
 
 
+def _influence_1(x, p):
+    """influence for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, _, phi_link, phi_rod = x
+    a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t13 = t12*a
+    K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
+    K_slide_link = -t1*Jd_inv0
+    K_slide_rod = t5*Jd_inv0
+    return ([K_crank_link, K_slide_link, K_crank_rod, K_slide_rod], ), 0
+
+
 def second_partials(x, p=DEFAULTS):
     """Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.
 
@@ -379,6 +546,11 @@ def second_partials(x, p=DEFAULTS):
 
     Operation count after CSE: 98.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_second_partials_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, 2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_link = x[..., 2]
@@ -433,6 +605,56 @@ def second_partials(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (H,))
 
 
+def _second_partials_1(x, p):
+    """second_partials for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, _, phi_link, phi_rod = x
+    a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t13 = t12*a
+    K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
+    K_slide_link = -t1*Jd_inv0
+    K_slide_rod = t5*Jd_inv0
+    t14 = K_crank_link*K_crank_link
+    t15 = K_crank_rod*K_crank_rod
+    t16 = t11 + t14*t3 + t15*t7
+    t17 = t1*t15 + t13 + t14*t5
+    H_crank_crank_link = Jd_inv0*(-t1*t17 - t16*t7)
+    H_crank_crank_rod = Jd_inv0*(t16*t3 + t17*t5)
+    t18 = t3*K_crank_link
+    t19 = K_crank_rod*K_slide_rod
+    t20 = t18*K_slide_link + t19*t7
+    t21 = t5*K_crank_link
+    t22 = t1*t19 + t21*K_slide_link
+    H_crank_slide_link = Jd_inv0*(-t1*t22 - t20*t7)
+    H_crank_slide_rod = Jd_inv0*(t3*t20 + t22*t5)
+    t23 = K_slide_link*K_slide_link
+    t24 = K_slide_rod*K_slide_rod
+    t25 = t3*t23 + t24*t7
+    t26 = t1*t24 + t23*t5
+    H_slide_slide_link = Jd_inv0*(-t1*t26 - t25*t7)
+    H_slide_slide_rod = Jd_inv0*(t3*t25 + t26*t5)
+    return ([H_crank_crank_link, H_crank_slide_link, H_crank_slide_link, H_slide_slide_link, H_crank_crank_rod, H_crank_slide_rod, H_crank_slide_rod, H_slide_slide_rod], ), 0
+
+
 def velocities(x, qd, p=DEFAULTS):
     """Velocity analysis: every coordinate's rate and every body's angular velocity.
 
@@ -446,6 +668,11 @@ def velocities(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 50.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_velocities_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (4, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_link = x[..., 2]
@@ -486,6 +713,40 @@ def velocities(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (xd, omega,))
 
 
+def _velocities_1(x, qd, p):
+    """velocities for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, _, phi_link, phi_rod = x
+    dphi_crank, ds_slide = qd
+    a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t13 = t12*a
+    K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
+    K_slide_link = -t1*Jd_inv0
+    K_slide_rod = t5*Jd_inv0
+    dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+    dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+    return ([dphi_crank, ds_slide, dphi_link, dphi_rod], [dphi_crank, dphi_rod, dphi_link, 0], ), 0
+
+
 def partial_crank(x, qd, p=DEFAULTS):
     """Partial reduced mechanism 1 (driver crank; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
@@ -505,6 +766,11 @@ def partial_crank(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 193.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_partial_crank_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (), (), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -624,6 +890,105 @@ def partial_crank(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
+def _partial_crank_1(x, qd, p):
+    """partial_crank for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    dphi_crank, ds_slide = qd
+    a, b, c, h, m1, J1A, m2, JC2, m3, JC3, _, _, M1, _, k_, l0, mu_crank, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t13 = t12*a
+    K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
+    K_slide_link = -t1*Jd_inv0
+    K_slide_rod = t5*Jd_inv0
+    dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+    dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+    mu_rod_crank = K_crank_rod*mu_crank
+    mu_link_crank = K_crank_link*mu_crank
+    t14 = dphi_crank*dphi_crank
+    t15 = t11*t14
+    t16 = dphi_rod*dphi_rod
+    t17 = t16*t7
+    t18 = dphi_link*dphi_link
+    t19 = t15 + t17 + t18*t3
+    t20 = t13*t14
+    t21 = t1*t16
+    t22 = t18*t5
+    t23 = t20 + t21 + t22
+    acc0_link = Jd_inv0*(-t1*t23 - t19*t7)
+    acc0_rod = Jd_inv0*(t19*t3 + t23*t5)
+    t24 = K_crank_link*K_crank_link
+    t25 = K_crank_rod*K_crank_rod
+    t26 = t3*K_crank_link
+    t27 = t5*K_crank_link
+    t28 = t5 - s_slide
+    t29 = t3 + h
+    t30 = 0.035*t10
+    dr_C_crank_crank_x = -t30
+    t31 = 0.035*t12
+    dr_C_crank_crank_y = t31
+    a0_C_crank_x = -t14*t31
+    a0_C_crank_y = -t14*t30
+    t32 = (1.0/2.0)*K_crank_rod
+    dr_C_rod_crank_x = -t11 - t32*t7
+    dr_C_rod_crank_y = t1*t32 + t13
+    a0_C_rod_x = -t20 - 1.0/2.0*t21 - 1.0/2.0*t7*acc0_rod
+    a0_C_rod_y = (1.0/2.0)*t0*acc0_rod*b - t15 - 1.0/2.0*t17
+    dr_C_link_crank_x = (1.0/2.0)*t26
+    dr_C_link_crank_y = -1.0/2.0*t27
+    t33 = t3*acc0_link
+    a0_C_link_x = (1.0/2.0)*t22 + (1.0/2.0)*t33
+    t34 = t5*acc0_link
+    a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t34
+    dr_link_C_crank_x = t26
+    dr_link_C_crank_y = -t27
+    t35 = t29 + 0.24
+    t36 = t28 + 0.12
+    len_ground_K_link_C = math.sqrt(t35*t35 + t36*t36)
+    t37 = -l0 + len_ground_K_link_C
+    tension_ground_K_link_C = t37*k_
+    M_crank_crank = t24*JC3 + t25*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
+    t38 = JC2*K_crank_rod
+    t39 = JC3*K_crank_link
+    t40 = 9.81*dr_C_crank_crank_y*m1
+    t41 = 9.81*m3
+    t42 = t41*dr_C_link_crank_y
+    t43 = 9.81*m2
+    t44 = t43*dr_C_rod_crank_y
+    t45 = tension_ground_K_link_C/len_ground_K_link_C
+    t46 = t35*t45
+    t47 = t46*dr_link_C_crank_y
+    t48 = t36*t45
+    t49 = t48*dr_link_C_crank_x
+    Q_crank = -t40 - t42 - t44 + t47 + t49 + M1
+    Qin_crank = -t38*acc0_rod - t39*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+    Jstar_crank = M_crank_crank*mu_crank*mu_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Mext_crank = Q_crank*mu_crank
+    Min_crank = Qin_crank*mu_crank
+    eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
+    return ([mu_crank, mu_rod_crank, mu_link_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
+
+
 def partial_slide(x, qd, p=DEFAULTS):
     """Partial reduced mechanism 2 (driver slide; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
@@ -643,6 +1008,11 @@ def partial_slide(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 172.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_partial_slide_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, ), (), (), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -749,6 +1119,93 @@ def partial_slide(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
+def _partial_slide_1(x, qd, p):
+    """partial_slide for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    dphi_crank, ds_slide = qd
+    a, b, c, h, _, _, m2, JC2, m3, JC3, m4, _, _, Fs, k_, l0, _, mu_slide = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t13 = t12*a
+    K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
+    K_slide_link = -t1*Jd_inv0
+    K_slide_rod = t5*Jd_inv0
+    dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+    dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+    mu_rod_slide = K_slide_rod*mu_slide
+    mu_link_slide = K_slide_link*mu_slide
+    t14 = dphi_crank*dphi_crank
+    t15 = t11*t14
+    t16 = dphi_rod*dphi_rod
+    t17 = t16*t7
+    t18 = dphi_link*dphi_link
+    t19 = t15 + t17 + t18*t3
+    t20 = t13*t14
+    t21 = t1*t16
+    t22 = t18*t5
+    t23 = t20 + t21 + t22
+    acc0_link = Jd_inv0*(-t1*t23 - t19*t7)
+    acc0_rod = Jd_inv0*(t19*t3 + t23*t5)
+    t24 = K_slide_link*K_slide_link
+    t25 = K_slide_rod*K_slide_rod
+    t26 = t5 - s_slide
+    t27 = t3 + h
+    t28 = (1.0/2.0)*K_slide_rod
+    dr_C_rod_slide_x = -t28*t7
+    dr_C_rod_slide_y = t1*t28
+    a0_C_rod_x = -t20 - 1.0/2.0*t21 - 1.0/2.0*t7*acc0_rod
+    a0_C_rod_y = (1.0/2.0)*t0*acc0_rod*b - t15 - 1.0/2.0*t17
+    t29 = t3*K_slide_link
+    dr_C_link_slide_x = (1.0/2.0)*t29 + 1
+    t30 = t5*K_slide_link
+    dr_C_link_slide_y = -1.0/2.0*t30
+    t31 = t3*acc0_link
+    a0_C_link_x = (1.0/2.0)*t22 + (1.0/2.0)*t31
+    t32 = t5*acc0_link
+    a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t32
+    dr_link_C_slide_x = t29 + 1
+    dr_link_C_slide_y = -t30
+    t33 = t27 + 0.24
+    t34 = t26 + 0.12
+    len_ground_K_link_C = math.sqrt(t33*t33 + t34*t34)
+    t35 = -l0 + len_ground_K_link_C
+    tension_ground_K_link_C = t35*k_
+    M_slide_slide = t24*JC3 + t25*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+    t36 = 9.81*m3
+    t37 = 9.81*m2
+    t38 = tension_ground_K_link_C/len_ground_K_link_C
+    t39 = t33*t38
+    t40 = t34*t38
+    t41 = t36*dr_C_link_slide_y + t37*dr_C_rod_slide_y - t39*dr_link_C_slide_y - t40*dr_link_C_slide_x
+    Q_slide = -t41 - Fs
+    Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
+    Jstar_slide = M_slide_slide*mu_slide*mu_slide
+    if not (Jstar_slide > 0.0):
+        return None, 2
+    Mext_slide = Q_slide*mu_slide
+    Min_slide = Qin_slide*mu_slide
+    eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
+    return ([0, mu_rod_slide, mu_link_slide, 0], [Jstar_slide], [Mext_slide], [Min_slide], [eps53_slide], ), 0
+
+
 def reduced(x, qd, p=DEFAULTS):
     """Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations.
 
@@ -778,6 +1235,11 @@ def reduced(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 298.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_reduced_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 4, ), (2, ), (2, ), (2, ), (2, ), (2, 2, ), (2, 2, ), (2, ), (4, ), (4, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -942,6 +1404,145 @@ def reduced(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps,))
 
 
+def _reduced_1(x, qd, p):
+    """reduced for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    dphi_crank, ds_slide = qd
+    a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, mu_crank, mu_slide = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t13 = t12*a
+    K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
+    K_slide_link = -t1*Jd_inv0
+    K_slide_rod = t5*Jd_inv0
+    dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+    dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+    mu_rod_crank = K_crank_rod*mu_crank
+    mu_rod_slide = K_slide_rod*mu_slide
+    mu_link_crank = K_crank_link*mu_crank
+    mu_link_slide = K_slide_link*mu_slide
+    t14 = dphi_crank*dphi_crank
+    t15 = t11*t14
+    t16 = dphi_rod*dphi_rod
+    t17 = t16*t7
+    t18 = dphi_link*dphi_link
+    t19 = t15 + t17 + t18*t3
+    t20 = t13*t14
+    t21 = t1*t16
+    t22 = t18*t5
+    t23 = t20 + t21 + t22
+    acc0_link = Jd_inv0*(-t1*t23 - t19*t7)
+    acc0_rod = Jd_inv0*(t19*t3 + t23*t5)
+    t24 = K_crank_link*K_crank_link
+    t25 = K_crank_rod*K_crank_rod
+    t26 = t3*K_crank_link
+    t27 = t5*K_crank_link
+    t28 = K_slide_link*K_slide_link
+    t29 = K_slide_rod*K_slide_rod
+    t30 = t5 - s_slide
+    t31 = t3 + h
+    t32 = 0.035*t10
+    dr_C_crank_crank_x = -t32
+    t33 = 0.035*t12
+    dr_C_crank_crank_y = t33
+    a0_C_crank_x = -t14*t33
+    a0_C_crank_y = -t14*t32
+    t34 = (1.0/2.0)*K_crank_rod
+    dr_C_rod_crank_x = -t11 - t34*t7
+    dr_C_rod_crank_y = t1*t34 + t13
+    t35 = (1.0/2.0)*K_slide_rod
+    dr_C_rod_slide_x = -t35*t7
+    dr_C_rod_slide_y = t1*t35
+    a0_C_rod_x = -t20 - 1.0/2.0*t21 - 1.0/2.0*t7*acc0_rod
+    a0_C_rod_y = (1.0/2.0)*t0*acc0_rod*b - t15 - 1.0/2.0*t17
+    dr_C_link_crank_x = (1.0/2.0)*t26
+    dr_C_link_crank_y = -1.0/2.0*t27
+    t36 = t3*K_slide_link
+    dr_C_link_slide_x = (1.0/2.0)*t36 + 1
+    t37 = t5*K_slide_link
+    dr_C_link_slide_y = -1.0/2.0*t37
+    t38 = t3*acc0_link
+    a0_C_link_x = (1.0/2.0)*t22 + (1.0/2.0)*t38
+    t39 = t5*acc0_link
+    a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t39
+    dr_link_C_crank_x = t26
+    dr_link_C_crank_y = -t27
+    dr_link_C_slide_x = t36 + 1
+    dr_link_C_slide_y = -t37
+    t40 = t31 + 0.24
+    t41 = t30 + 0.12
+    len_ground_K_link_C = math.sqrt(t40*t40 + t41*t41)
+    t42 = -l0 + len_ground_K_link_C
+    tension_ground_K_link_C = t42*k_
+    M_crank_crank = t24*JC3 + t25*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
+    t43 = JC2*K_crank_rod
+    t44 = JC3*K_crank_link
+    M_crank_slide = t43*K_slide_rod + t44*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+    M_slide_slide = t28*JC3 + t29*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+    t45 = 9.81*dr_C_crank_crank_y*m1
+    t46 = 9.81*m3
+    t47 = t46*dr_C_link_crank_y
+    t48 = 9.81*m2
+    t49 = t48*dr_C_rod_crank_y
+    t50 = tension_ground_K_link_C/len_ground_K_link_C
+    t51 = t40*t50
+    t52 = t51*dr_link_C_crank_y
+    t53 = t41*t50
+    t54 = t53*dr_link_C_crank_x
+    Q_crank = -t45 - t47 - t49 + t52 + t54 + M1
+    t55 = t46*dr_C_link_slide_y + t48*dr_C_rod_slide_y - t51*dr_link_C_slide_y - t53*dr_link_C_slide_x
+    Q_slide = -t55 - Fs
+    Qin_crank = -t43*acc0_rod - t44*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+    Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
+    Jstar_crank = M_crank_crank*mu_crank*mu_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Mext_crank = Q_crank*mu_crank
+    Min_crank = Qin_crank*mu_crank
+    eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
+    Jstar_slide = M_slide_slide*mu_slide*mu_slide
+    if not (Jstar_slide > 0.0):
+        return None, 2
+    Mext_slide = Q_slide*mu_slide
+    Min_slide = Qin_slide*mu_slide
+    eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
+    Jmix_crank_slide = M_crank_slide*mu_crank*mu_slide
+    t56 = M_crank_crank*M_slide_slide
+    coupling_crank_slide = abs(M_crank_slide)/math.sqrt(t56)
+    acc_det = t56 - M_crank_slide*M_crank_slide
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_rdet = acc_det/(M_crank_crank*M_slide_slide)
+    if not (acc_rdet >= MASS_RDET_TOL):
+        return None, 1
+    acc_inv = 1.0/(acc_det)
+    t57 = Q_slide + Qin_slide
+    t58 = Q_crank + Qin_crank
+    ddphi_crank = acc_inv*(-t57*M_crank_slide + t58*M_slide_slide)
+    dds_slide = acc_inv*(t57*M_crank_crank - t58*M_crank_slide)
+    ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
+    ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
+    return ([mu_crank, mu_rod_crank, mu_link_crank, 0, 0, mu_rod_slide, mu_link_slide, 0], [Jstar_crank, Jstar_slide], [Mext_crank, Mext_slide], [Min_crank, Min_slide], [eps53_crank, eps53_slide], [Jstar_crank, Jmix_crank_slide, Jmix_crank_slide, Jstar_slide], [1, coupling_crank_slide, coupling_crank_slide, 1], [ddphi_crank, dds_slide], [dphi_crank, dphi_rod, dphi_link, 0], [ddphi_crank, ddphi_rod, ddphi_link, 0], ), 0
+
+
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
 
@@ -953,6 +1554,11 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
 
     Operation count after CSE: 260.
     """
+    one = _runtime.one_state((x, qd, qdd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_inverse_dynamics_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
     x, qd, qdd, p, batch = _runtime.broadcast((x, qd, qdd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -1082,6 +1688,116 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (tau,))
 
 
+def _inverse_dynamics_1(x, qd, qdd, p):
+    """inverse_dynamics for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    dphi_crank, ds_slide = qd
+    qdd_crank, qdd_slide = qdd
+    a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t13 = t12*a
+    K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
+    K_slide_link = -t1*Jd_inv0
+    K_slide_rod = t5*Jd_inv0
+    dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+    dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+    t14 = dphi_crank*dphi_crank
+    t15 = t11*t14
+    t16 = dphi_rod*dphi_rod
+    t17 = t16*t7
+    t18 = dphi_link*dphi_link
+    t19 = t15 + t17 + t18*t3
+    t20 = t13*t14
+    t21 = t1*t16
+    t22 = t18*t5
+    t23 = t20 + t21 + t22
+    acc0_link = Jd_inv0*(-t1*t23 - t19*t7)
+    acc0_rod = Jd_inv0*(t19*t3 + t23*t5)
+    t24 = K_crank_link*K_crank_link
+    t25 = K_crank_rod*K_crank_rod
+    t26 = t3*K_crank_link
+    t27 = t5*K_crank_link
+    t28 = K_slide_link*K_slide_link
+    t29 = K_slide_rod*K_slide_rod
+    t30 = t5 - s_slide
+    t31 = t3 + h
+    t32 = 0.035*t10
+    dr_C_crank_crank_x = -t32
+    t33 = 0.035*t12
+    dr_C_crank_crank_y = t33
+    a0_C_crank_x = -t14*t33
+    a0_C_crank_y = -t14*t32
+    t34 = (1.0/2.0)*K_crank_rod
+    dr_C_rod_crank_x = -t11 - t34*t7
+    dr_C_rod_crank_y = t1*t34 + t13
+    t35 = (1.0/2.0)*K_slide_rod
+    dr_C_rod_slide_x = -t35*t7
+    dr_C_rod_slide_y = t1*t35
+    a0_C_rod_x = -t20 - 1.0/2.0*t21 - 1.0/2.0*t7*acc0_rod
+    a0_C_rod_y = (1.0/2.0)*t0*acc0_rod*b - t15 - 1.0/2.0*t17
+    dr_C_link_crank_x = (1.0/2.0)*t26
+    dr_C_link_crank_y = -1.0/2.0*t27
+    t36 = t3*K_slide_link
+    dr_C_link_slide_x = (1.0/2.0)*t36 + 1
+    t37 = t5*K_slide_link
+    dr_C_link_slide_y = -1.0/2.0*t37
+    t38 = t3*acc0_link
+    a0_C_link_x = (1.0/2.0)*t22 + (1.0/2.0)*t38
+    t39 = t5*acc0_link
+    a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t39
+    dr_link_C_crank_x = t26
+    dr_link_C_crank_y = -t27
+    dr_link_C_slide_x = t36 + 1
+    dr_link_C_slide_y = -t37
+    t40 = t31 + 0.24
+    t41 = t30 + 0.12
+    len_ground_K_link_C = math.sqrt(t40*t40 + t41*t41)
+    t42 = -l0 + len_ground_K_link_C
+    tension_ground_K_link_C = t42*k_
+    M_crank_crank = t24*JC3 + t25*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
+    t43 = JC2*K_crank_rod
+    t44 = JC3*K_crank_link
+    M_crank_slide = t43*K_slide_rod + t44*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+    M_slide_slide = t28*JC3 + t29*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+    t45 = 9.81*dr_C_crank_crank_y*m1
+    t46 = 9.81*m3
+    t47 = t46*dr_C_link_crank_y
+    t48 = 9.81*m2
+    t49 = t48*dr_C_rod_crank_y
+    t50 = tension_ground_K_link_C/len_ground_K_link_C
+    t51 = t40*t50
+    t52 = t51*dr_link_C_crank_y
+    t53 = t41*t50
+    t54 = t53*dr_link_C_crank_x
+    Q_crank = -t45 - t47 - t49 + t52 + t54 + M1
+    t55 = t46*dr_C_link_slide_y + t48*dr_C_rod_slide_y - t51*dr_link_C_slide_y - t53*dr_link_C_slide_x
+    Q_slide = -t55 - Fs
+    Qin_crank = -t43*acc0_rod - t44*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+    Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
+    tau_crank = M_crank_crank*qdd_crank + M_crank_slide*qdd_slide - Q_crank - Qin_crank
+    tau_slide = M_crank_slide*qdd_crank + M_slide_slide*qdd_slide - Q_slide - Qin_slide
+    return ([tau_crank, tau_slide], ), 0
+
+
 def energy(x, qd, p=DEFAULTS):
     """Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion.
 
@@ -1097,6 +1813,11 @@ def energy(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 199.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_energy_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -1205,6 +1926,94 @@ def energy(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
+def _energy_1(x, qd, p):
+    """energy for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    dphi_crank, ds_slide = qd
+    a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t13 = t12*a
+    K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
+    K_slide_link = -t1*Jd_inv0
+    K_slide_rod = t5*Jd_inv0
+    t14 = dphi_crank*dphi_crank
+    t15 = K_crank_link*K_crank_link
+    t16 = K_crank_rod*K_crank_rod
+    t17 = t3*K_crank_link
+    t18 = t5*K_crank_link
+    t19 = K_slide_link*K_slide_link
+    t20 = K_slide_rod*K_slide_rod
+    t21 = t5 - s_slide
+    t22 = t3 + h
+    t23 = 0.035*t10
+    dr_C_crank_crank_x = -t23
+    t24 = 0.035*t12
+    dr_C_crank_crank_y = t24
+    t25 = (1.0/2.0)*K_crank_rod
+    dr_C_rod_crank_x = -t11 - t25*t7
+    dr_C_rod_crank_y = t1*t25 + t13
+    t26 = (1.0/2.0)*K_slide_rod
+    dr_C_rod_slide_x = -t26*t7
+    dr_C_rod_slide_y = t1*t26
+    dr_C_link_crank_x = (1.0/2.0)*t17
+    dr_C_link_crank_y = -1.0/2.0*t18
+    t27 = t3*K_slide_link
+    dr_C_link_slide_x = (1.0/2.0)*t27 + 1
+    t28 = t5*K_slide_link
+    dr_C_link_slide_y = -1.0/2.0*t28
+    dr_link_C_crank_x = t17
+    dr_link_C_crank_y = -t18
+    dr_link_C_slide_x = t27 + 1
+    dr_link_C_slide_y = -t28
+    t29 = t22 + 0.24
+    t30 = t21 + 0.12
+    len_ground_K_link_C = math.sqrt(t29*t29 + t30*t30)
+    t31 = -l0 + len_ground_K_link_C
+    tension_ground_K_link_C = t31*k_
+    M_crank_crank = t15*JC3 + t16*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
+    t32 = JC2*K_crank_rod
+    t33 = JC3*K_crank_link
+    M_crank_slide = t32*K_slide_rod + t33*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+    M_slide_slide = t19*JC3 + t20*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+    t34 = 9.81*dr_C_crank_crank_y*m1
+    t35 = 9.81*m3
+    t36 = t35*dr_C_link_crank_y
+    t37 = 9.81*m2
+    t38 = t37*dr_C_rod_crank_y
+    t39 = tension_ground_K_link_C/len_ground_K_link_C
+    t40 = t29*t39
+    t41 = t40*dr_link_C_crank_y
+    t42 = t30*t39
+    t43 = t42*dr_link_C_crank_x
+    Q_crank = -t34 - t36 - t38 + t41 + t43 + M1
+    t44 = t35*dr_C_link_slide_y + t37*dr_C_rod_slide_y - t40*dr_link_C_slide_y - t42*dr_link_C_slide_x
+    Q_slide = -t44 - Fs
+    kinetic = (1.0/2.0)*t14*M_crank_crank + M_crank_slide*dphi_crank*ds_slide + (1.0/2.0)*M_slide_slide*ds_slide*ds_slide
+    t45 = 9.81*h
+    potential = 0.34335*t10*m1 + (1.0/2.0)*t31*t31*k_ - t45*m4 - m2*(-9.81*t11 - 4.905*t7) - m3*(4.905*t3 + t45)
+    power_nc = dphi_crank*(t34 + t36 + t38 - t41 - t43 + Q_crank) + ds_slide*(t44 + Q_slide)
+    return ([kinetic], [potential], [power_nc], ), 0
+
+
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
     """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
@@ -1218,6 +2027,11 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 274.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_accelerations_driver_chart_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (4, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -1356,6 +2170,127 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def _accelerations_driver_chart_1(x, qd, p):
+    """accelerations_driver_chart for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    dphi_crank, ds_slide = qd
+    a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*b
+    t2 = math.sin(phi_link)
+    t3 = t2*c
+    t4 = math.cos(phi_link)
+    t5 = t4*c
+    t6 = math.sin(phi_rod)
+    t7 = t6*b
+    Jd_det0 = t1*t3 - t5*t7
+    t8 = b*b
+    t9 = c*c
+    Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t10 = math.sin(phi_crank)
+    t11 = t10*a
+    t12 = math.cos(phi_crank)
+    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t13 = t12*a
+    K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
+    K_slide_link = -t1*Jd_inv0
+    K_slide_rod = t5*Jd_inv0
+    dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+    dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+    t14 = dphi_crank*dphi_crank
+    t15 = t11*t14
+    t16 = dphi_rod*dphi_rod
+    t17 = t16*t7
+    t18 = dphi_link*dphi_link
+    t19 = t15 + t17 + t18*t3
+    t20 = t13*t14
+    t21 = t1*t16
+    t22 = t18*t5
+    t23 = t20 + t21 + t22
+    acc0_link = Jd_inv0*(-t1*t23 - t19*t7)
+    acc0_rod = Jd_inv0*(t19*t3 + t23*t5)
+    t24 = K_crank_link*K_crank_link
+    t25 = K_crank_rod*K_crank_rod
+    t26 = t3*K_crank_link
+    t27 = t5*K_crank_link
+    t28 = K_slide_link*K_slide_link
+    t29 = K_slide_rod*K_slide_rod
+    t30 = t5 - s_slide
+    t31 = t3 + h
+    t32 = 0.035*t10
+    dr_C_crank_crank_x = -t32
+    t33 = 0.035*t12
+    dr_C_crank_crank_y = t33
+    a0_C_crank_x = -t14*t33
+    a0_C_crank_y = -t14*t32
+    t34 = (1.0/2.0)*K_crank_rod
+    dr_C_rod_crank_x = -t11 - t34*t7
+    dr_C_rod_crank_y = t1*t34 + t13
+    t35 = (1.0/2.0)*K_slide_rod
+    dr_C_rod_slide_x = -t35*t7
+    dr_C_rod_slide_y = t1*t35
+    a0_C_rod_x = -t20 - 1.0/2.0*t21 - 1.0/2.0*t7*acc0_rod
+    a0_C_rod_y = (1.0/2.0)*t0*acc0_rod*b - t15 - 1.0/2.0*t17
+    dr_C_link_crank_x = (1.0/2.0)*t26
+    dr_C_link_crank_y = -1.0/2.0*t27
+    t36 = t3*K_slide_link
+    dr_C_link_slide_x = (1.0/2.0)*t36 + 1
+    t37 = t5*K_slide_link
+    dr_C_link_slide_y = -1.0/2.0*t37
+    t38 = t3*acc0_link
+    a0_C_link_x = (1.0/2.0)*t22 + (1.0/2.0)*t38
+    t39 = t5*acc0_link
+    a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t39
+    dr_link_C_crank_x = t26
+    dr_link_C_crank_y = -t27
+    dr_link_C_slide_x = t36 + 1
+    dr_link_C_slide_y = -t37
+    t40 = t31 + 0.24
+    t41 = t30 + 0.12
+    len_ground_K_link_C = math.sqrt(t40*t40 + t41*t41)
+    t42 = -l0 + len_ground_K_link_C
+    tension_ground_K_link_C = t42*k_
+    M_crank_crank = t24*JC3 + t25*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
+    t43 = JC2*K_crank_rod
+    t44 = JC3*K_crank_link
+    M_crank_slide = t43*K_slide_rod + t44*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+    M_slide_slide = t28*JC3 + t29*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+    t45 = 9.81*dr_C_crank_crank_y*m1
+    t46 = 9.81*m3
+    t47 = t46*dr_C_link_crank_y
+    t48 = 9.81*m2
+    t49 = t48*dr_C_rod_crank_y
+    t50 = tension_ground_K_link_C/len_ground_K_link_C
+    t51 = t40*t50
+    t52 = t51*dr_link_C_crank_y
+    t53 = t41*t50
+    t54 = t53*dr_link_C_crank_x
+    Q_crank = -t45 - t47 - t49 + t52 + t54 + M1
+    t55 = t46*dr_C_link_slide_y + t48*dr_C_rod_slide_y - t51*dr_link_C_slide_y - t53*dr_link_C_slide_x
+    Q_slide = -t55 - Fs
+    Qin_crank = -t43*acc0_rod - t44*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+    Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
+    t56 = M_crank_crank*M_slide_slide
+    acc_det = t56 - M_crank_slide*M_crank_slide
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_rdet = acc_det/(M_crank_crank*M_slide_slide)
+    if not (acc_rdet >= MASS_RDET_TOL):
+        return None, 1
+    acc_inv = 1.0/(acc_det)
+    t57 = Q_slide + Qin_slide
+    t58 = Q_crank + Qin_crank
+    ddphi_crank = acc_inv*(-t57*M_crank_slide + t58*M_slide_slide)
+    dds_slide = acc_inv*(t57*M_crank_crank - t58*M_crank_slide)
+    ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
+    ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
+    return ([ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0], ), 0
+
+
 def constraint_jacobian(x, p=DEFAULTS):
     """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
 
@@ -1367,6 +2302,11 @@ def constraint_jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 16.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_constraint_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 4, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_link = x[..., 2]
@@ -1389,6 +2329,23 @@ def constraint_jacobian(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (jac_x,))
 
 
+def _constraint_jacobian_1(x, p):
+    """constraint_jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, _, phi_link, phi_rod = x
+    a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_crank)
+    t1 = math.cos(phi_crank)
+    t2 = t0*a
+    t3 = -t2
+    t4 = t1*a
+    t5 = b*math.sin(phi_rod)
+    t6 = b*math.cos(phi_rod)
+    t7 = c*math.sin(phi_link)
+    t8 = c*math.cos(phi_link)
+    return ([t3, -1, -t7, -t5, t4, 0, t8, t6], ), 0
+
+
 def augmented(x, xd, p=DEFAULTS):
     """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
 
@@ -1406,6 +2363,11 @@ def augmented(x, xd, p=DEFAULTS):
 
     Operation count after CSE: 135.
     """
+    one = _runtime.one_state((x, xd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_augmented_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((4, 4, ), (4, ), (2, ), (4, 4, ), ))
     x, xd, p, batch = _runtime.broadcast((x, xd, p,), ())
     phi_crank = x[..., 0]
     s_slide = x[..., 1]
@@ -1508,6 +2470,85 @@ def augmented(x, xd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
 
 
+def _augmented_1(x, xd, p):
+    """augmented for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    dphi_crank, _, dphi_link, dphi_rod = xd
+    a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0 = p
+    t0 = math.sin(phi_crank)
+    t1 = 0.035*t0
+    dr_C_crank_crank_x = -t1
+    t2 = math.cos(phi_crank)
+    t3 = 0.035*t2
+    dr_C_crank_crank_y = t3
+    t4 = dphi_crank*dphi_crank
+    a0_C_crank_x = -t3*t4
+    a0_C_crank_y = -t1*t4
+    t5 = t0*a
+    t6 = -t5
+    dr_C_rod_crank_x = t6
+    t7 = t2*a
+    dr_C_rod_crank_y = t7
+    t8 = b*math.sin(phi_rod)
+    t9 = (1.0/2.0)*t8
+    dr_C_rod_rod_x = -t9
+    t10 = b*math.cos(phi_rod)
+    t11 = (1.0/2.0)*t10
+    dr_C_rod_rod_y = t11
+    t12 = t4*t7
+    t13 = dphi_rod*dphi_rod
+    a0_C_rod_x = -t11*t13 - t12
+    t14 = t4*t5
+    a0_C_rod_y = -t13*t9 - t14
+    t15 = c*math.sin(phi_link)
+    t16 = (1.0/2.0)*t15
+    dr_C_link_link_x = t16
+    t17 = c*math.cos(phi_link)
+    t18 = (1.0/2.0)*t17
+    dr_C_link_link_y = -t18
+    t19 = dphi_link*dphi_link
+    a0_C_link_x = t18*t19
+    a0_C_link_y = t16*t19
+    dr_link_C_link_x = t15
+    dr_link_C_link_y = -t17
+    t20 = t17*t19
+    t21 = t15*t19
+    t22 = t15 + h + 0.24
+    t23 = t17 - s_slide + 0.12
+    len_ground_K_link_C = math.sqrt(t22*t22 + t23*t23)
+    t24 = -l0 + len_ground_K_link_C
+    tension_ground_K_link_C = t24*k_
+    M_crank_crank = J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    M_crank_rod = m2*(dr_C_rod_crank_x*dr_C_rod_rod_x + dr_C_rod_crank_y*dr_C_rod_rod_y)
+    M_slide_slide = m3 + m4
+    M_slide_link = dr_C_link_link_x*m3
+    M_link_link = JC3 + m3*(dr_C_link_link_x*dr_C_link_link_x + dr_C_link_link_y*dr_C_link_link_y)
+    M_rod_rod = JC2 + m2*(dr_C_rod_rod_x*dr_C_rod_rod_x + dr_C_rod_rod_y*dr_C_rod_rod_y)
+    t25 = 9.81*m2
+    t26 = t25*dr_C_rod_crank_y + 9.81*dr_C_crank_crank_y*m1
+    Q_crank = -t26 + M1
+    t27 = tension_ground_K_link_C/len_ground_K_link_C
+    t28 = t23*t27
+    t29 = -t28
+    Q_slide = -t29 - Fs
+    t30 = 9.81*dr_C_link_link_y*m3
+    t31 = t22*t27*dr_link_C_link_y
+    t32 = t28*dr_link_C_link_x
+    Q_link = -t30 + t31 + t32
+    t33 = t25*dr_C_rod_rod_y
+    Q_rod = -t33
+    Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+    Qin_slide = -a0_C_link_x*m3
+    Qin_link = -m3*(a0_C_link_x*dr_C_link_link_x + a0_C_link_y*dr_C_link_link_y)
+    Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
+    t34 = Q_crank + Qin_crank
+    t35 = Q_rod + Qin_rod
+    t36 = Q_link + Qin_link
+    t37 = Q_slide + Qin_slide
+    return ([M_crank_crank, 0, 0, M_crank_rod, 0, M_slide_slide, M_slide_link, 0, 0, M_slide_link, M_link_link, 0, M_crank_rod, 0, 0, M_rod_rod], [t34, t37, t36, t35], [-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], [1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 0], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -1531,6 +2572,18 @@ def _rt_constraint_jacobian(x, p):
 
 def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
+
+
+def _rt_residual_1(x, p):
+    return _residual_1(x, p)
+
+
+def _rt_newton_step_1(x, p):
+    return _newton_step_1(x, p)
+
+
+def _rt_accelerations_driver_chart_1(x, qd, p, t):
+    return _accelerations_driver_chart_1(x, qd, p)
 
 
 _MECHANISM = _runtime.Mechanism(
@@ -1561,6 +2614,9 @@ _MECHANISM = _runtime.Mechanism(
     no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
+    accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
+    newton_step_1=_rt_newton_step_1,
+    residual_1=_rt_residual_1,
 )
 
 

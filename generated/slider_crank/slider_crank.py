@@ -34,6 +34,8 @@ Parameters ``p`` (default ``DEFAULTS``):
 Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, piston.
 """
 
+import math
+
 import numpy as np
 
 try:
@@ -131,6 +133,11 @@ def residual(x, p=DEFAULTS):
 
     Operation count after CSE: 11.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_residual_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -153,6 +160,24 @@ def residual(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (phi,))
 
 
+def _residual_1(x, p):
+    """residual for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, s_guide = x
+    r, l, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    t8 = t5 + t7
+    t9 = t1 + t3 - s_guide
+    return ([t9, t8], ), 0
+
+
 def jacobian(x, p=DEFAULTS):
     """Loop-closure Jacobian Phi_d = dPhi/dx_dep (row-major).
 
@@ -164,6 +189,11 @@ def jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 6.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 2, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_rod = x[..., 1]
     l = p[..., 1]
@@ -175,6 +205,18 @@ def jacobian(x, p=DEFAULTS):
         t3 = t2*l
         jac = _runtime.pack([-t3, -1, t1, 0], batch, (2, 2, ))
     return _runtime.finish(_MECHANISM, status, (jac,))
+
+
+def _jacobian_1(x, p):
+    """jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    _, phi_rod, _ = x
+    _, l, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    t2 = math.sin(phi_rod)
+    t3 = t2*l
+    return ([-t3, -1, t1, 0], ), 0
 
 
 def newton_step(x, p=DEFAULTS):
@@ -192,6 +234,11 @@ def newton_step(x, p=DEFAULTS):
 
     Operation count after CSE: 29.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_newton_step_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -224,6 +271,33 @@ def newton_step(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (step, resid, scale,))
 
 
+def _newton_step_1(x, p):
+    """newton_step for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, s_guide = x
+    r, l, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    t8 = t5 + t7
+    newton_rod = -t8*Jd_inv0
+    newton_guide = t1 + t3 - t7*newton_rod - s_guide
+    t9 = t1 + t3 - s_guide
+    resid2 = t8*t8 + t9*t9
+    length_scale = max(abs(l), abs(r))
+    return ([newton_rod, newton_guide], [resid2], [length_scale], ), 0
+
+
 def pose_check(x, p=DEFAULTS):
     """The loop-closure Jacobian's blocks at a pose: determinants (a sign change means another assembly branch), squared singularity indicators, and the residual and length scale of the loop closure.
 
@@ -241,6 +315,11 @@ def pose_check(x, p=DEFAULTS):
 
     Operation count after CSE: 23.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_pose_check_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (2, ), (), (), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -271,6 +350,30 @@ def pose_check(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (dets, sing, resid, scale,))
 
 
+def _pose_check_1(x, p):
+    """pose_check for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, s_guide = x
+    r, l, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    t8 = t5 + t7
+    t9 = t1 + t3 - s_guide
+    resid2 = t8*t8 + t9*t9
+    length_scale = max(abs(l), abs(r))
+    return ([Jd_det0, -1], [Jd_sing0, 1], [resid2], [length_scale], ), 0
+
+
 def influence(x, p=DEFAULTS):
     """Influence coefficients K[j, q] = d(x_j)/d(phi_q), eq. (5)-(7).
 
@@ -282,6 +385,11 @@ def influence(x, p=DEFAULTS):
 
     Operation count after CSE: 19.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_influence_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 1, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -307,6 +415,29 @@ def influence(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (K,))
 
 
+def _influence_1(x, p):
+    """influence for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    r, l, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    K_crank_rod = -t3*Jd_inv0
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    K_crank_guide = -t5 - t7*K_crank_rod
+    return ([K_crank_rod, K_crank_guide], ), 0
+
+
 def second_partials(x, p=DEFAULTS):
     """Second partials H[j, q, r] = d2(x_j)/(dphi_q dphi_r), mixed ones included.
 
@@ -318,6 +449,11 @@ def second_partials(x, p=DEFAULTS):
 
     Operation count after CSE: 25.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_second_partials_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 1, 1, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -345,6 +481,31 @@ def second_partials(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (H,))
 
 
+def _second_partials_1(x, p):
+    """second_partials for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    r, l, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    K_crank_rod = -t3*Jd_inv0
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    t8 = K_crank_rod*K_crank_rod
+    H_crank_crank_rod = Jd_inv0*(t8*t7 + t5)
+    H_crank_crank_guide = -t1*t8 - t3 - t7*H_crank_crank_rod
+    return ([H_crank_crank_rod, H_crank_crank_guide], ), 0
+
+
 def velocities(x, qd, p=DEFAULTS):
     """Velocity analysis: every coordinate's rate and every body's angular velocity.
 
@@ -358,6 +519,11 @@ def velocities(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 21.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_velocities_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, ), (3, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -387,6 +553,32 @@ def velocities(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (xd, omega,))
 
 
+def _velocities_1(x, qd, p):
+    """velocities for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    dphi_crank, = qd
+    r, l, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    K_crank_rod = -t3*Jd_inv0
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    K_crank_guide = -t5 - t7*K_crank_rod
+    dphi_rod = K_crank_rod*dphi_crank
+    ds_guide = K_crank_guide*dphi_crank
+    return ([dphi_crank, dphi_rod, ds_guide], [dphi_crank, dphi_rod, 0], ), 0
+
+
 def partial_crank(x, qd, p=DEFAULTS):
     """Partial reduced mechanism 1 (driver crank; the other drivers blocked): reduction factors mu_{j,q} (eq. 3, 24), J*_q (eq. 48), M*_ext,q (eq. 33), M*_in,omega,q (eq. 34, 46), and eps_q by the paper's decoupled eq. (53).
 
@@ -406,6 +598,11 @@ def partial_crank(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 104.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_partial_crank_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, ), (), (), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -473,6 +670,60 @@ def partial_crank(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53,))
 
 
+def _partial_crank_1(x, qd, p):
+    """partial_crank for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    dphi_crank, = qd
+    r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, mu_crank = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    K_crank_rod = -t3*Jd_inv0
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    K_crank_guide = -t5 - t7*K_crank_rod
+    dphi_rod = K_crank_rod*dphi_crank
+    mu_rod_crank = K_crank_rod*mu_crank
+    t8 = dphi_crank*dphi_crank
+    t9 = dphi_rod*dphi_rod
+    acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+    acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
+    t10 = K_crank_rod*K_crank_rod
+    t11 = 0.008*t4
+    dr_C_crank_crank_x = -t11
+    t12 = 0.008*t2
+    dr_C_crank_crank_y = t12
+    a0_C_crank_x = -t12*t8
+    a0_C_crank_y = -t11*t8
+    t13 = -0.055*t6 + t7
+    dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
+    t14 = -0.055*t0 + t1
+    t15 = -t14
+    dr_C_rod_crank_y = t15*K_crank_rod
+    a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
+    a0_C_rod_y = t13*t9 + t15*acc0_rod
+    M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t16 - Fgas*K_crank_guide + M1
+    Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+    Jstar_crank = M_crank_crank*mu_crank*mu_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Mext_crank = Q_crank*mu_crank
+    Min_crank = Qin_crank*mu_crank
+    eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
+    return ([mu_crank, mu_rod_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
+
+
 def reduced(x, qd, p=DEFAULTS):
     """Every partial reduced mechanism, the mixed reduced inertias, the coupling ratios and the exact accelerations.
 
@@ -502,6 +753,11 @@ def reduced(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 109.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_reduced_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, 3, ), (1, ), (1, ), (1, ), (1, ), (1, 1, ), (1, 1, ), (1, ), (3, ), (3, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -580,6 +836,67 @@ def reduced(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mu, Jstar, Mext, Min, eps53, Jmix, coupling, acc, omega, eps,))
 
 
+def _reduced_1(x, qd, p):
+    """reduced for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    dphi_crank, = qd
+    r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, mu_crank = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    K_crank_rod = -t3*Jd_inv0
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    K_crank_guide = -t5 - t7*K_crank_rod
+    dphi_rod = K_crank_rod*dphi_crank
+    mu_rod_crank = K_crank_rod*mu_crank
+    t8 = dphi_crank*dphi_crank
+    t9 = dphi_rod*dphi_rod
+    acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+    acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
+    t10 = K_crank_rod*K_crank_rod
+    t11 = 0.008*t4
+    dr_C_crank_crank_x = -t11
+    t12 = 0.008*t2
+    dr_C_crank_crank_y = t12
+    a0_C_crank_x = -t12*t8
+    a0_C_crank_y = -t11*t8
+    t13 = -0.055*t6 + t7
+    dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
+    t14 = -0.055*t0 + t1
+    t15 = -t14
+    dr_C_rod_crank_y = t15*K_crank_rod
+    a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
+    a0_C_rod_y = t13*t9 + t15*acc0_rod
+    M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t16 - Fgas*K_crank_guide + M1
+    Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+    t17 = Q_crank + Qin_crank
+    Jstar_crank = M_crank_crank*mu_crank*mu_crank
+    if not (Jstar_crank > 0.0):
+        return None, 2
+    Mext_crank = Q_crank*mu_crank
+    Min_crank = Qin_crank*mu_crank
+    eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
+    acc_det = M_crank_crank
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank = t17*acc_inv
+    ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
+    return ([mu_crank, mu_rod_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], [Jstar_crank], [1], [ddphi_crank], [dphi_crank, dphi_rod, 0], [ddphi_crank, ddphi_rod, 0], ), 0
+
+
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     """Inverse dynamics: the driving moments (forces, for sliders) that the prescribed driver accelerations qdd need, beyond the spec's loads: tau = M qdd - Q - Q_in (eq. 41-46).
 
@@ -591,6 +908,11 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
 
     Operation count after CSE: 99.
     """
+    one = _runtime.one_state((x, qd, qdd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_inverse_dynamics_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), ))
     x, qd, qdd, p, batch = _runtime.broadcast((x, qd, qdd, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -650,6 +972,56 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (tau,))
 
 
+def _inverse_dynamics_1(x, qd, qdd, p):
+    """inverse_dynamics for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    dphi_crank, = qd
+    qdd_crank, = qdd
+    r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    K_crank_rod = -t3*Jd_inv0
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    K_crank_guide = -t5 - t7*K_crank_rod
+    dphi_rod = K_crank_rod*dphi_crank
+    t8 = dphi_crank*dphi_crank
+    t9 = dphi_rod*dphi_rod
+    acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+    acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
+    t10 = K_crank_rod*K_crank_rod
+    t11 = 0.008*t4
+    dr_C_crank_crank_x = -t11
+    t12 = 0.008*t2
+    dr_C_crank_crank_y = t12
+    a0_C_crank_x = -t12*t8
+    a0_C_crank_y = -t11*t8
+    t13 = -0.055*t6 + t7
+    dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
+    t14 = -0.055*t0 + t1
+    t15 = -t14
+    dr_C_rod_crank_y = t15*K_crank_rod
+    a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
+    a0_C_rod_y = t13*t9 + t15*acc0_rod
+    M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t16 - Fgas*K_crank_guide + M1
+    Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+    t17 = Q_crank + Qin_crank
+    tau_crank = -t17 + M_crank_crank*qdd_crank
+    return ([tau_crank], ), 0
+
+
 def energy(x, qd, p=DEFAULTS):
     """Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion.
 
@@ -665,6 +1037,11 @@ def energy(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 68.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_energy_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((), (), (), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -717,6 +1094,47 @@ def energy(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (T, V, power,))
 
 
+def _energy_1(x, qd, p):
+    """energy for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    dphi_crank, = qd
+    r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    K_crank_rod = -t3*Jd_inv0
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    K_crank_guide = -t5 - t7*K_crank_rod
+    t8 = dphi_crank*dphi_crank
+    t9 = K_crank_rod*K_crank_rod
+    t10 = 0.008*t4
+    dr_C_crank_crank_x = -t10
+    t11 = 0.008*t2
+    dr_C_crank_crank_y = t11
+    t12 = -0.055*t6 + t7
+    dr_C_rod_crank_x = t12*K_crank_rod + K_crank_guide
+    t13 = -0.055*t0 + t1
+    t14 = -t13
+    dr_C_rod_crank_y = t14*K_crank_rod
+    M_crank_crank = t9*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t15 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t15 - Fgas*K_crank_guide + M1
+    kinetic = (1.0/2.0)*t8*M_crank_crank
+    potential = 0.07848*t4*m1 - m2*(-0.53955*t6 + 9.81*t7)
+    power_nc = dphi_crank*(t15 + Q_crank)
+    return ([kinetic], [potential], [power_nc], ), 0
+
+
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
     """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
@@ -730,6 +1148,11 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
 
     Operation count after CSE: 101.
     """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_accelerations_driver_chart_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((1, ), (3, ), ))
     x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -793,6 +1216,60 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (acc, eps,))
 
 
+def _accelerations_driver_chart_1(x, qd, p):
+    """accelerations_driver_chart for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    dphi_crank, = qd
+    r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t2 = math.cos(phi_crank)
+    t3 = t2*r
+    K_crank_rod = -t3*Jd_inv0
+    t4 = math.sin(phi_crank)
+    t5 = t4*r
+    t6 = math.sin(phi_rod)
+    t7 = t6*l
+    K_crank_guide = -t5 - t7*K_crank_rod
+    dphi_rod = K_crank_rod*dphi_crank
+    t8 = dphi_crank*dphi_crank
+    t9 = dphi_rod*dphi_rod
+    acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
+    acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
+    t10 = K_crank_rod*K_crank_rod
+    t11 = 0.008*t4
+    dr_C_crank_crank_x = -t11
+    t12 = 0.008*t2
+    dr_C_crank_crank_y = t12
+    a0_C_crank_x = -t12*t8
+    a0_C_crank_y = -t11*t8
+    t13 = -0.055*t6 + t7
+    dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
+    t14 = -0.055*t0 + t1
+    t15 = -t14
+    dr_C_rod_crank_y = t15*K_crank_rod
+    a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
+    a0_C_rod_y = t13*t9 + t15*acc0_rod
+    M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t16 - Fgas*K_crank_guide + M1
+    Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+    t17 = Q_crank + Qin_crank
+    acc_det = M_crank_crank
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank = t17*acc_inv
+    ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
+    return ([ddphi_crank], [ddphi_crank, ddphi_rod, 0], ), 0
+
+
 def constraint_jacobian(x, p=DEFAULTS):
     """The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major).
 
@@ -804,6 +1281,11 @@ def constraint_jacobian(x, p=DEFAULTS):
 
     Operation count after CSE: 11.
     """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_constraint_jacobian_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, 3, ), ))
     x, p, batch = _runtime.broadcast((x, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -823,6 +1305,22 @@ def constraint_jacobian(x, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (jac_x,))
 
 
+def _constraint_jacobian_1(x, p):
+    """constraint_jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    r, l, _, _, _, _, _, _, _, _ = p
+    t0 = math.sin(phi_crank)
+    t1 = math.cos(phi_crank)
+    t2 = math.sin(phi_rod)
+    t3 = t2*l
+    t4 = math.cos(phi_rod)
+    t5 = t4*l
+    t6 = t0*r
+    t7 = t1*r
+    return ([-t6, -t3, -1, t7, t5, 0], ), 0
+
+
 def augmented(x, xd, p=DEFAULTS):
     """The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd.
 
@@ -840,6 +1338,11 @@ def augmented(x, xd, p=DEFAULTS):
 
     Operation count after CSE: 68.
     """
+    one = _runtime.one_state((x, xd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_augmented_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, 3, ), (3, ), (2, ), (3, 3, ), ))
     x, xd, p, batch = _runtime.broadcast((x, xd, p,), ())
     phi_crank = x[..., 0]
     phi_rod = x[..., 1]
@@ -900,6 +1403,52 @@ def augmented(x, xd, p=DEFAULTS):
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
 
 
+def _augmented_1(x, xd, p):
+    """augmented for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    dphi_crank, dphi_rod, _ = xd
+    r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas = p
+    t0 = math.sin(phi_crank)
+    t1 = 0.008*t0
+    dr_C_crank_crank_x = -t1
+    t2 = math.cos(phi_crank)
+    t3 = 0.008*t2
+    dr_C_crank_crank_y = t3
+    t4 = dphi_crank*dphi_crank
+    a0_C_crank_x = -t3*t4
+    a0_C_crank_y = -t1*t4
+    t5 = math.sin(phi_rod)
+    t6 = t5*l
+    t7 = -0.055*t5 + t6
+    dr_C_rod_rod_x = t7
+    t8 = math.cos(phi_rod)
+    t9 = t8*l
+    t10 = -0.055*t8 + t9
+    dr_C_rod_rod_y = -t10
+    t11 = dphi_rod*dphi_rod
+    a0_C_rod_x = t10*t11
+    a0_C_rod_y = t11*t7
+    M_crank_crank = J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1
+    M_rod_rod = JC2 + m2*(dr_C_rod_rod_x*dr_C_rod_rod_x + dr_C_rod_rod_y*dr_C_rod_rod_y)
+    M_rod_guide = dr_C_rod_rod_x*m2
+    M_guide_guide = m2 + m3
+    t12 = 9.81*dr_C_crank_crank_y*m1
+    Q_crank = -t12 + M1
+    t13 = 9.81*dr_C_rod_rod_y*m2
+    Q_rod = -t13
+    Q_guide = -Fgas
+    Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y)
+    Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
+    Qin_guide = -a0_C_rod_x*m2
+    t14 = Q_crank + Qin_crank
+    t15 = Q_rod + Qin_rod
+    t16 = Q_guide + Qin_guide
+    t17 = t0*r
+    t18 = t2*r
+    return ([M_crank_crank, 0, 0, 0, M_rod_rod, M_rod_guide, 0, M_rod_guide, M_guide_guide], [t14, t15, t16], [-t11*t9 - t18*t4, -t11*t6 - t17*t4], [1, 0, 0, 0, 1, 0, 0, 0, 0], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -923,6 +1472,18 @@ def _rt_constraint_jacobian(x, p):
 
 def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
+
+
+def _rt_residual_1(x, p):
+    return _residual_1(x, p)
+
+
+def _rt_newton_step_1(x, p):
+    return _newton_step_1(x, p)
+
+
+def _rt_accelerations_driver_chart_1(x, qd, p, t):
+    return _accelerations_driver_chart_1(x, qd, p)
 
 
 _MECHANISM = _runtime.Mechanism(
@@ -953,6 +1514,9 @@ _MECHANISM = _runtime.Mechanism(
     no_inertia=STATUS_NO_INERTIA,
     assembly_failed=STATUS_ASSEMBLY_FAILED,
     branch=STATUS_BRANCH,
+    accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
+    newton_step_1=_rt_newton_step_1,
+    residual_1=_rt_residual_1,
 )
 
 

@@ -15,6 +15,7 @@ from ..names import IdentifierTable
 from ..quantities import GUARDS, Kind
 from .escape import ESCAPERS, c_string_literal
 from .functions import Field, FunctionSpec, function_specs
+from .printers import MathMechPrinter
 from .signatures import (
     MECHANISM_FIELDS,
     RETURNED,
@@ -353,7 +354,7 @@ def _mechanism_fields(target, prefix, sizes):
     return out
 
 
-def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, checks=True):
+def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, checks=True, scalar_printer=None):
     """The render data of the functions ``specs``, lowered from one global CSE
     (``time``: the time symbol when the program reads it, else None; ``checks``: keep
     the guards' status checks)."""
@@ -362,6 +363,10 @@ def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, che
     for spec in specs:
         n_out = sum(len(f.exprs) for f in spec.fields)
         statements, codes, ops, used = _lower(cse, range(k0, k0 + n_out), printer, table)
+        scalar = None
+        if scalar_printer is not None:  # the NumPy module's one-state path: the same program on floats
+            st1, codes1, _, _ = _lower(cse, range(k0, k0 + n_out), scalar_printer, table)
+            scalar = {"statements": st1 if checks else [st for st in st1 if st["kind"] != "check"], "codes": codes1}
         if not checks:
             statements = [st for st in statements if st["kind"] != "check"]
         k0 += n_out
@@ -391,6 +396,7 @@ def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, che
             "c_prototype": c_prototype(prefix, spec.name, "int", args, prefix.upper() + "_RESTRICT"),
             "py_params": _py_params(args),
             "unpack": unpack, "statements": statements, "fields": fields, "ops": ops, "struct": spec.struct,
+            "scalar": scalar,
             "checks": [st for st in statements if st["kind"] == "check"],
             "unused": unused,
             "outputs": [f.name for f in spec.fields],
@@ -399,7 +405,7 @@ def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, che
     return functions
 
 
-def _augmented_functions(d, fold, printer, base, prefix):
+def _augmented_functions(d, fold, printer, base, prefix, scalar_printer=None):
     """The augmented route's kernels (:mod:`~reducedmech.codegen.augmented`), from the
     tree's own program and CSE. Massless links are fine there: no guard is checked."""
     from .augmented import augmented_specs
@@ -420,7 +426,7 @@ def _augmented_functions(d, fold, printer, base, prefix):
     table = augmented_table(d, dm, inputs["p"], inputs["xd"], prefix, base)
     inputs = {**inputs, "p": [] if fold else inputs["p"]}
     return _lower_specs(specs, cse, printer, table, inputs, fold, d.time if time_dependent else None, prefix,
-                        checks=False)
+                        checks=False, scalar_printer=scalar_printer)
 
 
 def build_context(derived, target, printer, fold=False):
@@ -445,9 +451,10 @@ def build_context(derived, target, printer, fold=False):
     if fold not in cache:
         outputs = [sp.sympify(e).xreplace(subs) for spec in specs for f in spec.fields for e in f.exprs]
         cache[fold] = _GlobalCSE(program, outputs)
+    scalar_printer = MathMechPrinter() if target == "numpy" else None
     functions = _lower_specs(specs, cache[fold], printer, table, inputs_all, fold,
-                             d.time if time_dependent else None, prefix)
-    functions += _augmented_functions(d, fold, printer, table, prefix)
+                             d.time if time_dependent else None, prefix, scalar_printer=scalar_printer)
+    functions += _augmented_functions(d, fold, printer, table, prefix, scalar_printer)
     # The runtime (forward, batches, RK4) takes t when the accelerations read it.
     time_dependent = any(f["name"] in ("accelerations_driver_chart", "augmented") and f["scalars"] for f in functions)
     dep_angle = [1 if n in model.bodies else 0 for n in d.dependent_names]

@@ -9,10 +9,11 @@ import sympy as sp
 from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.precedence import precedence
+from sympy.printing.pycode import PythonCodePrinter
 
 from ..names import IdentifierPrinting
 
-__all__ = ["NumpyMechPrinter", "CMechPrinter"]
+__all__ = ["NumpyMechPrinter", "MathMechPrinter", "CMechPrinter"]
 
 
 class NumpyMechPrinter(IdentifierPrinting, NumPyPrinter):
@@ -54,6 +55,53 @@ class NumpyMechPrinter(IdentifierPrinting, NumPyPrinter):
         out = args[-1]
         for a in reversed(args[:-1]):
             out = f"np.minimum({a}, {out})"
+        return out
+
+    def _print_Float(self, expr):
+        """Shortest repr that round-trips (17 significant digits), deterministic."""
+        return repr(float(expr))
+
+    def _print_Rational(self, expr):
+        """Exact rationals as float quotients, never integer division."""
+        return f"{float(expr.p)!r}/{float(expr.q)!r}"
+
+
+class MathMechPrinter(IdentifierPrinting, PythonCodePrinter):
+    """Python printer on plain floats with the ``math`` module: the NumPy module's
+    one-state path, the same expression tree as :class:`NumpyMechPrinter` prints."""
+
+    def __init__(self, settings=None):
+        super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False, **(settings or {})})
+
+    def _module_format(self, fqn, register=True):
+        """``math.sin`` as it is (the module imports math); never registered."""
+        return super()._module_format(fqn, register=False)
+
+    def _print_Pow(self, expr, rational=False):
+        """Small integer powers as products, exactly as the NumPy printer does them (the
+        same operations, hence the same bits)."""
+        base, exp = expr.as_base_exp()
+        if exp.is_Integer and 2 <= int(exp) <= 3:
+            b = self.parenthesize(base, precedence(expr))
+            return "*".join([b] * int(exp))
+        if exp.is_Integer and -3 <= int(exp) <= -1:
+            b = self.parenthesize(base, precedence(expr))
+            return "1.0/(" + "*".join([b] * -int(exp)) + ")"
+        return super()._print_Pow(expr, rational=rational)
+
+    def _print_Max(self, expr):
+        """Nested ``max`` of two, in the NumPy printer's order."""
+        args = [self._print(a) for a in expr.args]
+        out = args[-1]
+        for a in reversed(args[:-1]):
+            out = f"max({a}, {out})"
+        return out
+
+    def _print_Min(self, expr):
+        args = [self._print(a) for a in expr.args]
+        out = args[-1]
+        for a in reversed(args[:-1]):
+            out = f"min({a}, {out})"
         return out
 
     def _print_Float(self, expr):
