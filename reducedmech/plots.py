@@ -150,8 +150,11 @@ def plot_energy(traj, path):
 
 
 def animate(mech, traj, path, frames=60, fps=20):
-    """An animated GIF of the motion; returns the number of frames written."""
-    import matplotlib
+    """An animated GIF of the motion; returns the number of frames written.
+
+    The axes and the ground are rendered once; each frame restores them and draws only
+    the bodies' lines and the title over them (blitting, in memory: no figure is laid out
+    or saved per frame); the frames share the first frame's palette."""
     from PIL import Image
 
     plt = _plt()
@@ -163,30 +166,32 @@ def animate(mech, traj, path, frames=60, fps=20):
     allxy = np.concatenate([v for v in pts.values()] + [np.array(list(ground.values()))])
     pad = 0.1 * max(np.ptp(allxy[:, 0]), np.ptp(allxy[:, 1]), 1e-9)
     fig, ax = plt.subplots(figsize=(5, 4.5))
-
-    def frame(j):
-        ax.clear()
-        ax.set_xlim(allxy[:, 0].min() - pad, allxy[:, 0].max() + pad)
-        ax.set_ylim(allxy[:, 1].min() - pad, allxy[:, 1].max() + pad)
-        ax.set_aspect("equal")
-        k = idx[j]
-        arts = _draw(ax, mech, pts, k, ground)
-        ax.set_title(f"{traj.name}  t = {traj.t[k]:.4f} s", fontsize=9)
-        return arts
-
-    # The frames are rendered as PillowWriter renders them and the GIF is assembled in
-    # memory, then written atomically: no temporary movie file in the output folder.
-    dpi = matplotlib.rcParams["savefig.dpi"]
-    dpi = fig.dpi if dpi == "figure" else dpi
-    w, h = fig.get_size_inches()
-    size = (int(w * dpi), int(h * dpi))
+    ax.set_xlim(allxy[:, 0].min() - pad, allxy[:, 0].max() + pad)
+    ax.set_ylim(allxy[:, 1].min() - pad, allxy[:, 1].max() + pad)
+    ax.set_aspect("equal")
+    lines = _draw(ax, mech, pts, idx[0], ground)
+    title = ax.set_title(f"{traj.name}  t = {traj.t[idx[0]]:.4f} s", fontsize=9)
+    fig.tight_layout()
+    for art in (*lines, title):
+        art.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()  # everything that does not move, once
+    background = canvas.copy_from_bbox(fig.bbox)
+    bodies = list(mech.model.bodies.items())
     images = []
-    for j in range(len(idx)):
-        frame(j)
-        buf = BytesIO()
-        fig.savefig(buf, format="rgba", dpi=dpi)
-        im = Image.frombuffer("RGBA", size, buf.getbuffer(), "raw", "RGBA", 0, 1)
-        images.append(im if im.getextrema()[3][0] < 255 else im.convert("RGB"))
+    for k in idx:
+        canvas.restore_region(background)
+        for line, (b, body) in zip(lines, bodies):
+            xy = np.array([pts[(b, p)][k] for p in body.points])
+            if len(xy) >= 3:
+                xy = np.vstack([xy, xy[:1]])
+            line.set_data(xy[:, 0], xy[:, 1])
+            ax.draw_artist(line)
+        title.set_text(f"{traj.name}  t = {traj.t[k]:.4f} s")
+        fig.draw_artist(title)
+        im = Image.frombuffer("RGBA", canvas.get_width_height(), bytes(canvas.buffer_rgba()), "raw", "RGBA",
+                              0, 1).convert("RGB")
+        images.append(im.quantize(palette=images[0]) if images else im.quantize(colors=255))
     out = BytesIO()
     images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     io.write_atomic(path, out.getvalue())

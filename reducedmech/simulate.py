@@ -196,8 +196,7 @@ def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_ste
             for k in np.nonzero(off)[0]:
                 rates[k], omega[k], accs[k], eps[k], T[k], V[k], power[k] = _off_chart(mech, x[k], xd_all[k], p, t[k])
     if work is None:
-        # Trapezoid rule on the power (RK4 route): exact zero for conservative scenes.
-        work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * np.diff(t))]) if len(t) else power
+        work = _work_of_power(t, np.asarray(power, dtype=float)) if len(t) else power
     else:
         work = work[ok]
     return Trajectory(
@@ -208,6 +207,25 @@ def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_ste
         status=int(status), message=message, cpu_seconds=cpu, n_steps=n_steps, params=tuple(p),
         **({} if xd_all is None else _rk4_charts(t, off)),
     )
+
+
+def _work_of_power(t, power):
+    """The work of the non-conservative loads from the power at the step points (RK4
+    route): the trapezoid rule with the Euler-Maclaurin end correction
+    ``- h^2/12 (P'(t_n) - P'(t_0))``, the power's rate by central differences (one-sided
+    at the ends, second order), so fourth order on a uniform grid like RK4 itself; the
+    plain trapezoid rule where fewer than three points or a non-uniform grid. Exact zero
+    for conservative scenes."""
+    h = np.diff(t)
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * h)])
+    if len(t) < 3 or not np.allclose(h, h[0], rtol=1e-9, atol=0.0):
+        return work
+    dt = h[0]
+    rate = np.empty_like(power)
+    rate[1:-1] = (power[2:] - power[:-2]) / (2 * dt)
+    rate[0] = (-3 * power[0] + 4 * power[1] - power[2]) / (2 * dt)
+    rate[-1] = (3 * power[-1] - 4 * power[-2] + power[-3]) / (2 * dt)
+    return work - dt * dt / 12 * (rate - rate[0])
 
 
 def _off_chart(mech, x, xd, p, t):

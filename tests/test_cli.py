@@ -60,7 +60,8 @@ def test_demo_is_the_default(tmp_path, capsys):
     assert "-353.312302839" in out and "14.285714285" in out
     names = sorted(p.name for p in tmp_path.iterdir())
     assert {"paper_fivebar.c", "paper_fivebar.h", "paper_fivebar.py"} <= set(names)
-    assert all(n.startswith(("paper_fivebar.", "_reducedmech_runtime.")) for n in names), names  # no temporaries left
+    assert all(n.startswith(("paper_fivebar.", "paper_fivebar_ext.", "_reducedmech_runtime.")) for n in names), names
+    # (and no temporaries left)
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -56,8 +56,9 @@ def generate(spec_path, out, cwd=None, timeout=120):
         pytest.fail(f"generate did not finish in {timeout} s")
     assert res.returncode == 0, f"generate exited {res.returncode}: {res.stderr.strip()[-3000:]}"
     files = {}
-    for suffix in (".py", ".c", ".h"):
-        found = sorted(p for p in Path(out).glob(f"*{suffix}") if not p.name.startswith("_reducedmech_runtime"))
+    for suffix in (".py", ".c", ".h", "_ext.c"):
+        found = sorted(p for p in Path(out).glob(f"*{suffix}") if not p.name.startswith("_reducedmech_runtime")
+                       and (suffix == "_ext.c" or not p.name.endswith("_ext.c")))
         assert len(found) == 1, f"expected one {suffix} file in {out}, found {found}"
         files[suffix] = found[0]
     return files
@@ -159,9 +160,10 @@ def classical_accelerations(mech, state):
     return [float(cla.accelerations[d.name]) for d in mech.model.drivers]
 
 
-def build_and_check(spec_path, workdir, numpy_folder, cwd=None):
+def build_and_check(spec_path, workdir, numpy_folder, cwd=None, extension=False):
     """Generate, compile strictly, list the symbols, import in isolation, load the C
-    module and compare NumPy, C and the classical route at the spec's instant."""
+    module and compare NumPy, C and the classical route at the spec's instant; with
+    ``extension``, build and import the CPython extension too and compare it."""
     from reducedmech.codegen.cload import load_c
 
     workdir = Path(workdir)
@@ -182,6 +184,13 @@ def build_and_check(spec_path, workdir, numpy_folder, cwd=None):
     acc, _, status = cmod.accelerations(np.array(state.coords), np.array(state.rates))
     assert status == 0
     assert_agree(acc, want, "generated C against classical")
+    if extension:
+        from reducedmech.codegen.extension import load_extension
+
+        ext = load_extension(files[".c"])
+        assert ext.accelerations(state.coords, state.rates)[0] == tuple(acc)
+        assert ext.DRIVERS == tuple(d.name for d in mech.model.drivers)
+        assert ext.BODIES == tuple(mech.model.bodies) and ext.NAME == prefix
     return mech, state, files
 
 
@@ -233,7 +242,7 @@ def test_named_spec_reduced_agrees_with_classical(name):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", NAMED_SPECS)
 def test_named_spec_builds(name, tmp_path, numpy_only):
-    build_and_check(DATA / f"{name}.toml", tmp_path, numpy_only)
+    build_and_check(DATA / f"{name}.toml", tmp_path, numpy_only, extension=True)
 
 
 # -- adversarial text ---------------------------------------------------------------------
@@ -288,7 +297,7 @@ def _text_case(tmp_path, numpy_only, description, file_name):
     spec_dir.mkdir()
     run_dir.mkdir()
     path = spec.write(spec_dir, file_name)
-    _, _, files = build_and_check(path, tmp_path / "work", numpy_only, cwd=run_dir)
+    _, _, files = build_and_check(path, tmp_path / "work", numpy_only, cwd=run_dir, extension=True)
     gen = files[".py"].parent
     before = (_tree(gen), _tree(run_dir))
     run_isolated(files[".py"], numpy_only, run_dir)

@@ -67,6 +67,9 @@ def test_every_name_of_the_generated_code_is_reserved():
         module = path.with_suffix(".py").read_text(encoding="utf-8")
         seen |= set(re.findall(r"^(\w+) = ", module, flags=re.M))
         defs = set(re.findall(r"^def (\w+)\(", module, flags=re.M))
-        assert all(d.startswith("_rt_") or d in {f for f in iface["functions"]} for d in defs), defs
+        fns = set(iface["functions"])
+        assert all(d.startswith("_rt_") or d in fns or (d[0] == "_" and d[1:-2] in fns and d.endswith("_1"))
+                   for d in defs), defs
+        assert all(d.startswith("_") or d in RESERVED or d in fns for d in defs)
     assert len(seen) > 40
     assert sorted(seen - RESERVED) == []

@@ -201,7 +201,8 @@ def test_mechanism_table_matches_the_runtime(tmp_path):
     assert fields == [f for f, _ in MECHANISM_FIELDS]
     folder = _write(generate_files(mechanism("slider_crank"), "all", fold=True), tmp_path)
     mod = TARGETS["numpy"].load(folder, "slider_crank_folded")
-    assert set(vars(mod._MECHANISM)) == set(fields)
+    # (the NumPy table also holds the one-state kernels, NAME_1, and their angle flags)
+    assert {f for f in vars(mod._MECHANISM) if not f.endswith("_1")} == set(fields)
     source = (folder / "slider_crank_folded.c").read_text(encoding="utf-8")
     table = source.split("static const reducedmech_mechanism slider_crank_folded_mechanism = {", 1)[1]
     assert re.findall(r"/\* (\w+) \*/", table.split("};", 1)[0]) == fields

@@ -131,6 +131,10 @@ def test_fixed_step_cli_goes_through_the_dead_centre(tmp_path):
     switches = data["switch_times"]
     assert len(switches) == 2 and switches[0] < 0.010438 < switches[1], switches
     assert np.all(np.isfinite(data["T"])) and np.all(np.isfinite(data["eps_beam"]))
+    # the energy balance carries across both switches: no jump, only the steady drift of
+    # the trapezoid rule on the power
+    err = data["energy_error"]
+    assert np.max(np.abs(err)) < 1e-6 and np.max(np.abs(np.diff(err))) < 1e-8
 
 
 def test_a_stop_exits_2_with_one_line_and_keeps_the_steps(tmp_path):
@@ -212,3 +216,18 @@ def test_one_step_as_long_as_the_run():
     assert one.n_steps == 1 and len(one.t) == 2 and two.n_steps == 2
     assert np.max(np.abs(one.coords[-1] - one.coords[0])) > 1e-2  # it moved
     assert rel_err(one.coords[-1], two.coords[-1]) < 1e-7
+
+
+def test_the_work_of_the_power_is_fourth_order_on_the_rk4_grid():
+    """The RK4 route's bookkeeping of the non-conservative work: the corrected trapezoid
+    rule on P(t) = cos(3t) + t^2 (work sin(3t)/3 + t^3/3) converges with order 4."""
+    from reducedmech.simulate import _work_of_power
+
+    errs = []
+    for n in (50, 100, 200):
+        t = np.linspace(0.0, 2.0, n + 1)
+        exact = np.sin(3 * t) / 3 + t**3 / 3
+        errs.append(np.max(np.abs(_work_of_power(t, np.cos(3 * t) + t**2) - exact)))
+    orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
+    assert np.all(orders > 3.7), (errs, orders)
+    assert _work_of_power(np.array([0.0, 1.0, 3.0]), np.ones(3))[-1] == pytest.approx(3.0)  # uneven: trapezoid

@@ -56,9 +56,10 @@ TOLERANCES = (
     ("RETURN_COND", "simulate_rk4 goes back to the drivers' chart once that condition number is below this.", False),
 )
 
-#: Identifier beginnings of the static runtime (its functions, types and macros): no
-#: quantity of a generated module takes one.
-RUNTIME_PREFIXES = ("reducedmech_", "REDUCEDMECH_", "_rt_")
+#: Identifier beginnings of the static runtime (its functions, types and macros) and of
+#: the generated module's private names (``_MECHANISM``, ``_rt_<kernel>``, the one-state
+#: bodies ``_<function>_1``): no quantity of a generated module takes one.
+RUNTIME_PREFIXES = ("reducedmech_", "REDUCEDMECH_", "_")
 
 
 def fold_program(program, values):
