@@ -185,7 +185,7 @@ def derive(model):
     m = len(chain.dependent)
     if m:
         blocks = chain.blocks
-        solve, singular, block_dets = solve_blocks(P, chain.Phi_d, blocks, dep_names)
+        solve, singular, block_dets = solve_blocks(P, chain.Phi_d, blocks, dep_names, full=chain.Phi.jacobian(x))
     else:
         blocks, singular, solve, block_dets = [], [], None, []
     K = {}

@@ -252,8 +252,10 @@ class AugmentedAnswer:
     ``error_estimate`` bounds the relative (normwise) error of the driver and body
     accelerations: ``AUGMENTED_ERROR_FACTOR * u * cond`` for the solve, plus twice the
     change the accelerations show when the completed rates are moved by their own
-    uncertainty (``u`` times the driver chart's condition, along its worst direction).
-    ``why`` says what fails where the estimate passes the bound."""
+    uncertainty (``u`` times the driver chart's condition, along its worst direction),
+    plus twice the change when the positions move by one unit of rounding
+    (:func:`position_rounding`). ``why`` says what fails where the estimate passes the
+    bound."""
 
     accelerations: np.ndarray  # all coordinates
     eps: dict
@@ -311,7 +313,29 @@ def answer(aug, state, grads, bodies):
             why = (f"the drivers' rates determine the dependent rates only to about {est:.1g} here (condition "
                    f"number {chart.cond:.3g} of the driver coordinates' dependent block): a dead centre of the "
                    f"driver coordinates, with the mechanism moving")
+    # The rounding of the positions (as received, and in every sine and length computed
+    # from them): every coordinate moved by one unit of rounding (alternating signs);
+    # where the forces nearly cancel (a spring near its free length at an equilibrium)
+    # the answer moves with them.
+    if est <= ACCURACY_BOUND:
+        x2 = x + position_rounding(x)
+        xdd2, _, _ = aug.accelerations(x2, xd, p, state.t)
+        eps2 = eps_of(xdd2)
+        est += 2 * max(_relative_bound(np.abs(xdd2[:s] - xdd[:s]), xdd[:s]),
+                       _relative_bound(np.abs(np.array(list(eps2.values())) - list(eps.values())),
+                                       list(eps.values())))
+        if not est <= ACCURACY_BOUND:
+            why = (f"the accelerations are known only to about {est:.1g} here: the forces nearly cancel, so the "
+                   f"rounding of the positions moves the answer (near an equilibrium at a dead centre of the "
+                   f"driver coordinates)")
     return AugmentedAnswer(xdd, eps, xd, cond, chart.cond, est, why)
+
+
+def position_rounding(x):
+    """One unit of rounding of each coordinate, with alternating signs (a direction no
+    geometry is orthogonal to by accident): ``u max(|x_i|, 1) (-1)^i``."""
+    x = np.asarray(x, dtype=float)
+    return UNIT_ROUNDOFF * np.maximum(np.abs(x), 1.0) * np.where(np.arange(len(x)) % 2 == 0, 1.0, -1.0)
 
 
 def _relative_bound(err, values):

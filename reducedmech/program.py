@@ -156,7 +156,7 @@ def block_triangular(A):
     return [([row_of[c] for c in comp], comp) for comp in comps]
 
 
-def solve_blocks(program, A, blocks, col_names):
+def solve_blocks(program, A, blocks, col_names, full=None):
     """Prepare the pivot-free block solve of ``A x = b`` in ``program``.
 
     For every diagonal block the determinant and its inverse are assigned
@@ -165,7 +165,11 @@ def solve_blocks(program, A, blocks, col_names):
     (docs/method.md, section 10). Also assigned, per block, the squared singularity
     indicator ``det^2 / prod_j |b_j|^2`` (:attr:`Kind.BLOCK_INDICATOR`, ``b_j`` the
     block's columns): 0 at a singular block, 1 for orthogonal columns, invariant to the
-    units of each coordinate.
+    units of each coordinate. A 1 x 1 block's column-scaled entry is always 1, so its
+    indicator is instead its share of its row in the column-equilibrated full Jacobian
+    ``full`` (all coordinates, when given): ``(a_rc^2 / |a_c|^2) / sum_j a_rj^2 / |a_j|^2``,
+    which vanishes where the entry does against the row's other coordinates (a slider
+    crank driven by its rod, at the crank's dead centres).
 
     Returns ``(solve, indicators, dets)``: ``solve(b, quantity)`` assigns the solution
     entries of one right-hand side ``b``, entry ``c`` as ``quantity(col_names[c])``, and
@@ -178,8 +182,12 @@ def solve_blocks(program, A, blocks, col_names):
         det_expr = B.det(method="berkowitz") if B.shape[0] > 1 else B[0, 0]
         det = program.assign(Quantity(Kind.BLOCK_DET, part=part), det_expr)
         dets.append(det)
-        norms = sp.Mul(*[sum(B[i, j] ** 2 for i in range(B.shape[0])) for j in range(B.shape[1])])
-        indicators.append(program.assign(Quantity(Kind.BLOCK_INDICATOR, part=part), det**2 / norms))
+        if B.shape[0] == 1 and full is not None:
+            indicator = _row_share(full, rows[0], cols[0], A)
+        else:
+            norms = sp.Mul(*[sum(B[i, j] ** 2 for i in range(B.shape[0])) for j in range(B.shape[1])])
+            indicator = det**2 / norms
+        indicators.append(program.assign(Quantity(Kind.BLOCK_INDICATOR, part=part), indicator))
         inv_det = program.assign(Quantity(Kind.BLOCK_INVERSE, part=part), 1 / det)
         adj = B.adjugate() if B.shape[0] > 1 else sp.Matrix([[1]])
         prepared.append((rows, cols, adj, inv_det))
@@ -200,3 +208,14 @@ def solve_blocks(program, A, blocks, col_names):
         return x
 
     return solve, indicators, dets
+
+
+def _row_share(full, row, col, A):
+    """The squared share of ``A[row, col]`` in row ``row`` of ``full`` with its columns
+    scaled to unit length (columns that vanish identically left out); ``A``'s columns are
+    the last columns of ``full`` (the dependent coordinates follow the drivers)."""
+    offset = full.shape[1] - A.shape[1]
+    norm2 = [sum(full[i, j] ** 2 for i in range(full.shape[0])) for j in range(full.shape[1])]
+    terms = [full[row, j] ** 2 / norm2[j] for j in range(full.shape[1])
+             if full[row, j] != 0 and not full[:, j].is_zero_matrix]
+    return (A[row, col] ** 2 / norm2[offset + col]) / sum(terms, sp.Integer(0))

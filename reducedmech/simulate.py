@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ReducedMechError
-from .tolerances import SINGULAR_TOL
 
 __all__ = ["Trajectory", "simulate", "check_settings", "SimulationStopped", "METHODS", "DEFAULT_DT", "DEFAULT_RTOL",
            "MIN_RTOL", "MAX_STEPS"]
@@ -32,11 +31,11 @@ DEFAULT_RTOL = 1e-9
 MIN_RTOL = 100 * np.finfo(float).eps
 #: The most steps of ``rk4``: every step's state is kept (a few hundred bytes each).
 MAX_STEPS = 2_000_000
-#: The adaptive route hands over from the generated code (driver chart) to integration in
-#: the charts of coordinate partitioning (:mod:`reducedmech.switching`) when a block's
-#: singularity indicator falls below this: three times the indicator below which the
-#: driver chart stops meeting the accuracy bound (SINGULAR_TOL).
-APPROACH_TOL = 3 * SINGULAR_TOL
+#: The adaptive route hands over from the generated code to integration in the charts of
+#: coordinate partitioning (:mod:`reducedmech.switching`) when a block's singularity
+#: indicator falls below this (the generated forward answers there too, through its
+#: augmented route, but the driver chart's position analysis slows down close in).
+APPROACH_TOL = 0.018
 _STATUS_TEXT = {1: "a singular pose (dead centre)", 2: "drivers without inertia",
                 3: "a pose where the loops cannot close (past a dead centre)",
                 5: "a change of assembly branch (it passed a dead centre)"}

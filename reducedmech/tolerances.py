@@ -47,12 +47,14 @@ answering beyond it."""
 UNIT_ROUNDOFF = 2.0**-53
 """Half the spacing of doubles at 1: the relative rounding error of one operation."""
 
-REDUCED_ERROR_FACTOR = 8.0
+REDUCED_ERROR_FACTOR = 3000.0
 """The driver chart's solve (``K`` from ``Phi_d``, then ``T^T M T``) loses up to
 ``REDUCED_ERROR_FACTOR * u * cond(Phi_d)^2`` near a dead centre: the reduced mass matrix
 squares the condition of the dependent block (``cond`` of the column-equilibrated
-block). Measured on the paper five-bar towards its dead centre, at rest and moving, the
-drivers' accelerations lose up to ``0.1 u cond^2`` and the bodies' up to ``2.2 u cond^2``."""
+block). Measured towards the dead centres of the paper five-bar the drivers' and bodies'
+accelerations lose up to ``2.2 u cond^2``, but moving, with three loops and three drivers
+(the seven-bar of the benchmark) up to ``2400 u cond^2``: the driver chart answers only
+while ``cond(Phi_d)`` is below about 17, and the augmented equations answer closer in."""
 
 MASS_ERROR_FACTOR = 4.0
 """The reduced route's solve with the generalized mass matrix adds up to
@@ -82,13 +84,15 @@ drivers' feasible range ends, so an adaptive step taken there can land where its
 cannot close; the margin keeps the trial points away from it (for a dyad about 0.2 rad
 from its dead centre)."""
 
-SINGULAR_TOL = 6e-3
+SINGULAR_TOL = 0.12
 """The generated code answers in the driver chart only while every block of the
-loop-closure Jacobian has a squared singularity indicator ``det^2 / prod |column|^2`` of
-at least ``SINGULAR_TOL**2``. A 2 x 2 block with unit columns at an angle ``delta`` has
-indicator ``|sin delta|`` and condition ``cot(delta / 2) ~ 2 / delta``, so the reduced
-route's estimate ``REDUCED_ERROR_FACTOR * u * (2 / indicator)^2`` meets ACCURACY_BOUND
-down to ``sqrt(REDUCED_ERROR_FACTOR * 4 * u / ACCURACY_BOUND) = 5.96e-3``."""
+loop-closure Jacobian has a squared singularity indicator (``det^2 / prod |column|^2``;
+for a 1 x 1 block its share of its row) of at least ``SINGULAR_TOL**2``; closer in, its
+augmented route answers. A 2 x 2 block with unit columns at an angle ``delta`` has
+indicator ``|sin delta|`` and condition ``cot(delta / 2) ~ 2 / delta``: at 0.12 the
+condition is about 17, where the driver chart's measured loss (REDUCED_ERROR_FACTOR)
+meets ACCURACY_BOUND, the same hand-over as ``evaluate``'s. (At a former 6e-3, sweeps
+towards the dead centres of the benchmark's mechanisms, moving, found errors to 1.1e-9.)"""
 
 MASS_RDET_TOL = 1e-5
 """The generated code also reports a pose where the generalized mass matrix in driver

@@ -47,6 +47,8 @@ BOUND = 1e-10
 #: Nominal distances of the moving driver from the dead centre [rad or m]; 0 is the
 #: nearest double on the feasible side.
 DISTANCES = [10.0 ** -k for k in range(1, 15)] + [0.0]
+#: Half-decades, for the cases that need them.
+FINE_DISTANCES = [10.0 ** (-k / 2) for k in range(2, 29)] + [0.0]
 ROUTES = ("evaluate", "solve", "classical", "numpy", "c")
 MOTIONS = ("at_rest", "moving")
 
@@ -63,11 +65,16 @@ class Case:
     span: float
     count: int
     max_distance: float = 0.1
+    rates: dict | None = None  # the moving motion's driver rates (default: the spec's)
+    fine: bool = False  # half-decade distances (the hand-over zone has narrow failures)
 
 
 #: The slider-crank of the bundled example driven by its slide (the piston's
 #: displacement): dead centres at the top and the bottom of the stroke.
 SLIDE_DRIVEN = "slider_crank_slide"
+#: The same slider-crank driven by its rod's angle: the crank is solved from a 1 x 1 block
+#: (``r cos(crank)``), dead at crank = +-90 deg; a 1 x 1 block's indicator must see it.
+ROD_DRIVEN = "slider_crank_rod"
 
 CASES = {
     "fourbar_rocker_driven": Case({}, "crank", 2 * math.pi, 2),
@@ -75,6 +82,14 @@ CASES = {
     "paper_fivebar": Case({"crank": math.pi / 2}, "rod", -2 * math.pi, 1),
     "slider_2dof": Case({"crank": math.pi / 3}, "rod", -2 * math.pi, 1),
     "fivebar_massive": Case({"crank": math.radians(100)}, "rod", -2 * math.pi, 1),
+    # three loops, three drivers, moving: the driver chart loses far more than on a dyad
+    "threedof_sevenbar": Case({"crank1": math.radians(65), "crank2": math.radians(125)}, "rod3", 2 * math.pi, 1,
+                              rates={"crank1": 50.0, "crank2": -50.0, "crank3": 50.0}, fine=True),
+    # the dead centre is an equilibrium (spring 1 at its free length, spring 2's line
+    # through H): at rest the answer vanishes there, and the forces' rounding matters
+    "paper_fivebar_springs": Case({"crank": math.pi / 2}, "rod", -2 * math.pi, 1,
+                                  rates={"crank": 50.0, "rocker": -50.0}, fine=True),
+    ROD_DRIVEN: Case({}, "crank", 2 * math.pi, 2, max_distance=0.01, fine=True),
 }
 DEAD_CENTRES = [f"{name}#{k + 1}" for name, case in CASES.items() for k in range(case.count)]
 
@@ -90,6 +105,16 @@ class _Sweeps:
         self._mech, self._dcs, self._points, self._answers = {}, {}, {}, {}
 
     def spec(self, name):
+        if name == ROD_DRIVEN:
+            path = self.folder / f"{ROD_DRIVEN}.toml"
+            if not path.exists():
+                base = reducedmech.load(spec_path("slider_crank"))
+                at = dict(zip(base.chain.coord_names, base.assemble().coords))
+                text = poses.rechart_spec(spec_path("slider_crank"), ["rod"], name=ROD_DRIVEN, instant={
+                    "angles": {"rod": math.degrees(at["rod"])}, "rates": {"rod": 3.0},
+                    "guess": {"crank": math.degrees(at["crank"]), "guide": at["guide"]}})
+                write_atomic(path, text)
+            return path
         if name != SLIDE_DRIVEN:
             return spec_path(name)
         path = self.folder / f"{SLIDE_DRIVEN}.toml"
@@ -101,7 +126,7 @@ class _Sweeps:
 
     def mech(self, name):
         if name not in self._mech:
-            if name == SLIDE_DRIVEN:
+            if name in (SLIDE_DRIVEN, ROD_DRIVEN):
                 m = reducedmech.load(self.spec(name))
                 m.derive()
                 self._mech[name] = m
@@ -131,9 +156,10 @@ class _Sweeps:
         if label not in self._points:
             name = label.split("#")[0]
             mech, case = self.mech(name), CASES[name]
-            rates = dict(zip([d.name for d in mech.model.drivers], mech.assemble().rates))
+            rates = case.rates or dict(zip([d.name for d in mech.model.drivers], mech.assemble().rates))
+            grid = FINE_DISTANCES if case.fine else DISTANCES
             self._points[label] = poses.sweep(mech, self.dead_centre(label),
-                                              [d for d in DISTANCES if d <= case.max_distance], rates, self.folder)
+                                              [d for d in grid if d <= case.max_distance], rates, self.folder)
         return self._points[label]
 
     def answers(self, label, route):
@@ -390,9 +416,12 @@ def test_sweep_poses_and_reference(label, sweeps):
     at_dc = poses.reference_at_dead_centre(dc, {**rates, dc.chart: 0.0}, sweeps.folder)
     with mp.workdps(dc.kin.dps):
         eps0 = np.array([float(at_dc["alpha"][b]) for b in mech.model.bodies])
+    # continuity of the at-rest answer into the dead centre (relative to the sweep's
+    # scale: at an equilibrium the answer at the dead centre itself vanishes)
+    scale = max([np.linalg.norm(eps0)] + [np.linalg.norm(p.want_eps) for p in pts if p.motion == "at_rest"])
     for pt in pts:
         if pt.motion == "at_rest" and pt.distance > 0:
-            gap = np.linalg.norm(pt.want_eps - eps0) / np.linalg.norm(eps0)
+            gap = np.linalg.norm(pt.want_eps - eps0) / scale
             assert gap < 50 * math.sqrt(pt.exact_distance), (pt.distance, gap)
 
 

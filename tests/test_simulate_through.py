@@ -65,8 +65,9 @@ def test_the_driver_chart_branch_flips_across_the_dead_centre(runs):
     before, after = rel[tr.t < 0.0100], rel[tr.t > 0.0110]
     assert np.sign(before[-1]) != np.sign(after[0])
     k = np.flatnonzero(np.sign(rel[1:]) != np.sign(rel[:-1]))
-    assert len(k) == 1 and abs(tr.t[k[0]] - 0.010438) < 2e-4  # one crossing, at the dead centre
-    assert max(abs(rel[k[0]]), abs(rel[k[0] + 1])) < 0.05  # through zero, not a jump
+    # one crossing, in the step that contains the dead centre
+    assert len(k) == 1 and tr.t[k[0]] - 1e-5 <= 0.010438 <= tr.t[k[0] + 1] + 1e-5, (tr.t[k[0]], tr.t[k[0] + 1])
+    assert max(abs(rel[k[0]]), abs(rel[k[0] + 1])) < 0.1  # through zero (one step of it), not a jump
 
 
 @pytest.mark.slow

@@ -17,7 +17,7 @@ from reducedmech.tolerances import ACCURACY_BOUND
 from conftest import mechanism, reference, rel_err
 
 mpmath.mp.dps = 50
-DISTANCES = [1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-9, 1e-10, 1e-12, 1e-14]
+DISTANCES = [0.3, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-9, 1e-10, 1e-12, 1e-14]
 #: The documented distances [rad] (docs/method.md section 13) within which a pose may be
 #: reported, at rest and moving. Moving, the drivers' rates no longer fix the dependent
 #: rates to the bound; at rest, the four-bar's driving rocker has an acceleration that

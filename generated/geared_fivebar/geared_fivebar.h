@@ -81,7 +81,7 @@ extern "C" {
 /* Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md). */
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef GEARED_FIVEBAR_SINGULAR_TOL
-#define GEARED_FIVEBAR_SINGULAR_TOL 0.006
+#define GEARED_FIVEBAR_SINGULAR_TOL 0.12
 #endif
 /* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this. */
 #ifndef GEARED_FIVEBAR_MASS_RDET_TOL

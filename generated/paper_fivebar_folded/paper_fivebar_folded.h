@@ -53,7 +53,7 @@ extern "C" {
 /* Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md). */
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef PAPER_FIVEBAR_FOLDED_SINGULAR_TOL
-#define PAPER_FIVEBAR_FOLDED_SINGULAR_TOL 0.006
+#define PAPER_FIVEBAR_FOLDED_SINGULAR_TOL 0.12
 #endif
 /* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this. */
 #ifndef PAPER_FIVEBAR_FOLDED_MASS_RDET_TOL

@@ -63,7 +63,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 # Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md).
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.
-SINGULAR_TOL = 0.006
+SINGULAR_TOL = 0.12
 #: Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this.
 MASS_RDET_TOL = 1e-05
 #: The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis.

@@ -320,7 +320,9 @@ def augmented_accelerations(m, x, qd, p, t):
     augmented system equilibrated and solved by LU, and its error estimate: ``u cond
     AUGMENTED_ERROR_FACTOR`` for the solve, plus (moving) twice the change of the answer
     when the dependent rates move by their own uncertainty along the worst direction of
-    ``Phi_D``. OK where the estimate is within ACCURACY_BOUND. Returns ``acc, eps, status``."""
+    ``Phi_D``, and twice the change when every position moves by one unit of rounding
+    (alternating signs). OK where the estimate is within ACCURACY_BOUND.
+    Returns ``acc, eps, status``."""
     k, nd = x.shape[0], m.n_drivers
     n, r = nd + m.n_dep, m.n_rows
     u = m.unit_roundoff
@@ -371,6 +373,18 @@ def augmented_accelerations(m, x, qd, p, t):
             eps2 = (grad @ xdd2[..., None])[..., 0]
             est = est + np.where(moving, 2 * np.maximum(_relative(np.abs(xdd2[:, :nd] - xdd[:, :nd]), xdd[:, :nd]),
                                                         _relative(np.abs(eps2 - eps), eps)), 0.0)
+        # the rounding of the positions (as received, and in every sine and length
+        # computed from them): every coordinate moved by one unit, alternating signs
+        check = solvable & (est <= m.accuracy_bound)
+        if check.any():
+            x2 = x + u * np.maximum(np.abs(x), 1.0) * np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+            _, h3, gamma3, _, _ = m.augmented(x2, xd, p, t)
+            b3 = np.concatenate([np.asarray(h3, dtype=float).reshape(k, n),
+                                 -np.asarray(gamma3, dtype=float).reshape(k, r)], axis=-1)
+            xdd3 = (_solve(As, b3 * d, check) * d)[:, :n]
+            eps3 = (grad @ xdd3[..., None])[..., 0]
+            est = est + np.where(check, 2 * np.maximum(_relative(np.abs(xdd3[:, :nd] - xdd[:, :nd]), xdd[:, :nd]),
+                                                       _relative(np.abs(eps3 - eps), eps)), 0.0)
     status = np.where(est <= m.accuracy_bound, m.ok, m.singular).astype(np.int32)
     full_rank = equilibrated_cond(J) * 1e3 * u < 1.0 if r else np.ones(k, dtype=bool)
     status = np.where(rates_ok & ~solvable & full_rank, m.no_inertia, status)

@@ -73,7 +73,7 @@ extern "C" {
 /* Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md). */
 /* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef SLIDER_CRANK_SINGULAR_TOL
-#define SLIDER_CRANK_SINGULAR_TOL 0.006
+#define SLIDER_CRANK_SINGULAR_TOL 0.12
 #endif
 /* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this. */
 #ifndef SLIDER_CRANK_MASS_RDET_TOL

@@ -72,7 +72,7 @@ STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 # Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md).
 #: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.
-SINGULAR_TOL = 0.006
+SINGULAR_TOL = 0.12
 #: Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this.
 MASS_RDET_TOL = 1e-05
 #: The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis.
@@ -95,7 +95,7 @@ AUGMENTED_ERROR_FACTOR = 10.0
 RK4_SWITCH_COND = 20.0
 #: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
 RETURN_COND = 10.0
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 29, "pose_check": 23, "influence": 19, "second_partials": 25, "velocities": 21, "partial_crank": 104, "reduced": 109, "inverse_dynamics": 99, "energy": 68, "accelerations_driver_chart": 101, "constraint_jacobian": 11, "augmented": 68, }
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 47, "pose_check": 41, "influence": 37, "second_partials": 43, "velocities": 39, "partial_crank": 122, "reduced": 127, "inverse_dynamics": 117, "energy": 86, "accelerations_driver_chart": 119, "constraint_jacobian": 11, "augmented": 68, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -148,14 +148,14 @@ def residual(x, p=DEFAULTS):
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t0 = np.cos(phi_rod)
         t1 = t0*l
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
+        t2 = np.sin(phi_rod)
+        t3 = np.cos(phi_crank)
         t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        t8 = t5 + t7
-        t9 = t1 + t3 - s_guide
+        t5 = t3*r
+        t6 = t4*r
+        t7 = t2*l
+        t8 = t6 + t7
+        t9 = t1 + t5 - s_guide
         phi = _runtime.pack([t9, t8], batch, (2, ))
     return _runtime.finish(_MECHANISM, status, (phi,))
 
@@ -167,14 +167,14 @@ def _residual_1(x, p):
     r, l, _, _, _, _, _, _, _, _, _ = p
     t0 = math.cos(phi_rod)
     t1 = t0*l
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
+    t2 = math.sin(phi_rod)
+    t3 = math.cos(phi_crank)
     t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    t8 = t5 + t7
-    t9 = t1 + t3 - s_guide
+    t5 = t3*r
+    t6 = t4*r
+    t7 = t2*l
+    t8 = t6 + t7
+    t9 = t1 + t5 - s_guide
     return ([t9, t8], ), 0
 
 
@@ -232,7 +232,7 @@ def newton_step(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 29.
+    Operation count after CSE: 47.
     """
     one = _runtime.one_state((x, p,), ())
     if one is not None:
@@ -250,20 +250,31 @@ def newton_step(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        t8 = t5 + t7
-        newton_rod = -t8*Jd_inv0
-        newton_guide = t1 + t3 - t7*newton_rod - s_guide
-        t9 = t1 + t3 - s_guide
-        resid2 = t8*t8 + t9*t9
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        t15 = t11*r
+        t16 = t4*l
+        t17 = t15 + t16
+        newton_rod = -t17*Jd_inv0
+        newton_guide = t1 + t14 - t16*newton_rod - s_guide
+        t18 = t1 + t14 - s_guide
+        resid2 = t17*t17 + t18*t18
         length_scale = np.maximum(abs(l), abs(r))
         step = _runtime.pack([newton_rod, newton_guide], batch, (2, ))
         resid = _runtime.pack([resid2], batch, ())
@@ -279,21 +290,33 @@ def _newton_step_1(x, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    t8 = t5 + t7
-    newton_rod = -t8*Jd_inv0
-    newton_guide = t1 + t3 - t7*newton_rod - s_guide
-    t9 = t1 + t3 - s_guide
-    resid2 = t8*t8 + t9*t9
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    t15 = t11*r
+    t16 = t4*l
+    t17 = t15 + t16
+    newton_rod = -t17*Jd_inv0
+    newton_guide = t1 + t14 - t16*newton_rod - s_guide
+    t18 = t1 + t14 - s_guide
+    resid2 = t17*t17 + t18*t18
     length_scale = max(abs(l), abs(r))
     return ([newton_rod, newton_guide], [resid2], [length_scale], ), 0
 
@@ -313,7 +336,7 @@ def pose_check(x, p=DEFAULTS):
         length scale of the spec's geometry [m]
     status : ndarray of int or int
 
-    Operation count after CSE: 23.
+    Operation count after CSE: 41.
     """
     one = _runtime.one_state((x, p,), ())
     if one is not None:
@@ -331,20 +354,31 @@ def pose_check(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        t8 = t5 + t7
-        t9 = t1 + t3 - s_guide
-        resid2 = t8*t8 + t9*t9
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        t15 = t11*r
+        t16 = t4*l
+        t17 = t15 + t16
+        t18 = t1 + t14 - s_guide
+        resid2 = t17*t17 + t18*t18
         length_scale = np.maximum(abs(l), abs(r))
         dets = _runtime.pack([Jd_det0, -1], batch, (2, ))
-        sing = _runtime.pack([Jd_sing0, 1], batch, (2, ))
+        sing = _runtime.pack([Jd_sing0, Jd_sing1], batch, (2, ))
         resid = _runtime.pack([resid2], batch, ())
         scale = _runtime.pack([length_scale], batch, ())
     return _runtime.finish(_MECHANISM, status, (dets, sing, resid, scale,))
@@ -358,20 +392,32 @@ def _pose_check_1(x, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    t8 = t5 + t7
-    t9 = t1 + t3 - s_guide
-    resid2 = t8*t8 + t9*t9
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    t15 = t11*r
+    t16 = t4*l
+    t17 = t15 + t16
+    t18 = t1 + t14 - s_guide
+    resid2 = t17*t17 + t18*t18
     length_scale = max(abs(l), abs(r))
-    return ([Jd_det0, -1], [Jd_sing0, 1], [resid2], [length_scale], ), 0
+    return ([Jd_det0, -1], [Jd_sing0, Jd_sing1], [resid2], [length_scale], ), 0
 
 
 def influence(x, p=DEFAULTS):
@@ -383,7 +429,7 @@ def influence(x, p=DEFAULTS):
         dependent x driver, row-major
     status : ndarray of int or int
 
-    Operation count after CSE: 19.
+    Operation count after CSE: 37.
     """
     one = _runtime.one_state((x, p,), ())
     if one is not None:
@@ -400,17 +446,28 @@ def influence(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        K_crank_rod = -t3*Jd_inv0
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        K_crank_guide = -t5 - t7*K_crank_rod
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        K_crank_rod = -t14*Jd_inv0
+        t15 = t11*r
+        t16 = t4*l
+        K_crank_guide = -t15 - t16*K_crank_rod
         K = _runtime.pack([K_crank_rod, K_crank_guide], batch, (2, 1, ))
     return _runtime.finish(_MECHANISM, status, (K,))
 
@@ -423,18 +480,30 @@ def _influence_1(x, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    K_crank_rod = -t3*Jd_inv0
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    K_crank_guide = -t5 - t7*K_crank_rod
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    K_crank_rod = -t14*Jd_inv0
+    t15 = t11*r
+    t16 = t4*l
+    K_crank_guide = -t15 - t16*K_crank_rod
     return ([K_crank_rod, K_crank_guide], ), 0
 
 
@@ -447,7 +516,7 @@ def second_partials(x, p=DEFAULTS):
         dependent x driver x driver
     status : ndarray of int or int
 
-    Operation count after CSE: 25.
+    Operation count after CSE: 43.
     """
     one = _runtime.one_state((x, p,), ())
     if one is not None:
@@ -464,19 +533,30 @@ def second_partials(x, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        K_crank_rod = -t3*Jd_inv0
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        t8 = K_crank_rod*K_crank_rod
-        H_crank_crank_rod = Jd_inv0*(t8*t7 + t5)
-        H_crank_crank_guide = -t1*t8 - t3 - t7*H_crank_crank_rod
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        K_crank_rod = -t14*Jd_inv0
+        t15 = t11*r
+        t16 = t4*l
+        t17 = K_crank_rod*K_crank_rod
+        H_crank_crank_rod = Jd_inv0*(t15 + t16*t17)
+        H_crank_crank_guide = -t1*t17 - t14 - t16*H_crank_crank_rod
         H = _runtime.pack([H_crank_crank_rod, H_crank_crank_guide], batch, (2, 1, 1, ))
     return _runtime.finish(_MECHANISM, status, (H,))
 
@@ -489,20 +569,32 @@ def _second_partials_1(x, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    K_crank_rod = -t3*Jd_inv0
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    t8 = K_crank_rod*K_crank_rod
-    H_crank_crank_rod = Jd_inv0*(t8*t7 + t5)
-    H_crank_crank_guide = -t1*t8 - t3 - t7*H_crank_crank_rod
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    K_crank_rod = -t14*Jd_inv0
+    t15 = t11*r
+    t16 = t4*l
+    t17 = K_crank_rod*K_crank_rod
+    H_crank_crank_rod = Jd_inv0*(t15 + t16*t17)
+    H_crank_crank_guide = -t1*t17 - t14 - t16*H_crank_crank_rod
     return ([H_crank_crank_rod, H_crank_crank_guide], ), 0
 
 
@@ -517,7 +609,7 @@ def velocities(x, qd, p=DEFAULTS):
         body angular velocities [rad/s]
     status : ndarray of int or int
 
-    Operation count after CSE: 21.
+    Operation count after CSE: 39.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -535,17 +627,28 @@ def velocities(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        K_crank_rod = -t3*Jd_inv0
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        K_crank_guide = -t5 - t7*K_crank_rod
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        K_crank_rod = -t14*Jd_inv0
+        t15 = t11*r
+        t16 = t4*l
+        K_crank_guide = -t15 - t16*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
         ds_guide = K_crank_guide*dphi_crank
         xd = _runtime.pack([dphi_crank, dphi_rod, ds_guide], batch, (3, ))
@@ -562,18 +665,30 @@ def _velocities_1(x, qd, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    K_crank_rod = -t3*Jd_inv0
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    K_crank_guide = -t5 - t7*K_crank_rod
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    K_crank_rod = -t14*Jd_inv0
+    t15 = t11*r
+    t16 = t4*l
+    K_crank_guide = -t15 - t16*K_crank_rod
     dphi_rod = K_crank_rod*dphi_crank
     ds_guide = K_crank_guide*dphi_crank
     return ([dphi_crank, dphi_rod, ds_guide], [dphi_crank, dphi_rod, 0], ), 0
@@ -596,7 +711,7 @@ def partial_crank(x, qd, p=DEFAULTS):
         acceleration of the driver by eq. (53) alone
     status : ndarray of int or int
 
-    Operation count after CSE: 104.
+    Operation count after CSE: 122.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -622,40 +737,51 @@ def partial_crank(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        K_crank_rod = -t3*Jd_inv0
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        K_crank_guide = -t5 - t7*K_crank_rod
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        K_crank_rod = -t14*Jd_inv0
+        t15 = t11*r
+        t16 = t4*l
+        K_crank_guide = -t15 - t16*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
-        t8 = dphi_crank*dphi_crank
-        t9 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-        acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
-        t10 = K_crank_rod*K_crank_rod
-        t11 = 0.008*t4
-        dr_C_crank_crank_x = -t11
-        t12 = 0.008*t2
-        dr_C_crank_crank_y = t12
-        a0_C_crank_x = -t12*t8
-        a0_C_crank_y = -t11*t8
-        t13 = -0.055*t6 + t7
-        dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
-        t14 = -0.055*t0 + t1
-        t15 = -t14
-        dr_C_rod_crank_y = t15*K_crank_rod
-        a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
-        a0_C_rod_y = t13*t9 + t15*acc0_rod
-        M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t16 - Fgas*K_crank_guide + M1
+        t17 = dphi_crank*dphi_crank
+        t18 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
+        acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
+        t19 = K_crank_rod*K_crank_rod
+        t20 = 0.008*t11
+        dr_C_crank_crank_x = -t20
+        t21 = 0.008*t9
+        dr_C_crank_crank_y = t21
+        a0_C_crank_x = -t17*t21
+        a0_C_crank_y = -t17*t20
+        t22 = t16 - 0.055*t4
+        dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
+        t23 = -0.055*t0 + t1
+        t24 = -t23
+        dr_C_rod_crank_y = t24*K_crank_rod
+        a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
+        a0_C_rod_y = t18*t22 + t24*acc0_rod
+        M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t25 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
@@ -679,41 +805,53 @@ def _partial_crank_1(x, qd, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    K_crank_rod = -t3*Jd_inv0
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    K_crank_guide = -t5 - t7*K_crank_rod
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    K_crank_rod = -t14*Jd_inv0
+    t15 = t11*r
+    t16 = t4*l
+    K_crank_guide = -t15 - t16*K_crank_rod
     dphi_rod = K_crank_rod*dphi_crank
     mu_rod_crank = K_crank_rod*mu_crank
-    t8 = dphi_crank*dphi_crank
-    t9 = dphi_rod*dphi_rod
-    acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-    acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
-    t10 = K_crank_rod*K_crank_rod
-    t11 = 0.008*t4
-    dr_C_crank_crank_x = -t11
-    t12 = 0.008*t2
-    dr_C_crank_crank_y = t12
-    a0_C_crank_x = -t12*t8
-    a0_C_crank_y = -t11*t8
-    t13 = -0.055*t6 + t7
-    dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
-    t14 = -0.055*t0 + t1
-    t15 = -t14
-    dr_C_rod_crank_y = t15*K_crank_rod
-    a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
-    a0_C_rod_y = t13*t9 + t15*acc0_rod
-    M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-    Q_crank = -t16 - Fgas*K_crank_guide + M1
+    t17 = dphi_crank*dphi_crank
+    t18 = dphi_rod*dphi_rod
+    acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
+    acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
+    t19 = K_crank_rod*K_crank_rod
+    t20 = 0.008*t11
+    dr_C_crank_crank_x = -t20
+    t21 = 0.008*t9
+    dr_C_crank_crank_y = t21
+    a0_C_crank_x = -t17*t21
+    a0_C_crank_y = -t17*t20
+    t22 = t16 - 0.055*t4
+    dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
+    t23 = -0.055*t0 + t1
+    t24 = -t23
+    dr_C_rod_crank_y = t24*K_crank_rod
+    a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
+    a0_C_rod_y = t18*t22 + t24*acc0_rod
+    M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t25 - Fgas*K_crank_guide + M1
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
     Jstar_crank = M_crank_crank*mu_crank*mu_crank
     if not (Jstar_crank > 0.0):
@@ -751,7 +889,7 @@ def reduced(x, qd, p=DEFAULTS):
         body angular accelerations (exact)
     status : ndarray of int or int
 
-    Operation count after CSE: 109.
+    Operation count after CSE: 127.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -777,42 +915,53 @@ def reduced(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        K_crank_rod = -t3*Jd_inv0
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        K_crank_guide = -t5 - t7*K_crank_rod
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        K_crank_rod = -t14*Jd_inv0
+        t15 = t11*r
+        t16 = t4*l
+        K_crank_guide = -t15 - t16*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
-        t8 = dphi_crank*dphi_crank
-        t9 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-        acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
-        t10 = K_crank_rod*K_crank_rod
-        t11 = 0.008*t4
-        dr_C_crank_crank_x = -t11
-        t12 = 0.008*t2
-        dr_C_crank_crank_y = t12
-        a0_C_crank_x = -t12*t8
-        a0_C_crank_y = -t11*t8
-        t13 = -0.055*t6 + t7
-        dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
-        t14 = -0.055*t0 + t1
-        t15 = -t14
-        dr_C_rod_crank_y = t15*K_crank_rod
-        a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
-        a0_C_rod_y = t13*t9 + t15*acc0_rod
-        M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t16 - Fgas*K_crank_guide + M1
+        t17 = dphi_crank*dphi_crank
+        t18 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
+        acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
+        t19 = K_crank_rod*K_crank_rod
+        t20 = 0.008*t11
+        dr_C_crank_crank_x = -t20
+        t21 = 0.008*t9
+        dr_C_crank_crank_y = t21
+        a0_C_crank_x = -t17*t21
+        a0_C_crank_y = -t17*t20
+        t22 = t16 - 0.055*t4
+        dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
+        t23 = -0.055*t0 + t1
+        t24 = -t23
+        dr_C_rod_crank_y = t24*K_crank_rod
+        a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
+        a0_C_rod_y = t18*t22 + t24*acc0_rod
+        M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t25 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        t17 = Q_crank + Qin_crank
+        t26 = Q_crank + Qin_crank
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
@@ -821,7 +970,7 @@ def reduced(x, qd, p=DEFAULTS):
         acc_det = M_crank_crank
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        ddphi_crank = t17*acc_inv
+        ddphi_crank = t26*acc_inv
         ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
         mu = _runtime.pack([mu_crank, mu_rod_crank, 0], batch, (1, 3, ))
         Jstar = _runtime.pack([Jstar_crank], batch, (1, ))
@@ -845,43 +994,55 @@ def _reduced_1(x, qd, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    K_crank_rod = -t3*Jd_inv0
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    K_crank_guide = -t5 - t7*K_crank_rod
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    K_crank_rod = -t14*Jd_inv0
+    t15 = t11*r
+    t16 = t4*l
+    K_crank_guide = -t15 - t16*K_crank_rod
     dphi_rod = K_crank_rod*dphi_crank
     mu_rod_crank = K_crank_rod*mu_crank
-    t8 = dphi_crank*dphi_crank
-    t9 = dphi_rod*dphi_rod
-    acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-    acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
-    t10 = K_crank_rod*K_crank_rod
-    t11 = 0.008*t4
-    dr_C_crank_crank_x = -t11
-    t12 = 0.008*t2
-    dr_C_crank_crank_y = t12
-    a0_C_crank_x = -t12*t8
-    a0_C_crank_y = -t11*t8
-    t13 = -0.055*t6 + t7
-    dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
-    t14 = -0.055*t0 + t1
-    t15 = -t14
-    dr_C_rod_crank_y = t15*K_crank_rod
-    a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
-    a0_C_rod_y = t13*t9 + t15*acc0_rod
-    M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-    Q_crank = -t16 - Fgas*K_crank_guide + M1
+    t17 = dphi_crank*dphi_crank
+    t18 = dphi_rod*dphi_rod
+    acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
+    acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
+    t19 = K_crank_rod*K_crank_rod
+    t20 = 0.008*t11
+    dr_C_crank_crank_x = -t20
+    t21 = 0.008*t9
+    dr_C_crank_crank_y = t21
+    a0_C_crank_x = -t17*t21
+    a0_C_crank_y = -t17*t20
+    t22 = t16 - 0.055*t4
+    dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
+    t23 = -0.055*t0 + t1
+    t24 = -t23
+    dr_C_rod_crank_y = t24*K_crank_rod
+    a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
+    a0_C_rod_y = t18*t22 + t24*acc0_rod
+    M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t25 - Fgas*K_crank_guide + M1
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-    t17 = Q_crank + Qin_crank
+    t26 = Q_crank + Qin_crank
     Jstar_crank = M_crank_crank*mu_crank*mu_crank
     if not (Jstar_crank > 0.0):
         return None, 2
@@ -892,7 +1053,7 @@ def _reduced_1(x, qd, p):
     if not (acc_det > 0.0):
         return None, 2
     acc_inv = 1.0/(acc_det)
-    ddphi_crank = t17*acc_inv
+    ddphi_crank = t26*acc_inv
     ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
     return ([mu_crank, mu_rod_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], [Jstar_crank], [1], [ddphi_crank], [dphi_crank, dphi_rod, 0], [ddphi_crank, ddphi_rod, 0], ), 0
 
@@ -906,7 +1067,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         driving moments or forces [N m or N]
     status : ndarray of int or int
 
-    Operation count after CSE: 99.
+    Operation count after CSE: 117.
     """
     one = _runtime.one_state((x, qd, qdd, p,), ())
     if one is not None:
@@ -932,42 +1093,53 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        K_crank_rod = -t3*Jd_inv0
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        K_crank_guide = -t5 - t7*K_crank_rod
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        K_crank_rod = -t14*Jd_inv0
+        t15 = t11*r
+        t16 = t4*l
+        K_crank_guide = -t15 - t16*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
-        t8 = dphi_crank*dphi_crank
-        t9 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-        acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
-        t10 = K_crank_rod*K_crank_rod
-        t11 = 0.008*t4
-        dr_C_crank_crank_x = -t11
-        t12 = 0.008*t2
-        dr_C_crank_crank_y = t12
-        a0_C_crank_x = -t12*t8
-        a0_C_crank_y = -t11*t8
-        t13 = -0.055*t6 + t7
-        dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
-        t14 = -0.055*t0 + t1
-        t15 = -t14
-        dr_C_rod_crank_y = t15*K_crank_rod
-        a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
-        a0_C_rod_y = t13*t9 + t15*acc0_rod
-        M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t16 - Fgas*K_crank_guide + M1
+        t17 = dphi_crank*dphi_crank
+        t18 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
+        acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
+        t19 = K_crank_rod*K_crank_rod
+        t20 = 0.008*t11
+        dr_C_crank_crank_x = -t20
+        t21 = 0.008*t9
+        dr_C_crank_crank_y = t21
+        a0_C_crank_x = -t17*t21
+        a0_C_crank_y = -t17*t20
+        t22 = t16 - 0.055*t4
+        dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
+        t23 = -0.055*t0 + t1
+        t24 = -t23
+        dr_C_rod_crank_y = t24*K_crank_rod
+        a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
+        a0_C_rod_y = t18*t22 + t24*acc0_rod
+        M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t25 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        t17 = Q_crank + Qin_crank
-        tau_crank = -t17 + M_crank_crank*qdd_crank
+        t26 = Q_crank + Qin_crank
+        tau_crank = -t26 + M_crank_crank*qdd_crank
         tau = _runtime.pack([tau_crank], batch, (1, ))
     return _runtime.finish(_MECHANISM, status, (tau,))
 
@@ -982,43 +1154,55 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    K_crank_rod = -t3*Jd_inv0
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    K_crank_guide = -t5 - t7*K_crank_rod
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    K_crank_rod = -t14*Jd_inv0
+    t15 = t11*r
+    t16 = t4*l
+    K_crank_guide = -t15 - t16*K_crank_rod
     dphi_rod = K_crank_rod*dphi_crank
-    t8 = dphi_crank*dphi_crank
-    t9 = dphi_rod*dphi_rod
-    acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-    acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
-    t10 = K_crank_rod*K_crank_rod
-    t11 = 0.008*t4
-    dr_C_crank_crank_x = -t11
-    t12 = 0.008*t2
-    dr_C_crank_crank_y = t12
-    a0_C_crank_x = -t12*t8
-    a0_C_crank_y = -t11*t8
-    t13 = -0.055*t6 + t7
-    dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
-    t14 = -0.055*t0 + t1
-    t15 = -t14
-    dr_C_rod_crank_y = t15*K_crank_rod
-    a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
-    a0_C_rod_y = t13*t9 + t15*acc0_rod
-    M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-    Q_crank = -t16 - Fgas*K_crank_guide + M1
+    t17 = dphi_crank*dphi_crank
+    t18 = dphi_rod*dphi_rod
+    acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
+    acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
+    t19 = K_crank_rod*K_crank_rod
+    t20 = 0.008*t11
+    dr_C_crank_crank_x = -t20
+    t21 = 0.008*t9
+    dr_C_crank_crank_y = t21
+    a0_C_crank_x = -t17*t21
+    a0_C_crank_y = -t17*t20
+    t22 = t16 - 0.055*t4
+    dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
+    t23 = -0.055*t0 + t1
+    t24 = -t23
+    dr_C_rod_crank_y = t24*K_crank_rod
+    a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
+    a0_C_rod_y = t18*t22 + t24*acc0_rod
+    M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t25 - Fgas*K_crank_guide + M1
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-    t17 = Q_crank + Qin_crank
-    tau_crank = -t17 + M_crank_crank*qdd_crank
+    t26 = Q_crank + Qin_crank
+    tau_crank = -t26 + M_crank_crank*qdd_crank
     return ([tau_crank], ), 0
 
 
@@ -1035,7 +1219,7 @@ def energy(x, qd, p=DEFAULTS):
         power of the non-conservative loads [W]
     status : ndarray of int or int
 
-    Operation count after CSE: 68.
+    Operation count after CSE: 86.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -1060,34 +1244,45 @@ def energy(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        K_crank_rod = -t3*Jd_inv0
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        K_crank_guide = -t5 - t7*K_crank_rod
-        t8 = dphi_crank*dphi_crank
-        t9 = K_crank_rod*K_crank_rod
-        t10 = 0.008*t4
-        dr_C_crank_crank_x = -t10
-        t11 = 0.008*t2
-        dr_C_crank_crank_y = t11
-        t12 = -0.055*t6 + t7
-        dr_C_rod_crank_x = t12*K_crank_rod + K_crank_guide
-        t13 = -0.055*t0 + t1
-        t14 = -t13
-        dr_C_rod_crank_y = t14*K_crank_rod
-        M_crank_crank = t9*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t15 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t15 - Fgas*K_crank_guide + M1
-        kinetic = (1.0/2.0)*t8*M_crank_crank
-        potential = 0.07848*t4*m1 - m2*(-0.53955*t6 + 9.81*t7)
-        power_nc = dphi_crank*(t15 + Q_crank)
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        K_crank_rod = -t14*Jd_inv0
+        t15 = t11*r
+        t16 = t4*l
+        K_crank_guide = -t15 - t16*K_crank_rod
+        t17 = dphi_crank*dphi_crank
+        t18 = K_crank_rod*K_crank_rod
+        t19 = 0.008*t11
+        dr_C_crank_crank_x = -t19
+        t20 = 0.008*t9
+        dr_C_crank_crank_y = t20
+        t21 = t16 - 0.055*t4
+        dr_C_rod_crank_x = t21*K_crank_rod + K_crank_guide
+        t22 = -0.055*t0 + t1
+        t23 = -t22
+        dr_C_rod_crank_y = t23*K_crank_rod
+        M_crank_crank = t18*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t24 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t24 - Fgas*K_crank_guide + M1
+        kinetic = (1.0/2.0)*t17*M_crank_crank
+        potential = 0.07848*t11*m1 - m2*(9.81*t16 - 0.53955*t4)
+        power_nc = dphi_crank*(t24 + Q_crank)
         T = _runtime.pack([kinetic], batch, ())
         V = _runtime.pack([potential], batch, ())
         power = _runtime.pack([power_nc], batch, ())
@@ -1103,35 +1298,47 @@ def _energy_1(x, qd, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    K_crank_rod = -t3*Jd_inv0
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    K_crank_guide = -t5 - t7*K_crank_rod
-    t8 = dphi_crank*dphi_crank
-    t9 = K_crank_rod*K_crank_rod
-    t10 = 0.008*t4
-    dr_C_crank_crank_x = -t10
-    t11 = 0.008*t2
-    dr_C_crank_crank_y = t11
-    t12 = -0.055*t6 + t7
-    dr_C_rod_crank_x = t12*K_crank_rod + K_crank_guide
-    t13 = -0.055*t0 + t1
-    t14 = -t13
-    dr_C_rod_crank_y = t14*K_crank_rod
-    M_crank_crank = t9*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    t15 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-    Q_crank = -t15 - Fgas*K_crank_guide + M1
-    kinetic = (1.0/2.0)*t8*M_crank_crank
-    potential = 0.07848*t4*m1 - m2*(-0.53955*t6 + 9.81*t7)
-    power_nc = dphi_crank*(t15 + Q_crank)
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    K_crank_rod = -t14*Jd_inv0
+    t15 = t11*r
+    t16 = t4*l
+    K_crank_guide = -t15 - t16*K_crank_rod
+    t17 = dphi_crank*dphi_crank
+    t18 = K_crank_rod*K_crank_rod
+    t19 = 0.008*t11
+    dr_C_crank_crank_x = -t19
+    t20 = 0.008*t9
+    dr_C_crank_crank_y = t20
+    t21 = t16 - 0.055*t4
+    dr_C_rod_crank_x = t21*K_crank_rod + K_crank_guide
+    t22 = -0.055*t0 + t1
+    t23 = -t22
+    dr_C_rod_crank_y = t23*K_crank_rod
+    M_crank_crank = t18*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t24 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t24 - Fgas*K_crank_guide + M1
+    kinetic = (1.0/2.0)*t17*M_crank_crank
+    potential = 0.07848*t11*m1 - m2*(9.81*t16 - 0.53955*t4)
+    power_nc = dphi_crank*(t24 + Q_crank)
     return ([kinetic], [potential], [power_nc], ), 0
 
 
@@ -1146,7 +1353,7 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 101.
+    Operation count after CSE: 119.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -1171,45 +1378,56 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
         t0 = np.cos(phi_rod)
         t1 = t0*l
         Jd_det0 = t1
-        Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t2 = np.cos(phi_crank)
-        t3 = t2*r
-        K_crank_rod = -t3*Jd_inv0
-        t4 = np.sin(phi_crank)
-        t5 = t4*r
-        t6 = np.sin(phi_rod)
-        t7 = t6*l
-        K_crank_guide = -t5 - t7*K_crank_rod
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        K_crank_rod = -t14*Jd_inv0
+        t15 = t11*r
+        t16 = t4*l
+        K_crank_guide = -t15 - t16*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
-        t8 = dphi_crank*dphi_crank
-        t9 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-        acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
-        t10 = K_crank_rod*K_crank_rod
-        t11 = 0.008*t4
-        dr_C_crank_crank_x = -t11
-        t12 = 0.008*t2
-        dr_C_crank_crank_y = t12
-        a0_C_crank_x = -t12*t8
-        a0_C_crank_y = -t11*t8
-        t13 = -0.055*t6 + t7
-        dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
-        t14 = -0.055*t0 + t1
-        t15 = -t14
-        dr_C_rod_crank_y = t15*K_crank_rod
-        a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
-        a0_C_rod_y = t13*t9 + t15*acc0_rod
-        M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t16 - Fgas*K_crank_guide + M1
+        t17 = dphi_crank*dphi_crank
+        t18 = dphi_rod*dphi_rod
+        acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
+        acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
+        t19 = K_crank_rod*K_crank_rod
+        t20 = 0.008*t11
+        dr_C_crank_crank_x = -t20
+        t21 = 0.008*t9
+        dr_C_crank_crank_y = t21
+        a0_C_crank_x = -t17*t21
+        a0_C_crank_y = -t17*t20
+        t22 = t16 - 0.055*t4
+        dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
+        t23 = -0.055*t0 + t1
+        t24 = -t23
+        dr_C_rod_crank_y = t24*K_crank_rod
+        a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
+        a0_C_rod_y = t18*t22 + t24*acc0_rod
+        M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t25 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        t17 = Q_crank + Qin_crank
+        t26 = Q_crank + Qin_crank
         acc_det = M_crank_crank
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        ddphi_crank = t17*acc_inv
+        ddphi_crank = t26*acc_inv
         ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
         acc = _runtime.pack([ddphi_crank], batch, (1, ))
         eps = _runtime.pack([ddphi_crank, ddphi_rod, 0], batch, (3, ))
@@ -1225,47 +1443,59 @@ def _accelerations_driver_chart_1(x, qd, p):
     t0 = math.cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
-    Jd_sing0 = Jd_det0*Jd_det0/(t0*t0*l*l)
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t2 = math.cos(phi_crank)
-    t3 = t2*r
-    K_crank_rod = -t3*Jd_inv0
-    t4 = math.sin(phi_crank)
-    t5 = t4*r
-    t6 = math.sin(phi_rod)
-    t7 = t6*l
-    K_crank_guide = -t5 - t7*K_crank_rod
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    K_crank_rod = -t14*Jd_inv0
+    t15 = t11*r
+    t16 = t4*l
+    K_crank_guide = -t15 - t16*K_crank_rod
     dphi_rod = K_crank_rod*dphi_crank
-    t8 = dphi_crank*dphi_crank
-    t9 = dphi_rod*dphi_rod
-    acc0_rod = Jd_inv0*(t5*t8 + t7*t9)
-    acc0_guide = -t1*t9 - t3*t8 - t7*acc0_rod
-    t10 = K_crank_rod*K_crank_rod
-    t11 = 0.008*t4
-    dr_C_crank_crank_x = -t11
-    t12 = 0.008*t2
-    dr_C_crank_crank_y = t12
-    a0_C_crank_x = -t12*t8
-    a0_C_crank_y = -t11*t8
-    t13 = -0.055*t6 + t7
-    dr_C_rod_crank_x = t13*K_crank_rod + K_crank_guide
-    t14 = -0.055*t0 + t1
-    t15 = -t14
-    dr_C_rod_crank_y = t15*K_crank_rod
-    a0_C_rod_x = t13*acc0_rod + t14*t9 + acc0_guide
-    a0_C_rod_y = t13*t9 + t15*acc0_rod
-    M_crank_crank = t10*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    t16 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-    Q_crank = -t16 - Fgas*K_crank_guide + M1
+    t17 = dphi_crank*dphi_crank
+    t18 = dphi_rod*dphi_rod
+    acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
+    acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
+    t19 = K_crank_rod*K_crank_rod
+    t20 = 0.008*t11
+    dr_C_crank_crank_x = -t20
+    t21 = 0.008*t9
+    dr_C_crank_crank_y = t21
+    a0_C_crank_x = -t17*t21
+    a0_C_crank_y = -t17*t20
+    t22 = t16 - 0.055*t4
+    dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
+    t23 = -0.055*t0 + t1
+    t24 = -t23
+    dr_C_rod_crank_y = t24*K_crank_rod
+    a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
+    a0_C_rod_y = t18*t22 + t24*acc0_rod
+    M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t25 - Fgas*K_crank_guide + M1
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-    t17 = Q_crank + Qin_crank
+    t26 = Q_crank + Qin_crank
     acc_det = M_crank_crank
     if not (acc_det > 0.0):
         return None, 2
     acc_inv = 1.0/(acc_det)
-    ddphi_crank = t17*acc_inv
+    ddphi_crank = t26*acc_inv
     ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
     return ([ddphi_crank], [ddphi_crank, ddphi_rod, 0], ), 0
 

@@ -275,7 +275,8 @@ static inline int reducedmech_augmented_solve(const reducedmech_mechanism *m, co
  * by its largest scaled entry) and solved by LU; the error estimate
  * AUGMENTED_ERROR_FACTOR u cond for the solve, plus (moving) twice the change of the
  * answer when the dependent rates move by their own uncertainty, u cond(Phi_D) |xd_D|,
- * along the worst direction of Phi_D. OK only within ACCURACY_BOUND; else SINGULAR (the
+ * along the worst direction of Phi_D, and twice its change when every position moves
+ * by one unit of rounding (alternating signs). OK only within ACCURACY_BOUND; else SINGULAR (the
  * full Jacobian loses rank, or the rates do not fix the motion) or NO_INERTIA.
  * Work: REDUCEDMECH_AUGMENTED_SCRATCH(n, nr, nb). */
 static inline int reducedmech_augmented_route(const reducedmech_mechanism *m, const double *x,
@@ -347,6 +348,25 @@ static inline int reducedmech_augmented_route(const reducedmech_mechanism *m, co
         size = u * dep_cond * sqrt(rnorm) / (wnorm > 1e-300 ? wnorm : 1e-300);
         for (i = 0; i < n; ++i) xd2[i] = xd[i] + (i < nd ? 0.0 : size * vmin[i - nd]);
         reducedmech_augmented_rhs(m, x, xd2, p, t, d, b2, mass, grad2);
+        reducedmech_lu_solve(LU, N, piv, b2);
+        for (i = 0; i < n; ++i) b2[i] *= d[i];
+        for (j = 0; j < nb; ++j) {
+            double e = 0.0;
+            for (i = 0; i < n; ++i) e += grad[j * n + i] * b2[i];
+            eps2[j] = fabs(e - eps[j]);
+        }
+        for (i = 0; i < nd; ++i) b2[i] = fabs(b2[i] - acc[i]);
+        ea = reducedmech_relative(b2, acc, nd);
+        ee = reducedmech_relative(eps2, eps, nb);
+        est += 2.0 * (ee <= ea ? ea : ee);
+    }
+    if (est <= m->accuracy_bound) {
+        /* The rounding of the positions (as received, and in every sine and length
+         * computed from them): every coordinate moved by one unit of rounding,
+         * alternating signs (xd2 holds the moved pose). */
+        double ea, ee;
+        for (i = 0; i < n; ++i) xd2[i] = x[i] + u * (fabs(x[i]) > 1.0 ? fabs(x[i]) : 1.0) * (i % 2 ? -1.0 : 1.0);
+        reducedmech_augmented_rhs(m, xd2, xd, p, t, d, b2, mass, grad2);
         reducedmech_lu_solve(LU, N, piv, b2);
         for (i = 0; i < n; ++i) b2[i] *= d[i];
         for (j = 0; j < nb; ++j) {
