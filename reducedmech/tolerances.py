@@ -19,6 +19,7 @@ __all__ = [
     "RETURN_COND",
     "RK4_SWITCH_COND",
     "SINGULAR_TOL",
+    "BLOCK_SINGULAR_TOL",
     "MASS_RDET_TOL",
     "RESIDUAL_TOL",
     "NEWTON_STOP_TOL",
@@ -93,6 +94,13 @@ indicator ``|sin delta|`` and condition ``cot(delta / 2) ~ 2 / delta``: at 0.12 
 condition is about 17, where the driver chart's measured loss (REDUCED_ERROR_FACTOR)
 meets ACCURACY_BOUND, the same hand-over as ``evaluate``'s. (At a former 6e-3, sweeps
 towards the dead centres of the benchmark's mechanisms, moving, found errors to 1.1e-9.)"""
+
+BLOCK_SINGULAR_TOL = 1e-8
+"""The generated kernels that state no accuracy bound (the Newton step, the influence
+coefficients, the velocities, the energy, the inverse dynamics) refuse a block only
+where its indicator is below this: the block is singular to working precision. The
+position analysis thus converges right up to a dead centre, where the accelerations
+hand over to the augmented route (SINGULAR_TOL)."""
 
 MASS_RDET_TOL = 1e-5
 """The generated code also reports a pose where the generalized mass matrix in driver

@@ -15,6 +15,7 @@
 #endif
 
 #define FOURBAR_SING_TOL2 (FOURBAR_SINGULAR_TOL * FOURBAR_SINGULAR_TOL)
+#define FOURBAR_BLOCK_SING_TOL2 (FOURBAR_BLOCK_SINGULAR_TOL * FOURBAR_BLOCK_SINGULAR_TOL)
 
 const double fourbar_defaults[16] = {
     0.06, /* a */
@@ -116,7 +117,7 @@ int fourbar_newton_step(const double *FOURBAR_RESTRICT x, const double *FOURBAR_
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= FOURBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= FOURBAR_BLOCK_SING_TOL2)) {
         step[0] = NAN;
         step[1] = NAN;
         resid[0] = NAN;
@@ -169,7 +170,7 @@ int fourbar_pose_check(const double *FOURBAR_RESTRICT x, const double *FOURBAR_R
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= FOURBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= FOURBAR_BLOCK_SING_TOL2)) {
         dets[0] = NAN;
         sing[0] = NAN;
         resid[0] = NAN;
@@ -214,7 +215,7 @@ int fourbar_influence(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RE
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= FOURBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= FOURBAR_BLOCK_SING_TOL2)) {
         K[0] = NAN;
         K[1] = NAN;
         return FOURBAR_SINGULAR;
@@ -253,7 +254,7 @@ int fourbar_second_partials(const double *FOURBAR_RESTRICT x, const double *FOUR
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= FOURBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= FOURBAR_BLOCK_SING_TOL2)) {
         H[0] = NAN;
         H[1] = NAN;
         return FOURBAR_SINGULAR;
@@ -299,7 +300,7 @@ int fourbar_velocities(const double *FOURBAR_RESTRICT x, const double *FOURBAR_R
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= FOURBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= FOURBAR_BLOCK_SING_TOL2)) {
         xd[0] = NAN;
         xd[1] = NAN;
         xd[2] = NAN;
@@ -663,7 +664,7 @@ int fourbar_inverse_dynamics(const double *FOURBAR_RESTRICT x, const double *FOU
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= FOURBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= FOURBAR_BLOCK_SING_TOL2)) {
         tau[0] = NAN;
         return FOURBAR_SINGULAR;
     }
@@ -761,7 +762,7 @@ int fourbar_energy(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTR
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= FOURBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= FOURBAR_BLOCK_SING_TOL2)) {
         T[0] = NAN;
         V[0] = NAN;
         power[0] = NAN;

@@ -76,8 +76,10 @@ STATUS_ASSEMBLY_FAILED = 3
 STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 # Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md).
-#: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.
+#: The driver chart's accelerations and reduced quantities hand over (status SINGULAR) when a Jacobian block's det^2 / prod |column|^2 < SINGULAR_TOL^2.
 SINGULAR_TOL = 0.12
+#: The other kernels (Newton step, influence coefficients, velocities, energy, inverse dynamics) report a block singular only below this indicator.
+BLOCK_SINGULAR_TOL = 1e-08
 #: Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this.
 MASS_RDET_TOL = 1e-05
 #: The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis.
@@ -290,7 +292,7 @@ def newton_step(x, p=DEFAULTS):
         t8 = b*b
         t9 = c*c
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = t10*a
@@ -328,7 +330,7 @@ def _newton_step_1(x, p):
     t8 = b*b
     t9 = c*c
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t10 = math.cos(phi_crank)
@@ -393,7 +395,7 @@ def pose_check(x, p=DEFAULTS):
         t8 = b*b
         t9 = c*c
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t10 = np.cos(phi_crank)
         t11 = t10*a
         t12 = np.sin(phi_crank)
@@ -427,7 +429,7 @@ def _pose_check_1(x, p):
     t8 = b*b
     t9 = c*c
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t10 = math.cos(phi_crank)
     t11 = t10*a
@@ -478,7 +480,7 @@ def influence(x, p=DEFAULTS):
         t8 = b*b
         t9 = c*c
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = t10*a
@@ -507,7 +509,7 @@ def _influence_1(x, p):
     t8 = b*b
     t9 = c*c
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t10 = math.cos(phi_crank)
@@ -556,7 +558,7 @@ def second_partials(x, p=DEFAULTS):
         t8 = b*b
         t9 = c*c
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = t10*a
@@ -591,7 +593,7 @@ def _second_partials_1(x, p):
     t8 = b*b
     t9 = c*c
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t10 = math.cos(phi_crank)
@@ -649,7 +651,7 @@ def velocities(x, qd, p=DEFAULTS):
         t8 = b*b
         t9 = c*c
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = t10*a
@@ -682,7 +684,7 @@ def _velocities_1(x, qd, p):
     t8 = b*b
     t9 = c*c
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t10 = math.cos(phi_crank)
@@ -1202,7 +1204,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t8 = b*b
         t9 = c*c
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = t10*a
@@ -1282,7 +1284,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t8 = b*b
     t9 = c*c
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t10 = math.cos(phi_crank)
@@ -1396,7 +1398,7 @@ def energy(x, qd, p=DEFAULTS):
         t8 = b*b
         t9 = c*c
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t10 = np.cos(phi_crank)
         t11 = t10*a
@@ -1456,7 +1458,7 @@ def _energy_1(x, qd, p):
     t8 = b*b
     t9 = c*c
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t10 = math.cos(phi_crank)

@@ -15,6 +15,7 @@
 #endif
 
 #define GEARED_FIVEBAR_SING_TOL2 (GEARED_FIVEBAR_SINGULAR_TOL * GEARED_FIVEBAR_SINGULAR_TOL)
+#define GEARED_FIVEBAR_BLOCK_SING_TOL2 (GEARED_FIVEBAR_BLOCK_SINGULAR_TOL * GEARED_FIVEBAR_BLOCK_SINGULAR_TOL)
 
 const double geared_fivebar_defaults[14] = {
     0.2, /* d */
@@ -130,7 +131,7 @@ int geared_fivebar_newton_step(const double *GEARED_FIVEBAR_RESTRICT x, const do
     const double t5 = cos(phi_crank2);
     const double t6 = 4.0/((t4*t4)*t3 + (t5*t5)*t3 + 4.0);
     const double Jd_sing0 = t6/(t6 + (1.0/(((t1*t1)*t0 + (t2*t2)*t0 + 1.0))));
-    if (!(Jd_sing0 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         step[0] = NAN;
         step[1] = NAN;
         step[2] = NAN;
@@ -148,7 +149,7 @@ int geared_fivebar_newton_step(const double *GEARED_FIVEBAR_RESTRICT x, const do
     const double t13 = (l1*l1);
     const double t14 = (l2*l2);
     const double Jd_sing1 = (Jd_det1*Jd_det1)/(((t11*t11)*t14 + (t9*t9)*t14)*((t12*t12)*t13 + (t7*t7)*t13));
-    if (!(Jd_sing1 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing1 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         step[0] = NAN;
         step[1] = NAN;
         step[2] = NAN;
@@ -204,7 +205,7 @@ int geared_fivebar_pose_check(const double *GEARED_FIVEBAR_RESTRICT x, const dou
     const double t5 = cos(phi_crank2);
     const double t6 = 4.0/((t4*t4)*t3 + (t5*t5)*t3 + 4.0);
     const double Jd_sing0 = t6/(t6 + (1.0/(((t1*t1)*t0 + (t2*t2)*t0 + 1.0))));
-    if (!(Jd_sing0 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         dets[0] = NAN;
         dets[1] = NAN;
         sing[0] = NAN;
@@ -223,7 +224,7 @@ int geared_fivebar_pose_check(const double *GEARED_FIVEBAR_RESTRICT x, const dou
     const double t13 = (l1*l1);
     const double t14 = (l2*l2);
     const double Jd_sing1 = (Jd_det1*Jd_det1)/(((t11*t11)*t14 + (t9*t9)*t14)*((t12*t12)*t13 + (t7*t7)*t13));
-    if (!(Jd_sing1 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing1 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         dets[0] = NAN;
         dets[1] = NAN;
         sing[0] = NAN;
@@ -273,7 +274,7 @@ int geared_fivebar_influence(const double *GEARED_FIVEBAR_RESTRICT x, const doub
     const double t5 = cos(phi_crank2);
     const double t6 = 4.0/((t4*t4)*t3 + (t5*t5)*t3 + 4.0);
     const double Jd_sing0 = t6/(t6 + (1.0/(((t1*t1)*t0 + (t2*t2)*t0 + 1.0))));
-    if (!(Jd_sing0 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         K[0] = NAN;
         K[1] = NAN;
         K[2] = NAN;
@@ -289,7 +290,7 @@ int geared_fivebar_influence(const double *GEARED_FIVEBAR_RESTRICT x, const doub
     const double t13 = (l1*l1);
     const double t14 = (l2*l2);
     const double Jd_sing1 = (Jd_det1*Jd_det1)/(((t11*t11)*t14 + (t9*t9)*t14)*((t12*t12)*t13 + (t7*t7)*t13));
-    if (!(Jd_sing1 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing1 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         K[0] = NAN;
         K[1] = NAN;
         K[2] = NAN;
@@ -333,7 +334,7 @@ int geared_fivebar_second_partials(const double *GEARED_FIVEBAR_RESTRICT x, cons
     const double t5 = cos(phi_crank2);
     const double t6 = 4.0/((t4*t4)*t3 + (t5*t5)*t3 + 4.0);
     const double Jd_sing0 = t6/(t6 + (1.0/(((t1*t1)*t0 + (t2*t2)*t0 + 1.0))));
-    if (!(Jd_sing0 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         H[0] = NAN;
         H[1] = NAN;
         H[2] = NAN;
@@ -349,7 +350,7 @@ int geared_fivebar_second_partials(const double *GEARED_FIVEBAR_RESTRICT x, cons
     const double t13 = (l1*l1);
     const double t14 = (l2*l2);
     const double Jd_sing1 = (Jd_det1*Jd_det1)/(((t11*t11)*t14 + (t9*t9)*t14)*((t12*t12)*t13 + (t7*t7)*t13));
-    if (!(Jd_sing1 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing1 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         H[0] = NAN;
         H[1] = NAN;
         H[2] = NAN;
@@ -400,7 +401,7 @@ int geared_fivebar_velocities(const double *GEARED_FIVEBAR_RESTRICT x, const dou
     const double t5 = cos(phi_crank2);
     const double t6 = 4.0/((t4*t4)*t3 + (t5*t5)*t3 + 4.0);
     const double Jd_sing0 = t6/(t6 + (1.0/(((t1*t1)*t0 + (t2*t2)*t0 + 1.0))));
-    if (!(Jd_sing0 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         xd[0] = NAN;
         xd[1] = NAN;
         xd[2] = NAN;
@@ -421,7 +422,7 @@ int geared_fivebar_velocities(const double *GEARED_FIVEBAR_RESTRICT x, const dou
     const double t13 = (l1*l1);
     const double t14 = (l2*l2);
     const double Jd_sing1 = (Jd_det1*Jd_det1)/(((t11*t11)*t14 + (t9*t9)*t14)*((t12*t12)*t13 + (t7*t7)*t13));
-    if (!(Jd_sing1 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing1 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         xd[0] = NAN;
         xd[1] = NAN;
         xd[2] = NAN;
@@ -843,7 +844,7 @@ int geared_fivebar_inverse_dynamics(const double *GEARED_FIVEBAR_RESTRICT x, con
     const double t5 = cos(phi_crank2);
     const double t6 = 4.0/((t4*t4)*t3 + (t5*t5)*t3 + 4.0);
     const double Jd_sing0 = t6/(t6 + (1.0/(((t1*t1)*t0 + (t2*t2)*t0 + 1.0))));
-    if (!(Jd_sing0 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         tau[0] = NAN;
         return GEARED_FIVEBAR_SINGULAR;
     }
@@ -857,7 +858,7 @@ int geared_fivebar_inverse_dynamics(const double *GEARED_FIVEBAR_RESTRICT x, con
     const double t13 = (l1*l1);
     const double t14 = (l2*l2);
     const double Jd_sing1 = (Jd_det1*Jd_det1)/(((t11*t11)*t14 + (t9*t9)*t14)*((t12*t12)*t13 + (t7*t7)*t13));
-    if (!(Jd_sing1 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing1 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         tau[0] = NAN;
         return GEARED_FIVEBAR_SINGULAR;
     }
@@ -947,7 +948,7 @@ int geared_fivebar_energy(const double *GEARED_FIVEBAR_RESTRICT x, const double 
     const double t5 = cos(phi_crank2);
     const double t6 = 4.0/((t4*t4)*t3 + (t5*t5)*t3 + 4.0);
     const double Jd_sing0 = t6/(t6 + (1.0/(((t1*t1)*t0 + (t2*t2)*t0 + 1.0))));
-    if (!(Jd_sing0 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         T[0] = NAN;
         V[0] = NAN;
         power[0] = NAN;
@@ -963,7 +964,7 @@ int geared_fivebar_energy(const double *GEARED_FIVEBAR_RESTRICT x, const double 
     const double t13 = (l1*l1);
     const double t14 = (l2*l2);
     const double Jd_sing1 = (Jd_det1*Jd_det1)/(((t11*t11)*t14 + (t9*t9)*t14)*((t12*t12)*t13 + (t7*t7)*t13));
-    if (!(Jd_sing1 >= GEARED_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing1 >= GEARED_FIVEBAR_BLOCK_SING_TOL2)) {
         T[0] = NAN;
         V[0] = NAN;
         power[0] = NAN;

@@ -75,8 +75,10 @@ STATUS_ASSEMBLY_FAILED = 3
 STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 # Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md).
-#: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.
+#: The driver chart's accelerations and reduced quantities hand over (status SINGULAR) when a Jacobian block's det^2 / prod |column|^2 < SINGULAR_TOL^2.
 SINGULAR_TOL = 0.12
+#: The other kernels (Newton step, influence coefficients, velocities, energy, inverse dynamics) report a block singular only below this indicator.
+BLOCK_SINGULAR_TOL = 1e-08
 #: Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this.
 MASS_RDET_TOL = 1e-05
 #: The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis.
@@ -309,7 +311,7 @@ def newton_step(x, p=DEFAULTS):
         t5 = np.cos(phi_crank2)
         t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
         Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t7 = np.sin(phi_link1)
         t8 = t7*l1
         t9 = np.cos(phi_link2)
@@ -320,7 +322,7 @@ def newton_step(x, p=DEFAULTS):
         t13 = l1*l1
         t14 = l2*l2
         Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv1 = 1.0/(Jd_det1)
         t15 = t1*r1
         t16 = t4*r2
@@ -359,7 +361,7 @@ def _newton_step_1(x, p):
     t5 = math.cos(phi_crank2)
     t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
     Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t7 = math.sin(phi_link1)
     t8 = t7*l1
@@ -371,7 +373,7 @@ def _newton_step_1(x, p):
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv1 = 1.0/(Jd_det1)
     t15 = t1*r1
@@ -437,7 +439,7 @@ def pose_check(x, p=DEFAULTS):
         t5 = np.cos(phi_crank2)
         t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
         Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t7 = np.sin(phi_link1)
         t8 = t7*l1
         t9 = np.cos(phi_link2)
@@ -448,7 +450,7 @@ def pose_check(x, p=DEFAULTS):
         t13 = l1*l1
         t14 = l2*l2
         Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t15 = t1*r1
         t16 = t4*r2
         t17 = t2*r1
@@ -481,7 +483,7 @@ def _pose_check_1(x, p):
     t5 = math.cos(phi_crank2)
     t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
     Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t7 = math.sin(phi_link1)
     t8 = t7*l1
@@ -493,7 +495,7 @@ def _pose_check_1(x, p):
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t15 = t1*r1
     t16 = t4*r2
@@ -545,7 +547,7 @@ def influence(x, p=DEFAULTS):
         t5 = np.cos(phi_crank2)
         t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
         Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t7 = np.sin(phi_link1)
         t8 = t7*l1
         t9 = np.cos(phi_link2)
@@ -556,7 +558,7 @@ def influence(x, p=DEFAULTS):
         t13 = l1*l1
         t14 = l2*l2
         Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv1 = 1.0/(Jd_det1)
         t15 = t1*r1
         t16 = t4*r2
@@ -586,7 +588,7 @@ def _influence_1(x, p):
     t5 = math.cos(phi_crank2)
     t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
     Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t7 = math.sin(phi_link1)
     t8 = t7*l1
@@ -598,7 +600,7 @@ def _influence_1(x, p):
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv1 = 1.0/(Jd_det1)
     t15 = t1*r1
@@ -650,7 +652,7 @@ def second_partials(x, p=DEFAULTS):
         t5 = np.cos(phi_crank2)
         t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
         Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t7 = np.sin(phi_link1)
         t8 = t7*l1
         t9 = np.cos(phi_link2)
@@ -661,7 +663,7 @@ def second_partials(x, p=DEFAULTS):
         t13 = l1*l1
         t14 = l2*l2
         Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv1 = 1.0/(Jd_det1)
         t15 = t1*r1
         t16 = t4*r2
@@ -697,7 +699,7 @@ def _second_partials_1(x, p):
     t5 = math.cos(phi_crank2)
     t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
     Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t7 = math.sin(phi_link1)
     t8 = t7*l1
@@ -709,7 +711,7 @@ def _second_partials_1(x, p):
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv1 = 1.0/(Jd_det1)
     t15 = t1*r1
@@ -770,7 +772,7 @@ def velocities(x, qd, p=DEFAULTS):
         t5 = np.cos(phi_crank2)
         t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
         Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t7 = np.sin(phi_link1)
         t8 = t7*l1
         t9 = np.cos(phi_link2)
@@ -781,7 +783,7 @@ def velocities(x, qd, p=DEFAULTS):
         t13 = l1*l1
         t14 = l2*l2
         Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv1 = 1.0/(Jd_det1)
         t15 = t1*r1
         t16 = t4*r2
@@ -816,7 +818,7 @@ def _velocities_1(x, qd, p):
     t5 = math.cos(phi_crank2)
     t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
     Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t7 = math.sin(phi_link1)
     t8 = t7*l1
@@ -828,7 +830,7 @@ def _velocities_1(x, qd, p):
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv1 = 1.0/(Jd_det1)
     t15 = t1*r1
@@ -1373,7 +1375,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t5 = np.cos(phi_crank2)
         t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
         Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t7 = np.sin(phi_link1)
         t8 = t7*l1
         t9 = np.cos(phi_link2)
@@ -1384,7 +1386,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t13 = l1*l1
         t14 = l2*l2
         Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv1 = 1.0/(Jd_det1)
         t15 = t1*r1
         t16 = t4*r2
@@ -1459,7 +1461,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t5 = math.cos(phi_crank2)
     t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
     Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t7 = math.sin(phi_link1)
     t8 = t7*l1
@@ -1471,7 +1473,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv1 = 1.0/(Jd_det1)
     t15 = t1*r1
@@ -1577,7 +1579,7 @@ def energy(x, qd, p=DEFAULTS):
         t5 = np.cos(phi_crank2)
         t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
         Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t7 = np.sin(phi_link1)
         t8 = t7*l1
         t9 = np.cos(phi_link2)
@@ -1588,7 +1590,7 @@ def energy(x, qd, p=DEFAULTS):
         t13 = l1*l1
         t14 = l2*l2
         Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv1 = 1.0/(Jd_det1)
         t15 = t1*r1
         t16 = t4*r2
@@ -1639,7 +1641,7 @@ def _energy_1(x, qd, p):
     t5 = math.cos(phi_crank2)
     t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
     Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t7 = math.sin(phi_link1)
     t8 = t7*l1
@@ -1651,7 +1653,7 @@ def _energy_1(x, qd, p):
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv1 = 1.0/(Jd_det1)
     t15 = t1*r1

@@ -15,6 +15,7 @@
 #endif
 
 #define PAPER_FIVEBAR_SING_TOL2 (PAPER_FIVEBAR_SINGULAR_TOL * PAPER_FIVEBAR_SINGULAR_TOL)
+#define PAPER_FIVEBAR_BLOCK_SING_TOL2 (PAPER_FIVEBAR_BLOCK_SINGULAR_TOL * PAPER_FIVEBAR_BLOCK_SINGULAR_TOL)
 
 const double paper_fivebar_defaults[9] = {
     0.1, /* L */
@@ -107,7 +108,7 @@ int paper_fivebar_newton_step(const double *PAPER_FIVEBAR_RESTRICT x, const doub
     const double t6 = cos(phi_beam);
     const double Jd_det0 = -t0*t4 + 16.0*t1*t5*t6;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t3 + (t5*t5)*t3)*((t2*t2)*t3 + (t6*t6)*t3));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_BLOCK_SING_TOL2)) {
         step[0] = NAN;
         step[1] = NAN;
         resid[0] = NAN;
@@ -164,7 +165,7 @@ int paper_fivebar_pose_check(const double *PAPER_FIVEBAR_RESTRICT x, const doubl
     const double t6 = cos(phi_beam);
     const double Jd_det0 = -t0*t4 + 16.0*t1*t5*t6;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t3 + (t5*t5)*t3)*((t2*t2)*t3 + (t6*t6)*t3));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_BLOCK_SING_TOL2)) {
         dets[0] = NAN;
         sing[0] = NAN;
         resid[0] = NAN;
@@ -216,7 +217,7 @@ int paper_fivebar_influence(const double *PAPER_FIVEBAR_RESTRICT x, const double
     const double t6 = cos(phi_beam);
     const double Jd_det0 = -t0*t4 + 16.0*t1*t5*t6;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t3 + (t5*t5)*t3)*((t2*t2)*t3 + (t6*t6)*t3));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_BLOCK_SING_TOL2)) {
         K[0] = NAN;
         K[1] = NAN;
         K[2] = NAN;
@@ -260,7 +261,7 @@ int paper_fivebar_second_partials(const double *PAPER_FIVEBAR_RESTRICT x, const 
     const double t6 = cos(phi_beam);
     const double Jd_det0 = -t0*t4 + 16.0*t1*t5*t6;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t3 + (t5*t5)*t3)*((t2*t2)*t3 + (t6*t6)*t3));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_BLOCK_SING_TOL2)) {
         H[0] = NAN;
         H[1] = NAN;
         H[2] = NAN;
@@ -344,7 +345,7 @@ int paper_fivebar_velocities(const double *PAPER_FIVEBAR_RESTRICT x, const doubl
     const double t6 = cos(phi_beam);
     const double Jd_det0 = -t0*t4 + 16.0*t1*t5*t6;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t3 + (t5*t5)*t3)*((t2*t2)*t3 + (t6*t6)*t3));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_BLOCK_SING_TOL2)) {
         xd[0] = NAN;
         xd[1] = NAN;
         xd[2] = NAN;
@@ -953,7 +954,7 @@ int paper_fivebar_inverse_dynamics(const double *PAPER_FIVEBAR_RESTRICT x, const
     const double t6 = cos(phi_beam);
     const double Jd_det0 = -t0*t4 + 16.0*t1*t5*t6;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t3 + (t5*t5)*t3)*((t2*t2)*t3 + (t6*t6)*t3));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_BLOCK_SING_TOL2)) {
         tau[0] = NAN;
         tau[1] = NAN;
         return PAPER_FIVEBAR_SINGULAR;
@@ -1046,7 +1047,7 @@ int paper_fivebar_energy(const double *PAPER_FIVEBAR_RESTRICT x, const double *P
     const double t6 = cos(phi_beam);
     const double Jd_det0 = -t0*t4 + 16.0*t1*t5*t6;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t3 + (t5*t5)*t3)*((t2*t2)*t3 + (t6*t6)*t3));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_BLOCK_SING_TOL2)) {
         T[0] = NAN;
         V[0] = NAN;
         power[0] = NAN;

@@ -71,8 +71,10 @@ STATUS_ASSEMBLY_FAILED = 3
 STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 # Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md).
-#: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.
+#: The driver chart's accelerations and reduced quantities hand over (status SINGULAR) when a Jacobian block's det^2 / prod |column|^2 < SINGULAR_TOL^2.
 SINGULAR_TOL = 0.12
+#: The other kernels (Newton step, influence coefficients, velocities, energy, inverse dynamics) report a block singular only below this indicator.
+BLOCK_SINGULAR_TOL = 1e-08
 #: Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this.
 MASS_RDET_TOL = 1e-05
 #: The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis.
@@ -292,7 +294,7 @@ def newton_step(x, p=DEFAULTS):
         t6 = np.cos(phi_beam)
         Jd_det0 = -t0*t4 + 16*t1*t5*t6
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t7 = np.cos(phi_crank)
         t8 = np.sin(phi_crank)
@@ -338,7 +340,7 @@ def _newton_step_1(x, p):
     t6 = math.cos(phi_beam)
     Jd_det0 = -t0*t4 + 16*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t7 = math.cos(phi_crank)
@@ -407,7 +409,7 @@ def pose_check(x, p=DEFAULTS):
         t6 = np.cos(phi_beam)
         Jd_det0 = -t0*t4 + 16*t1*t5*t6
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t7 = np.cos(phi_crank)
         t8 = np.sin(phi_crank)
         t9 = np.cos(phi_rocker)
@@ -449,7 +451,7 @@ def _pose_check_1(x, p):
     t6 = math.cos(phi_beam)
     Jd_det0 = -t0*t4 + 16*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t7 = math.cos(phi_crank)
     t8 = math.sin(phi_crank)
@@ -507,7 +509,7 @@ def influence(x, p=DEFAULTS):
         t6 = np.cos(phi_beam)
         Jd_det0 = -t0*t4 + 16*t1*t5*t6
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t7 = np.cos(phi_crank)
         t8 = 12*t1
@@ -538,7 +540,7 @@ def _influence_1(x, p):
     t6 = math.cos(phi_beam)
     Jd_det0 = -t0*t4 + 16*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t7 = math.cos(phi_crank)
@@ -588,7 +590,7 @@ def second_partials(x, p=DEFAULTS):
         t6 = np.cos(phi_beam)
         Jd_det0 = -t0*t4 + 16*t1*t5*t6
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t7 = np.cos(phi_crank)
         t8 = 12*t1
@@ -649,7 +651,7 @@ def _second_partials_1(x, p):
     t6 = math.cos(phi_beam)
     Jd_det0 = -t0*t4 + 16*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t7 = math.cos(phi_crank)
@@ -733,7 +735,7 @@ def velocities(x, qd, p=DEFAULTS):
         t6 = np.cos(phi_beam)
         Jd_det0 = -t0*t4 + 16*t1*t5*t6
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t7 = np.cos(phi_crank)
         t8 = 12*t1
@@ -768,7 +770,7 @@ def _velocities_1(x, qd, p):
     t6 = math.cos(phi_beam)
     Jd_det0 = -t0*t4 + 16*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t7 = math.cos(phi_crank)
@@ -1455,7 +1457,7 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t6 = np.cos(phi_beam)
         Jd_det0 = -t0*t4 + 16*t1*t5*t6
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t7 = np.cos(phi_crank)
         t8 = 12*t1
@@ -1533,7 +1535,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t6 = math.cos(phi_beam)
     Jd_det0 = -t0*t4 + 16*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t7 = math.cos(phi_crank)
@@ -1640,7 +1642,7 @@ def energy(x, qd, p=DEFAULTS):
         t6 = np.cos(phi_beam)
         Jd_det0 = -t0*t4 + 16*t1*t5*t6
         Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t7 = np.cos(phi_crank)
         t8 = 12*t1
@@ -1694,7 +1696,7 @@ def _energy_1(x, qd, p):
     t6 = math.cos(phi_beam)
     Jd_det0 = -t0*t4 + 16*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t7 = math.cos(phi_crank)

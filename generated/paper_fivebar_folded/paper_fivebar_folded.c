@@ -15,6 +15,7 @@
 #endif
 
 #define PAPER_FIVEBAR_FOLDED_SING_TOL2 (PAPER_FIVEBAR_FOLDED_SINGULAR_TOL * PAPER_FIVEBAR_FOLDED_SINGULAR_TOL)
+#define PAPER_FIVEBAR_FOLDED_BLOCK_SING_TOL2 (PAPER_FIVEBAR_FOLDED_BLOCK_SINGULAR_TOL * PAPER_FIVEBAR_FOLDED_BLOCK_SINGULAR_TOL)
 
 static const int paper_fivebar_folded_dep_is_angle[2] = { 1, 1 };
 
@@ -87,7 +88,7 @@ int paper_fivebar_folded_newton_step(const double *PAPER_FIVEBAR_FOLDED_RESTRICT
     const double t4 = cos(phi_beam);
     const double Jd_det0 = -t0*t2 + 0.16*t3*t4;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/((0.16*(t0*t0) + 0.16*(t3*t3))*(0.16*(t1*t1) + 0.16*(t4*t4)));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_BLOCK_SING_TOL2)) {
         step[0] = NAN;
         step[1] = NAN;
         resid[0] = NAN;
@@ -138,7 +139,7 @@ int paper_fivebar_folded_pose_check(const double *PAPER_FIVEBAR_FOLDED_RESTRICT 
     const double t4 = cos(phi_beam);
     const double Jd_det0 = -t0*t2 + 0.16*t3*t4;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/((0.16*(t0*t0) + 0.16*(t3*t3))*(0.16*(t1*t1) + 0.16*(t4*t4)));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_BLOCK_SING_TOL2)) {
         dets[0] = NAN;
         sing[0] = NAN;
         resid[0] = NAN;
@@ -184,7 +185,7 @@ int paper_fivebar_folded_influence(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x
     const double t4 = cos(phi_beam);
     const double Jd_det0 = -t0*t2 + 0.16*t3*t4;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/((0.16*(t0*t0) + 0.16*(t3*t3))*(0.16*(t1*t1) + 0.16*(t4*t4)));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_BLOCK_SING_TOL2)) {
         K[0] = NAN;
         K[1] = NAN;
         K[2] = NAN;
@@ -224,7 +225,7 @@ int paper_fivebar_folded_second_partials(const double *PAPER_FIVEBAR_FOLDED_REST
     const double t4 = cos(phi_beam);
     const double Jd_det0 = -t0*t2 + 0.16*t3*t4;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/((0.16*(t0*t0) + 0.16*(t3*t3))*(0.16*(t1*t1) + 0.16*(t4*t4)));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_BLOCK_SING_TOL2)) {
         H[0] = NAN;
         H[1] = NAN;
         H[2] = NAN;
@@ -302,7 +303,7 @@ int paper_fivebar_folded_velocities(const double *PAPER_FIVEBAR_FOLDED_RESTRICT 
     const double t4 = cos(phi_beam);
     const double Jd_det0 = -t0*t2 + 0.16*t3*t4;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/((0.16*(t0*t0) + 0.16*(t3*t3))*(0.16*(t1*t1) + 0.16*(t4*t4)));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_BLOCK_SING_TOL2)) {
         xd[0] = NAN;
         xd[1] = NAN;
         xd[2] = NAN;
@@ -862,7 +863,7 @@ int paper_fivebar_folded_inverse_dynamics(const double *PAPER_FIVEBAR_FOLDED_RES
     const double t4 = cos(phi_beam);
     const double Jd_det0 = -t0*t2 + 0.16*t3*t4;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/((0.16*(t0*t0) + 0.16*(t3*t3))*(0.16*(t1*t1) + 0.16*(t4*t4)));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_BLOCK_SING_TOL2)) {
         tau[0] = NAN;
         tau[1] = NAN;
         return PAPER_FIVEBAR_FOLDED_SINGULAR;
@@ -942,7 +943,7 @@ int paper_fivebar_folded_energy(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, c
     const double t4 = cos(phi_beam);
     const double Jd_det0 = -t0*t2 + 0.16*t3*t4;
     const double Jd_sing0 = (Jd_det0*Jd_det0)/((0.16*(t0*t0) + 0.16*(t3*t3))*(0.16*(t1*t1) + 0.16*(t4*t4)));
-    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_SING_TOL2)) {
+    if (!(Jd_sing0 >= PAPER_FIVEBAR_FOLDED_BLOCK_SING_TOL2)) {
         T[0] = NAN;
         V[0] = NAN;
         power[0] = NAN;

@@ -62,8 +62,10 @@ STATUS_ASSEMBLY_FAILED = 3
 STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 # Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md).
-#: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.
+#: The driver chart's accelerations and reduced quantities hand over (status SINGULAR) when a Jacobian block's det^2 / prod |column|^2 < SINGULAR_TOL^2.
 SINGULAR_TOL = 0.12
+#: The other kernels (Newton step, influence coefficients, velocities, energy, inverse dynamics) report a block singular only below this indicator.
+BLOCK_SINGULAR_TOL = 1e-08
 #: Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this.
 MASS_RDET_TOL = 1e-05
 #: The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis.
@@ -270,7 +272,7 @@ def newton_step(x):
         t4 = np.cos(phi_beam)
         Jd_det0 = -t0*t2 + 0.16*t3*t4
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t5 = np.cos(phi_crank)
         t6 = np.sin(phi_crank)
@@ -310,7 +312,7 @@ def _newton_step_1(x):
     t4 = math.cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t5 = math.cos(phi_crank)
@@ -373,7 +375,7 @@ def pose_check(x):
         t4 = np.cos(phi_beam)
         Jd_det0 = -t0*t2 + 0.16*t3*t4
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t5 = np.cos(phi_crank)
         t6 = np.sin(phi_crank)
         t7 = np.cos(phi_rocker)
@@ -409,7 +411,7 @@ def _pose_check_1(x):
     t4 = math.cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t5 = math.cos(phi_crank)
     t6 = math.sin(phi_crank)
@@ -461,7 +463,7 @@ def influence(x):
         t4 = np.cos(phi_beam)
         Jd_det0 = -t0*t2 + 0.16*t3*t4
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t5 = np.cos(phi_crank)
         t6 = 0.12*t5
@@ -488,7 +490,7 @@ def _influence_1(x):
     t4 = math.cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t5 = math.cos(phi_crank)
@@ -534,7 +536,7 @@ def second_partials(x):
         t4 = np.cos(phi_beam)
         Jd_det0 = -t0*t2 + 0.16*t3*t4
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t5 = np.cos(phi_crank)
         t6 = 0.12*t5
@@ -589,7 +591,7 @@ def _second_partials_1(x):
     t4 = math.cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t5 = math.cos(phi_crank)
@@ -667,7 +669,7 @@ def velocities(x, qd):
         t4 = np.cos(phi_beam)
         Jd_det0 = -t0*t2 + 0.16*t3*t4
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t5 = np.cos(phi_crank)
         t6 = 0.12*t5
@@ -698,7 +700,7 @@ def _velocities_1(x, qd):
     t4 = math.cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t5 = math.cos(phi_crank)
@@ -1315,7 +1317,7 @@ def inverse_dynamics(x, qd, qdd):
         t4 = np.cos(phi_beam)
         Jd_det0 = -t0*t2 + 0.16*t3*t4
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t5 = np.cos(phi_crank)
         t6 = 0.12*t5
@@ -1386,7 +1388,7 @@ def _inverse_dynamics_1(x, qd, qdd):
     t4 = math.cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t5 = math.cos(phi_crank)
@@ -1480,7 +1482,7 @@ def energy(x, qd):
         t4 = np.cos(phi_beam)
         Jd_det0 = -t0*t2 + 0.16*t3*t4
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         t5 = np.cos(phi_crank)
         t6 = 0.12*t5
@@ -1530,7 +1532,7 @@ def _energy_1(x, qd):
     t4 = math.cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t5 = math.cos(phi_crank)

@@ -15,6 +15,7 @@
 #endif
 
 #define SLIDER_2DOF_SING_TOL2 (SLIDER_2DOF_SINGULAR_TOL * SLIDER_2DOF_SINGULAR_TOL)
+#define SLIDER_2DOF_BLOCK_SING_TOL2 (SLIDER_2DOF_BLOCK_SINGULAR_TOL * SLIDER_2DOF_BLOCK_SINGULAR_TOL)
 
 const double slider_2dof_defaults[18] = {
     0.08, /* a */
@@ -119,7 +120,7 @@ int slider_2dof_newton_step(const double *SLIDER_2DOF_RESTRICT x, const double *
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= SLIDER_2DOF_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_2DOF_BLOCK_SING_TOL2)) {
         step[0] = NAN;
         step[1] = NAN;
         resid[0] = NAN;
@@ -172,7 +173,7 @@ int slider_2dof_pose_check(const double *SLIDER_2DOF_RESTRICT x, const double *S
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= SLIDER_2DOF_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_2DOF_BLOCK_SING_TOL2)) {
         dets[0] = NAN;
         sing[0] = NAN;
         resid[0] = NAN;
@@ -218,7 +219,7 @@ int slider_2dof_influence(const double *SLIDER_2DOF_RESTRICT x, const double *SL
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= SLIDER_2DOF_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_2DOF_BLOCK_SING_TOL2)) {
         K[0] = NAN;
         K[1] = NAN;
         K[2] = NAN;
@@ -263,7 +264,7 @@ int slider_2dof_second_partials(const double *SLIDER_2DOF_RESTRICT x, const doub
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= SLIDER_2DOF_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_2DOF_BLOCK_SING_TOL2)) {
         H[0] = NAN;
         H[1] = NAN;
         H[2] = NAN;
@@ -337,7 +338,7 @@ int slider_2dof_velocities(const double *SLIDER_2DOF_RESTRICT x, const double *S
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= SLIDER_2DOF_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_2DOF_BLOCK_SING_TOL2)) {
         xd[0] = NAN;
         xd[1] = NAN;
         xd[2] = NAN;
@@ -1051,7 +1052,7 @@ int slider_2dof_inverse_dynamics(const double *SLIDER_2DOF_RESTRICT x, const dou
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= SLIDER_2DOF_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_2DOF_BLOCK_SING_TOL2)) {
         tau[0] = NAN;
         tau[1] = NAN;
         return SLIDER_2DOF_SINGULAR;
@@ -1184,7 +1185,7 @@ int slider_2dof_energy(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDE
     const double t8 = (b*b);
     const double t9 = (c*c);
     const double Jd_sing0 = (Jd_det0*Jd_det0)/(((t0*t0)*t8 + (t6*t6)*t8)*((t2*t2)*t9 + (t4*t4)*t9));
-    if (!(Jd_sing0 >= SLIDER_2DOF_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_2DOF_BLOCK_SING_TOL2)) {
         T[0] = NAN;
         V[0] = NAN;
         power[0] = NAN;

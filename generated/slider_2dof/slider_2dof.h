@@ -91,9 +91,13 @@ extern "C" {
 #define SLIDER_2DOF_X_phi_rod 3
 
 /* Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md). */
-/* A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2. */
+/* The driver chart's accelerations and reduced quantities hand over (status SINGULAR) when a Jacobian block's det^2 / prod |column|^2 < SINGULAR_TOL^2. */
 #ifndef SLIDER_2DOF_SINGULAR_TOL
 #define SLIDER_2DOF_SINGULAR_TOL 0.12
+#endif
+/* The other kernels (Newton step, influence coefficients, velocities, energy, inverse dynamics) report a block singular only below this indicator. */
+#ifndef SLIDER_2DOF_BLOCK_SINGULAR_TOL
+#define SLIDER_2DOF_BLOCK_SINGULAR_TOL 1e-08
 #endif
 /* Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this. */
 #ifndef SLIDER_2DOF_MASS_RDET_TOL

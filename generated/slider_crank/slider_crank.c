@@ -15,6 +15,7 @@
 #endif
 
 #define SLIDER_CRANK_SING_TOL2 (SLIDER_CRANK_SINGULAR_TOL * SLIDER_CRANK_SINGULAR_TOL)
+#define SLIDER_CRANK_BLOCK_SING_TOL2 (SLIDER_CRANK_BLOCK_SINGULAR_TOL * SLIDER_CRANK_BLOCK_SINGULAR_TOL)
 
 const double slider_crank_defaults[11] = {
     0.05, /* r */
@@ -98,7 +99,7 @@ int slider_crank_newton_step(const double *SLIDER_CRANK_RESTRICT x, const double
     const double t12 = (t11*t11)*t8;
     const double t13 = (1.0/((t12 + t10)));
     const double Jd_sing0 = t7/(t10*t13 + t7);
-    if (!(Jd_sing0 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         step[0] = NAN;
         step[1] = NAN;
         resid[0] = NAN;
@@ -107,7 +108,7 @@ int slider_crank_newton_step(const double *SLIDER_CRANK_RESTRICT x, const double
     }
     const double Jd_inv0 = (1.0/(Jd_det0));
     const double Jd_sing1 = (1.0/((t12*t13 + t5*t6 + 1.0)));
-    if (!(Jd_sing1 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing1 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         step[0] = NAN;
         step[1] = NAN;
         resid[0] = NAN;
@@ -155,7 +156,7 @@ int slider_crank_pose_check(const double *SLIDER_CRANK_RESTRICT x, const double 
     const double t12 = (t11*t11)*t8;
     const double t13 = (1.0/((t12 + t10)));
     const double Jd_sing0 = t7/(t10*t13 + t7);
-    if (!(Jd_sing0 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         dets[0] = NAN;
         dets[1] = NAN;
         sing[0] = NAN;
@@ -165,7 +166,7 @@ int slider_crank_pose_check(const double *SLIDER_CRANK_RESTRICT x, const double 
         return SLIDER_CRANK_SINGULAR;
     }
     const double Jd_sing1 = (1.0/((t12*t13 + t5*t6 + 1.0)));
-    if (!(Jd_sing1 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing1 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         dets[0] = NAN;
         dets[1] = NAN;
         sing[0] = NAN;
@@ -214,14 +215,14 @@ int slider_crank_influence(const double *SLIDER_CRANK_RESTRICT x, const double *
     const double t12 = (t11*t11)*t8;
     const double t13 = (1.0/((t12 + t10)));
     const double Jd_sing0 = t7/(t10*t13 + t7);
-    if (!(Jd_sing0 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         K[0] = NAN;
         K[1] = NAN;
         return SLIDER_CRANK_SINGULAR;
     }
     const double Jd_inv0 = (1.0/(Jd_det0));
     const double Jd_sing1 = (1.0/((t12*t13 + t5*t6 + 1.0)));
-    if (!(Jd_sing1 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing1 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         K[0] = NAN;
         K[1] = NAN;
         return SLIDER_CRANK_SINGULAR;
@@ -260,14 +261,14 @@ int slider_crank_second_partials(const double *SLIDER_CRANK_RESTRICT x, const do
     const double t12 = (t11*t11)*t8;
     const double t13 = (1.0/((t12 + t10)));
     const double Jd_sing0 = t7/(t10*t13 + t7);
-    if (!(Jd_sing0 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         H[0] = NAN;
         H[1] = NAN;
         return SLIDER_CRANK_SINGULAR;
     }
     const double Jd_inv0 = (1.0/(Jd_det0));
     const double Jd_sing1 = (1.0/((t12*t13 + t5*t6 + 1.0)));
-    if (!(Jd_sing1 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing1 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         H[0] = NAN;
         H[1] = NAN;
         return SLIDER_CRANK_SINGULAR;
@@ -309,7 +310,7 @@ int slider_crank_velocities(const double *SLIDER_CRANK_RESTRICT x, const double 
     const double t12 = (t11*t11)*t8;
     const double t13 = (1.0/((t12 + t10)));
     const double Jd_sing0 = t7/(t10*t13 + t7);
-    if (!(Jd_sing0 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         xd[0] = NAN;
         xd[1] = NAN;
         xd[2] = NAN;
@@ -320,7 +321,7 @@ int slider_crank_velocities(const double *SLIDER_CRANK_RESTRICT x, const double 
     }
     const double Jd_inv0 = (1.0/(Jd_det0));
     const double Jd_sing1 = (1.0/((t12*t13 + t5*t6 + 1.0)));
-    if (!(Jd_sing1 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing1 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         xd[0] = NAN;
         xd[1] = NAN;
         xd[2] = NAN;
@@ -654,13 +655,13 @@ int slider_crank_inverse_dynamics(const double *SLIDER_CRANK_RESTRICT x, const d
     const double t12 = (t11*t11)*t8;
     const double t13 = (1.0/((t12 + t10)));
     const double Jd_sing0 = t7/(t10*t13 + t7);
-    if (!(Jd_sing0 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         tau[0] = NAN;
         return SLIDER_CRANK_SINGULAR;
     }
     const double Jd_inv0 = (1.0/(Jd_det0));
     const double Jd_sing1 = (1.0/((t12*t13 + t5*t6 + 1.0)));
-    if (!(Jd_sing1 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing1 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         tau[0] = NAN;
         return SLIDER_CRANK_SINGULAR;
     }
@@ -730,7 +731,7 @@ int slider_crank_energy(const double *SLIDER_CRANK_RESTRICT x, const double *SLI
     const double t12 = (t11*t11)*t8;
     const double t13 = (1.0/((t12 + t10)));
     const double Jd_sing0 = t7/(t10*t13 + t7);
-    if (!(Jd_sing0 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing0 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         T[0] = NAN;
         V[0] = NAN;
         power[0] = NAN;
@@ -738,7 +739,7 @@ int slider_crank_energy(const double *SLIDER_CRANK_RESTRICT x, const double *SLI
     }
     const double Jd_inv0 = (1.0/(Jd_det0));
     const double Jd_sing1 = (1.0/((t12*t13 + t5*t6 + 1.0)));
-    if (!(Jd_sing1 >= SLIDER_CRANK_SING_TOL2)) {
+    if (!(Jd_sing1 >= SLIDER_CRANK_BLOCK_SING_TOL2)) {
         T[0] = NAN;
         V[0] = NAN;
         power[0] = NAN;

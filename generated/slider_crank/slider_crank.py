@@ -71,8 +71,10 @@ STATUS_ASSEMBLY_FAILED = 3
 STATUS_BRANCH = 5
 TIME_DEPENDENT = False
 # Tolerances (reducedmech's own; the runtime's use of them: docs/codegen.md).
-#: A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.
+#: The driver chart's accelerations and reduced quantities hand over (status SINGULAR) when a Jacobian block's det^2 / prod |column|^2 < SINGULAR_TOL^2.
 SINGULAR_TOL = 0.12
+#: The other kernels (Newton step, influence coefficients, velocities, energy, inverse dynamics) report a block singular only below this indicator.
+BLOCK_SINGULAR_TOL = 1e-08
 #: Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit diagonal, has a determinant below this.
 MASS_RDET_TOL = 1e-05
 #: The loops close when every residual is at most RESIDUAL_TOL times the length scale (the largest point coordinate): the acceptance test of reducedmech's own position analysis.
@@ -263,10 +265,10 @@ def newton_step(x, p=DEFAULTS):
         t12 = t11*t11*t8
         t13 = 1.0/((t12 + t10))
         Jd_sing0 = t7/(t10*t13 + t7)
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t14 = t9*r
         t15 = t11*r
         t16 = t4*l
@@ -303,11 +305,11 @@ def _newton_step_1(x, p):
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
     t15 = t11*r
@@ -367,9 +369,9 @@ def pose_check(x, p=DEFAULTS):
         t12 = t11*t11*t8
         t13 = 1.0/((t12 + t10))
         Jd_sing0 = t7/(t10*t13 + t7)
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t14 = t9*r
         t15 = t11*r
         t16 = t4*l
@@ -405,10 +407,10 @@ def _pose_check_1(x, p):
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
     t15 = t11*r
@@ -459,10 +461,10 @@ def influence(x, p=DEFAULTS):
         t12 = t11*t11*t8
         t13 = 1.0/((t12 + t10))
         Jd_sing0 = t7/(t10*t13 + t7)
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t14 = t9*r
         K_crank_rod = -t14*Jd_inv0
         t15 = t11*r
@@ -493,11 +495,11 @@ def _influence_1(x, p):
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
     K_crank_rod = -t14*Jd_inv0
@@ -546,10 +548,10 @@ def second_partials(x, p=DEFAULTS):
         t12 = t11*t11*t8
         t13 = 1.0/((t12 + t10))
         Jd_sing0 = t7/(t10*t13 + t7)
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t14 = t9*r
         K_crank_rod = -t14*Jd_inv0
         t15 = t11*r
@@ -582,11 +584,11 @@ def _second_partials_1(x, p):
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
     K_crank_rod = -t14*Jd_inv0
@@ -640,10 +642,10 @@ def velocities(x, qd, p=DEFAULTS):
         t12 = t11*t11*t8
         t13 = 1.0/((t12 + t10))
         Jd_sing0 = t7/(t10*t13 + t7)
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t14 = t9*r
         K_crank_rod = -t14*Jd_inv0
         t15 = t11*r
@@ -678,11 +680,11 @@ def _velocities_1(x, qd, p):
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
     K_crank_rod = -t14*Jd_inv0
@@ -1106,10 +1108,10 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         t12 = t11*t11*t8
         t13 = 1.0/((t12 + t10))
         Jd_sing0 = t7/(t10*t13 + t7)
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t14 = t9*r
         K_crank_rod = -t14*Jd_inv0
         t15 = t11*r
@@ -1167,11 +1169,11 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
     K_crank_rod = -t14*Jd_inv0
@@ -1257,10 +1259,10 @@ def energy(x, qd, p=DEFAULTS):
         t12 = t11*t11*t8
         t13 = 1.0/((t12 + t10))
         Jd_sing0 = t7/(t10*t13 + t7)
-        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
         Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
         t14 = t9*r
         K_crank_rod = -t14*Jd_inv0
         t15 = t11*r
@@ -1311,11 +1313,11 @@ def _energy_1(x, qd, p):
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
-    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
-    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
     K_crank_rod = -t14*Jd_inv0

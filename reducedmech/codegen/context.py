@@ -35,7 +35,10 @@ STATUS = {"OK": 0, "SINGULAR": 1, "NO_INERTIA": 2, "ASSEMBLY_FAILED": 3, "BRANCH
 #: The tolerances a generated module carries (values from :mod:`reducedmech.tolerances`):
 #: (name, comment, whether a C build may override the macro).
 TOLERANCES = (
-    ("SINGULAR_TOL", "A Jacobian block is singular when det^2 / prod |column|^2 < SINGULAR_TOL^2.", True),
+    ("SINGULAR_TOL", "The driver chart's accelerations and reduced quantities hand over (status SINGULAR) when a "
+                     "Jacobian block's det^2 / prod |column|^2 < SINGULAR_TOL^2.", True),
+    ("BLOCK_SINGULAR_TOL", "The other kernels (Newton step, influence coefficients, velocities, energy, inverse "
+                           "dynamics) report a block singular only below this indicator.", True),
     ("MASS_RDET_TOL", "Near-singular also when the mass matrix in driver coordinates, equilibrated to a unit "
                       "diagonal, has a determinant below this.", True),
     ("RESIDUAL_TOL", "The loops close when every residual is at most RESIDUAL_TOL times the length scale "
@@ -55,6 +58,15 @@ TOLERANCES = (
                         "of its (column-equilibrated) dependent block passes this.", False),
     ("RETURN_COND", "simulate_rk4 goes back to the drivers' chart once that condition number is below this.", False),
 )
+
+#: The functions whose status OK states the accuracy bound: their block indicators are
+#: tested against SINGULAR_TOL (the others against BLOCK_SINGULAR_TOL).
+STRICT_FUNCTIONS = frozenset({"accelerations_driver_chart", "reduced"})
+
+
+def _strict(name):
+    return name in STRICT_FUNCTIONS or name.startswith("partial_")
+
 
 #: Identifier beginnings of the static runtime (its functions, types and macros) and of
 #: the generated module's private names (``_MECHANISM``, ``_rt_<kernel>``, the one-state
@@ -370,6 +382,12 @@ def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, che
             scalar = {"statements": st1 if checks else [st for st in st1 if st["kind"] != "check"], "codes": codes1}
         if not checks:
             statements = [st for st in statements if st["kind"] != "check"]
+        elif not _strict(spec.name):  # no accuracy bound stated: singular blocks only
+            statements = [{**st, "test": "sing_block"} if st["kind"] == "check" and st["test"] == "sing" else st
+                          for st in statements]
+            if scalar is not None:
+                scalar["statements"] = [{**st, "test": "sing_block"} if st["kind"] == "check" and st["test"] == "sing"
+                                        else st for st in scalar["statements"]]
         k0 += n_out
         uses_time = time is not None and time in used
         fields, k = [], 0
