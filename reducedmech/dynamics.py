@@ -150,8 +150,12 @@ class _DerivationKinematics:
         return P.assign(quantity, expr)
 
 
-def derive(model):
+def derive(model, *, solve=True):
     """Derive the partial reduced mechanisms of ``model`` symbolically.
+
+    With ``solve=False`` it stops at the mass matrix, the generalized forces and the
+    energy (no partial reduced mechanisms, no solve): what the augmented route needs of
+    the spanning tree.
 
     Implements docs/method.md sections 1-6: ``K = -Phi_d^{-1} Phi_i`` (eq. 5-7) by a
     pivot-free block solve, the full second partials ``H`` with the mixed terms, the
@@ -325,19 +329,22 @@ def derive(model):
     power_nc = P.assign(Quantity(Kind.POWER_NC), sum((Q[q] - Qc[q]) * qd[q] for q in range(s)))
     Qin = [P.assign(Quantity(Kind.INERTIAL_FORCE, driver=d), Qin[q]) for q, d in enumerate(drivers)]
 
-    # -- inverse dynamics: the driving forces a prescribed motion needs --------------
-    tau = [P.assign(Quantity(Kind.DRIVING_FORCE, driver=d), sum(Mm[q, r] * qdd_in[r] for r in range(s)) - Q[q] - Qin[q])
-           for q, d in enumerate(drivers)]
+    if solve:
+        # -- inverse dynamics: the driving forces a prescribed motion needs ----------
+        tau = [P.assign(Quantity(Kind.DRIVING_FORCE, driver=d),
+                        sum(Mm[q, r] * qdd_in[r] for r in range(s)) - Q[q] - Qin[q]) for q, d in enumerate(drivers)]
 
-    # -- partial reduced mechanisms and the exact coupled accelerations ---------------
-    partials = reduce_partials(P, drivers, mu, Mm, Q, Qin)
-    acc, mass_det = symmetric_solve(P, Mm, [Q[q] + Qin[q] for q in range(s)], drivers, chain.drivers)
-    coord_acc = tuple(acc) + tuple(
-        P.assign(Quantity(Kind.COORD_ACC, coordinate=dep_names[i], label=chain.dependent[i].name),
-                 acc0[s + i] + sum(Tm[s + i, q] * acc[q] for q in range(s)))
-        for i in range(m))
-    eps = {b: P.assign(Quantity(Kind.EPS, body=b), sum(theta_grad[b][a] * coord_acc[a] for a in range(n)))
-           for b in bodies}
+        # -- partial reduced mechanisms and the exact coupled accelerations -----------
+        partials = reduce_partials(P, drivers, mu, Mm, Q, Qin)
+        acc, mass_det = symmetric_solve(P, Mm, [Q[q] + Qin[q] for q in range(s)], drivers, chain.drivers)
+        coord_acc = tuple(acc) + tuple(
+            P.assign(Quantity(Kind.COORD_ACC, coordinate=dep_names[i], label=chain.dependent[i].name),
+                     acc0[s + i] + sum(Tm[s + i, q] * acc[q] for q in range(s)))
+            for i in range(m))
+        eps = {b: P.assign(Quantity(Kind.EPS, body=b), sum(theta_grad[b][a] * coord_acc[a] for a in range(n)))
+               for b in bodies}
+    else:  # the mass matrix and the forces only (the augmented route's tree, reducedmech.partition)
+        tau, partials, acc, mass_det, coord_acc, eps = [], {}, [], sp.Integer(1), (), {}
     dm = DerivedMechanism(
         model=model, chain=chain, program=P, coords=tuple(x), rates=tuple(qd), params=params,
         param_defaults=defaults, driver_names=tuple(drivers), dependent_names=tuple(dep_names),

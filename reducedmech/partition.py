@@ -96,7 +96,7 @@ class AugmentedSystem:
         from .dynamics import derive
 
         model, index = tree_model(self.mech.model, self.chain)
-        return derive(model), index
+        return derive(model, solve=False), index
 
     @cached_property
     def _dynamics_fn(self):

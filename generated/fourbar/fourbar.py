@@ -1866,14 +1866,11 @@ def augmented(x, xd, p=DEFAULTS):
         Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y)
         Qin_rocker = -m3*(a0_C_rocker_x*dr_C_rocker_rocker_x + a0_C_rocker_y*dr_C_rocker_rocker_y)
         Qin_coupler = -m2*(a0_C_coupler_x*dr_C_coupler_coupler_x + a0_C_coupler_y*dr_C_coupler_coupler_y)
-        t29 = Q_rocker + Qin_rocker
-        t30 = Q_crank + Qin_crank
-        t31 = Q_coupler + Qin_coupler
-        t32 = t8*b
-        t33 = t9*b
+        t29 = t8*b
+        t30 = t9*b
         mass = _runtime.pack([M_crank_crank, 0, M_crank_coupler, 0, M_rocker_rocker, 0, M_crank_coupler, 0, M_coupler_coupler], batch, (3, 3, ))
-        force = _runtime.pack([t30, t29, t31], batch, (3, ))
-        gamma = _runtime.pack([-t12 - t13*t33 + t18*t21*c, -t13*t32 - t14 + t15*t21*c], batch, (2, ))
+        force = _runtime.pack([Q_crank + Qin_crank, Q_rocker + Qin_rocker, Q_coupler + Qin_coupler], batch, (3, ))
+        gamma = _runtime.pack([-t12 - t13*t30 + t18*t21*c, -t13*t29 - t14 + t15*t21*c], batch, (2, ))
         grad = _runtime.pack([1, 0, 0, 0, 0, 1, 0, 1, 0], batch, (3, 3, ))
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
 
@@ -1941,12 +1938,9 @@ def _augmented_1(x, xd, p):
     Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y)
     Qin_rocker = -m3*(a0_C_rocker_x*dr_C_rocker_rocker_x + a0_C_rocker_y*dr_C_rocker_rocker_y)
     Qin_coupler = -m2*(a0_C_coupler_x*dr_C_coupler_coupler_x + a0_C_coupler_y*dr_C_coupler_coupler_y)
-    t29 = Q_rocker + Qin_rocker
-    t30 = Q_crank + Qin_crank
-    t31 = Q_coupler + Qin_coupler
-    t32 = t8*b
-    t33 = t9*b
-    return ([M_crank_crank, 0, M_crank_coupler, 0, M_rocker_rocker, 0, M_crank_coupler, 0, M_coupler_coupler], [t30, t29, t31], [-t12 - t13*t33 + t18*t21*c, -t13*t32 - t14 + t15*t21*c], [1, 0, 0, 0, 0, 1, 0, 1, 0], ), 0
+    t29 = t8*b
+    t30 = t9*b
+    return ([M_crank_crank, 0, M_crank_coupler, 0, M_rocker_rocker, 0, M_crank_coupler, 0, M_coupler_coupler], [Q_crank + Qin_crank, Q_rocker + Qin_rocker, Q_coupler + Qin_coupler], [-t12 - t13*t30 + t18*t21*c, -t13*t29 - t14 + t15*t21*c], [1, 0, 0, 0, 0, 1, 0, 1, 0], ), 0
 
 
 # The kernels as the runtime calls them.

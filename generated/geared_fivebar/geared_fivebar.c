@@ -1254,10 +1254,6 @@ int geared_fivebar_augmented(const double *GEARED_FIVEBAR_RESTRICT x, const doub
     const double Qin_crank2 = -ml*(a0_C_link2_x*dr_C_link2_crank2_x + a0_C_link2_y*dr_C_link2_crank2_y);
     const double Qin_link1 = -ml*(a0_C_link1_x*dr_C_link1_link1_x + a0_C_link1_y*dr_C_link1_link1_y);
     const double Qin_link2 = -ml*(a0_C_link2_x*dr_C_link2_link2_x + a0_C_link2_y*dr_C_link2_link2_y);
-    const double t30 = Q_crank1 + Qin_crank1;
-    const double t31 = Q_link1 + Qin_link1;
-    const double t32 = Q_crank2 + Qin_crank2;
-    const double t33 = Q_link2 + Qin_link2;
     mass[0] = M_crank1_crank1;
     mass[1] = 0.0;
     mass[2] = M_crank1_link1;
@@ -1274,10 +1270,10 @@ int geared_fivebar_augmented(const double *GEARED_FIVEBAR_RESTRICT x, const doub
     mass[13] = M_crank2_link2;
     mass[14] = 0.0;
     mass[15] = M_link2_link2;
-    force[0] = t30;
-    force[1] = t32;
-    force[2] = t31;
-    force[3] = t33;
+    force[0] = Q_crank1 + Qin_crank1;
+    force[1] = Q_crank2 + Qin_crank2;
+    force[2] = Q_link1 + Qin_link1;
+    force[3] = Q_link2 + Qin_link2;
     gamma[0] = t16*t21*l2 + t20 - t23;
     gamma[1] = t13*t21*l2 + t22 - t24;
     gamma[2] = 0.0;

@@ -2067,12 +2067,8 @@ def augmented(x, xd, p=DEFAULTS):
         Qin_crank2 = -ml*(a0_C_link2_x*dr_C_link2_crank2_x + a0_C_link2_y*dr_C_link2_crank2_y)
         Qin_link1 = -ml*(a0_C_link1_x*dr_C_link1_link1_x + a0_C_link1_y*dr_C_link1_link1_y)
         Qin_link2 = -ml*(a0_C_link2_x*dr_C_link2_link2_x + a0_C_link2_y*dr_C_link2_link2_y)
-        t30 = Q_crank1 + Qin_crank1
-        t31 = Q_link1 + Qin_link1
-        t32 = Q_crank2 + Qin_crank2
-        t33 = Q_link2 + Qin_link2
         mass = _runtime.pack([M_crank1_crank1, 0, M_crank1_link1, 0, 0, M_crank2_crank2, 0, M_crank2_link2, M_crank1_link1, 0, M_link1_link1, 0, 0, M_crank2_link2, 0, M_link2_link2], batch, (4, 4, ))
-        force = _runtime.pack([t30, t32, t31, t33], batch, (4, ))
+        force = _runtime.pack([Q_crank1 + Qin_crank1, Q_crank2 + Qin_crank2, Q_link1 + Qin_link1, Q_link2 + Qin_link2], batch, (4, ))
         gamma = _runtime.pack([t16*t21*l2 + t20 - t23, t13*t21*l2 + t22 - t24, 0], batch, (3, ))
         grad = _runtime.pack([1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], batch, (4, 4, ))
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
@@ -2142,11 +2138,7 @@ def _augmented_1(x, xd, p):
     Qin_crank2 = -ml*(a0_C_link2_x*dr_C_link2_crank2_x + a0_C_link2_y*dr_C_link2_crank2_y)
     Qin_link1 = -ml*(a0_C_link1_x*dr_C_link1_link1_x + a0_C_link1_y*dr_C_link1_link1_y)
     Qin_link2 = -ml*(a0_C_link2_x*dr_C_link2_link2_x + a0_C_link2_y*dr_C_link2_link2_y)
-    t30 = Q_crank1 + Qin_crank1
-    t31 = Q_link1 + Qin_link1
-    t32 = Q_crank2 + Qin_crank2
-    t33 = Q_link2 + Qin_link2
-    return ([M_crank1_crank1, 0, M_crank1_link1, 0, 0, M_crank2_crank2, 0, M_crank2_link2, M_crank1_link1, 0, M_link1_link1, 0, 0, M_crank2_link2, 0, M_link2_link2], [t30, t32, t31, t33], [t16*t21*l2 + t20 - t23, t13*t21*l2 + t22 - t24, 0], [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], ), 0
+    return ([M_crank1_crank1, 0, M_crank1_link1, 0, 0, M_crank2_crank2, 0, M_crank2_link2, M_crank1_link1, 0, M_link1_link1, 0, 0, M_crank2_link2, 0, M_link2_link2], [Q_crank1 + Qin_crank1, Q_crank2 + Qin_crank2, Q_link1 + Qin_link1, Q_link2 + Qin_link2], [t16*t21*l2 + t20 - t23, t13*t21*l2 + t22 - t24, 0], [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], ), 0
 
 
 # The kernels as the runtime calls them.

@@ -2060,18 +2060,17 @@ def augmented(x, xd, p=DEFAULTS):
         t12 = dphi_crank*dphi_crank
         Qin_rocker = -m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
         Qin_beam = -m3*(a0_C_beam_x*dr_C_beam_beam_x + a0_C_beam_y*dr_C_beam_beam_y)
-        t13 = M4 + Qin_rocker
-        t14 = 3*L
-        t15 = t14*np.sin(phi_crank)
-        t16 = t0*np.sin(phi_rod)
-        t17 = t0*t3
-        t18 = t14*np.cos(phi_crank)
-        t19 = t0*np.cos(phi_rod)
-        t20 = t0*t6
-        t21 = dphi_rod*dphi_rod
+        t13 = 3*L
+        t14 = t13*np.sin(phi_crank)
+        t15 = t0*np.sin(phi_rod)
+        t16 = t0*t3
+        t17 = t13*np.cos(phi_crank)
+        t18 = t0*np.cos(phi_rod)
+        t19 = t0*t6
+        t20 = dphi_rod*dphi_rod
         mass = _runtime.pack([J1A, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], batch, (4, 4, ))
-        force = _runtime.pack([M1, t13, 0, Qin_beam], batch, (4, ))
-        gamma = _runtime.pack([-t10 - t12*t18 - t19*t21 - t20*t8, -t11 - t12*t15 - t16*t21 - t17*t8], batch, (2, ))
+        force = _runtime.pack([M1, M4 + Qin_rocker, 0, Qin_beam], batch, (4, ))
+        gamma = _runtime.pack([-t10 - t12*t17 - t18*t20 - t19*t8, -t11 - t12*t14 - t15*t20 - t16*t8], batch, (2, ))
         grad = _runtime.pack([1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], batch, (4, 4, ))
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
 
@@ -2106,16 +2105,15 @@ def _augmented_1(x, xd, p):
     t12 = dphi_crank*dphi_crank
     Qin_rocker = -m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
     Qin_beam = -m3*(a0_C_beam_x*dr_C_beam_beam_x + a0_C_beam_y*dr_C_beam_beam_y)
-    t13 = M4 + Qin_rocker
-    t14 = 3*L
-    t15 = t14*math.sin(phi_crank)
-    t16 = t0*math.sin(phi_rod)
-    t17 = t0*t3
-    t18 = t14*math.cos(phi_crank)
-    t19 = t0*math.cos(phi_rod)
-    t20 = t0*t6
-    t21 = dphi_rod*dphi_rod
-    return ([J1A, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], [M1, t13, 0, Qin_beam], [-t10 - t12*t18 - t19*t21 - t20*t8, -t11 - t12*t15 - t16*t21 - t17*t8], [1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], ), 0
+    t13 = 3*L
+    t14 = t13*math.sin(phi_crank)
+    t15 = t0*math.sin(phi_rod)
+    t16 = t0*t3
+    t17 = t13*math.cos(phi_crank)
+    t18 = t0*math.cos(phi_rod)
+    t19 = t0*t6
+    t20 = dphi_rod*dphi_rod
+    return ([J1A, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], [M1, M4 + Qin_rocker, 0, Qin_beam], [-t10 - t12*t17 - t18*t20 - t19*t8, -t11 - t12*t14 - t15*t20 - t16*t8], [1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], ), 0
 
 
 # The kernels as the runtime calls them.

@@ -1551,10 +1551,6 @@ int slider_2dof_augmented(const double *SLIDER_2DOF_RESTRICT x, const double *SL
     const double Qin_slide = -a0_C_link_x*m3;
     const double Qin_link = -m3*(a0_C_link_x*dr_C_link_link_x + a0_C_link_y*dr_C_link_link_y);
     const double Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y);
-    const double t34 = Q_crank + Qin_crank;
-    const double t35 = Q_rod + Qin_rod;
-    const double t36 = Q_link + Qin_link;
-    const double t37 = Q_slide + Qin_slide;
     mass[0] = M_crank_crank;
     mass[1] = 0.0;
     mass[2] = 0.0;
@@ -1571,10 +1567,10 @@ int slider_2dof_augmented(const double *SLIDER_2DOF_RESTRICT x, const double *SL
     mass[13] = 0.0;
     mass[14] = 0.0;
     mass[15] = M_rod_rod;
-    force[0] = t34;
-    force[1] = t37;
-    force[2] = t36;
-    force[3] = t35;
+    force[0] = Q_crank + Qin_crank;
+    force[1] = Q_slide + Qin_slide;
+    force[2] = Q_link + Qin_link;
+    force[3] = Q_rod + Qin_rod;
     gamma[0] = -t10*t13 - t12 - t20;
     gamma[1] = -t13*t8 - t14 - t21;
     grad[0] = 1.0;

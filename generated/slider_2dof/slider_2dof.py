@@ -2461,12 +2461,8 @@ def augmented(x, xd, p=DEFAULTS):
         Qin_slide = -a0_C_link_x*m3
         Qin_link = -m3*(a0_C_link_x*dr_C_link_link_x + a0_C_link_y*dr_C_link_link_y)
         Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
-        t34 = Q_crank + Qin_crank
-        t35 = Q_rod + Qin_rod
-        t36 = Q_link + Qin_link
-        t37 = Q_slide + Qin_slide
         mass = _runtime.pack([M_crank_crank, 0, 0, M_crank_rod, 0, M_slide_slide, M_slide_link, 0, 0, M_slide_link, M_link_link, 0, M_crank_rod, 0, 0, M_rod_rod], batch, (4, 4, ))
-        force = _runtime.pack([t34, t37, t36, t35], batch, (4, ))
+        force = _runtime.pack([Q_crank + Qin_crank, Q_slide + Qin_slide, Q_link + Qin_link, Q_rod + Qin_rod], batch, (4, ))
         gamma = _runtime.pack([-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], batch, (2, ))
         grad = _runtime.pack([1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 0], batch, (4, 4, ))
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
@@ -2544,11 +2540,7 @@ def _augmented_1(x, xd, p):
     Qin_slide = -a0_C_link_x*m3
     Qin_link = -m3*(a0_C_link_x*dr_C_link_link_x + a0_C_link_y*dr_C_link_link_y)
     Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
-    t34 = Q_crank + Qin_crank
-    t35 = Q_rod + Qin_rod
-    t36 = Q_link + Qin_link
-    t37 = Q_slide + Qin_slide
-    return ([M_crank_crank, 0, 0, M_crank_rod, 0, M_slide_slide, M_slide_link, 0, 0, M_slide_link, M_link_link, 0, M_crank_rod, 0, 0, M_rod_rod], [t34, t37, t36, t35], [-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], [1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 0], ), 0
+    return ([M_crank_crank, 0, 0, M_crank_rod, 0, M_slide_slide, M_slide_link, 0, 0, M_slide_link, M_link_link, 0, M_crank_rod, 0, 0, M_rod_rod], [Q_crank + Qin_crank, Q_slide + Qin_slide, Q_link + Qin_link, Q_rod + Qin_rod], [-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], [1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 0], ), 0
 
 
 # The kernels as the runtime calls them.

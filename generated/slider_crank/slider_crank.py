@@ -1623,14 +1623,11 @@ def augmented(x, xd, p=DEFAULTS):
         Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y)
         Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
         Qin_guide = -a0_C_rod_x*m2
-        t14 = Q_crank + Qin_crank
-        t15 = Q_rod + Qin_rod
-        t16 = Q_guide + Qin_guide
-        t17 = t0*r
-        t18 = t2*r
+        t14 = t0*r
+        t15 = t2*r
         mass = _runtime.pack([M_crank_crank, 0, 0, 0, M_rod_rod, M_rod_guide, 0, M_rod_guide, M_guide_guide], batch, (3, 3, ))
-        force = _runtime.pack([t14, t15, t16], batch, (3, ))
-        gamma = _runtime.pack([-t11*t9 - t18*t4, -t11*t6 - t17*t4], batch, (2, ))
+        force = _runtime.pack([Q_crank + Qin_crank, Q_rod + Qin_rod, Q_guide + Qin_guide], batch, (3, ))
+        gamma = _runtime.pack([-t11*t9 - t15*t4, -t11*t6 - t14*t4], batch, (2, ))
         grad = _runtime.pack([1, 0, 0, 0, 1, 0, 0, 0, 0], batch, (3, 3, ))
     return _runtime.finish(_MECHANISM, status, (mass, force, gamma, grad,))
 
@@ -1673,12 +1670,9 @@ def _augmented_1(x, xd, p):
     Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y)
     Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
     Qin_guide = -a0_C_rod_x*m2
-    t14 = Q_crank + Qin_crank
-    t15 = Q_rod + Qin_rod
-    t16 = Q_guide + Qin_guide
-    t17 = t0*r
-    t18 = t2*r
-    return ([M_crank_crank, 0, 0, 0, M_rod_rod, M_rod_guide, 0, M_rod_guide, M_guide_guide], [t14, t15, t16], [-t11*t9 - t18*t4, -t11*t6 - t17*t4], [1, 0, 0, 0, 1, 0, 0, 0, 0], ), 0
+    t14 = t0*r
+    t15 = t2*r
+    return ([M_crank_crank, 0, 0, 0, M_rod_rod, M_rod_guide, 0, M_rod_guide, M_guide_guide], [Q_crank + Qin_crank, Q_rod + Qin_rod, Q_guide + Qin_guide], [-t11*t9 - t15*t4, -t11*t6 - t14*t4], [1, 0, 0, 0, 1, 0, 0, 0, 0], ), 0
 
 
 # The kernels as the runtime calls them.
