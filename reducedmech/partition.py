@@ -296,6 +296,14 @@ def answer(aug, state, grads, bodies):
     if not est <= ACCURACY_BOUND:
         why = (f"the accelerations are known only to about {est:.1g} here: they nearly vanish against the "
                f"motion of the other coordinates (near a dead centre of the driver coordinates)")
+    def change(x2, xd2):
+        """Twice the relative change of the drivers' and the bodies' accelerations when
+        the state moves to ``(x2, xd2)``."""
+        xdd2, _, _ = aug.accelerations(x2, xd2, p, state.t)
+        eps2 = np.array(list(eps_of(xdd2).values()))
+        e = np.array(list(eps.values()))
+        return 2 * max(_relative_bound(np.abs(xdd2[:s] - xdd[:s]), xdd[:s]), _relative_bound(np.abs(eps2 - e), e))
+
     if moving and chart.dependent:
         dep = list(chart.dependent)
         J = aug.jacobian(x, p)[:, dep]
@@ -304,11 +312,7 @@ def answer(aug, state, grads, bodies):
         worst = np.zeros(aug.n)
         worst[dep] = vt[-1] / norms
         worst *= UNIT_ROUNDOFF * chart.cond * np.linalg.norm(xd[dep]) / max(np.linalg.norm(worst[dep]), 1e-300)
-        xdd2, _, _ = aug.accelerations(x, xd + worst, p, state.t)
-        eps2 = eps_of(xdd2)
-        est += 2 * max(_relative_bound(np.abs(xdd2[:s] - xdd[:s]), xdd[:s]),
-                       _relative_bound(np.abs(np.array(list(eps2.values())) - list(eps.values())),
-                                       list(eps.values())))
+        est += change(x, xd + worst)
         if not est <= ACCURACY_BOUND:
             why = (f"the drivers' rates determine the dependent rates only to about {est:.1g} here (condition "
                    f"number {chart.cond:.3g} of the driver coordinates' dependent block): a dead centre of the "
@@ -318,12 +322,7 @@ def answer(aug, state, grads, bodies):
     # where the forces nearly cancel (a spring near its free length at an equilibrium)
     # the answer moves with them.
     if est <= ACCURACY_BOUND:
-        x2 = x + position_rounding(x)
-        xdd2, _, _ = aug.accelerations(x2, xd, p, state.t)
-        eps2 = eps_of(xdd2)
-        est += 2 * max(_relative_bound(np.abs(xdd2[:s] - xdd[:s]), xdd[:s]),
-                       _relative_bound(np.abs(np.array(list(eps2.values())) - list(eps.values())),
-                                       list(eps.values())))
+        est += change(x + position_rounding(x), xd)
         if not est <= ACCURACY_BOUND:
             why = (f"the accelerations are known only to about {est:.1g} here: the forces nearly cancel, so the "
                    f"rounding of the positions moves the answer (near an equilibrium at a dead centre of the "

@@ -267,6 +267,32 @@ static inline int reducedmech_augmented_solve(const reducedmech_mechanism *m, co
     return 1;
 }
 
+/* Twice the relative change of the drivers' and the bodies' accelerations when the
+ * state of reducedmech_augmented_route moves to (x2, xd2): the same factored system,
+ * its right-hand side there (the layout of reducedmech_augmented_route's work). */
+static inline double reducedmech_change(const reducedmech_mechanism *m, const double *x2, const double *xd2,
+                                        const double *p, double t, const double *acc, const double *eps,
+                                        double *work)
+{
+    const int nd = m->n_drivers, n = m->n_drivers + m->n_dep, r = m->n_rows, nb = m->n_bodies, N = n + r;
+    double *LU = work + r * n + N * N, *mass = LU + 3 * N * N, *grad = mass + N * N, *grad2 = grad + nb * n;
+    double *piv = grad2 + nb * n, *d = piv + N, *b2 = d + 2 * N, *eps2 = b2 + 6 * N;
+    double ea, ee;
+    int i, j;
+    reducedmech_augmented_rhs(m, x2, xd2, p, t, d, b2, mass, grad2);
+    reducedmech_lu_solve(LU, N, piv, b2);
+    for (i = 0; i < n; ++i) b2[i] *= d[i];
+    for (j = 0; j < nb; ++j) {
+        double e = 0.0;
+        for (i = 0; i < n; ++i) e += grad[j * n + i] * b2[i];
+        eps2[j] = fabs(e - eps[j]);
+    }
+    for (i = 0; i < nd; ++i) b2[i] = fabs(b2[i] - acc[i]);
+    ea = reducedmech_relative(b2, acc, nd);
+    ee = reducedmech_relative(eps2, eps, nb);
+    return 2.0 * (ee <= ea ? ea : ee);
+}
+
 /* The augmented route at an assembled pose x with driver rates qd (docs/method.md
  * section 13): the dependent rates from Phi_D xd_D = -Phi_I qd; the augmented system
  *     [ M  Phi_x^T ; Phi_x  0 ] [ xdd ; lam ] = [ h ; -gamma ]
@@ -288,8 +314,7 @@ static inline int reducedmech_augmented_route(const reducedmech_mechanism *m, co
     double *J = work, *A = J + r * n, *LU = A + N * N, *svd = LU + N * N, *mass = svd + 2 * N * N;
     double *grad = mass + N * N, *grad2 = grad + nb * n, *piv = grad2 + nb * n, *d = piv + N, *b = d + N;
     double *b2 = b + N, *xd = b2 + N, *xd2 = xd + N, *err = xd2 + N, *vmin = err + N, *absg = vmin + N;
-    double *eps2 = absg + N;
-    double cond, dep_cond = 1.0, est, eb, ymax = 0.0;
+    double cond, dep_cond = 1.0, est, eb, ymax = 0.0; /* b2, absg + N: reducedmech_change's */
     int i, j, moving = 0, solvable, full_rank = 1;
     for (i = 0; i < nd; ++i) moving |= qd[i] != 0.0;
     m->constraint_jacobian(x, p, J);
@@ -336,7 +361,7 @@ static inline int reducedmech_augmented_route(const reducedmech_mechanism *m, co
     if (!(eb <= est)) est = eb;
     if (moving && r && est <= m->accuracy_bound) {
         /* The dependent rates moved by their own uncertainty along Phi_D's worst direction. */
-        double wnorm = 0.0, rnorm = 0.0, size, ea, ee;
+        double wnorm = 0.0, rnorm = 0.0, size;
         for (i = 0; i < m->n_dep; ++i) {
             double cn = 0.0;
             for (j = 0; j < r; ++j) cn += J[j * n + nd + i] * J[j * n + nd + i];
@@ -347,37 +372,14 @@ static inline int reducedmech_augmented_route(const reducedmech_mechanism *m, co
         wnorm = sqrt(wnorm);
         size = u * dep_cond * sqrt(rnorm) / (wnorm > 1e-300 ? wnorm : 1e-300);
         for (i = 0; i < n; ++i) xd2[i] = xd[i] + (i < nd ? 0.0 : size * vmin[i - nd]);
-        reducedmech_augmented_rhs(m, x, xd2, p, t, d, b2, mass, grad2);
-        reducedmech_lu_solve(LU, N, piv, b2);
-        for (i = 0; i < n; ++i) b2[i] *= d[i];
-        for (j = 0; j < nb; ++j) {
-            double e = 0.0;
-            for (i = 0; i < n; ++i) e += grad[j * n + i] * b2[i];
-            eps2[j] = fabs(e - eps[j]);
-        }
-        for (i = 0; i < nd; ++i) b2[i] = fabs(b2[i] - acc[i]);
-        ea = reducedmech_relative(b2, acc, nd);
-        ee = reducedmech_relative(eps2, eps, nb);
-        est += 2.0 * (ee <= ea ? ea : ee);
+        est += reducedmech_change(m, x, xd2, p, t, acc, eps, work);
     }
     if (est <= m->accuracy_bound) {
         /* The rounding of the positions (as received, and in every sine and length
          * computed from them): every coordinate moved by one unit of rounding,
          * alternating signs (xd2 holds the moved pose). */
-        double ea, ee;
         for (i = 0; i < n; ++i) xd2[i] = x[i] + u * (fabs(x[i]) > 1.0 ? fabs(x[i]) : 1.0) * (i % 2 ? -1.0 : 1.0);
-        reducedmech_augmented_rhs(m, xd2, xd, p, t, d, b2, mass, grad2);
-        reducedmech_lu_solve(LU, N, piv, b2);
-        for (i = 0; i < n; ++i) b2[i] *= d[i];
-        for (j = 0; j < nb; ++j) {
-            double e = 0.0;
-            for (i = 0; i < n; ++i) e += grad[j * n + i] * b2[i];
-            eps2[j] = fabs(e - eps[j]);
-        }
-        for (i = 0; i < nd; ++i) b2[i] = fabs(b2[i] - acc[i]);
-        ea = reducedmech_relative(b2, acc, nd);
-        ee = reducedmech_relative(eps2, eps, nb);
-        est += 2.0 * (ee <= ea ? ea : ee);
+        est += reducedmech_change(m, xd2, xd, p, t, acc, eps, work);
     }
     if (!(est <= m->accuracy_bound)) {
         reducedmech_fill_nan(acc, nd);

@@ -16,9 +16,54 @@ from ..names import IdentifierPrinting
 __all__ = ["NumpyMechPrinter", "MathMechPrinter", "CMechPrinter"]
 
 
-class NumpyMechPrinter(IdentifierPrinting, NumPyPrinter):
+class _FloatPrinting:
+    """What both Python printers share, so that the NumPy module's batch path and its
+    one-state path print the same operations: small integer powers as products, floats
+    and rationals as doubles; ``Max``/``Min`` nested two at a time with ``_MAX``/``_MIN``."""
+
+    _MAX = "max"
+    _MIN = "min"
+
+    def _print_Pow(self, expr, rational=False):
+        """Small integer powers as products: ``x**2`` -> ``x*x`` (faster on arrays too)."""
+        base, exp = expr.as_base_exp()
+        if exp.is_Integer and 2 <= int(exp) <= 3:
+            b = self.parenthesize(base, precedence(expr))
+            return "*".join([b] * int(exp))
+        if exp.is_Integer and -3 <= int(exp) <= -1:
+            b = self.parenthesize(base, precedence(expr))
+            return "1.0/(" + "*".join([b] * -int(exp)) + ")"
+        return super()._print_Pow(expr, rational=rational)
+
+    def _nested(self, fn, expr):
+        args = [self._print(a) for a in expr.args]
+        out = args[-1]
+        for a in reversed(args[:-1]):
+            out = f"{fn}({a}, {out})"
+        return out
+
+    def _print_Max(self, expr):
+        return self._nested(self._MAX, expr)
+
+    def _print_Min(self, expr):
+        return self._nested(self._MIN, expr)
+
+    def _print_Float(self, expr):
+        """Shortest repr that round-trips (17 significant digits), deterministic."""
+        return repr(float(expr))
+
+    def _print_Rational(self, expr):
+        """Exact rationals as float quotients, never integer division."""
+        return f"{float(expr.p)!r}/{float(expr.q)!r}"
+
+
+class NumpyMechPrinter(IdentifierPrinting, _FloatPrinting, NumPyPrinter):
     """NumPy printer using the module alias ``np``; symbols print as the name table's
-    identifiers."""
+    identifiers. ``Max``/``Min`` as nested ``np.maximum``/``np.minimum`` (SymPy's default
+    needs ``functools``, which the module does not import)."""
+
+    _MAX = "np.maximum"
+    _MIN = "np.minimum"
 
     def __init__(self, settings=None):
         super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False, **(settings or {})})
@@ -30,43 +75,8 @@ class NumpyMechPrinter(IdentifierPrinting, NumPyPrinter):
             fqn = "np." + fqn[len("numpy."):]
         return super()._module_format(fqn, register=False)
 
-    def _print_Pow(self, expr, rational=False):
-        """Small integer powers as products: ``x**2`` -> ``x*x`` is faster on arrays."""
-        base, exp = expr.as_base_exp()
-        if exp.is_Integer and 2 <= int(exp) <= 3:
-            b = self.parenthesize(base, precedence(expr))
-            return "*".join([b] * int(exp))
-        if exp.is_Integer and -3 <= int(exp) <= -1:
-            b = self.parenthesize(base, precedence(expr))
-            return "1.0/(" + "*".join([b] * -int(exp)) + ")"
-        return super()._print_Pow(expr, rational=rational)
 
-    def _print_Max(self, expr):
-        """Nested ``np.maximum`` (SymPy's default needs ``functools``, which the module does not import)."""
-        args = [self._print(a) for a in expr.args]
-        out = args[-1]
-        for a in reversed(args[:-1]):
-            out = f"np.maximum({a}, {out})"
-        return out
-
-    def _print_Min(self, expr):
-        """Nested ``np.minimum``, as for ``Max``."""
-        args = [self._print(a) for a in expr.args]
-        out = args[-1]
-        for a in reversed(args[:-1]):
-            out = f"np.minimum({a}, {out})"
-        return out
-
-    def _print_Float(self, expr):
-        """Shortest repr that round-trips (17 significant digits), deterministic."""
-        return repr(float(expr))
-
-    def _print_Rational(self, expr):
-        """Exact rationals as float quotients, never integer division."""
-        return f"{float(expr.p)!r}/{float(expr.q)!r}"
-
-
-class MathMechPrinter(IdentifierPrinting, PythonCodePrinter):
+class MathMechPrinter(IdentifierPrinting, _FloatPrinting, PythonCodePrinter):
     """Python printer on plain floats with the ``math`` module: the NumPy module's
     one-state path, the same expression tree as :class:`NumpyMechPrinter` prints."""
 
@@ -76,41 +86,6 @@ class MathMechPrinter(IdentifierPrinting, PythonCodePrinter):
     def _module_format(self, fqn, register=True):
         """``math.sin`` as it is (the module imports math); never registered."""
         return super()._module_format(fqn, register=False)
-
-    def _print_Pow(self, expr, rational=False):
-        """Small integer powers as products, exactly as the NumPy printer does them (the
-        same operations, hence the same bits)."""
-        base, exp = expr.as_base_exp()
-        if exp.is_Integer and 2 <= int(exp) <= 3:
-            b = self.parenthesize(base, precedence(expr))
-            return "*".join([b] * int(exp))
-        if exp.is_Integer and -3 <= int(exp) <= -1:
-            b = self.parenthesize(base, precedence(expr))
-            return "1.0/(" + "*".join([b] * -int(exp)) + ")"
-        return super()._print_Pow(expr, rational=rational)
-
-    def _print_Max(self, expr):
-        """Nested ``max`` of two, in the NumPy printer's order."""
-        args = [self._print(a) for a in expr.args]
-        out = args[-1]
-        for a in reversed(args[:-1]):
-            out = f"max({a}, {out})"
-        return out
-
-    def _print_Min(self, expr):
-        args = [self._print(a) for a in expr.args]
-        out = args[-1]
-        for a in reversed(args[:-1]):
-            out = f"min({a}, {out})"
-        return out
-
-    def _print_Float(self, expr):
-        """Shortest repr that round-trips (17 significant digits), deterministic."""
-        return repr(float(expr))
-
-    def _print_Rational(self, expr):
-        """Exact rationals as float quotients, never integer division."""
-        return f"{float(expr.p)!r}/{float(expr.q)!r}"
 
 
 class CMechPrinter(IdentifierPrinting, C99CodePrinter):
