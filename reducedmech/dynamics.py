@@ -150,10 +150,10 @@ class _DerivationKinematics:
         return P.assign(quantity, expr)
 
 
-def derive(model, *, solve=True):
+def derive(model, *, reduce=True):
     """Derive the partial reduced mechanisms of ``model`` symbolically.
 
-    With ``solve=False`` it stops at the mass matrix, the generalized forces and the
+    With ``reduce=False`` it stops at the mass matrix, the generalized forces and the
     energy (no partial reduced mechanisms, no solve): what the augmented route needs of
     the spanning tree.
 
@@ -329,7 +329,7 @@ def derive(model, *, solve=True):
     power_nc = P.assign(Quantity(Kind.POWER_NC), sum((Q[q] - Qc[q]) * qd[q] for q in range(s)))
     Qin = [P.assign(Quantity(Kind.INERTIAL_FORCE, driver=d), Qin[q]) for q, d in enumerate(drivers)]
 
-    if solve:
+    if reduce:
         # -- inverse dynamics: the driving forces a prescribed motion needs ----------
         tau = [P.assign(Quantity(Kind.DRIVING_FORCE, driver=d),
                         sum(Mm[q, r] * qdd_in[r] for r in range(s)) - Q[q] - Qin[q]) for q, d in enumerate(drivers)]

@@ -96,7 +96,7 @@ class AugmentedSystem:
         from .dynamics import derive
 
         model, index = tree_model(self.mech.model, self.chain)
-        return derive(model, solve=False), index
+        return derive(model, reduce=False), index
 
     @cached_property
     def _dynamics_fn(self):

@@ -231,15 +231,23 @@ def accelerations(m, x, qd, p, t):
     form, and where it reports SINGULAR, the augmented equations in all coordinates
     (:func:`augmented_accelerations`). Returns ``acc, eps, status``. One state (1-D
     inputs) runs on plain floats where the driver chart answers."""
-    one = one_state((x, qd) if p is None else (x, qd, p), (t,))
-    if one is not None:
-        if p is None:
+    if type(x) is np.ndarray and x.ndim == 1 and type(qd) is np.ndarray and qd.ndim == 1 and type(t) is float \
+            and (p is None or type(p) is np.ndarray and p.ndim == 1):  # the common one-state call, checked cheaply
+        one = [x.tolist(), qd.tolist(), None if p is None else p.tolist(), t]
+    else:
+        one = one_state((x, qd) if p is None else (x, qd, p), (t,))
+        if one is not None and p is None:
             one.insert(2, None)
-        out = call_one(m.accelerations_driver_chart_1, one)
+    if one is not None:
+        try:
+            out = m.accelerations_driver_chart_1(*one)
+        except (ArithmeticError, ValueError, TypeError, IndexError):
+            out = None  # Python's floats refuse: the NumPy path gives the status
         if out is not None and out[1] != m.singular:
             if out[1]:
                 raise_for(m, out[1])
-            return np.array(out[0][0]), np.array(out[0][1]), _OK
+            values = out[0]
+            return np.array(values[0]), np.array(values[1]), _OK
     x, qd, t = _flat(x), _flat(qd), _flat(t)
     nd, nc = m.n_drivers, m.n_drivers + m.n_dep
     shapes = [x.shape[:-1], qd.shape[:-1], t.shape]

@@ -32,7 +32,7 @@ def tree_derivation(d):
         from ..partition import tree_model
 
         model, index = tree_model(d.model, d.chain)
-        cache["tree"] = (derive(model, solve=False), index)
+        cache["tree"] = (derive(model, reduce=False), index)
     return cache["tree"]
 
 
