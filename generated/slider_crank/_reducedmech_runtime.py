@@ -322,6 +322,19 @@ def _solve(A, b, ok):
     return y
 
 
+def _equilibrated(M, J):
+    """The augmented matrix ``[M J^T; J 0]`` row-wise with its symmetric scaling applied
+    (:func:`_symmetric_scaling`): ``As``, the scaling ``d`` and ``cond(As)``."""
+    k, n, r = M.shape[0], M.shape[-1], J.shape[1]
+    A = np.zeros((k, n + r, n + r))
+    A[:, :n, :n] = M
+    A[:, :n, n:] = np.swapaxes(J, -1, -2)
+    A[:, n:, :n] = J
+    d = _symmetric_scaling(M, J)
+    As = A * d[:, :, None] * d[:, None, :]
+    return As, d, equilibrated_cond(As)
+
+
 def augmented_accelerations(m, x, qd, p, t):
     """The augmented route at ``k`` assembled poses ``x`` (k, n) with driver rates ``qd``
     (docs/method.md section 13): the dependent rates from ``Phi_D xd_D = -Phi_I qd``, the
@@ -345,22 +358,26 @@ def augmented_accelerations(m, x, qd, p, t):
     xd[~moving, nd:] = 0.0
     xd[~rates_ok] = 0.0
 
-    def system(xd):
-        M, h, gamma, grad, _ = m.augmented(x, xd, p, t)
-        return (np.asarray(M, dtype=float).reshape(k, n, n), np.asarray(h, dtype=float).reshape(k, n),
-                np.asarray(gamma, dtype=float).reshape(k, r), np.asarray(grad, dtype=float).reshape(k, -1, n))
-
-    M, h, gamma, grad = system(xd)
-    A = np.zeros((k, n + r, n + r))
-    A[:, :n, :n] = M
-    A[:, :n, n:] = np.swapaxes(J, -1, -2)
-    A[:, n:, :n] = J
-    d = _symmetric_scaling(M, J)
-    As = A * d[:, :, None] * d[:, None, :]
-    cond = equilibrated_cond(As)
+    M, h, gamma, grad, _ = m.augmented(x, xd, p, t)
+    M, grad = np.asarray(M, dtype=float).reshape(k, n, n), np.asarray(grad, dtype=float).reshape(k, -1, n)
+    As, d, cond = _equilibrated(M, J)
     solvable = rates_ok & (m.augmented_error_factor * u * cond <= m.accuracy_bound)
+
+    def rhs(h, gamma):
+        return np.concatenate([np.asarray(h, dtype=float).reshape(k, n), -np.asarray(gamma, dtype=float).reshape(k, r)],
+                              axis=-1) * d
+
+    def change(x2, xd2, rows):
+        """Twice the relative change of the answer at ``rows`` when the state moves to
+        (x2, xd2), through the same factored system."""
+        _, h2, gamma2, _, _ = m.augmented(x2, xd2, p, t)
+        xdd2 = (_solve(As, rhs(h2, gamma2), rows) * d)[:, :n]
+        eps2 = (grad @ xdd2[..., None])[..., 0]
+        return np.where(rows, 2 * np.maximum(_relative(np.abs(xdd2[:, :nd] - xdd[:, :nd]), xdd[:, :nd]),
+                                             _relative(np.abs(eps2 - eps), eps)), 0.0)
+
     with np.errstate(all="ignore"):
-        ys = _solve(As, np.concatenate([h, -gamma], axis=-1) * d, solvable)
+        ys = _solve(As, rhs(h, gamma), solvable)
         xdd = (ys * d)[:, :n]
         eps = (grad @ xdd[..., None])[..., 0]
         err = (m.augmented_error_factor * u * cond * np.max(np.abs(ys), axis=-1, initial=0.0))[:, None] * d[:, :n]
@@ -375,24 +392,13 @@ def augmented_accelerations(m, x, qd, p, t):
                                                                                   1e-300)
             xd2 = xd.copy()
             xd2[:, nd:] += np.where(moving, size, 0.0)[:, None] * worst
-            _, h2, gamma2, _ = system(xd2)
-            ys2 = _solve(As, np.concatenate([h2, -gamma2], axis=-1) * d, solvable)
-            xdd2 = (ys2 * d)[:, :n]
-            eps2 = (grad @ xdd2[..., None])[..., 0]
-            est = est + np.where(moving, 2 * np.maximum(_relative(np.abs(xdd2[:, :nd] - xdd[:, :nd]), xdd[:, :nd]),
-                                                        _relative(np.abs(eps2 - eps), eps)), 0.0)
+            est = est + change(x, xd2, moving & solvable)
         # the rounding of the positions (as received, and in every sine and length
         # computed from them): every coordinate moved by one unit, alternating signs
         check = solvable & (est <= m.accuracy_bound)
         if check.any():
             x2 = x + u * np.maximum(np.abs(x), 1.0) * np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
-            _, h3, gamma3, _, _ = m.augmented(x2, xd, p, t)
-            b3 = np.concatenate([np.asarray(h3, dtype=float).reshape(k, n),
-                                 -np.asarray(gamma3, dtype=float).reshape(k, r)], axis=-1)
-            xdd3 = (_solve(As, b3 * d, check) * d)[:, :n]
-            eps3 = (grad @ xdd3[..., None])[..., 0]
-            est = est + np.where(check, 2 * np.maximum(_relative(np.abs(xdd3[:, :nd] - xdd[:, :nd]), xdd[:, :nd]),
-                                                       _relative(np.abs(eps3 - eps), eps)), 0.0)
+            est = est + change(x2, xd, check)
     status = np.where(est <= m.accuracy_bound, m.ok, m.singular).astype(np.int32)
     full_rank = equilibrated_cond(J) * 1e3 * u < 1.0 if r else np.ones(k, dtype=bool)
     status = np.where(rates_ok & ~solvable & full_rank, m.no_inertia, status)
@@ -493,14 +499,8 @@ def _all_accelerations(m, t, x, xd, p):
     k, n, r = x.shape[0], m.n_drivers + m.n_dep, m.n_rows
     J = _jacobian(m, x, p)
     M, h, gamma, _, _ = m.augmented(x, xd, p, t)
-    M = np.asarray(M, dtype=float).reshape(k, n, n)
-    A = np.zeros((k, n + r, n + r))
-    A[:, :n, :n] = M
-    A[:, :n, n:] = np.swapaxes(J, -1, -2)
-    A[:, n:, :n] = J
-    d = _symmetric_scaling(M, J)
-    As = A * d[:, :, None] * d[:, None, :]
-    ok = m.augmented_error_factor * m.unit_roundoff * equilibrated_cond(As) <= m.accuracy_bound
+    As, d, cond = _equilibrated(np.asarray(M, dtype=float).reshape(k, n, n), J)
+    ok = m.augmented_error_factor * m.unit_roundoff * cond <= m.accuracy_bound
     b = np.concatenate([np.asarray(h, dtype=float).reshape(k, n), -np.asarray(gamma, dtype=float).reshape(k, r)],
                        axis=-1)
     with np.errstate(all="ignore"):
