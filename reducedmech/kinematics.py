@@ -170,8 +170,8 @@ class Chain:
     def _lambdified(self):
         if self._numeric is None:
             args = (self.coords, self.model.parameters)
-            f = sp.lambdify(args, list(self.Phi), dummify=True, modules="numpy", cse=True)
-            J = sp.lambdify(args, self.Phi.jacobian(self.coords).tolist(), dummify=True, modules="numpy", cse=True)
+            f = sp.lambdify(args, list(self.Phi), dummify=True, modules="math", cse=True)
+            J = sp.lambdify(args, self.Phi.jacobian(self.coords).tolist(), dummify=True, modules="math", cse=True)
             self._numeric = (f, J)
         return self._numeric
 

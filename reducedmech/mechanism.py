@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from .classical import ClassicalResult, ClassicalSolver
-from .dynamics import DerivedMechanism, derive
+from .derivations import derive
+from .dynamics import DerivedMechanism
 from .errors import MobilityError, SingularPoseError, SpecError
 from .kinematics import SINGULAR_TOL, Chain
 from .model import Instant, Model

@@ -93,7 +93,7 @@ class AugmentedSystem:
     @cached_property
     def tree(self):
         """The derivation of the spanning tree with every tree coordinate a driver."""
-        from .dynamics import derive
+        from .derivations import derive
 
         model, index = tree_model(self.mech.model, self.chain)
         return derive(model, reduce=False), index

@@ -3,7 +3,9 @@ states, and the independent mpmath reference (reducedmech.reference.absolute, al
 importable as tests/reference/absolute.py; docs/method.md section 11)."""
 
 import math
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +15,9 @@ import reducedmech
 from reducedmech import SingularPoseError
 from reducedmech.bench.oracle import reference as _reference
 from reducedmech.bench.states import random_states
+
+# The tests' entries stay out of the user's own cache (CI sets its own folder).
+os.environ.setdefault("REDUCEDMECH_CACHE", os.path.join(tempfile.gettempdir(), f"reducedmech-tests-{os.getuid()}"))
 
 TESTS = Path(__file__).parent
 DATA = TESTS / "data"

@@ -28,7 +28,7 @@ def tree_derivation(d):
     indices among ``d.coords`` (cached on ``d``)."""
     cache = d.__dict__.setdefault("_tree_cache", {})
     if "tree" not in cache:
-        from ..dynamics import derive
+        from ..derivations import derive
         from ..partition import tree_model
 
         model, index = tree_model(d.model, d.chain)

@@ -5,20 +5,21 @@
 >>> acc, eps, status = mod.accelerations(x, qd, mod.defaults)
 
 The declarations cffi needs come from the module's interface (``NAME.json``), never
-from the header's text. The shared library is built with the system C compiler (``cc``, override with ``CC``)
-with ``-std=c99 -O2 -Wall -Wextra -Werror -pedantic`` into a cache folder keyed by the
-source's hash, so repeated loads do not recompile.
+from the header's text. The shared library is built with the system C compiler (``cc``,
+override with ``CC``) with ``-std=c99 -O2 -Wall -Wextra -Werror -pedantic`` into the
+cache (:mod:`reducedmech.cache`, kind ``lib``), keyed by the source's hash and sealed by
+its own, so repeated loads do not recompile.
 """
 
 import hashlib
 import json
 import os
 import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
+from .. import cache
 from .signatures import cdef
 
 __all__ = ["load_c", "CModule", "compile_shared", "CFLAGS"]
@@ -27,9 +28,7 @@ CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"
 
 
 def _cache_dir():
-    base = os.environ.get("REDUCEDMECH_CACHE") or os.path.join(tempfile.gettempdir(), f"reducedmech-{os.getuid()}")
-    Path(base).mkdir(parents=True, exist_ok=True)
-    return Path(base)
+    return cache.folder("lib")
 
 
 def compile_shared(c_path, extra_flags=(), cc=None):
@@ -46,12 +45,13 @@ def compile_shared(c_path, extra_flags=(), cc=None):
               + " ".join([cc] + flags).encode())
     digest = hashlib.sha256(source).hexdigest()[:16]
     out = _cache_dir() / f"{c_path.stem}-{digest}.so"
-    if not out.exists():
+    if not cache.sealed(out):
         tmp = out.with_suffix(f".{os.getpid()}.tmp")
         cmd = [cc, *flags, "-shared", "-I", str(c_path.parent), str(c_path), "-o", str(tmp), "-lm"]
         res = subprocess.run(cmd, capture_output=True, text=True)
         if res.returncode != 0:
             raise RuntimeError(f"compiling {c_path} failed:\n{' '.join(cmd)}\n{res.stderr}")
+        cache.seal_as(tmp, out)
         os.replace(tmp, out)
     return out
 

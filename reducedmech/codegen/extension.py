@@ -16,6 +16,8 @@ import sys
 import sysconfig
 from pathlib import Path
 
+from .. import cache
+
 __all__ = ["build_extension", "load_extension", "EXT_CFLAGS"]
 
 #: The extension's flags: the module's own C99 flags (Python's headers are C99-clean).
@@ -41,13 +43,14 @@ def build_extension(c_path, cc=None):
     digest = hashlib.sha256(b"\0".join(parts) + " ".join([cc, *flags]).encode()).hexdigest()[:16]
     folder = _cache_dir() / f"ext-{name}-{digest}"
     out = folder / f"{name}_ext.abi3.so"
-    if not out.exists():
+    if not cache.sealed(out):
         folder.mkdir(parents=True, exist_ok=True)
         tmp = folder / f".{name}_ext.{os.getpid()}.tmp"
         cmd = [cc, *flags, "-shared", str(c_path), str(ext_path), "-o", str(tmp), "-lm"]
         res = subprocess.run(cmd, capture_output=True, text=True)
         if res.returncode != 0:
             raise RuntimeError(f"compiling {ext_path} failed:\n{' '.join(cmd)}\n{res.stderr}")
+        cache.seal_as(tmp, out)
         os.replace(tmp, out)
     return out
 

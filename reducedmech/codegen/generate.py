@@ -1,7 +1,9 @@
 """Generate, write and check the NumPy and C modules of a mechanism."""
 
+import json
 from pathlib import Path
 
+from .. import cache
 from ..errors import ReducedMechError
 from ..io import write_atomic
 from .context import build_context
@@ -15,7 +17,15 @@ class StaleError(ReducedMechError):
 
 def generate_files(mechanism, target="all", fold=False):
     """Render the generated code in memory: ``{file name: text}``, deterministic; the
-    module's own files first, then the static runtime of each target."""
+    module's own files first, then the static runtime of each target. Stored in the
+    cache (:mod:`reducedmech.cache`) by the mechanism's content, the target and ``fold``."""
+    k = cache.key("code", cache.model_content(mechanism.model), target, bool(fold))
+    return cache.memo("code", k, lambda: _render_files(mechanism, target, fold),
+                      lambda files: json.dumps(list(files.items())).encode(),
+                      lambda payload: dict(json.loads(payload)))
+
+
+def _render_files(mechanism, target, fold):
     derived = mechanism.derive().derived
     targets = tuple(TARGETS) if target == "all" else (target,)
     files, runtimes = {}, {}

@@ -8,11 +8,11 @@ generated files as it is (the same bytes for every mechanism).
 
 import json
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import jinja2
 
+from ..resources import template_root
 from .context import interface
 from .printers import CMechPrinter, NumpyMechPrinter
 
@@ -63,19 +63,9 @@ TARGETS = {
 }
 
 
-def _template_root():
-    try:
-        root = resources.files("reducedmech.templates")
-        if root.joinpath("numpy").is_dir():
-            return root
-    except ModuleNotFoundError:
-        pass
-    return Path(__file__).resolve().parents[2] / "templates"
-
-
 class _Loader(jinja2.BaseLoader):
     def get_source(self, environment, template):
-        path = _template_root()
+        path = template_root()
         for part in template.split("/"):
             path = path.joinpath(part)
         if not path.is_file():
@@ -103,7 +93,7 @@ def environment():
 def runtime_text(target):
     """The static runtime file of ``target``: ``(file name, text)``, as it is stored."""
     source, name = TARGETS[target].runtime
-    path = _template_root()
+    path = template_root()
     for part in source.split("/"):
         path = path.joinpath(part)
     return name, path.read_bytes().decode("utf-8")
