@@ -98,6 +98,26 @@ class Trajectory:
         scale = max(np.max(np.abs(E)), np.max(np.abs(self.T)), 1e-300)
         return (E - E[0] - self.work) / scale
 
+    def accuracy_warning(self):
+        """None when the energy balance holds within :data:`~reducedmech.tolerances.ENERGY_BALANCE_TOL`
+        over the run; else what is wrong and what to do, in one sentence."""
+        from .tolerances import ENERGY_BALANCE_TOL
+
+        if len(self.t) < 2:
+            return None
+        err = float(np.max(np.abs(self.energy_error)))
+        if not err > ENERGY_BALANCE_TOL:
+            return None
+        head = (f"the energy balance is off by {err:.2g} of the run's energy (the bound is "
+                f"{ENERGY_BALANCE_TOL:g}): the integration does not resolve this motion")
+        if self.method != "rk4":
+            return head + "; tighten --rtol"
+        dt = float(self.t[1] - self.t[0])
+        turn = float(np.max(np.abs(self.omega))) * dt if self.omega.size else 0.0
+        suggested = dt * min(0.5, (0.1 * ENERGY_BALANCE_TOL / err) ** 0.25)  # RK4: error ~ dt^4
+        return (head + f" (the fastest body turns up to {turn:.2g} rad in one step of {dt:g} s); give a "
+                f"smaller --dt (about {suggested:.1g} s) or use --method dop853")
+
     @property
     def drivers(self):
         s = len(self.driver_names)

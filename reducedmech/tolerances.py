@@ -171,3 +171,9 @@ FOLD_AHEAD_TOL = 1e-9
 """A located fold must not lie behind the last pose the continuation reached, by more
 than this fraction of ``max(1, |value|)``, along the direction of the sweep; one behind it
 is the other end of the range, found by mistake."""
+
+ENERGY_BALANCE_TOL = 1e-6
+"""A run whose energy balance ``E(t) - E(0) - work(t)`` strays by more than this, relative
+to the run's energy scale, is flagged (:meth:`reducedmech.simulate.Trajectory.accuracy_warning`):
+the balance holds for the exact motion, so a larger error says the integration is not
+resolving it (a fixed step too coarse for the speeds reached, a tolerance too loose)."""

@@ -231,3 +231,24 @@ def test_the_work_of_the_power_is_fourth_order_on_the_rk4_grid():
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all(orders > 3.7), (errs, orders)
     assert _work_of_power(np.array([0.0, 1.0, 3.0]), np.ones(3))[-1] == pytest.approx(3.0)  # uneven: trapezoid
+
+
+def test_a_step_too_coarse_for_the_motion_is_flagged(tmp_path):
+    """The bundled four-bar's motor spins it up to about 150 rad/s in 0.4 s: RK4 at the
+    default step 1e-3 s misses its final angle by several rad (against a tight DOP853
+    run), and the run says so, on stderr too, naming the fix; at 2e-5 s it agrees to
+    1e-5 rad and says nothing."""
+    mech = mechanism("fourbar")
+    ref = simulate(mech, 0.4, method="dop853", rtol=1e-12, progress=False)
+    coarse = simulate(mech, 0.4, dt=1e-3, method="rk4", progress=False)
+    fine = simulate(mech, 0.4, dt=2e-5, method="rk4", progress=False)
+    assert abs(coarse.coords[-1, 0] - ref.coords[-1, 0]) > 1.0
+    assert abs(fine.coords[-1, 0] - ref.coords[-1, 0]) < 1e-5
+    warning = coarse.accuracy_warning()
+    assert warning is not None and "smaller --dt" in warning and "dop853" in warning
+    assert fine.accuracy_warning() is None
+    assert ref.accuracy_warning() is None
+    res = subprocess.run([sys.executable, "-m", "reducedmech.cli", "simulate", "fourbar", "--t-end", "0.4",
+                          "--no-plots", "--out", str(tmp_path / "o"), "--quiet"], capture_output=True, text=True)
+    assert res.returncode == 0
+    assert re.fullmatch(r"reducedmech: warning: the energy balance is off by .* --method dop853\n", res.stderr)

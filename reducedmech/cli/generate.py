@@ -6,14 +6,16 @@ from __future__ import annotations
 from ._common import load_mechanism, spec_parent
 from ._outputs import Outputs, check_folder
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "TARGET_NAMES"]
+
+#: The code-generation targets (the keys of :data:`reducedmech.codegen.render.TARGETS`,
+#: written out so that building the parser imports no code generation).
+TARGET_NAMES = ("numpy", "c")
 
 
 def add_parser(subparsers):
     p = subparsers.add_parser("generate", parents=[spec_parent()], help="generate NumPy and C modules")
-    from ..codegen.render import TARGETS
-
-    p.add_argument("--target", choices=(*TARGETS, "all"), default="all")
+    p.add_argument("--target", choices=(*TARGET_NAMES, "all"), default="all")
     p.add_argument("--out", default="generated", help="output folder (default generated)")
     p.add_argument("--fold", action="store_true", help="bake the parameter values in as constants")
     p.add_argument("--check", action="store_true", help="compare with the files in --out instead of writing")

@@ -8,7 +8,9 @@ and writes what it computed, then exits with code 2.
 
 from __future__ import annotations
 
-from ._common import load_mechanism, set_parent, spec_parent
+import sys
+
+from ._common import PROG, load_mechanism, set_parent, spec_parent
 from ._numbers import check_range, checked, integer, number, numbers
 from ._outputs import Outputs, check_folder
 from ._overrides import overrides
@@ -100,6 +102,9 @@ def run(args) -> int:
     for t_switch, before, after in traj.switches:
         print(f"  chart switch at t = {t_switch:.9g} s: independent coordinates {before} -> {after}")
     print(out.describe())
+    warning = traj.accuracy_warning()
+    if warning:
+        print(f"{PROG}: warning: {warning}", file=sys.stderr)
     if traj.status != 0:
         raise SimulationStopped(traj.message, traj, source=mech.model.source)
     return 0
