@@ -86,6 +86,8 @@ class Trajectory:
     cpu_seconds: float = 0.0
     n_steps: int = 0
     params: tuple = field(default_factory=tuple)
+    stop_event: str = ""
+    stop_time: float = math.nan
 
     @property
     def energy(self):
@@ -144,7 +146,8 @@ class Trajectory:
         """Every column of :meth:`columns`, with ``status`` and ``message`` (written atomically)."""
         from .io import write_npz
 
-        write_npz(path, **self.columns(), status=self.status, message=self.message,
+        write_npz(path, **self.columns(), status=self.status, message=self.message, stop_event=self.stop_event,
+                  stop_time=self.stop_time,
                   chart_labels=np.array(self.chart_labels or ("drivers",)),
                   switch_times=np.array([s[0] for s in self.switches], dtype=float))
 
@@ -222,7 +225,7 @@ def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_ste
         name=mech.model.name, method=method, backend=backend, t=t, coord_names=tuple(str(c) for c in mech.chain.coords),
         body_names=tuple(mech.model.bodies), driver_names=tuple(d.name for d in mech.model.drivers),
         coords=x, rates=rates, accs=accs, omega=omega, eps=eps, T=np.asarray(T), V=np.asarray(V),
-        work=np.asarray(work), residual=np.max(np.abs(resid), axis=-1) if len(t) else np.zeros(0),
+        work=np.asarray(work), residual=np.max(np.abs(resid), axis=-1, initial=0.0) if len(t) else np.zeros(0),
         status=int(status), message=message, cpu_seconds=cpu, n_steps=n_steps, params=tuple(p),
         **({} if xd_all is None else _rk4_charts(t, off)),
     )
@@ -338,7 +341,7 @@ def check_settings(t_end, *, dt=None, rtol=None, method="rk4", t0=0.0):
 
 
 def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", instant=None, params=None,
-             t0=0.0, progress=True, max_step=np.inf):
+             t0=0.0, progress=True, max_step=np.inf, stop_when=()):
     """Integrate the law of motion from an instant (default: the spec's) to ``t_end``.
 
     Parameters
@@ -352,6 +355,10 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
         The step of ``rk4`` (default :data:`DEFAULT_DT`) or the tolerance of an adaptive
         method (default :data:`DEFAULT_RTOL`); checked by :func:`check_settings`, which
         raises before any work for a value that cannot run.
+    stop_when : sequence of str
+        Stop conditions (:mod:`reducedmech.events`): the run ends at the first time one
+        becomes true, located to :data:`~reducedmech.events.EVENT_TIME_TOL`
+        (``stop_event``, ``stop_time``); one that holds at the start is refused.
 
     Returns
     -------
@@ -366,12 +373,28 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
     t0 = float(t0)
     if backend not in ("c", "numpy"):
         raise ReducedMechError(f"unknown backend {backend!r}", where="--backend", hint="use c or numpy")
+    from . import events
+
+    conditions = events.conditions_for(mech, stop_when, params)
     st = mech.assemble(instant, params)
     mod = numpy_module(mech)
     p = np.array(st.params)
     s = len(mech.model.drivers)
     x0 = np.array(st.coords)
     q0, v0 = x0[:s], np.array(st.rates)
+    if method != "rk4" and rtol is None:
+        rtol = DEFAULT_RTOL
+    if conditions:
+        start = _finish(mech, mod, method, backend, np.array([t0]), x0[None], v0[None], p, 0, "", 0.0, 0)
+        events.check_start(conditions, events.rows(start)[0], source=mech.model.source)
+    traj = _run(mech, mod, method, backend, t0, t_end, dt, rtol, q0, v0, x0, p, progress, max_step)
+    if conditions:
+        traj = events.first_stop(conditions, traj, events.advance_for(mech, mod, method, backend, traj, p, rtol))
+    return traj
+
+
+def _run(mech, mod, method, backend, t0, t_end, dt, rtol, q0, v0, x0, p, progress, max_step):
+    s = len(mech.model.drivers)
     if method == "rk4":
         dt = DEFAULT_DT if dt is None else dt
         nsteps = max(1, int(round((t_end - t0) / dt)))
@@ -389,7 +412,6 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
             message = message.replace(f"t = {t[done]:.9g} s", f"t = {t[done]:.9g} s (within the next step of {dt:g} s)")
         return _finish(mech, mod, "rk4", backend, t, x, xd[:, :s], p, status, message, cpu, done, xd_all=xd,
                        chart=chart)
-    rtol = DEFAULT_RTOL if rtol is None else rtol
     return _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progress, max_step)
 
 
@@ -476,7 +498,7 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
             dets, sing = mod.pose_check(x, p)[:2]
             if np.any(np.sign(dets) != signs0):
                 st = 5
-            elif np.sqrt(np.min(sing)) < APPROACH_TOL:
+            elif np.size(sing) and np.sqrt(np.min(sing)) < APPROACH_TOL:
                 st = 1  # closing in on a dead centre: the steps would shrink without end
         if st in (1, 5):
             handover = True  # the driver chart is failing here: go on in the charts of partitioning

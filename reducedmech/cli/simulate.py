@@ -40,6 +40,9 @@ def add_parser(subparsers):
                    help=f"frames of the animated GIF (1 to {MAX_FRAMES}, default 60)")
     p.add_argument("--draw-at", type=numbers("instants in seconds, e.g. --draw-at 0,0.1,0.2"), default=None,
                    metavar="T1,T2,...", help="instants [s] of the mechanism drawing (default: five across the run)")
+    p.add_argument("--stop-when", action="append", default=[], metavar="CONDITION",
+                   help='stop where a condition becomes true, e.g. "phi_crank >= 2*pi" (trajectory columns, '
+                        'parameters, the spec\'s expressions; repeatable: the first to fire)')
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-gif", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -88,7 +91,7 @@ def run(args) -> int:
     mech = load_mechanism(args.spec)
     params, instant = overrides(mech, args.set)
     traj = simulate(mech, args.t_end, dt=args.dt, rtol=args.rtol, method=method, backend=backend,
-                    instant=instant, params=params, progress=not args.quiet)
+                    instant=instant, params=params, progress=not args.quiet, stop_when=args.stop_when)
     with Outputs(args.out) as out:
         if len(traj.t):
             _write(mech, traj, out, args)
@@ -101,6 +104,8 @@ def run(args) -> int:
           f"{np.max(np.abs(traj.energy_error)):.2e} (relative)")
     for t_switch, before, after in traj.switches:
         print(f"  chart switch at t = {t_switch:.9g} s: independent coordinates {before} -> {after}")
+    if traj.stop_event:
+        print(f"  {traj.message}")
     print(out.describe())
     warning = traj.accuracy_warning()
     if warning:
