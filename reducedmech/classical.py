@@ -10,6 +10,7 @@ reaction columns (:mod:`reducedmech.joints`) on a :class:`Frame` of the pose.
 """
 
 import copy
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -152,6 +153,12 @@ class ClassicalResult:
     error_estimate: float = 0.0
     #: Condition number of the equilibrated velocity system (1 at rest: no velocity solve).
     velocity_cond: float = 1.0
+    #: What the frame receives from the mechanism: the force ``(Fx, Fy)`` [N] and the
+    #: moment about the world origin [N m] of every joint with the ground and of every
+    #: load that reacts on it (a motor's stator, a spring anchored to it). Balancing
+    #: aims at both (they equal the frame-free loads less the rates of the momentum).
+    shaking_force: tuple = (math.nan, math.nan)
+    shaking_moment: float = math.nan
 
 
 class ClassicalSolver:
@@ -360,14 +367,19 @@ class ClassicalSolver:
         variant = [0] * len(model.joints)
         for j, o, jp in zip(model.joints, offsets, jparams):
             j.apply_reactions(fr, jp, E, base + o)
+        frame_F, frame_M = np.zeros(2), 0.0  # what the loads apply to the ground
         for prim in self._probe[1].primitives:
             if isinstance(prim, BodyMoment):
                 M = next(load_vals)
                 add_moment(prim.on, M)
                 add_moment(prim.reacts, -M)
+                frame_M += M * ((prim.on == GROUND) - (prim.reacts == GROUND))
             else:
                 F = np.array([next(load_vals), next(load_vals)])
                 if prim.point.body == GROUND:
+                    pw = load_point(prim.point)
+                    frame_F += F
+                    frame_M += pw[0] * F[1] - pw[1] * F[0]
                     continue  # a force on the ground does no work
                 if prim.frame == "body":
                     F = R[prim.point.body] @ F
@@ -428,6 +440,17 @@ class ClassicalSolver:
         for k, (j, o, jp) in enumerate(zip(model.joints, offsets, jparams)):
             reactions[j.name] = j.reaction(fr, jp, sol[base + o:base + o + j.n_reactions], variant[k])
         daccs = _driver_accelerations(model, joints, fr)
+        # The ground joints' share: the opposite of what each applies to its moving body
+        # (its reaction columns of the Newton-Euler rows, times the reactions).
+        for j, o in zip(model.joints, offsets):
+            if GROUND not in (j.first.body, j.second.body):
+                continue
+            body = j.second.body if j.first.body == GROUND else j.first.body
+            i, cols = idx[body], slice(base + o, base + o + j.n_reactions)
+            Fb = -E[3 * i:3 * i + 2, cols] @ sol[cols]
+            Mb = -E[3 * i + 2, cols] @ sol[cols] + ref[body][0] * Fb[1] - ref[body][1] * Fb[0]
+            frame_F -= Fb
+            frame_M -= Mb
         T = 0.5 * sum(mass[b] * vel[b][:2] @ vel[b][:2] + inertia[b] * omega[b] ** 2 for b in self.bodies)
 
         # The error estimate: the acceleration solve's bound per unknown, on the drivers
@@ -463,7 +486,8 @@ class ClassicalSolver:
                        "Newton-Euler system)")
             raise SingularPoseError(why, source=model.source, where="instant", cond=cond)
         return ClassicalResult(daccs, omega, eps, reactions, float(T), float(cond), float(est + est_rates),
-                               vsolve.cond if vsolve is not None else 1.0)
+                               vsolve.cond if vsolve is not None else 1.0,
+                               (float(frame_F[0]), float(frame_F[1])), float(frame_M))
 
 
 @dataclass(frozen=True)

@@ -130,6 +130,32 @@ def plot_motion(traj, path):
     return fig
 
 
+def plot_reactions(traj, path):
+    """Bearing loads along a run: every joint's force magnitude, and the shaking force
+    and moment on the frame (``simulate --reactions``)."""
+    plt = _plt()
+    rr = traj.reactions
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    for j, r in rr.values.items():
+        axes[0].plot(traj.t, np.hypot(r[:, 0], r[:, 1]), label=f"joint {j}")
+    axes[0].set_ylabel("|joint force| [N]")
+    axes[0].set_title(f"{traj.name}: joint reactions and the shaking force and moment on the frame")
+    axes[0].legend(fontsize=8, ncol=min(4, len(rr.values)) or 1)
+    force = np.hypot(rr.shaking_force[:, 0], rr.shaking_force[:, 1])
+    axes[1].plot(traj.t, force, color="C0", label="|shaking force| [N]")
+    axes[1].set_ylabel("|shaking force| [N]", color="C0")
+    twin = axes[1].twinx()
+    twin.plot(traj.t, rr.shaking_moment, color="C3", label="shaking moment about the origin [N m]")
+    twin.set_ylabel("shaking moment [N m]", color="C3")
+    axes[1].set_xlabel("t [s]")
+    lines = axes[1].get_lines() + twin.get_lines()
+    axes[1].legend(lines, [ln.get_label() for ln in lines], fontsize=8)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    _save(fig, path)
+    return fig
+
+
 def plot_energy(traj, path):
     """Energy balance error E(t) - E(0) - W_nc(t), relative, against time."""
     plt = _plt()

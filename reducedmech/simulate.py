@@ -88,6 +88,7 @@ class Trajectory:
     params: tuple = field(default_factory=tuple)
     stop_event: str = ""
     stop_time: float = math.nan
+    reactions: object = None  # a reducedmech.reactions.RunReactions, with simulate(reactions=True)
 
     @property
     def energy(self):
@@ -140,6 +141,8 @@ class Trajectory:
         cols.update(T=self.T, V=self.V, work=self.work, energy_error=self.energy_error, residual=self.residual)
         if len(self.chart) == len(self.t):
             cols["chart"] = self.chart
+        if self.reactions is not None:
+            cols.update(self.reactions.columns())
         return cols
 
     def to_npz(self, path):
@@ -161,8 +164,8 @@ class Trajectory:
 class _Progress:
     """A one-line progress bar on stderr for runs longer than a few seconds."""
 
-    def __init__(self, t0, t1, enabled):
-        self.t0, self.t1, self.enabled = t0, t1, enabled
+    def __init__(self, t0, t1, enabled, label="simulating"):
+        self.t0, self.t1, self.enabled, self.label = t0, t1, enabled, label
         self.start = time.perf_counter()
         self.last = self.start
         self.shown = False
@@ -174,7 +177,8 @@ class _Progress:
         if now - self.start > 2.0 and now - self.last > 0.25:
             frac = min(1.0, (t - self.t0) / (self.t1 - self.t0))
             bar = "#" * int(30 * frac)
-            sys.stderr.write(f"\r  simulating [{bar:<30}] {100 * frac:5.1f}%  t = {t:.4g} s")
+            shown = f"  t = {t:.4g} s" if self.label == "simulating" else ""
+            sys.stderr.write(f"\r  {self.label} [{bar:<30}] {100 * frac:5.1f}%{shown}")
             sys.stderr.flush()
             self.last = now
             self.shown = True
@@ -341,7 +345,7 @@ def check_settings(t_end, *, dt=None, rtol=None, method="rk4", t0=0.0):
 
 
 def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", instant=None, params=None,
-             t0=0.0, progress=True, max_step=np.inf, stop_when=()):
+             t0=0.0, progress=True, max_step=np.inf, stop_when=(), reactions=False):
     """Integrate the law of motion from an instant (default: the spec's) to ``t_end``.
 
     Parameters
@@ -359,6 +363,9 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
         Stop conditions (:mod:`reducedmech.events`): the run ends at the first time one
         becomes true, located to :data:`~reducedmech.events.EVENT_TIME_TOL`
         (``stop_event``, ``stop_time``); one that holds at the start is refused.
+    reactions : bool
+        Also every joint's reaction and the shaking force and moment at every step point
+        (:func:`reducedmech.reactions.along`, about half a millisecond a point).
 
     Returns
     -------
@@ -390,6 +397,12 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
     traj = _run(mech, mod, method, backend, t0, t_end, dt, rtol, q0, v0, x0, p, progress, max_step)
     if conditions:
         traj = events.first_stop(conditions, traj, events.advance_for(mech, mod, method, backend, traj, p, rtol))
+    if reactions:
+        from .reactions import along
+
+        bar = _Progress(0.0, 1.0, progress, label="reactions")
+        traj.reactions = along(mech, traj, progress=bar.update)
+        bar.close()
     return traj
 
 

@@ -1,6 +1,6 @@
 """``reducedmech simulate [SPEC] --t-end T [--dt DT | --rtol R] [--method M]
-[--backend c|numpy] --out DIR``: the law of motion, written as CSV, NPZ, plots and an
-animated GIF.
+[--backend c|numpy] [--stop-when CONDITION ...] [--reactions] --out DIR``: the law of
+motion, written as CSV, NPZ, plots and an animated GIF.
 
 Every number is checked before any work; a run that stops early (a dead centre) keeps
 and writes what it computed, then exits with code 2.
@@ -43,6 +43,10 @@ def add_parser(subparsers):
     p.add_argument("--stop-when", action="append", default=[], metavar="CONDITION",
                    help='stop where a condition becomes true, e.g. "phi_crank >= 2*pi" (trajectory columns, '
                         'parameters, the spec\'s expressions; repeatable: the first to fire)')
+    p.add_argument("--reactions", action="store_true",
+                   help="also every joint's reaction and the shaking force and moment at every step "
+                        "(classical method, about 0.5 ms a step): columns R_<joint>_x/y/M, F_shake_x/y, M_shake "
+                        "and reactions.png")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-gif", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -91,7 +95,8 @@ def run(args) -> int:
     mech = load_mechanism(args.spec)
     params, instant = overrides(mech, args.set)
     traj = simulate(mech, args.t_end, dt=args.dt, rtol=args.rtol, method=method, backend=backend,
-                    instant=instant, params=params, progress=not args.quiet, stop_when=args.stop_when)
+                    instant=instant, params=params, progress=not args.quiet, stop_when=args.stop_when,
+                    reactions=args.reactions)
     with Outputs(args.out) as out:
         if len(traj.t):
             _write(mech, traj, out, args)
@@ -106,6 +111,11 @@ def run(args) -> int:
         print(f"  chart switch at t = {t_switch:.9g} s: independent coordinates {before} -> {after}")
     if traj.stop_event:
         print(f"  {traj.message}")
+    if traj.reactions is not None:
+        peaks = traj.reactions.peaks()
+        joints = ", ".join(f"{j} {v:.4g} N" for j, v in peaks.items() if j not in ("shaking force", "shaking moment"))
+        print(f"  peak joint forces: {joints}; peak shaking force {peaks['shaking force']:.4g} N, "
+              f"moment {peaks['shaking moment']:.4g} N m")
     print(out.describe())
     warning = traj.accuracy_warning()
     if warning:
@@ -125,6 +135,8 @@ def _write(mech, traj, out, args):
 
     out.draw("motion.png", plots.plot_motion, traj)
     out.draw("energy.png", plots.plot_energy, traj)
+    if traj.reactions is not None:
+        out.draw("reactions.png", plots.plot_reactions, traj)
     out.draw("poses.png", plots.draw_poses, mech, traj, instants=args.draw_at)
     if not args.no_gif:
         out.draw("animation.gif", plots.animate, mech, traj, frames=args.frames)

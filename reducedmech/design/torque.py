@@ -11,14 +11,13 @@ import sympy as sp
 
 from .. import io
 from ..model import GROUND, Moment
+from ..reactions import reaction_columns
 from .common import DesignError, numpy_module, solver, time_kw
 from .motion import parse_motion, time_grid
 
 __all__ = ["driven_mechanism", "TorqueResult", "torque"]
 
 _DRIVEN = weakref.WeakKeyDictionary()
-#: CSV column suffixes of the reaction components (R_<joint>_<suffix>).
-_COLUMN = {"Fx": "x", "Fy": "y", "Mz": "M"}
 
 
 def driven_mechanism(mech):
@@ -123,11 +122,7 @@ class TorqueResult:
             cols[f"tau_{q}"] = self.tau[:, i]
         for i, q in enumerate(self.driver_names):
             cols[f"power_{q}"] = self.power[:, i]
-        for j, r in self.reactions.items():
-            names = self.reaction_names.get(j, ("Fx", "Fy", "Mz")[: r.shape[1]])
-            for k, name in enumerate(names):
-                cols[f"R_{j}_{_COLUMN.get(name, name)}"] = r[:, k]
-            cols[f"R_{j}_abs"] = np.hypot(r[:, 0], r[:, 1])
+        cols.update(reaction_columns(self.reactions, self.reaction_names))
         return cols
 
     def to_csv(self, path):
