@@ -266,21 +266,32 @@ def plot_cycle(res, path):
         for r in range(q + 1, s):
             axes[0].plot(x, res.Jmix[:, q, r], "--", label=f"J*_{res.driver_names[q]},{res.driver_names[r]}")
             axes[1].plot(x, res.coupling[:, q, r], label=f"{res.driver_names[q]}-{res.driver_names[r]}")
-    axes[0].set_ylabel("reduced inertia")
+    rot = res.unit == "rad"
+    axes[0].set_ylabel(f"reduced inertia [{'kg m^2' if rot else 'kg'}]")
     axes[1].set_ylabel("coupling ratio")
-    if s == 1:
-        axes[1].text(0.5, 0.5, "one driver: no coupling", ha="center", va="center", transform=axes[1].transAxes)
+    mu_ax = axes[1] if s == 1 else axes[1].twinx()
+    for j, mu in res.transmission.items():
+        mu_ax.plot(x, np.degrees(mu), "-." if s > 1 else "-", label=f"transmission angle at {j}")
+    if res.transmission:
+        mu_ax.axhspan(0, 40, color="r", alpha=0.06)
+        mu_ax.axhspan(140, 180, color="r", alpha=0.06)
+        mu_ax.set_ylabel("transmission angle [deg]" if s == 1 else "transmission angle [deg] (dash-dot)")
+        if s > 1:
+            mu_ax.legend(fontsize=8, loc="lower right")
+    elif s == 1:
+        axes[1].text(0.5, 0.5, "one driver, no joint between two driven binary links: nothing to show here",
+                     ha="center", va="center", transform=axes[1].transAxes)
     for k in range(res.indicator.shape[1]):
-        axes[2].semilogy(x, np.maximum(res.indicator[:, k], 1e-17), label=f"indicator block {k}")
+        axes[2].semilogy(x, np.maximum(res.indicator[:, k], 1e-17), label=f"loop block {k}: |det| / prod |col|")
     axes[2].semilogy(x, 1.0 / res.cond, "k:", label="1 / cond(Phi_d)")
     for d in sw.dead_centres:
         xv = math.degrees(d.value) if res.unit == "rad" else d.value
         for ax in axes:
             ax.axvline(xv, color="r", lw=0.8, alpha=0.6)
-    axes[2].set_ylabel("singularity")
+    axes[2].set_ylabel("distance from a dead centre")
     for q, n in enumerate(res.driver_names):
         axes[3].plot(x, res.tau[:, q], label=f"tau_{n}")
-    axes[3].set_ylabel("torque at constant speed")
+    axes[3].set_ylabel(f"driving {'moment [N m]' if rot else 'force [N]'} at constant speed\n(beyond the spec's loads)")
     axes[3].set_xlabel(xl)
     for ax in axes:
         ax.grid(alpha=0.3)

@@ -4,7 +4,7 @@ ratio, the reduced moments, the singularity indicators and the torque for a cons
 speed; a flywheel estimate for a full turn."""
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -12,6 +12,7 @@ from .. import io
 from .common import DesignError, is_angle, numpy_module, pose_check, reduced, time_kw
 from .flywheel import Flywheel, flywheel
 from .sweep import Sweep, sweep
+from .transmission import mechanical_advantage, transmission_angles
 
 __all__ = ["CycleResult", "cycle"]
 
@@ -48,6 +49,10 @@ class CycleResult:
     cond: np.ndarray
     flywheel: Flywheel | None = None
     unit: str = "rad"
+    #: ``{joint: (N,)}`` transmission angles [rad] (:mod:`~reducedmech.design.transmission`).
+    transmission: dict = field(default_factory=dict)
+    #: ``(N, n_dep)`` mechanical advantage ``1 / |K[j, q]|`` of every dependent coordinate.
+    advantage: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def values(self):
@@ -81,6 +86,11 @@ class CycleResult:
             cols[f"det{k}"] = self.dets[:, k]
             cols[f"indicator{k}"] = self.indicator[:, k]
         cols["cond"] = self.cond
+        for j, mu in self.transmission.items():
+            cols[f"transmission_{j}"] = mu
+        for k, n in enumerate(self.coord_names[len(self.driver_names):]):
+            if self.advantage.size:
+                cols[f"advantage_{n}"] = self.advantage[:, k]
         return cols
 
     def to_csv(self, path):
@@ -106,6 +116,19 @@ class CycleResult:
         if len(self.driver_names) > 1:
             out["max_coupling"] = {f"{self.driver_names[a]}-{self.driver_names[b]}": float(self.coupling[:, a, b].max())
                                    for a in range(len(self.driver_names)) for b in range(a + 1, len(self.driver_names))}
+        out["transmission"] = {}
+        for j, mu in self.transmission.items():
+            quality = np.minimum(mu, np.pi - mu)
+            k = int(np.argmin(quality))
+            out["transmission"][j] = {"min": float(quality[k]), "at": float(sw.values[k]),
+                                      "range": [float(mu.min()), float(mu.max())]}
+        out["advantage"] = {}
+        for k, n in enumerate(self.coord_names[len(self.driver_names):]):
+            if self.advantage.size:
+                a = self.advantage[:, k]
+                lo, hi = int(np.argmin(a)), int(np.argmax(a))
+                out["advantage"][n] = {"min": float(a[lo]), "min_at": float(sw.values[lo]),
+                                       "max": float(a[hi]), "max_at": float(sw.values[hi])}
         out["flywheel"] = self.flywheel.as_dict() if self.flywheel else None
         return out
 
@@ -138,6 +161,10 @@ class CycleResult:
                      f"[{'kg m^2' if self.unit == 'rad' else 'kg'}]")
         lines.append(f"  torque at constant speed: min {t_['min']:.6g}, mean {t_['mean']:.6g}, max {t_['max']:.6g} "
                      f"[{'N m' if self.unit == 'rad' else 'N'}]")
+        for j, v in sm["transmission"].items():
+            lo, hi = (math.degrees(a) for a in v["range"])
+            worst = f"{math.degrees(v['min']):.4g} deg (or its supplement) at {self.driver} = {wrap(v['at']):.6g} {u}"
+            lines.append(f"  transmission angle at joint {j}: {lo:.4g} to {hi:.4g} deg; farthest from 90 deg: {worst}")
         for k, v in (sm.get("max_coupling") or {}).items():
             lines.append(f"  largest coupling ratio {k}: {v:.3g}")
         if self.flywheel:
@@ -187,6 +214,10 @@ def cycle(mech, driver=None, points=360, *, rate=None, delta=None, params=None, 
                       np.asarray(out["coupling"]).reshape(N, s, s), np.asarray(out["Mext"]).reshape(N, s),
                       np.asarray(out["Min"]).reshape(N, s), np.asarray(tau).reshape(N, s), dets, ind, cond,
                       unit="rad" if is_angle(mech, i) else "m")
+    res.transmission = transmission_angles(mech, X, p)
+    if len(mech.chain.dependent):
+        K, _ = mod.influence(X, p)
+        res.advantage = mechanical_advantage(np.asarray(K).reshape(N, -1, s), i)
     if delta is not None:
         if not sw.full_turn:
             raise DesignError(f"{sw.driver} does not turn fully (feasible range [{sw.lower:.6g}, {sw.upper:.6g}]): "
