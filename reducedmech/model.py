@@ -5,7 +5,7 @@ stage reads. Geometric and inertial fields are SymPy expressions of the paramete
 symbols, so a derivation keeps the parameters as runtime inputs.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import ClassVar
 
 import sympy as sp
@@ -152,6 +152,31 @@ class Damper:
         va, vb = kin.velocity(s.a), kin.velocity(s.b)
         rate = (s.delta[0] * (va[0] - vb[0]) + s.delta[1] * (va[1] - vb[1])) / s.length
         return Lowering(pull(s, kin.named(Kind.DAMPER_FORCE, s.label, self.c * rate), conservative=False))
+
+
+@dataclass(frozen=True)
+class JointFriction:
+    """Friction in the joint ``joint``: the moment (revolute pair) or the force along the
+    axis (prismatic pair) ``-(viscous * v + coulomb * tanh(v / speed))`` against the
+    relative rate ``v`` of its two bodies (``dphi_first - dphi_second``, or ``ds``).
+
+    ``coulomb`` is the Coulomb friction's magnitude for a given normal load (``mu r N`` of
+    a pin of radius ``r``, ``mu N`` of a slide), smoothed over rates below ``speed``: a
+    load of the state alone, as the reduced mechanisms need (a friction proportional to
+    the reaction would make the accelerations implicit). ``parts`` are the ordinary loads
+    that apply it."""
+
+    joint: str
+    viscous: sp.Expr
+    coulomb: sp.Expr
+    speed: sp.Expr
+    parts: tuple
+
+    def to_loads(self, model: "Model", kin: Kinematics) -> Lowering:
+        out = Lowering()
+        for part in self.parts:
+            out = out + part.to_loads(model, kin)
+        return Lowering(tuple(replace(prim, conservative=False) for prim in out.primitives), out.potential)
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,8 @@ CAPS = {
     "stiffness": Cap(1e12, "N/m", "stiffness", non_negative=True),
     "damping": Cap(1e12, "N s/m", "damping", non_negative=True),
     "free_length": Cap(1e6, "m", "free length", non_negative=True),
+    "friction": Cap(1e12, "N m or N", "a Coulomb friction", non_negative=True),
+    "friction_speed": Cap(1e8, "rad/s or m/s", "a friction's smoothing rate", positive=True),
 }
 
 #: Modules a generated module named like them would shadow when imported from its folder.

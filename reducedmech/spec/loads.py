@@ -1,11 +1,13 @@
-"""The ``[[loads]]`` list: moments, forces, gravity, springs and dampers.
+"""The ``[[loads]]`` list: moments, forces, gravity, springs, dampers and joint friction.
 
 One table, :data:`_KINDS`, names each load kind's key, its fields and its reader; the
 reader checks the fields and builds the load (a class of :mod:`reducedmech.model`, which
 lowers itself to primitives: :mod:`reducedmech.loads`).
 """
 
-from ..model import GROUND, Damper, Force, Gravity, Moment, Spring
+import sympy as sp
+
+from ..model import GROUND, Damper, Force, Gravity, JointFriction, Moment, Spring
 from .coincidence import Coincidence
 from .reader import type_name
 
@@ -31,7 +33,8 @@ def read_loads(f, raw, joints):
                           "write one load per [[loads]] table")
         kind = kinds[0]
         r.known_keys(lt, LOAD_KEYS[kind], where)
-        loads.append(_KINDS[kind][1](f, lt, where, kind, coincident))
+        extra = {"joints": joints} if kind == "friction" else {}
+        loads.append(_KINDS[kind][1](f, lt, where, kind, coincident, **extra))
     return loads
 
 
@@ -97,6 +100,39 @@ def _damper(f, lt, where, kind, coincident):
     return Damper(a, b, f.field(lt["c"], f"{where}.c", "damping").expr)
 
 
+def _friction(f, lt, where, kind, coincident, joints=()):
+    r = f.r
+    names = {j.name: j for j in joints}
+    name = lt["friction"]
+    if not isinstance(name, str) or name not in names:
+        raise r.error(f"{where}.friction", f"{name!r} is not a joint",
+                      f"name a revolute or prismatic joint: {', '.join(names) or 'none'}")
+    joint = names[name]
+    if joint.kind not in ("revolute", "prismatic"):
+        raise r.error(f"{where}.friction", f"joint {name!r} is a {joint.kind} pair",
+                      "friction is modelled in revolute and prismatic pairs")
+    if "viscous" not in lt and "coulomb" not in lt:
+        raise r.error(where, "needs viscous, coulomb or both", "e.g. viscous = 0.01 (N m s/rad), coulomb = 0.2 (N m)")
+    viscous = f.field(lt.get("viscous", 0), f"{where}.viscous", "damping").expr
+    coulomb = f.field(lt.get("coulomb", 0), f"{where}.coulomb", "friction").expr
+    speed = f.field(lt.get("speed", DEFAULT_FRICTION_SPEED), f"{where}.speed", "friction_speed").expr
+    state = f.state
+    if joint.kind == "revolute":
+        a, b = joint.first.body, joint.second.body
+        rel = (state[f"dphi_{a}"] if a != GROUND else 0) - (state[f"dphi_{b}"] if b != GROUND else 0)
+    else:
+        rel = state[f"ds_{name}"]
+    resist = -(viscous * rel + coulomb * sp.tanh(rel / speed))
+    if joint.kind == "revolute":
+        parts = (Moment(resist, a, b),) if a != GROUND else (Moment(-resist, b, GROUND),)
+    else:
+        parts = tuple(joint.driving_loads(resist))
+    return JointFriction(name, viscous, coulomb, speed, parts)
+
+
+#: The smoothing rate of Coulomb friction when the spec gives none [rad/s or m/s].
+DEFAULT_FRICTION_SPEED = 1e-3
+
 #: kind -> (the keys of its table, the kind's own key first; its reader), in the order
 #: the messages list them.
 _KINDS = {
@@ -105,6 +141,7 @@ _KINDS = {
     "gravity": (("gravity",), _gravity),
     "spring": (("spring", "k", "length"), _spring),
     "damper": (("damper", "c"), _damper),
+    "friction": (("friction", "viscous", "coulomb", "speed"), _friction),
 }
 LOAD_KINDS = tuple(_KINDS)
 LOAD_KEYS = {kind: keys for kind, (keys, _) in _KINDS.items()}

@@ -186,7 +186,8 @@ def check_cap(r, where, kind, v, exact):
             hints = {"inertia": "give J >= 0 in kg m^2, or leave out inertia",
                      "stiffness": "a spring's stiffness is k >= 0 [N/m]",
                      "damping": "a damper's coefficient is c >= 0 [N s/m]",
-                     "free_length": "a spring's free length is >= 0 [m]: the distance at which it is relaxed"}
+                     "free_length": "a spring's free length is >= 0 [m]: the distance at which it is relaxed",
+                     "friction": "a Coulomb friction's magnitude is >= 0 [N m or N]: mu r N or mu N"}
             raise r.error(where, f"{cap.what} must be non-negative and finite, got {v:g}", hints[kind])
     if abs(v) > cap.limit:
         raise r.error(where, f"{cap.what} of {v:g}{unit} is beyond the cap of {cap.limit:g}{unit}",
