@@ -8,37 +8,85 @@ from ..plots import _plt
 __all__ = ["speed_accuracy", "stability", "work_precision", "derivation"]
 
 
-def _floor_err(e):
-    return max(e, 1e-17)
+#: The headline chart's routes (the full list is in summary.md), in legend order:
+#: (label in the results, legend text). Ours filled, peers hollow; circles from C/C++,
+#: squares from Python; one colour per route in every panel.
+HEADLINE = (
+    ("C, called from C, one state", "ours: C from C, one state (anchor)"),
+    ("C, called from C, batch", "ours: C from C, batch"),
+    ("C from the drivers (position analysis + accelerations), from C", "ours: C from C, drivers only, warm guess"),
+    ("C from the drivers, cold guess (position analysis + accelerations), from C",
+     "ours: C from C, drivers only, cold guess"),
+    ("C via cffi, batch call", "ours: C via cffi, batch"),
+    ("C via the CPython extension, one state per call (tuples in and out)", "ours: C via the extension, one state"),
+    ("NumPy module, batch of 1e3", "ours: NumPy, batch of 1000"),
+    ("NumPy module, one state per call", "ours: NumPy, one state"),
+    ("reducedmech Equations.evaluate, one state", "ours: Equations.evaluate, one state"),
+    ("classical Newton-Euler, one state (assembly + solve)", "ours: classical Newton-Euler, one state"),
+    ("pinocchio (cut_E), constraintDynamics from C++", "Pinocchio from C++, one state"),
+    ("pinocchio (cut_E, loop)", "Pinocchio from Python, one state"),
+    ("mujoco (E-stiff), mj_forward from C", "MuJoCo (stiff) from C, one state"),
+    ("mujoco (E-stiff, batch)", "MuJoCo (stiff) from Python, batch"),
+    ("mujoco (E-default, batch)", "MuJoCo (default) from Python, batch"),
+    ("sympy_mechanics (adjugate, vectorised)", "SymPy KanesMethod, lambdified NumPy batch"),
+)
+_ERR_DRAW_FLOOR = 1e-17  # exact zeros are drawn here
+_COLOURS = ("#1f77b4", "#17becf", "#2ca02c", "#98df8a", "#ff7f0e", "#bcbd22", "#9467bd", "#c5b0d5", "#8c564b",
+            "#7f7f7f", "#d62728", "#ff9896", "#e377c2", "#f7b6d2", "#000000", "#aec7e8")
 
 
 def speed_accuracy(results, path):
-    """Chart 1: relative error (log) against time per state (log), one marker per evaluator."""
+    """Chart 1: max relative error (log) against time per state (log), one panel per
+    mechanism, the headline routes only, one legend under the panels."""
+    from matplotlib.lines import Line2D
+
     plt = _plt()
     mechs = results["mechanisms"]
-    fig, axes = plt.subplots(1, len(mechs), figsize=(7 * len(mechs), 6), squeeze=False)
-    markers = "osD^v<>ph*XP"
+    style = {}
+    for i, (label, text) in enumerate(HEADLINE):
+        peer = label.startswith(("pinocchio", "mujoco", "sympy_mechanics"))
+        native = "from C" in label or label.startswith("C, called") or "C++" in label
+        style[label] = (text, _COLOURS[i % len(_COLOURS)], "o" if native else "s", not peer)
+    fig, axes = plt.subplots(1, len(mechs), figsize=(6.4 * len(mechs), 6.6), squeeze=False, sharey=True)
+    used = []
     for ax, (name, m) in zip(axes[0], mechs.items()):
-        k = 0
-        for label, v in sorted(m["evaluators"].items(), key=lambda kv: kv[1]["time"]["median"]):
-            if "error" not in v:
-                ax.axvline(v["time"]["median"] * 1e6, color="0.6", ls=":", lw=1)
-                ax.annotate("trig floor", (v["time"]["median"] * 1e6, 1e-16), rotation=90, fontsize=7, color="0.4")
+        xs, ys = [], []
+        for label, (_text, colour, marker, filled) in style.items():
+            v = m["evaluators"].get(label)
+            if not v or "time" not in v or (v.get("error") or {}).get("max") is None:
                 continue
-            err = v["error"]["max"]
-            y = 1.0 if not np.isfinite(err) else _floor_err(err)
-            ax.scatter(v["time"]["median"] * 1e6, y, marker=markers[k % len(markers)], s=55,
-                       facecolors="none" if v.get("peer") else f"C{k % 10}", edgecolors=f"C{k % 10}",
-                       label=f"{label}" + (" [NaN/inf]" if not np.isfinite(err) else ""))
-            k += 1
+            x, y = v["time"]["median"] * 1e6, max(v["error"]["max"], _ERR_DRAW_FLOOR)
+            anchor = label == HEADLINE[0][0]  # drawn larger, under the others
+            ax.scatter(x, y, marker=marker, s=190 if anchor else 70, facecolors=colour if filled else "none",
+                       edgecolors="k" if anchor else colour, linewidths=1.8, zorder=2 if anchor else 3)
+            xs.append(x)
+            ys.append(y)
+            if label not in used:
+                used.append(label)
+        fl = m["evaluators"].get("trig floor (sin, cos of every coordinate), C", {}).get("time")
+        if fl:
+            ax.axvline(fl["median"] * 1e6, color="0.5", ls=":", lw=1.2, zorder=1)
+            ax.text(fl["median"] * 1e6 * 1.08, 0.5, "sin/cos floor", rotation=90, fontsize=8, color="0.35",
+                    transform=ax.get_xaxis_transform(), va="center")
+            xs.append(fl["median"] * 1e6)
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel("time per state [us] (median)")
-        ax.set_ylabel("max relative error vs 50-digit reference")
-        ax.set_title(f"{name}: speed against accuracy")
-        ax.grid(alpha=0.3, which="both")
-        ax.legend(fontsize=6.5, loc="upper left", bbox_to_anchor=(0, -0.12), ncol=2)
-    fig.tight_layout()
+        if xs:
+            ax.set_xlim(min(xs) / 2.5, max(xs) * 2.5)
+        ax.set_ylim(_ERR_DRAW_FLOOR / 3, 3.0)
+        ax.set_xlabel("time per state [us] (median; log scale)")
+        if ax is axes[0][0]:
+            ax.set_ylabel("max relative error of the driver accelerations\n(against a 50-digit reference)")
+        ax.set_title(f"{name.replace('_', ' ')}: {m['states']} states", fontsize=11)
+        ax.grid(alpha=0.3, which="major")
+    handles = [Line2D([], [], ls="none", marker=style[k][2], ms=11 if k == HEADLINE[0][0] else 8,
+                      mfc=style[k][1] if style[k][3] else "none", mec="k" if k == HEADLINE[0][0] else style[k][1],
+                      mew=1.8, label=style[k][0]) for k in used]
+    fig.legend(handles=handles, loc="lower center", ncol=3, fontsize=8.5, frameon=False,
+               title="filled: ours, hollow: peers; circle: called from C/C++, square: from Python; lower left is "
+                     "better", title_fontsize=9)
+    rows = -(-len(handles) // 3)
+    fig.tight_layout(rect=(0, 0.036 * rows + 0.05, 1, 1))
     save_figure(fig, path, dpi=110)
     plt.close(fig)
 
@@ -249,32 +297,47 @@ def work_precision(results, path):
 
 
 def derivation(results, path):
-    """Chart 4: derivation (+ code generation) time and operation count against size."""
+    """Chart 4: derivation CPU time (fresh processes) and peak RSS against mechanism size,
+    reducedmech against KanesMethod (+ count_ops + lambdify); a Kane run that did not
+    finish is drawn at the timeout with an upward arrow."""
     plt = _plt()
     rows = results["derivation"]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5))
+    timeout = results.get("derivation_method", {}).get("timeout_s")
+    fig, axes = plt.subplots(1, 3, figsize=(16, 5))
     x = np.arange(len(rows))
     names = [r["mechanism"] for r in rows]
-    axes[0].semilogy(x, [r["derive_and_codegen_s"] for r in rows], "o-", label="reducedmech: derive + codegen")
-    axes[0].semilogy(x, [r["derive_s"] for r in rows], "s--", label="reducedmech: derive")
+    ours = [r.get("derive_and_codegen_s", np.nan) for r in rows]
+    axes[0].semilogy(x, ours, "o-", color="C0", label="reducedmech: derive + codegen")
+    axes[0].semilogy(x, [r.get("derive_s", np.nan) for r in rows], "o--", color="C0", mfc="none",
+                     label="reducedmech: derive alone")
     kx = [i for i, r in enumerate(rows) if "kane_s" in r]
-    axes[0].semilogy(kx, [rows[i]["kane_s"] for i in kx], "^-", label="sympy.physics.mechanics KanesMethod")
-    axes[0].set_ylabel("seconds")
-    ax1 = axes[0].twinx()
-    ax1.plot(x, [r["peak_bytes"] / 2**20 for r in rows], "k:", lw=1)
-    ax1.set_ylabel("peak memory of derive + codegen [MiB] (dotted)")
-    axes[1].semilogy(x, [r["ops_accelerations"] for r in rows], "o-", label="generated accelerations (after CSE)")
-    if kx:
-        axes[1].semilogy(kx, [rows[i].get("kane_ops", np.nan) for i in kx], "^-",
-                         label="KanesMethod M + forcing (count_ops)")
-    axes[1].set_ylabel("operation count")
+    axes[0].semilogy(kx, [rows[i]["kane_s"] for i in kx], "^-", color="C3",
+                     label="KanesMethod + count_ops + lambdify")
+    dnf = [i for i, r in enumerate(rows) if "kane_error" in r and timeout]
+    if dnf:
+        axes[0].plot(dnf, [timeout] * len(dnf), "^", color="C3", mfc="none", ms=10,
+                     label=f"KanesMethod: did not finish in {timeout:g} s")
+    axes[0].set_ylabel("CPU time in a fresh process [s]")
+    axes[0].set_title("derivation cost (CPU, fresh process each)")
+    axes[1].plot(x, [r.get("peak_rss_bytes", np.nan) / 2**20 for r in rows], "o-", color="C0", label="reducedmech")
+    axes[1].plot(x, [r.get("kane_peak_rss_bytes", np.nan) / 2**20 for r in rows], "^-", color="C3",
+                 label="KanesMethod")
+    base = results.get("derivation_method", {}).get("baseline_rss_bytes")
+    if base:
+        axes[1].axhline(base / 2**20, color="0.5", ls=":", label="the imports alone")
+    axes[1].set_ylabel("peak RSS of the process [MiB]")
+    axes[1].set_title("peak memory (ru_maxrss, imports included)")
+    axes[2].semilogy(x, [r.get("ops_accelerations") or np.nan for r in rows], "o-", color="C0",
+                     label="generated accelerations (after CSE)")
+    axes[2].semilogy(x, [r.get("kane_ops", np.nan) for r in rows], "^-", color="C3",
+                     label="KanesMethod M + forcing (count_ops)")
+    axes[2].set_ylabel("operation count")
+    axes[2].set_title("size of the equations")
     for ax in axes:
         ax.set_xticks(x)
         ax.set_xticklabels(names, rotation=40, ha="right", fontsize=8)
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
-    axes[0].set_title("derivation cost against mechanism size")
-    axes[1].set_title("size of the generated code")
     fig.tight_layout()
     save_figure(fig, path, dpi=110)
     plt.close(fig)

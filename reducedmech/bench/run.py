@@ -11,7 +11,6 @@ import platform
 import statistics
 import sys
 import time
-import tracemalloc
 from importlib import resources
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from ..codegen.inmemory import c_module, extension_module, numpy_module
 from ..io import write_atomic
 from ..mechanism import load
 from .charness import time_c
+from .derivation import derivation_cost
 from .oracle import reference
 from .states import random_states
 from .summary import summary, targets
@@ -48,12 +48,20 @@ def measure(fn, per=1, repeats=7, min_time=0.02):
 
 
 def _errors(values, exact):
-    """Max and median (over states) of the normwise relative error of driver accelerations."""
-    v = np.asarray(values, float).reshape(len(exact), -1)
-    x = np.asarray(exact, float).reshape(len(exact), -1)
+    """Max and median of the normwise relative error of driver accelerations, over the
+    states evaluated (``values`` may hold fewer rows than ``exact``: the first ones) whose
+    result is finite; ``states``: how many were compared, ``nonfinite``: how many of those
+    gave NaN or inf (a failed position analysis, a peer's NaN), left out of max and median."""
+    v = np.asarray(values, float)
+    v = v.reshape(len(v), -1)
+    m = min(len(v), len(exact))
+    v, x = v[:m], np.asarray(exact, float).reshape(len(exact), -1)[:m]
     rel = np.max(np.abs(v - x), axis=1) / np.max(np.abs(x), axis=1)
-    rel = np.where(np.isfinite(rel), rel, np.inf)
-    return {"max": float(np.max(rel)), "median": float(np.median(rel)), "nonfinite": int(np.sum(~np.isfinite(rel)))}
+    fin = np.isfinite(rel)
+    if not fin.any():
+        return {"max": None, "median": None, "states": m, "nonfinite": m}
+    return {"max": float(np.max(rel[fin])), "median": float(np.median(rel[fin])), "states": m,
+            "nonfinite": int(np.sum(~fin))}
 
 
 def _versions():
@@ -106,20 +114,31 @@ def evaluators(mech, states, quick, log):
         files = generate_files(mech, "c")
         import tempfile
 
+        cold = np.array(mech.assemble().coords[len(mech.model.drivers):])
         with tempfile.TemporaryDirectory() as tmp:
             for fname, text in files.items():
                 write_atomic(Path(tmp) / fname, text)
             c_path = next(Path(tmp) / f for f in files if f.endswith(".c") and not f.endswith("_ext.c"))
-            harness = time_c(c_path, X, QD, reps=reps)
+            harness = time_c(c_path, X, QD, reps=reps, cold=cold)
     except Exception as exc:  # noqa: BLE001 - no compiler: reported
         log(f"  C skipped: {exc}")
+        out["C, called from C (the generated C timed by a C harness)"] = {"skipped": f"{exc}"[:300]}
         cmod, harness = None, None
     if cmod is not None:
         acc_c, _, st = cmod.accelerations_batch(X, QD, p)
-        out["C, called from C, one state"] = {"time": harness["single"], "acc": acc_c}
-        out["C, called from C, batch"] = {"time": harness["batch"], "acc": acc_c}
-        out["C from the drivers (position analysis + accelerations), from C"] = {"time": harness["forward"],
-                                                                                 "acc": acc_c}
+        out["C, called from C, one state"] = {"time": harness["single"], "acc": harness["acc"], "anchor": True,
+                                              "includes": "accelerations(x, qd) per call, all coordinates given"}
+        out["C, called from C, batch"] = {"time": harness["batch"], "acc": acc_c,
+                                          "includes": "accelerations_batch over all states"}
+        for key, what in (("forward", "warm guess: each state's dependent coordinates + 1e-3 rad"),
+                          ("forward_cold", "cold guess: the spec's pose for every state")):
+            ok = harness[f"status_{key}"] == 0
+            label = ("C from the drivers (position analysis + accelerations), from C" if key == "forward" else
+                     "C from the drivers, cold guess (position analysis + accelerations), from C")
+            out[label] = {"time": harness[key], "acc": np.where(ok[:, None], harness[f"acc_{key}"], np.nan),
+                          "failed": int(np.sum(~ok)),
+                          "includes": f"forward(drivers, qd, guess): Newton position analysis, then accelerations; "
+                                      f"{what}"}
         out["trig floor (sin, cos of every coordinate), C"] = {"time": harness["floor"], "acc": None}
         out["C via cffi, one state per call"] = {
             "time": measure(lambda: [cmod.accelerations(X[i], QD[i], p) for i in range(min(n, 200))],
@@ -165,13 +184,12 @@ def evaluators(mech, states, quick, log):
     acc_e = np.array([[eqs.evaluate(s).accelerations[q] for q in drv] for s in states[:m_eval]])
     out["reducedmech Equations.evaluate, one state"] = {
         "time": measure(lambda: [eqs.evaluate(s) for s in states[:20]], per=20, repeats=max(3, reps // 3)),
-        "acc": np.vstack([acc_e, np.full((n - m_eval, len(drv)), np.nan)]) if m_eval < n else acc_e,
-        "subset": m_eval}
+        "acc": acc_e}
     m_cla = min(n, 200 if not quick else 20)
     acc_k = np.array([[mech.classical(s).accelerations[q] for q in drv] for s in states[:m_cla]])
     out["classical Newton-Euler, one state (assembly + solve)"] = {
         "time": measure(lambda: [mech.classical(s) for s in states[:20]], per=20, repeats=max(3, reps // 3)),
-        "acc": np.vstack([acc_k, np.full((n - m_cla, len(drv)), np.nan)]) if m_cla < n else acc_k, "subset": m_cla}
+        "acc": acc_k}
     solver = mech._classical
     npar = len(mech.model.parameters)
     systems = [solver.solve(np.array(s.coords), s.rates, s.params[:npar], system_only=True) for s in states]
@@ -183,6 +201,8 @@ def evaluators(mech, states, quick, log):
         sol = np.linalg.solve(E, f[..., None])[..., 0]
         out[f"classical, stacked numpy.linalg.solve {E.shape[1]}x{E.shape[1]} (assembly excluded)"] = {
             "time": measure(lambda: np.linalg.solve(E, f[..., None]), per=n, repeats=reps), "acc": sol[:, cols]}
+    for label, e in out.items():
+        e.setdefault("binding", "native" if label.startswith(("C, called", "C from the drivers", "trig")) else "python")
     return out
 
 
@@ -213,12 +233,32 @@ def peer_evaluators(mech, states, quick, log):
             acc = np.array([mod.accelerations_single(model, S[i]) for i in range(m)])
             t = measure(lambda mod=mod, model=model, m=m: [mod.accelerations_single(model, S[i]) for i in range(m)],
                         per=m, repeats=reps)
-            acc = np.vstack([acc, np.full((len(S) - m, 2), np.nan)]) if m < len(S) else acc
         else:
             acc = mod.accelerations(model, S)
             t = measure(lambda mod=mod, model=model: mod.accelerations(model, S), per=len(S), repeats=reps)
-        out[label] = {"time": t, "acc": acc, "peer": True}
+        how = {"vectorised": "lambdified NumPy over all states", "single": "one call per state",
+               "loop": "a Python loop, one call per state", "batch": "mujoco.batch.Batch.forward (thread pool)"}[mode]
+        out[label] = {"time": t, "acc": acc, "peer": True, "binding": "python",
+                      "includes": f"from Python: {how}; dependent rates from a velocity analysis, in the timing"}
         notes[label] = model.notes
+    # the peers from their own languages: same models, same states
+    from .peers import native
+
+    for label, fn, modname in (("pinocchio (cut_E), constraintDynamics from C++", native.time_pinocchio_cpp,
+                                "pinocchio_peer"),
+                               ("mujoco (E-stiff), mj_forward from C", native.time_mujoco_c, "mujoco_peer")):
+        ok, why = peers.load(modname).available()
+        if not ok:
+            out[label] = {"skipped": f"not installed: {why}", "peer": True}
+            continue
+        try:
+            r = fn(S, reps=reps)
+        except native.HarnessUnavailable as exc:
+            log(f"  {label} skipped: {exc}")
+            out[label] = {"skipped": str(exc), "peer": True}
+            continue
+        out[label] = {"time": r["time"], "acc": r["acc"], "peer": True, "binding": "native",
+                      "includes": r["includes"]}
     return out, notes
 
 
@@ -412,57 +452,6 @@ def work_precision(quick, log):
             "reference": "DOP853 at rtol 1e-13 on the generated C right-hand side, checked against the 50-digit solver"}
 
 
-# -- chart 4: derivation cost --------------------------------------------------------------
-def derivation_cost(quick, log):
-    from ..mechanism import Mechanism
-    from ..spec import parse_spec
-    from .chains import stacked_fourbars
-
-    items = [("fourbar", load("fourbar").model), ("paper_fivebar", load().model),
-             ("slider_crank", load("slider_crank").model),
-             ("watt_sixbar", load(bench_spec("watt_sixbar")).model),
-             ("threedof_sevenbar", load(bench_spec("threedof_sevenbar")).model)]
-    if quick:
-        items = items[:2]
-    for n in (range(1, 2) if quick else range(1, 7)):
-        items.append((f"stacked four-bars n={n}", parse_spec(stacked_fourbars(n), source=f"stacked_fourbars({n})")))
-    rows = []
-    try:
-        from .peers import sympy_generic
-    except Exception:  # noqa: BLE001
-        sympy_generic = None
-    for label, model in items:
-        t0 = time.perf_counter()
-        mech = Mechanism(model)
-        eqs = mech.derive()
-        t1 = time.perf_counter()
-        files = generate_files(mech, "all")
-        t2 = time.perf_counter()
-        tracemalloc.start()  # a second, traced run for the peak memory (tracing slows it down)
-        Mechanism(model).derive()
-        generate_files(Mechanism(model), "all")
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-        mod = numpy_module(mech)
-        row = {"mechanism": label, "bodies": len(model.bodies), "loops": len(mech.chain.chords),
-               "dof": len(model.drivers), "derive_s": eqs.derive_seconds, "derive_and_codegen_s": t2 - t0,
-               "codegen_s": t2 - t1, "peak_bytes": peak,
-               "ops_accelerations": mod.OPERATION_COUNTS["accelerations_driver_chart"],
-               "files_bytes": sum(len(v) for v in files.values())}
-        if sympy_generic is not None and all(j.kind == "revolute" for j in model.joints):
-            try:
-                k = sympy_generic.derive(mech)
-                row["kane_s"] = k["seconds"]
-                row["kane_peak_bytes"] = k.get("peak_bytes")
-                row["kane_ops"] = (k.get("ops_mass") or 0) + (k.get("ops_forcing") or 0)
-            except Exception as exc:  # noqa: BLE001
-                row["kane_error"] = str(exc)[:200]
-        rows.append(row)
-        log(f"  derivation: {label}: {row['derive_and_codegen_s']:.2f} s" +
-            (f", KanesMethod {row['kane_s']:.2f} s" if "kane_s" in row else ""))
-    return rows
-
-
 # -- the run --------------------------------------------------------------------------------
 def run(out, quick=False, log=print):
     """Run the benchmark into the folder ``out``: results.json, the charts, summary.md."""
@@ -489,11 +478,16 @@ def run(out, quick=False, log=print):
         ref = reference_accelerations(mech, states[:n_ref])
         figs = {}
         for label, e in evs.items():
+            if "skipped" in e:
+                figs[label] = {"skipped": e["skipped"], "peer": bool(e.get("peer"))}
+                continue
             row = {"time": e["time"]}
             if e["acc"] is not None:
-                m = min(n_ref, e.get("subset", n_ref))
-                row["error"] = _errors(e["acc"][:m], ref[:m])
-                row["error_states"] = m
+                row["error"] = _errors(e["acc"], ref)
+                row["error_states"] = row["error"]["states"]
+            for key in ("includes", "failed", "anchor", "binding"):
+                if key in e:
+                    row[key] = e[key]
             row["peer"] = bool(e.get("peer"))
             figs[label] = row
         results["mechanisms"][name] = {"states": n_states, "reference_states": n_ref, "evaluators": figs,
@@ -503,7 +497,7 @@ def run(out, quick=False, log=print):
     log("work-precision of the law of motion")
     results["work_precision"] = work_precision(quick, log)
     log("derivation cost")
-    results["derivation"] = derivation_cost(quick, log)
+    results["derivation"], results["derivation_method"] = derivation_cost(quick, log)
     results["targets"] = targets(results)
     results["seconds"] = time.perf_counter() - t_start
     write_atomic(out / "results.json", json.dumps(results, indent=1, default=float) + "\n")
