@@ -307,7 +307,9 @@ def derivation(results, path):
     x = np.arange(len(rows))
     names = [r["mechanism"] for r in rows]
     ours = [r.get("derive_and_codegen_s", np.nan) for r in rows]
-    axes[0].semilogy(x, ours, "o-", color="C0", label="reducedmech: derive + codegen")
+    axes[0].semilogy(x, ours, "o-", color="C0", label="reducedmech: derive + all code (NumPy, C, extension)")
+    axes[0].semilogy(x, [r.get("derive_numpy_s", np.nan) for r in rows], "s-", color="C2",
+                     label="reducedmech: derive + NumPy code")
     axes[0].semilogy(x, [r.get("derive_s", np.nan) for r in rows], "o--", color="C0", mfc="none",
                      label="reducedmech: derive alone")
     kx = [i for i, r in enumerate(rows) if "kane_s" in r]
@@ -326,7 +328,7 @@ def derivation(results, path):
     if base:
         axes[1].axhline(base / 2**20, color="0.5", ls=":", label="the imports alone")
     axes[1].set_ylabel("peak RSS of the process [MiB]")
-    axes[1].set_title("peak memory (ru_maxrss, imports included)")
+    axes[1].set_title("peak resident memory of the process (VmHWM, imports included)")
     axes[2].semilogy(x, [r.get("ops_accelerations") or np.nan for r in rows], "o-", color="C0",
                      label="generated accelerations (after CSE)")
     axes[2].semilogy(x, [r.get("kane_ops", np.nan) for r in rows], "^-", color="C3",

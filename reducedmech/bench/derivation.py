@@ -10,6 +10,8 @@ Routes:
 
 * ``reducedmech``: ``Mechanism(model).derive()``, then ``generate_files(mech, "all")``
   (NumPy, C, the CPython extension: the code, not its compilation);
+* ``reducedmech-numpy``: the same with the NumPy module alone (``generate_files(mech,
+  "numpy")``): the like of KanesMethod + ``lambdify``, which gives NumPy functions only;
 * ``kane``: SymPy's ``KanesMethod`` built generically (:mod:`.peers.sympy_generic`):
   ``kanes_equations``, then ``count_ops`` of the mass matrix and forcing, then
   ``lambdify(cse=True)`` of them and of the velocity constraints (what a user needs to
@@ -29,7 +31,7 @@ import time
 
 __all__ = ["measure_child", "derivation_cost", "ROUTES"]
 
-ROUTES = ("reducedmech", "kane")
+ROUTES = ("reducedmech", "reducedmech-numpy", "kane")
 
 
 def _load(spec):
@@ -73,13 +75,13 @@ def _child(route, spec):
     model = mech.model
     out = {"route": route, "spec": spec, "bodies": len(model.bodies), "dof": len(model.drivers)}
     phases = {}
-    if route == "reducedmech":
+    if route in ("reducedmech", "reducedmech-numpy"):
         c0 = time.process_time()
         m2 = Mechanism(model)
         m2.derive()
         phases["derive"] = time.process_time() - c0
         c0 = time.process_time()
-        files = generate_files(m2, "all")
+        files = generate_files(m2, "all" if route == "reducedmech" else "numpy")
         phases["codegen"] = time.process_time() - c0
         out["loops"] = len(m2.chain.chords)
         out["files_bytes"] = sum(len(v) for v in files.values())
@@ -172,6 +174,9 @@ def derivation_cost(quick, log, timeout=None):
                        derive_and_codegen_s=ours["cpu_s"])
         else:
             row["error"] = ours["error"]
+        npy = measure_child("reducedmech-numpy", spec, timeout)
+        if npy["finished"]:
+            row.update(derive_numpy_s=npy["cpu_s"], numpy_codegen_s=npy["phases"]["codegen"])
         if spec != "slider_crank":  # the generic Kane translation has revolute pairs only
             k = measure_child("kane", spec, timeout)
             row["kane_peak_rss_bytes"] = k["peak_rss_bytes"]

@@ -203,7 +203,28 @@ def evaluators(mech, states, quick, log):
             "time": measure(lambda: np.linalg.solve(E, f[..., None]), per=n, repeats=reps), "acc": sol[:, cols]}
     for label, e in out.items():
         e.setdefault("binding", "native" if label.startswith(("C, called", "C from the drivers", "trig")) else "python")
+        key = next((k for k in _INCLUDES if label.startswith(k)), None)
+        if key and "includes" not in e:
+            e["includes"] = _INCLUDES[key]
     return out
+
+
+#: What each of our routes includes (all coordinates given, unless the row says otherwise).
+_INCLUDES = {
+    "trig floor": "sin and cos of every coordinate, nothing else: the floor",
+    "C via cffi, one state": "a Python loop of cffi calls (ABI mode), NumPy arrays in and out per call",
+    "C via cffi, batch": "one cffi call over all states (NumPy arrays)",
+    "C via the CPython extension, one state per call (tuples": "a Python loop, tuples in, tuples out",
+    "C via the CPython extension, one state per call (arrays": "a Python loop, arrays in, written into arrays",
+    "C via the CPython extension, batch": "one call over all states, written into arrays",
+    "NumPy module, one state": "a Python loop, the generated NumPy module on one state per call",
+    "NumPy module, batch": "the generated NumPy module, vectorised over the batch",
+    "sympy.lambdify(cse) of the derived": "lambdify(cse) of our derived expressions (inlined), vectorised",
+    "sympy.lambdify(cse), one state": "lambdify(cse, math) of our derived expressions, a Python loop",
+    "reducedmech Equations.evaluate": "the symbolic route's numeric evaluate (guards, condition, eq. 53, all)",
+    "classical Newton-Euler, one state": "assembly of the classical system and numpy.linalg.solve, per state",
+    "classical, stacked": "numpy.linalg.solve of the stacked classical systems only (their assembly excluded)",
+}
 
 
 def peer_evaluators(mech, states, quick, log):

@@ -19,8 +19,8 @@ COMMANDS = {
          "generated C of each mechanism)",
     "native": "python -c \"from reducedmech.bench.peers import native, _common; s = _common.random_states(2000); "
               "print(native.time_pinocchio_cpp(s)['time'], native.time_mujoco_c(s)['time'])\"",
-    "derivation": "python -m reducedmech.bench.derivation ROUTE SPEC  (ROUTE reducedmech or kane; SPEC e.g. "
-                  "paper_fivebar, watt_sixbar, stacked:6)",
+    "derivation": "python -m reducedmech.bench.derivation ROUTE SPEC  (ROUTE reducedmech, reducedmech-numpy or "
+                  "kane; SPEC e.g. paper_fivebar, watt_sixbar, stacked:6)",
 }
 
 
@@ -89,13 +89,21 @@ def targets(results):
     worst = max(errs, default=None)
     add("generated code, max relative error away from singular poses (cond < 1e4; cold-guess forward apart)",
         worst, "<= 1e-13", worst is not None and worst <= 1e-13)
+    der = [d for d in r.get("derivation", []) if "derive_numpy_s" in d and ("kane_s" in d or "kane_error" in d)]
+    if der:
+        fin = [d for d in der if "kane_s" in d]
+        ratio = min((d["kane_s"] / d["derive_numpy_s"] for d in fin), default=None)
+        add("derivation + NumPy code faster than KanesMethod + count_ops + lambdify (CPU, fresh processes), "
+            "every mechanism", ratio, "> 1", all("kane_error" in d or d["derive_numpy_s"] < d["kane_s"]
+                                                   for d in der), "x",
+            "like with like (NumPy functions from both); smallest KanesMethod / reducedmech ratio")
     der = [d for d in r.get("derivation", []) if "derive_and_codegen_s" in d and ("kane_s" in d or "kane_error" in d)]
     if der:
         fin = [d for d in der if "kane_s" in d]
         ratio = min((d["kane_s"] / d["derive_and_codegen_s"] for d in fin), default=None)
-        add("derivation + codegen faster than KanesMethod + count_ops + lambdify (CPU, fresh processes), "
-            "every mechanism", ratio, "> 1", all("kane_error" in d or d["derive_and_codegen_s"] < d["kane_s"]
-                                                   for d in der), "x",
+        add("derivation + all code (NumPy, C, extension) faster than KanesMethod + count_ops + lambdify "
+            "(CPU, fresh processes), every mechanism", ratio, "> 1",
+            all("kane_error" in d or d["derive_and_codegen_s"] < d["kane_s"] for d in der), "x",
             "smallest KanesMethod / reducedmech ratio over the mechanisms where Kane finished")
     pf = next((d for d in r.get("derivation", []) if d["mechanism"] == "paper_fivebar"), None)
     if pf and "derive_and_codegen_s" in pf:
@@ -187,7 +195,8 @@ def _fixed(r):
             f"off), both in the C harness and both in the tables, with their failures counted. Command: "
             f"`{COMMANDS['all']}`.",
             f"5. **Derivation timed alike**: every route in a fresh subprocess (empty SymPy caches for all), CPU time "
-            f"inside the child; KanesMethod includes `count_ops` and `lambdify`; a timeout of "
+            f"inside the child; KanesMethod includes `count_ops` and `lambdify`, and is set beside our derivation "
+            f"with the NumPy code alone (like with like) and with all three targets; a timeout of "
             f"{r.get('derivation_method', {}).get('timeout_s', '-')} s reports \"did not finish\". Command: "
             f"`{COMMANDS['derivation']}`.",
             "6. **Memory**: peak RSS of each fresh derivation process (its own `VmHWM`: on Linux the `ru_maxrss` "
@@ -229,10 +238,12 @@ def summary(results):
         met = {True: "yes", False: "**no**", None: "n/a"}[t["met"]]
         lines.append(f"| {t['target']} | {_fmt(t['value'], t['unit'])} | {t['goal']} | {met} | {t.get('note', '')} |")
     meth = r.get("derivation_method", {})
-    lines += ["", "## Derivation cost", "", f"Method: {meth.get('method', '-')}. Command: `{COMMANDS['derivation']}`.",
-              "", "| mechanism | bodies | loops | DOF | reducedmech derive + codegen (CPU) | ops (accelerations) "
-              "| peak RSS | KanesMethod + count_ops + lambdify (CPU) | Kane ops (M + forcing) | Kane peak RSS |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += ["", "## Derivation cost", "", f"Method: {meth.get('method', '-')} "
+              f"({_mib(meth.get('baseline_rss_bytes'))}). Command: `{COMMANDS['derivation']}`.",
+              "", "| mechanism | bodies | loops | DOF | reducedmech derive + all code (CPU: derive + codegen) "
+              "| reducedmech derive + NumPy code (CPU) | ops (accelerations) | peak RSS "
+              "| KanesMethod + count_ops + lambdify (CPU: each) | Kane ops (M + forcing) | Kane peak RSS |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for d in r["derivation"]:
         if "kane_s" in d:
             ph = d.get("kane_phases", {})
@@ -241,7 +252,8 @@ def summary(results):
             kane = d.get("kane_error", "- (prismatic pairs: not translated)")
         ours = (f"{d['derive_and_codegen_s']:.2f} s ({d['derive_s']:.2f} + {d['codegen_s']:.2f})"
                 if "derive_and_codegen_s" in d else d.get("error", "-"))
-        lines.append(f"| {d['mechanism']} | {d['bodies']} | {d['loops']} | {d['dof']} | {ours} | "
+        npy = f"{d['derive_numpy_s']:.2f} s" if "derive_numpy_s" in d else "-"
+        lines.append(f"| {d['mechanism']} | {d['bodies']} | {d['loops']} | {d['dof']} | {ours} | {npy} | "
                      f"{d.get('ops_accelerations') or '-'} | {_mib(d.get('peak_rss_bytes'))} | {kane} | "
                      f"{d.get('kane_ops', '-')} | {_mib(d.get('kane_peak_rss_bytes'))} |")
     wp = r["work_precision"]
