@@ -28,6 +28,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 __all__ = ["measure_child", "derivation_cost", "ROUTES"]
 
@@ -120,8 +121,11 @@ def measure_child(route, spec, timeout=120.0):
     plus ``peak_rss_bytes`` (its own peak resident set, see :func:`_vm_hwm`), ``child_cpu_s`` (user + system, imports
     included) and ``finished`` (False: ``timeout`` s passed and the child was killed)."""
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        # the child imports this same reducedmech (not another install found from its folder)
+        root = str(Path(__file__).resolve().parents[2])
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])])}
         proc = subprocess.Popen([sys.executable, "-m", "reducedmech.bench.derivation", route, spec], stdout=out,
-                                stderr=err, start_new_session=True)
+                                stderr=err, start_new_session=True, env=env)
         t0 = time.perf_counter()
         hwm = None
         while True:
