@@ -75,6 +75,14 @@ def _versions():
     return out
 
 
+def _load_average():
+    """The 1-minute load average (None where the platform has none)."""
+    try:
+        return os.getloadavg()[0]
+    except (AttributeError, OSError):
+        return None
+
+
 def _machine():
     info = {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
             "cores": os.cpu_count()}
@@ -483,6 +491,7 @@ def run(out, quick=False, log=print):
     t_start = time.perf_counter()
     results = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "quick": quick, "machine": _machine(),
                "versions": _versions(), "mechanisms": {}}
+    results["machine"]["load_before"] = _load_average()
     n_states = 100 if quick else 2000
     n_ref = 10 if quick else 1000
     rng = np.random.default_rng(2018)
@@ -521,6 +530,7 @@ def run(out, quick=False, log=print):
     results["derivation"], results["derivation_method"] = derivation_cost(quick, log)
     results["targets"] = targets(results)
     results["seconds"] = time.perf_counter() - t_start
+    results["machine"]["load_after"] = _load_average()
     write_atomic(out / "results.json", json.dumps(results, indent=1, default=float) + "\n")
     charts.speed_accuracy(results, out / "speed_accuracy.png")
     charts.stability(results, out / "stability.png")

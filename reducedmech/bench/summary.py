@@ -182,7 +182,7 @@ def _fixed(r):
             f"1. **Ratios anchored on the C called from C** (`{ANCHOR}`, timed by a C harness: "
             f"`reducedmech.bench.charness.time_c`), not on the cffi batch call, which swung between runs. The "
             f"routes called from Python (cffi, the CPython extension, the NumPy module one state) are their own "
-            f"rows, compared with the peers' Python bindings (table \"Called from Python\"). Command: "
+            f"rows, compared with the peers' Python bindings (the tables \"called from Python\"). Command: "
             f"`{COMMANDS['all']}`.",
             f"2. **Errors over the states actually evaluated**: every error says over how many states it is taken "
             f"(no NaN padding); `sympy_mechanics (adjugate, single)`: max "
@@ -209,19 +209,29 @@ def _fixed(r):
             f"`{COMMANDS['all']}`.", ""]
 
 
+def _load_text(machine):
+    before, after = machine.get("load_before"), machine.get("load_after")
+    if before is None or after is None:
+        return ""
+    return (f", load average {before:.1f} before and {after:.1f} after (a shared machine: where the minimum in "
+            f"brackets is well below the median, other work was running)")
+
+
 def summary(results):
     r = results
     lines = ["# Benchmark: speed against accuracy", "",
              f"Run {r['date']} on {r['machine'].get('cpu', r['machine']['processor'])} "
              f"({r['machine']['cores']} cores), "
-             f"{'quick smoke run' if r['quick'] else 'full run'}, {r['seconds']:.0f} s. "
-             f"Versions: " + ", ".join(f"{k} {v}" for k, v in r["versions"].items() if v) + ".",
+             f"{'quick smoke run' if r['quick'] else 'full run'}, {r['seconds']:.0f} s"
+             + _load_text(r["machine"]) + ". "
+             "Versions: " + ", ".join(f"{k} {v}" for k, v in r["versions"].items() if v) + ".",
              "", "Times are per state: the median of repeated timings after a warm-up (min in brackets). Every "
              f"ratio is to the anchor, **{ANCHOR}** (the generated C timed from C). Errors are the normwise "
              "relative error of the driver accelerations against a 50-digit absolute-coordinate solve "
              "(reducedmech.reference.absolute), max and median over the states compared (their count in "
              "brackets: only states actually evaluated; non-finite results are counted apart).", "",
-             f"Reproduce everything: `{COMMANDS['all']}` (about 3 minutes; `--quick` for a smoke run).", ""]
+             f"Reproduce everything: `{COMMANDS['all']}` (about 5 minutes on two cores; `--quick` "
+             "for a smoke run).", ""]
     lines += _fixed(r)
     for name, m in r["mechanisms"].items():
         anchor = m["evaluators"].get(ANCHOR, {}).get("time", {}).get("median")
