@@ -153,6 +153,7 @@ def test_derivation_in_a_fresh_process():
 
     d = measure_child("reducedmech", "fourbar", timeout=300)
     assert d["finished"], d
+    assert d["cache_enabled"] is False  # derived from scratch, whatever the cache holds
     assert d["phases"]["derive"] > 0 and d["phases"]["codegen"] > 0 and d["ops"] > 0
     assert 10 * 2**20 < d["peak_rss_bytes"] < 4 * 2**30
 

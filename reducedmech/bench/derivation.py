@@ -110,7 +110,10 @@ def _child(route, spec):
         import sympy.physics.mechanics  # noqa: F401,F811 - the imports alone
     else:
         raise ValueError(f"unknown route {route!r}")
+    from .. import cache
+
     out["phases"] = phases
+    out["cache_enabled"] = cache.enabled()
     out["cpu_s"] = sum(phases.values())
     out["vm_hwm_bytes"] = _vm_hwm()
     return out
@@ -123,7 +126,9 @@ def measure_child(route, spec, timeout=120.0):
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         # the child imports this same reducedmech (not another install found from its folder)
         root = str(Path(__file__).resolve().parents[2])
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])])}
+        # and derives from scratch: no derivation or generated code from the cache
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])]),
+               "REDUCEDMECH_NO_CACHE": "1"}
         proc = subprocess.Popen([sys.executable, "-m", "reducedmech.bench.derivation", route, spec], stdout=out,
                                 stderr=err, start_new_session=True, env=env)
         t0 = time.perf_counter()
