@@ -88,8 +88,40 @@ def _draw(ax, mech, pts, k, ground, color=None, alpha=1.0):
     return artists
 
 
-def draw_poses(mech, traj, path, instants=None):
-    """The mechanism drawn to scale at chosen instants (default: 5 across the run)."""
+def _trace(ax, curves):
+    """The paths of traced points (``{name: (N, 2)}``), thin, each labelled."""
+    for name, xy in curves.items():
+        ax.plot(xy[:, 0], xy[:, 1], "-", color="0.25", lw=1.0, alpha=0.8, label=f"path of {name}")
+
+
+def traced(mech, coords, params, names):
+    """``{name: positions (N, 2)}`` of the named points (``"body.point"``)."""
+    pts = point_positions(mech, coords, params)
+    return {n: pts[tuple(n.split(".", 1))] for n in names}
+
+
+def draw_coupler_curves(mech, res, path, trace=()):
+    """The mechanism at the first pose of a cycle with the traced points' curves over it
+    (``cycle --trace``)."""
+    plt = _plt()
+    X = res.sweep.coords
+    pts = point_positions(mech, X, res.sweep.params)
+    ground = _ground_points(mech, res.sweep.params)
+    fig, ax = plt.subplots(figsize=(7, 6))
+    _trace(ax, {n: pts[tuple(n.split(".", 1))] for n in trace})
+    _draw(ax, mech, pts, 0, ground)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{res.name}: path of {', '.join(trace)} over the cycle of {res.driver}")
+    ax.legend(loc="best", fontsize=8)
+    _save(fig, path)
+    return fig
+
+
+def draw_poses(mech, traj, path, instants=None, trace=()):
+    """The mechanism drawn to scale at chosen instants (default: 5 across the run), with
+    the paths of the points named in ``trace`` over the whole run."""
     plt = _plt()
     n = len(traj.t)
     idx = sorted(set(np.linspace(0, n - 1, 5).astype(int))) if instants is None else \
@@ -97,6 +129,7 @@ def draw_poses(mech, traj, path, instants=None):
     pts = point_positions(mech, traj.coords, traj.params)
     ground = _ground_points(mech, traj.params)
     fig, ax = plt.subplots(figsize=(7, 6))
+    _trace(ax, {n: pts[tuple(n.split(".", 1))] for n in trace})
     for j, k in enumerate(idx):
         alpha = 1.0 if j == len(idx) - 1 else 0.25 + 0.5 * j / max(len(idx) - 1, 1)
         _draw(ax, mech, pts, k, ground, alpha=alpha)
@@ -175,7 +208,7 @@ def plot_energy(traj, path):
     return fig
 
 
-def animate(mech, traj, path, frames=60, fps=20):
+def animate(mech, traj, path, frames=60, fps=20, trace=()):
     """An animated GIF of the motion; returns the number of frames written.
 
     The axes and the ground are rendered once; each frame restores them and draws only
@@ -195,6 +228,7 @@ def animate(mech, traj, path, frames=60, fps=20):
     ax.set_xlim(allxy[:, 0].min() - pad, allxy[:, 0].max() + pad)
     ax.set_ylim(allxy[:, 1].min() - pad, allxy[:, 1].max() + pad)
     ax.set_aspect("equal")
+    _trace(ax, {n: pts[tuple(n.split(".", 1))] for n in trace})
     lines = _draw(ax, mech, pts, idx[0], ground)
     title = ax.set_title(f"{traj.name}  t = {traj.t[idx[0]]:.4f} s", fontsize=9)
     fig.tight_layout()

@@ -89,6 +89,7 @@ class Trajectory:
     stop_event: str = ""
     stop_time: float = math.nan
     reactions: object = None  # a reducedmech.reactions.RunReactions, with simulate(reactions=True)
+    points: object = None  # a reducedmech.points.PointPaths: every named body point's path
 
     @property
     def energy(self):
@@ -143,6 +144,8 @@ class Trajectory:
             cols["chart"] = self.chart
         if self.reactions is not None:
             cols.update(self.reactions.columns())
+        if self.points is not None:
+            cols.update(self.points.columns())
         return cols
 
     def to_npz(self, path):
@@ -403,6 +406,9 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
         bar = _Progress(0.0, 1.0, progress, label="reactions")
         traj.reactions = along(mech, traj, progress=bar.update)
         bar.close()
+    from .points import paths
+
+    traj.points = paths(mech, traj)
     return traj
 
 

@@ -101,7 +101,7 @@ AUGMENTED_ERROR_FACTOR = 10.0
 RK4_SWITCH_COND = 20.0
 #: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
 RETURN_COND = 10.0
-OPERATION_COUNTS = { "residual": 29, "jacobian": 15, "newton_step": 103, "pose_check": 81, "influence": 70, "second_partials": 90, "velocities": 72, "partial_crank1": 189, "reduced": 198, "inverse_dynamics": 181, "energy": 125, "accelerations_driver_chart": 187, "constraint_jacobian": 20, "augmented": 121, }
+OPERATION_COUNTS = { "residual": 29, "jacobian": 15, "newton_step": 103, "pose_check": 81, "influence": 70, "second_partials": 90, "velocities": 72, "partial_crank1": 189, "reduced": 198, "inverse_dynamics": 181, "energy": 125, "points": 164, "accelerations_driver_chart": 187, "constraint_jacobian": 20, "augmented": 121, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -115,6 +115,7 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
+    "points": ("pos", "vel", "acc", "status"),
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
@@ -172,11 +173,14 @@ def residual(x, p=DEFAULTS):
         t13 = t3*r2
         t14 = t8*l2
         t15 = t9*l1
-        t16 = t7 - t12 + t13 - t15 + d
-        t17 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*np.pi
-        t18 = t10 - t11 - t14 + t5
-        t19 = -t16
-        phi = _runtime.pack([t19, t18, t17], batch, (3, ))
+        t16 = t13 + d
+        t17 = t7 + t16
+        t18 = -t12 - t15 + t17
+        t19 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*np.pi
+        t20 = t10 + t5
+        t21 = -t11 - t14 + t20
+        t22 = -t18
+        phi = _runtime.pack([t22, t21, t19], batch, (3, ))
     return _runtime.finish(_MECHANISM, status, (phi,))
 
 
@@ -201,11 +205,14 @@ def _residual_1(x, p):
     t13 = t3*r2
     t14 = t8*l2
     t15 = t9*l1
-    t16 = t7 - t12 + t13 - t15 + d
-    t17 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
-    t18 = t10 - t11 - t14 + t5
-    t19 = -t16
-    return ([t19, t18, t17], ), 0
+    t16 = t13 + d
+    t17 = t7 + t16
+    t18 = -t12 - t15 + t17
+    t19 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
+    t20 = t10 + t5
+    t21 = -t11 - t14 + t20
+    t22 = -t18
+    return ([t22, t21, t19], ), 0
 
 
 def jacobian(x, p=DEFAULTS):
@@ -332,15 +339,19 @@ def newton_step(x, p=DEFAULTS):
         t20 = t12*l1
         newton_crank2 = -1.0/2.0*phi_crank1 - phi_crank2 + (2.0/3.0)*np.pi
         t21 = -t8
-        t22 = -t15 + t16 + t18*newton_crank2 + t19 + t21
-        t23 = t10 - t17 + t18 - t20 + d
-        t24 = -t16*newton_crank2 + t23
-        newton_link1 = Jd_inv1*(t10*t24 + t19*t22)
-        newton_link2 = Jd_inv1*(t20*t24 + t22*t8)
-        t25 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*np.pi
-        t26 = t15 - t16 - t19 + t8
-        t27 = -t23
-        resid2 = t25*t25 + t26*t26 + t27*t27
+        t22 = t16 + t19
+        t23 = -t15 + t18*newton_crank2 + t21 + t22
+        t24 = t18 + d
+        t25 = t10 + t24
+        t26 = -t17 - t20 + t25
+        t27 = -t16*newton_crank2 + t26
+        newton_link1 = Jd_inv1*(t10*t27 + t19*t23)
+        newton_link2 = Jd_inv1*(t20*t27 + t23*t8)
+        t28 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*np.pi
+        t29 = t15 + t8
+        t30 = -t16 - t19 + t29
+        t31 = -t26
+        resid2 = t28*t28 + t30*t30 + t31*t31
         length_scale = np.maximum(abs(d), np.maximum(abs(l1), np.maximum(abs(l2), np.maximum(abs(r1), abs(r2)))))
         step = _runtime.pack([newton_crank2, newton_link1, newton_link2], batch, (3, ))
         resid = _runtime.pack([resid2], batch, ())
@@ -384,15 +395,19 @@ def _newton_step_1(x, p):
     t20 = t12*l1
     newton_crank2 = -1.0/2.0*phi_crank1 - phi_crank2 + (2.0/3.0)*math.pi
     t21 = -t8
-    t22 = -t15 + t16 + t18*newton_crank2 + t19 + t21
-    t23 = t10 - t17 + t18 - t20 + d
-    t24 = -t16*newton_crank2 + t23
-    newton_link1 = Jd_inv1*(t10*t24 + t19*t22)
-    newton_link2 = Jd_inv1*(t20*t24 + t22*t8)
-    t25 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
-    t26 = t15 - t16 - t19 + t8
-    t27 = -t23
-    resid2 = t25*t25 + t26*t26 + t27*t27
+    t22 = t16 + t19
+    t23 = -t15 + t18*newton_crank2 + t21 + t22
+    t24 = t18 + d
+    t25 = t10 + t24
+    t26 = -t17 - t20 + t25
+    t27 = -t16*newton_crank2 + t26
+    newton_link1 = Jd_inv1*(t10*t27 + t19*t23)
+    newton_link2 = Jd_inv1*(t20*t27 + t23*t8)
+    t28 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
+    t29 = t15 + t8
+    t30 = -t16 - t19 + t29
+    t31 = -t26
+    resid2 = t28*t28 + t30*t30 + t31*t31
     length_scale = max(abs(d), max(abs(l1), max(abs(l2), max(abs(r1), abs(r2)))))
     return ([newton_crank2, newton_link1, newton_link2], [resid2], [length_scale], ), 0
 
@@ -457,11 +472,14 @@ def pose_check(x, p=DEFAULTS):
         t18 = t5*r2
         t19 = t11*l2
         t20 = t12*l1
-        t21 = t10 - t17 + t18 - t20 + d
-        t22 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*np.pi
-        t23 = t15 - t16 - t19 + t8
-        t24 = -t21
-        resid2 = t22*t22 + t23*t23 + t24*t24
+        t21 = t18 + d
+        t22 = t10 + t21
+        t23 = -t17 - t20 + t22
+        t24 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*np.pi
+        t25 = t15 + t8
+        t26 = -t16 - t19 + t25
+        t27 = -t23
+        resid2 = t24*t24 + t26*t26 + t27*t27
         length_scale = np.maximum(abs(d), np.maximum(abs(l1), np.maximum(abs(l2), np.maximum(abs(r1), abs(r2)))))
         dets = _runtime.pack([2, Jd_det1], batch, (2, ))
         sing = _runtime.pack([Jd_sing0, Jd_sing1], batch, (2, ))
@@ -503,11 +521,14 @@ def _pose_check_1(x, p):
     t18 = t5*r2
     t19 = t11*l2
     t20 = t12*l1
-    t21 = t10 - t17 + t18 - t20 + d
-    t22 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
-    t23 = t15 - t16 - t19 + t8
-    t24 = -t21
-    resid2 = t22*t22 + t23*t23 + t24*t24
+    t21 = t18 + d
+    t22 = t10 + t21
+    t23 = -t17 - t20 + t22
+    t24 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
+    t25 = t15 + t8
+    t26 = -t16 - t19 + t25
+    t27 = -t23
+    resid2 = t24*t24 + t26*t26 + t27*t27
     length_scale = max(abs(d), max(abs(l1), max(abs(l2), max(abs(r1), abs(r2)))))
     return ([2, Jd_det1], [Jd_sing0, Jd_sing1], [resid2], [length_scale], ), 0
 
@@ -1686,6 +1707,204 @@ def _energy_1(x, qd, p):
     potential = -ml*(-9.81*t15 - 4.905*t8) - ml*(-9.81*t16 - 4.905*t22)
     power_nc = dphi_crank1*(t31 + Q_crank1)
     return ([kinetic], [potential], [power_nc], ), 0
+
+
+def points(x, qd, qdd, p=DEFAULTS):
+    """Point kinematics: world position, velocity and acceleration of every named body point (crank1.O, crank1.A, crank2.O, crank2.B, link1.A, link1.C, link2.B, link2.C), from the driver rates and prescribed driver accelerations.
+
+    Returns
+    -------
+    pos : ndarray, shape (..., 8, 2)
+        positions [m], one row per point: crank1.O, crank1.A, crank2.O, crank2.B, link1.A, link1.C, link2.B, link2.C
+    vel : ndarray, shape (..., 8, 2)
+        velocities [m/s]
+    acc : ndarray, shape (..., 8, 2)
+        accelerations [m/s^2]
+    status : ndarray of int or int
+
+    Operation count after CSE: 164.
+    """
+    one = _runtime.one_state((x, qd, qdd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_points_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((8, 2, ), (8, 2, ), (8, 2, ), ))
+    x, qd, qdd, p, batch = _runtime.broadcast((x, qd, qdd, p,), ())
+    phi_crank1 = x[..., 0]
+    phi_crank2 = x[..., 1]
+    phi_link1 = x[..., 2]
+    phi_link2 = x[..., 3]
+    dphi_crank1 = qd[..., 0]
+    qdd_crank1 = qdd[..., 0]
+    d = p[..., 0]
+    r1 = p[..., 1]
+    r2 = p[..., 2]
+    l1 = p[..., 3]
+    l2 = p[..., 4]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = r1*r1
+        t1 = np.sin(phi_crank1)
+        t2 = np.cos(phi_crank1)
+        t3 = r2*r2
+        t4 = np.sin(phi_crank2)
+        t5 = np.cos(phi_crank2)
+        t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
+        Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
+        t7 = np.sin(phi_link1)
+        t8 = t7*l1
+        t9 = np.cos(phi_link2)
+        t10 = t9*l2
+        t11 = np.sin(phi_link2)
+        t12 = np.cos(phi_link1)
+        Jd_det1 = -t10*t8 + t11*t12*l1*l2
+        t13 = l1*l1
+        t14 = l2*l2
+        Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
+        Jd_inv1 = 1.0/(Jd_det1)
+        t15 = t1*r1
+        t16 = t4*r2
+        t17 = t15 + (1.0/2.0)*t16
+        t18 = t2*r1
+        t19 = t5*r2
+        t20 = (1.0/2.0)*t19
+        t21 = -t18 - t20
+        t22 = t11*l2
+        K_crank1_link1 = Jd_inv1*(t10*t17 + t21*t22)
+        t23 = t12*l1
+        K_crank1_link2 = Jd_inv1*(t17*t23 + t21*t8)
+        dphi_crank2 = -1.0/2.0*dphi_crank1
+        dphi_link1 = K_crank1_link1*dphi_crank1
+        dphi_link2 = K_crank1_link2*dphi_crank1
+        t24 = dphi_link2*dphi_link2
+        t25 = t22*t24
+        t26 = dphi_crank2*dphi_crank2
+        t27 = t16*t26
+        t28 = dphi_crank1*dphi_crank1
+        t29 = t15*t28
+        t30 = dphi_link1*dphi_link1
+        t31 = t30*t8
+        t32 = t10*t24
+        t33 = t19*t26
+        t34 = t18*t28
+        t35 = t23*t30
+        t36 = K_crank1_link1*K_crank1_link1
+        t37 = K_crank1_link2*K_crank1_link2
+        t38 = t15 - 1.0/4.0*t16 - t22*t37 + t36*t8
+        t39 = -t10*t37 + t18 - 1.0/4.0*t19 + t23*t36
+        H_crank1_crank1_link1 = Jd_inv1*(t10*t39 + t22*t38)
+        H_crank1_crank1_link2 = Jd_inv1*(t23*t39 + t38*t8)
+        t40 = t16 + t22
+        t41 = t19 + d
+        t42 = t10 + t41
+        t43 = t15 + t8
+        t44 = t15*dphi_crank1
+        t45 = -t44
+        t46 = t18*dphi_crank1
+        t47 = t16*dphi_crank2
+        t48 = -t47
+        t49 = t19*dphi_crank2
+        t50 = t15*qdd_crank1 + t34
+        t51 = -t50
+        t52 = -t2*qdd_crank1*r1 + t29
+        t53 = -t52
+        t54 = t33 - 1.0/2.0*t4*qdd_crank1*r2
+        t55 = -t54
+        t56 = t20*qdd_crank1 + t27
+        t57 = -t56
+        t58 = t28*H_crank1_crank1_link1 + K_crank1_link1*qdd_crank1
+        t59 = t28*H_crank1_crank1_link2 + K_crank1_link2*qdd_crank1
+        pos = _runtime.pack([0, 0, t18, t15, d, 0, t41, t16, t18, t15, t18 + t23, t43, t41, t16, t42, t40], batch, (8, 2, ))
+        vel = _runtime.pack([0, 0, t45, t46, 0, 0, t48, t49, t45, t46, -t44 - t8*dphi_link1, t23*dphi_link1 + t46, t48, t49, -t22*dphi_link2 - t47, t10*dphi_link2 + t49], batch, (8, 2, ))
+        acc = _runtime.pack([0, 0, t51, t53, 0, 0, t55, t57, t51, t53, -t35 - t50 - t58*t8, t12*t58*l1 - t31 - t52, t55, t57, -t22*t59 - t32 - t54, -t25 - t56 + t59*t9*l2], batch, (8, 2, ))
+    return _runtime.finish(_MECHANISM, status, (pos, vel, acc,))
+
+
+def _points_1(x, qd, qdd, p):
+    """points for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, phi_crank2, phi_link1, phi_link2 = x
+    dphi_crank1, = qd
+    qdd_crank1, = qdd
+    d, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
+    t0 = r1*r1
+    t1 = math.sin(phi_crank1)
+    t2 = math.cos(phi_crank1)
+    t3 = r2*r2
+    t4 = math.sin(phi_crank2)
+    t5 = math.cos(phi_crank2)
+    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
+        return None, 1
+    t7 = math.sin(phi_link1)
+    t8 = t7*l1
+    t9 = math.cos(phi_link2)
+    t10 = t9*l2
+    t11 = math.sin(phi_link2)
+    t12 = math.cos(phi_link1)
+    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    t13 = l1*l1
+    t14 = l2*l2
+    Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t15 = t1*r1
+    t16 = t4*r2
+    t17 = t15 + (1.0/2.0)*t16
+    t18 = t2*r1
+    t19 = t5*r2
+    t20 = (1.0/2.0)*t19
+    t21 = -t18 - t20
+    t22 = t11*l2
+    K_crank1_link1 = Jd_inv1*(t10*t17 + t21*t22)
+    t23 = t12*l1
+    K_crank1_link2 = Jd_inv1*(t17*t23 + t21*t8)
+    dphi_crank2 = -1.0/2.0*dphi_crank1
+    dphi_link1 = K_crank1_link1*dphi_crank1
+    dphi_link2 = K_crank1_link2*dphi_crank1
+    t24 = dphi_link2*dphi_link2
+    t25 = t22*t24
+    t26 = dphi_crank2*dphi_crank2
+    t27 = t16*t26
+    t28 = dphi_crank1*dphi_crank1
+    t29 = t15*t28
+    t30 = dphi_link1*dphi_link1
+    t31 = t30*t8
+    t32 = t10*t24
+    t33 = t19*t26
+    t34 = t18*t28
+    t35 = t23*t30
+    t36 = K_crank1_link1*K_crank1_link1
+    t37 = K_crank1_link2*K_crank1_link2
+    t38 = t15 - 1.0/4.0*t16 - t22*t37 + t36*t8
+    t39 = -t10*t37 + t18 - 1.0/4.0*t19 + t23*t36
+    H_crank1_crank1_link1 = Jd_inv1*(t10*t39 + t22*t38)
+    H_crank1_crank1_link2 = Jd_inv1*(t23*t39 + t38*t8)
+    t40 = t16 + t22
+    t41 = t19 + d
+    t42 = t10 + t41
+    t43 = t15 + t8
+    t44 = t15*dphi_crank1
+    t45 = -t44
+    t46 = t18*dphi_crank1
+    t47 = t16*dphi_crank2
+    t48 = -t47
+    t49 = t19*dphi_crank2
+    t50 = t15*qdd_crank1 + t34
+    t51 = -t50
+    t52 = -t2*qdd_crank1*r1 + t29
+    t53 = -t52
+    t54 = t33 - 1.0/2.0*t4*qdd_crank1*r2
+    t55 = -t54
+    t56 = t20*qdd_crank1 + t27
+    t57 = -t56
+    t58 = t28*H_crank1_crank1_link1 + K_crank1_link1*qdd_crank1
+    t59 = t28*H_crank1_crank1_link2 + K_crank1_link2*qdd_crank1
+    return ([0, 0, t18, t15, d, 0, t41, t16, t18, t15, t18 + t23, t43, t41, t16, t42, t40], [0, 0, t45, t46, 0, 0, t48, t49, t45, t46, -t44 - t8*dphi_link1, t23*dphi_link1 + t46, t48, t49, -t22*dphi_link2 - t47, t10*dphi_link2 + t49], [0, 0, t51, t53, 0, 0, t55, t57, t51, t53, -t35 - t50 - t58*t8, t12*t58*l1 - t31 - t52, t55, t57, -t22*t59 - t32 - t54, -t25 - t56 + t59*t9*l2], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):

@@ -180,6 +180,8 @@ int slider_2dof_reduced(const double *SLIDER_2DOF_RESTRICT x, const double *SLID
 int slider_2dof_inverse_dynamics(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT qdd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT tau);
 /* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
 int slider_2dof_energy(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT T, double *SLIDER_2DOF_RESTRICT V, double *SLIDER_2DOF_RESTRICT power);
+/* Point kinematics: world position, velocity and acceleration of every named body point (crank.A, crank.B, rod.B, rod.C, link.C, link.D, slider.D), from the driver rates and prescribed driver accelerations. */
+int slider_2dof_points(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT qdd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT pos, double *SLIDER_2DOF_RESTRICT vel, double *SLIDER_2DOF_RESTRICT acc);
 /* Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route. */
 int slider_2dof_accelerations_driver_chart(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT acc, double *SLIDER_2DOF_RESTRICT eps);
 /* The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major). */

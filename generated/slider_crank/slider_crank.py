@@ -97,7 +97,7 @@ AUGMENTED_ERROR_FACTOR = 10.0
 RK4_SWITCH_COND = 20.0
 #: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
 RETURN_COND = 10.0
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 47, "pose_check": 41, "influence": 37, "second_partials": 43, "velocities": 39, "partial_crank": 122, "reduced": 127, "inverse_dynamics": 117, "energy": 86, "accelerations_driver_chart": 119, "constraint_jacobian": 11, "augmented": 68, }
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 47, "pose_check": 41, "influence": 37, "second_partials": 43, "velocities": 39, "partial_crank": 122, "reduced": 127, "inverse_dynamics": 117, "energy": 86, "points": 81, "accelerations_driver_chart": 119, "constraint_jacobian": 11, "augmented": 68, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -111,6 +111,7 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
+    "points": ("pos", "vel", "acc", "status"),
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
@@ -157,8 +158,9 @@ def residual(x, p=DEFAULTS):
         t6 = t4*r
         t7 = t2*l
         t8 = t6 + t7
-        t9 = t1 + t5 - s_guide
-        phi = _runtime.pack([t9, t8], batch, (2, ))
+        t9 = t1 - s_guide
+        t10 = t5 + t9
+        phi = _runtime.pack([t10, t8], batch, (2, ))
     return _runtime.finish(_MECHANISM, status, (phi,))
 
 
@@ -176,8 +178,9 @@ def _residual_1(x, p):
     t6 = t4*r
     t7 = t2*l
     t8 = t6 + t7
-    t9 = t1 + t5 - s_guide
-    return ([t9, t8], ), 0
+    t9 = t1 - s_guide
+    t10 = t5 + t9
+    return ([t10, t8], ), 0
 
 
 def jacobian(x, p=DEFAULTS):
@@ -205,7 +208,8 @@ def jacobian(x, p=DEFAULTS):
         t1 = t0*l
         t2 = np.sin(phi_rod)
         t3 = t2*l
-        jac = _runtime.pack([-t3, -1, t1, 0], batch, (2, 2, ))
+        t4 = -t3
+        jac = _runtime.pack([t4, -1, t1, 0], batch, (2, 2, ))
     return _runtime.finish(_MECHANISM, status, (jac,))
 
 
@@ -218,7 +222,8 @@ def _jacobian_1(x, p):
     t1 = t0*l
     t2 = math.sin(phi_rod)
     t3 = t2*l
-    return ([-t3, -1, t1, 0], ), 0
+    t4 = -t3
+    return ([t4, -1, t1, 0], ), 0
 
 
 def newton_step(x, p=DEFAULTS):
@@ -275,8 +280,9 @@ def newton_step(x, p=DEFAULTS):
         t17 = t15 + t16
         newton_rod = -t17*Jd_inv0
         newton_guide = t1 + t14 - t16*newton_rod - s_guide
-        t18 = t1 + t14 - s_guide
-        resid2 = t17*t17 + t18*t18
+        t18 = t1 - s_guide
+        t19 = t14 + t18
+        resid2 = t17*t17 + t19*t19
         length_scale = np.maximum(abs(l), abs(r))
         step = _runtime.pack([newton_rod, newton_guide], batch, (2, ))
         resid = _runtime.pack([resid2], batch, ())
@@ -317,8 +323,9 @@ def _newton_step_1(x, p):
     t17 = t15 + t16
     newton_rod = -t17*Jd_inv0
     newton_guide = t1 + t14 - t16*newton_rod - s_guide
-    t18 = t1 + t14 - s_guide
-    resid2 = t17*t17 + t18*t18
+    t18 = t1 - s_guide
+    t19 = t14 + t18
+    resid2 = t17*t17 + t19*t19
     length_scale = max(abs(l), abs(r))
     return ([newton_rod, newton_guide], [resid2], [length_scale], ), 0
 
@@ -376,8 +383,9 @@ def pose_check(x, p=DEFAULTS):
         t15 = t11*r
         t16 = t4*l
         t17 = t15 + t16
-        t18 = t1 + t14 - s_guide
-        resid2 = t17*t17 + t18*t18
+        t18 = t1 - s_guide
+        t19 = t14 + t18
+        resid2 = t17*t17 + t19*t19
         length_scale = np.maximum(abs(l), abs(r))
         dets = _runtime.pack([Jd_det0, -1], batch, (2, ))
         sing = _runtime.pack([Jd_sing0, Jd_sing1], batch, (2, ))
@@ -416,8 +424,9 @@ def _pose_check_1(x, p):
     t15 = t11*r
     t16 = t4*l
     t17 = t15 + t16
-    t18 = t1 + t14 - s_guide
-    resid2 = t17*t17 + t18*t18
+    t18 = t1 - s_guide
+    t19 = t14 + t18
+    resid2 = t17*t17 + t19*t19
     length_scale = max(abs(l), abs(r))
     return ([Jd_det0, -1], [Jd_sing0, Jd_sing1], [resid2], [length_scale], ), 0
 
@@ -764,26 +773,30 @@ def partial_crank(x, qd, p=DEFAULTS):
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
         t17 = dphi_crank*dphi_crank
-        t18 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
-        acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
-        t19 = K_crank_rod*K_crank_rod
-        t20 = 0.008*t11
-        dr_C_crank_crank_x = -t20
-        t21 = 0.008*t9
-        dr_C_crank_crank_y = t21
-        a0_C_crank_x = -t17*t21
-        a0_C_crank_y = -t17*t20
-        t22 = t16 - 0.055*t4
-        dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
-        t23 = -0.055*t0 + t1
-        t24 = -t23
-        dr_C_rod_crank_y = t24*K_crank_rod
-        a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
-        a0_C_rod_y = t18*t22 + t24*acc0_rod
-        M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t25 - Fgas*K_crank_guide + M1
+        t18 = t15*t17
+        t19 = dphi_rod*dphi_rod
+        t20 = t16*t19
+        acc0_rod = Jd_inv0*(t18 + t20)
+        t21 = t14*t17
+        t22 = t1*t19
+        acc0_guide = -t16*acc0_rod - t21 - t22
+        t23 = K_crank_rod*K_crank_rod
+        t24 = 0.008*t11
+        dr_C_crank_crank_x = -t24
+        t25 = 0.008*t9
+        dr_C_crank_crank_y = t25
+        a0_C_crank_x = -t17*t25
+        a0_C_crank_y = -t17*t24
+        t26 = t16 - 0.055*t4
+        dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
+        t27 = -0.055*t0 + t1
+        t28 = -t27
+        dr_C_rod_crank_y = t28*K_crank_rod
+        a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
+        a0_C_rod_y = t19*t26 + t28*acc0_rod
+        M_crank_crank = t23*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t29 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t29 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
@@ -834,26 +847,30 @@ def _partial_crank_1(x, qd, p):
     dphi_rod = K_crank_rod*dphi_crank
     mu_rod_crank = K_crank_rod*mu_crank
     t17 = dphi_crank*dphi_crank
-    t18 = dphi_rod*dphi_rod
-    acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
-    acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
-    t19 = K_crank_rod*K_crank_rod
-    t20 = 0.008*t11
-    dr_C_crank_crank_x = -t20
-    t21 = 0.008*t9
-    dr_C_crank_crank_y = t21
-    a0_C_crank_x = -t17*t21
-    a0_C_crank_y = -t17*t20
-    t22 = t16 - 0.055*t4
-    dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
-    t23 = -0.055*t0 + t1
-    t24 = -t23
-    dr_C_rod_crank_y = t24*K_crank_rod
-    a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
-    a0_C_rod_y = t18*t22 + t24*acc0_rod
-    M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-    Q_crank = -t25 - Fgas*K_crank_guide + M1
+    t18 = t15*t17
+    t19 = dphi_rod*dphi_rod
+    t20 = t16*t19
+    acc0_rod = Jd_inv0*(t18 + t20)
+    t21 = t14*t17
+    t22 = t1*t19
+    acc0_guide = -t16*acc0_rod - t21 - t22
+    t23 = K_crank_rod*K_crank_rod
+    t24 = 0.008*t11
+    dr_C_crank_crank_x = -t24
+    t25 = 0.008*t9
+    dr_C_crank_crank_y = t25
+    a0_C_crank_x = -t17*t25
+    a0_C_crank_y = -t17*t24
+    t26 = t16 - 0.055*t4
+    dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
+    t27 = -0.055*t0 + t1
+    t28 = -t27
+    dr_C_rod_crank_y = t28*K_crank_rod
+    a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
+    a0_C_rod_y = t19*t26 + t28*acc0_rod
+    M_crank_crank = t23*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t29 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t29 - Fgas*K_crank_guide + M1
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
     Jstar_crank = M_crank_crank*mu_crank*mu_crank
     if not (Jstar_crank > 0.0):
@@ -942,28 +959,32 @@ def reduced(x, qd, p=DEFAULTS):
         dphi_rod = K_crank_rod*dphi_crank
         mu_rod_crank = K_crank_rod*mu_crank
         t17 = dphi_crank*dphi_crank
-        t18 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
-        acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
-        t19 = K_crank_rod*K_crank_rod
-        t20 = 0.008*t11
-        dr_C_crank_crank_x = -t20
-        t21 = 0.008*t9
-        dr_C_crank_crank_y = t21
-        a0_C_crank_x = -t17*t21
-        a0_C_crank_y = -t17*t20
-        t22 = t16 - 0.055*t4
-        dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
-        t23 = -0.055*t0 + t1
-        t24 = -t23
-        dr_C_rod_crank_y = t24*K_crank_rod
-        a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
-        a0_C_rod_y = t18*t22 + t24*acc0_rod
-        M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t25 - Fgas*K_crank_guide + M1
+        t18 = t15*t17
+        t19 = dphi_rod*dphi_rod
+        t20 = t16*t19
+        acc0_rod = Jd_inv0*(t18 + t20)
+        t21 = t14*t17
+        t22 = t1*t19
+        acc0_guide = -t16*acc0_rod - t21 - t22
+        t23 = K_crank_rod*K_crank_rod
+        t24 = 0.008*t11
+        dr_C_crank_crank_x = -t24
+        t25 = 0.008*t9
+        dr_C_crank_crank_y = t25
+        a0_C_crank_x = -t17*t25
+        a0_C_crank_y = -t17*t24
+        t26 = t16 - 0.055*t4
+        dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
+        t27 = -0.055*t0 + t1
+        t28 = -t27
+        dr_C_rod_crank_y = t28*K_crank_rod
+        a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
+        a0_C_rod_y = t19*t26 + t28*acc0_rod
+        M_crank_crank = t23*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t29 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t29 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        t26 = Q_crank + Qin_crank
+        t30 = Q_crank + Qin_crank
         Jstar_crank = M_crank_crank*mu_crank*mu_crank
         status = np.where((status == 0) & ~(Jstar_crank > 0.0), 2, status)
         Mext_crank = Q_crank*mu_crank
@@ -972,7 +993,7 @@ def reduced(x, qd, p=DEFAULTS):
         acc_det = M_crank_crank
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        ddphi_crank = t26*acc_inv
+        ddphi_crank = t30*acc_inv
         ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
         mu = _runtime.pack([mu_crank, mu_rod_crank, 0], batch, (1, 3, ))
         Jstar = _runtime.pack([Jstar_crank], batch, (1, ))
@@ -1023,28 +1044,32 @@ def _reduced_1(x, qd, p):
     dphi_rod = K_crank_rod*dphi_crank
     mu_rod_crank = K_crank_rod*mu_crank
     t17 = dphi_crank*dphi_crank
-    t18 = dphi_rod*dphi_rod
-    acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
-    acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
-    t19 = K_crank_rod*K_crank_rod
-    t20 = 0.008*t11
-    dr_C_crank_crank_x = -t20
-    t21 = 0.008*t9
-    dr_C_crank_crank_y = t21
-    a0_C_crank_x = -t17*t21
-    a0_C_crank_y = -t17*t20
-    t22 = t16 - 0.055*t4
-    dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
-    t23 = -0.055*t0 + t1
-    t24 = -t23
-    dr_C_rod_crank_y = t24*K_crank_rod
-    a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
-    a0_C_rod_y = t18*t22 + t24*acc0_rod
-    M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-    Q_crank = -t25 - Fgas*K_crank_guide + M1
+    t18 = t15*t17
+    t19 = dphi_rod*dphi_rod
+    t20 = t16*t19
+    acc0_rod = Jd_inv0*(t18 + t20)
+    t21 = t14*t17
+    t22 = t1*t19
+    acc0_guide = -t16*acc0_rod - t21 - t22
+    t23 = K_crank_rod*K_crank_rod
+    t24 = 0.008*t11
+    dr_C_crank_crank_x = -t24
+    t25 = 0.008*t9
+    dr_C_crank_crank_y = t25
+    a0_C_crank_x = -t17*t25
+    a0_C_crank_y = -t17*t24
+    t26 = t16 - 0.055*t4
+    dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
+    t27 = -0.055*t0 + t1
+    t28 = -t27
+    dr_C_rod_crank_y = t28*K_crank_rod
+    a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
+    a0_C_rod_y = t19*t26 + t28*acc0_rod
+    M_crank_crank = t23*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t29 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t29 - Fgas*K_crank_guide + M1
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-    t26 = Q_crank + Qin_crank
+    t30 = Q_crank + Qin_crank
     Jstar_crank = M_crank_crank*mu_crank*mu_crank
     if not (Jstar_crank > 0.0):
         return None, 2
@@ -1055,7 +1080,7 @@ def _reduced_1(x, qd, p):
     if not (acc_det > 0.0):
         return None, 2
     acc_inv = 1.0/(acc_det)
-    ddphi_crank = t26*acc_inv
+    ddphi_crank = t30*acc_inv
     ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
     return ([mu_crank, mu_rod_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], [Jstar_crank], [1], [ddphi_crank], [dphi_crank, dphi_rod, 0], [ddphi_crank, ddphi_rod, 0], ), 0
 
@@ -1119,29 +1144,33 @@ def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
         K_crank_guide = -t15 - t16*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
         t17 = dphi_crank*dphi_crank
-        t18 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
-        acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
-        t19 = K_crank_rod*K_crank_rod
-        t20 = 0.008*t11
-        dr_C_crank_crank_x = -t20
-        t21 = 0.008*t9
-        dr_C_crank_crank_y = t21
-        a0_C_crank_x = -t17*t21
-        a0_C_crank_y = -t17*t20
-        t22 = t16 - 0.055*t4
-        dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
-        t23 = -0.055*t0 + t1
-        t24 = -t23
-        dr_C_rod_crank_y = t24*K_crank_rod
-        a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
-        a0_C_rod_y = t18*t22 + t24*acc0_rod
-        M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t25 - Fgas*K_crank_guide + M1
+        t18 = t15*t17
+        t19 = dphi_rod*dphi_rod
+        t20 = t16*t19
+        acc0_rod = Jd_inv0*(t18 + t20)
+        t21 = t14*t17
+        t22 = t1*t19
+        acc0_guide = -t16*acc0_rod - t21 - t22
+        t23 = K_crank_rod*K_crank_rod
+        t24 = 0.008*t11
+        dr_C_crank_crank_x = -t24
+        t25 = 0.008*t9
+        dr_C_crank_crank_y = t25
+        a0_C_crank_x = -t17*t25
+        a0_C_crank_y = -t17*t24
+        t26 = t16 - 0.055*t4
+        dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
+        t27 = -0.055*t0 + t1
+        t28 = -t27
+        dr_C_rod_crank_y = t28*K_crank_rod
+        a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
+        a0_C_rod_y = t19*t26 + t28*acc0_rod
+        M_crank_crank = t23*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t29 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t29 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        t26 = Q_crank + Qin_crank
-        tau_crank = -t26 + M_crank_crank*qdd_crank
+        t30 = Q_crank + Qin_crank
+        tau_crank = -t30 + M_crank_crank*qdd_crank
         tau = _runtime.pack([tau_crank], batch, (1, ))
     return _runtime.finish(_MECHANISM, status, (tau,))
 
@@ -1182,29 +1211,33 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     K_crank_guide = -t15 - t16*K_crank_rod
     dphi_rod = K_crank_rod*dphi_crank
     t17 = dphi_crank*dphi_crank
-    t18 = dphi_rod*dphi_rod
-    acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
-    acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
-    t19 = K_crank_rod*K_crank_rod
-    t20 = 0.008*t11
-    dr_C_crank_crank_x = -t20
-    t21 = 0.008*t9
-    dr_C_crank_crank_y = t21
-    a0_C_crank_x = -t17*t21
-    a0_C_crank_y = -t17*t20
-    t22 = t16 - 0.055*t4
-    dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
-    t23 = -0.055*t0 + t1
-    t24 = -t23
-    dr_C_rod_crank_y = t24*K_crank_rod
-    a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
-    a0_C_rod_y = t18*t22 + t24*acc0_rod
-    M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-    Q_crank = -t25 - Fgas*K_crank_guide + M1
+    t18 = t15*t17
+    t19 = dphi_rod*dphi_rod
+    t20 = t16*t19
+    acc0_rod = Jd_inv0*(t18 + t20)
+    t21 = t14*t17
+    t22 = t1*t19
+    acc0_guide = -t16*acc0_rod - t21 - t22
+    t23 = K_crank_rod*K_crank_rod
+    t24 = 0.008*t11
+    dr_C_crank_crank_x = -t24
+    t25 = 0.008*t9
+    dr_C_crank_crank_y = t25
+    a0_C_crank_x = -t17*t25
+    a0_C_crank_y = -t17*t24
+    t26 = t16 - 0.055*t4
+    dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
+    t27 = -0.055*t0 + t1
+    t28 = -t27
+    dr_C_rod_crank_y = t28*K_crank_rod
+    a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
+    a0_C_rod_y = t19*t26 + t28*acc0_rod
+    M_crank_crank = t23*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t29 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t29 - Fgas*K_crank_guide + M1
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-    t26 = Q_crank + Qin_crank
-    tau_crank = -t26 + M_crank_crank*qdd_crank
+    t30 = Q_crank + Qin_crank
+    tau_crank = -t30 + M_crank_crank*qdd_crank
     return ([tau_crank], ), 0
 
 
@@ -1344,6 +1377,134 @@ def _energy_1(x, qd, p):
     return ([kinetic], [potential], [power_nc], ), 0
 
 
+def points(x, qd, qdd, p=DEFAULTS):
+    """Point kinematics: world position, velocity and acceleration of every named body point (crank.A, crank.B, rod.B, rod.C, piston.C), from the driver rates and prescribed driver accelerations.
+
+    Returns
+    -------
+    pos : ndarray, shape (..., 5, 2)
+        positions [m], one row per point: crank.A, crank.B, rod.B, rod.C, piston.C
+    vel : ndarray, shape (..., 5, 2)
+        velocities [m/s]
+    acc : ndarray, shape (..., 5, 2)
+        accelerations [m/s^2]
+    status : ndarray of int or int
+
+    Operation count after CSE: 81.
+    """
+    one = _runtime.one_state((x, qd, qdd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_points_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((5, 2, ), (5, 2, ), (5, 2, ), ))
+    x, qd, qdd, p, batch = _runtime.broadcast((x, qd, qdd, p,), ())
+    phi_crank = x[..., 0]
+    phi_rod = x[..., 1]
+    s_guide = x[..., 2]
+    dphi_crank = qd[..., 0]
+    qdd_crank = qdd[..., 0]
+    r = p[..., 0]
+    l = p[..., 1]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.cos(phi_rod)
+        t1 = t0*l
+        Jd_det0 = t1
+        t2 = l*l
+        t3 = t0*t0*t2
+        t4 = np.sin(phi_rod)
+        t5 = t4*t4*t2
+        t6 = 1.0/((t5 + t3))
+        t7 = t3*t6
+        t8 = r*r
+        t9 = np.cos(phi_crank)
+        t10 = t9*t9*t8
+        t11 = np.sin(phi_crank)
+        t12 = t11*t11*t8
+        t13 = 1.0/((t12 + t10))
+        Jd_sing0 = t7/(t10*t13 + t7)
+        status = np.where((status == 0) & ~(Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL), 1, status)
+        t14 = t9*r
+        K_crank_rod = -t14*Jd_inv0
+        t15 = t11*r
+        t16 = t4*l
+        K_crank_guide = -t15 - t16*K_crank_rod
+        dphi_rod = K_crank_rod*dphi_crank
+        ds_guide = K_crank_guide*dphi_crank
+        t17 = dphi_crank*dphi_crank
+        t18 = t15*t17
+        t19 = dphi_rod*dphi_rod
+        t20 = t16*t19
+        t21 = t14*t17
+        t22 = t1*t19
+        t23 = K_crank_rod*K_crank_rod
+        H_crank_crank_rod = Jd_inv0*(t15 + t16*t23)
+        H_crank_crank_guide = -t1*t23 - t14 - t16*H_crank_crank_rod
+        t24 = t1 - s_guide
+        t25 = -t16
+        t26 = t17*H_crank_crank_rod + K_crank_rod*qdd_crank
+        t27 = t17*H_crank_crank_guide + K_crank_guide*qdd_crank
+        pos = _runtime.pack([0, 0, t14, t15, -t24, t25, s_guide, 0, s_guide, 0], batch, (5, 2, ))
+        vel = _runtime.pack([0, 0, -t15*dphi_crank, t14*dphi_crank, t16*dphi_rod + ds_guide, -t1*dphi_rod, ds_guide, 0, ds_guide, 0], batch, (5, 2, ))
+        acc = _runtime.pack([0, 0, -t15*qdd_crank - t21, t9*qdd_crank*r - t18, t16*t26 + t22 + t27, -t1*t26 + t20, t27, 0, t27, 0], batch, (5, 2, ))
+    return _runtime.finish(_MECHANISM, status, (pos, vel, acc,))
+
+
+def _points_1(x, qd, qdd, p):
+    """points for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, s_guide = x
+    dphi_crank, = qd
+    qdd_crank, = qdd
+    r, l, _, _, _, _, _, _, _, _, _ = p
+    t0 = math.cos(phi_rod)
+    t1 = t0*l
+    Jd_det0 = t1
+    t2 = l*l
+    t3 = t0*t0*t2
+    t4 = math.sin(phi_rod)
+    t5 = t4*t4*t2
+    t6 = 1.0/((t5 + t3))
+    t7 = t3*t6
+    t8 = r*r
+    t9 = math.cos(phi_crank)
+    t10 = t9*t9*t8
+    t11 = math.sin(phi_crank)
+    t12 = t11*t11*t8
+    t13 = 1.0/((t12 + t10))
+    Jd_sing0 = t7/(t10*t13 + t7)
+    if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
+        return None, 1
+    t14 = t9*r
+    K_crank_rod = -t14*Jd_inv0
+    t15 = t11*r
+    t16 = t4*l
+    K_crank_guide = -t15 - t16*K_crank_rod
+    dphi_rod = K_crank_rod*dphi_crank
+    ds_guide = K_crank_guide*dphi_crank
+    t17 = dphi_crank*dphi_crank
+    t18 = t15*t17
+    t19 = dphi_rod*dphi_rod
+    t20 = t16*t19
+    t21 = t14*t17
+    t22 = t1*t19
+    t23 = K_crank_rod*K_crank_rod
+    H_crank_crank_rod = Jd_inv0*(t15 + t16*t23)
+    H_crank_crank_guide = -t1*t23 - t14 - t16*H_crank_crank_rod
+    t24 = t1 - s_guide
+    t25 = -t16
+    t26 = t17*H_crank_crank_rod + K_crank_rod*qdd_crank
+    t27 = t17*H_crank_crank_guide + K_crank_guide*qdd_crank
+    return ([0, 0, t14, t15, -t24, t25, s_guide, 0, s_guide, 0], [0, 0, -t15*dphi_crank, t14*dphi_crank, t16*dphi_rod + ds_guide, -t1*dphi_rod, ds_guide, 0, ds_guide, 0], [0, 0, -t15*qdd_crank - t21, t9*qdd_crank*r - t18, t16*t26 + t22 + t27, -t1*t26 + t20, t27, 0, t27, 0], ), 0
+
+
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
     """Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route.
 
@@ -1404,32 +1565,36 @@ def accelerations_driver_chart(x, qd, p=DEFAULTS):
         K_crank_guide = -t15 - t16*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
         t17 = dphi_crank*dphi_crank
-        t18 = dphi_rod*dphi_rod
-        acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
-        acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
-        t19 = K_crank_rod*K_crank_rod
-        t20 = 0.008*t11
-        dr_C_crank_crank_x = -t20
-        t21 = 0.008*t9
-        dr_C_crank_crank_y = t21
-        a0_C_crank_x = -t17*t21
-        a0_C_crank_y = -t17*t20
-        t22 = t16 - 0.055*t4
-        dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
-        t23 = -0.055*t0 + t1
-        t24 = -t23
-        dr_C_rod_crank_y = t24*K_crank_rod
-        a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
-        a0_C_rod_y = t18*t22 + t24*acc0_rod
-        M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-        t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-        Q_crank = -t25 - Fgas*K_crank_guide + M1
+        t18 = t15*t17
+        t19 = dphi_rod*dphi_rod
+        t20 = t16*t19
+        acc0_rod = Jd_inv0*(t18 + t20)
+        t21 = t14*t17
+        t22 = t1*t19
+        acc0_guide = -t16*acc0_rod - t21 - t22
+        t23 = K_crank_rod*K_crank_rod
+        t24 = 0.008*t11
+        dr_C_crank_crank_x = -t24
+        t25 = 0.008*t9
+        dr_C_crank_crank_y = t25
+        a0_C_crank_x = -t17*t25
+        a0_C_crank_y = -t17*t24
+        t26 = t16 - 0.055*t4
+        dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
+        t27 = -0.055*t0 + t1
+        t28 = -t27
+        dr_C_rod_crank_y = t28*K_crank_rod
+        a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
+        a0_C_rod_y = t19*t26 + t28*acc0_rod
+        M_crank_crank = t23*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        t29 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+        Q_crank = -t29 - Fgas*K_crank_guide + M1
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-        t26 = Q_crank + Qin_crank
+        t30 = Q_crank + Qin_crank
         acc_det = M_crank_crank
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_inv = 1.0/(acc_det)
-        ddphi_crank = t26*acc_inv
+        ddphi_crank = t30*acc_inv
         ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
         acc = _runtime.pack([ddphi_crank], batch, (1, ))
         eps = _runtime.pack([ddphi_crank, ddphi_rod, 0], batch, (3, ))
@@ -1471,33 +1636,37 @@ def _accelerations_driver_chart_1(x, qd, p):
     K_crank_guide = -t15 - t16*K_crank_rod
     dphi_rod = K_crank_rod*dphi_crank
     t17 = dphi_crank*dphi_crank
-    t18 = dphi_rod*dphi_rod
-    acc0_rod = Jd_inv0*(t15*t17 + t16*t18)
-    acc0_guide = -t1*t18 - t14*t17 - t16*acc0_rod
-    t19 = K_crank_rod*K_crank_rod
-    t20 = 0.008*t11
-    dr_C_crank_crank_x = -t20
-    t21 = 0.008*t9
-    dr_C_crank_crank_y = t21
-    a0_C_crank_x = -t17*t21
-    a0_C_crank_y = -t17*t20
-    t22 = t16 - 0.055*t4
-    dr_C_rod_crank_x = t22*K_crank_rod + K_crank_guide
-    t23 = -0.055*t0 + t1
-    t24 = -t23
-    dr_C_rod_crank_y = t24*K_crank_rod
-    a0_C_rod_x = t18*t23 + t22*acc0_rod + acc0_guide
-    a0_C_rod_y = t18*t22 + t24*acc0_rod
-    M_crank_crank = t19*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    t25 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
-    Q_crank = -t25 - Fgas*K_crank_guide + M1
+    t18 = t15*t17
+    t19 = dphi_rod*dphi_rod
+    t20 = t16*t19
+    acc0_rod = Jd_inv0*(t18 + t20)
+    t21 = t14*t17
+    t22 = t1*t19
+    acc0_guide = -t16*acc0_rod - t21 - t22
+    t23 = K_crank_rod*K_crank_rod
+    t24 = 0.008*t11
+    dr_C_crank_crank_x = -t24
+    t25 = 0.008*t9
+    dr_C_crank_crank_y = t25
+    a0_C_crank_x = -t17*t25
+    a0_C_crank_y = -t17*t24
+    t26 = t16 - 0.055*t4
+    dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
+    t27 = -0.055*t0 + t1
+    t28 = -t27
+    dr_C_rod_crank_y = t28*K_crank_rod
+    a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
+    a0_C_rod_y = t19*t26 + t28*acc0_rod
+    M_crank_crank = t23*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    t29 = 9.81*dr_C_crank_crank_y*m1 + 9.81*dr_C_rod_crank_y*m2
+    Q_crank = -t29 - Fgas*K_crank_guide + M1
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
-    t26 = Q_crank + Qin_crank
+    t30 = Q_crank + Qin_crank
     acc_det = M_crank_crank
     if not (acc_det > 0.0):
         return None, 2
     acc_inv = 1.0/(acc_det)
-    ddphi_crank = t26*acc_inv
+    ddphi_crank = t30*acc_inv
     ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
     return ([ddphi_crank], [ddphi_crank, ddphi_rod, 0], ), 0
 

@@ -9,7 +9,7 @@ from pathlib import Path
 from .. import io
 from ._common import OutputError
 
-__all__ = ["Outputs", "check_folder", "check_file"]
+__all__ = ["Outputs", "check_folder", "check_file", "check_trace"]
 
 
 def check_folder(out) -> Path:
@@ -28,6 +28,21 @@ def check_file(out) -> Path:
         raise OutputError(f"{out}: cannot write the output: it is a folder", where="--out",
                           hint="--out must name a file you can write to")
     return out
+
+
+def check_trace(command, mech, names) -> None:
+    """``--trace BODY.POINT``: refused (before any work) unless a named body point."""
+    import difflib
+
+    from ..errors import ReducedMechError
+    from ..points import point_names
+
+    known = point_names(mech.model)
+    for name in names:
+        if name not in known:
+            close = difflib.get_close_matches(name, known, n=1)
+            raise ReducedMechError(f"{name!r} is not a body point", source=command, where="--trace",
+                                   hint=f"did you mean {close[0]}?" if close else f"points: {', '.join(known)}")
 
 
 class Outputs:

@@ -7,7 +7,7 @@ from __future__ import annotations
 from ._common import load_mechanism, set_parent, spec_parent
 from ._design import check_points, check_rate, design, require_plots
 from ._numbers import check_range, integer, number
-from ._outputs import Outputs, check_folder
+from ._outputs import Outputs, check_folder, check_trace
 from ._overrides import overrides
 
 __all__ = ["add_parser", "run"]
@@ -26,6 +26,9 @@ def add_parser(subparsers):
                    help="the constant speed [rad/s or m/s] (default: the instant's)")
     p.add_argument("--delta", type=number("a fraction of the mean speed, e.g. --delta 0.02"), default=None,
                    help="speed-fluctuation coefficient (w_max - w_min)/w_mean for a flywheel estimate, e.g. 0.02")
+    p.add_argument("--trace", action="append", default=[], metavar="BODY.POINT",
+                   help="also draw the path of a body point over the cycle in coupler_curve.png (repeatable), "
+                        "e.g. --trace coupler.P")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--out", default="reducedmech-cycle", help="output folder (cycle.csv, cycle.json, cycle.png)")
     p.set_defaults(run=run, writes="folder")
@@ -43,6 +46,7 @@ def run(args) -> int:
     check_folder(args.out)
     dm = design()
     mech = load_mechanism(args.spec)
+    check_trace(COMMAND, mech, args.trace)
     params, instant = overrides(mech, args.set)
     res = dm.cycle(mech, args.driver, args.points, rate=args.rate, delta=args.delta, params=params,
                    instant=instant)
@@ -51,6 +55,10 @@ def run(args) -> int:
         io.write_json(out.path("cycle.json"), res.summary())
         if not args.no_plots:
             out.draw("cycle.png", dm.plot_cycle, res)
+            if args.trace:
+                from .. import plots
+
+                out.draw("coupler_curve.png", plots.draw_coupler_curves, mech, res, trace=args.trace)
     print(res.report())
     print(out.describe())
     return 0

@@ -12,7 +12,7 @@ import sys
 
 from ._common import PROG, load_mechanism, set_parent, spec_parent
 from ._numbers import check_range, checked, integer, number, numbers
-from ._outputs import Outputs, check_folder
+from ._outputs import Outputs, check_folder, check_trace
 from ._overrides import overrides
 
 __all__ = ["add_parser", "run", "MAX_FRAMES", "MAX_DRAWINGS"]
@@ -47,6 +47,8 @@ def add_parser(subparsers):
                    help="also every joint's reaction and the shaking force and moment at every step "
                         "(classical method, about 0.5 ms a step): columns R_<joint>_x/y/M, F_shake_x/y, M_shake "
                         "and reactions.png")
+    p.add_argument("--trace", action="append", default=[], metavar="BODY.POINT",
+                   help="draw the path of a body point in poses.png and the GIF (repeatable), e.g. --trace coupler.P")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-gif", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -93,6 +95,7 @@ def run(args) -> int:
 
     method, backend = _settings(args)
     mech = load_mechanism(args.spec)
+    check_trace(COMMAND, mech, args.trace)
     params, instant = overrides(mech, args.set)
     traj = simulate(mech, args.t_end, dt=args.dt, rtol=args.rtol, method=method, backend=backend,
                     instant=instant, params=params, progress=not args.quiet, stop_when=args.stop_when,
@@ -137,6 +140,6 @@ def _write(mech, traj, out, args):
     out.draw("energy.png", plots.plot_energy, traj)
     if traj.reactions is not None:
         out.draw("reactions.png", plots.plot_reactions, traj)
-    out.draw("poses.png", plots.draw_poses, mech, traj, instants=args.draw_at)
+    out.draw("poses.png", plots.draw_poses, mech, traj, instants=args.draw_at, trace=args.trace)
     if not args.no_gif:
-        out.draw("animation.gif", plots.animate, mech, traj, frames=args.frames)
+        out.draw("animation.gif", plots.animate, mech, traj, frames=args.frames, trace=args.trace)

@@ -6,7 +6,9 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-__all__ = ["Field", "FunctionSpec", "function_specs"]
+from ..points import point_names
+
+__all__ = ["Field", "FunctionSpec", "function_specs", "point_kinematics"]
 
 
 @dataclass
@@ -121,6 +123,7 @@ def function_specs(d):
         "non-conservative loads: dT/dt + dV/dt = power along the motion.", ("x", "qd", "p"),
         [Field("T", (), [d.kinetic], "kinetic energy [J]"), Field("V", (), [d.potential], "potential energy [J]"),
          Field("power", (), [d.power_nc], "power of the non-conservative loads [W]")]))
+    specs.append(point_kinematics(d))
     specs.append(FunctionSpec(
         "accelerations_driver_chart", "Exact driver accelerations and every body's angular acceleration in the "
         "driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR "
@@ -129,3 +132,42 @@ def function_specs(d):
         [Field("acc", (s,), list(d.acc), "driver accelerations [rad/s^2 or m/s^2]"),
          Field("eps", (nb,), [d.eps[b] for b in bodies], "body angular accelerations [rad/s^2]")]))
     return specs
+
+
+def point_kinematics(d):
+    """Position, velocity and acceleration of every named body point, from the driver
+    rates ``qd`` and prescribed driver accelerations ``qdd``: with ``r(x)`` the point's
+    world position, ``v = r_x xd`` and ``a = r_x xdd + (r_x xd)_x xd``, where ``xd`` are
+    the coordinate rates (``K qd``, eq. 5-7) and the dependent accelerations are
+    ``K qdd + H[qd, qd]`` (eq. 8-11, the mixed second partials included)."""
+    model, ch = d.model, d.chain
+    x = list(d.coords)
+    drv, dep = d.driver_names, d.dependent_names
+    s = len(drv)
+    xd = sp.Matrix(list(d.coord_rates))
+    xdd = list(d.qdd) + [sum(d.K[(j, q)] * d.qdd[a] for a, q in enumerate(drv))
+                         + sum(d.H[(j, drv[min(a, b)], drv[max(a, b)])] * d.rates[a] * d.rates[b]
+                               for a in range(s) for b in range(s)) for j in dep]
+    pos, vel, acc = [], [], []
+    for b, body in model.bodies.items():
+        for local in body.points.values():
+            r = ch.world_local(b, local)
+            J = r.jacobian(x)
+            v = J * xd
+            a = J * sp.Matrix(xdd) + _rate_of(J, x, xd) * xd
+            pos += list(r)
+            vel += list(v)
+            acc += list(a)
+    names = ", ".join(point_names(model))
+    n = len(pos) // 2
+    return FunctionSpec(
+        "points", f"Point kinematics: world position, velocity and acceleration of every named body point ({names}), "
+        "from the driver rates and prescribed driver accelerations.", ("x", "qd", "qdd", "p"),
+        [Field("pos", (n, 2), pos, f"positions [m], one row per point: {names}"),
+         Field("vel", (n, 2), vel, "velocities [m/s]"),
+         Field("acc", (n, 2), acc, "accelerations [m/s^2]")])
+
+
+def _rate_of(J, x, xd):
+    """``d(J)/dt = sum_c dJ/dx_c xd_c`` along the motion."""
+    return sum((J.diff(c) * xd[k] for k, c in enumerate(x)), sp.zeros(*J.shape))

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import io
+from ..points import PointPaths, point_names
 from .common import DesignError, is_angle, numpy_module, pose_check, reduced, time_kw
 from .flywheel import Flywheel, flywheel
 from .sweep import Sweep, sweep
@@ -53,6 +54,9 @@ class CycleResult:
     transmission: dict = field(default_factory=dict)
     #: ``(N, n_dep)`` mechanical advantage ``1 / |K[j, q]|`` of every dependent coordinate.
     advantage: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    #: Every named body point's path over the cycle, its velocity and acceleration at the
+    #: constant speed (a :class:`reducedmech.points.PointPaths`; the generated ``points``).
+    points: object = None
 
     @property
     def values(self):
@@ -91,6 +95,8 @@ class CycleResult:
         for k, n in enumerate(self.coord_names[len(self.driver_names):]):
             if self.advantage.size:
                 cols[f"advantage_{n}"] = self.advantage[:, k]
+        if self.points is not None:
+            cols.update(self.points.columns())
         return cols
 
     def to_csv(self, path):
@@ -215,6 +221,9 @@ def cycle(mech, driver=None, points=360, *, rate=None, delta=None, params=None, 
                       np.asarray(out["Min"]).reshape(N, s), np.asarray(tau).reshape(N, s), dets, ind, cond,
                       unit="rad" if is_angle(mech, i) else "m")
     res.transmission = transmission_angles(mech, X, p)
+    pos, vel, acc, _ = mod.points(X, qd, np.zeros((N, s)), p) if N else (None,) * 4
+    if N:
+        res.points = PointPaths(tuple(point_names(model)), *(np.asarray(a).reshape(N, -1, 2) for a in (pos, vel, acc)))
     if len(mech.chain.dependent):
         K, _ = mod.influence(X, p)
         res.advantage = mechanical_advantage(np.asarray(K).reshape(N, -1, s), i)
