@@ -65,29 +65,6 @@ def point_positions(mech, coords, params):
             for i, ref in enumerate(refs)}
 
 
-def _ground_points(mech, params):
-    import sympy as sp
-
-    subs = dict(zip(mech.model.parameters, params))
-    return {n: np.array([float(sp.sympify(c).subs(subs)) for c in xy]) for n, xy in mech.model.ground.items()}
-
-
-def _draw(ax, mech, pts, k, ground, color=None, alpha=1.0):
-    colors = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive"]
-    artists = []
-    for i, (b, body) in enumerate(mech.model.bodies.items()):
-        xy = np.array([pts[(b, p)][k] for p in body.points])
-        if len(xy) >= 3:
-            xy = np.vstack([xy, xy[:1]])
-        (line,) = ax.plot(xy[:, 0], xy[:, 1], "-o", color=color or colors[i % len(colors)], lw=2.5, ms=4,
-                          alpha=alpha, label=b if alpha == 1.0 else None)
-        artists.append(line)
-    for name, g in ground.items():
-        ax.plot([g[0]], [g[1]], "k^", ms=8)
-        ax.annotate(name, g, textcoords="offset points", xytext=(4, -12), fontsize=8)
-    return artists
-
-
 def _trace(ax, curves):
     """The paths of traced points (``{name: (N, 2)}``), thin, each labelled."""
     for name, xy in curves.items():
@@ -103,20 +80,54 @@ def traced(mech, coords, params, names):
 def draw_coupler_curves(mech, res, path, trace=()):
     """The mechanism at the first pose of a cycle with the traced points' curves over it
     (``cycle --trace``)."""
+    from .drawing import Scene
+
     plt = _plt()
     X = res.sweep.coords
-    pts = point_positions(mech, X, res.sweep.params)
-    ground = _ground_points(mech, res.sweep.params)
+    scene = Scene(mech, res.sweep.params)
+    size = scene.size([X[0]])
     fig, ax = plt.subplots(figsize=(7, 6))
-    _trace(ax, {n: pts[tuple(n.split(".", 1))] for n in trace})
-    _draw(ax, mech, pts, 0, ground)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    curves = traced(mech, X, res.sweep.params, trace)
+    _trace(ax, curves)
+    scene.draw(ax, X[0], size)
+    _frame(ax, scene, [X[0]], size, extra=curves.values())
     ax.set_title(f"{res.name}: path of {', '.join(trace)} over the cycle of {res.driver}")
     ax.legend(loc="best", fontsize=8)
     _save(fig, path)
     return fig
+
+
+def draw_instant(mech, state):
+    """The mechanism at an assembled state, to scale, everything labelled (``reducedmech
+    draw``); returns the figure."""
+    from .drawing import Scene
+
+    plt = _plt()
+    scene = Scene(mech, state.params)
+    size = scene.size([state.coords])
+    fig, ax = plt.subplots(figsize=(7, 6))
+    scene.draw(ax, state.coords, size)
+    _frame(ax, scene, [state.coords], size)
+    model = mech.model
+    drivers = ", ".join(f"{d.name} = {math.degrees(state.coords[i]):.4g} deg" if d.kind == "angle" else
+                        f"{d.name} = {state.coords[i]:.4g} m" for i, d in enumerate(model.drivers))
+    ax.set_title(f"{model.name} at its instant ({drivers})", fontsize=10)
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _frame(ax, scene, coords_list, size, extra=()):
+    """Equal axes around every pose (and the ``extra`` point arrays), with units."""
+    xy = np.array([scene.world(scene.poses(c), b, p) for c in coords_list for b in scene.local
+                   for p in scene.local[b].values()] + list(scene.ground.values()) or [[0.0, 0.0]])
+    xy = np.concatenate([xy, *[np.asarray(e).reshape(-1, 2) for e in extra]])
+    pad = 0.12 * size
+    ax.set_xlim(xy[:, 0].min() - pad, xy[:, 0].max() + pad)
+    ax.set_ylim(xy[:, 1].min() - pad, xy[:, 1].max() + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
 
 
 def draw_poses(mech, traj, path, instants=None, trace=()):
@@ -126,16 +137,18 @@ def draw_poses(mech, traj, path, instants=None, trace=()):
     n = len(traj.t)
     idx = sorted(set(np.linspace(0, n - 1, 5).astype(int))) if instants is None else \
         sorted({int(np.argmin(np.abs(traj.t - ti))) for ti in instants})
-    pts = point_positions(mech, traj.coords, traj.params)
-    ground = _ground_points(mech, traj.params)
+    from .drawing import Scene
+
+    scene = Scene(mech, traj.params)
+    size = scene.size([traj.coords[k] for k in idx])
     fig, ax = plt.subplots(figsize=(7, 6))
-    _trace(ax, {n: pts[tuple(n.split(".", 1))] for n in trace})
+    if trace:
+        _trace(ax, traced(mech, traj.coords, traj.params, trace))
     for j, k in enumerate(idx):
-        alpha = 1.0 if j == len(idx) - 1 else 0.25 + 0.5 * j / max(len(idx) - 1, 1)
-        _draw(ax, mech, pts, k, ground, alpha=alpha)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+        last = j == len(idx) - 1
+        alpha = 1.0 if last else 0.25 + 0.5 * j / max(len(idx) - 1, 1)
+        scene.draw(ax, traj.coords[k], size, alpha=alpha, labels=last, static=j == 0)
+    _frame(ax, scene, [traj.coords[k] for k in idx], size, extra=traced(mech, traj.coords, traj.params, trace).values())
     ax.set_title(f"{traj.name}: poses at t = " + ", ".join(f"{traj.t[k]:.3g}" for k in idx) + " s")
     ax.legend(loc="best", fontsize=8)
     _save(fig, path)
@@ -211,42 +224,41 @@ def plot_energy(traj, path):
 def animate(mech, traj, path, frames=60, fps=20, trace=()):
     """An animated GIF of the motion; returns the number of frames written.
 
-    The axes and the ground are rendered once; each frame restores them and draws only
-    the bodies' lines and the title over them (blitting, in memory: no figure is laid out
-    or saved per frame); the frames share the first frame's palette."""
+    The axes, the ground and the ground's guides are rendered once; each frame restores
+    them and draws the moving parts (:class:`reducedmech.drawing.Scene`) and the title
+    over them (blitting, in memory: no figure is laid out or saved per frame); the frames
+    share the first frame's palette."""
     from PIL import Image
+
+    from .drawing import Scene
 
     plt = _plt()
 
     n = len(traj.t)
     idx = np.unique(np.linspace(0, n - 1, min(frames, n)).astype(int))
-    pts = point_positions(mech, traj.coords, traj.params)
-    ground = _ground_points(mech, traj.params)
-    allxy = np.concatenate([v for v in pts.values()] + [np.array(list(ground.values()))])
-    pad = 0.1 * max(np.ptp(allxy[:, 0]), np.ptp(allxy[:, 1]), 1e-9)
+    scene = Scene(mech, traj.params)
+    poses = [traj.coords[k] for k in idx]
+    size = scene.size(poses)
     fig, ax = plt.subplots(figsize=(5, 4.5))
-    ax.set_xlim(allxy[:, 0].min() - pad, allxy[:, 0].max() + pad)
-    ax.set_ylim(allxy[:, 1].min() - pad, allxy[:, 1].max() + pad)
-    ax.set_aspect("equal")
-    _trace(ax, {n: pts[tuple(n.split(".", 1))] for n in trace})
-    lines = _draw(ax, mech, pts, idx[0], ground)
+    _frame(ax, scene, poses, size, extra=traced(mech, traj.coords, traj.params, trace).values())
+    if trace:
+        _trace(ax, traced(mech, traj.coords, traj.params, trace))
+    moving = scene.draw(ax, poses[0], size, labels=False, animated=True)
     title = ax.set_title(f"{traj.name}  t = {traj.t[idx[0]]:.4f} s", fontsize=9)
+    title.set_animated(True)
     fig.tight_layout()
-    for art in (*lines, title):
-        art.set_animated(True)
     canvas = fig.canvas
     canvas.draw()  # everything that does not move, once
     background = canvas.copy_from_bbox(fig.bbox)
-    bodies = list(mech.model.bodies.items())
     images = []
-    for k in idx:
+    for j, k in enumerate(idx):
         canvas.restore_region(background)
-        for line, (b, body) in zip(lines, bodies):
-            xy = np.array([pts[(b, p)][k] for p in body.points])
-            if len(xy) >= 3:
-                xy = np.vstack([xy, xy[:1]])
-            line.set_data(xy[:, 0], xy[:, 1])
-            ax.draw_artist(line)
+        if j:
+            for art in moving:
+                art.remove()
+            moving = scene.draw(ax, poses[j], size, labels=False, static=False, animated=True)
+        for art in moving:
+            ax.draw_artist(art)
         title.set_text(f"{traj.name}  t = {traj.t[k]:.4f} s")
         fig.draw_artist(title)
         im = Image.frombuffer("RGBA", canvas.get_width_height(), bytes(canvas.buffer_rgba()), "raw", "RGBA",

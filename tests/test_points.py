@@ -51,7 +51,7 @@ def test_the_generated_coupler_point_is_the_closed_form_coupler_curve_with_its_d
     X, p = _states(mech)
     names = [f"{b}.{q}" for b, body in mech.model.bodies.items() for q in body.points]
     index = names.index("coupler.P")
-    omega, alpha, h = 12.0, -30.0, 1e-4
+    omega, alpha, h = 12.0, -30.0, 1e-3
     n = len(X)
     qd, qdd = np.full((n, 1), omega), np.full((n, 1), alpha)
     pos, vel, acc, status = mod.points(X, qd, qdd, p)
@@ -61,11 +61,12 @@ def test_the_generated_coupler_point_is_the_closed_form_coupler_curve_with_its_d
     for i, theta in enumerate(X[:, 0]):
         want = coupler_point(theta, pv)
         assert np.max(np.abs(pos[i, index] - want)) < 1e-12
-        d1 = (coupler_point(theta + h, pv) - coupler_point(theta - h, pv)) / (2 * h)
-        d2 = (coupler_point(theta + h, pv) - 2 * want + coupler_point(theta - h, pv)) / h ** 2
+        f = [coupler_point(theta + k * h, pv) for k in (-2, -1, 1, 2)]  # five-point stencils, fourth order
+        d1 = (f[0] - 8 * f[1] + 8 * f[2] - f[3]) / (12 * h)
+        d2 = (-f[0] + 16 * f[1] - 30 * want + 16 * f[2] - f[3]) / (12 * h ** 2)
         assert np.max(np.abs(vel[i, index] - omega * d1)) <= 1e-7 * np.max(np.abs(omega * d1))
         a_fd = omega ** 2 * d2 + alpha * d1
-        assert np.max(np.abs(acc[i, index] - a_fd)) <= 1e-5 * np.max(np.abs(a_fd))  # d2 by differences: 1e-5
+        assert np.max(np.abs(acc[i, index] - a_fd)) <= 1e-7 * np.max(np.abs(a_fd))
         xi = np.ascontiguousarray(X[i])
         assert fn(ptr(xi), ptr(qd[i]), ptr(qdd[i]), ptr(p), *(ptr(a) for a in c_out)) == 0
         for got, want_np in zip(c_out, (pos[i], vel[i], acc[i])):
