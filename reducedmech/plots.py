@@ -164,9 +164,11 @@ def plot_motion(traj, path):
         axes[0].plot(traj.t, traj.coords[:, i], label=q)
         axes[1].plot(traj.t, traj.rates[:, i], label=q)
         axes[2].plot(traj.t, traj.accs[:, i], label=q)
-    axes[0].set_ylabel("phi_q [rad or m]")
-    axes[1].set_ylabel("omega_q [1/s]")
-    axes[2].set_ylabel("eps_q [1/s^2]")
+    angles = [str(c).startswith("phi_") for c in traj.coord_names[:s]]
+    unit = "rad" if all(angles) else "m" if not any(angles) else "rad | m"
+    axes[0].set_ylabel(f"driver position [{unit}]")
+    axes[1].set_ylabel(f"driver rate [{unit}/s]")
+    axes[2].set_ylabel(f"driver acceleration [{unit}/s^2]")
     axes[2].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(alpha=0.3)

@@ -8,6 +8,7 @@ and writes what it computed, then exits with code 2.
 
 from __future__ import annotations
 
+import math
 import sys
 
 from ._common import PROG, load_mechanism, set_parent, spec_parent
@@ -105,9 +106,14 @@ def run(args) -> int:
             _write(mech, traj, out, args)
     print(f"{mech.model.name}: {traj.method} ({traj.backend}), {traj.n_steps} steps to t = {traj.t[-1]:.6g} s "
           f"in {traj.cpu_seconds:.3g} s CPU")
+    kinds = {d.name: d.kind for d in mech.model.drivers}
     for i, q in enumerate(traj.driver_names):
-        print(f"  {q}: phi = {traj.coords[-1, i]:.12g}, omega = {traj.rates[-1, i]:.12g}, "
-              f"eps = {traj.accs[-1, i]:.12g}")
+        x, v, a = traj.coords[-1, i], traj.rates[-1, i], traj.accs[-1, i]
+        if kinds[q] == "angle":
+            print(f"  {q}: phi = {x:.12g} rad ({math.degrees(x):.9g} deg), omega = {v:.12g} rad/s, "
+                  f"eps = {a:.12g} rad/s^2")
+        else:
+            print(f"  {q}: s = {x:.12g} m, v = {v:.12g} m/s, a = {a:.12g} m/s^2")
     print(f"  max loop-closure residual {np.max(traj.residual):.2e}; max |energy balance error| "
           f"{np.max(np.abs(traj.energy_error)):.2e} (relative)")
     for t_switch, before, after in traj.switches:
