@@ -135,8 +135,9 @@ def draw_poses(mech, traj, path, instants=None, trace=()):
     the paths of the points named in ``trace`` over the whole run."""
     plt = _plt()
     n = len(traj.t)
+    late = [ti for ti in instants or () if ti > traj.t[-1] + 1e-12]
     idx = sorted(set(np.linspace(0, n - 1, 5).astype(int))) if instants is None else \
-        sorted({int(np.argmin(np.abs(traj.t - ti))) for ti in instants})
+        sorted({int(np.argmin(np.abs(traj.t - ti))) for ti in instants if ti <= traj.t[-1] + 1e-12} or {n - 1})
     from .drawing import Scene
 
     scene = Scene(mech, traj.params)
@@ -149,7 +150,9 @@ def draw_poses(mech, traj, path, instants=None, trace=()):
         alpha = 1.0 if last else 0.25 + 0.5 * j / max(len(idx) - 1, 1)
         scene.draw(ax, traj.coords[k], size, alpha=alpha, labels=last, static=j == 0)
     _frame(ax, scene, [traj.coords[k] for k in idx], size, extra=traced(mech, traj.coords, traj.params, trace).values())
-    ax.set_title(f"{traj.name}: poses at t = " + ", ".join(f"{traj.t[k]:.3g}" for k in idx) + " s")
+    ax.set_title(f"{traj.name}: poses at t = " + ", ".join(f"{traj.t[k]:.3g}" for k in idx) + " s"
+                 + (f"\n(the run ended at t = {traj.t[-1]:.6g} s, before {', '.join(f'{t:g}' for t in late)} s)"
+                    if late else ""), fontsize=10)
     ax.legend(loc="best", fontsize=8)
     _save(fig, path)
     return fig
@@ -223,8 +226,26 @@ def plot_energy(traj, path):
     return fig
 
 
-def animate(mech, traj, path, frames=60, fps=20, trace=()):
-    """An animated GIF of the motion; returns the number of frames written.
+#: The automatic frame count of the GIF: about this turn of the fastest body per frame
+#: [rad], between the two bounds.
+FRAME_TURN, MIN_FRAMES, MAX_AUTO_FRAMES = math.radians(15.0), 24, 120
+
+
+def auto_frames(traj):
+    """Frames for about :data:`FRAME_TURN` of the fastest body between frames, between
+    :data:`MIN_FRAMES` and :data:`MAX_AUTO_FRAMES` (a slow motion needs few, a fast crank
+    looks stroboscopic with too few)."""
+    if traj.omega.size == 0 or len(traj.t) < 2:
+        return MIN_FRAMES
+    omega = np.nan_to_num(np.abs(np.asarray(traj.omega, dtype=float)))
+    dt = np.diff(np.asarray(traj.t, dtype=float))[:, None]
+    turn = float(np.max(np.sum(0.5 * (omega[1:] + omega[:-1]) * dt, axis=0)))  # the fastest body's total turn
+    return int(min(MAX_AUTO_FRAMES, max(MIN_FRAMES, math.ceil(turn / FRAME_TURN))))
+
+
+def animate(mech, traj, path, frames=None, fps=20, trace=()):
+    """An animated GIF of the motion; returns the number of frames written (``frames``
+    None: :func:`auto_frames`).
 
     The axes, the ground and the ground's guides are rendered once; each frame restores
     them and draws the moving parts (:class:`reducedmech.drawing.Scene`) and the title
@@ -237,6 +258,7 @@ def animate(mech, traj, path, frames=60, fps=20, trace=()):
     plt = _plt()
 
     n = len(traj.t)
+    frames = auto_frames(traj) if frames is None else frames
     idx = np.unique(np.linspace(0, n - 1, min(frames, n)).astype(int))
     scene = Scene(mech, traj.params)
     poses = [traj.coords[k] for k in idx]

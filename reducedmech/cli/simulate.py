@@ -37,8 +37,9 @@ def add_parser(subparsers):
     p.add_argument("--backend", choices=("c", "numpy"), default=None,
                    help="generated module that evaluates the steps (default c when cffi is installed)")
     p.add_argument("--out", default="reducedmech-sim", help="output folder (default reducedmech-sim)")
-    p.add_argument("--frames", type=integer("a whole number of frames, e.g. --frames 60"), default=60,
-                   help=f"frames of the animated GIF (1 to {MAX_FRAMES}, default 60)")
+    p.add_argument("--frames", type=integer("a whole number of frames, e.g. --frames 60"), default=None,
+                   help=f"frames of the animated GIF (1 to {MAX_FRAMES}; default: about 15 deg of the fastest body "
+                        "per frame, 24 to 120)")
     p.add_argument("--draw-at", type=numbers("instants in seconds, e.g. --draw-at 0,0.1,0.2"), default=None,
                    metavar="T1,T2,...", help="instants [s] of the mechanism drawing (default: five across the run)")
     p.add_argument("--stop-when", action="append", default=[], metavar="CONDITION",
@@ -68,7 +69,8 @@ def _settings(args):
                                where="--dt/--rtol", hint="--dt for rk4, --rtol for dop853 or radau")
     method = args.method or ("rk4" if args.rtol is None else "dop853")
     checked(COMMAND, check_settings, args.t_end, dt=args.dt, rtol=args.rtol, method=method)
-    check_range(COMMAND, "--frames", args.frames, low=1, high=MAX_FRAMES, hint="e.g. --frames 60")
+    if args.frames is not None:
+        check_range(COMMAND, "--frames", args.frames, low=1, high=MAX_FRAMES, hint="e.g. --frames 60")
     if args.draw_at is not None:
         if len(args.draw_at) > MAX_DRAWINGS:
             raise ReducedMechError(f"{len(args.draw_at)} instants are too many", source=COMMAND, where="--draw-at",
@@ -127,10 +129,11 @@ def run(args) -> int:
               f"moment {peaks['shaking moment']:.4g} N m")
     print(out.describe())
     warning = traj.accuracy_warning()
+    if traj.status != 0:  # one message: the stop, and what the steps before it were worth
+        raise SimulationStopped(traj.message + (f"; before it, {warning}" if warning else ""), traj,
+                                source=mech.model.source)
     if warning:
         print(f"{PROG}: warning: {warning}", file=sys.stderr)
-    if traj.status != 0:
-        raise SimulationStopped(traj.message, traj, source=mech.model.source)
     return 0
 
 

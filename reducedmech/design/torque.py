@@ -136,7 +136,8 @@ class TorqueResult:
             out["drivers"][q] = {"tau_min": float(np.min(tau)), "tau_max": float(np.max(tau)),
                                  "tau_rms": float(np.sqrt(np.mean(tau ** 2))),
                                  "power_max": float(np.max(np.abs(self.power[:, i]))),
-                                 "work": float(np.trapezoid(self.power[:, i], self.t)) if len(self.t) > 1 else 0.0}
+                                 "work": float(np.sum(0.5 * (self.power[1:, i] + self.power[:-1, i])
+                                                      * np.diff(self.t)))}
         out["reactions_max"] = {j: float(np.nanmax(np.hypot(r[:, 0], r[:, 1]))) if np.any(np.isfinite(r)) else None
                                 for j, r in self.reactions.items()}
         return out
