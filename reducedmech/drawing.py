@@ -15,7 +15,7 @@ import math
 import numpy as np
 import sympy as sp
 
-from .model import GROUND, Damper, Spring
+from .model import GROUND
 
 __all__ = ["Scene", "COLORS"]
 
@@ -95,9 +95,9 @@ class Scene:
             elif j.kind == "gear":
                 keep(self._gear(ax, poses, j, alpha))
         for ld in self.model.loads:
-            if isinstance(ld, (Spring, Damper)):
-                a, b = self.point(poses, ld.a), self.point(poses, ld.b)
-                keep(_zigzag(ax, a, b, size, alpha) if isinstance(ld, Spring) else _dashpot(ax, a, b, size, alpha))
+            symbol = getattr(ld, "symbol", None)  # a load between two points says how it is drawn
+            if symbol in _SYMBOLS:
+                keep(_SYMBOLS[symbol](ax, self.point(poses, ld.a), self.point(poses, ld.b), size, alpha))
         for b, pts in self.local.items():
             xy = np.array([self.world(poses, b, p) for p in pts.values()])
             if len(xy) >= 3:
@@ -205,3 +205,7 @@ def _dashpot(ax, a, b, size, alpha):
     for xy in (rod, piston, cup, tail):
         out += ax.plot(xy[:, 0], xy[:, 1], "-", color="0.3", lw=1.0, alpha=alpha)
     return out
+
+
+#: The drawings of the loads between two points, by their ``symbol``.
+_SYMBOLS = {"zigzag": _zigzag, "dashpot": _dashpot}

@@ -132,6 +132,9 @@ class Spring:
     k: sp.Expr
     length: sp.Expr = sp.Integer(0)
 
+    #: How a drawing shows it between ``a`` and ``b`` (:mod:`reducedmech.drawing`).
+    symbol: ClassVar[str] = "zigzag"
+
     def to_loads(self, model: "Model", kin: Kinematics) -> Lowering:
         s = span(kin, point_of(model, self.a), point_of(model, self.b))
         stretch = s.length - self.length
@@ -146,6 +149,8 @@ class Damper:
     a: PointRef
     b: PointRef
     c: sp.Expr
+
+    symbol: ClassVar[str] = "dashpot"
 
     def to_loads(self, model: "Model", kin: Kinematics) -> Lowering:
         s = span(kin, point_of(model, self.a), point_of(model, self.b))
