@@ -70,6 +70,28 @@ class Kind(Enum):
     ACC = ("dd{label}", r"\ddot{{c}}", "(41)-(46)", "exact acceleration of a driver")
     COORD_ACC = ("dd{label}", r"\ddot{{c}}", "(8)", "exact acceleration of a dependent coordinate")
     EPS = ("eps_{b}", r"\varepsilon_{{b}}", "(8)", "exact angular acceleration of a body")
+    DYAD_P = ("dyad{part}", r"P_{{part}}", "docs/method.md 14", "a component of a dyad's known vector")
+    DYAD_A = ("dyad{part}_A", r"A_{{part}}", "docs/method.md 14", "cosine coefficient of a dyad's equation")
+    DYAD_B = ("dyad{part}_B", r"B_{{part}}", "docs/method.md 14", "sine coefficient of a dyad's equation")
+    DYAD_C = ("dyad{part}_C", r"C_{{part}}", "docs/method.md 14", "right-hand side of a dyad's equation")
+    DYAD_H2 = ("dyad{part}_h2", r"A_{{part}}^2 + B_{{part}}^2", "docs/method.md 14",
+               "squared amplitude of a dyad's equation")
+    DYAD_REACH = ("dyad{part}_reach", r"1 - C_{{part}}^2 / (A_{{part}}^2 + B_{{part}}^2)", "docs/method.md 14",
+                  "reach of a dyad: negative where its links cannot close")
+    DYAD_MARGIN = ("dyad{part}_margin", r"\sin \alpha_{{part}}", "docs/method.md 14",
+                   "sine of a dyad's half-opening between its assembly branches (0 at a dead centre)")
+    DYAD_BRANCH = ("dyad{part}_branch", r"\sigma_{{part}}", "docs/method.md 14",
+                   "a number whose sign is a dyad's assembly branch, taken at the guess")
+    DYAD_TURN = ("dyad{part}_turn", r"z_{{part}}", "docs/method.md 14",
+                 "an angle reduced to half a turn each way: the sign of its sine")
+    DYAD_ROOT = ("dyad{part}_root", r"\sigma_{{part}} \sqrt{A^2 + B^2 - C^2}", "docs/method.md 14",
+                 "signed square root of a dyad's closed form")
+    CLOSED_COS = ("{label}_cos", r"\cos {c}", "docs/method.md 14",
+                  "cosine of a dependent angle by the closed form, without a call of cos")
+    CLOSED_SIN = ("{label}_sin", r"\sin {c}", "docs/method.md 14",
+                  "sine of a dependent angle by the closed form, without a call of sin")
+    CLOSED_COORD = ("{label}_closed", r"{c}", "docs/method.md 14",
+                    "a dependent coordinate by the closed-form position analysis")
 
     def __init__(self, name: str, latex: str, equation: str, meaning: str) -> None:
         self.request_template = name
@@ -149,4 +171,6 @@ GUARDS = {
     Kind.BLOCK_INVERSE: Kind.BLOCK_INDICATOR,
     Kind.MASS_INVERSE: Kind.MASS_RDET,
     Kind.EPS53: Kind.JSTAR,
+    Kind.DYAD_H2: Kind.DYAD_REACH,
+    Kind.DYAD_ROOT: Kind.DYAD_MARGIN,
 }

@@ -171,3 +171,15 @@ FOLD_AHEAD_TOL = 1e-9
 """A located fold must not lie behind the last pose the continuation reached, by more
 than this fraction of ``max(1, |value|)``, along the direction of the sweep; one behind it
 is the other end of the range, found by mistake."""
+
+DYAD_REACH_TOL = 1e-9
+"""The closed-form position analysis of a dyad (docs/method.md section 14) reports that
+the loops cannot close when ``1 - (C / hypot(A, B))^2 < -DYAD_REACH_TOL``: beyond rounding,
+the dyad's links cannot reach (the gap left is far above RESIDUAL_TOL). Closer in, the
+dead-centre band below decides."""
+
+DYAD_MARGIN_TOL = 1e-2
+"""The closed form of a dyad is used while ``sqrt(1 - (C / hypot(A, B))^2)``, the sine of
+the half-opening of its two assembly branches, is at least this; nearer a dead centre of
+the group (where the branches meet and ``acos`` loses digits) Newton's method answers as
+before, from the guess."""

@@ -10,7 +10,7 @@
  */
 #ifndef REDUCEDMECH_RUNTIME
 /* The interface version; a generated module refuses a runtime of another one. */
-#define REDUCEDMECH_RUNTIME 2
+#define REDUCEDMECH_RUNTIME 3
 
 #include <math.h>
 #include <stddef.h>
@@ -37,8 +37,12 @@ typedef struct reducedmech_mechanism {
     int (*constraint_jacobian)(const double *x, const double *p, double *jac_x);
     int (*augmented)(const double *x, const double *xd, const double *p, double t, double *mass, double *force,
                      double *gamma, double *grad);
+    int (*closed_form)(const double *x, const double *p, double *solved);
+    int (*forward_closed_form)(const double *x, const double *qd, const double *p, double t, double *solved,
+                               double *acc, double *eps);
     const int *dep_is_angle; /* per dependent coordinate: 1 an angle [rad], 0 a displacement [m] */
     int n_drivers, n_dep, n_bodies, n_rows, n_blocks;
+    int n_closed, closed_complete; /* closed-form groups (dyads); whether they are every group */
     double residual_tol, newton_stop_tol, step_tol, max_angle_step;
     int newton_max_iter;
     double accuracy_bound, unit_roundoff, augmented_error_factor, chart_switch_cond, return_cond;
@@ -49,6 +53,16 @@ static inline void reducedmech_fill_nan(double *v, int n)
 {
     int i;
     for (i = 0; i < n; ++i) v[i] = NAN;
+}
+
+/* atan2(y, x) by the half-angle formula through atan (2 atan(y / (r + x)), or for x < 0
+ * the supplement), within about 2 ulps and about twice as fast as glibc's atan2: the
+ * closed-form position analysis takes its angles from vectors with it. NaN for x = y = 0. */
+static inline double reducedmech_atan2(double y, double x)
+{
+    const double r = sqrt(x * x + y * y);
+    if (x >= 0.0) return 2.0 * atan(y / (r + x));
+    return y >= 0.0 ? 2.0 * atan((r - x) / y) : -2.0 * atan((r - x) / -y);
 }
 
 /* LU factorisation with partial pivoting of the row-major N x N matrix A, in place;
@@ -389,8 +403,11 @@ static inline int reducedmech_augmented_route(const reducedmech_mechanism *m, co
     return m->ok;
 }
 
-/* Position analysis: Newton's method on the loop closure from guess (docs/codegen.md).
- * Each iteration takes the Newton step at x (newton_step: the step, the squared residual
+/* Position analysis (docs/codegen.md): the closed form of the groups that are dyads, on
+ * the guess's assembly branch (the kernel closed_form), and where that does not answer
+ * (a group near its dead centre, a group without a closed form) Newton's method on the
+ * loop closure, from the guess or from the closed form of the other groups. The closed
+ * form's ASSEMBLY_FAILED (a dyad cannot reach) is final. Each Newton iteration takes the Newton step at x (newton_step: the step, the squared residual
  * norm, the length scale) and stops when the residual's norm is at most NEWTON_STOP_TOL
  * times the length scale, when the step is at most STEP_TOL (1 + max|x|), or when an
  * unshortened step d after an unshortened step d_prev (both in rad, and in length scales
@@ -407,6 +424,19 @@ static inline int reducedmech_solve_position(const reducedmech_mechanism *m, con
     int i, it, status = m->assembly_failed, failed = 0;
     for (i = 0; i < nd; ++i) x[i] = drivers[i];
     for (i = 0; i < ndep; ++i) x[nd + i] = guess[i];
+    if (m->n_closed > 0) {
+        const int cf = m->closed_form(x, p, step);
+        int finite = 1;
+        for (i = 0; i < nd; ++i) finite &= fabs(x[i]) < HUGE_VAL;
+        if (cf == m->assembly_failed) {
+            reducedmech_fill_nan(x, nc);
+            return cf;
+        }
+        if (cf == m->ok && finite) {
+            for (i = 0; i < ndep; ++i) x[nd + i] = step[i];
+            if (m->closed_complete) return m->ok;
+        }
+    }
     for (it = 0; it < m->newton_max_iter; ++it) {
         double big = 0.0, factor = 1.0, d = 0.0, dmax = 0.0, xmax = 0.0, stop;
         const int st = m->newton_step(x, p, step, &resid, &scale);
@@ -457,12 +487,34 @@ static inline int reducedmech_accelerations(const reducedmech_mechanism *m, cons
 }
 
 /* Forward dynamics from the drivers alone: position analysis, then the exact
- * accelerations; every output NaN on a nonzero status. Work: as solve_position. */
+ * accelerations; every output NaN on a nonzero status. Where every loop group has a
+ * closed form, first forward_closed_form (both in one function); any status of it but
+ * OK and ASSEMBLY_FAILED (a group near its dead centre, the driver chart singular)
+ * leaves the answer to the two steps. Work: as solve_position. */
 static inline int reducedmech_forward(const reducedmech_mechanism *m, const double *drivers, const double *qd,
                                       const double *guess, const double *p, double t, double *x, double *acc,
                                       double *eps, double *work)
 {
-    int status = reducedmech_solve_position(m, drivers, guess, p, x, work);
+    int status, i;
+    if (m->n_closed > 0 && m->closed_complete) {
+        const int nd = m->n_drivers, ndep = m->n_dep;
+        int finite = 1;
+        for (i = 0; i < nd; ++i) {
+            x[i] = drivers[i];
+            finite &= fabs(drivers[i]) < HUGE_VAL;
+        }
+        for (i = 0; i < ndep; ++i) x[nd + i] = guess[i];
+        status = finite ? m->forward_closed_form(x, qd, p, t, work, acc, eps) : m->singular;
+        if (status == m->ok) {
+            for (i = 0; i < ndep; ++i) x[nd + i] = work[i];
+            return status;
+        }
+        if (status == m->assembly_failed) {
+            reducedmech_fill_nan(x, nd + ndep);
+            return status;
+        }
+    }
+    status = reducedmech_solve_position(m, drivers, guess, p, x, work);
     if (status != m->ok) {
         reducedmech_fill_nan(acc, m->n_drivers);
         reducedmech_fill_nan(eps, m->n_bodies);

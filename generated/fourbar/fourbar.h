@@ -58,6 +58,8 @@ extern "C" {
 #define FOURBAR_N_PARAMS 16
 #define FOURBAR_N_RESIDUAL 2
 #define FOURBAR_N_BLOCKS 1
+#define FOURBAR_N_CLOSED_GROUPS 1
+#define FOURBAR_N_CLOSED_COMPLETE 1
 /* Named indices into the parameter array p (defaults in fourbar_defaults). */
 #define FOURBAR_P_a 0
 #define FOURBAR_P_b 1
@@ -113,6 +115,10 @@ extern "C" {
 #define FOURBAR_RK4_SWITCH_COND 20.0
 /* simulate_rk4 goes back to the drivers' chart once that condition number is below this. */
 #define FOURBAR_RETURN_COND 10.0
+/* The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding. */
+#define FOURBAR_DYAD_REACH_TOL 1e-09
+/* Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group. */
+#define FOURBAR_DYAD_MARGIN_TOL 0.01
 
 enum {
     FOURBAR_OK = 0,
@@ -174,6 +180,10 @@ int fourbar_accelerations_driver_chart(const double *FOURBAR_RESTRICT x, const d
 int fourbar_constraint_jacobian(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT jac_x);
 /* The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd. */
 int fourbar_augmented(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT xd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT mass, double *FOURBAR_RESTRICT force, double *FOURBAR_RESTRICT gamma, double *FOURBAR_RESTRICT grad);
+/* Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): rrr (rocker, coupler); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers). */
+int fourbar_closed_form(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT solved);
+/* Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form. */
+int fourbar_forward_closed_form(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT solved, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps);
 /* Exact driver accelerations and every body's angular acceleration at an assembled pose x[3]
  * with driver rates qd[1]: the driver chart's closed form, and near its dead centres the
  * augmented equations in all coordinates (docs/method.md section 13). FOURBAR_OK: both within

@@ -55,7 +55,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 2:
+if getattr(_runtime, "API", None) != 3:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "fourbar"
@@ -102,7 +102,11 @@ AUGMENTED_ERROR_FACTOR = 10.0
 RK4_SWITCH_COND = 20.0
 #: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
 RETURN_COND = 10.0
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 64, "pose_check": 51, "influence": 41, "second_partials": 61, "velocities": 43, "partial_crank": 185, "reduced": 192, "inverse_dynamics": 179, "energy": 128, "accelerations_driver_chart": 183, "constraint_jacobian": 15, "augmented": 128, }
+#: The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding.
+DYAD_REACH_TOL = 1e-09
+#: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
+DYAD_MARGIN_TOL = 0.01
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 64, "pose_check": 51, "influence": 41, "second_partials": 61, "velocities": 43, "partial_crank": 185, "reduced": 192, "inverse_dynamics": 179, "energy": 128, "accelerations_driver_chart": 183, "constraint_jacobian": 15, "augmented": 128, "closed_form": 65, "forward_closed_form": 248, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -119,6 +123,8 @@ OUTPUTS = {
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
+    "closed_form": ("solved", "status"),
+    "forward_closed_form": ("solved", "acc", "eps", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
@@ -1943,6 +1949,339 @@ def _augmented_1(x, xd, p):
     return ([M_crank_crank, 0, M_crank_coupler, 0, M_rocker_rocker, 0, M_crank_coupler, 0, M_coupler_coupler], [Q_crank + Qin_crank, Q_rocker + Qin_rocker, Q_coupler + Qin_coupler], [-t12 - t13*t30 + t18*t21*c, -t13*t29 - t14 + t15*t21*c], [1, 0, 0, 0, 0, 1, 0, 1, 0], ), 0
 
 
+def closed_form(x, p=DEFAULTS):
+    """Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): rrr (rocker, coupler); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers).
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates (closed form, or the guess where a group has none)
+    status : ndarray of int or int
+
+    Operation count after CSE: 65.
+    """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
+    x, p, batch = _runtime.broadcast((x, p,), ())
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_coupler = x[..., 2]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    d = p[..., 3]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        dyad0_P0 = a*np.sin(phi_crank)
+        dyad0_P1 = a*np.cos(phi_crank) - d
+        dyad0_A = b*dyad0_P1
+        dyad0_B = b*dyad0_P0
+        dyad0_C = -1.0/2.0*b*b + (1.0/2.0)*c*c - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+        dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+        t0 = dyad0_C*dyad0_C
+        t1 = 1.0/(dyad0_h2)
+        dyad0_reach = -t0*t1 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad0_turn = phi_coupler - phi_rocker - 2*np.pi*np.floor((1.0/2.0)*(phi_coupler - phi_rocker)/np.pi + 1.0/2.0)
+        dyad0_branch = b*c*dyad0_turn
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad0_h2)), dyad0_branch)
+        t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        phi_coupler_closed = np.arctan2(t2, t3)
+        status = np.where((status == 0) & ~(phi_coupler_closed * 0.0 == 0.0), 1, status)
+        dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
+        phi_rocker_closed = np.arctan2(-c*dyad0_Q0, -c*dyad0_Q1)
+        status = np.where((status == 0) & ~(phi_rocker_closed * 0.0 == 0.0), 1, status)
+        solved = _runtime.pack([phi_rocker_closed, phi_coupler_closed], batch, (2, ))
+    return _runtime.finish(_MECHANISM, status, (solved,))
+
+
+def _closed_form_1(x, p):
+    """closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    a, b, c, d, _, _, _, _, _, _, _, _, _, _, _ = p
+    dyad0_P0 = a*math.sin(phi_crank)
+    dyad0_P1 = a*math.cos(phi_crank) - d
+    dyad0_A = b*dyad0_P1
+    dyad0_B = b*dyad0_P0
+    dyad0_C = -1.0/2.0*b*b + (1.0/2.0)*c*c - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+    t0 = dyad0_C*dyad0_C
+    t1 = 1.0/(dyad0_h2)
+    dyad0_reach = -t0*t1 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad0_turn = phi_coupler - phi_rocker - 2*math.pi*math.floor((1.0/2.0)*(phi_coupler - phi_rocker)/math.pi + 1.0/2.0)
+    dyad0_branch = b*c*dyad0_turn
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t0 + dyad0_h2)), dyad0_branch)
+    t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    phi_coupler_closed = math.atan2(t2, t3)
+    if not (phi_coupler_closed * 0.0 == 0.0):
+        return None, 1
+    dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
+    phi_rocker_closed = math.atan2(-c*dyad0_Q0, -c*dyad0_Q1)
+    if not (phi_rocker_closed * 0.0 == 0.0):
+        return None, 1
+    return ([phi_rocker_closed, phi_coupler_closed], ), 0
+
+
+def forward_closed_form(x, qd, p=DEFAULTS):
+    """Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form.
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates
+    acc : ndarray, shape (..., 1)
+        driver accelerations [rad/s^2 or m/s^2]
+    eps : ndarray, shape (..., 3)
+        body angular accelerations [rad/s^2]
+    status : ndarray of int or int
+
+    Operation count after CSE: 248.
+    """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_forward_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (1, ), (3, ), ))
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_coupler = x[..., 2]
+    dphi_crank = qd[..., 0]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    d = p[..., 3]
+    px = p[..., 4]
+    py = p[..., 5]
+    m1 = p[..., 6]
+    J1A = p[..., 7]
+    m2 = p[..., 8]
+    JC2 = p[..., 9]
+    m3 = p[..., 10]
+    JC3 = p[..., 11]
+    M1 = p[..., 12]
+    FPx = p[..., 13]
+    FPy = p[..., 14]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_crank)
+        t1 = t0*a
+        dyad0_P0 = t1
+        t2 = np.cos(phi_crank)
+        t3 = t2*a
+        dyad0_P1 = t3 - d
+        dyad0_A = b*dyad0_P1
+        dyad0_B = b*dyad0_P0
+        t4 = b*b
+        t5 = c*c
+        dyad0_C = -1.0/2.0*t4 + (1.0/2.0)*t5 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+        dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+        t6 = dyad0_C*dyad0_C
+        t7 = 1.0/(dyad0_h2)
+        dyad0_reach = -t6*t7 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad0_turn = phi_coupler - phi_rocker - 2*np.pi*np.floor((1.0/2.0)*(phi_coupler - phi_rocker)/np.pi + 1.0/2.0)
+        t8 = b*c
+        dyad0_branch = t8*dyad0_turn
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t6 + dyad0_h2)), dyad0_branch)
+        t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        phi_coupler_closed = np.arctan2(t9, t10)
+        status = np.where((status == 0) & ~(phi_coupler_closed * 0.0 == 0.0), 1, status)
+        phi_coupler_cos = t10*t7
+        phi_coupler_sin = t7*t9
+        dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
+        phi_rocker_closed = np.arctan2(-c*dyad0_Q0, -c*dyad0_Q1)
+        status = np.where((status == 0) & ~(phi_rocker_closed * 0.0 == 0.0), 1, status)
+        t11 = t7/c
+        phi_rocker_cos = -t11*dyad0_Q1
+        phi_rocker_sin = -t11*dyad0_Q0
+        Jd_det0 = -t8*phi_coupler_cos*phi_rocker_sin + b*c*phi_coupler_sin*phi_rocker_cos
+        Jd_sing0 = Jd_det0*Jd_det0/((t4*phi_coupler_cos*phi_coupler_cos + t4*phi_coupler_sin*phi_coupler_sin)*(t5*phi_rocker_cos*phi_rocker_cos + t5*phi_rocker_sin*phi_rocker_sin))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t12 = b*phi_coupler_cos
+        K_crank_rocker = Jd_inv0*(-t1*t12 + t2*a*b*phi_coupler_sin)
+        t13 = c*phi_rocker_cos
+        K_crank_coupler = Jd_inv0*(-t1*t13 + t2*a*c*phi_rocker_sin)
+        dphi_rocker = K_crank_rocker*dphi_crank
+        dphi_coupler = K_crank_coupler*dphi_crank
+        t14 = dphi_coupler*dphi_coupler
+        t15 = dphi_crank*dphi_crank
+        t16 = t15*t3
+        t17 = c*dphi_rocker*dphi_rocker
+        t18 = t17*phi_rocker_cos
+        t19 = t12*t14 + t16 - t18
+        t20 = b*phi_coupler_sin
+        t21 = t1*t15
+        t22 = t17*phi_rocker_sin
+        t23 = t14*t20 + t21 - t22
+        acc0_rocker = Jd_inv0*(-t12*t19 - t20*t23)
+        t24 = c*phi_rocker_sin
+        acc0_coupler = Jd_inv0*(-t13*t19 - t23*t24)
+        t25 = 0.02*t0
+        dr_C_crank_crank_x = -t25
+        t26 = 0.02*t2
+        dr_C_crank_crank_y = t26
+        a0_C_crank_x = -t15*t26
+        a0_C_crank_y = -t15*t25
+        t27 = -t1
+        t28 = -0.025*phi_coupler_cos - 0.095*phi_coupler_sin
+        dr_C_coupler_crank_x = t27 + t28*K_crank_coupler
+        t29 = 0.095*phi_coupler_cos - 0.025*phi_coupler_sin
+        dr_C_coupler_crank_y = t29*K_crank_coupler + t3
+        a0_C_coupler_x = -t14*t29 - t16 + t28*acc0_coupler
+        a0_C_coupler_y = t14*t28 - t21 + t29*acc0_coupler
+        t30 = (1.0/2.0)*K_crank_rocker
+        dr_C_rocker_crank_x = -t24*t30
+        dr_C_rocker_crank_y = t13*t30
+        t31 = (1.0/2.0)*acc0_rocker
+        a0_C_rocker_x = -1.0/2.0*t18 - t24*t31
+        a0_C_rocker_y = t13*t31 - 1.0/2.0*t22
+        dr_coupler_P_crank_x = t27 + K_crank_coupler*(-phi_coupler_cos*py - phi_coupler_sin*px)
+        dr_coupler_P_crank_y = t3 + K_crank_coupler*(phi_coupler_cos*px - phi_coupler_sin*py)
+        M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+        Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - 9.81*dr_C_coupler_crank_y*m2 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rocker_crank_y*m3
+        Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
+        acc_det = M_crank_crank
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_inv = 1.0/(acc_det)
+        ddphi_crank = acc_inv*(Q_crank + Qin_crank)
+        ddphi_rocker = K_crank_rocker*ddphi_crank + acc0_rocker
+        ddphi_coupler = K_crank_coupler*ddphi_crank + acc0_coupler
+        solved = _runtime.pack([phi_rocker_closed, phi_coupler_closed], batch, (2, ))
+        acc = _runtime.pack([ddphi_crank], batch, (1, ))
+        eps = _runtime.pack([ddphi_crank, ddphi_coupler, ddphi_rocker], batch, (3, ))
+    return _runtime.finish(_MECHANISM, status, (solved, acc, eps,))
+
+
+def _forward_closed_form_1(x, qd, p):
+    """forward_closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_coupler = x
+    dphi_crank, = qd
+    a, b, c, d, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, _ = p
+    t0 = math.sin(phi_crank)
+    t1 = t0*a
+    dyad0_P0 = t1
+    t2 = math.cos(phi_crank)
+    t3 = t2*a
+    dyad0_P1 = t3 - d
+    dyad0_A = b*dyad0_P1
+    dyad0_B = b*dyad0_P0
+    t4 = b*b
+    t5 = c*c
+    dyad0_C = -1.0/2.0*t4 + (1.0/2.0)*t5 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+    t6 = dyad0_C*dyad0_C
+    t7 = 1.0/(dyad0_h2)
+    dyad0_reach = -t6*t7 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad0_turn = phi_coupler - phi_rocker - 2*math.pi*math.floor((1.0/2.0)*(phi_coupler - phi_rocker)/math.pi + 1.0/2.0)
+    t8 = b*c
+    dyad0_branch = t8*dyad0_turn
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t6 + dyad0_h2)), dyad0_branch)
+    t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    phi_coupler_closed = math.atan2(t9, t10)
+    if not (phi_coupler_closed * 0.0 == 0.0):
+        return None, 1
+    phi_coupler_cos = t10*t7
+    phi_coupler_sin = t7*t9
+    dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
+    phi_rocker_closed = math.atan2(-c*dyad0_Q0, -c*dyad0_Q1)
+    if not (phi_rocker_closed * 0.0 == 0.0):
+        return None, 1
+    t11 = t7/c
+    phi_rocker_cos = -t11*dyad0_Q1
+    phi_rocker_sin = -t11*dyad0_Q0
+    Jd_det0 = -t8*phi_coupler_cos*phi_rocker_sin + b*c*phi_coupler_sin*phi_rocker_cos
+    Jd_sing0 = Jd_det0*Jd_det0/((t4*phi_coupler_cos*phi_coupler_cos + t4*phi_coupler_sin*phi_coupler_sin)*(t5*phi_rocker_cos*phi_rocker_cos + t5*phi_rocker_sin*phi_rocker_sin))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t12 = b*phi_coupler_cos
+    K_crank_rocker = Jd_inv0*(-t1*t12 + t2*a*b*phi_coupler_sin)
+    t13 = c*phi_rocker_cos
+    K_crank_coupler = Jd_inv0*(-t1*t13 + t2*a*c*phi_rocker_sin)
+    dphi_rocker = K_crank_rocker*dphi_crank
+    dphi_coupler = K_crank_coupler*dphi_crank
+    t14 = dphi_coupler*dphi_coupler
+    t15 = dphi_crank*dphi_crank
+    t16 = t15*t3
+    t17 = c*dphi_rocker*dphi_rocker
+    t18 = t17*phi_rocker_cos
+    t19 = t12*t14 + t16 - t18
+    t20 = b*phi_coupler_sin
+    t21 = t1*t15
+    t22 = t17*phi_rocker_sin
+    t23 = t14*t20 + t21 - t22
+    acc0_rocker = Jd_inv0*(-t12*t19 - t20*t23)
+    t24 = c*phi_rocker_sin
+    acc0_coupler = Jd_inv0*(-t13*t19 - t23*t24)
+    t25 = 0.02*t0
+    dr_C_crank_crank_x = -t25
+    t26 = 0.02*t2
+    dr_C_crank_crank_y = t26
+    a0_C_crank_x = -t15*t26
+    a0_C_crank_y = -t15*t25
+    t27 = -t1
+    t28 = -0.025*phi_coupler_cos - 0.095*phi_coupler_sin
+    dr_C_coupler_crank_x = t27 + t28*K_crank_coupler
+    t29 = 0.095*phi_coupler_cos - 0.025*phi_coupler_sin
+    dr_C_coupler_crank_y = t29*K_crank_coupler + t3
+    a0_C_coupler_x = -t14*t29 - t16 + t28*acc0_coupler
+    a0_C_coupler_y = t14*t28 - t21 + t29*acc0_coupler
+    t30 = (1.0/2.0)*K_crank_rocker
+    dr_C_rocker_crank_x = -t24*t30
+    dr_C_rocker_crank_y = t13*t30
+    t31 = (1.0/2.0)*acc0_rocker
+    a0_C_rocker_x = -1.0/2.0*t18 - t24*t31
+    a0_C_rocker_y = t13*t31 - 1.0/2.0*t22
+    dr_coupler_P_crank_x = t27 + K_crank_coupler*(-phi_coupler_cos*py - phi_coupler_sin*px)
+    dr_coupler_P_crank_y = t3 + K_crank_coupler*(phi_coupler_cos*px - phi_coupler_sin*py)
+    M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
+    Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - 9.81*dr_C_coupler_crank_y*m2 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rocker_crank_y*m3
+    Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
+    acc_det = M_crank_crank
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank = acc_inv*(Q_crank + Qin_crank)
+    ddphi_rocker = K_crank_rocker*ddphi_crank + acc0_rocker
+    ddphi_coupler = K_crank_coupler*ddphi_crank + acc0_coupler
+    return ([phi_rocker_closed, phi_coupler_closed], [ddphi_crank], [ddphi_crank, ddphi_coupler, ddphi_rocker], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -1968,6 +2307,14 @@ def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
 
 
+def _rt_closed_form(x, p):
+    return closed_form(x, p)
+
+
+def _rt_forward_closed_form(x, qd, p, t):
+    return forward_closed_form(x, qd, p)
+
+
 def _rt_residual_1(x, p):
     return _residual_1(x, p)
 
@@ -1980,6 +2327,10 @@ def _rt_accelerations_driver_chart_1(x, qd, p, t):
     return _accelerations_driver_chart_1(x, qd, p)
 
 
+def _rt_closed_form_1(x, p):
+    return _closed_form_1(x, p)
+
+
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
@@ -1987,12 +2338,16 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart=_rt_accelerations_driver_chart,
     constraint_jacobian=_rt_constraint_jacobian,
     augmented=_rt_augmented,
+    closed_form=_rt_closed_form,
+    forward_closed_form=_rt_forward_closed_form,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=1,
     n_dep=2,
     n_bodies=3,
     n_rows=2,
     n_blocks=1,
+    n_closed=1,
+    closed_complete=1,
     residual_tol=RESIDUAL_TOL,
     newton_stop_tol=NEWTON_STOP_TOL,
     step_tol=STEP_TOL,
@@ -2011,6 +2366,7 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
     newton_step_1=_rt_newton_step_1,
     residual_1=_rt_residual_1,
+    closed_form_1=_rt_closed_form_1,
 )
 
 

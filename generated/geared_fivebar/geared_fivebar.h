@@ -57,6 +57,8 @@ extern "C" {
 #define GEARED_FIVEBAR_N_PARAMS 14
 #define GEARED_FIVEBAR_N_RESIDUAL 3
 #define GEARED_FIVEBAR_N_BLOCKS 2
+#define GEARED_FIVEBAR_N_CLOSED_GROUPS 2
+#define GEARED_FIVEBAR_N_CLOSED_COMPLETE 1
 /* Named indices into the parameter array p (defaults in geared_fivebar_defaults). */
 #define GEARED_FIVEBAR_P_d 0
 #define GEARED_FIVEBAR_P_r1 1
@@ -111,6 +113,10 @@ extern "C" {
 #define GEARED_FIVEBAR_RK4_SWITCH_COND 20.0
 /* simulate_rk4 goes back to the drivers' chart once that condition number is below this. */
 #define GEARED_FIVEBAR_RETURN_COND 10.0
+/* The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding. */
+#define GEARED_FIVEBAR_DYAD_REACH_TOL 1e-09
+/* Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group. */
+#define GEARED_FIVEBAR_DYAD_MARGIN_TOL 0.01
 
 enum {
     GEARED_FIVEBAR_OK = 0,
@@ -172,6 +178,10 @@ int geared_fivebar_accelerations_driver_chart(const double *GEARED_FIVEBAR_RESTR
 int geared_fivebar_constraint_jacobian(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT jac_x);
 /* The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd. */
 int geared_fivebar_augmented(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT xd, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT mass, double *GEARED_FIVEBAR_RESTRICT force, double *GEARED_FIVEBAR_RESTRICT gamma, double *GEARED_FIVEBAR_RESTRICT grad);
+/* Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): linear (crank2), rrr (link1, link2); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers). */
+int geared_fivebar_closed_form(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT solved);
+/* Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form. */
+int geared_fivebar_forward_closed_form(const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT solved, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps);
 /* Exact driver accelerations and every body's angular acceleration at an assembled pose x[4]
  * with driver rates qd[1]: the driver chart's closed form, and near its dead centres the
  * augmented equations in all coordinates (docs/method.md section 13). GEARED_FIVEBAR_OK: both within

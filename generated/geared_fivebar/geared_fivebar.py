@@ -54,7 +54,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 2:
+if getattr(_runtime, "API", None) != 3:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "geared_fivebar"
@@ -101,7 +101,11 @@ AUGMENTED_ERROR_FACTOR = 10.0
 RK4_SWITCH_COND = 20.0
 #: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
 RETURN_COND = 10.0
-OPERATION_COUNTS = { "residual": 29, "jacobian": 15, "newton_step": 103, "pose_check": 81, "influence": 70, "second_partials": 90, "velocities": 72, "partial_crank1": 189, "reduced": 198, "inverse_dynamics": 181, "energy": 125, "accelerations_driver_chart": 187, "constraint_jacobian": 20, "augmented": 121, }
+#: The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding.
+DYAD_REACH_TOL = 1e-09
+#: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
+DYAD_MARGIN_TOL = 0.01
+OPERATION_COUNTS = { "residual": 29, "jacobian": 15, "newton_step": 103, "pose_check": 81, "influence": 70, "second_partials": 90, "velocities": 72, "partial_crank1": 189, "reduced": 198, "inverse_dynamics": 181, "energy": 125, "accelerations_driver_chart": 187, "constraint_jacobian": 20, "augmented": 121, "closed_form": 74, "forward_closed_form": 251, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -118,6 +122,8 @@ OUTPUTS = {
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
+    "closed_form": ("solved", "status"),
+    "forward_closed_form": ("solved", "acc", "eps", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
@@ -2141,6 +2147,369 @@ def _augmented_1(x, xd, p):
     return ([M_crank1_crank1, 0, M_crank1_link1, 0, 0, M_crank2_crank2, 0, M_crank2_link2, M_crank1_link1, 0, M_link1_link1, 0, 0, M_crank2_link2, 0, M_link2_link2], [Q_crank1 + Qin_crank1, Q_crank2 + Qin_crank2, Q_link1 + Qin_link1, Q_link2 + Qin_link2], [t16*t21*l2 + t20 - t23, t13*t21*l2 + t22 - t24, 0], [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], ), 0
 
 
+def closed_form(x, p=DEFAULTS):
+    """Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): linear (crank2), rrr (link1, link2); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers).
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 3)
+        the dependent coordinates (closed form, or the guess where a group has none)
+    status : ndarray of int or int
+
+    Operation count after CSE: 74.
+    """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, ), ))
+    x, p, batch = _runtime.broadcast((x, p,), ())
+    phi_crank1 = x[..., 0]
+    phi_link1 = x[..., 2]
+    phi_link2 = x[..., 3]
+    d = p[..., 0]
+    r1 = p[..., 1]
+    r2 = p[..., 2]
+    l1 = p[..., 3]
+    l2 = p[..., 4]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*np.pi
+        status = np.where((status == 0) & ~(phi_crank2_closed * 0.0 == 0.0), 1, status)
+        dyad1_P0 = r1*np.sin(phi_crank1) - r2*np.sin(phi_crank2_closed)
+        dyad1_P1 = -d + r1*np.cos(phi_crank1) - r2*np.cos(phi_crank2_closed)
+        dyad1_A = -dyad1_P1*l2
+        dyad1_B = -dyad1_P0*l2
+        dyad1_C = -1.0/2.0*dyad1_P0*dyad1_P0 - 1.0/2.0*dyad1_P1*dyad1_P1 + (1.0/2.0)*l1*l1 - 1.0/2.0*l2*l2
+        dyad1_h2 = dyad1_A*dyad1_A + dyad1_B*dyad1_B
+        t0 = dyad1_C*dyad1_C
+        t1 = 1.0/(dyad1_h2)
+        dyad1_reach = -t0*t1 + 1
+        status = np.where((status == 0) & ~(dyad1_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad1_margin = np.sqrt(np.maximum(0, dyad1_reach))
+        status = np.where((status == 0) & ~(dyad1_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad1_turn = phi_link1 - phi_link2 - 2*np.pi*np.floor((1.0/2.0)*(phi_link1 - phi_link2)/np.pi + 1.0/2.0)
+        dyad1_branch = -dyad1_turn*l1*l2
+        status = np.where((status == 0) & ~(dyad1_branch * 0.0 == 0.0), 1, status)
+        dyad1_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad1_h2)), dyad1_branch)
+        t2 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
+        t3 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
+        phi_link2_closed = np.arctan2(t2, t3)
+        status = np.where((status == 0) & ~(phi_link2_closed * 0.0 == 0.0), 1, status)
+        dyad1_Q0 = t2*l2 - dyad1_P0*dyad1_h2
+        dyad1_Q1 = t3*l2 - dyad1_P1*dyad1_h2
+        phi_link1_closed = np.arctan2(dyad1_Q0*l1, dyad1_Q1*l1)
+        status = np.where((status == 0) & ~(phi_link1_closed * 0.0 == 0.0), 1, status)
+        solved = _runtime.pack([phi_crank2_closed, phi_link1_closed, phi_link2_closed], batch, (3, ))
+    return _runtime.finish(_MECHANISM, status, (solved,))
+
+
+def _closed_form_1(x, p):
+    """closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, _, phi_link1, phi_link2 = x
+    d, r1, r2, l1, l2, _, _, _, _, _, _, _, _ = p
+    phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*math.pi
+    if not (phi_crank2_closed * 0.0 == 0.0):
+        return None, 1
+    dyad1_P0 = r1*math.sin(phi_crank1) - r2*math.sin(phi_crank2_closed)
+    dyad1_P1 = -d + r1*math.cos(phi_crank1) - r2*math.cos(phi_crank2_closed)
+    dyad1_A = -dyad1_P1*l2
+    dyad1_B = -dyad1_P0*l2
+    dyad1_C = -1.0/2.0*dyad1_P0*dyad1_P0 - 1.0/2.0*dyad1_P1*dyad1_P1 + (1.0/2.0)*l1*l1 - 1.0/2.0*l2*l2
+    dyad1_h2 = dyad1_A*dyad1_A + dyad1_B*dyad1_B
+    t0 = dyad1_C*dyad1_C
+    t1 = 1.0/(dyad1_h2)
+    dyad1_reach = -t0*t1 + 1
+    if not (dyad1_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad1_margin = math.sqrt(max(0, dyad1_reach))
+    if not (dyad1_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad1_turn = phi_link1 - phi_link2 - 2*math.pi*math.floor((1.0/2.0)*(phi_link1 - phi_link2)/math.pi + 1.0/2.0)
+    dyad1_branch = -dyad1_turn*l1*l2
+    if not (dyad1_branch * 0.0 == 0.0):
+        return None, 1
+    dyad1_root = math.copysign(math.sqrt(max(0, -t0 + dyad1_h2)), dyad1_branch)
+    t2 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
+    t3 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
+    phi_link2_closed = math.atan2(t2, t3)
+    if not (phi_link2_closed * 0.0 == 0.0):
+        return None, 1
+    dyad1_Q0 = t2*l2 - dyad1_P0*dyad1_h2
+    dyad1_Q1 = t3*l2 - dyad1_P1*dyad1_h2
+    phi_link1_closed = math.atan2(dyad1_Q0*l1, dyad1_Q1*l1)
+    if not (phi_link1_closed * 0.0 == 0.0):
+        return None, 1
+    return ([phi_crank2_closed, phi_link1_closed, phi_link2_closed], ), 0
+
+
+def forward_closed_form(x, qd, p=DEFAULTS):
+    """Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form.
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 3)
+        the dependent coordinates
+    acc : ndarray, shape (..., 1)
+        driver accelerations [rad/s^2 or m/s^2]
+    eps : ndarray, shape (..., 4)
+        body angular accelerations [rad/s^2]
+    status : ndarray of int or int
+
+    Operation count after CSE: 251.
+    """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_forward_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((3, ), (1, ), (4, ), ))
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
+    phi_crank1 = x[..., 0]
+    phi_link1 = x[..., 2]
+    phi_link2 = x[..., 3]
+    dphi_crank1 = qd[..., 0]
+    d = p[..., 0]
+    r1 = p[..., 1]
+    r2 = p[..., 2]
+    l1 = p[..., 3]
+    l2 = p[..., 4]
+    J1 = p[..., 6]
+    J2 = p[..., 8]
+    ml = p[..., 9]
+    Jl = p[..., 10]
+    M1 = p[..., 11]
+    P = p[..., 12]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*np.pi
+        status = np.where((status == 0) & ~(phi_crank2_closed * 0.0 == 0.0), 1, status)
+        t0 = np.sin(phi_crank1)
+        t1 = t0*r1
+        t2 = np.sin(phi_crank2_closed)
+        t3 = t2*r2
+        dyad1_P0 = t1 - t3
+        t4 = np.cos(phi_crank2_closed)
+        t5 = t4*r2
+        t6 = np.cos(phi_crank1)
+        t7 = t6*r1
+        dyad1_P1 = -t5 + t7 - d
+        dyad1_A = -dyad1_P1*l2
+        dyad1_B = -dyad1_P0*l2
+        t8 = l1*l1
+        t9 = l2*l2
+        dyad1_C = (1.0/2.0)*t8 - 1.0/2.0*t9 - 1.0/2.0*dyad1_P0*dyad1_P0 - 1.0/2.0*dyad1_P1*dyad1_P1
+        dyad1_h2 = dyad1_A*dyad1_A + dyad1_B*dyad1_B
+        t10 = dyad1_C*dyad1_C
+        t11 = 1.0/(dyad1_h2)
+        dyad1_reach = -t10*t11 + 1
+        status = np.where((status == 0) & ~(dyad1_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad1_margin = np.sqrt(np.maximum(0, dyad1_reach))
+        status = np.where((status == 0) & ~(dyad1_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad1_turn = phi_link1 - phi_link2 - 2*np.pi*np.floor((1.0/2.0)*(phi_link1 - phi_link2)/np.pi + 1.0/2.0)
+        t12 = l1*l2
+        dyad1_branch = -t12*dyad1_turn
+        status = np.where((status == 0) & ~(dyad1_branch * 0.0 == 0.0), 1, status)
+        dyad1_root = np.copysign(np.sqrt(np.maximum(0, -t10 + dyad1_h2)), dyad1_branch)
+        t13 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
+        t14 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
+        phi_link2_closed = np.arctan2(t13, t14)
+        status = np.where((status == 0) & ~(phi_link2_closed * 0.0 == 0.0), 1, status)
+        phi_link2_cos = t11*t14
+        phi_link2_sin = t11*t13
+        dyad1_Q0 = t13*l2 - dyad1_P0*dyad1_h2
+        dyad1_Q1 = t14*l2 - dyad1_P1*dyad1_h2
+        phi_link1_closed = np.arctan2(dyad1_Q0*l1, dyad1_Q1*l1)
+        status = np.where((status == 0) & ~(phi_link1_closed * 0.0 == 0.0), 1, status)
+        t15 = t11/l1
+        phi_link1_cos = t15*dyad1_Q1
+        phi_link1_sin = t15*dyad1_Q0
+        t16 = r1*r1
+        t17 = r2*r2
+        t18 = 4/(t2*t2*t17 + t4*t4*t17 + 4)
+        Jd_sing0 = t18/(t18 + 1.0/((t0*t0*t16 + t6*t6*t16 + 1)))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_det1 = t12*phi_link1_cos*phi_link2_sin - t12*phi_link1_sin*phi_link2_cos
+        Jd_sing1 = Jd_det1*Jd_det1/((t8*phi_link1_cos*phi_link1_cos + t8*phi_link1_sin*phi_link1_sin)*(t9*phi_link2_cos*phi_link2_cos + t9*phi_link2_sin*phi_link2_sin))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv1 = 1.0/(Jd_det1)
+        t19 = t1 + (1.0/2.0)*t3
+        t20 = l2*phi_link2_cos
+        t21 = (1.0/2.0)*t5
+        t22 = -t21 - t7
+        t23 = l2*phi_link2_sin
+        K_crank1_link1 = Jd_inv1*(t19*t20 + t22*t23)
+        t24 = l1*phi_link1_cos
+        t25 = l1*phi_link1_sin
+        K_crank1_link2 = Jd_inv1*(t19*t24 + t22*t25)
+        dphi_crank2 = -1.0/2.0*dphi_crank1
+        dphi_link1 = K_crank1_link1*dphi_crank1
+        dphi_link2 = K_crank1_link2*dphi_crank1
+        t26 = dphi_link1*dphi_link1
+        t27 = t24*t26
+        t28 = dphi_crank1*dphi_crank1
+        t29 = t28*t7
+        t30 = dphi_link2*dphi_link2
+        t31 = t20*t30
+        t32 = dphi_crank2*dphi_crank2
+        t33 = t32*t5
+        t34 = t27 + t29 - t31 - t33
+        t35 = t25*t26
+        t36 = t1*t28
+        t37 = t23*t30
+        t38 = t3*t32
+        t39 = t35 + t36 - t37 - t38
+        acc0_link1 = Jd_inv1*(t20*t34 + t23*t39)
+        acc0_link2 = Jd_inv1*(t24*t34 + t25*t39)
+        t40 = (1.0/2.0)*t25
+        dr_C_link1_crank1_x = -t1 - t40*K_crank1_link1
+        t41 = t24*K_crank1_link1
+        dr_C_link1_crank1_y = (1.0/2.0)*t41 + t7
+        a0_C_link1_x = -1.0/2.0*t27 - t29 - t40*acc0_link1
+        a0_C_link1_y = -1.0/2.0*t35 - t36 + (1.0/2.0)*acc0_link1*l1*phi_link1_cos
+        t42 = (1.0/2.0)*K_crank1_link2
+        dr_C_link2_crank1_x = (1.0/2.0)*t2*r2 - t23*t42
+        dr_C_link2_crank1_y = t20*t42 - t21
+        a0_C_link2_x = -1.0/2.0*t23*acc0_link2 - 1.0/2.0*t31 - t33
+        a0_C_link2_y = -1.0/2.0*t37 - t38 + (1.0/2.0)*acc0_link2*l2*phi_link2_cos
+        dr_link1_C_crank1_y = t41 + t7
+        M_crank1_crank1 = J1 + (1.0/4.0)*J2 + Jl*K_crank1_link1*K_crank1_link1 + Jl*K_crank1_link2*K_crank1_link2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
+        t43 = 9.81*ml
+        Q_crank1 = -t43*dr_C_link1_crank1_y - t43*dr_C_link2_crank1_y + M1 - P*dr_link1_C_crank1_y
+        Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
+        acc_det = M_crank1_crank1
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_inv = 1.0/(acc_det)
+        ddphi_crank1 = acc_inv*(Q_crank1 + Qin_crank1)
+        ddphi_crank2 = -1.0/2.0*ddphi_crank1
+        ddphi_link1 = K_crank1_link1*ddphi_crank1 + acc0_link1
+        ddphi_link2 = K_crank1_link2*ddphi_crank1 + acc0_link2
+        solved = _runtime.pack([phi_crank2_closed, phi_link1_closed, phi_link2_closed], batch, (3, ))
+        acc = _runtime.pack([ddphi_crank1], batch, (1, ))
+        eps = _runtime.pack([ddphi_crank1, ddphi_crank2, ddphi_link1, ddphi_link2], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (solved, acc, eps,))
+
+
+def _forward_closed_form_1(x, qd, p):
+    """forward_closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank1, _, phi_link1, phi_link2 = x
+    dphi_crank1, = qd
+    d, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, _ = p
+    phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*math.pi
+    if not (phi_crank2_closed * 0.0 == 0.0):
+        return None, 1
+    t0 = math.sin(phi_crank1)
+    t1 = t0*r1
+    t2 = math.sin(phi_crank2_closed)
+    t3 = t2*r2
+    dyad1_P0 = t1 - t3
+    t4 = math.cos(phi_crank2_closed)
+    t5 = t4*r2
+    t6 = math.cos(phi_crank1)
+    t7 = t6*r1
+    dyad1_P1 = -t5 + t7 - d
+    dyad1_A = -dyad1_P1*l2
+    dyad1_B = -dyad1_P0*l2
+    t8 = l1*l1
+    t9 = l2*l2
+    dyad1_C = (1.0/2.0)*t8 - 1.0/2.0*t9 - 1.0/2.0*dyad1_P0*dyad1_P0 - 1.0/2.0*dyad1_P1*dyad1_P1
+    dyad1_h2 = dyad1_A*dyad1_A + dyad1_B*dyad1_B
+    t10 = dyad1_C*dyad1_C
+    t11 = 1.0/(dyad1_h2)
+    dyad1_reach = -t10*t11 + 1
+    if not (dyad1_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad1_margin = math.sqrt(max(0, dyad1_reach))
+    if not (dyad1_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad1_turn = phi_link1 - phi_link2 - 2*math.pi*math.floor((1.0/2.0)*(phi_link1 - phi_link2)/math.pi + 1.0/2.0)
+    t12 = l1*l2
+    dyad1_branch = -t12*dyad1_turn
+    if not (dyad1_branch * 0.0 == 0.0):
+        return None, 1
+    dyad1_root = math.copysign(math.sqrt(max(0, -t10 + dyad1_h2)), dyad1_branch)
+    t13 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
+    t14 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
+    phi_link2_closed = math.atan2(t13, t14)
+    if not (phi_link2_closed * 0.0 == 0.0):
+        return None, 1
+    phi_link2_cos = t11*t14
+    phi_link2_sin = t11*t13
+    dyad1_Q0 = t13*l2 - dyad1_P0*dyad1_h2
+    dyad1_Q1 = t14*l2 - dyad1_P1*dyad1_h2
+    phi_link1_closed = math.atan2(dyad1_Q0*l1, dyad1_Q1*l1)
+    if not (phi_link1_closed * 0.0 == 0.0):
+        return None, 1
+    t15 = t11/l1
+    phi_link1_cos = t15*dyad1_Q1
+    phi_link1_sin = t15*dyad1_Q0
+    t16 = r1*r1
+    t17 = r2*r2
+    t18 = 4/(t2*t2*t17 + t4*t4*t17 + 4)
+    Jd_sing0 = t18/(t18 + 1.0/((t0*t0*t16 + t6*t6*t16 + 1)))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_det1 = t12*phi_link1_cos*phi_link2_sin - t12*phi_link1_sin*phi_link2_cos
+    Jd_sing1 = Jd_det1*Jd_det1/((t8*phi_link1_cos*phi_link1_cos + t8*phi_link1_sin*phi_link1_sin)*(t9*phi_link2_cos*phi_link2_cos + t9*phi_link2_sin*phi_link2_sin))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv1 = 1.0/(Jd_det1)
+    t19 = t1 + (1.0/2.0)*t3
+    t20 = l2*phi_link2_cos
+    t21 = (1.0/2.0)*t5
+    t22 = -t21 - t7
+    t23 = l2*phi_link2_sin
+    K_crank1_link1 = Jd_inv1*(t19*t20 + t22*t23)
+    t24 = l1*phi_link1_cos
+    t25 = l1*phi_link1_sin
+    K_crank1_link2 = Jd_inv1*(t19*t24 + t22*t25)
+    dphi_crank2 = -1.0/2.0*dphi_crank1
+    dphi_link1 = K_crank1_link1*dphi_crank1
+    dphi_link2 = K_crank1_link2*dphi_crank1
+    t26 = dphi_link1*dphi_link1
+    t27 = t24*t26
+    t28 = dphi_crank1*dphi_crank1
+    t29 = t28*t7
+    t30 = dphi_link2*dphi_link2
+    t31 = t20*t30
+    t32 = dphi_crank2*dphi_crank2
+    t33 = t32*t5
+    t34 = t27 + t29 - t31 - t33
+    t35 = t25*t26
+    t36 = t1*t28
+    t37 = t23*t30
+    t38 = t3*t32
+    t39 = t35 + t36 - t37 - t38
+    acc0_link1 = Jd_inv1*(t20*t34 + t23*t39)
+    acc0_link2 = Jd_inv1*(t24*t34 + t25*t39)
+    t40 = (1.0/2.0)*t25
+    dr_C_link1_crank1_x = -t1 - t40*K_crank1_link1
+    t41 = t24*K_crank1_link1
+    dr_C_link1_crank1_y = (1.0/2.0)*t41 + t7
+    a0_C_link1_x = -1.0/2.0*t27 - t29 - t40*acc0_link1
+    a0_C_link1_y = -1.0/2.0*t35 - t36 + (1.0/2.0)*acc0_link1*l1*phi_link1_cos
+    t42 = (1.0/2.0)*K_crank1_link2
+    dr_C_link2_crank1_x = (1.0/2.0)*t2*r2 - t23*t42
+    dr_C_link2_crank1_y = t20*t42 - t21
+    a0_C_link2_x = -1.0/2.0*t23*acc0_link2 - 1.0/2.0*t31 - t33
+    a0_C_link2_y = -1.0/2.0*t37 - t38 + (1.0/2.0)*acc0_link2*l2*phi_link2_cos
+    dr_link1_C_crank1_y = t41 + t7
+    M_crank1_crank1 = J1 + (1.0/4.0)*J2 + Jl*K_crank1_link1*K_crank1_link1 + Jl*K_crank1_link2*K_crank1_link2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
+    t43 = 9.81*ml
+    Q_crank1 = -t43*dr_C_link1_crank1_y - t43*dr_C_link2_crank1_y + M1 - P*dr_link1_C_crank1_y
+    Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
+    acc_det = M_crank1_crank1
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank1 = acc_inv*(Q_crank1 + Qin_crank1)
+    ddphi_crank2 = -1.0/2.0*ddphi_crank1
+    ddphi_link1 = K_crank1_link1*ddphi_crank1 + acc0_link1
+    ddphi_link2 = K_crank1_link2*ddphi_crank1 + acc0_link2
+    return ([phi_crank2_closed, phi_link1_closed, phi_link2_closed], [ddphi_crank1], [ddphi_crank1, ddphi_crank2, ddphi_link1, ddphi_link2], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -2166,6 +2535,14 @@ def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
 
 
+def _rt_closed_form(x, p):
+    return closed_form(x, p)
+
+
+def _rt_forward_closed_form(x, qd, p, t):
+    return forward_closed_form(x, qd, p)
+
+
 def _rt_residual_1(x, p):
     return _residual_1(x, p)
 
@@ -2178,6 +2555,10 @@ def _rt_accelerations_driver_chart_1(x, qd, p, t):
     return _accelerations_driver_chart_1(x, qd, p)
 
 
+def _rt_closed_form_1(x, p):
+    return _closed_form_1(x, p)
+
+
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
@@ -2185,12 +2566,16 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart=_rt_accelerations_driver_chart,
     constraint_jacobian=_rt_constraint_jacobian,
     augmented=_rt_augmented,
+    closed_form=_rt_closed_form,
+    forward_closed_form=_rt_forward_closed_form,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=1,
     n_dep=3,
     n_bodies=4,
     n_rows=3,
     n_blocks=2,
+    n_closed=2,
+    closed_complete=1,
     residual_tol=RESIDUAL_TOL,
     newton_stop_tol=NEWTON_STOP_TOL,
     step_tol=STEP_TOL,
@@ -2209,6 +2594,7 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
     newton_step_1=_rt_newton_step_1,
     residual_1=_rt_residual_1,
+    closed_form_1=_rt_closed_form_1,
 )
 
 

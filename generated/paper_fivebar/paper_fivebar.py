@@ -50,7 +50,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 2:
+if getattr(_runtime, "API", None) != 3:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "paper_fivebar"
@@ -97,7 +97,11 @@ AUGMENTED_ERROR_FACTOR = 10.0
 RK4_SWITCH_COND = 20.0
 #: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
 RETURN_COND = 10.0
-OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 67, "pose_check": 55, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 209, "inverse_dynamics": 166, "energy": 96, "accelerations_driver_chart": 185, "constraint_jacobian": 22, "augmented": 74, }
+#: The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding.
+DYAD_REACH_TOL = 1e-09
+#: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
+DYAD_MARGIN_TOL = 0.01
+OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 67, "pose_check": 55, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 209, "inverse_dynamics": 166, "energy": 96, "accelerations_driver_chart": 185, "constraint_jacobian": 22, "augmented": 74, "closed_form": 71, "forward_closed_form": 245, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -115,6 +119,8 @@ OUTPUTS = {
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
+    "closed_form": ("solved", "status"),
+    "forward_closed_form": ("solved", "acc", "eps", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
@@ -2116,6 +2122,344 @@ def _augmented_1(x, xd, p):
     return ([J1A, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], [M1, M4 + Qin_rocker, 0, Qin_beam], [-t10 - t12*t17 - t18*t20 - t19*t8, -t11 - t12*t14 - t15*t20 - t16*t8], [1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], ), 0
 
 
+def closed_form(x, p=DEFAULTS):
+    """Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): rrr (rod, beam); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers).
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates (closed form, or the guess where a group has none)
+    status : ndarray of int or int
+
+    Operation count after CSE: 71.
+    """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
+    x, p, batch = _runtime.broadcast((x, p,), ())
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    L = p[..., 0]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = 4*L
+        dyad0_P0 = -t0*np.sin(phi_rocker) + 3*L*np.sin(phi_crank) + L
+        dyad0_P1 = -t0*np.cos(phi_rocker) + 3*L*np.cos(phi_crank) - 8*L
+        dyad0_A = t0*dyad0_P1
+        dyad0_B = t0*dyad0_P0
+        dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+        dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+        t1 = dyad0_C*dyad0_C
+        t2 = 1.0/(dyad0_h2)
+        dyad0_reach = -t1*t2 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad0_turn = phi_beam - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_beam - phi_rod)/np.pi + 1.0/2.0)
+        dyad0_branch = -16*L*L*dyad0_turn
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t1 + dyad0_h2)), dyad0_branch)
+        t3 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t4 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        phi_beam_closed = np.arctan2(t3, t4)
+        status = np.where((status == 0) & ~(phi_beam_closed * 0.0 == 0.0), 1, status)
+        dyad0_Q0 = -t0*t3 - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t0*t4 - dyad0_P1*dyad0_h2
+        phi_rod_closed = np.arctan2(t0*dyad0_Q0, t0*dyad0_Q1)
+        status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
+        solved = _runtime.pack([phi_rod_closed, phi_beam_closed], batch, (2, ))
+    return _runtime.finish(_MECHANISM, status, (solved,))
+
+
+def _closed_form_1(x, p):
+    """closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    L, _, _, _, _, _, _ = p
+    t0 = 4*L
+    dyad0_P0 = -t0*math.sin(phi_rocker) + 3*L*math.sin(phi_crank) + L
+    dyad0_P1 = -t0*math.cos(phi_rocker) + 3*L*math.cos(phi_crank) - 8*L
+    dyad0_A = t0*dyad0_P1
+    dyad0_B = t0*dyad0_P0
+    dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+    t1 = dyad0_C*dyad0_C
+    t2 = 1.0/(dyad0_h2)
+    dyad0_reach = -t1*t2 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad0_turn = phi_beam - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_beam - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_branch = -16*L*L*dyad0_turn
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t1 + dyad0_h2)), dyad0_branch)
+    t3 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t4 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    phi_beam_closed = math.atan2(t3, t4)
+    if not (phi_beam_closed * 0.0 == 0.0):
+        return None, 1
+    dyad0_Q0 = -t0*t3 - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t0*t4 - dyad0_P1*dyad0_h2
+    phi_rod_closed = math.atan2(t0*dyad0_Q0, t0*dyad0_Q1)
+    if not (phi_rod_closed * 0.0 == 0.0):
+        return None, 1
+    return ([phi_rod_closed, phi_beam_closed], ), 0
+
+
+def forward_closed_form(x, qd, p=DEFAULTS):
+    """Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form.
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates
+    acc : ndarray, shape (..., 2)
+        driver accelerations [rad/s^2 or m/s^2]
+    eps : ndarray, shape (..., 4)
+        body angular accelerations [rad/s^2]
+    status : ndarray of int or int
+
+    Operation count after CSE: 245.
+    """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_forward_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (2, ), (4, ), ))
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    dphi_crank = qd[..., 0]
+    dphi_rocker = qd[..., 1]
+    L = p[..., 0]
+    J1A = p[..., 1]
+    m3 = p[..., 2]
+    JC3 = p[..., 3]
+    J4H = p[..., 4]
+    M1 = p[..., 5]
+    M4 = p[..., 6]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_crank)
+        t1 = 3*L
+        t2 = t0*t1
+        t3 = np.sin(phi_rocker)
+        t4 = 4*L
+        t5 = t3*t4
+        t6 = -t5
+        dyad0_P0 = t2 + t6 + L
+        t7 = np.cos(phi_crank)
+        t8 = np.cos(phi_rocker)
+        t9 = t4*t8
+        dyad0_P1 = 3*t7*L - t9 - 8*L
+        dyad0_A = t4*dyad0_P1
+        dyad0_B = t4*dyad0_P0
+        dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+        dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+        t10 = dyad0_C*dyad0_C
+        t11 = 1.0/(dyad0_h2)
+        dyad0_reach = -t10*t11 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad0_turn = phi_beam - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_beam - phi_rod)/np.pi + 1.0/2.0)
+        t12 = L*L
+        t13 = 16*t12
+        dyad0_branch = -t13*dyad0_turn
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t10 + dyad0_h2)), dyad0_branch)
+        t14 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t15 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        phi_beam_closed = np.arctan2(t14, t15)
+        status = np.where((status == 0) & ~(phi_beam_closed * 0.0 == 0.0), 1, status)
+        phi_beam_cos = t11*t15
+        phi_beam_sin = t11*t14
+        dyad0_Q0 = -t14*t4 - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t15*t4 - dyad0_P1*dyad0_h2
+        phi_rod_closed = np.arctan2(t4*dyad0_Q0, t4*dyad0_Q1)
+        status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
+        t16 = (1.0/4.0)*t11/L
+        phi_rod_cos = t16*dyad0_Q1
+        phi_rod_sin = t16*dyad0_Q0
+        t17 = t13*phi_beam_cos
+        t18 = t13*phi_beam_sin
+        Jd_det0 = t17*phi_rod_sin - t18*phi_rod_cos
+        Jd_sing0 = Jd_det0*Jd_det0/((t13*phi_beam_cos*phi_beam_cos + t13*phi_beam_sin*phi_beam_sin)*(t13*phi_rod_cos*phi_rod_cos + t13*phi_rod_sin*phi_rod_sin))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t19 = 12*t12
+        t20 = t0*t19
+        K_crank_rod = Jd_inv0*(12*t12*t7*phi_beam_sin - t20*phi_beam_cos)
+        K_crank_beam = Jd_inv0*(-t19*t7*phi_rod_sin + t20*phi_rod_cos)
+        K_rocker_rod = Jd_inv0*(t17*t3 - t18*t8)
+        K_rocker_beam = Jd_inv0*(16*t12*t8*phi_rod_sin - t13*t3*phi_rod_cos)
+        dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+        dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+        t21 = t4*phi_beam_cos
+        t22 = dphi_beam*dphi_beam
+        t23 = t4*dphi_rod*dphi_rod
+        t24 = dphi_crank*dphi_crank
+        t25 = dphi_rocker*dphi_rocker
+        t26 = -t25*t9
+        t27 = t1*t24*t7 + t22*t21 + t23*phi_rod_cos + t26
+        t28 = t4*phi_beam_sin
+        t29 = t25*t5
+        t30 = t2*t24 + t22*t28 + t23*phi_rod_sin - t29
+        acc0_rod = Jd_inv0*(-t21*t27 - t28*t30)
+        acc0_beam = Jd_inv0*(t27*t4*phi_rod_cos + t30*t4*phi_rod_sin)
+        t31 = 2*L
+        t32 = t31*K_crank_beam
+        dr_C_beam_crank_x = t32*phi_beam_sin
+        dr_C_beam_crank_y = -t32*phi_beam_cos
+        t33 = t31*K_rocker_beam
+        dr_C_beam_rocker_x = t33*phi_beam_sin + t6
+        dr_C_beam_rocker_y = -t33*phi_beam_cos + t9
+        t34 = t31*acc0_beam
+        a0_C_beam_x = t22*t31*phi_beam_cos + t26 + t34*phi_beam_sin
+        a0_C_beam_y = 2*t22*L*phi_beam_sin - t29 - t34*phi_beam_cos
+        M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+        t35 = JC3*K_crank_beam
+        M_crank_rocker = t35*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+        M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+        Qin_crank = -t35*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+        Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
+        acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+        status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
+        acc_inv = 1.0/(acc_det)
+        t36 = M4 + Qin_rocker
+        t37 = M1 + Qin_crank
+        ddphi_crank = acc_inv*(-t36*M_crank_rocker + t37*M_rocker_rocker)
+        ddphi_rocker = acc_inv*(t36*M_crank_crank - t37*M_crank_rocker)
+        ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
+        ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
+        solved = _runtime.pack([phi_rod_closed, phi_beam_closed], batch, (2, ))
+        acc = _runtime.pack([ddphi_crank, ddphi_rocker], batch, (2, ))
+        eps = _runtime.pack([ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (solved, acc, eps,))
+
+
+def _forward_closed_form_1(x, qd, p):
+    """forward_closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    L, J1A, m3, JC3, J4H, M1, M4, _, _ = p
+    t0 = math.sin(phi_crank)
+    t1 = 3*L
+    t2 = t0*t1
+    t3 = math.sin(phi_rocker)
+    t4 = 4*L
+    t5 = t3*t4
+    t6 = -t5
+    dyad0_P0 = t2 + t6 + L
+    t7 = math.cos(phi_crank)
+    t8 = math.cos(phi_rocker)
+    t9 = t4*t8
+    dyad0_P1 = 3*t7*L - t9 - 8*L
+    dyad0_A = t4*dyad0_P1
+    dyad0_B = t4*dyad0_P0
+    dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+    t10 = dyad0_C*dyad0_C
+    t11 = 1.0/(dyad0_h2)
+    dyad0_reach = -t10*t11 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad0_turn = phi_beam - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_beam - phi_rod)/math.pi + 1.0/2.0)
+    t12 = L*L
+    t13 = 16*t12
+    dyad0_branch = -t13*dyad0_turn
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t10 + dyad0_h2)), dyad0_branch)
+    t14 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t15 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    phi_beam_closed = math.atan2(t14, t15)
+    if not (phi_beam_closed * 0.0 == 0.0):
+        return None, 1
+    phi_beam_cos = t11*t15
+    phi_beam_sin = t11*t14
+    dyad0_Q0 = -t14*t4 - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t15*t4 - dyad0_P1*dyad0_h2
+    phi_rod_closed = math.atan2(t4*dyad0_Q0, t4*dyad0_Q1)
+    if not (phi_rod_closed * 0.0 == 0.0):
+        return None, 1
+    t16 = (1.0/4.0)*t11/L
+    phi_rod_cos = t16*dyad0_Q1
+    phi_rod_sin = t16*dyad0_Q0
+    t17 = t13*phi_beam_cos
+    t18 = t13*phi_beam_sin
+    Jd_det0 = t17*phi_rod_sin - t18*phi_rod_cos
+    Jd_sing0 = Jd_det0*Jd_det0/((t13*phi_beam_cos*phi_beam_cos + t13*phi_beam_sin*phi_beam_sin)*(t13*phi_rod_cos*phi_rod_cos + t13*phi_rod_sin*phi_rod_sin))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t19 = 12*t12
+    t20 = t0*t19
+    K_crank_rod = Jd_inv0*(12*t12*t7*phi_beam_sin - t20*phi_beam_cos)
+    K_crank_beam = Jd_inv0*(-t19*t7*phi_rod_sin + t20*phi_rod_cos)
+    K_rocker_rod = Jd_inv0*(t17*t3 - t18*t8)
+    K_rocker_beam = Jd_inv0*(16*t12*t8*phi_rod_sin - t13*t3*phi_rod_cos)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    t21 = t4*phi_beam_cos
+    t22 = dphi_beam*dphi_beam
+    t23 = t4*dphi_rod*dphi_rod
+    t24 = dphi_crank*dphi_crank
+    t25 = dphi_rocker*dphi_rocker
+    t26 = -t25*t9
+    t27 = t1*t24*t7 + t22*t21 + t23*phi_rod_cos + t26
+    t28 = t4*phi_beam_sin
+    t29 = t25*t5
+    t30 = t2*t24 + t22*t28 + t23*phi_rod_sin - t29
+    acc0_rod = Jd_inv0*(-t21*t27 - t28*t30)
+    acc0_beam = Jd_inv0*(t27*t4*phi_rod_cos + t30*t4*phi_rod_sin)
+    t31 = 2*L
+    t32 = t31*K_crank_beam
+    dr_C_beam_crank_x = t32*phi_beam_sin
+    dr_C_beam_crank_y = -t32*phi_beam_cos
+    t33 = t31*K_rocker_beam
+    dr_C_beam_rocker_x = t33*phi_beam_sin + t6
+    dr_C_beam_rocker_y = -t33*phi_beam_cos + t9
+    t34 = t31*acc0_beam
+    a0_C_beam_x = t22*t31*phi_beam_cos + t26 + t34*phi_beam_sin
+    a0_C_beam_y = 2*t22*L*phi_beam_sin - t29 - t34*phi_beam_cos
+    M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
+    t35 = JC3*K_crank_beam
+    M_crank_rocker = t35*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+    M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
+    Qin_crank = -t35*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+    Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
+    acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+    if not (acc_rdet >= MASS_RDET_TOL):
+        return None, 1
+    acc_inv = 1.0/(acc_det)
+    t36 = M4 + Qin_rocker
+    t37 = M1 + Qin_crank
+    ddphi_crank = acc_inv*(-t36*M_crank_rocker + t37*M_rocker_rocker)
+    ddphi_rocker = acc_inv*(t36*M_crank_crank - t37*M_crank_rocker)
+    ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
+    ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
+    return ([phi_rod_closed, phi_beam_closed], [ddphi_crank, ddphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -2141,6 +2485,14 @@ def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
 
 
+def _rt_closed_form(x, p):
+    return closed_form(x, p)
+
+
+def _rt_forward_closed_form(x, qd, p, t):
+    return forward_closed_form(x, qd, p)
+
+
 def _rt_residual_1(x, p):
     return _residual_1(x, p)
 
@@ -2153,6 +2505,10 @@ def _rt_accelerations_driver_chart_1(x, qd, p, t):
     return _accelerations_driver_chart_1(x, qd, p)
 
 
+def _rt_closed_form_1(x, p):
+    return _closed_form_1(x, p)
+
+
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
@@ -2160,12 +2516,16 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart=_rt_accelerations_driver_chart,
     constraint_jacobian=_rt_constraint_jacobian,
     augmented=_rt_augmented,
+    closed_form=_rt_closed_form,
+    forward_closed_form=_rt_forward_closed_form,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=2,
     n_dep=2,
     n_bodies=4,
     n_rows=2,
     n_blocks=1,
+    n_closed=1,
+    closed_complete=1,
     residual_tol=RESIDUAL_TOL,
     newton_stop_tol=NEWTON_STOP_TOL,
     step_tol=STEP_TOL,
@@ -2184,6 +2544,7 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
     newton_step_1=_rt_newton_step_1,
     residual_1=_rt_residual_1,
+    closed_form_1=_rt_closed_form_1,
 )
 
 

@@ -44,6 +44,8 @@ extern "C" {
 #define PAPER_FIVEBAR_FOLDED_N_PARAMS 0
 #define PAPER_FIVEBAR_FOLDED_N_RESIDUAL 2
 #define PAPER_FIVEBAR_FOLDED_N_BLOCKS 1
+#define PAPER_FIVEBAR_FOLDED_N_CLOSED_GROUPS 1
+#define PAPER_FIVEBAR_FOLDED_N_CLOSED_COMPLETE 1
 /* Named indices into x (coordinates) and qd (driver rates). */
 #define PAPER_FIVEBAR_FOLDED_X_phi_crank 0
 #define PAPER_FIVEBAR_FOLDED_X_phi_rocker 1
@@ -83,6 +85,10 @@ extern "C" {
 #define PAPER_FIVEBAR_FOLDED_RK4_SWITCH_COND 20.0
 /* simulate_rk4 goes back to the drivers' chart once that condition number is below this. */
 #define PAPER_FIVEBAR_FOLDED_RETURN_COND 10.0
+/* The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding. */
+#define PAPER_FIVEBAR_FOLDED_DYAD_REACH_TOL 1e-09
+/* Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group. */
+#define PAPER_FIVEBAR_FOLDED_DYAD_MARGIN_TOL 0.01
 
 enum {
     PAPER_FIVEBAR_FOLDED_OK = 0,
@@ -144,6 +150,10 @@ int paper_fivebar_folded_accelerations_driver_chart(const double *PAPER_FIVEBAR_
 int paper_fivebar_folded_constraint_jacobian(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT jac_x);
 /* The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd. */
 int paper_fivebar_folded_augmented(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT xd, double *PAPER_FIVEBAR_FOLDED_RESTRICT mass, double *PAPER_FIVEBAR_FOLDED_RESTRICT force, double *PAPER_FIVEBAR_FOLDED_RESTRICT gamma, double *PAPER_FIVEBAR_FOLDED_RESTRICT grad);
+/* Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): rrr (rod, beam); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers). */
+int paper_fivebar_folded_closed_form(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT solved);
+/* Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form. */
+int paper_fivebar_folded_forward_closed_form(const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, double *PAPER_FIVEBAR_FOLDED_RESTRICT solved, double *PAPER_FIVEBAR_FOLDED_RESTRICT acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT eps);
 /* Exact driver accelerations and every body's angular acceleration at an assembled pose x[4]
  * with driver rates qd[2]: the driver chart's closed form, and near its dead centres the
  * augmented equations in all coordinates (docs/method.md section 13). PAPER_FIVEBAR_FOLDED_OK: both within

@@ -41,7 +41,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 2:
+if getattr(_runtime, "API", None) != 3:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "paper_fivebar_folded"
@@ -88,7 +88,11 @@ AUGMENTED_ERROR_FACTOR = 10.0
 RK4_SWITCH_COND = 20.0
 #: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
 RETURN_COND = 10.0
-OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "accelerations_driver_chart": 178, "constraint_jacobian": 20, "augmented": 74, }
+#: The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding.
+DYAD_REACH_TOL = 1e-09
+#: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
+DYAD_MARGIN_TOL = 0.01
+OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "accelerations_driver_chart": 178, "constraint_jacobian": 20, "augmented": 74, "closed_form": 69, "forward_closed_form": 240, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -106,6 +110,8 @@ OUTPUTS = {
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
+    "closed_form": ("solved", "status"),
+    "forward_closed_form": ("solved", "acc", "eps", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
@@ -1919,6 +1925,336 @@ def _augmented_1(x, xd):
     return ([0.08, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], [200, Qin_rocker + 300, 0, Qin_beam], [-t12*t16 - t17*t19 - t18*t6 - t8, -t12*t13 - t14*t19 - t15*t6 - t9], [1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], ), 0
 
 
+def closed_form(x):
+    """Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): rrr (rod, beam); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers).
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates (closed form, or the guess where a group has none)
+    status : ndarray of int or int
+
+    Operation count after CSE: 69.
+    """
+    one = _runtime.one_state((x,), ())
+    if one is not None:
+        out = _runtime.call_one(_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
+    x, batch = _runtime.broadcast((x,), ())
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        dyad0_P0 = 0.3*np.sin(phi_crank) - 0.4*np.sin(phi_rocker) + 0.1
+        dyad0_P1 = 0.3*np.cos(phi_crank) - 0.4*np.cos(phi_rocker) - 0.8
+        dyad0_A = 0.4*dyad0_P1
+        dyad0_B = 0.4*dyad0_P0
+        dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+        dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+        t0 = dyad0_C*dyad0_C
+        t1 = 1.0/(dyad0_h2)
+        dyad0_reach = -t0*t1 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad0_turn = phi_beam - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_beam - phi_rod)/np.pi + 1.0/2.0)
+        dyad0_branch = -0.16*dyad0_turn
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad0_h2)), dyad0_branch)
+        t2 = dyad0_A*dyad0_root
+        t3 = dyad0_B*dyad0_C
+        t4 = t2 + t3
+        t5 = dyad0_A*dyad0_C
+        t6 = t5 - dyad0_B*dyad0_root
+        phi_beam_closed = np.arctan2(t4, t6)
+        status = np.where((status == 0) & ~(phi_beam_closed * 0.0 == 0.0), 1, status)
+        dyad0_Q0 = -0.4*t2 - 0.4*t3 - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -0.4*t5 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
+        phi_rod_closed = np.arctan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+        status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
+        solved = _runtime.pack([phi_rod_closed, phi_beam_closed], batch, (2, ))
+    return _runtime.finish(_MECHANISM, status, (solved,))
+
+
+def _closed_form_1(x):
+    """closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dyad0_P0 = 0.3*math.sin(phi_crank) - 0.4*math.sin(phi_rocker) + 0.1
+    dyad0_P1 = 0.3*math.cos(phi_crank) - 0.4*math.cos(phi_rocker) - 0.8
+    dyad0_A = 0.4*dyad0_P1
+    dyad0_B = 0.4*dyad0_P0
+    dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+    t0 = dyad0_C*dyad0_C
+    t1 = 1.0/(dyad0_h2)
+    dyad0_reach = -t0*t1 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad0_turn = phi_beam - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_beam - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_branch = -0.16*dyad0_turn
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t0 + dyad0_h2)), dyad0_branch)
+    t2 = dyad0_A*dyad0_root
+    t3 = dyad0_B*dyad0_C
+    t4 = t2 + t3
+    t5 = dyad0_A*dyad0_C
+    t6 = t5 - dyad0_B*dyad0_root
+    phi_beam_closed = math.atan2(t4, t6)
+    if not (phi_beam_closed * 0.0 == 0.0):
+        return None, 1
+    dyad0_Q0 = -0.4*t2 - 0.4*t3 - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -0.4*t5 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
+    phi_rod_closed = math.atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+    if not (phi_rod_closed * 0.0 == 0.0):
+        return None, 1
+    return ([phi_rod_closed, phi_beam_closed], ), 0
+
+
+def forward_closed_form(x, qd):
+    """Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form.
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates
+    acc : ndarray, shape (..., 2)
+        driver accelerations [rad/s^2 or m/s^2]
+    eps : ndarray, shape (..., 4)
+        body angular accelerations [rad/s^2]
+    status : ndarray of int or int
+
+    Operation count after CSE: 240.
+    """
+    one = _runtime.one_state((x, qd,), ())
+    if one is not None:
+        out = _runtime.call_one(_forward_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (2, ), (4, ), ))
+    x, qd, batch = _runtime.broadcast((x, qd,), ())
+    phi_crank = x[..., 0]
+    phi_rocker = x[..., 1]
+    phi_rod = x[..., 2]
+    phi_beam = x[..., 3]
+    dphi_crank = qd[..., 0]
+    dphi_rocker = qd[..., 1]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_crank)
+        t1 = 0.3*t0
+        t2 = np.sin(phi_rocker)
+        t3 = 0.4*t2
+        t4 = -t3
+        dyad0_P0 = t1 + t4 + 0.1
+        t5 = np.cos(phi_crank)
+        t6 = np.cos(phi_rocker)
+        t7 = 0.4*t6
+        dyad0_P1 = 0.3*t5 - t7 - 0.8
+        dyad0_A = 0.4*dyad0_P1
+        dyad0_B = 0.4*dyad0_P0
+        dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+        dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+        t8 = dyad0_C*dyad0_C
+        t9 = 1.0/(dyad0_h2)
+        dyad0_reach = -t8*t9 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad0_turn = phi_beam - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_beam - phi_rod)/np.pi + 1.0/2.0)
+        dyad0_branch = -0.16*dyad0_turn
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t8 + dyad0_h2)), dyad0_branch)
+        t10 = dyad0_A*dyad0_root
+        t11 = dyad0_B*dyad0_C
+        t12 = t10 + t11
+        t13 = dyad0_A*dyad0_C
+        t14 = t13 - dyad0_B*dyad0_root
+        phi_beam_closed = np.arctan2(t12, t14)
+        status = np.where((status == 0) & ~(phi_beam_closed * 0.0 == 0.0), 1, status)
+        phi_beam_cos = t14*t9
+        phi_beam_sin = t12*t9
+        dyad0_Q0 = -0.4*t10 - 0.4*t11 - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -0.4*t13 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
+        phi_rod_closed = np.arctan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+        status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
+        t15 = 2.5*t9
+        phi_rod_cos = t15*dyad0_Q1
+        phi_rod_sin = t15*dyad0_Q0
+        t16 = 0.16*phi_beam_cos
+        t17 = 0.16*phi_beam_sin
+        Jd_det0 = t16*phi_rod_sin - t17*phi_rod_cos
+        Jd_sing0 = Jd_det0*Jd_det0/((0.16*phi_beam_cos*phi_beam_cos + 0.16*phi_beam_sin*phi_beam_sin)*(0.16*phi_rod_cos*phi_rod_cos + 0.16*phi_rod_sin*phi_rod_sin))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t18 = 0.12*t0
+        K_crank_rod = Jd_inv0*(-t18*phi_beam_cos + 0.12*t5*phi_beam_sin)
+        K_crank_beam = Jd_inv0*(t18*phi_rod_cos - 0.12*t5*phi_rod_sin)
+        K_rocker_rod = Jd_inv0*(t16*t2 - t17*t6)
+        K_rocker_beam = Jd_inv0*(-0.16*t2*phi_rod_cos + 0.16*t6*phi_rod_sin)
+        dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+        dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+        t19 = 0.4*phi_beam_cos
+        t20 = dphi_beam*dphi_beam
+        t21 = 0.4*dphi_rod*dphi_rod
+        t22 = dphi_crank*dphi_crank
+        t23 = dphi_rocker*dphi_rocker
+        t24 = -t23*t7
+        t25 = t20*t19 + t21*phi_rod_cos + 0.3*t22*t5 + t24
+        t26 = 0.4*phi_beam_sin
+        t27 = t23*t3
+        t28 = t1*t22 + t20*t26 + t21*phi_rod_sin - t27
+        acc0_rod = Jd_inv0*(-t19*t25 - t26*t28)
+        acc0_beam = Jd_inv0*(0.4*t25*phi_rod_cos + 0.4*t28*phi_rod_sin)
+        t29 = 0.2*K_crank_beam
+        dr_C_beam_crank_x = t29*phi_beam_sin
+        dr_C_beam_crank_y = -t29*phi_beam_cos
+        t30 = 0.2*K_rocker_beam
+        dr_C_beam_rocker_x = t30*phi_beam_sin + t4
+        dr_C_beam_rocker_y = -t30*phi_beam_cos + t7
+        t31 = 0.2*phi_beam_cos
+        a0_C_beam_x = t20*t31 + t24 + 0.2*acc0_beam*phi_beam_sin
+        a0_C_beam_y = 0.2*t20*phi_beam_sin - t27 - t31*acc0_beam
+        M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+        t32 = 0.05*K_crank_beam
+        t33 = 4*dr_C_beam_crank_x
+        t34 = 4*dr_C_beam_crank_y
+        M_crank_rocker = t32*K_rocker_beam + t33*dr_C_beam_rocker_x + t34*dr_C_beam_rocker_y
+        M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+        Qin_crank = -t32*acc0_beam - t33*a0_C_beam_x - t34*a0_C_beam_y
+        Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+        acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+        status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
+        acc_inv = 1.0/(acc_det)
+        t35 = Qin_rocker + 300
+        t36 = Qin_crank + 200
+        ddphi_crank = acc_inv*(-t35*M_crank_rocker + t36*M_rocker_rocker)
+        ddphi_rocker = acc_inv*(t35*M_crank_crank - t36*M_crank_rocker)
+        ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
+        ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
+        solved = _runtime.pack([phi_rod_closed, phi_beam_closed], batch, (2, ))
+        acc = _runtime.pack([ddphi_crank, ddphi_rocker], batch, (2, ))
+        eps = _runtime.pack([ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (solved, acc, eps,))
+
+
+def _forward_closed_form_1(x, qd):
+    """forward_closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rocker, phi_rod, phi_beam = x
+    dphi_crank, dphi_rocker = qd
+    t0 = math.sin(phi_crank)
+    t1 = 0.3*t0
+    t2 = math.sin(phi_rocker)
+    t3 = 0.4*t2
+    t4 = -t3
+    dyad0_P0 = t1 + t4 + 0.1
+    t5 = math.cos(phi_crank)
+    t6 = math.cos(phi_rocker)
+    t7 = 0.4*t6
+    dyad0_P1 = 0.3*t5 - t7 - 0.8
+    dyad0_A = 0.4*dyad0_P1
+    dyad0_B = 0.4*dyad0_P0
+    dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+    t8 = dyad0_C*dyad0_C
+    t9 = 1.0/(dyad0_h2)
+    dyad0_reach = -t8*t9 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad0_turn = phi_beam - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_beam - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_branch = -0.16*dyad0_turn
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t8 + dyad0_h2)), dyad0_branch)
+    t10 = dyad0_A*dyad0_root
+    t11 = dyad0_B*dyad0_C
+    t12 = t10 + t11
+    t13 = dyad0_A*dyad0_C
+    t14 = t13 - dyad0_B*dyad0_root
+    phi_beam_closed = math.atan2(t12, t14)
+    if not (phi_beam_closed * 0.0 == 0.0):
+        return None, 1
+    phi_beam_cos = t14*t9
+    phi_beam_sin = t12*t9
+    dyad0_Q0 = -0.4*t10 - 0.4*t11 - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -0.4*t13 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
+    phi_rod_closed = math.atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+    if not (phi_rod_closed * 0.0 == 0.0):
+        return None, 1
+    t15 = 2.5*t9
+    phi_rod_cos = t15*dyad0_Q1
+    phi_rod_sin = t15*dyad0_Q0
+    t16 = 0.16*phi_beam_cos
+    t17 = 0.16*phi_beam_sin
+    Jd_det0 = t16*phi_rod_sin - t17*phi_rod_cos
+    Jd_sing0 = Jd_det0*Jd_det0/((0.16*phi_beam_cos*phi_beam_cos + 0.16*phi_beam_sin*phi_beam_sin)*(0.16*phi_rod_cos*phi_rod_cos + 0.16*phi_rod_sin*phi_rod_sin))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t18 = 0.12*t0
+    K_crank_rod = Jd_inv0*(-t18*phi_beam_cos + 0.12*t5*phi_beam_sin)
+    K_crank_beam = Jd_inv0*(t18*phi_rod_cos - 0.12*t5*phi_rod_sin)
+    K_rocker_rod = Jd_inv0*(t16*t2 - t17*t6)
+    K_rocker_beam = Jd_inv0*(-0.16*t2*phi_rod_cos + 0.16*t6*phi_rod_sin)
+    dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
+    dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
+    t19 = 0.4*phi_beam_cos
+    t20 = dphi_beam*dphi_beam
+    t21 = 0.4*dphi_rod*dphi_rod
+    t22 = dphi_crank*dphi_crank
+    t23 = dphi_rocker*dphi_rocker
+    t24 = -t23*t7
+    t25 = t20*t19 + t21*phi_rod_cos + 0.3*t22*t5 + t24
+    t26 = 0.4*phi_beam_sin
+    t27 = t23*t3
+    t28 = t1*t22 + t20*t26 + t21*phi_rod_sin - t27
+    acc0_rod = Jd_inv0*(-t19*t25 - t26*t28)
+    acc0_beam = Jd_inv0*(0.4*t25*phi_rod_cos + 0.4*t28*phi_rod_sin)
+    t29 = 0.2*K_crank_beam
+    dr_C_beam_crank_x = t29*phi_beam_sin
+    dr_C_beam_crank_y = -t29*phi_beam_cos
+    t30 = 0.2*K_rocker_beam
+    dr_C_beam_rocker_x = t30*phi_beam_sin + t4
+    dr_C_beam_rocker_y = -t30*phi_beam_cos + t7
+    t31 = 0.2*phi_beam_cos
+    a0_C_beam_x = t20*t31 + t24 + 0.2*acc0_beam*phi_beam_sin
+    a0_C_beam_y = 0.2*t20*phi_beam_sin - t27 - t31*acc0_beam
+    M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    t32 = 0.05*K_crank_beam
+    t33 = 4*dr_C_beam_crank_x
+    t34 = 4*dr_C_beam_crank_y
+    M_crank_rocker = t32*K_rocker_beam + t33*dr_C_beam_rocker_x + t34*dr_C_beam_rocker_y
+    M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    Qin_crank = -t32*acc0_beam - t33*a0_C_beam_x - t34*a0_C_beam_y
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+    acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
+    if not (acc_rdet >= MASS_RDET_TOL):
+        return None, 1
+    acc_inv = 1.0/(acc_det)
+    t35 = Qin_rocker + 300
+    t36 = Qin_crank + 200
+    ddphi_crank = acc_inv*(-t35*M_crank_rocker + t36*M_rocker_rocker)
+    ddphi_rocker = acc_inv*(t35*M_crank_crank - t36*M_crank_rocker)
+    ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
+    ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
+    return ([phi_rod_closed, phi_beam_closed], [ddphi_crank, ddphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x)
@@ -1944,6 +2280,14 @@ def _rt_augmented(x, xd, p, t):
     return augmented(x, xd)
 
 
+def _rt_closed_form(x, p):
+    return closed_form(x)
+
+
+def _rt_forward_closed_form(x, qd, p, t):
+    return forward_closed_form(x, qd)
+
+
 def _rt_residual_1(x, p):
     return _residual_1(x)
 
@@ -1956,6 +2300,10 @@ def _rt_accelerations_driver_chart_1(x, qd, p, t):
     return _accelerations_driver_chart_1(x, qd)
 
 
+def _rt_closed_form_1(x, p):
+    return _closed_form_1(x)
+
+
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
@@ -1963,12 +2311,16 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart=_rt_accelerations_driver_chart,
     constraint_jacobian=_rt_constraint_jacobian,
     augmented=_rt_augmented,
+    closed_form=_rt_closed_form,
+    forward_closed_form=_rt_forward_closed_form,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=2,
     n_dep=2,
     n_bodies=4,
     n_rows=2,
     n_blocks=1,
+    n_closed=1,
+    closed_complete=1,
     residual_tol=RESIDUAL_TOL,
     newton_stop_tol=NEWTON_STOP_TOL,
     step_tol=STEP_TOL,
@@ -1987,6 +2339,7 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
     newton_step_1=_rt_newton_step_1,
     residual_1=_rt_residual_1,
+    closed_form_1=_rt_closed_form_1,
 )
 
 

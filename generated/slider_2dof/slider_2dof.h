@@ -65,6 +65,8 @@ extern "C" {
 #define SLIDER_2DOF_N_PARAMS 18
 #define SLIDER_2DOF_N_RESIDUAL 2
 #define SLIDER_2DOF_N_BLOCKS 1
+#define SLIDER_2DOF_N_CLOSED_GROUPS 1
+#define SLIDER_2DOF_N_CLOSED_COMPLETE 1
 /* Named indices into the parameter array p (defaults in slider_2dof_defaults). */
 #define SLIDER_2DOF_P_a 0
 #define SLIDER_2DOF_P_b 1
@@ -123,6 +125,10 @@ extern "C" {
 #define SLIDER_2DOF_RK4_SWITCH_COND 20.0
 /* simulate_rk4 goes back to the drivers' chart once that condition number is below this. */
 #define SLIDER_2DOF_RETURN_COND 10.0
+/* The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding. */
+#define SLIDER_2DOF_DYAD_REACH_TOL 1e-09
+/* Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group. */
+#define SLIDER_2DOF_DYAD_MARGIN_TOL 0.01
 
 enum {
     SLIDER_2DOF_OK = 0,
@@ -186,6 +192,10 @@ int slider_2dof_accelerations_driver_chart(const double *SLIDER_2DOF_RESTRICT x,
 int slider_2dof_constraint_jacobian(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT jac_x);
 /* The augmented equations of motion in all coordinates (docs/method.md section 13): the tree's mass matrix M (zero rows for a chord's displacement), its forces h (loads and primary inertial forces), gamma = (Phi_x xd)_x xd and the bodies' angle gradients d(theta)/dx, at all coordinates x and all rates xd. */
 int slider_2dof_augmented(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT xd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT mass, double *SLIDER_2DOF_RESTRICT force, double *SLIDER_2DOF_RESTRICT gamma, double *SLIDER_2DOF_RESTRICT grad);
+/* Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): rrr (link, rod); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers). */
+int slider_2dof_closed_form(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT solved);
+/* Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form. */
+int slider_2dof_forward_closed_form(const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT solved, double *SLIDER_2DOF_RESTRICT acc, double *SLIDER_2DOF_RESTRICT eps);
 /* Exact driver accelerations and every body's angular acceleration at an assembled pose x[4]
  * with driver rates qd[2]: the driver chart's closed form, and near its dead centres the
  * augmented equations in all coordinates (docs/method.md section 13). SLIDER_2DOF_OK: both within

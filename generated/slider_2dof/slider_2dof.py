@@ -61,7 +61,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 2:
+if getattr(_runtime, "API", None) != 3:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "slider_2dof"
@@ -108,7 +108,11 @@ AUGMENTED_ERROR_FACTOR = 10.0
 RK4_SWITCH_COND = 20.0
 #: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
 RETURN_COND = 10.0
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 193, "partial_slide": 172, "reduced": 298, "inverse_dynamics": 260, "energy": 199, "accelerations_driver_chart": 274, "constraint_jacobian": 16, "augmented": 135, }
+#: The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding.
+DYAD_REACH_TOL = 1e-09
+#: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
+DYAD_MARGIN_TOL = 0.01
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 193, "partial_slide": 172, "reduced": 298, "inverse_dynamics": 260, "energy": 199, "accelerations_driver_chart": 274, "constraint_jacobian": 16, "augmented": 135, "closed_form": 64, "forward_closed_form": 339, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -126,6 +130,8 @@ OUTPUTS = {
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
+    "closed_form": ("solved", "status"),
+    "forward_closed_form": ("solved", "acc", "eps", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
@@ -2543,6 +2549,403 @@ def _augmented_1(x, xd, p):
     return ([M_crank_crank, 0, 0, M_crank_rod, 0, M_slide_slide, M_slide_link, 0, 0, M_slide_link, M_link_link, 0, M_crank_rod, 0, 0, M_rod_rod], [Q_crank + Qin_crank, Q_slide + Qin_slide, Q_link + Qin_link, Q_rod + Qin_rod], [-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], [1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 0], ), 0
 
 
+def closed_form(x, p=DEFAULTS):
+    """Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): rrr (link, rod); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers).
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates (closed form, or the guess where a group has none)
+    status : ndarray of int or int
+
+    Operation count after CSE: 64.
+    """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
+    x, p, batch = _runtime.broadcast((x, p,), ())
+    phi_crank = x[..., 0]
+    s_slide = x[..., 1]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    h = p[..., 3]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        dyad0_P0 = a*np.sin(phi_crank) + h
+        dyad0_P1 = a*np.cos(phi_crank) - s_slide
+        dyad0_A = b*dyad0_P1
+        dyad0_B = b*dyad0_P0
+        dyad0_C = -1.0/2.0*b*b + (1.0/2.0)*c*c - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+        dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+        t0 = dyad0_C*dyad0_C
+        t1 = 1.0/(dyad0_h2)
+        dyad0_reach = -t0*t1 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad0_turn = phi_link - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_link - phi_rod)/np.pi + 1.0/2.0)
+        dyad0_branch = b*c*dyad0_turn
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad0_h2)), dyad0_branch)
+        t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        phi_rod_closed = np.arctan2(t2, t3)
+        status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
+        dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
+        phi_link_closed = np.arctan2(c*dyad0_Q0, c*dyad0_Q1)
+        status = np.where((status == 0) & ~(phi_link_closed * 0.0 == 0.0), 1, status)
+        solved = _runtime.pack([phi_link_closed, phi_rod_closed], batch, (2, ))
+    return _runtime.finish(_MECHANISM, status, (solved,))
+
+
+def _closed_form_1(x, p):
+    """closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _ = p
+    dyad0_P0 = a*math.sin(phi_crank) + h
+    dyad0_P1 = a*math.cos(phi_crank) - s_slide
+    dyad0_A = b*dyad0_P1
+    dyad0_B = b*dyad0_P0
+    dyad0_C = -1.0/2.0*b*b + (1.0/2.0)*c*c - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+    t0 = dyad0_C*dyad0_C
+    t1 = 1.0/(dyad0_h2)
+    dyad0_reach = -t0*t1 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad0_turn = phi_link - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_link - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_branch = b*c*dyad0_turn
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t0 + dyad0_h2)), dyad0_branch)
+    t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    phi_rod_closed = math.atan2(t2, t3)
+    if not (phi_rod_closed * 0.0 == 0.0):
+        return None, 1
+    dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
+    phi_link_closed = math.atan2(c*dyad0_Q0, c*dyad0_Q1)
+    if not (phi_link_closed * 0.0 == 0.0):
+        return None, 1
+    return ([phi_link_closed, phi_rod_closed], ), 0
+
+
+def forward_closed_form(x, qd, p=DEFAULTS):
+    """Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form.
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates
+    acc : ndarray, shape (..., 2)
+        driver accelerations [rad/s^2 or m/s^2]
+    eps : ndarray, shape (..., 4)
+        body angular accelerations [rad/s^2]
+    status : ndarray of int or int
+
+    Operation count after CSE: 339.
+    """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_forward_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (2, ), (4, ), ))
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
+    phi_crank = x[..., 0]
+    s_slide = x[..., 1]
+    phi_link = x[..., 2]
+    phi_rod = x[..., 3]
+    dphi_crank = qd[..., 0]
+    ds_slide = qd[..., 1]
+    a = p[..., 0]
+    b = p[..., 1]
+    c = p[..., 2]
+    h = p[..., 3]
+    m1 = p[..., 4]
+    J1A = p[..., 5]
+    m2 = p[..., 6]
+    JC2 = p[..., 7]
+    m3 = p[..., 8]
+    JC3 = p[..., 9]
+    m4 = p[..., 10]
+    M1 = p[..., 12]
+    Fs = p[..., 13]
+    k_ = p[..., 14]
+    l0 = p[..., 15]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t0 = np.sin(phi_crank)
+        t1 = t0*a
+        dyad0_P0 = t1 + h
+        t2 = -s_slide
+        t3 = np.cos(phi_crank)
+        t4 = t3*a
+        dyad0_P1 = t2 + t4
+        dyad0_A = b*dyad0_P1
+        dyad0_B = b*dyad0_P0
+        t5 = b*b
+        t6 = c*c
+        dyad0_C = -1.0/2.0*t5 + (1.0/2.0)*t6 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+        dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+        t7 = dyad0_C*dyad0_C
+        t8 = 1.0/(dyad0_h2)
+        dyad0_reach = -t7*t8 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        dyad0_turn = phi_link - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_link - phi_rod)/np.pi + 1.0/2.0)
+        dyad0_branch = b*c*dyad0_turn
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t7 + dyad0_h2)), dyad0_branch)
+        t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        phi_rod_closed = np.arctan2(t9, t10)
+        status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
+        phi_rod_cos = t10*t8
+        phi_rod_sin = t8*t9
+        dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
+        phi_link_closed = np.arctan2(c*dyad0_Q0, c*dyad0_Q1)
+        status = np.where((status == 0) & ~(phi_link_closed * 0.0 == 0.0), 1, status)
+        t11 = t8/c
+        phi_link_cos = t11*dyad0_Q1
+        phi_link_sin = t11*dyad0_Q0
+        t12 = c*phi_link_cos
+        t13 = b*phi_rod_sin
+        Jd_det0 = -t12*t13 + b*c*phi_link_sin*phi_rod_cos
+        Jd_sing0 = Jd_det0*Jd_det0/((t5*phi_rod_cos*phi_rod_cos + t5*phi_rod_sin*phi_rod_sin)*(t6*phi_link_cos*phi_link_cos + t6*phi_link_sin*phi_link_sin))
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        t14 = b*phi_rod_cos
+        K_crank_link = Jd_inv0*(-t1*t14 + t3*a*b*phi_rod_sin)
+        t15 = c*phi_link_sin
+        K_crank_rod = Jd_inv0*(t1*t12 - t15*t4)
+        K_slide_link = -t14*Jd_inv0
+        K_slide_rod = t12*Jd_inv0
+        dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+        dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+        t16 = dphi_rod*dphi_rod
+        t17 = t14*t16
+        t18 = dphi_link*dphi_link
+        t19 = t12*t18
+        t20 = dphi_crank*dphi_crank
+        t21 = t20*t4
+        t22 = t17 + t19 + t21
+        t23 = t13*t16
+        t24 = t1*t20
+        t25 = t15*t18 + t23 + t24
+        acc0_link = Jd_inv0*(-t13*t25 - t14*t22)
+        acc0_rod = Jd_inv0*(t12*t22 + t15*t25)
+        t26 = 0.035*t0
+        dr_C_crank_crank_x = -t26
+        t27 = 0.035*t3
+        dr_C_crank_crank_y = t27
+        a0_C_crank_x = -t20*t27
+        a0_C_crank_y = -t20*t26
+        t28 = (1.0/2.0)*K_crank_rod
+        dr_C_rod_crank_x = -t1 - t13*t28
+        dr_C_rod_crank_y = t14*t28 + t4
+        t29 = (1.0/2.0)*K_slide_rod
+        dr_C_rod_slide_x = -t13*t29
+        dr_C_rod_slide_y = t14*t29
+        a0_C_rod_x = -1.0/2.0*t13*acc0_rod - 1.0/2.0*t17 - t21
+        a0_C_rod_y = -1.0/2.0*t23 - t24 + (1.0/2.0)*acc0_rod*b*phi_rod_cos
+        t30 = t15*K_crank_link
+        dr_C_link_crank_x = (1.0/2.0)*t30
+        t31 = t12*K_crank_link
+        dr_C_link_crank_y = -1.0/2.0*t31
+        t32 = t15*K_slide_link
+        dr_C_link_slide_x = (1.0/2.0)*t32 + 1
+        t33 = t12*K_slide_link
+        dr_C_link_slide_y = -1.0/2.0*t33
+        t34 = (1.0/2.0)*acc0_link
+        a0_C_link_x = t15*t34 + (1.0/2.0)*t19
+        a0_C_link_y = -t12*t34 + (1.0/2.0)*t18*c*phi_link_sin
+        dr_link_C_crank_x = t30
+        dr_link_C_crank_y = -t31
+        dr_link_C_slide_x = t32 + 1
+        dr_link_C_slide_y = -t33
+        t35 = t15 + h + 0.24
+        t36 = t12 + t2 + 0.12
+        len_ground_K_link_C = np.sqrt(t35*t35 + t36*t36)
+        tension_ground_K_link_C = k_*(-l0 + len_ground_K_link_C)
+        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + JC3*K_crank_link*K_crank_link + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
+        t37 = JC2*K_crank_rod
+        t38 = JC3*K_crank_link
+        M_crank_slide = t37*K_slide_rod + t38*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+        M_slide_slide = JC2*K_slide_rod*K_slide_rod + JC3*K_slide_link*K_slide_link + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+        t39 = 9.81*m3
+        t40 = 9.81*m2
+        t41 = 1.0/(len_ground_K_link_C)
+        t42 = t41*tension_ground_K_link_C
+        Q_crank = t35*t42*dr_link_C_crank_y + t36*t42*dr_link_C_crank_x - t39*dr_C_link_crank_y - t40*dr_C_rod_crank_y + M1 - 9.81*dr_C_crank_crank_y*m1
+        Q_slide = t35*t41*dr_link_C_slide_y*tension_ground_K_link_C + t36*t41*dr_link_C_slide_x*tension_ground_K_link_C - t39*dr_C_link_slide_y - t40*dr_C_rod_slide_y - Fs
+        Qin_crank = -t37*acc0_rod - t38*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+        Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
+        acc_det = M_crank_crank*M_slide_slide - M_crank_slide*M_crank_slide
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_rdet = acc_det/(M_crank_crank*M_slide_slide)
+        status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
+        acc_inv = 1.0/(acc_det)
+        t43 = Q_slide + Qin_slide
+        t44 = Q_crank + Qin_crank
+        ddphi_crank = acc_inv*(-t43*M_crank_slide + t44*M_slide_slide)
+        dds_slide = acc_inv*(t43*M_crank_crank - t44*M_crank_slide)
+        ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
+        ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
+        solved = _runtime.pack([phi_link_closed, phi_rod_closed], batch, (2, ))
+        acc = _runtime.pack([ddphi_crank, dds_slide], batch, (2, ))
+        eps = _runtime.pack([ddphi_crank, ddphi_rod, ddphi_link, 0], batch, (4, ))
+    return _runtime.finish(_MECHANISM, status, (solved, acc, eps,))
+
+
+def _forward_closed_form_1(x, qd, p):
+    """forward_closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, s_slide, phi_link, phi_rod = x
+    dphi_crank, ds_slide = qd
+    a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
+    t0 = math.sin(phi_crank)
+    t1 = t0*a
+    dyad0_P0 = t1 + h
+    t2 = -s_slide
+    t3 = math.cos(phi_crank)
+    t4 = t3*a
+    dyad0_P1 = t2 + t4
+    dyad0_A = b*dyad0_P1
+    dyad0_B = b*dyad0_P0
+    t5 = b*b
+    t6 = c*c
+    dyad0_C = -1.0/2.0*t5 + (1.0/2.0)*t6 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
+    t7 = dyad0_C*dyad0_C
+    t8 = 1.0/(dyad0_h2)
+    dyad0_reach = -t7*t8 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    dyad0_turn = phi_link - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_link - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_branch = b*c*dyad0_turn
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t7 + dyad0_h2)), dyad0_branch)
+    t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    phi_rod_closed = math.atan2(t9, t10)
+    if not (phi_rod_closed * 0.0 == 0.0):
+        return None, 1
+    phi_rod_cos = t10*t8
+    phi_rod_sin = t8*t9
+    dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
+    phi_link_closed = math.atan2(c*dyad0_Q0, c*dyad0_Q1)
+    if not (phi_link_closed * 0.0 == 0.0):
+        return None, 1
+    t11 = t8/c
+    phi_link_cos = t11*dyad0_Q1
+    phi_link_sin = t11*dyad0_Q0
+    t12 = c*phi_link_cos
+    t13 = b*phi_rod_sin
+    Jd_det0 = -t12*t13 + b*c*phi_link_sin*phi_rod_cos
+    Jd_sing0 = Jd_det0*Jd_det0/((t5*phi_rod_cos*phi_rod_cos + t5*phi_rod_sin*phi_rod_sin)*(t6*phi_link_cos*phi_link_cos + t6*phi_link_sin*phi_link_sin))
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    t14 = b*phi_rod_cos
+    K_crank_link = Jd_inv0*(-t1*t14 + t3*a*b*phi_rod_sin)
+    t15 = c*phi_link_sin
+    K_crank_rod = Jd_inv0*(t1*t12 - t15*t4)
+    K_slide_link = -t14*Jd_inv0
+    K_slide_rod = t12*Jd_inv0
+    dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
+    dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
+    t16 = dphi_rod*dphi_rod
+    t17 = t14*t16
+    t18 = dphi_link*dphi_link
+    t19 = t12*t18
+    t20 = dphi_crank*dphi_crank
+    t21 = t20*t4
+    t22 = t17 + t19 + t21
+    t23 = t13*t16
+    t24 = t1*t20
+    t25 = t15*t18 + t23 + t24
+    acc0_link = Jd_inv0*(-t13*t25 - t14*t22)
+    acc0_rod = Jd_inv0*(t12*t22 + t15*t25)
+    t26 = 0.035*t0
+    dr_C_crank_crank_x = -t26
+    t27 = 0.035*t3
+    dr_C_crank_crank_y = t27
+    a0_C_crank_x = -t20*t27
+    a0_C_crank_y = -t20*t26
+    t28 = (1.0/2.0)*K_crank_rod
+    dr_C_rod_crank_x = -t1 - t13*t28
+    dr_C_rod_crank_y = t14*t28 + t4
+    t29 = (1.0/2.0)*K_slide_rod
+    dr_C_rod_slide_x = -t13*t29
+    dr_C_rod_slide_y = t14*t29
+    a0_C_rod_x = -1.0/2.0*t13*acc0_rod - 1.0/2.0*t17 - t21
+    a0_C_rod_y = -1.0/2.0*t23 - t24 + (1.0/2.0)*acc0_rod*b*phi_rod_cos
+    t30 = t15*K_crank_link
+    dr_C_link_crank_x = (1.0/2.0)*t30
+    t31 = t12*K_crank_link
+    dr_C_link_crank_y = -1.0/2.0*t31
+    t32 = t15*K_slide_link
+    dr_C_link_slide_x = (1.0/2.0)*t32 + 1
+    t33 = t12*K_slide_link
+    dr_C_link_slide_y = -1.0/2.0*t33
+    t34 = (1.0/2.0)*acc0_link
+    a0_C_link_x = t15*t34 + (1.0/2.0)*t19
+    a0_C_link_y = -t12*t34 + (1.0/2.0)*t18*c*phi_link_sin
+    dr_link_C_crank_x = t30
+    dr_link_C_crank_y = -t31
+    dr_link_C_slide_x = t32 + 1
+    dr_link_C_slide_y = -t33
+    t35 = t15 + h + 0.24
+    t36 = t12 + t2 + 0.12
+    len_ground_K_link_C = math.sqrt(t35*t35 + t36*t36)
+    tension_ground_K_link_C = k_*(-l0 + len_ground_K_link_C)
+    M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + JC3*K_crank_link*K_crank_link + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
+    t37 = JC2*K_crank_rod
+    t38 = JC3*K_crank_link
+    M_crank_slide = t37*K_slide_rod + t38*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+    M_slide_slide = JC2*K_slide_rod*K_slide_rod + JC3*K_slide_link*K_slide_link + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
+    t39 = 9.81*m3
+    t40 = 9.81*m2
+    t41 = 1.0/(len_ground_K_link_C)
+    t42 = t41*tension_ground_K_link_C
+    Q_crank = t35*t42*dr_link_C_crank_y + t36*t42*dr_link_C_crank_x - t39*dr_C_link_crank_y - t40*dr_C_rod_crank_y + M1 - 9.81*dr_C_crank_crank_y*m1
+    Q_slide = t35*t41*dr_link_C_slide_y*tension_ground_K_link_C + t36*t41*dr_link_C_slide_x*tension_ground_K_link_C - t39*dr_C_link_slide_y - t40*dr_C_rod_slide_y - Fs
+    Qin_crank = -t37*acc0_rod - t38*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+    Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
+    acc_det = M_crank_crank*M_slide_slide - M_crank_slide*M_crank_slide
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_rdet = acc_det/(M_crank_crank*M_slide_slide)
+    if not (acc_rdet >= MASS_RDET_TOL):
+        return None, 1
+    acc_inv = 1.0/(acc_det)
+    t43 = Q_slide + Qin_slide
+    t44 = Q_crank + Qin_crank
+    ddphi_crank = acc_inv*(-t43*M_crank_slide + t44*M_slide_slide)
+    dds_slide = acc_inv*(t43*M_crank_crank - t44*M_crank_slide)
+    ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
+    ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
+    return ([phi_link_closed, phi_rod_closed], [ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -2568,6 +2971,14 @@ def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
 
 
+def _rt_closed_form(x, p):
+    return closed_form(x, p)
+
+
+def _rt_forward_closed_form(x, qd, p, t):
+    return forward_closed_form(x, qd, p)
+
+
 def _rt_residual_1(x, p):
     return _residual_1(x, p)
 
@@ -2580,6 +2991,10 @@ def _rt_accelerations_driver_chart_1(x, qd, p, t):
     return _accelerations_driver_chart_1(x, qd, p)
 
 
+def _rt_closed_form_1(x, p):
+    return _closed_form_1(x, p)
+
+
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
@@ -2587,12 +3002,16 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart=_rt_accelerations_driver_chart,
     constraint_jacobian=_rt_constraint_jacobian,
     augmented=_rt_augmented,
+    closed_form=_rt_closed_form,
+    forward_closed_form=_rt_forward_closed_form,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=2,
     n_dep=2,
     n_bodies=4,
     n_rows=2,
     n_blocks=1,
+    n_closed=1,
+    closed_complete=1,
     residual_tol=RESIDUAL_TOL,
     newton_stop_tol=NEWTON_STOP_TOL,
     step_tol=STEP_TOL,
@@ -2611,6 +3030,7 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
     newton_step_1=_rt_newton_step_1,
     residual_1=_rt_residual_1,
+    closed_form_1=_rt_closed_form_1,
 )
 
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 #: The interface version; a generated module refuses a runtime of another one.
-API = 2
+API = 3
 
 
 class SingularPoseError(ArithmeticError):
@@ -30,8 +30,9 @@ class Mechanism:
 
     The kernels are called as ``residual(x, p)``, ``newton_step(x, p)``,
     ``pose_check(x, p)``, ``accelerations_driver_chart(x, qd, p, t)``,
-    ``constraint_jacobian(x, p)`` and ``augmented(x, xd, p, t)`` (``p`` is None in a
-    folded build); ``dep_is_angle`` marks the dependent coordinates that are angles; the
+    ``constraint_jacobian(x, p)``, ``augmented(x, xd, p, t)`` and ``closed_form(x, p)``
+    (``p`` is None in a folded build); ``n_closed`` counts the closed-form groups and
+    ``closed_complete`` says whether they are every group; ``dep_is_angle`` marks the dependent coordinates that are angles; the
     tolerances are those of the module's constants; ``ok``, ``singular``, ``no_inertia``,
     ``assembly_failed`` and ``branch`` its status codes.
     """
@@ -150,9 +151,13 @@ def _rows(a, batch, n):
 
 
 def solve_position(m, drivers, guess, p, max_iter):
-    """Position analysis: Newton's method on the loop closure from ``guess`` (docs/codegen.md).
+    """Position analysis (docs/codegen.md): the closed form of the groups that are dyads,
+    on the assembly branch of ``guess`` (the kernel ``closed_form``), and where that does
+    not answer (a group near its dead centre, a group without a closed form) Newton's
+    method on the loop closure, from the guess or from the closed form of the other
+    groups. The closed form's ASSEMBLY_FAILED (a dyad cannot reach) is final.
 
-    Each iteration takes the Newton step at ``x`` (``newton_step``: the step, the squared
+    Each Newton iteration takes the Newton step at ``x`` (``newton_step``: the step, the squared
     residual norm and the length scale) and stops when the residual's norm is at most
     NEWTON_STOP_TOL times the length scale, when the step is at most STEP_TOL (1 + max|x|),
     or when an unshortened step ``d`` after an unshortened step ``d_prev`` (both in rad, and
@@ -185,8 +190,20 @@ def solve_position(m, drivers, guess, p, max_iter):
     active = np.ones(n, dtype=bool)
     scale = np.full(n, np.nan)
     prev = np.zeros(n)  # the last unshortened weighted step; 0: none
+    closed = np.zeros(n, dtype=bool)  # answered by the closed form alone
+    if m.n_closed:
+        solved, st = m.closed_form(x, pf)
+        st = np.asarray(st).reshape(n)
+        take = (st == m.ok) & np.all(np.isfinite(x[:, :s]), axis=-1)
+        x[take, s:] = np.asarray(solved).reshape(n, ndep)[take]
+        cannot = st == m.assembly_failed
+        failed |= cannot
+        active &= ~cannot
+        if m.closed_complete:
+            closed = take
+            active &= ~take
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for _ in range(max_iter):
+        for _ in range(max_iter if active.any() else 0):
             step, resid, sc, st = m.newton_step(x, pf)
             kernel = active & (st != m.ok)
             status = np.where(kernel, st, status)
@@ -213,7 +230,7 @@ def solve_position(m, drivers, guess, p, max_iter):
         phi = np.asarray(m.residual(x, pf)[0]).reshape(n, -1)
         closes = (np.all(np.abs(phi) <= m.residual_tol * scale[:, None], axis=-1) & np.isfinite(scale)
                   & np.all(np.isfinite(x), axis=-1))
-    status = np.where(~failed & closes, m.ok, status).astype(np.int32)
+    status = np.where(~failed & (closes | closed), m.ok, status).astype(np.int32)
     x[status != m.ok] = np.nan
     x = x.reshape(batch + (s + ndep,))
     status = status.reshape(batch)
@@ -412,6 +429,17 @@ def _solve_position_1(m, drivers, guess, p, max_iter):
     x = [float(v) for v in drivers] + [float(v) for v in guess]
     status, failed, scale, prev = m.assembly_failed, False, math.nan, 0.0
     angle = m.dep_is_angle_1
+    if m.n_closed:
+        out = call_one(m.closed_form_1, (x, p))
+        if out is None:
+            return None
+        values, st = out
+        if st == m.assembly_failed:
+            return [math.nan] * len(x), st
+        if st == m.ok and all(abs(v) < math.inf for v in x[:nd]):
+            x[nd:] = values[0]
+            if m.closed_complete:
+                return x, m.ok
     for _ in range(max_iter):
         out = call_one(m.newton_step_1, (x, p))
         if out is None:

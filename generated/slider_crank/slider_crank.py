@@ -50,7 +50,7 @@ except ImportError:  # imported by its path: the runtime is the file beside this
     _runtime = _util.module_from_spec(_spec)
     _sys.modules["_reducedmech_runtime"] = _runtime
     _spec.loader.exec_module(_runtime)
-if getattr(_runtime, "API", None) != 2:
+if getattr(_runtime, "API", None) != 3:
     raise ImportError("_reducedmech_runtime.py is from another version of reducedmech: regenerate this module")
 
 NAME = "slider_crank"
@@ -97,7 +97,11 @@ AUGMENTED_ERROR_FACTOR = 10.0
 RK4_SWITCH_COND = 20.0
 #: simulate_rk4 goes back to the drivers' chart once that condition number is below this.
 RETURN_COND = 10.0
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 47, "pose_check": 41, "influence": 37, "second_partials": 43, "velocities": 39, "partial_crank": 122, "reduced": 127, "inverse_dynamics": 117, "energy": 86, "accelerations_driver_chart": 119, "constraint_jacobian": 11, "augmented": 68, }
+#: The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding.
+DYAD_REACH_TOL = 1e-09
+#: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
+DYAD_MARGIN_TOL = 0.01
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 47, "pose_check": 41, "influence": 37, "second_partials": 43, "velocities": 39, "partial_crank": 122, "reduced": 127, "inverse_dynamics": 117, "energy": 86, "accelerations_driver_chart": 119, "constraint_jacobian": 11, "augmented": 68, "closed_form": 38, "forward_closed_form": 151, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -114,6 +118,8 @@ OUTPUTS = {
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
+    "closed_form": ("solved", "status"),
+    "forward_closed_form": ("solved", "acc", "eps", "status"),
     "accelerations": ("acc", "eps", "status"),
     "solve_position": ("x", "status"),
     "forward": ("x", "acc", "eps", "status"),
@@ -1675,6 +1681,288 @@ def _augmented_1(x, xd, p):
     return ([M_crank_crank, 0, 0, 0, M_rod_rod, M_rod_guide, 0, M_rod_guide, M_guide_guide], [Q_crank + Qin_crank, Q_rod + Qin_rod, Q_guide + Qin_guide], [-t11*t9 - t15*t4, -t11*t6 - t14*t4], [1, 0, 0, 0, 1, 0, 0, 0, 0], ), 0
 
 
+def closed_form(x, p=DEFAULTS):
+    """Closed-form position analysis of the loop groups that are dyads, on the assembly branch of the guess (the dependent coordinates of x): angle (rod), linear (guide); every group. Status ASSEMBLY_FAILED: a dyad cannot close; SINGULAR: a group near its dead centre (Newton answers).
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates (closed form, or the guess where a group has none)
+    status : ndarray of int or int
+
+    Operation count after CSE: 38.
+    """
+    one = _runtime.one_state((x, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), ))
+    x, p, batch = _runtime.broadcast((x, p,), ())
+    phi_crank = x[..., 0]
+    phi_rod = x[..., 1]
+    r = p[..., 0]
+    l = p[..., 1]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        dyad0_B = l
+        dyad0_C = -r*np.sin(phi_crank)
+        dyad0_h2 = dyad0_B*dyad0_B
+        t0 = dyad0_C*dyad0_C
+        t1 = 1.0/(dyad0_h2)
+        dyad0_reach = -t0*t1 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        t2 = phi_rod + (1.0/2.0)*np.pi
+        dyad0_turn = t2 - 2*np.pi*np.floor((1.0/2.0)*t2/np.pi + 1.0/2.0)
+        dyad0_branch = -dyad0_turn*l
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad0_h2)), dyad0_branch)
+        t3 = dyad0_B*dyad0_C
+        t4 = dyad0_B*dyad0_root
+        phi_rod_closed = np.arctan2(t3, -t4)
+        status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
+        phi_rod_cos = -t1*t4
+        s_guide_closed = l*phi_rod_cos + r*np.cos(phi_crank)
+        status = np.where((status == 0) & ~(s_guide_closed * 0.0 == 0.0), 1, status)
+        solved = _runtime.pack([phi_rod_closed, s_guide_closed], batch, (2, ))
+    return _runtime.finish(_MECHANISM, status, (solved,))
+
+
+def _closed_form_1(x, p):
+    """closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    r, l, _, _, _, _, _, _, _, _ = p
+    dyad0_B = l
+    dyad0_C = -r*math.sin(phi_crank)
+    dyad0_h2 = dyad0_B*dyad0_B
+    t0 = dyad0_C*dyad0_C
+    t1 = 1.0/(dyad0_h2)
+    dyad0_reach = -t0*t1 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    t2 = phi_rod + (1.0/2.0)*math.pi
+    dyad0_turn = t2 - 2*math.pi*math.floor((1.0/2.0)*t2/math.pi + 1.0/2.0)
+    dyad0_branch = -dyad0_turn*l
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t0 + dyad0_h2)), dyad0_branch)
+    t3 = dyad0_B*dyad0_C
+    t4 = dyad0_B*dyad0_root
+    phi_rod_closed = math.atan2(t3, -t4)
+    if not (phi_rod_closed * 0.0 == 0.0):
+        return None, 1
+    phi_rod_cos = -t1*t4
+    s_guide_closed = l*phi_rod_cos + r*math.cos(phi_crank)
+    if not (s_guide_closed * 0.0 == 0.0):
+        return None, 1
+    return ([phi_rod_closed, s_guide_closed], ), 0
+
+
+def forward_closed_form(x, qd, p=DEFAULTS):
+    """Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, from the guess in x) and the exact accelerations of the driver chart at that pose (as accelerations_driver_chart), its dependent angles' sines and cosines from the closed form.
+
+    Returns
+    -------
+    solved : ndarray, shape (..., 2)
+        the dependent coordinates
+    acc : ndarray, shape (..., 1)
+        driver accelerations [rad/s^2 or m/s^2]
+    eps : ndarray, shape (..., 3)
+        body angular accelerations [rad/s^2]
+    status : ndarray of int or int
+
+    Operation count after CSE: 151.
+    """
+    one = _runtime.one_state((x, qd, p,), ())
+    if one is not None:
+        out = _runtime.call_one(_forward_closed_form_1, one)
+        if out is not None:
+            return _runtime.finish_one(_MECHANISM, out, ((2, ), (1, ), (3, ), ))
+    x, qd, p, batch = _runtime.broadcast((x, qd, p,), ())
+    phi_crank = x[..., 0]
+    phi_rod = x[..., 1]
+    dphi_crank = qd[..., 0]
+    r = p[..., 0]
+    l = p[..., 1]
+    m1 = p[..., 2]
+    J1A = p[..., 3]
+    m2 = p[..., 4]
+    JC2 = p[..., 5]
+    m3 = p[..., 6]
+    M1 = p[..., 8]
+    Fgas = p[..., 9]
+    status = np.zeros(batch, dtype=np.int32)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        dyad0_B = l
+        t0 = np.sin(phi_crank)
+        t1 = t0*r
+        dyad0_C = -t1
+        dyad0_h2 = dyad0_B*dyad0_B
+        t2 = dyad0_C*dyad0_C
+        t3 = 1.0/(dyad0_h2)
+        dyad0_reach = -t2*t3 + 1
+        status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
+        dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
+        status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
+        t4 = phi_rod + (1.0/2.0)*np.pi
+        dyad0_turn = t4 - 2*np.pi*np.floor((1.0/2.0)*t4/np.pi + 1.0/2.0)
+        dyad0_branch = -dyad0_turn*l
+        status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
+        dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t2 + dyad0_h2)), dyad0_branch)
+        t5 = dyad0_B*dyad0_C
+        t6 = dyad0_B*dyad0_root
+        phi_rod_closed = np.arctan2(t5, -t6)
+        status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
+        phi_rod_cos = -t3*t6
+        phi_rod_sin = t3*t5
+        t7 = l*phi_rod_cos
+        t8 = np.cos(phi_crank)
+        t9 = t8*r
+        s_guide_closed = t7 + t9
+        status = np.where((status == 0) & ~(s_guide_closed * 0.0 == 0.0), 1, status)
+        Jd_det0 = t7
+        t10 = l*l
+        t11 = t10*phi_rod_cos*phi_rod_cos
+        t12 = t10*phi_rod_sin*phi_rod_sin
+        t13 = 1.0/((t11 + t12))
+        t14 = t11*t13
+        t15 = r*r
+        t16 = t8*t8*t15
+        t17 = t0*t0*t15
+        t18 = 1.0/((t17 + t16))
+        Jd_sing0 = t14/(t14 + t16*t18)
+        status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        Jd_inv0 = 1.0/(Jd_det0)
+        Jd_sing1 = 1.0/((t12*t13 + t17*t18 + 1))
+        status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
+        K_crank_rod = -t9*Jd_inv0
+        t19 = l*phi_rod_sin
+        K_crank_guide = -t1 - t19*K_crank_rod
+        dphi_rod = K_crank_rod*dphi_crank
+        t20 = dphi_rod*dphi_rod
+        t21 = dphi_crank*dphi_crank
+        acc0_rod = Jd_inv0*(t1*t21 + t19*t20)
+        acc0_guide = -t19*acc0_rod - t20*t7 - t21*t9
+        t22 = 0.008*t0
+        dr_C_crank_crank_x = -t22
+        t23 = 0.008*t8
+        dr_C_crank_crank_y = t23
+        a0_C_crank_x = -t21*t23
+        a0_C_crank_y = -t21*t22
+        t24 = t19 - 0.055*phi_rod_sin
+        dr_C_rod_crank_x = t24*K_crank_rod + K_crank_guide
+        t25 = t7 - 0.055*phi_rod_cos
+        t26 = -t25
+        dr_C_rod_crank_y = t26*K_crank_rod
+        a0_C_rod_x = t20*t25 + t24*acc0_rod + acc0_guide
+        a0_C_rod_y = t20*t24 + t26*acc0_rod
+        M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+        Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
+        Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+        acc_det = M_crank_crank
+        status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
+        acc_inv = 1.0/(acc_det)
+        ddphi_crank = acc_inv*(Q_crank + Qin_crank)
+        ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
+        solved = _runtime.pack([phi_rod_closed, s_guide_closed], batch, (2, ))
+        acc = _runtime.pack([ddphi_crank], batch, (1, ))
+        eps = _runtime.pack([ddphi_crank, ddphi_rod, 0], batch, (3, ))
+    return _runtime.finish(_MECHANISM, status, (solved, acc, eps,))
+
+
+def _forward_closed_form_1(x, qd, p):
+    """forward_closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
+    ``(None, status)`` at the first failed check."""
+    phi_crank, phi_rod, _ = x
+    dphi_crank, = qd
+    r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, _ = p
+    dyad0_B = l
+    t0 = math.sin(phi_crank)
+    t1 = t0*r
+    dyad0_C = -t1
+    dyad0_h2 = dyad0_B*dyad0_B
+    t2 = dyad0_C*dyad0_C
+    t3 = 1.0/(dyad0_h2)
+    dyad0_reach = -t2*t3 + 1
+    if not (dyad0_reach >= -DYAD_REACH_TOL):
+        return None, 3
+    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    if not (dyad0_margin >= DYAD_MARGIN_TOL):
+        return None, 1
+    t4 = phi_rod + (1.0/2.0)*math.pi
+    dyad0_turn = t4 - 2*math.pi*math.floor((1.0/2.0)*t4/math.pi + 1.0/2.0)
+    dyad0_branch = -dyad0_turn*l
+    if not (dyad0_branch * 0.0 == 0.0):
+        return None, 1
+    dyad0_root = math.copysign(math.sqrt(max(0, -t2 + dyad0_h2)), dyad0_branch)
+    t5 = dyad0_B*dyad0_C
+    t6 = dyad0_B*dyad0_root
+    phi_rod_closed = math.atan2(t5, -t6)
+    if not (phi_rod_closed * 0.0 == 0.0):
+        return None, 1
+    phi_rod_cos = -t3*t6
+    phi_rod_sin = t3*t5
+    t7 = l*phi_rod_cos
+    t8 = math.cos(phi_crank)
+    t9 = t8*r
+    s_guide_closed = t7 + t9
+    if not (s_guide_closed * 0.0 == 0.0):
+        return None, 1
+    Jd_det0 = t7
+    t10 = l*l
+    t11 = t10*phi_rod_cos*phi_rod_cos
+    t12 = t10*phi_rod_sin*phi_rod_sin
+    t13 = 1.0/((t11 + t12))
+    t14 = t11*t13
+    t15 = r*r
+    t16 = t8*t8*t15
+    t17 = t0*t0*t15
+    t18 = 1.0/((t17 + t16))
+    Jd_sing0 = t14/(t14 + t16*t18)
+    if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    Jd_inv0 = 1.0/(Jd_det0)
+    Jd_sing1 = 1.0/((t12*t13 + t17*t18 + 1))
+    if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
+        return None, 1
+    K_crank_rod = -t9*Jd_inv0
+    t19 = l*phi_rod_sin
+    K_crank_guide = -t1 - t19*K_crank_rod
+    dphi_rod = K_crank_rod*dphi_crank
+    t20 = dphi_rod*dphi_rod
+    t21 = dphi_crank*dphi_crank
+    acc0_rod = Jd_inv0*(t1*t21 + t19*t20)
+    acc0_guide = -t19*acc0_rod - t20*t7 - t21*t9
+    t22 = 0.008*t0
+    dr_C_crank_crank_x = -t22
+    t23 = 0.008*t8
+    dr_C_crank_crank_y = t23
+    a0_C_crank_x = -t21*t23
+    a0_C_crank_y = -t21*t22
+    t24 = t19 - 0.055*phi_rod_sin
+    dr_C_rod_crank_x = t24*K_crank_rod + K_crank_guide
+    t25 = t7 - 0.055*phi_rod_cos
+    t26 = -t25
+    dr_C_rod_crank_y = t26*K_crank_rod
+    a0_C_rod_x = t20*t25 + t24*acc0_rod + acc0_guide
+    a0_C_rod_y = t20*t24 + t26*acc0_rod
+    M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
+    Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
+    Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
+    acc_det = M_crank_crank
+    if not (acc_det > 0.0):
+        return None, 2
+    acc_inv = 1.0/(acc_det)
+    ddphi_crank = acc_inv*(Q_crank + Qin_crank)
+    ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
+    return ([phi_rod_closed, s_guide_closed], [ddphi_crank], [ddphi_crank, ddphi_rod, 0], ), 0
+
+
 # The kernels as the runtime calls them.
 def _rt_residual(x, p):
     return residual(x, p)
@@ -1700,6 +1988,14 @@ def _rt_augmented(x, xd, p, t):
     return augmented(x, xd, p)
 
 
+def _rt_closed_form(x, p):
+    return closed_form(x, p)
+
+
+def _rt_forward_closed_form(x, qd, p, t):
+    return forward_closed_form(x, qd, p)
+
+
 def _rt_residual_1(x, p):
     return _residual_1(x, p)
 
@@ -1712,6 +2008,10 @@ def _rt_accelerations_driver_chart_1(x, qd, p, t):
     return _accelerations_driver_chart_1(x, qd, p)
 
 
+def _rt_closed_form_1(x, p):
+    return _closed_form_1(x, p)
+
+
 _MECHANISM = _runtime.Mechanism(
     residual=_rt_residual,
     newton_step=_rt_newton_step,
@@ -1719,12 +2019,16 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart=_rt_accelerations_driver_chart,
     constraint_jacobian=_rt_constraint_jacobian,
     augmented=_rt_augmented,
+    closed_form=_rt_closed_form,
+    forward_closed_form=_rt_forward_closed_form,
     dep_is_angle=_DEP_IS_ANGLE,
     n_drivers=1,
     n_dep=2,
     n_bodies=3,
     n_rows=2,
     n_blocks=2,
+    n_closed=2,
+    closed_complete=1,
     residual_tol=RESIDUAL_TOL,
     newton_stop_tol=NEWTON_STOP_TOL,
     step_tol=STEP_TOL,
@@ -1743,6 +2047,7 @@ _MECHANISM = _runtime.Mechanism(
     accelerations_driver_chart_1=_rt_accelerations_driver_chart_1,
     newton_step_1=_rt_newton_step_1,
     residual_1=_rt_residual_1,
+    closed_form_1=_rt_closed_form_1,
 )
 
 

@@ -2,8 +2,9 @@
 
 It reads the states from a binary file, then times, per state: the exact accelerations
 one call at a time, the batched entry point, the forward dynamics from the drivers alone
-(position analysis included), and the floor — only the sines and cosines of every body
-angle for the same states.
+(position analysis included) warm (the guess 1e-3 rad off the state's own pose) and cold
+(one guess for every state: the spec's pose), and the floor — only the sines and cosines
+of every coordinate for the same states.
 """
 
 import os
@@ -40,7 +41,7 @@ static int cmp(const void *a, const void *b)
 int main(int argc, char **argv)
 {{
     size_t n, k, r, reps = (size_t)atoi(argv[2]);
-    double *x, *qd, *acc, *eps, *xo, *sink, t0, best[4][64], med[4];
+    double *x, *qd, *acc, *eps, *xo, *sink, t0, best[5][64], med[5], cold[NDEP > 0 ? NDEP : 1];
     int *status;
     double floor_sum = 0.0, acc_sum = 0.0;
     FILE *f = fopen(argv[1], "rb");
@@ -49,6 +50,7 @@ int main(int argc, char **argv)
     acc = malloc(n * ND * sizeof *acc); eps = malloc(n * NB * sizeof *eps); xo = malloc(n * NC * sizeof *xo);
     status = malloc(n * sizeof *status); sink = malloc(n * sizeof *sink);
     if (fread(x, sizeof *x, n * NC, f) != n * NC || fread(qd, sizeof *qd, n * ND, f) != n * ND) return 1;
+    if (NDEP > 0 && fread(cold, sizeof *cold, NDEP, f) != NDEP) return 1;
     fclose(f);
     if (reps > 64) reps = 64;
     for (r = 0; r < reps + 1; ++r) {{
@@ -78,19 +80,26 @@ int main(int argc, char **argv)
             sink[k] = s;
         }}
         if (r) best[3][r - 1] = (now() - t0) / n;
+        /* 4: forward dynamics from a cold guess: the same guess (the spec's pose) for every state */
+        t0 = now();
+        for (k = 0; k < n; ++k)
+            {prefix}_forward(x + k * NC, qd + k * ND, cold, {pargs}xo + k * NC, acc + k * ND, eps + k * NB);
+        if (r) best[4][r - 1] = (now() - t0) / n;
         for (k = 0; k < n; ++k) {{ floor_sum += sink[k]; acc_sum += acc[k * ND]; }}
     }}
-    for (k = 0; k < 4; ++k) {{ qsort(best[k], reps, sizeof(double), cmp); med[k] = best[k][reps / 2]; }}
-    printf("%.6e %.6e %.6e %.6e %.6e %.6e %.6e %.6e %g\n", med[0], med[1], med[2], med[3],
-           best[0][0], best[1][0], best[2][0], best[3][0], floor_sum + acc_sum);
+    for (k = 0; k < 5; ++k) {{ qsort(best[k], reps, sizeof(double), cmp); med[k] = best[k][reps / 2]; }}
+    printf("%.6e %.6e %.6e %.6e %.6e %.6e %.6e %.6e %.6e %.6e %g\n", med[0], med[1], med[2], med[3], med[4],
+           best[0][0], best[1][0], best[2][0], best[3][0], best[4][0], floor_sum + acc_sum);
     return 0;
 }}
 """
 
 
-def time_c(c_path, X, QD, p=None, reps=15, cc=None):
-    """Median and minimum seconds per state (one call, batch, forward, trig floor),
-    timed inside a C program compiled with -O2 against the generated source."""
+def time_c(c_path, X, QD, p=None, reps=15, cc=None, cold=None):
+    """Median and minimum seconds per state (one call, batch, forward warm, trig floor,
+    forward cold), timed inside a C program compiled with -O2 against the generated
+    source. ``cold`` is the dependent guess of the cold forward (default: the first
+    state's dependent coordinates)."""
     c_path = Path(c_path)
     name = c_path.stem
     header = c_path.with_suffix(".h").read_text()
@@ -113,9 +122,12 @@ def time_c(c_path, X, QD, p=None, reps=15, cc=None):
         data = Path(tmp) / "states.bin"
         X = np.ascontiguousarray(X, dtype=np.float64)
         QD = np.ascontiguousarray(QD, dtype=np.float64)
-        write_atomic(data, np.array([X.shape[0]], dtype=np.uint64).tobytes() + X.tobytes() + QD.tobytes())
+        nd = QD.shape[1]
+        G = np.ascontiguousarray(X[0, nd:] if cold is None else cold, dtype=np.float64)
+        write_atomic(data, np.array([X.shape[0]], dtype=np.uint64).tobytes() + X.tobytes() + QD.tobytes()
+                     + G.tobytes())
         res = subprocess.run([str(exe), str(data), str(reps)], capture_output=True, text=True, check=True)
         out = res.stdout.split()
-    vals = [float(v) for v in out[:8]]
-    keys = ("single", "batch", "forward", "floor")
-    return {k: {"median": vals[i], "min": vals[4 + i], "repeats": reps} for i, k in enumerate(keys)}
+    vals = [float(v) for v in out[:10]]
+    keys = ("single", "batch", "forward", "floor", "forward_cold")
+    return {k: {"median": vals[i], "min": vals[5 + i], "repeats": reps} for i, k in enumerate(keys)}

@@ -110,7 +110,8 @@ def evaluators(mech, states, quick, log):
             for fname, text in files.items():
                 write_atomic(Path(tmp) / fname, text)
             c_path = next(Path(tmp) / f for f in files if f.endswith(".c") and not f.endswith("_ext.c"))
-            harness = time_c(c_path, X, QD, reps=reps)
+            base = mech.assemble()
+            harness = time_c(c_path, X, QD, reps=reps, cold=base.coords[len(mech.model.drivers):])
     except Exception as exc:  # noqa: BLE001 - no compiler: reported
         log(f"  C skipped: {exc}")
         cmod, harness = None, None
@@ -120,6 +121,8 @@ def evaluators(mech, states, quick, log):
         out["C, called from C, batch"] = {"time": harness["batch"], "acc": acc_c}
         out["C from the drivers (position analysis + accelerations), from C"] = {"time": harness["forward"],
                                                                                  "acc": acc_c}
+        out["C from the drivers, cold guess (the spec's pose for every state), from C"] = {
+            "time": harness["forward_cold"], "acc": acc_c}
         out["trig floor (sin, cos of every coordinate), C"] = {"time": harness["floor"], "acc": None}
         out["C via cffi, one state per call"] = {
             "time": measure(lambda: [cmod.accelerations(X[i], QD[i], p) for i in range(min(n, 200))],

@@ -13,6 +13,7 @@ import sympy as sp
 from .. import tolerances
 from ..names import IdentifierTable
 from ..quantities import GUARDS, Kind
+from .closedform import closed_form_functions, closed_form_of, forward_functions
 from .escape import ESCAPERS, c_string_literal
 from .functions import Field, FunctionSpec, function_specs
 from .printers import MathMechPrinter
@@ -57,11 +58,15 @@ TOLERANCES = (
     ("RK4_SWITCH_COND", "simulate_rk4 leaves the drivers' chart for all coordinates once the condition number "
                         "of its (column-equilibrated) dependent block passes this.", False),
     ("RETURN_COND", "simulate_rk4 goes back to the drivers' chart once that condition number is below this.", False),
+    ("DYAD_REACH_TOL", "The closed-form position analysis reports ASSEMBLY_FAILED where a dyad's 1 - (C/hypot(A, B))^2 "
+                       "is below -DYAD_REACH_TOL: its links cannot reach, beyond rounding.", False),
+    ("DYAD_MARGIN_TOL", "Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is "
+                        "below this: near the dead centre of the group.", False),
 )
 
 #: The functions whose status OK states the accuracy bound: their block indicators are
 #: tested against SINGULAR_TOL (the others against BLOCK_SINGULAR_TOL).
-STRICT_FUNCTIONS = frozenset({"accelerations_driver_chart", "reduced"})
+STRICT_FUNCTIONS = frozenset({"accelerations_driver_chart", "reduced", "forward_closed_form"})
 
 
 def _strict(name):
@@ -177,6 +182,10 @@ _CHECKS = {
     Kind.MASS_RDET: ("rdet", "SINGULAR"),
     Kind.MASS_DET: ("positive", "NO_INERTIA"),
     Kind.JSTAR: ("positive", "NO_INERTIA"),
+    Kind.DYAD_REACH: ("reach", "ASSEMBLY_FAILED"),
+    Kind.DYAD_MARGIN: ("margin", "SINGULAR"),
+    Kind.DYAD_BRANCH: ("finite", "SINGULAR"),
+    Kind.CLOSED_COORD: ("finite", "SINGULAR"),
 }
 
 
@@ -474,6 +483,8 @@ def build_context(derived, target, printer, fold=False):
     functions = _lower_specs(specs, cache[fold], printer, table, inputs_all, fold,
                              d.time if time_dependent else None, prefix, scalar_printer=scalar_printer)
     functions += _augmented_functions(d, fold, printer, table, prefix, scalar_printer)
+    functions += closed_form_functions(d, fold, printer, table, prefix, scalar_printer)
+    functions += forward_functions(d, fold, printer, table, prefix, scalar_printer)
     # The runtime (forward, batches, RK4) takes t when the accelerations read it.
     time_dependent = any(f["name"] in ("accelerations_driver_chart", "augmented") and f["scalars"] for f in functions)
     dep_angle = [1 if n in model.bodies else 0 for n in d.dependent_names]
@@ -481,9 +492,11 @@ def build_context(derived, target, printer, fold=False):
     spec_arg = model.name if _is_bundled(model) else spec_file
     command = (f"reducedmech generate {spec_arg} --target {target}" + (" --fold" if fold else "") + " --out .")
     renamed = [(p.name, table[p]) for p in d.params if table[p] != p.name]
+    closed = closed_form_of(d)
     sizes = {"coords": len(d.coords), "drivers": len(d.driver_names), "dependent": len(d.dependent_names),
              "bodies": len(d.body_names), "params": 0 if fold else len(d.params), "residual": d.chain.n_rows,
-             "blocks": len(d.block_dets)}
+             "blocks": len(d.block_dets), "closed_groups": len(closed.groups),
+             "closed_complete": int(closed.complete)}
     structs = {}
     for f in functions:
         if f["struct"] and f["struct"] not in structs:

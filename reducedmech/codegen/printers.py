@@ -23,6 +23,7 @@ class _FloatPrinting:
 
     _MAX = "max"
     _MIN = "min"
+    _COPYSIGN = "math.copysign"
 
     def _print_Pow(self, expr, rational=False):
         """Small integer powers as products: ``x**2`` -> ``x*x`` (faster on arrays too)."""
@@ -56,6 +57,10 @@ class _FloatPrinting:
         """Exact rationals as float quotients, never integer division."""
         return f"{float(expr.p)!r}/{float(expr.q)!r}"
 
+    def _print_copysign(self, expr):
+        """The closed form's branch sign (:class:`reducedmech.dyads.copysign`)."""
+        return f"{self._module_format(self._COPYSIGN)}({self._print(expr.args[0])}, {self._print(expr.args[1])})"
+
 
 class NumpyMechPrinter(IdentifierPrinting, _FloatPrinting, NumPyPrinter):
     """NumPy printer using the module alias ``np``; symbols print as the name table's
@@ -64,6 +69,7 @@ class NumpyMechPrinter(IdentifierPrinting, _FloatPrinting, NumPyPrinter):
 
     _MAX = "np.maximum"
     _MIN = "np.minimum"
+    _COPYSIGN = "numpy.copysign"
 
     def __init__(self, settings=None):
         super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False, **(settings or {})})
@@ -123,6 +129,16 @@ class CMechPrinter(IdentifierPrinting, C99CodePrinter):
     def _print_Exp1(self, expr):
         """e as a literal, for the same reason."""
         return repr(math.e)
+
+    def _print_atan2(self, expr):
+        """The runtime's ``reducedmech_atan2`` (the half-angle formula through atan: about
+        twice as fast as glibc's atan2, within 2 ulps); only the closed-form position
+        analysis takes angles from vectors."""
+        return f"reducedmech_atan2({self._print(expr.args[0])}, {self._print(expr.args[1])})"
+
+    def _print_copysign(self, expr):
+        """The closed form's branch sign (:class:`reducedmech.dyads.copysign`): C99's copysign."""
+        return f"copysign({self._print(expr.args[0])}, {self._print(expr.args[1])})"
 
     def _print_Integer(self, expr):
         """Integers as doubles where they stand alone (avoids integer division)."""

@@ -64,6 +64,9 @@ TARGETS = {
 
 
 def _template_root():
+    checkout = Path(__file__).resolve().parents[2]
+    if (checkout / "pyproject.toml").is_file() and (checkout / "templates" / "numpy").is_dir():
+        return checkout / "templates"  # a source checkout: its own templates, whatever is installed
     try:
         root = resources.files("reducedmech.templates")
         if root.joinpath("numpy").is_dir():

@@ -22,7 +22,7 @@ __all__ = ["C_TYPES", "RETURNED", "Arg", "Entry", "RUNTIME_ENTRIES", "RUNTIME_KE
 
 #: The version of the runtime's interface (the runtime files carry the same number; a
 #: generated module refuses a runtime of another one).
-RUNTIME_API = 2
+RUNTIME_API = 3
 
 #: C type of each argument kind (``struct``: a pointer to the module's ``NAME_<struct>_t``).
 C_TYPES = {
@@ -169,6 +169,9 @@ RUNTIME_KERNELS = {
     "constraint_jacobian": (Arg("x", "in"), _P, Arg("jac_x", "out")),
     "augmented": (Arg("x", "in"), Arg("xd", "in"), _P, _T, Arg("mass", "out"), Arg("force", "out"),
                   Arg("gamma", "out"), Arg("grad", "out")),
+    "closed_form": (Arg("x", "in"), _P, Arg("solved", "out")),
+    "forward_closed_form": (Arg("x", "in"), Arg("qd", "in"), _P, _T, Arg("solved", "out"), Arg("acc", "out"),
+                            Arg("eps", "out")),
 }
 
 #: The runtime's mechanism table, in the order of the C struct ``reducedmech_mechanism``
@@ -176,9 +179,11 @@ RUNTIME_KERNELS = {
 MECHANISM_FIELDS = (
     ("residual", "kernel"), ("newton_step", "kernel"), ("pose_check", "kernel"),
     ("accelerations_driver_chart", "kernel"), ("constraint_jacobian", "kernel"), ("augmented", "kernel"),
+    ("closed_form", "kernel"), ("forward_closed_form", "kernel"),
     ("dep_is_angle", "dep_is_angle"),
     ("n_drivers", "size:drivers"), ("n_dep", "size:dependent"), ("n_bodies", "size:bodies"),
-    ("n_rows", "size:residual"), ("n_blocks", "size:blocks"),
+    ("n_rows", "size:residual"), ("n_blocks", "size:blocks"), ("n_closed", "size:closed_groups"),
+    ("closed_complete", "size:closed_complete"),
     ("residual_tol", "tol:RESIDUAL_TOL"), ("newton_stop_tol", "tol:NEWTON_STOP_TOL"), ("step_tol", "tol:STEP_TOL"),
     ("max_angle_step", "tol:MAX_ANGLE_STEP"), ("newton_max_iter", "tol:NEWTON_MAX_ITER"),
     ("accuracy_bound", "tol:ACCURACY_BOUND"), ("unit_roundoff", "tol:UNIT_ROUNDOFF"),
