@@ -11,7 +11,10 @@ symbolic rows alone, the forms that have a closed-form solution (``w(t) = (cos t
 - ``angle``: one angle in ``P + a cos t + b sin t = 0`` (a link's end on a line);
 - ``rrr``: two angles in ``P + M1 w(t1) + M2 w(t2) = 0`` with ``M_i^T M_i = k_i I`` (two
   links, each a rotated or reflected vector of fixed length: two circles);
-- ``rrp``: an angle and a displacement in ``P + M w(t) + s v = 0`` (a circle and a line).
+- ``rrp``: an angle and a displacement in ``P + M w(t) + s v = 0`` (a circle and a line);
+- ``rpr``: an angle and a displacement in ``P + (M + s N) w(t) = 0`` with
+  ``(M + s N)^T (M + s N) = k(s) I`` (a slider on a turning guide: ``k(s) = |P|^2`` is a
+  quadratic in ``s``, taken where it has no linear term).
 
 Each angle form reduces to ``A cos v + B sin v = C`` in one angle ``v``, solved as
 ``v = atan2(B C + A r, A C - B r)`` with ``r = sigma sqrt(A^2 + B^2 - C^2)``; the other
@@ -190,6 +193,8 @@ class _Builder:
             form = "rrr"
         elif len(cols) == 2 and any(angle) and not all(angle) and self._rrp(k, E, det, cols, unknowns, angle):
             form = "rrp"
+        elif len(cols) == 2 and any(angle) and not all(angle) and self._rpr(k, E, det, cols, unknowns, angle):
+            form = "rpr"
         else:
             return False
         self.groups.append(Group(form, tuple(rows), tuple(cols)))
@@ -272,6 +277,41 @@ class _Builder:
         self.coordinate(cols[0], sp.atan2(u[1], u[0]), (u[0], u[1], k1 * h2))  # |u| = k1 h2 at the solution
         return True
 
+    def _rpr(self, k, E, det, cols, unknowns, angle):
+        t, s = (unknowns[0], unknowns[1]) if angle[0] else (unknowns[1], unknowns[0])
+        ct, cs = (cols[0], cols[1]) if angle[0] else (cols[1], cols[0])
+        form = _bilinear_form(E, t, s)
+        if form is None:
+            return False
+        P, M, N = form
+        if N.is_zero_matrix:
+            return False
+        G = ((M + s * N).T * (M + s * N)).applyfunc(sp.expand)
+        if sp.simplify(G[0, 1]) != 0 or sp.simplify(G[0, 0] - G[1, 1]) != 0:
+            return False
+        poly = sp.Poly(G[0, 0], s)
+        a2, a1, a0 = (poly.coeff_monomial(s**i) for i in (2, 1, 0))
+        if poly.degree() != 2 or a1 != 0:  # a1 != 0: (root - a1) / (2 a2) would cancel near s = 0
+            return False
+        # |P|^2 = k(s) = a2 s^2 + a1 s + a0; F(s) = k(s) - |P|^2, F'(s) = sigma sqrt(disc).
+        ratio = _ratio(det, sp.diff(G[0, 0], s))
+        if ratio is None:
+            return False
+        Pv = sp.Matrix([self.program.assign(Quantity(Kind.DYAD_P, part=f"{k}_P{i}"), P[i]) for i in range(2)])
+        A = self.assign(Kind.DYAD_A, k, a2)
+        B = self.assign(Kind.DYAD_B, k, a1)
+        C = self.assign(Kind.DYAD_C, k, a0 - Pv.dot(Pv))
+        h2 = self.assign(Kind.DYAD_H2, k, B**2 + 4 * A * Pv.dot(Pv))
+        reach = self.assign(Kind.DYAD_REACH, k, (B**2 - 4 * A * C) / h2)
+        margin = self.assign(Kind.DYAD_MARGIN, k, sp.sqrt(sp.Max(reach, 0)))
+        branch = self.assign(Kind.DYAD_BRANCH, k, sp.sign(ratio) * sp.trigsimp(det))
+        root = self.assign(Kind.DYAD_ROOT, k, copysign(sp.sqrt(h2) * margin, branch))
+        self.coordinate(cs, (root - B) / (2 * A))
+        sol = self.solved[s]
+        w = (M + sol * N).T * (-Pv)  # (M + s N) w(t) = -P: w(t) = (M + s N)^T (-P) / |P|^2
+        self.coordinate(ct, sp.atan2(w[1], w[0]), (w[0], w[1], Pv.dot(Pv)))
+        return True
+
     def _rrp(self, k, E, det, cols, unknowns, angle):
         t, s = (unknowns[0], unknowns[1]) if angle[0] else (unknowns[1], unknowns[0])
         ct, cs = (cols[0], cols[1]) if angle[0] else (cols[1], cols[0])
@@ -294,6 +334,27 @@ class _Builder:
         # s v = -(P + M w(t)), projected on v.
         self.coordinate(cs, -(v.dot(h2 * P + M * sp.Matrix([cv, sv]))) / (h2 * v.dot(v)))
         return True
+
+
+def _bilinear_form(E, t, s):
+    """``E`` as ``P + (M + s N) w(t)`` (``P``, ``M``, ``N`` free of ``t`` and ``s``):
+    ``(P, M, N)``, or None."""
+    c, sn = sp.Dummy("c"), sp.Dummy("s")
+    P, M, N = [], [], []
+    for e in E:
+        e = sp.expand(sp.expand_trig(sp.sympify(e))).xreplace({sp.cos(t): c, sp.sin(t): sn})
+        if t in e.free_symbols:
+            return None
+        try:
+            poly = sp.Poly(e, c, sn, s)
+        except sp.PolynomialError:
+            return None
+        if set(poly.monoms()) - {(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 0, 1), (0, 1, 1)}:
+            return None
+        P.append(poly.coeff_monomial(1))
+        M.append([poly.coeff_monomial(c), poly.coeff_monomial(sn)])
+        N.append([poly.coeff_monomial(c * s), poly.coeff_monomial(sn * s)])
+    return sp.Matrix(P), sp.Matrix(M), sp.Matrix(N)
 
 
 def closed_form(chain, params=(), taken=()) -> ClosedForm:

@@ -111,7 +111,14 @@ def test_the_bundled_loop_groups_are_recognised(name):
     assert [g.form for g in cf.groups] == FORMS[name] and cf.complete
 
 
-@pytest.mark.parametrize("name", BUNDLED)
+def test_a_slider_on_a_turning_guide_is_recognised():
+    """The inverted slider-crank of the test specs: the slot's displacement from
+    |P|^2 = e^2 + s^2, the rocker from the vector."""
+    cf = closed_form(mechanism("slider_crank_offset").chain)
+    assert [g.form for g in cf.groups] == ["rpr"] and cf.complete
+
+
+@pytest.mark.parametrize("name", [*BUNDLED, "slider_crank_offset", "watt_sixbar"])
 def test_closed_form_agrees_with_newton_on_both_branches(name, rng):
     """NumPy (batch and one state) and C: the closed-form kernel answers (status 0) and
     gives the exact pose to 1e-14 rad (and length scales) on both assembly branches, at
@@ -235,3 +242,38 @@ def test_near_a_dead_centre_newton_answers():
         x, st = cmod.solve_position(q, guess, p)
         x_np, st_np = mod.solve_position(q, guess, p)
         assert st == 0 and _diff(mech, x, ref.x) < 1e-9 and _diff(mech, x_np, ref.x) < 1e-9
+
+
+def test_closed_form_names_do_not_clash_with_spec_names(tmp_path):
+    """A four-bar whose parameters are called as the closed form's intermediates
+    (dyad0_A, phi_coupler_closed, ...): the generated C compiles warning-free and its
+    position analysis still gives reducedmech's own pose."""
+    import subprocess
+    from pathlib import Path
+
+    from reducedmech.codegen.cload import load_c
+    from reducedmech.codegen.generate import generate
+    from reducedmech.mechanism import load
+
+    text = Path(mechanism("fourbar").model.source).read_text()
+    renames = {"b": "phi_coupler_closed", "c": "dyad0_A", "d": "dyad0_h2", "a": "dyad0_root"}
+    lines = []
+    for line in text.splitlines():
+        for old, new in renames.items():
+            if line.startswith(f"{old} = "):
+                line = new + line[len(old):]
+            line = line.replace(f'"{old}"', f'"{new}"').replace(f'"{old}/2"', f'"{new}/2"')
+        lines.append(line)
+    spec = tmp_path / "fourbar.toml"
+    spec.write_text("\n".join(lines) + "\n")
+    mech = load(spec)
+    assert set(renames.values()) <= {p.name for p in mech.model.parameters}
+    assert [g.form for g in closed_form(mech.chain).groups] == ["rrr"]
+    generate(mech, tmp_path, target="c")
+    res = subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", "fourbar.c", "-o",
+                          "fourbar.o"], cwd=tmp_path, capture_output=True, text=True)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    st = mech.assemble()
+    s = len(mech.model.drivers)
+    x, status = load_c(tmp_path / "fourbar.c").solve_position(np.array(st.coords[:s]), np.array(st.coords[s:]) + 0.1)
+    assert status == 0 and _diff(mech, x, st.coords) < 1e-14
