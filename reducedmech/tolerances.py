@@ -177,3 +177,15 @@ ENERGY_BALANCE_TOL = 1e-6
 to the run's energy scale, is flagged (:meth:`reducedmech.simulate.Trajectory.accuracy_warning`):
 the balance holds for the exact motion, so a larger error says the integration is not
 resolving it (a fixed step too coarse for the speeds reached, a tolerance too loose)."""
+
+DYAD_REACH_TOL = 1e-9
+"""The closed-form position analysis of a dyad (docs/method.md section 14) reports that
+the loops cannot close when ``1 - (C / hypot(A, B))^2 < -DYAD_REACH_TOL``: beyond rounding,
+the dyad's links cannot reach (the gap left is far above RESIDUAL_TOL). Closer in, the
+dead-centre band below decides."""
+
+DYAD_MARGIN_TOL = 1e-2
+"""The closed form of a dyad is used while ``sqrt(1 - (C / hypot(A, B))^2)``, the sine of
+the half-opening of its two assembly branches, is at least this; nearer a dead centre of
+the group (where the branches meet and ``acos`` loses digits) Newton's method answers as
+before, from the guess."""
