@@ -15,6 +15,7 @@ from .loads import BodyMoment, lower
 from .program import Program, solve_blocks
 from .quantities import Kind, Quantity
 from .reduced import reduce_partials, symmetric_solve
+from .sparse import gradient, jacobian_rows, matvec
 
 __all__ = ["DerivedMechanism", "derive"]
 
@@ -189,11 +190,12 @@ def derive(model, *, reduce=True):
     m = len(chain.dependent)
     if m:
         blocks = chain.blocks
-        solve, singular, block_dets = solve_blocks(P, chain.Phi_d, blocks, dep_names, full=chain.Phi.jacobian(x))
+        solve, singular, block_dets = solve_blocks(P, chain.Phi_d, blocks, dep_names, full=chain.Phi_x)
     else:
         blocks, singular, solve, block_dets = [], [], None, []
     K = {}
-    T = [[sp.Integer(1 if a == q else 0) for q in range(s)] for a in range(s)]
+    # T = d(x)/d(phi_q), n x s, as one dict of nonzero entries per coordinate (row)
+    T = [{a: sp.Integer(1)} for a in range(s)]
     Kcols = []
     for q in range(s):
         col = solve([-e for e in chain.Phi_i[:, q]],
@@ -202,49 +204,48 @@ def derive(model, *, reduce=True):
         for i, j in enumerate(dep_names):
             K[(j, drivers[q])] = col[i]
     for i in range(m):
-        T.append([Kcols[q][i] for q in range(s)])
-    Tm = sp.Matrix(T)  # n x s: d(x)/d(phi_q)
+        T.append({q: Kcols[q][i] for q in range(s) if Kcols[q][i] != 0})
+    Tcol = [[T[a].get(q, 0) for a in range(n)] for q in range(s)] if m else []
 
     # -- velocities ---------------------------------------------------------------------
     xd = list(qd) + [P.assign(Quantity(Kind.COORD_RATE, coordinate=dep_names[i], label=chain.dependent[i].name),
-                              sum(Tm[s + i, q] * qd[q] for q in range(s)))
+                              sum(v * qd[q] for q, v in T[s + i].items()))
                      for i in range(m)]
-    xdv = sp.Matrix(xd)
-    theta_grad = {b: [sp.diff(chain.theta[b], c) for c in x] for b in bodies}
+    index = {c: a for a, c in enumerate(x)}
+    theta_grad = {b: gradient(chain.theta[b], x, index) for b in bodies}
     Kb, mu_body, omega = {}, {}, {}
     for b in bodies:
         g = theta_grad[b]
+        kb = _times_T(g, T, s)
         for q, d in enumerate(drivers):
-            Kb[(b, d)] = P.assign(Quantity(Kind.BODY_INFLUENCE, body=b, driver=d),
-                                  sum(g[a] * Tm[a, q] for a in range(n)))
+            Kb[(b, d)] = _nonzero(P, kb.get(q, 0), Kind.BODY_INFLUENCE, body=b, driver=d)
             # eq. (3), (24)
-            mu_body[(b, d)] = P.assign(Quantity(Kind.REDUCTION_FACTOR, body=b, driver=d), mu[q] * Kb[(b, d)])
-        omega[b] = P.assign(Quantity(Kind.OMEGA, body=b), sum(g[a] * xd[a] for a in range(n)))
+            mu_body[(b, d)] = _nonzero(P, mu[q] * Kb[(b, d)], Kind.REDUCTION_FACTOR, body=b, driver=d)
+        omega[b] = P.assign(Quantity(Kind.OMEGA, body=b), sum(v * xd[a] for a, v in g.items()))
 
     # -- second order: primary accelerations (docs/method.md section 2) ---------------
     if m:
-        Phi_x = chain.Phi.jacobian(x)
-        gamma = (Phi_x * xdv).jacobian(x) * xdv
+        gamma = chain.velocity_product(xd)
         acc0_dep = solve([-e for e in gamma], lambda c: Quantity(Kind.PRIMARY_COORD_ACC, coordinate=c))
         H = {}
         for q in range(s):
             for r in range(q, s):
-                rhs = -((Phi_x * Tm[:, q]).jacobian(x) * Tm[:, r])
-                col = solve(list(rhs), lambda c, d=drivers[q], e=drivers[r]: Quantity(Kind.SECOND_PARTIAL, driver=d,
-                                                                                      other=e, coordinate=c))
+                rhs = [-e for e in matvec(jacobian_rows(matvec(chain.Phi_x_rows, Tcol[q]), x), Tcol[r])]
+                col = solve(rhs, lambda c, d=drivers[q], e=drivers[r]: Quantity(Kind.SECOND_PARTIAL, driver=d,
+                                                                                 other=e, coordinate=c))
                 for i, j in enumerate(dep_names):
                     H[(j, drivers[q], drivers[r])] = col[i]
     else:
         acc0_dep, H = [], {}
-    acc0 = sp.Matrix([0] * s + list(acc0_dep))
+    acc0 = [sp.Integer(0)] * s + list(acc0_dep)
     newton_step = solve([-e for e in chain.Phi], lambda c: Quantity(Kind.NEWTON_STEP, coordinate=c)) if m else []
-    residual_norm = P.assign(Quantity(Kind.RESIDUAL_NORM), sum((e**2 for e in chain.Phi), sp.Integer(0)), force=True)
+    residual_norm = P.assign(Quantity(Kind.RESIDUAL_NORM), sp.Add(*[e**2 for e in chain.Phi]), force=True)
     coords_all = [c for b in model.bodies.values() for pt in b.points.values() for c in pt]
     coords_all += [c for pt in model.ground.values() for c in pt]
     # The largest point coordinate, as the position analysis measures lengths (tolerances).
-    length_scale = P.assign(Quantity(Kind.LENGTH_SCALE), sp.Max(*[sp.Abs(c) for c in coords_all if c != 0] or [1]),
+    length_scale = P.assign(Quantity(Kind.LENGTH_SCALE), _largest([sp.Abs(c) for c in coords_all if c != 0] or [1]),
                             force=True)
-    eps_omega = {b: P.assign(Quantity(Kind.PRIMARY_EPS, body=b), sum(theta_grad[b][a] * acc0[a] for a in range(n)))
+    eps_omega = {b: P.assign(Quantity(Kind.PRIMARY_EPS, body=b), sum(v * acc0[a] for a, v in theta_grad[b].items()))
                  for b in bodies}
 
     # -- points: velocity coefficients and primary accelerations -----------------------
@@ -255,11 +256,12 @@ def derive(model, *, reduce=True):
         key = (body, *(sp.sympify(c) for c in local))
         if key not in points:
             r = chain.world_local(body, local)
-            Jp = r.jacobian(x)
-            dr = [[P.assign(Quantity(Kind.POINT_VELOCITY_COEFF, point=key, label=label, driver=d, part=ax),
-                            (Jp[i, :] * Tm[:, q])[0]) for i, ax in enumerate("xy")]
+            Jp = jacobian_rows(r, x)
+            JT = [_times_T(Jp[i], T, s) for i in range(2)]
+            dr = [[_nonzero(P, JT[i].get(q, 0), Kind.POINT_VELOCITY_COEFF, point=key, label=label, driver=d, part=ax)
+                   for i, ax in enumerate("xy")]
                   for q, d in enumerate(drivers)]
-            a0 = Jp * acc0 + (Jp * xdv).jacobian(x) * xdv
+            a0 = [u + w for u, w in zip(matvec(Jp, acc0), matvec(jacobian_rows(matvec(Jp, xd), x), xd))]
             a0 = [P.assign(Quantity(Kind.POINT_PRIMARY_ACC, point=key, label=label, part=ax), a0[i])
                   for i, ax in enumerate("xy")]
             points[key] = (r, dr, a0)
@@ -276,24 +278,29 @@ def derive(model, *, reduce=True):
         state_subs[sp.Symbol(f"d{c.name}", real=True)] = xd[a]
 
     # -- generalized mass matrix, primary inertial forces -------------------------------
-    Mm = sp.zeros(s, s)
-    Qin = [sp.Integer(0)] * s
+    # Summed over the drivers each body moves with (its terms vanish for the others).
+    # Terms collected per entry and added once: a running sum re-sorts all its terms at every step.
+    mass = {}  # (q, r) -> the terms of M_qr, q <= r
+    Qin = [[] for _ in range(s)]
     for b, body in model.bodies.items():
         if body.massless:
             continue
         Jc = body.inertia if body.inertia is not None else sp.Integer(0)
+        moves = [Kb[(b, d)] != 0 for d in drivers]
         if body.mass is not None:
             _, dr, a0 = point(b, body.com, f"C_{b}")
-        for q in range(s):
-            for r in range(q, s):
+            moves = [mv or dr[q][0] != 0 or dr[q][1] != 0 for q, mv in enumerate(moves)]
+        support = [q for q in range(s) if moves[q]]
+        for i, q in enumerate(support):
+            for r in support[i:]:
                 term = Jc * Kb[(b, drivers[q])] * Kb[(b, drivers[r])]
                 if body.mass is not None:
                     term += body.mass * (dr[q][0] * dr[r][0] + dr[q][1] * dr[r][1])
-                Mm[q, r] += term
+                mass.setdefault((q, r), []).append(term)
             qin = Jc * eps_omega[b] * Kb[(b, drivers[q])]
             if body.mass is not None:
                 qin += body.mass * (a0[0] * dr[q][0] + a0[1] * dr[q][1])
-            Qin[q] -= qin  # eq. (34), (46)
+            Qin[q].append(-qin)  # eq. (34), (46)
 
     # -- generalized forces of the loads' primitives (eq. 32-33) -----------------------
     def body_kb(body, d):
@@ -301,11 +308,12 @@ def derive(model, *, reduce=True):
 
     kin = _DerivationKinematics(P, model, chain, point, qd, omega, state_subs)
     lowering = lower(model, kin)
-    Q = [sp.Integer(0)] * s
-    Qc = [sp.Integer(0)] * s  # the conservative primitives' part: -dV/dphi_q
+    Q = [[] for _ in range(s)]
+    Qc = [[] for _ in range(s)]  # the conservative primitives' part: -dV/dphi_q
     for prim in lowering.primitives:
         if isinstance(prim, BodyMoment):
-            gen = [prim.value * (body_kb(prim.on, d) - body_kb(prim.reacts, d)) for d in drivers]
+            gen = {q: prim.value * (body_kb(prim.on, d) - body_kb(prim.reacts, d)) for q, d in enumerate(drivers)
+                   if body_kb(prim.on, d) != 0 or body_kb(prim.reacts, d) != 0}
         else:
             if prim.point.body not in model.bodies:
                 continue  # a force on the ground does no work
@@ -313,22 +321,25 @@ def derive(model, *, reduce=True):
             f = sp.Matrix([prim.fx, prim.fy])
             if prim.frame == "body":
                 f = rot(chain.theta[prim.point.body], f)
-            gen = [f[0] * dr[q][0] + f[1] * dr[q][1] for q in range(s)]
-        for q in range(s):
-            Q[q] += gen[q]
+            gen = {q: f[0] * dr[q][0] + f[1] * dr[q][1] for q in range(s) if dr[q][0] != 0 or dr[q][1] != 0}
+        for q, g in gen.items():
+            Q[q].append(g)
             if prim.conservative:
-                Qc[q] += gen[q]
+                Qc[q].append(g)
+    Q, Qc, Qin = ([sp.Add(*terms) for terms in sums] for sums in (Q, Qc, Qin))
     V = lowering.potential
-    for q in range(s):
-        for r in range(q, s):
-            Mm[q, r] = P.assign(Quantity(Kind.MASS, driver=drivers[q], other=drivers[r]), Mm[q, r])
-            Mm[r, q] = Mm[q, r]
+    Mm = {}  # the nonzero entries, both triangles
+    for q, r in sorted(mass):
+        v = _nonzero(P, sp.Add(*mass[(q, r)]), Kind.MASS, driver=drivers[q], other=drivers[r])
+        if v != 0:
+            Mm[(q, r)] = Mm[(r, q)] = v
     Q = [P.assign(Quantity(Kind.FORCE, driver=d), Q[q]) for q, d in enumerate(drivers)]
-    kinetic = P.assign(Quantity(Kind.KINETIC), sum(Mm[q, r] * qd[q] * qd[r] for q in range(s) for r in range(s)) / 2)
+    kinetic = P.assign(Quantity(Kind.KINETIC), sum(Mm[(q, r)] * qd[q] * qd[r] for q, r in sorted(Mm)) / 2)
     potential = P.assign(Quantity(Kind.POTENTIAL), V)
     power_nc = P.assign(Quantity(Kind.POWER_NC), sum((Q[q] - Qc[q]) * qd[q] for q in range(s)))
     Qin = [P.assign(Quantity(Kind.INERTIAL_FORCE, driver=d), Qin[q]) for q, d in enumerate(drivers)]
 
+    Mm = sp.Matrix(sp.SparseMatrix(s, s, Mm))
     if reduce:
         # -- inverse dynamics: the driving forces a prescribed motion needs ----------
         tau = [P.assign(Quantity(Kind.DRIVING_FORCE, driver=d),
@@ -339,9 +350,9 @@ def derive(model, *, reduce=True):
         acc, mass_det = symmetric_solve(P, Mm, [Q[q] + Qin[q] for q in range(s)], drivers, chain.drivers)
         coord_acc = tuple(acc) + tuple(
             P.assign(Quantity(Kind.COORD_ACC, coordinate=dep_names[i], label=chain.dependent[i].name),
-                     acc0[s + i] + sum(Tm[s + i, q] * acc[q] for q in range(s)))
+                     acc0[s + i] + sum(v * acc[q] for q, v in T[s + i].items()))
             for i in range(m))
-        eps = {b: P.assign(Quantity(Kind.EPS, body=b), sum(theta_grad[b][a] * coord_acc[a] for a in range(n)))
+        eps = {b: P.assign(Quantity(Kind.EPS, body=b), sum(v * coord_acc[a] for a, v in theta_grad[b].items()))
                for b in bodies}
     else:  # the mass matrix and the forces only (the augmented route's tree, reducedmech.partition)
         tau, partials, acc, mass_det, coord_acc, eps = [], {}, [], sp.Integer(1), (), {}
@@ -356,3 +367,65 @@ def derive(model, *, reduce=True):
     )
     dm.derive_seconds = time.perf_counter() - t0
     return dm
+
+
+def _times_T(row, T, s):
+    """``row T`` for a row (dict ``coordinate -> entry``) and ``T = dx/dphi`` (one dict
+    per coordinate): ``{driver: entry}``, each entry summed in coordinate order."""
+    terms = {}
+    for a, v in row.items():
+        for q, t in T[a].items():
+            terms.setdefault(q, []).append(v * t)
+    return {q: sum(terms[q]) for q in sorted(terms) if q < s}
+
+
+def _largest(args):
+    """``Max(*args)`` of non-negative ``args`` (absolute values) without SymPy's comparison
+    of every two arguments (quadratic in their number, each comparison an assumptions
+    query): of the multiples ``k |X|`` of one ``|X|`` the largest ``k`` stays, the numbers
+    collapse to the largest, and only what remains of one set of free symbols goes to
+    ``Max``. The maximum is the same; an argument only another set dominates stays."""
+    args = [sp.sympify(a) for a in args]
+    numbers = [a for a in args if a.is_number]
+    top = [sp.Max(*numbers)] if numbers else []
+    groups = {}
+    for a in args:
+        if not a.is_number:
+            k, X = a.as_coeff_Mul()
+            key = frozenset(a.free_symbols)
+            best = groups.setdefault(key, {})
+            if k.is_positive and (X not in best or k > best[X]):
+                best[X] = k
+            elif not k.is_positive:
+                best[a] = sp.Integer(1)
+    out = []
+    for best in groups.values():
+        parts = [k * X for X, k in best.items()]
+        res = sp.Max(*parts) if len(parts) > 1 else parts[0]
+        out += list(res.args) if isinstance(res, sp.Max) else [res]
+    out = list(dict.fromkeys(out + top))
+    return out[0] if len(out) == 1 else _Largest(*out)
+
+
+class _Largest(sp.Max):
+    """A ``Max`` whose rebuilds (common-subexpression elimination, substitution) do not
+    compare its arguments pairwise again: :func:`_largest` reduced them once. Arguments
+    that are all numbers (a folded module) still evaluate to the largest."""
+
+    def __new__(cls, *args, **assumptions):
+        args = [sp.sympify(a) for a in args]
+        if all(a.is_number for a in args):
+            return sp.Max(*args)
+        return super().__new__(cls, *args, evaluate=False)
+
+
+_Largest.__name__ = "Max"  # printers and canonical orderings look a function up by its name
+
+
+def _nonzero(program, expr, kind, **keys):
+    """``program.assign(Quantity(kind, **keys), expr)``, but an entry that is zero stays a
+    plain 0 (not recorded: of the tree's ``n^2`` mass-matrix entries and ``n`` velocity
+    coefficients per point most are)."""
+    if expr == 0:
+        return sp.Integer(0)
+    return program.assign(Quantity(kind, **keys), expr)

@@ -391,8 +391,8 @@ def real_value(e, subs=None):
     """
     try:
         v = sp.sympify(e)
-        if subs:
-            v = v.subs(subs)
+        if subs:  # only the symbols it holds: subs sorts every pair it is given
+            v = v.subs({k: subs[k] for k in v.free_symbols if k in subs})
         v = v.evalf()
     except (TypeError, ValueError, ArithmeticError, RecursionError):
         return None, "cannot be evaluated"

@@ -23,6 +23,7 @@ from .joints import rot
 from .model import GROUND
 from .position import PositionSolver
 from .program import block_triangular
+from .sparse import jacobian_rows, matvec, rows_matrix
 from .tolerances import MASS_RDET_TOL, NEWTON_MAX_ITER, SINGULAR_TOL
 
 __all__ = ["Chain", "rot", "SINGULAR_TOL", "MASS_RDET_TOL"]
@@ -70,24 +71,24 @@ class Chain:
         # Grow the tree from the ground over the joints that can be tree edges, by their
         # preference (a slider hung on its guide needs one coordinate, s, instead of an
         # angle and a displacement), then in order of discovery, then of the spec.
-        order = [GROUND]
+        order = {GROUND: 0}  # body -> order of discovery
         used = set()
         while True:
             cands = []
-            for j in model.joints:
+            for index, j in enumerate(model.joints):
                 if j.name in used or not j.tree_edge:
                     continue
                 known = [b for b in (j.first.body, j.second.body) if b in theta]
                 if len(known) != 1:
                     continue
-                cands.append((j.tree_preference, order.index(known[0]), model.joints.index(j), j, known[0]))
+                cands.append((j.tree_preference, order[known[0]], index, j, known[0]))
             if not cands:
                 break
             *_, j, known = min(cands, key=lambda c: c[:3])
             used.add(j.name)
             tree.append(j)
             placed = j.place(known, world, theta, model.point_local)
-            order.append(placed.body)
+            order[placed.body] = len(order)
             theta[placed.body] = placed.theta
             origin[placed.body] = placed.origin
             coordinates.append(placed.coordinate)
@@ -140,8 +141,16 @@ class Chain:
                 source=src, where="drivers.list",
                 hint=f"name exactly {gruebler} driver(s)" if gruebler > 0
                 else "the mechanism cannot move: check the joints")
-        self.Phi_d = self.Phi.jacobian(self.dependent) if self.dependent else sp.zeros(0, 0)
-        self.Phi_i = self.Phi.jacobian(self.drivers) if self.dependent else sp.zeros(0, len(drivers))
+        # The Jacobian in all coordinates, row by row (reducedmech.sparse), and its blocks.
+        nd = len(drivers)
+        self.Phi_x_rows = jacobian_rows(self.Phi, self.coords)
+        self.Phi_x = rows_matrix(self.Phi_x_rows, len(self.coords))
+        if self.dependent:
+            self.Phi_d = rows_matrix([{j - nd: a for j, a in row.items() if j >= nd} for row in self.Phi_x_rows],
+                                     len(self.dependent))
+            self.Phi_i = rows_matrix([{j: a for j, a in row.items() if j < nd} for row in self.Phi_x_rows], nd)
+        else:
+            self.Phi_d, self.Phi_i = sp.zeros(0, 0), sp.zeros(0, nd)
         try:
             self.blocks = block_triangular(self.Phi_d) if self.dependent else []
         except ValueError:
@@ -150,6 +159,11 @@ class Chain:
                                 source=src, where="drivers.list",
                                 hint="choose drivers that move independently of each other") from None
         self._numeric = None
+
+    def velocity_product(self, xd):
+        """``gamma = (Phi_x xd)_x xd``, the velocity-product term of ``Phi'' = Phi_x xdd +
+        gamma`` (docs/method.md section 2), for the coordinate rates ``xd``."""
+        return matvec(jacobian_rows(matvec(self.Phi_x_rows, xd), self.coords), xd)
 
     def _world(self, ref, theta, origin):
         local = self.model.point_local(ref)
@@ -171,7 +185,7 @@ class Chain:
         if self._numeric is None:
             args = (self.coords, self.model.parameters)
             f = sp.lambdify(args, list(self.Phi), dummify=True, modules="numpy", cse=True)
-            J = sp.lambdify(args, self.Phi.jacobian(self.coords).tolist(), dummify=True, modules="numpy", cse=True)
+            J = sp.lambdify(args, self.Phi_x.tolist(), dummify=True, modules="numpy", cse=True)
             self._numeric = (f, J)
         return self._numeric
 

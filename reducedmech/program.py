@@ -192,15 +192,18 @@ def solve_blocks(program, A, blocks, col_names, full=None):
         adj = B.adjugate() if B.shape[0] > 1 else sp.Matrix([[1]])
         prepared.append((rows, cols, adj, inv_det))
 
+    # The nonzero entries of each row, in column order (a row of a chain of loops has a few).
+    row_entries = [[(c, A[r, c]) for c in range(A.shape[1]) if A[r, c] != 0] for r in range(A.shape[0])]
+
     def solve(b, quantity):
         x = [None] * A.shape[1]
         for rows, cols, adj, inv_det in prepared:
             rhs = []
             for r in rows:
                 val = b[r]
-                for c in range(A.shape[1]):
-                    if x[c] is not None and A[r, c] != 0:
-                        val -= A[r, c] * x[c]
+                for c, a in row_entries[r]:
+                    if x[c] is not None:
+                        val -= a * x[c]
                 rhs.append(val)
             sol = adj * sp.Matrix(rhs)
             for i, c in enumerate(cols):

@@ -18,6 +18,7 @@ and column of ``M`` are zero.
 import sympy as sp
 
 from ..names import IdentifierTable
+from ..sparse import gradient
 from .functions import Field, FunctionSpec
 
 __all__ = ["tree_derivation", "augmented_specs"]
@@ -54,12 +55,12 @@ def augmented_specs(d):
             for i in range(n) for j in range(n)]
     force = [dm.Q[position[i]] + dm.Qin[position[i]] if i in position else zero for i in range(n)]
     if m:
-        Phi_x = chain.Phi.jacobian(x)
-        gamma = list((Phi_x * sp.Matrix(xd)).jacobian(x) * sp.Matrix(xd))
-        jac = list(Phi_x)
+        gamma = chain.velocity_product(xd)
+        jac = list(chain.Phi_x)
     else:
         gamma, jac = [], []
-    grad = [sp.diff(chain.theta[b], c) for b in d.body_names for c in x]
+    grads = [gradient(chain.theta[b], x) for b in d.body_names]
+    grad = [g.get(a, zero) for g in grads for a in range(n)]
     nb = len(d.body_names)
     specs = [
         FunctionSpec(

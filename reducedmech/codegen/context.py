@@ -15,6 +15,7 @@ from ..names import IdentifierTable
 from ..quantities import GUARDS, Kind
 from .escape import ESCAPERS, c_string_literal
 from .functions import Field, FunctionSpec, function_specs
+from .globalcse import GlobalCSE
 from .printers import MathMechPrinter
 from .signatures import (
     MECHANISM_FIELDS,
@@ -26,6 +27,7 @@ from .signatures import (
     c_prototype,
     c_struct,
 )
+from .split import split_function
 
 __all__ = ["Field", "FunctionSpec", "function_specs", "build_context", "fold_program", "interface", "STATUS",
            "TOLERANCES", "RUNTIME_PREFIXES"]
@@ -97,80 +99,6 @@ def _number(v):
     return sp.Integer(int(v)) if v == int(v) and abs(v) < 2**53 else sp.Float(repr(v), 17)
 
 
-class _GlobalCSE:
-    """Common-subexpression elimination once per mechanism over all outputs stacked: the
-    program's intermediates and every generated function's outputs. Each function then
-    takes the statements it needs, in one global order (temporaries just before their
-    first use, after what they use). Temporaries are :class:`sympy.Dummy` symbols: no
-    spec name can equal one."""
-
-    def __init__(self, program, outputs):
-        names = [sym for sym, _ in program.assignments]
-        exprs = [e for _, e in program.assignments] + list(outputs)
-        repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("cse", cls=sp.Dummy, real=True), order="canonical")
-        self.program = program
-        self.defs = dict(repl)
-        self.defs.update(zip(names, reduced[: len(names)]))
-        self.temp_index = {t: k for k, (t, _) in enumerate(repl)}
-        self.outputs = reduced[len(names):]
-        self.named_index = {sym: k for k, sym in enumerate(names)}
-        self.order = []
-        placed = set()
-
-        def emit(sym):
-            if sym in placed:
-                return
-            placed.add(sym)
-            for dep in sorted(self._deps(self.defs[sym]), key=self._key):
-                emit(dep)
-            self.order.append(sym)
-
-        for sym in names:
-            emit(sym)
-        for t, _ in repl:
-            emit(t)
-        self.position = {sym: k for k, sym in enumerate(self.order)}
-        self.guards = {}  # guard kind -> [(symbol, record)] in program order
-        for sym in names:
-            rec = program.record(sym)
-            if rec.kind in GUARDS.values():
-                self.guards.setdefault(rec.kind, []).append((sym, rec))
-        self._ops = {}
-        self._printed = {}
-
-    def is_temp(self, sym):
-        return sym in self.temp_index
-
-    def _key(self, sym):
-        return (0, self.temp_index[sym]) if sym in self.temp_index else (1, self.named_index[sym])
-
-    def _deps(self, expr):
-        return {x for x in expr.free_symbols if x in self.defs}
-
-    def needed(self, exprs):
-        need, stack = set(), [x for e in exprs for x in self._deps(e)]
-        while stack:
-            x = stack.pop()
-            if x not in need:
-                need.add(x)
-                stack.extend(self._deps(self.defs[x]))
-        return sorted(need, key=self.position.__getitem__)
-
-    def ops(self, sym):
-        if sym not in self._ops:
-            self._ops[sym] = int(sp.count_ops(self.defs[sym]))
-        return self._ops[sym]
-
-    def printed(self, printer, sym, temps):
-        """The code of ``sym``'s definition with the temporaries named by ``temps``."""
-        expr = self.defs[sym]
-        key = (type(printer), sym, tuple(sorted((self.temp_index[x], temps[x]) for x in expr.free_symbols
-                                                if x in self.temp_index)))
-        if key not in self._printed:
-            self._printed[key] = printer.doprint(expr)
-        return self._printed[key]
-
-
 #: How a guard quantity is tested in the generated code, and the status it gives.
 _CHECKS = {
     Kind.BLOCK_INDICATOR: ("sing", "SINGULAR"),
@@ -193,7 +121,10 @@ def _guards(cse, needed):
 
 
 def _lower(cse, out_index, printer, table):
-    """Print one function from the global CSE: returns (statements, outputs, op count, used symbols)."""
+    """Print one function from the global CSE: returns (statements, outputs, op count,
+    used symbols, the identifiers each output reads). Each statement lists the
+    identifiers it reads (``uses``), for splitting a long function
+    (:mod:`~reducedmech.codegen.split`)."""
     outs = [cse.outputs[k] for k in out_index]
     needed = cse.needed(outs)
     guards = _guards(cse, needed)
@@ -203,23 +134,29 @@ def _lower(cse, out_index, printer, table):
     for sym in needed:
         if cse.is_temp(sym):
             temps[sym] = f"t{len(temps)}"
-    printer.identifiers = {**table.mapping(), **temps}
+    ident = {**table.mapping(), **temps}
+    printer.identifiers = ident
     statements = []
     used = set()
     for sym in needed:
         used |= cse.defs[sym].free_symbols
         name = temps[sym] if cse.is_temp(sym) else table[sym]
         statements.append({"kind": "tmp" if cse.is_temp(sym) else "named", "name": name,
-                           "code": cse.printed(printer, sym, temps)})
+                           "code": cse.printed(printer, sym, temps), "uses": _reads(cse.defs[sym], ident)})
         rec = cse.program.record(sym)
         if rec is not None and rec.kind in _CHECKS:
             test, status = _CHECKS[rec.kind]
-            statements.append({"kind": "check", "name": name, "status": status, "test": test})
+            statements.append({"kind": "check", "name": name, "status": status, "test": test, "uses": [name]})
     for e in outs:
         used |= e.free_symbols
-    out_codes = [printer.doprint(e) for e in outs]
-    ops = sum(cse.ops(sym) for sym in needed) + sum(int(sp.count_ops(e)) for e in outs)
-    return statements, out_codes, int(ops), used
+    out_codes = [cse.printed_output(printer, e) for e in outs]
+    ops = sum(cse.ops(sym) for sym in needed) + sum(cse.output_ops(e) for e in outs)
+    return statements, out_codes, int(ops), used, [_reads(e, ident) for e in outs]
+
+
+def _reads(expr, ident):
+    """The identifiers ``expr`` reads, sorted."""
+    return sorted(ident[x] for x in sp.sympify(expr).free_symbols if x in ident)
 
 
 def _lvalues(field, struct):
@@ -375,10 +312,10 @@ def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, che
     k0 = 0
     for spec in specs:
         n_out = sum(len(f.exprs) for f in spec.fields)
-        statements, codes, ops, used = _lower(cse, range(k0, k0 + n_out), printer, table)
+        statements, codes, ops, used, reads = _lower(cse, range(k0, k0 + n_out), printer, table)
         scalar = None
         if scalar_printer is not None:  # the NumPy module's one-state path: the same program on floats
-            st1, codes1, _, _ = _lower(cse, range(k0, k0 + n_out), scalar_printer, table)
+            st1, codes1, _, _, _ = _lower(cse, range(k0, k0 + n_out), scalar_printer, table)
             scalar = {"statements": st1 if checks else [st for st in st1 if st["kind"] != "check"], "codes": codes1}
         if not checks:
             statements = [st for st in statements if st["kind"] != "check"]
@@ -420,6 +357,8 @@ def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, che
             "unused": unused,
             "outputs": [f.name for f in spec.fields],
             "output_shapes": [{"name": f.name, "shape": list(f.shape)} for f in spec.fields],
+            "split": split_function(prefix, spec.name, statements, fields, unpack, inputs, scalars, spec.struct,
+                                    reads),
         })
     return functions
 
@@ -439,7 +378,7 @@ def _augmented_functions(d, fold, printer, base, prefix, scalar_printer=None):
             values.update({p: _number(d.param_defaults[p.name]) for p in inputs["p"]})
         folded, subs = fold_program(program, values)
         outputs = [sp.sympify(e).xreplace(subs) for spec in specs for f in spec.fields for e in f.exprs]
-        cache[key] = (_GlobalCSE(folded, outputs), any(d.time in e.free_symbols for _, e in folded.assignments)
+        cache[key] = (GlobalCSE(folded, outputs), any(d.time in e.free_symbols for _, e in folded.assignments)
                       or any(d.time in sp.sympify(e).free_symbols for e in outputs))
     cse, time_dependent = cache[key]
     table = augmented_table(d, dm, inputs["p"], inputs["xd"], prefix, base)
@@ -469,7 +408,7 @@ def build_context(derived, target, printer, fold=False):
     cache = d.__dict__.setdefault("_cse_cache", {})
     if fold not in cache:
         outputs = [sp.sympify(e).xreplace(subs) for spec in specs for f in spec.fields for e in f.exprs]
-        cache[fold] = _GlobalCSE(program, outputs)
+        cache[fold] = GlobalCSE(program, outputs)
     scalar_printer = MathMechPrinter() if target == "numpy" else None
     functions = _lower_specs(specs, cache[fold], printer, table, inputs_all, fold,
                              d.time if time_dependent else None, prefix, scalar_printer=scalar_printer)

@@ -1,9 +1,9 @@
 """Rendering the templates: one registry of targets, one jinja environment.
 
-Templates are found in the package data ``reducedmech.templates`` (the top-level
-``templates/`` folder, mapped into the wheel) or, from a source checkout, in that
-folder itself. Each target has one static runtime file there, written beside the
-generated files as it is (the same bytes for every mechanism).
+Templates are found, from a source checkout, in its top-level ``templates/`` folder,
+else in the package data ``reducedmech.templates`` (that folder, mapped into the
+wheel). Each target has one static runtime file there, written beside the generated
+files as it is (the same bytes for every mechanism).
 """
 
 import json
@@ -64,6 +64,11 @@ TARGETS = {
 
 
 def _template_root():
+    # A source checkout's own templates first: an editable install of another checkout
+    # may map the package data elsewhere.
+    checkout = Path(__file__).resolve().parents[2] / "templates"
+    if (checkout / "c" / "MECHANISM.c.jinja").is_file() and (checkout.parent / "reducedmech").is_dir():
+        return checkout
     try:
         root = resources.files("reducedmech.templates")
         if root.joinpath("numpy").is_dir():
