@@ -10,6 +10,8 @@ coordinates it holds. The entries are the same expressions as SymPy's dense
 ``Add`` in ascending column order, as the dense product does.
 """
 
+import functools
+
 import sympy as sp
 
 __all__ = ["jacobian_rows", "matvec", "rows_matrix", "gradient"]
@@ -22,10 +24,17 @@ def gradient(expr, x, index=None):
     expr = sp.sympify(expr)
     out = {}
     for j in sorted(index[s] for s in expr.free_symbols if s in index):
-        d = expr.diff(x[j])
+        d = _diff(expr, x[j])
         if d != 0:
             out[j] = d
     return out
+
+
+@functools.lru_cache(maxsize=1 << 16)
+def _diff(expr, symbol):
+    # The driver chart's derivation and the spanning tree's differentiate the same point
+    # positions: SymPy's own cache is too small to keep them.
+    return expr.diff(symbol)
 
 
 def jacobian_rows(exprs, x):

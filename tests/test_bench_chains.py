@@ -205,15 +205,16 @@ def test_long_chain_generated_c_in_parts(tmp_path):
     from reducedmech.codegen import generate
     from reducedmech.codegen.cload import load_c
 
-    if shutil.which("gcc") is None:
-        pytest.fail("gcc is not installed")
     mech = _stacked(8)
     generate(mech, tmp_path, target="c")
     path = tmp_path / "stacked_fourbars_8.c"
     assert "stacked_fourbars_8_accelerations_driver_chart_part2(" in path.read_text(encoding="utf-8")
-    res = subprocess.run(["gcc", "-std=c99", "-O0", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", str(path),
-                          "-o", str(tmp_path / "out.o")], capture_output=True, text=True)
-    assert res.returncode == 0 and res.stderr == "", res.stderr
+    for lang in (["gcc", "-std=c99"], ["g++", "-x", "c++"]):  # C99, and C++ as the runtime is
+        if shutil.which(lang[0]) is None:
+            pytest.fail(f"{lang[0]} is not installed")
+        res = subprocess.run([*lang, "-O0", "-Wall", "-Wextra", "-Werror", "-pedantic", "-c", str(path),
+                              "-o", str(tmp_path / "out.o")], capture_output=True, text=True)
+        assert res.returncode == 0 and res.stderr == "", res.stderr
     cmod = load_c(path)
     st = mech.assemble()
     ref = mech.derive().evaluate(st)

@@ -207,3 +207,11 @@ def stacked_fourbars(n):
         "drivers": {"list": ["crank"]},
         "instant": {"angles": {"crank": CRANK_DEG}, "guess": guess, "rates": {"crank": CRANK_RATE}},
     }
+
+
+if __name__ == "__main__":  # python -m reducedmech.bench.chains --scale 8,16,32 (reducedmech.bench.scaling)
+    import sys
+
+    from .scaling import main
+
+    sys.exit(main())

@@ -1,6 +1,7 @@
 """How the derivation, the code generation and the C build scale with the chain length.
 
-``python -m reducedmech.bench.scaling 8,16,32,64,128 [--no-build]`` builds the chain of
+``python -m reducedmech.bench.chains --scale 8,16,32,64,128 [--no-build]`` (or
+``python -m reducedmech.bench.scaling 8,16,32,64,128``) builds the chain of
 ``N`` four-bar loops (:func:`~reducedmech.bench.chains.stacked_fourbars`) for each ``N``
 and reports, per ``N``: the derivation's CPU seconds (``Mechanism.derive``), the C
 generation's CPU seconds (the tree's derivation for the augmented kernels included), the
@@ -59,6 +60,7 @@ def measure(n, build=True, cc=None):
 
 
 def main(argv=None):
+    """``[--scale] N,N,... [--no-build]``: one JSON line of figures per ``N``."""
     argv = list(sys.argv[1:] if argv is None else argv)
     build = "--no-build" not in argv
     rest = [a for a in argv if not a.startswith("--")]

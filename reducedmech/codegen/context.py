@@ -110,11 +110,12 @@ _CHECKS = {
 
 def _guards(cse, needed):
     """The guard symbols that the quantities in ``needed`` call for (by record kind)."""
-    out = []
+    out, asked = [], set()
     for sym in needed:
         rec = cse.program.record(sym)
-        if rec is None or rec.kind not in GUARDS:
+        if rec is None or rec.kind not in GUARDS or (GUARDS[rec.kind], rec.driver) in asked:
             continue
+        asked.add((GUARDS[rec.kind], rec.driver))  # the same guards again add nothing
         out += [g for g, grec in cse.guards.get(GUARDS[rec.kind], ())
                 if grec.kind is not Kind.JSTAR or grec.driver == rec.driver]
     return list(dict.fromkeys(out))
@@ -156,7 +157,9 @@ def _lower(cse, out_index, printer, table):
 
 def _reads(expr, ident):
     """The identifiers ``expr`` reads, sorted."""
-    return sorted(ident[x] for x in sp.sympify(expr).free_symbols if x in ident)
+    if expr.is_Number:
+        return []
+    return sorted(ident[x] for x in expr.free_symbols if x in ident)
 
 
 def _lvalues(field, struct):

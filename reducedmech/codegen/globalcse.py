@@ -19,8 +19,14 @@ class GlobalCSE:
 
     def __init__(self, program, outputs):
         names = [sym for sym, _ in program.assignments]
-        exprs = [e for _, e in program.assignments] + list(outputs)
-        repl, reduced = _cse(exprs)
+        outputs = list(outputs)
+        # Numbers and symbols are their own eliminations (most outputs of a large mechanism are zeros).
+        busy = [k for k, e in enumerate(outputs) if not e.is_Atom]
+        repl, reduced = _cse([e for _, e in program.assignments] + [outputs[k] for k in busy])
+        eliminated = list(outputs)
+        for k, e in zip(busy, reduced[len(names):]):
+            eliminated[k] = e
+        reduced = reduced[:len(names)] + eliminated
         self.program = program
         self.defs = dict(repl)
         self.defs.update(zip(names, reduced[: len(names)]))
