@@ -100,7 +100,8 @@ def identifier_table(d, program, params, base):
 def closed_form_functions(d, fold, printer, base, prefix, scalar_printer=None):
     """The closed-form position analysis's kernel (:mod:`~reducedmech.codegen.closedform`),
     from its own program and CSE; its checks are the dyads' (reach, dead centre, finite)."""
-    from .context import _GlobalCSE, _lower_specs, _number, fold_program
+    from .context import _lower_specs, _number, fold_program
+    from .globalcse import GlobalCSE as _GlobalCSE
 
     cache = d.__dict__.setdefault("_cse_cache", {})
     key = ("closed_form", fold)
@@ -120,7 +121,8 @@ def forward_functions(d, fold, printer, base, prefix, scalar_printer=None):
     """The kernel ``forward_closed_form`` (:func:`~reducedmech.codegen.closedform.forward_specs`):
     the closed form and the driver chart's accelerations in one function, with the
     guards of both."""
-    from .context import _GlobalCSE, _lower_specs, _number, fold_program
+    from .context import _lower_specs, _number, fold_program
+    from .globalcse import GlobalCSE as _GlobalCSE
 
     cache = d.__dict__.setdefault("_cse_cache", {})
     key = ("forward_closed_form", fold)
