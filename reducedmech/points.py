@@ -31,11 +31,12 @@ class PointPaths:
     vel: np.ndarray
     acc: np.ndarray
 
-    def columns(self) -> dict:
-        """``<body>.<point>_x``, ``_y``, ``_vx``, ``_vy``, ``_ax``, ``_ay`` per point."""
+    def columns(self, rates=True) -> dict:
+        """``<body>.<point>_x``, ``_y``, and with ``rates`` ``_vx``, ``_vy``, ``_ax``, ``_ay``,
+        per point."""
         cols = {}
         for i, n in enumerate(self.names):
-            for what, arr in (("", self.pos), ("v", self.vel), ("a", self.acc)):
+            for what, arr in (("", self.pos), ("v", self.vel), ("a", self.acc))[:3 if rates else 1]:
                 cols[f"{n}_{what}x"] = arr[:, i, 0]
                 cols[f"{n}_{what}y"] = arr[:, i, 1]
         return cols
@@ -82,6 +83,29 @@ def evaluator(mech):
 
 
 def paths(mech, traj) -> PointPaths:
-    """The named points' paths along a :class:`reducedmech.simulate.Trajectory`."""
-    pos, vel, acc = evaluator(mech)(traj.coords, traj.rates, traj.accs, traj.params)
-    return PointPaths(tuple(point_names(mech.model)), pos, vel, acc)
+    """The named points' paths along a :class:`reducedmech.simulate.Trajectory`: the
+    generated ``points`` kernel where the run was in the driver chart (``chart`` 0), the
+    route over all coordinates (:func:`evaluator`, built only when needed) elsewhere: near
+    a dead centre of the drivers the kernel's second partials ``H`` lose up to
+    ``cond(Phi_d)^2`` units of rounding in the accelerations."""
+    from .codegen.inmemory import numpy_module
+
+    n, s = len(traj.t), len(traj.driver_names)
+    names = tuple(point_names(mech.model))
+    pos, vel, acc = (np.full((n, len(names), 2), np.nan) for _ in range(3))
+    chart = np.asarray(traj.chart) if len(traj.chart) == n else np.zeros(n, dtype=int)
+    regular = (chart == 0) & np.all(np.isfinite(traj.rates[:, :s]), axis=1) & np.all(np.isfinite(traj.accs[:, :s]),
+                                                                                       axis=1)
+    if regular.any():
+        out = numpy_module(mech).points(traj.coords[regular], traj.rates[regular, :s], traj.accs[regular, :s],
+                                        np.array(traj.params))
+        ok = np.asarray(out[3]).reshape(-1) == 0
+        rows = np.nonzero(regular)[0]
+        for arr, got in zip((pos, vel, acc), out[:3]):
+            arr[rows[ok]] = np.asarray(got).reshape(len(rows), len(names), 2)[ok]
+        regular[rows[~ok]] = False
+    rest = ~regular
+    if rest.any():
+        p_, v_, a_ = evaluator(mech)(traj.coords[rest], traj.rates[rest], traj.accs[rest], traj.params)
+        pos[rest], vel[rest], acc[rest] = p_, v_, a_
+    return PointPaths(names, pos, vel, acc)

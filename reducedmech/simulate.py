@@ -127,7 +127,7 @@ class Trajectory:
         s = len(self.driver_names)
         return self.coords[:, :s]
 
-    def columns(self):
+    def columns(self, point_rates=True):
         cols = {"t": self.t}
         for i, n in enumerate(self.coord_names):
             cols[n] = self.coords[:, i]
@@ -145,7 +145,7 @@ class Trajectory:
         if self.reactions is not None:
             cols.update(self.reactions.columns())
         if self.points is not None:
-            cols.update(self.points.columns())
+            cols.update(self.points.columns(rates=point_rates))
         return cols
 
     def to_npz(self, path):
@@ -158,10 +158,12 @@ class Trajectory:
                   switch_times=np.array([s[0] for s in self.switches], dtype=float))
 
     def to_csv(self, path):
-        """The columns of :meth:`columns` as CSV, 17 significant digits (written atomically)."""
+        """The columns of :meth:`columns` as CSV, 17 significant digits (written atomically);
+        of the points only their positions (their velocities and accelerations are in the
+        NPZ)."""
         from .io import write_csv
 
-        write_csv(path, self.columns())
+        write_csv(path, self.columns(point_rates=False))
 
 
 class _Progress:

@@ -189,3 +189,10 @@ DYAD_MARGIN_TOL = 1e-2
 the half-opening of its two assembly branches, is at least this; nearer a dead centre of
 the group (where the branches meet and ``acos`` loses digits) Newton's method answers as
 before, from the guess."""
+
+CLOSED_FORM_MAX = 1e4
+"""The closed-form position analysis is taken as it is (it closes the loops to rounding by
+construction) while every coordinate is at most this in magnitude [rad or m]; with larger
+ones (an angle of many turns, a wild input) the acceptance test of the Newton route
+decides, as rounding in the coordinates then reaches RESIDUAL_TOL. The static runtimes
+carry it as a literal (REDUCEDMECH_CLOSED_FORM_MAX, CLOSED_FORM_MAX; tested equal)."""

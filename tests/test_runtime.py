@@ -310,3 +310,17 @@ def test_runtime_newton_reaches_reducedmechs_own_pose(name, rng):
             assert ref.converged and status_np[0] == 0 and status_c == 0, (st.coords, guess)
             assert np.max(np.abs(x_c - ref.x)) < 1e-11 and np.max(np.abs(x_np[0] - ref.x)) < 1e-11
             assert solver.closes(solver.residual(x_c))
+
+
+def test_the_static_runtimes_carry_the_closed_form_bound():
+    """The runtimes' literal bound on the coordinates of a closed-form answer taken
+    without the acceptance test is reducedmech.tolerances.CLOSED_FORM_MAX."""
+    import re
+
+    from reducedmech import tolerances
+    from reducedmech.resources import template_root
+
+    root = Path(str(template_root()))
+    c = re.search(r"#define REDUCEDMECH_CLOSED_FORM_MAX (\S+)", (root / "c" / "_reducedmech_runtime.h").read_text())
+    py = re.search(r"^CLOSED_FORM_MAX = (\S+)$", (root / "numpy" / "_reducedmech_runtime.py").read_text(), re.M)
+    assert float(c.group(1)) == float(py.group(1)) == tolerances.CLOSED_FORM_MAX

@@ -175,7 +175,7 @@ int fourbar_inverse_dynamics(const double *FOURBAR_RESTRICT x, const double *FOU
 /* Kinetic energy T, potential energy V (gravity, springs) and the power of the non-conservative loads: dT/dt + dV/dt = power along the motion. */
 int fourbar_energy(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT T, double *FOURBAR_RESTRICT V, double *FOURBAR_RESTRICT power);
 /* Point kinematics: world position, velocity and acceleration of every named body point (crank.A, crank.B, coupler.B, coupler.C, coupler.P, rocker.D, rocker.C), from the driver rates and prescribed driver accelerations. */
-int fourbar_points(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT qdd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT pos, double *FOURBAR_RESTRICT vel, double *FOURBAR_RESTRICT acc);
+int fourbar_points(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT qdd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT point_pos, double *FOURBAR_RESTRICT point_vel, double *FOURBAR_RESTRICT point_acc);
 /* Exact driver accelerations and every body's angular acceleration in the driver chart (the coupled Lagrange-d'Alembert equations, eq. 41-46 without eq. 49); status SINGULAR near a dead centre of the drivers, where the module's accelerations answer by the augmented route. */
 int fourbar_accelerations_driver_chart(const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps);
 /* The loop-closure Jacobian in all coordinates Phi_x = dPhi/dx (row-major). */

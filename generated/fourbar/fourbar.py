@@ -120,7 +120,7 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
-    "points": ("pos", "vel", "acc", "status"),
+    "points": ("point_pos", "point_vel", "point_acc", "status"),
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
@@ -1542,11 +1542,11 @@ def points(x, qd, qdd, p=DEFAULTS):
 
     Returns
     -------
-    pos : ndarray, shape (..., 7, 2)
+    point_pos : ndarray, shape (..., 7, 2)
         positions [m], one row per point: crank.A, crank.B, coupler.B, coupler.C, coupler.P, rocker.D, rocker.C
-    vel : ndarray, shape (..., 7, 2)
+    point_vel : ndarray, shape (..., 7, 2)
         velocities [m/s]
-    acc : ndarray, shape (..., 7, 2)
+    point_acc : ndarray, shape (..., 7, 2)
         accelerations [m/s^2]
     status : ndarray of int or int
 
@@ -1625,10 +1625,10 @@ def points(x, qd, qdd, p=DEFAULTS):
         t41 = -t40
         t42 = t14*H_crank_crank_coupler + K_crank_coupler*qdd_crank
         t43 = t14*H_crank_crank_rocker + K_crank_rocker*qdd_crank
-        pos = _runtime.pack([0, 0, t11, t13, t11, t13, t28, t27, t11 + t32, t13 + t30, d, 0, t3 + d, t5], batch, (7, 2, ))
-        vel = _runtime.pack([0, 0, t36, t37, t36, t37, -t1*dphi_coupler - t35, t37 + t7*dphi_coupler, t31*dphi_coupler - t35, t32*dphi_coupler + t37, 0, 0, -t5*dphi_rocker, t3*dphi_rocker], batch, (7, 2, ))
-        acc = _runtime.pack([0, 0, t39, t41, t39, t41, -t1*t42 - t21 - t38, -t17 + t6*t42*b - t40, t16*t33 + t31*t42 - t38, t11*qdd_crank + t32*t42 + t34, 0, 0, -t22 - t5*t43, -t19 + t2*t43*c], batch, (7, 2, ))
-    return _runtime.finish(_MECHANISM, status, (pos, vel, acc,))
+        point_pos = _runtime.pack([0, 0, t11, t13, t11, t13, t28, t27, t11 + t32, t13 + t30, d, 0, t3 + d, t5], batch, (7, 2, ))
+        point_vel = _runtime.pack([0, 0, t36, t37, t36, t37, -t1*dphi_coupler - t35, t37 + t7*dphi_coupler, t31*dphi_coupler - t35, t32*dphi_coupler + t37, 0, 0, -t5*dphi_rocker, t3*dphi_rocker], batch, (7, 2, ))
+        point_acc = _runtime.pack([0, 0, t39, t41, t39, t41, -t1*t42 - t21 - t38, -t17 + t6*t42*b - t40, t16*t33 + t31*t42 - t38, t11*qdd_crank + t32*t42 + t34, 0, 0, -t22 - t5*t43, -t19 + t2*t43*c], batch, (7, 2, ))
+    return _runtime.finish(_MECHANISM, status, (point_pos, point_vel, point_acc,))
 
 
 def _points_1(x, qd, qdd, p):

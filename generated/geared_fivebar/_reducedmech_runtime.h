@@ -403,6 +403,18 @@ static inline int reducedmech_augmented_route(const reducedmech_mechanism *m, co
     return m->ok;
 }
 
+/* The closed form closes the loops to rounding while every coordinate is at most
+ * REDUCEDMECH_CLOSED_FORM_MAX in magnitude (rad or m: reducedmech.tolerances
+ * CLOSED_FORM_MAX); beyond, the acceptance test of the position analysis decides. */
+#define REDUCEDMECH_CLOSED_FORM_MAX 1e4
+
+static inline int reducedmech_moderate(const double *x, int n)
+{
+    int i, ok = 1;
+    for (i = 0; i < n; ++i) ok &= fabs(x[i]) <= REDUCEDMECH_CLOSED_FORM_MAX;
+    return ok;
+}
+
 /* Position analysis (docs/codegen.md): the closed form of the groups that are dyads, on
  * the guess's assembly branch (the kernel closed_form), and where that does not answer
  * (a group near its dead centre, a group without a closed form) Newton's method on the
@@ -434,7 +446,7 @@ static inline int reducedmech_solve_position(const reducedmech_mechanism *m, con
         }
         if (cf == m->ok && finite) {
             for (i = 0; i < ndep; ++i) x[nd + i] = step[i];
-            if (m->closed_complete) return m->ok;
+            if (m->closed_complete && reducedmech_moderate(x, nc)) return m->ok;
         }
     }
     for (it = 0; it < m->newton_max_iter; ++it) {
@@ -507,7 +519,7 @@ static inline int reducedmech_forward(const reducedmech_mechanism *m, const doub
         status = finite ? m->forward_closed_form(x, qd, p, t, work, acc, eps) : m->singular;
         if (status == m->ok) {
             for (i = 0; i < ndep; ++i) x[nd + i] = work[i];
-            return status;
+            if (reducedmech_moderate(x, nd + ndep)) return status;
         }
         if (status == m->assembly_failed) {
             reducedmech_fill_nan(x, nd + ndep);

@@ -119,7 +119,7 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
-    "points": ("pos", "vel", "acc", "status"),
+    "points": ("point_pos", "point_vel", "point_acc", "status"),
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
@@ -1720,11 +1720,11 @@ def points(x, qd, qdd, p=DEFAULTS):
 
     Returns
     -------
-    pos : ndarray, shape (..., 8, 2)
+    point_pos : ndarray, shape (..., 8, 2)
         positions [m], one row per point: crank1.O, crank1.A, crank2.O, crank2.B, link1.A, link1.C, link2.B, link2.C
-    vel : ndarray, shape (..., 8, 2)
+    point_vel : ndarray, shape (..., 8, 2)
         velocities [m/s]
-    acc : ndarray, shape (..., 8, 2)
+    point_acc : ndarray, shape (..., 8, 2)
         accelerations [m/s^2]
     status : ndarray of int or int
 
@@ -1822,10 +1822,10 @@ def points(x, qd, qdd, p=DEFAULTS):
         t57 = -t56
         t58 = t28*H_crank1_crank1_link1 + K_crank1_link1*qdd_crank1
         t59 = t28*H_crank1_crank1_link2 + K_crank1_link2*qdd_crank1
-        pos = _runtime.pack([0, 0, t18, t15, d, 0, t41, t16, t18, t15, t18 + t23, t43, t41, t16, t42, t40], batch, (8, 2, ))
-        vel = _runtime.pack([0, 0, t45, t46, 0, 0, t48, t49, t45, t46, -t44 - t8*dphi_link1, t23*dphi_link1 + t46, t48, t49, -t22*dphi_link2 - t47, t10*dphi_link2 + t49], batch, (8, 2, ))
-        acc = _runtime.pack([0, 0, t51, t53, 0, 0, t55, t57, t51, t53, -t35 - t50 - t58*t8, t12*t58*l1 - t31 - t52, t55, t57, -t22*t59 - t32 - t54, -t25 - t56 + t59*t9*l2], batch, (8, 2, ))
-    return _runtime.finish(_MECHANISM, status, (pos, vel, acc,))
+        point_pos = _runtime.pack([0, 0, t18, t15, d, 0, t41, t16, t18, t15, t18 + t23, t43, t41, t16, t42, t40], batch, (8, 2, ))
+        point_vel = _runtime.pack([0, 0, t45, t46, 0, 0, t48, t49, t45, t46, -t44 - t8*dphi_link1, t23*dphi_link1 + t46, t48, t49, -t22*dphi_link2 - t47, t10*dphi_link2 + t49], batch, (8, 2, ))
+        point_acc = _runtime.pack([0, 0, t51, t53, 0, 0, t55, t57, t51, t53, -t35 - t50 - t58*t8, t12*t58*l1 - t31 - t52, t55, t57, -t22*t59 - t32 - t54, -t25 - t56 + t59*t9*l2], batch, (8, 2, ))
+    return _runtime.finish(_MECHANISM, status, (point_pos, point_vel, point_acc,))
 
 
 def _points_1(x, qd, qdd, p):

@@ -116,7 +116,7 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
-    "points": ("pos", "vel", "acc", "status"),
+    "points": ("point_pos", "point_vel", "point_acc", "status"),
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
@@ -1821,11 +1821,11 @@ def points(x, qd, qdd, p=DEFAULTS):
 
     Returns
     -------
-    pos : ndarray, shape (..., 8, 2)
+    point_pos : ndarray, shape (..., 8, 2)
         positions [m], one row per point: crank.A, crank.B, rod.B, rod.D, beam.D, beam.E, rocker.H, rocker.E
-    vel : ndarray, shape (..., 8, 2)
+    point_vel : ndarray, shape (..., 8, 2)
         velocities [m/s]
-    acc : ndarray, shape (..., 8, 2)
+    point_acc : ndarray, shape (..., 8, 2)
         accelerations [m/s^2]
     status : ndarray of int or int
 
@@ -1938,10 +1938,10 @@ def points(x, qd, qdd, p=DEFAULTS):
         t71 = t16*H_crank_crank_beam + t23*H_rocker_rocker_beam + t68*H_crank_rocker_beam + K_crank_beam*qdd_crank + K_rocker_beam*qdd_rocker
         t72 = -t34 - t70
         t73 = 4*t12*L*qdd_rocker - t25
-        pos = _runtime.pack([0, 0, t29, t18, t29, t18, t53, t51, -t28 + t56, -t52, t56, t58, t55, t57, t56, t58], batch, (8, 2, ))
-        vel = _runtime.pack([0, 0, t60, t61, t60, t61, -t21*dphi_rod - t59, t31*dphi_rod + t61, t15*dphi_beam + t62, 4*t12*L*dphi_rocker - t28*dphi_beam, t62, t63, 0, 0, t62, t63], batch, (8, 2, ))
-        acc = _runtime.pack([0, 0, t65, t67, t65, t67, -t21*t69 - t32 - t64, 4*t0*t69*L - t22 - t66, t15*t71 + t36 - t70, t27 + t33*qdd_rocker - t28*t71, t72, t73, 0, 0, t72, t73], batch, (8, 2, ))
-    return _runtime.finish(_MECHANISM, status, (pos, vel, acc,))
+        point_pos = _runtime.pack([0, 0, t29, t18, t29, t18, t53, t51, -t28 + t56, -t52, t56, t58, t55, t57, t56, t58], batch, (8, 2, ))
+        point_vel = _runtime.pack([0, 0, t60, t61, t60, t61, -t21*dphi_rod - t59, t31*dphi_rod + t61, t15*dphi_beam + t62, 4*t12*L*dphi_rocker - t28*dphi_beam, t62, t63, 0, 0, t62, t63], batch, (8, 2, ))
+        point_acc = _runtime.pack([0, 0, t65, t67, t65, t67, -t21*t69 - t32 - t64, 4*t0*t69*L - t22 - t66, t15*t71 + t36 - t70, t27 + t33*qdd_rocker - t28*t71, t72, t73, 0, 0, t72, t73], batch, (8, 2, ))
+    return _runtime.finish(_MECHANISM, status, (point_pos, point_vel, point_acc,))
 
 
 def _points_1(x, qd, qdd, p):

@@ -150,6 +150,12 @@ def _rows(a, batch, n):
     return np.broadcast_to(a, batch + (n,)).reshape(count(batch), n)
 
 
+#: The closed form closes the loops to rounding while every coordinate is at most this in
+#: magnitude [rad or m] (reducedmech.tolerances.CLOSED_FORM_MAX); beyond, the acceptance
+#: test of the position analysis decides.
+CLOSED_FORM_MAX = 1e4
+
+
 def solve_position(m, drivers, guess, p, max_iter):
     """Position analysis (docs/codegen.md): the closed form of the groups that are dyads,
     on the assembly branch of ``guess`` (the kernel ``closed_form``), and where that does
@@ -200,8 +206,8 @@ def solve_position(m, drivers, guess, p, max_iter):
         failed |= cannot
         active &= ~cannot
         if m.closed_complete:
-            closed = take
-            active &= ~take
+            closed = take & np.all(np.abs(x) <= CLOSED_FORM_MAX, axis=-1)
+            active &= ~closed
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         for _ in range(max_iter if active.any() else 0):
             step, resid, sc, st = m.newton_step(x, pf)
@@ -438,7 +444,7 @@ def _solve_position_1(m, drivers, guess, p, max_iter):
             return [math.nan] * len(x), st
         if st == m.ok and all(abs(v) < math.inf for v in x[:nd]):
             x[nd:] = values[0]
-            if m.closed_complete:
+            if m.closed_complete and all(abs(v) <= CLOSED_FORM_MAX for v in x):
                 return x, m.ok
     for _ in range(max_iter):
         out = call_one(m.newton_step_1, (x, p))

@@ -107,7 +107,7 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
-    "points": ("pos", "vel", "acc", "status"),
+    "points": ("point_pos", "point_vel", "point_acc", "status"),
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
@@ -1656,11 +1656,11 @@ def points(x, qd, qdd):
 
     Returns
     -------
-    pos : ndarray, shape (..., 8, 2)
+    point_pos : ndarray, shape (..., 8, 2)
         positions [m], one row per point: crank.A, crank.B, rod.B, rod.D, beam.D, beam.E, rocker.H, rocker.E
-    vel : ndarray, shape (..., 8, 2)
+    point_vel : ndarray, shape (..., 8, 2)
         velocities [m/s]
-    acc : ndarray, shape (..., 8, 2)
+    point_acc : ndarray, shape (..., 8, 2)
         accelerations [m/s^2]
     status : ndarray of int or int
 
@@ -1765,10 +1765,10 @@ def points(x, qd, qdd):
         t64 = t20*qdd_rocker
         t65 = -t29 - t64
         t66 = -t21 + 0.4*t9*qdd_rocker
-        pos = _runtime.pack([0, 0, t24, t13, t24, t13, t48, t46, -t23 + t50, -t47, t50, t51, 0.8, -0.1, t50, t51], batch, (8, 2, ))
-        vel = _runtime.pack([0, 0, t53, t54, t53, t54, -t16*dphi_rod - t52, t26*dphi_rod + t54, t11*dphi_beam + t55, -t23*dphi_beam + 0.4*t9*dphi_rocker, t55, t56, 0, 0, t55, t56], batch, (8, 2, ))
-        acc = _runtime.pack([0, 0, t58, t60, t58, t60, -t16*t62 - t27 - t57, 0.4*t0*t62 - t17 - t59, t11*t63 + t31 - t64, t22 + t28*qdd_rocker - t23*t63, t65, t66, 0, 0, t65, t66], batch, (8, 2, ))
-    return _runtime.finish(_MECHANISM, status, (pos, vel, acc,))
+        point_pos = _runtime.pack([0, 0, t24, t13, t24, t13, t48, t46, -t23 + t50, -t47, t50, t51, 0.8, -0.1, t50, t51], batch, (8, 2, ))
+        point_vel = _runtime.pack([0, 0, t53, t54, t53, t54, -t16*dphi_rod - t52, t26*dphi_rod + t54, t11*dphi_beam + t55, -t23*dphi_beam + 0.4*t9*dphi_rocker, t55, t56, 0, 0, t55, t56], batch, (8, 2, ))
+        point_acc = _runtime.pack([0, 0, t58, t60, t58, t60, -t16*t62 - t27 - t57, 0.4*t0*t62 - t17 - t59, t11*t63 + t31 - t64, t22 + t28*qdd_rocker - t23*t63, t65, t66, 0, 0, t65, t66], batch, (8, 2, ))
+    return _runtime.finish(_MECHANISM, status, (point_pos, point_vel, point_acc,))
 
 
 def _points_1(x, qd, qdd):

@@ -127,7 +127,7 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
-    "points": ("pos", "vel", "acc", "status"),
+    "points": ("point_pos", "point_vel", "point_acc", "status"),
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
@@ -2052,11 +2052,11 @@ def points(x, qd, qdd, p=DEFAULTS):
 
     Returns
     -------
-    pos : ndarray, shape (..., 7, 2)
+    point_pos : ndarray, shape (..., 7, 2)
         positions [m], one row per point: crank.A, crank.B, rod.B, rod.C, link.C, link.D, slider.D
-    vel : ndarray, shape (..., 7, 2)
+    point_vel : ndarray, shape (..., 7, 2)
         velocities [m/s]
-    acc : ndarray, shape (..., 7, 2)
+    point_acc : ndarray, shape (..., 7, 2)
         accelerations [m/s^2]
     status : ndarray of int or int
 
@@ -2151,10 +2151,10 @@ def points(x, qd, qdd, p=DEFAULTS):
         t50 = 2*t40
         t51 = t14*H_crank_crank_rod + t41*H_slide_slide_rod + t50*H_crank_slide_rod + K_crank_rod*qdd_crank + K_slide_rod*qdd_slide
         t52 = t14*H_crank_crank_link + t41*H_slide_slide_link + t50*H_crank_slide_link + K_crank_link*qdd_crank + K_slide_link*qdd_slide
-        pos = _runtime.pack([0, 0, t13, t11, t13, t11, t36, t38, -t37, -t39, s_slide, t42, s_slide, t42], batch, (7, 2, ))
-        vel = _runtime.pack([0, 0, t44, t45, t44, t45, -t7*dphi_rod - t43, t1*dphi_rod + t45, t3*dphi_link + ds_slide, -t5*dphi_link, ds_slide, 0, ds_slide, 0], batch, (7, 2, ))
-        acc = _runtime.pack([0, 0, t47, t49, t47, t49, -t21 - t7*t51 - t46, t0*t51*b - t17 - t48, t22 + t3*t52 + qdd_slide, t19 - t5*t52, qdd_slide, 0, qdd_slide, 0], batch, (7, 2, ))
-    return _runtime.finish(_MECHANISM, status, (pos, vel, acc,))
+        point_pos = _runtime.pack([0, 0, t13, t11, t13, t11, t36, t38, -t37, -t39, s_slide, t42, s_slide, t42], batch, (7, 2, ))
+        point_vel = _runtime.pack([0, 0, t44, t45, t44, t45, -t7*dphi_rod - t43, t1*dphi_rod + t45, t3*dphi_link + ds_slide, -t5*dphi_link, ds_slide, 0, ds_slide, 0], batch, (7, 2, ))
+        point_acc = _runtime.pack([0, 0, t47, t49, t47, t49, -t21 - t7*t51 - t46, t0*t51*b - t17 - t48, t22 + t3*t52 + qdd_slide, t19 - t5*t52, qdd_slide, 0, qdd_slide, 0], batch, (7, 2, ))
+    return _runtime.finish(_MECHANISM, status, (point_pos, point_vel, point_acc,))
 
 
 def _points_1(x, qd, qdd, p):

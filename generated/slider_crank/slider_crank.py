@@ -115,7 +115,7 @@ OUTPUTS = {
     "reduced": ("mu", "Jstar", "Mext", "Min", "eps53", "Jmix", "coupling", "acc", "omega", "eps", "status"),
     "inverse_dynamics": ("tau", "status"),
     "energy": ("T", "V", "power", "status"),
-    "points": ("pos", "vel", "acc", "status"),
+    "points": ("point_pos", "point_vel", "point_acc", "status"),
     "accelerations_driver_chart": ("acc", "eps", "status"),
     "constraint_jacobian": ("jac_x", "status"),
     "augmented": ("mass", "force", "gamma", "grad", "status"),
@@ -1388,11 +1388,11 @@ def points(x, qd, qdd, p=DEFAULTS):
 
     Returns
     -------
-    pos : ndarray, shape (..., 5, 2)
+    point_pos : ndarray, shape (..., 5, 2)
         positions [m], one row per point: crank.A, crank.B, rod.B, rod.C, piston.C
-    vel : ndarray, shape (..., 5, 2)
+    point_vel : ndarray, shape (..., 5, 2)
         velocities [m/s]
-    acc : ndarray, shape (..., 5, 2)
+    point_acc : ndarray, shape (..., 5, 2)
         accelerations [m/s^2]
     status : ndarray of int or int
 
@@ -1453,10 +1453,10 @@ def points(x, qd, qdd, p=DEFAULTS):
         t25 = -t16
         t26 = t17*H_crank_crank_rod + K_crank_rod*qdd_crank
         t27 = t17*H_crank_crank_guide + K_crank_guide*qdd_crank
-        pos = _runtime.pack([0, 0, t14, t15, -t24, t25, s_guide, 0, s_guide, 0], batch, (5, 2, ))
-        vel = _runtime.pack([0, 0, -t15*dphi_crank, t14*dphi_crank, t16*dphi_rod + ds_guide, -t1*dphi_rod, ds_guide, 0, ds_guide, 0], batch, (5, 2, ))
-        acc = _runtime.pack([0, 0, -t15*qdd_crank - t21, t9*qdd_crank*r - t18, t16*t26 + t22 + t27, -t1*t26 + t20, t27, 0, t27, 0], batch, (5, 2, ))
-    return _runtime.finish(_MECHANISM, status, (pos, vel, acc,))
+        point_pos = _runtime.pack([0, 0, t14, t15, -t24, t25, s_guide, 0, s_guide, 0], batch, (5, 2, ))
+        point_vel = _runtime.pack([0, 0, -t15*dphi_crank, t14*dphi_crank, t16*dphi_rod + ds_guide, -t1*dphi_rod, ds_guide, 0, ds_guide, 0], batch, (5, 2, ))
+        point_acc = _runtime.pack([0, 0, -t15*qdd_crank - t21, t9*qdd_crank*r - t18, t16*t26 + t22 + t27, -t1*t26 + t20, t27, 0, t27, 0], batch, (5, 2, ))
+    return _runtime.finish(_MECHANISM, status, (point_pos, point_vel, point_acc,))
 
 
 def _points_1(x, qd, qdd, p):

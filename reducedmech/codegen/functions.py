@@ -163,9 +163,9 @@ def point_kinematics(d):
     return FunctionSpec(
         "points", f"Point kinematics: world position, velocity and acceleration of every named body point ({names}), "
         "from the driver rates and prescribed driver accelerations.", ("x", "qd", "qdd", "p"),
-        [Field("pos", (n, 2), pos, f"positions [m], one row per point: {names}"),
-         Field("vel", (n, 2), vel, "velocities [m/s]"),
-         Field("acc", (n, 2), acc, "accelerations [m/s^2]")])
+        [Field("point_pos", (n, 2), pos, f"positions [m], one row per point: {names}"),
+         Field("point_vel", (n, 2), vel, "velocities [m/s]"),
+         Field("point_acc", (n, 2), acc, "accelerations [m/s^2]")])
 
 
 def _rate_of(J, x, xd):
