@@ -37,7 +37,6 @@ class Scene:
 
     def __init__(self, mech, params):
         model = self.model = mech.model
-        self.mech = mech
         npar = len(model.parameters)
         self.params = tuple(float(v) for v in params[:npar])
         subs = dict(zip(model.parameters, self.params))
@@ -49,9 +48,7 @@ class Scene:
         self.color = {b: COLORS[i % len(COLORS)] for i, b in enumerate(model.bodies)}
         self.axis = {j.name: np.array([_num(c, subs) for c in j.axis]) for j in model.joints if j.kind == "prismatic"}
         self.ratio = {j.name: _num(j.ratio, subs) for j in model.joints if j.kind == "gear"}
-        chain = mech.chain
-        exprs = [e for b in model.bodies for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])]
-        self._poses = sp.lambdify((chain.coords, model.parameters), exprs, dummify=True, modules="math")
+        self._poses = mech._pose_fn  # every body's origin and angle (Mechanism.body_poses)
 
     def poses(self, coords):
         """Every body's ``(origin, angle)`` at the pose ``coords``."""

@@ -232,11 +232,10 @@ def advance_for(mech, mod, method, backend, traj, p, rtol):
             piece.work = piece.work + traj.work[k]
             return piece
         return advance
-    from .extras import require
+    from .simulate import solver_class
     from .switching import integrate_in_charts
 
-    integrate = require("scipy.integrate", "sim", f"simulate --method {method}")
-    solver_cls = {"dop853": integrate.DOP853, "radau": integrate.Radau, "rk45": integrate.RK45}[method]
+    solver_cls = solver_class(method)
     grads = mech.angle_gradients(tuple(p))
     chain = mech.chain
     npar = len(mech.model.parameters)

@@ -436,6 +436,14 @@ def _run(mech, mod, method, backend, t0, t_end, dt, rtol, q0, v0, x0, p, progres
     return _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progress, max_step)
 
 
+def solver_class(method):
+    """SciPy's solver class of an adaptive ``method`` (needs the ``[sim]`` extra)."""
+    from .extras import require
+
+    integrate = require("scipy.integrate", "sim", f"simulate --method {method}")
+    return {"dop853": integrate.DOP853, "radau": integrate.Radau, "rk45": integrate.RK45}[method]
+
+
 def _c_module(mech):
     from .codegen.inmemory import c_module
     from .extras import require
@@ -445,9 +453,7 @@ def _c_module(mech):
 
 
 def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progress, max_step):
-    from .extras import require
-
-    integrate = require("scipy.integrate", "sim", f"simulate --method {method}")
+    solver_cls = solver_class(method)  # refused here, before any work, without scipy
     s = len(mech.model.drivers)
     n = len(x0)
     state = {"x": x0.copy()}
@@ -490,7 +496,6 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
             raise _Stop()
         return np.concatenate([v, acc, [power(t, x, v)]])
 
-    solver_cls = {"dop853": integrate.DOP853, "radau": integrate.Radau, "rk45": integrate.RK45}[method]
     y0 = np.concatenate([q0, v0, [0.0]])
     scale = np.concatenate([np.maximum(np.abs(q0), 1.0), np.maximum(np.abs(v0), 1.0), [1.0]])
     c0 = time.process_time()
