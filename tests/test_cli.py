@@ -94,6 +94,19 @@ def test_main_puts_the_signal_handlers_back(tmp_path, capsys):
     assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
 
 
+@pytest.mark.parametrize("sig,code", [("SIGINT", 130), ("SIGTERM", 143)])
+def test_a_signal_after_the_command_finished_still_exits_with_its_code(sig, code):
+    """Run as the process's command line, a signal that arrives after main() returned
+    (the interpreter shutting down) ends in the one line and 130 or 143, never in a
+    KeyboardInterrupt or death by the signal."""
+    script = ("import os, signal, sys, time; sys.argv = ['reducedmech', '--version']; "
+              "from reducedmech.cli import main; rc = main(); "
+              f"os.kill(os.getpid(), signal.{sig}); time.sleep(5); sys.exit(rc)")
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert res.returncode == code, res.stderr
+    assert res.stderr.strip().count("\n") == 0 and "stopped" in res.stderr
+
+
 def test_every_subcommand_is_a_module_that_imports_alone():
     """``reducedmech.cli.<command>`` each import in a fresh interpreter on their own
     (no import circle) and have add_parser and run."""

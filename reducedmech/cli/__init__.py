@@ -52,12 +52,22 @@ def _with_command(argv: list[str]) -> list[str]:
     return argv
 
 
+def _keep_handlers() -> None:
+    pass
+
+
 def main(argv=None) -> int:
-    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); returns the exit code.
+
+    Run as the process's own command line (``argv`` None) the signal handlers stay until
+    the process exits: a signal after the last file is written, while the interpreter
+    shuts down, still ends in one line and 130 or 143, not in a KeyboardInterrupt."""
     from ..errors import ReducedMechError
     from ..io import install_signal_cleanup
 
     restore = install_signal_cleanup()
+    if argv is None:
+        restore = _keep_handlers
     try:
         argv = _with_command(list(sys.argv[1:] if argv is None else argv))
         try:
