@@ -510,7 +510,7 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
             solver.step()
         except _Stop:
             t_bad, st = fail["first"]
-            if st == 1:
+            if st in (1, 3):  # a trial point near or past a dead centre of the drivers
                 handover = True
                 break
             status, message = st, _stop_message(mech, t_bad, xs[-1], st)
@@ -526,7 +526,7 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
                 st = 5
             elif np.size(sing) and np.sqrt(np.min(sing)) < APPROACH_TOL:
                 st = 1  # closing in on a dead centre: the steps would shrink without end
-        if st in (1, 5):
+        if st in (1, 3, 5):
             handover = True  # the driver chart is failing here: go on in the charts of partitioning
             break
         if st != 0:
@@ -545,8 +545,9 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
         aug = mech.augmented
         x_last = xs[-1]
         xd_last = aug.rates(x_last, aug.driver_chart(x_last, p), vs[-1], p)
+        h_last = ts[-1] - ts[-2] if len(ts) > 1 else None
         run = integrate_in_charts(mech, solver_cls, ts[-1], t_end, x_last, xd_last, p, rtol, work0=ws[-1],
-                                  max_step=max_step, progress=bar, aug=aug)
+                                  max_step=max_step, progress=bar, aug=aug, first_step=h_last)
         status, message = run.status, run.message
     bar.close()
     cpu = time.process_time() - c0

@@ -94,10 +94,27 @@ def _next_chart(aug, x, chart, params):
     return None
 
 
+def _shorter_step(run, t, h0, t_end, retries):
+    """The first step of a retry: the last accepted step (before any, ``h0``) shortened
+    by 4 per retry."""
+    h_last = run.t[-1] - run.t[-2] if len(run.t) > 1 else h0
+    return min(max(h_last / 4 ** retries, 1e-15 * max(1.0, abs(t))), t_end - t)
+
+
+def _rechoose(aug, x, params, chart, t, run, names):
+    """The best-conditioned chart at ``x`` (recorded as a switch when it differs)."""
+    new = aug.choose_chart(x, params)
+    if new.independent != chart.independent:
+        run.switches.append((t, chart.label(names), new.label(names)))
+    return new
+
+
 def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, work0=0.0, max_step=np.inf,
-                        progress=None, aug=None):
+                        progress=None, aug=None, first_step=None):
     """Integrate from the full state ``(x0, xd0)`` at ``t0`` to ``t_end`` with scipy's
     ``solver_cls`` (DOP853, Radau, RK45), switching charts as their conditioning asks.
+    ``first_step`` (default: the integrator's own choice) is also the step a retry
+    shortens before any step is accepted here.
 
     Returns a :class:`ChartRun` (its first entry is the starting state)."""
     aug = aug or AugmentedSystem(mech)
@@ -128,7 +145,8 @@ def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, w
     xdd0, _, _ = aug.accelerations(x, xd, params, t0, dynamics=dyn0)
     record(t0, x, xd, xdd0, dyn0, work0, chart)
     t, w = t0, work0
-    first_step, retries = None, 0
+    h0 = first_step if first_step is not None else (t_end - t0) * 1e-6
+    retries = 0
     while t < t_end:
         state = {"x": x.copy()}
         ind = list(chart.independent)
@@ -155,6 +173,13 @@ def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, w
             solver = solver_cls(rhs, t, y0, t_end, rtol=rtol, atol=rtol * yscale, max_step=max_step,
                                 first_step=first_step)
         except _Fail as exc:
+            # The initial-step heuristic tries a point ahead: past the chart's reach, retry
+            # from here with a step four times shorter, as for a failed step.
+            if exc.status == 3 and retries < MAX_RETRIES:
+                retries += 1
+                first_step = _shorter_step(run, t, h0, t_end, retries)
+                chart = _rechoose(aug, x, params, chart, t, run, names)
+                continue
             run.status, run.message = exc.status, f"{exc.why} at t = {t:.9g} s"
             break
         switched = False
@@ -166,15 +191,11 @@ def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, w
                     raise _Fail(4, f"the integrator failed ({solver.message})")
                 x, xd, xdd, dyn = full(solver.t, solver.y)
             except _Fail as exc:
-                if exc.status == 3 and retries < MAX_RETRIES and run.n_steps:
+                if exc.status == 3 and retries < MAX_RETRIES:
                     retries += 1  # a trial point past the chart's reach: again, shorter, from the last step
-                    h_last = run.t[-1] - run.t[-2] if len(run.t) > 1 else (t_end - t0) * 1e-6
-                    first_step = max(h_last / 4 ** retries, 1e-15 * max(1.0, abs(t)))
+                    first_step = _shorter_step(run, t, h0, t_end, retries)
                     x, xd = x_prev, xd_prev
-                    new = aug.choose_chart(x, params)
-                    if new.independent != chart.independent:
-                        run.switches.append((t, chart.label(names), new.label(names)))
-                    chart, switched = new, True
+                    chart, switched = _rechoose(aug, x, params, chart, t, run, names), True
                     break
                 run.status, run.message = exc.status, f"{exc.why} at t = {solver.t:.9g} s"
                 break
@@ -196,6 +217,9 @@ def integrate_in_charts(mech, solver_cls, t0, t_end, x0, xd0, params, rtol, *, w
                     run.switches.append((t, chart.label(names), new.label(names)))
                     chart = new
                     switched = True
+                    # Go on with the step the integrator had reached: its initial-step
+                    # heuristic knows nothing of the chart's reach.
+                    first_step = min(max(h, 1e-15 * max(1.0, abs(t))), t_end - t)
                     break
         if run.status or not switched:
             break

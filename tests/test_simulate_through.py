@@ -84,6 +84,28 @@ def test_radau_passes_the_dead_centre_too(runs):
     assert worst < 1e-8, worst
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(RUNS))
+@pytest.mark.parametrize("method", ["dop853", "rk45", "radau"])
+def test_every_adaptive_method_passes_the_dead_centres_at_every_tolerance(name, method, runs):
+    """From loose to tight tolerances (the default among them), an adaptive run goes through
+    every dead centre: steps that land past a chart's reach, the initial step after a chart
+    switch or a hand-over included, are taken again shorter, never the end of the run. The
+    run's global error stays within a few thousand times the tolerance of the independent
+    run, and shrinks with it."""
+    ref, _ = runs(name)
+    t_end = RUNS[name][0]
+    errors = []
+    for rtol in (1e-5, 1e-7, None):
+        tr = simulate(mechanism(name), t_end, method=method, rtol=rtol, progress=False)
+        assert tr.status == 0, (rtol, tr.message)
+        assert tr.t[-1] == pytest.approx(t_end, abs=1e-12)
+        q, _ = ref.at(tr.t[-1])
+        errors.append(float(np.max(np.abs(ref.model.drivers_of(q) - tr.drivers[-1]))))
+        assert errors[-1] < 3e3 * (rtol or 1e-9) + 1e-9, (rtol, errors)
+    assert errors[-1] < errors[0], errors
+
+
 #: The generated RK4's step [s] per spec (C and NumPy alike).
 RK4_STEP = {"paper_fivebar": 1e-5, "slider_2dof": 2.5e-5}
 
