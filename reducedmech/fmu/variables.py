@@ -1,0 +1,160 @@
+"""The FMU's variables of a mechanism: typed data, in value-reference order.
+
+One array of doubles holds every variable in the C wrapper, indexed by the value
+reference, so the layout here is the wrapper's too (:class:`Layout` gives the offsets).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import sympy as sp
+
+from ..points import point_names
+
+__all__ = ["Variable", "Layout", "layout", "parameter_roles", "DEAD_CENTRE_TOL", "CS_MAX_STEP"]
+
+#: The event indicator is the smallest block singularity indicator minus this: the
+#: handover threshold of reducedmech's own adaptive route (simulate.APPROACH_TOL).
+DEAD_CENTRE_TOL = 0.018
+#: The Co-Simulation RK4's longest internal step [s] (a communication step is split into
+#: equal steps no longer than this).
+CS_MAX_STEP = 1e-4
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One Float64 (FMI 3) / Real (FMI 2) variable. ``derivative``: the value reference
+    of the state it is the derivative of. ``start`` None: no start value."""
+
+    name: str
+    vr: int
+    causality: str
+    variability: str
+    initial: str | None
+    start: float | None = None
+    description: str = ""
+    derivative: int | None = None
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The variables and the offsets of each group in the value-reference array."""
+
+    variables: tuple
+    n_drivers: int
+    n_dependent: int
+    n_points: int
+    n_params: int
+    has_indicator: bool
+    offsets: dict
+
+    @property
+    def size(self) -> int:
+        return len(self.variables)
+
+    def by_causality(self, causality: str) -> list:
+        return [v for v in self.variables if v.causality == causality]
+
+
+def _symbols(obj, seen=None) -> set:
+    """Every free symbol in a value made of dataclasses, mappings, sequences and SymPy
+    expressions."""
+    if isinstance(obj, sp.Basic):
+        return set(obj.free_symbols)
+    out: set = set()
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        for f in dataclasses.fields(obj):
+            out |= _symbols(getattr(obj, f.name))
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            out |= _symbols(k) | _symbols(v)
+    elif isinstance(obj, (tuple, list, set, frozenset)):
+        for v in obj:
+            out |= _symbols(v)
+    return out
+
+
+def parameter_roles(model) -> dict:
+    """Parameter name -> ``"geometry"`` (in a body's or the ground's points or in a joint:
+    it moves the loop closure), ``"inertia"`` (a body's mass, centre of mass or moment
+    of inertia) or ``"load"`` (in a load); geometry wins over the others."""
+    geometry = _symbols(model.ground) | _symbols(model.joints)
+    inertia: set = set()
+    for body in model.bodies.values():
+        geometry |= _symbols(body.points)
+        inertia |= _symbols((body.mass, body.com, body.inertia))
+    loads = _symbols(model.loads)
+    roles = {}
+    for p in model.parameters:
+        roles[p.name] = ("geometry" if p in geometry else "inertia" if p in inertia else
+                         "load" if p in loads else "geometry")
+    return roles
+
+
+def layout(mech, interface) -> Layout:
+    """The variables of the FMU of ``mech`` (derived), its C module's ``interface``
+    (the ``NAME.json`` of the C target) giving the names and sizes."""
+    model = mech.model
+    st = mech.assemble()
+    s = interface["sizes"]["drivers"]
+    coords = interface["coordinates"]
+    drivers, dependent = coords[:s], coords[s:]
+    points = point_names(model)
+    roles = parameter_roles(model)
+    blocks = interface["sizes"]["blocks"]
+    vs: list[Variable] = []
+    offsets = {}
+
+    def add(name, *args, **kw):
+        vs.append(Variable(name, len(vs), *args, **kw))
+
+    offsets["time"] = len(vs)
+    add("time", "independent", "continuous", None, description="the independent variable [s]")
+    offsets["q"] = len(vs)
+    for i, n in enumerate(drivers):
+        add(n, "local", "continuous", "exact", st.coords[i], description="driver coordinate (state)")
+    offsets["qd"] = len(vs)
+    for i, n in enumerate(drivers):
+        add(f"d{n}", "local", "continuous", "exact", st.rates[i], description="driver rate (state)")
+    offsets["der_q"] = len(vs)
+    for i, n in enumerate(drivers):
+        add(f"der({n})", "local", "continuous", "calculated", derivative=offsets["q"] + i,
+            description="driver rate")
+    offsets["der_qd"] = len(vs)
+    for i, n in enumerate(drivers):
+        add(f"der(d{n})", "local", "continuous", "calculated", derivative=offsets["qd"] + i,
+            description="driver acceleration")
+    offsets["dep"] = len(vs)
+    for n in dependent:
+        add(n, "output", "continuous", "calculated", description="dependent coordinate (position analysis)")
+    offsets["points"] = len(vs)
+    for n in points:
+        add(f"{n}.x", "output", "continuous", "calculated", description="point position, world x [m]")
+        add(f"{n}.y", "output", "continuous", "calculated", description="point position, world y [m]")
+    offsets["energy"] = len(vs)
+    add("T", "output", "continuous", "calculated", description="kinetic energy [J]")
+    add("V", "output", "continuous", "calculated", description="potential energy (gravity, springs) [J]")
+    add("power", "output", "continuous", "calculated",
+        description="power of the non-conservative loads [W]")
+    offsets["indicator"] = len(vs)
+    if blocks:
+        add("dead_centre_margin", "local", "continuous", "calculated",
+            description="smallest block singularity indicator minus dead_centre_tol (event indicator)")
+    offsets["p"] = len(vs)
+    for i, par in enumerate(interface["parameters"]):
+        role = roles.get(par["name"], "driver scale")
+        add(par["name"], "parameter", "tunable" if role in ("inertia", "load") else "fixed", "exact",
+            float(st.params[i]), description=f"{role} parameter")
+    offsets["guess"] = len(vs)
+    for i, n in enumerate(dependent):
+        add(f"guess.{n}", "parameter", "fixed", "exact", st.coords[s + i],
+            description="initial guess of the dependent coordinate (picks the assembly branch)")
+    offsets["tol"] = len(vs)
+    add("dead_centre_tol", "parameter", "fixed", "exact", DEAD_CENTRE_TOL,
+        description="the run stops where a block singularity indicator falls to this")
+    offsets["cs_step"] = len(vs)
+    add("cs_max_step", "parameter", "fixed", "exact", CS_MAX_STEP,
+        description="Co-Simulation: the longest internal RK4 step [s]")
+    return Layout(tuple(vs), s, len(dependent), len(points), len(interface["parameters"]), bool(blocks), offsets)
