@@ -35,12 +35,21 @@ class Description:
     tolerance: float
 
 
+def _xml_text(text):
+    """``text`` with the characters XML 1.0 cannot hold (control characters, even as
+    references) replaced by U+FFFD; ElementTree escapes the rest."""
+    if text is None:
+        return None
+    return "".join(ch if ch in "\t\n\r" or 0x20 <= ord(ch) < 0xD800 or 0xE000 <= ord(ch) < 0xFFFE
+                   or ord(ch) >= 0x10000 else "\ufffd" for ch in str(text))
+
+
 def _num(value) -> str:
     return repr(float(value))
 
 
 def _root(tag, attrs) -> ET.Element:
-    return ET.Element(tag, {k: v for k, v in attrs.items() if v is not None})
+    return ET.Element(tag, {k: _xml_text(v) for k, v in attrs.items() if v is not None})
 
 
 def _text(root) -> str:
@@ -48,7 +57,7 @@ def _text(root) -> str:
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
 
-def _common_head(root, desc, version):
+def _common_head(root, desc):
     cats = ET.SubElement(root, "LogCategories")
     for name, text in LOG_CATEGORIES:
         ET.SubElement(cats, "Category", {"name": name, "description": text})
@@ -57,7 +66,7 @@ def _common_head(root, desc, version):
 
 
 def _var_attrs(v) -> dict:
-    a = {"name": v.name, "valueReference": str(v.vr), "description": v.description or None,
+    a = {"name": _xml_text(v.name), "valueReference": str(v.vr), "description": _xml_text(v.description) or None,
          "causality": v.causality, "variability": v.variability, "initial": v.initial}
     return {k: val for k, val in a.items() if val is not None}
 
@@ -73,7 +82,7 @@ def _fmi2(layout, desc) -> ET.Element:
         files = ET.SubElement(el, "SourceFiles")
         for f in desc.sources:
             ET.SubElement(files, "File", {"name": f})
-    _common_head(root, desc, 2)
+    _common_head(root, desc)
     mv = ET.SubElement(root, "ModelVariables")
     for v in layout.variables:
         sv = ET.SubElement(mv, "ScalarVariable", _var_attrs(v))
@@ -101,7 +110,7 @@ def _fmi3(layout, desc) -> ET.Element:
     ET.SubElement(root, "ModelExchange", {"modelIdentifier": desc.identifier, "needsCompletedIntegratorStep": "true"})
     ET.SubElement(root, "CoSimulation", {"modelIdentifier": desc.identifier,
                                          "canHandleVariableCommunicationStepSize": "true"})
-    _common_head(root, desc, 3)
+    _common_head(root, desc)
     mv = ET.SubElement(root, "ModelVariables")
     for v in layout.variables:
         a = _var_attrs(v)

@@ -4,6 +4,7 @@ rendered from ``templates/fmu/fmi2.c.jinja`` / ``fmi3.c.jinja`` (both include
 
 from __future__ import annotations
 
+from ..codegen.escape import c_comment_text
 from ..codegen.render import environment
 
 __all__ = ["render_wrapper", "wrapper_name", "FMI3_OTHER_TYPES"]
@@ -24,7 +25,7 @@ _CALLED = ("solve_position", "accelerations", "energy", "points", "pose_check")
 
 _INSTANCE_FIELDS = {
     2: "    const fmi2CallbackFunctions *functions;",
-    3: "    fmi3InstanceEnvironment env;\n    fmi3LogMessageCallback log_message;",
+    3: "    fmi3InstanceEnvironment env;\n    fmi3LogMessageCallback log_message;\n    int early_return_allowed;",
 }
 
 
@@ -59,7 +60,7 @@ def render_wrapper(layout, interface, version: int, token: str, tool_version: st
     sizes = interface["sizes"]
     ctx = {
         "version": version, "name": name, "NAME": name.upper(), "token": token, "tool_version": tool_version,
-        "spec_file": spec_file, "spec_hash": interface["spec_hash"],
+        "spec_file": c_comment_text(spec_file), "spec_hash": interface["spec_hash"],
         "nq": sizes["drivers"], "nd": sizes["dependent"], "nb": sizes["bodies"], "npts": layout.n_points,
         "nblk": sizes["blocks"], "nz": 1 if layout.has_indicator else 0, "nvr": layout.size,
         "offsets": sorted(layout.offsets.items(), key=lambda kv: (kv[1], list(layout.offsets).index(kv[0]))),

@@ -1,0 +1,231 @@
+"""The FMU target (docs/fmu.md): FMI 2.0 and 3.0 FMUs of every bundled example validate
+with FMPy, run under FMPy's CVode to the state of reducedmech's own simulate (DOP853 at
+a tight tolerance), take parameter overrides, stop cleanly at the paper five-bar's dead
+centre, and build deterministically."""
+
+import shutil
+import subprocess
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from conftest import BUNDLED, mechanism, spec_path
+
+fmpy = pytest.importorskip("fmpy", reason="the FMU tests need FMPy (pip install fmpy)")
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="building an FMU needs gcc")
+
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from reducedmech.fmu import build_fmu  # noqa: E402
+from reducedmech.fmu.description import Description, model_description  # noqa: E402
+from reducedmech.fmu.variables import DEAD_CENTRE_TOL, Layout, Variable  # noqa: E402
+from reducedmech.simulate import simulate  # noqa: E402
+
+VERSIONS = (2, 3)
+#: A short run off the dead centres: the default motions spin up fast (the four-bar's
+#: crank passes 130 rad/s by 0.05 s), so a longer one is limited by the reference's own
+#: accuracy, not by the FMU.
+T_RUN = 0.05
+#: FMPy's CVode tolerance (relative; absolute the same times the nominals, 1).
+CVODE_RTOL = 1e-13
+STATE_TOL = 1e-8
+FREE_RUNNING = [n for n in BUNDLED if n != "paper_fivebar"]
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    """Build on demand: (name, version) -> the FMU's path."""
+    folder = tmp_path_factory.mktemp("fmu")
+    built = {}
+
+    def get(name, version):
+        if (name, version) not in built:
+            path = folder / f"{name}_fmi{version}.fmu"
+            path.write_bytes(build_fmu(mechanism(name), version))
+            built[name, version] = path
+        return built[name, version]
+
+    return get
+
+
+def _state_names(mech):
+    s = len(mech.model.drivers)
+    coords = [str(c) for c in mech.chain.coords]
+    return coords, coords + [f"d{c}" for c in coords[:s]]
+
+
+def _reference_state(mech, t_end, params=None):
+    tr = simulate(mech, t_end, method="dop853", rtol=1e-12, progress=False, params=params)
+    assert tr.status == 0 and not tr.switches, tr.message
+    s = len(mech.model.drivers)
+    return tr, np.concatenate([tr.coords[-1], tr.rates[-1, :s]])
+
+
+def _run_me(path, names, t_end, start_values=None, **kw):
+    return fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=CVODE_RTOL,
+                             stop_time=t_end, output_interval=1e-4, output=names, start_values=start_values or {},
+                             **kw)
+
+
+def _final(res, names):
+    return np.array([res[n][-1] for n in names])
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("name", BUNDLED)
+def test_validates(fmus, name, version):
+    assert validate_fmu(str(fmus(name, version))) == []
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_exports_only_fmi_symbols(fmus, tmp_path, version):
+    import zipfile
+
+    from reducedmech.fmu.build import PLATFORM_DIR
+
+    with zipfile.ZipFile(fmus("fourbar", version)) as zf:
+        so = tmp_path / "fourbar.so"
+        so.write_bytes(zf.read(f"binaries/{PLATFORM_DIR[version]}/fourbar.so"))
+        assert "sources/LICENSE-FMI.txt" in zf.namelist()
+    out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True).stdout
+    symbols = [line.split()[-1] for line in out.splitlines() if line.strip()]
+    assert symbols and all(s.startswith(f"fmi{version}") for s in symbols), symbols
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("name", FREE_RUNNING)
+def test_model_exchange_matches_simulate(fmus, name, version):
+    mech = mechanism(name)
+    _, names = _state_names(mech)
+    _, ref = _reference_state(mech, T_RUN)
+    res = _run_me(fmus(name, version), names, T_RUN)
+    assert res["time"][-1] == pytest.approx(T_RUN, abs=1e-12)
+    assert np.max(np.abs(_final(res, names) - ref)) < STATE_TOL
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_co_simulation_is_the_rk4_of_simulate(fmus, version):
+    """Co-Simulation's RK4 (steps of cs_max_step = 1e-4 s) is reducedmech's rk4 at that step."""
+    mech = mechanism("fourbar")
+    _, names = _state_names(mech)
+    tr = simulate(mech, T_RUN, method="rk4", dt=1e-4, progress=False)
+    ref = np.concatenate([tr.coords[-1], tr.rates[-1, :1]])
+    res = fmpy.simulate_fmu(str(fmus("fourbar", version)), fmi_type="CoSimulation", stop_time=T_RUN,
+                            output_interval=1e-3, output=names)
+    assert np.max(np.abs(_final(res, names) - ref)) < 1e-10
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_parameter_override(fmus, version):
+    """A tunable mass and a fixed length set through FMPy, as --set does in reducedmech."""
+    mech = mechanism("fourbar")
+    _, names = _state_names(mech)
+    override = {"m2": 1.3, "a": 0.055}
+    _, ref = _reference_state(mech, T_RUN, params=override)
+    _, base = _reference_state(mech, T_RUN)
+    res = _run_me(fmus("fourbar", version), names, T_RUN, start_values=override)
+    got = _final(res, names)
+    assert np.max(np.abs(got - ref)) < STATE_TOL
+    assert np.max(np.abs(got - base)) > 1e-3  # the override matters
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_fivebar_stops_at_its_dead_centre(fmus, version):
+    """The paper five-bar's default motion reaches a dead centre near t = 0.0104 s
+    (reducedmech simulate switches charts at 0.0111 s): the FMU's event indicator stops
+    the run there, without a solver error, at the state reducedmech reaches by then."""
+    mech = mechanism("paper_fivebar")
+    coords, names = _state_names(mech)
+    logs = []
+    res = _run_me(fmus("paper_fivebar", version), names + ["dead_centre_margin"], 0.05,
+                  logger=lambda *args: logs.append(args))
+    t_stop = res["time"][-1]
+    assert 0.009 < t_stop < 0.0111
+    assert abs(res["dead_centre_margin"][-1]) < 1e-9
+    tr, ref = _reference_state(mech, t_stop)
+    assert np.max(np.abs(_final(res, names) - ref)) < STATE_TOL
+    from reducedmech.codegen.inmemory import numpy_module
+
+    sing = numpy_module(mech).pose_check(tr.coords[-1], np.array(tr.params))[1]
+    assert np.sqrt(np.min(sing)) == pytest.approx(DEAD_CENTRE_TOL, abs=1e-8)
+    cs = fmpy.simulate_fmu(str(fmus("paper_fivebar", version)), fmi_type="CoSimulation", stop_time=0.05,
+                           output_interval=1e-3, output=names + ["dead_centre_margin"])
+    assert cs["time"][-1] < 0.012 and cs["dead_centre_margin"][-1] <= 0.0
+
+
+def test_time_dependent_loads(tmp_path):
+    """A spec whose loads depend on t: the FMU's time is the modules' t."""
+    import reducedmech
+
+    mech = reducedmech.load(spec_path("fourbar_motor"))
+    _, names = _state_names(mech)
+    path = tmp_path / "motor.fmu"
+    path.write_bytes(build_fmu(mech, 3))
+    assert validate_fmu(str(path)) == []
+    _, ref = _reference_state(mech, T_RUN)
+    res = _run_me(path, names, T_RUN)
+    assert np.max(np.abs(_final(res, names) - ref)) < STATE_TOL
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_deterministic(version):
+    """Two builds of one spec (its own mechanism object each): byte-identical archives."""
+    import reducedmech
+
+    one = build_fmu(reducedmech.load(spec_path("slider_crank")), version)
+    two = build_fmu(reducedmech.load(spec_path("slider_crank")), version)
+    assert one == two
+
+
+def test_xml_escapes_text():
+    text = 'a <b> & "c" \x01 end'
+    lay = Layout((Variable("time", 0, "independent", "continuous", None),
+                  Variable('p<&">', 1, "parameter", "fixed", "exact", 0.5, description=text)),
+                 1, 0, 0, 1, False, {})
+    desc = Description(model_name="m", identifier="m", description=text, tool="t", token="{x}", sources=("m.c",),
+                       stop_time=1.0, tolerance=1e-10)
+    for version in VERSIONS:
+        xml = model_description(lay, desc, version)
+        assert xml == model_description(lay, desc, version)
+        root = ET.fromstring(xml.encode())
+        assert root.get("description") == text.replace("\x01", "\ufffd")
+        names = [e.get("name") for e in root.iter() if e.tag in ("ScalarVariable", "Float64")]
+        assert names == ["time", 'p<&">']
+
+
+def test_cli_writes_one_fmu(tmp_path, capsys):
+    from reducedmech.cli import main
+
+    out = tmp_path / "out"
+    assert main(["generate", "slider_crank", "--target", "fmu", "--fmi", "2", "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["slider_crank.fmu"]
+    assert validate_fmu(str(out / "slider_crank.fmu")) == []
+    assert capsys.readouterr().out.strip() == str(out / "slider_crank.fmu")
+
+
+def test_cli_without_compiler(tmp_path, capsys, monkeypatch):
+    from reducedmech.cli import main
+
+    monkeypatch.setenv("CC", "no-such-compiler-reducedmech")
+    out = tmp_path / "out"
+    assert main(["generate", "fourbar", "--target", "fmu", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "no C compiler" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv", [["--check"], ["--fold"]])
+def test_cli_refuses_options_of_the_sources(tmp_path, capsys, argv):
+    from reducedmech.cli import main
+
+    assert main(["generate", "fourbar", "--target", "fmu", "--out", str(tmp_path / "o"), *argv]) == 2
+    err = capsys.readouterr().err
+    assert argv[0] in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_fmi_needs_the_fmu_target(tmp_path, capsys):
+    from reducedmech.cli import main
+
+    assert main(["generate", "fourbar", "--target", "c", "--fmi", "3", "--out", str(tmp_path / "o")]) == 2
+    assert "--fmi" in capsys.readouterr().err
