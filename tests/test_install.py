@@ -38,7 +38,9 @@ def test_tests_use_the_installed_wheel():
 def test_templates_are_package_data():
     base = resources.files("reducedmech.templates")
     for name in ("numpy/MECHANISM.py.jinja", "c/MECHANISM.h.jinja", "c/MECHANISM.c.jinja",
-                 "numpy/_reducedmech_runtime.py", "c/_reducedmech_runtime.h"):
+                 "numpy/_reducedmech_runtime.py", "c/_reducedmech_runtime.h", "fmu/fmi2.c.jinja",
+                 "fmu/fmi3.c.jinja", "fmu/model_common.c.jinja", "fmu/fmi2/fmi2Functions.h",
+                 "fmu/fmi2/LICENSE.txt", "fmu/fmi3/fmi3Functions.h", "fmu/fmi3/LICENSE.txt"):
         assert base.joinpath(*name.split("/")).is_file()
 
 
