@@ -138,9 +138,11 @@ def test_fivebar_stops_at_its_dead_centre(fmus, version):
     mech = mechanism("paper_fivebar")
     coords, names = _state_names(mech)
     logs = []
-    res = _run_me(fmus("paper_fivebar", version), names + ["dead_centre_margin"], 0.05,
+    res = _run_me(fmus("paper_fivebar", version), names + ["dead_centre_margin"], 0.05, debug_logging=True,
                   logger=lambda *args: logs.append(args))
     t_stop = res["time"][-1]
+    assert [a[-2:] for a in logs] == [(b"logEvents", f"a dead centre at t = {float(t_stop)!r} s (singularity indicator "
+                                                     f"{DEAD_CENTRE_TOL:g}): the run stops".encode())]
     assert 0.009 < t_stop < 0.0111
     assert abs(res["dead_centre_margin"][-1]) < 1e-9
     tr, ref = _reference_state(mech, t_stop)
@@ -152,6 +154,22 @@ def test_fivebar_stops_at_its_dead_centre(fmus, version):
     cs = fmpy.simulate_fmu(str(fmus("paper_fivebar", version)), fmi_type="CoSimulation", stop_time=0.05,
                            output_interval=1e-3, output=names + ["dead_centre_margin"])
     assert cs["time"][-1] < 0.012 and cs["dead_centre_margin"][-1] <= 0.0
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_a_failed_status_is_an_error_with_its_message(fmus, version):
+    """A start the loops cannot close: the generated function's status in the log
+    (fmiDiscard), exitInitializationMode fails (fmiError) with the reason."""
+    from fmpy.fmi2 import FMICallException
+
+    logs = []
+    with pytest.raises(FMICallException, match="ExitInitializationMode failed"):
+        _run_me(fmus("fourbar", version), ["phi_crank"], 0.01, start_values={"a": 0.5},
+                logger=lambda *args: logs.append(args))
+    discard, error = (2, 3)
+    assert [(a[-3], a[-2]) for a in logs] == [(discard, b"logStatusDiscard"), (error, b"logStatusError")]
+    assert logs[0][-1] == b"fourbar_solve_position: status 3 (ASSEMBLY_FAILED: the loops cannot close) at t = 0 s"
+    assert logs[1][-1] == b"the start state does not assemble or has no accelerations"
 
 
 def test_time_dependent_loads(tmp_path):

@@ -12,12 +12,13 @@ from dataclasses import dataclass
 import sympy as sp
 
 from ..points import point_names
+from ..simulate import APPROACH_TOL
 
 __all__ = ["Variable", "Layout", "layout", "parameter_roles", "DEAD_CENTRE_TOL", "CS_MAX_STEP"]
 
 #: The event indicator is the smallest block singularity indicator minus this: the
-#: handover threshold of reducedmech's own adaptive route (simulate.APPROACH_TOL).
-DEAD_CENTRE_TOL = 0.018
+#: handover threshold of reducedmech's own adaptive route.
+DEAD_CENTRE_TOL = APPROACH_TOL
 #: The Co-Simulation RK4's longest internal step [s] (a communication step is split into
 #: equal steps no longer than this).
 CS_MAX_STEP = 1e-4

@@ -45,7 +45,7 @@ def _c_double(value) -> str:
 
 def _runs(vrs):
     """Consecutive runs of value references as half-open ranges."""
-    out = []
+    out: list[list[int]] = []
     for vr in vrs:
         if out and out[-1][1] == vr:
             out[-1][1] = vr + 1
