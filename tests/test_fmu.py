@@ -6,6 +6,7 @@ centre, and build deterministically."""
 import shutil
 import subprocess
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -194,6 +195,25 @@ def test_deterministic(version):
     one = build_fmu(reducedmech.load(spec_path("slider_crank")), version)
     two = build_fmu(reducedmech.load(spec_path("slider_crank")), version)
     assert one == two
+
+
+def test_spec_names_win_over_the_fmus_own(tmp_path):
+    """A parameter called like an FMU variable (power, T) keeps its name; the FMU's own
+    variable gets a _ appended, and the FMU is still valid."""
+    import reducedmech
+    from reducedmech.spec import bundled_spec
+
+    text = Path(str(bundled_spec("fourbar"))).read_text(encoding="utf-8")
+    spec = tmp_path / "fourbar.toml"
+    spec.write_text(text.replace("M1 = 6.0", "power = 6.0").replace('moment = "M1"', 'moment = "power"')
+                    .replace("m1 = 0.35", "T = 0.35").replace('m = "m1"', 'm = "T"'), encoding="utf-8")
+    path = tmp_path / "fourbar.fmu"
+    path.write_bytes(build_fmu(reducedmech.load(spec), 2))
+    assert validate_fmu(str(path)) == []
+    md = fmpy.read_model_description(str(path))
+    by_name = {v.name: v for v in md.modelVariables}
+    assert by_name["power"].causality == by_name["T"].causality == "parameter"
+    assert by_name["power_"].causality == by_name["T_"].causality == "output"
 
 
 def test_xml_escapes_text():

@@ -158,4 +158,24 @@ def layout(mech, interface) -> Layout:
     offsets["cs_step"] = len(vs)
     add("cs_max_step", "parameter", "fixed", "exact", CS_MAX_STEP,
         description="Co-Simulation: the longest internal RK4 step [s]")
-    return Layout(tuple(vs), s, len(dependent), len(points), len(interface["parameters"]), bool(blocks), offsets)
+    return Layout(_unique(vs, offsets), s, len(dependent), len(points), len(interface["parameters"]), bool(blocks),
+                  offsets)
+
+
+def _unique(vs, offsets) -> tuple:
+    """The variables with unique names: the spec's own (coordinates, parameters) keep
+    theirs; a name of the FMU's (``time``, ``T``, ``power``, ``d<driver>``, ...) that a
+    spec name holds gets ``_`` appended until it is free."""
+    own = set(range(offsets["q"], offsets["qd"])) | set(range(offsets["dep"], offsets["points"])) | set(
+        range(offsets["p"], offsets["guess"]))
+    taken = {v.name for v in vs if v.vr in own}
+    out = []
+    for v in vs:
+        if v.vr not in own:
+            name = v.name
+            while name in taken:
+                name += "_"
+            taken.add(name)
+            v = dataclasses.replace(v, name=name)
+        out.append(v)
+    return tuple(out)
