@@ -161,7 +161,7 @@ def test_fivebar_stops_at_its_dead_centre(fmus, version):
 def test_a_failed_status_is_an_error_with_its_message(fmus, version):
     """A start the loops cannot close: the generated function's status in the log
     (fmiDiscard), exitInitializationMode fails (fmiError) with the reason."""
-    from fmpy.fmi2 import FMICallException
+    from fmpy.fmi1 import FMICallException
 
     logs = []
     with pytest.raises(FMICallException, match="ExitInitializationMode failed"):
