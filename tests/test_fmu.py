@@ -105,6 +105,44 @@ def test_model_exchange_matches_simulate(fmus, name, version):
     assert np.max(np.abs(_final(res, names) - ref)) < STATE_TOL
 
 
+def test_trial_states_do_not_move_the_branch(fmus):
+    """A trial state far from the last accepted pose (the crank 2.8 rad on) is solved on
+    the run's branch (tracked from that pose), and evaluating it leaves the warm start
+    where it was: back at the start state, the derivatives are the start's, bit for bit."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+
+    mech = mechanism("fourbar")
+    path = fmus("fourbar", 2)
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    states = [vr[n] for n in ("phi_crank", "dphi_crank")]
+    probe = [vr[n] for n in ("der(phi_crank)", "der(dphi_crank)", "phi_rocker", "phi_coupler")]
+    fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="fourbar", instanceName="i")
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        fmu.newDiscreteStates()
+        fmu.enterContinuousTimeMode()
+        start = fmu.getReal(states)
+        at_start = fmu.getReal(probe)
+        tr = simulate(mech, T_RUN, method="dop853", rtol=1e-12, progress=False)
+        assert tr.coords[-1, 0] - tr.coords[0, 0] > 2.5
+        fmu.setTime(T_RUN)
+        fmu.setReal(states, [tr.coords[-1, 0], tr.rates[-1, 0]])
+        far = fmu.getReal(probe)
+        assert far[1] == pytest.approx(tr.accs[-1, 0], rel=1e-9)
+        assert far[2:] == pytest.approx(list(tr.coords[-1, 1:]), abs=1e-10)
+        fmu.setTime(0.0)
+        fmu.setReal(states, start)
+        assert fmu.getReal(probe) == at_start
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+
+
 @pytest.mark.parametrize("version", VERSIONS)
 def test_co_simulation_is_the_rk4_of_simulate(fmus, version):
     """Co-Simulation's RK4 (steps of cs_max_step = 1e-4 s) is reducedmech's rk4 at that step."""

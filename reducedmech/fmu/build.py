@@ -91,7 +91,7 @@ def fmu_files(mech, version: int) -> dict:
     desc = Description(model_name=name, identifier=name, description=mech.model.description, tool=tool, token=token,
                        sources=(wrapper, f"{name}.c"), stop_time=1.0, tolerance=1e-10)
     files = {"modelDescription.xml": model_description(lay, desc, version).encode()}
-    files[f"sources/{wrapper}"] = render_wrapper(lay, interface, version, token, __version__,
+    files[f"sources/{wrapper}"] = render_wrapper(lay, interface, mech.model.drivers, version, token, __version__,
                                                  Path(mech.model.source).name).encode()
     for f in module:
         files[f"sources/{f}"] = c_files[f].encode()

@@ -16,10 +16,10 @@ FMI3_OTHER_TYPES = ("Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UIn
 #: The C expression of each argument of the generated functions the wrapper calls
 #: (names as in the module's interface).
 _ARGS = {
-    "drivers": "q", "guess": "guess", "p": "p", "t": "m->r[VR_TIME]", "x": "m->x", "qd": "qd", "qdd": "m->acc",
+    "drivers": "drivers", "guess": "guess", "p": "p", "t": "m->r[VR_TIME]", "x": "m->x", "qd": "qd", "qdd": "m->acc",
     "acc": "m->acc", "eps": "m->eps", "T": "&T", "V": "&V", "power": "&power", "point_pos": "m->point_pos",
     "point_vel": "m->point_vel", "point_acc": "m->point_acc", "dets": "m->dets", "sing": "m->sing",
-    "resid": "&resid", "scale": "&scale",
+    "resid": "&resid", "scale": "&m->scale",
 }
 _CALLED = ("solve_position", "accelerations", "energy", "points", "pose_check")
 
@@ -34,9 +34,9 @@ def wrapper_name(name: str, version: int) -> str:
     return f"fmi{version}_{name}.c"
 
 
-def _call(interface, fn) -> str:
-    args = interface["functions"][fn]["args"]
-    return f"{interface['name']}_{fn}({', '.join(_ARGS[a['name']] for a in args)})"
+def _call(interface, fn, **given) -> str:
+    args = [given.get(a["name"], _ARGS[a["name"]]) for a in interface["functions"][fn]["args"]]
+    return f"{interface['name']}_{fn}({', '.join(args)})"
 
 
 def _c_double(value) -> str:
@@ -54,8 +54,9 @@ def _runs(vrs):
     return [tuple(r) for r in out]
 
 
-def render_wrapper(layout, interface, version: int, token: str, tool_version: str, spec_file: str) -> str:
-    """The wrapper's C text (deterministic) for FMI ``version`` (2 or 3)."""
+def render_wrapper(layout, interface, drivers, version: int, token: str, tool_version: str, spec_file: str) -> str:
+    """The wrapper's C text (deterministic) for FMI ``version`` (2 or 3); ``drivers``: the
+    model's drivers (their kind: angle or displacement)."""
     name = interface["name"]
     sizes = interface["sizes"]
     ctx = {
@@ -66,7 +67,9 @@ def render_wrapper(layout, interface, version: int, token: str, tool_version: st
         "offsets": sorted(layout.offsets.items(), key=lambda kv: (kv[1], list(layout.offsets).index(kv[0]))),
         "starts": [_c_double(0.0 if v.start is None else v.start) for v in layout.variables],
         "tunable": _runs([v.vr for v in layout.variables if v.causality == "parameter" and v.variability == "tunable"]),
-        "calls": {fn: _call(interface, fn) for fn in _CALLED},
+        "calls": {**{fn: _call(interface, fn) for fn in _CALLED},
+                  "solve_position_start": _call(interface, "solve_position", drivers="q", guess="m->r + VR_GUESS")},
         "instance_fields": _INSTANCE_FIELDS[version], "other_types": FMI3_OTHER_TYPES,
+        "driver_is_angle": ["1" if d.kind == "angle" else "0" for d in drivers],
     }
     return environment().get_template(f"fmu/fmi{version}.c.jinja").render(**ctx)
