@@ -31,7 +31,9 @@ T_RUN = 0.05
 #: FMPy's CVode tolerance (relative; absolute the same times the nominals, 1).
 CVODE_RTOL = 1e-13
 STATE_TOL = 1e-8
-FREE_RUNNING = [n for n in BUNDLED if n != "paper_fivebar"]
+#: The bundled examples, a mechanism without loops and one whose loads depend on time.
+EXAMPLES = [*BUNDLED, "pendulum", "fourbar_motor"]
+FREE_RUNNING = [n for n in EXAMPLES if n != "paper_fivebar"]
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +76,7 @@ def _final(res, names):
 
 
 @pytest.mark.parametrize("version", VERSIONS)
-@pytest.mark.parametrize("name", BUNDLED)
+@pytest.mark.parametrize("name", EXAMPLES)
 def test_validates(fmus, name, version):
     assert validate_fmu(str(fmus(name, version))) == []
 
@@ -211,18 +213,13 @@ def test_a_failed_status_is_an_error_with_its_message(fmus, version):
     assert logs[1][-1] == b"the start state does not assemble or has no accelerations"
 
 
-def test_time_dependent_loads(tmp_path):
-    """A spec whose loads depend on t: the FMU's time is the modules' t."""
-    import reducedmech
+def test_time_dependent_loads(fmus):
+    """fourbar_motor's loads depend on t (test_model_exchange_matches_simulate runs it):
+    its generated functions take the FMU's time."""
+    from fmpy import extract
 
-    mech = reducedmech.load(spec_path("fourbar_motor"))
-    _, names = _state_names(mech)
-    path = tmp_path / "motor.fmu"
-    path.write_bytes(build_fmu(mech, 3))
-    assert validate_fmu(str(path)) == []
-    _, ref = _reference_state(mech, T_RUN)
-    res = _run_me(path, names, T_RUN)
-    assert np.max(np.abs(_final(res, names) - ref)) < STATE_TOL
+    wrapper = (Path(extract(str(fmus("fourbar_motor", 3)))) / "sources" / "fmi3_fourbar_motor.c").read_text()
+    assert "fourbar_motor_accelerations(m->x, qd, p, m->r[VR_TIME], m->acc, m->eps)" in wrapper
 
 
 @pytest.mark.parametrize("version", VERSIONS)

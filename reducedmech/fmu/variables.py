@@ -80,7 +80,8 @@ def _symbols(obj, seen=None) -> set:
 def parameter_roles(model) -> dict:
     """Parameter name -> ``"geometry"`` (in a body's or the ground's points or in a joint:
     it moves the loop closure), ``"inertia"`` (a body's mass, centre of mass or moment
-    of inertia) or ``"load"`` (in a load); geometry wins over the others."""
+    of inertia) or ``"load"`` (in a load); geometry wins over the others. (The C module's
+    parameter vector also holds the driver scales ``mu_<driver>``, not named here.)"""
     geometry = _symbols(model.ground) | _symbols(model.joints)
     inertia: set = set()
     for body in model.bodies.values():
