@@ -302,3 +302,44 @@ def test_cli_fmi_needs_the_fmu_target(tmp_path, capsys):
 
     assert main(["generate", "fourbar", "--target", "c", "--fmi", "3", "--out", str(tmp_path / "o")]) == 2
     assert "--fmi" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("name", ["fourbar", "paper_fivebar", "slider_2dof", "pendulum"])
+def test_wrapper_under_the_sanitizers(tmp_path, name, version):
+    """The wrapper and the module under AddressSanitizer and UndefinedBehaviorSanitizer,
+    driven through the FMI calls by tests/c/fmu_harness.c (Model Exchange to the end or
+    the dead centre, every getter, refused calls, reset, Co-Simulation)."""
+    from reducedmech.fmu import fmu_files
+    from reducedmech.fmu.wrapper import wrapper_name
+
+    files = fmu_files(mechanism(name), version)
+    for path, data in files.items():
+        if path.startswith("sources/"):
+            (tmp_path / path[len("sources/"):]).write_bytes(data)
+    root = ET.fromstring(files["modelDescription.xml"])
+    token = root.get("guid" if version == 2 else "instantiationToken")
+    tags = ("ScalarVariable",) if version == 2 else ("Float64",)
+    variables = [e for e in root.iter() if e.tag in tags]
+    nx = sum(1 for e in root.iter() if e.tag in ("Real", "Float64") and e.get("derivative") is not None)
+    nz = 1 if any(e.get("name") == "dead_centre_margin" for e in variables) else 0
+    fixed = next(e.get("valueReference") for e in variables
+                 if e.get("causality") == "parameter" and e.get("variability") == "fixed")
+    harness = Path(__file__).parent / "c" / "fmu_harness.c"
+    exe = tmp_path / "harness"
+    # No -Werror here: the FMU's own build has it (at -O2); at -O1 with the sanitizers gcc
+    # may warn falsely of maybe-uninitialized work arrays in the generated module's RK4.
+    cmd = ["gcc", "-std=c99", "-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-Wall",
+           "-Wextra", "-pedantic", f"-DFMI_VERSION={version}", "-I", str(tmp_path), str(harness),
+           str(tmp_path / wrapper_name(mechanism(name).model.name, version)),
+           str(tmp_path / f"{mechanism(name).model.name}.c"), "-o", str(exe), "-lm"]
+    build = subprocess.run(cmd, capture_output=True, text=True)
+    if build.returncode != 0 and "sanitize" in build.stderr:
+        pytest.skip("the compiler has no AddressSanitizer / UndefinedBehaviorSanitizer")
+    assert build.returncode == 0, build.stderr
+    env = {"ASAN_OPTIONS": "detect_leaks=0:halt_on_error=1", "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1",
+           "PATH": "/usr/bin:/bin"}
+    res = subprocess.run([str(exe), token, str(len(variables)), str(nx), str(nz), fixed], capture_output=True,
+                         text=True, env=env, timeout=300)
+    assert res.returncode == 0 and res.stdout.strip() == "ok", res.stderr[-3000:]
