@@ -192,9 +192,12 @@ def test_fivebar_stops_at_its_dead_centre(fmus, version):
 
     sing = numpy_module(mech).pose_check(tr.coords[-1], np.array(tr.params))[1]
     assert np.sqrt(np.min(sing)) == pytest.approx(DEAD_CENTRE_TOL, abs=1e-8)
+    # Co-Simulation stops at the end of the first internal RK4 step (1e-4 s) past it.
     cs = fmpy.simulate_fmu(str(fmus("paper_fivebar", version)), fmi_type="CoSimulation", stop_time=0.05,
-                           output_interval=1e-3, output=names + ["dead_centre_margin"])
-    assert cs["time"][-1] < 0.012 and cs["dead_centre_margin"][-1] <= 0.0
+                           output_interval=1e-3, output=names + ["dead_centre_margin"],
+                           **({"early_return_allowed": True} if version == 3 else {}))
+    assert cs["time"][-1] == pytest.approx(0.0104, abs=1e-12)
+    assert -0.05 < cs["dead_centre_margin"][-1] <= 0.0 < cs["dead_centre_margin"][-2]
 
 
 @pytest.mark.parametrize("version", VERSIONS)
