@@ -65,7 +65,8 @@ def render_wrapper(layout, interface, drivers, version: int, token: str, tool_ve
         "nq": sizes["drivers"], "nd": sizes["dependent"], "nb": sizes["bodies"], "npts": layout.n_points,
         "nblk": sizes["blocks"], "nz": 1 if layout.has_indicator else 0, "nvr": layout.size,
         "offsets": sorted(layout.offsets.items(), key=lambda kv: (kv[1], list(layout.offsets).index(kv[0]))),
-        "starts": [_c_double(0.0 if v.start is None else v.start) for v in layout.variables],
+        "starts": [(_c_double(0.0 if v.start is None else v.start), v.vr, c_comment_text(v.name))
+                   for v in layout.variables],
         "tunable": _runs([v.vr for v in layout.variables if v.causality == "parameter" and v.variability == "tunable"]),
         "calls": {**{fn: _call(interface, fn) for fn in _CALLED},
                   "solve_position_start": _call(interface, "solve_position", drivers="q", guess="m->r + VR_GUESS")},
