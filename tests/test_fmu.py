@@ -174,7 +174,7 @@ def test_parameter_override(fmus, version):
 @pytest.mark.parametrize("version", VERSIONS)
 def test_fivebar_stops_at_its_dead_centre(fmus, version):
     """The paper five-bar's default motion reaches a dead centre near t = 0.0104 s
-    (reducedmech simulate switches charts at 0.0111 s): the FMU's event indicator stops
+    (reducedmech simulate at rtol 1e-12 switches charts at 0.011146 s): the FMU's event indicator stops
     the run there, without a solver error, at the state reducedmech reaches by then."""
     mech = mechanism("paper_fivebar")
     coords, names = _state_names(mech)
