@@ -40,7 +40,7 @@ def _refuse(option, why, hint):
 def run_fmu(args) -> int:
     """``--target fmu``: build the FMU(s) in memory, then write each atomically."""
     from ..fmu import build_fmu, fmu_file_name
-    from ..fmu.build import find_compiler
+    from ..fmu.build import check_platform, find_compiler
 
     if args.check:
         _refuse("--check", "--check compares generated source files; it does not apply to --target fmu",
@@ -49,7 +49,8 @@ def run_fmu(args) -> int:
         _refuse("--fold", "the FMU's parameters are variables; --fold does not apply to --target fmu",
                 "leave out --fold")
     check_folder(args.out)
-    find_compiler()  # no compiler: one line, before the derivation
+    check_platform(source="generate")  # refused in one line, before the derivation
+    find_compiler(source="generate")
     mech = load_mechanism(args.spec)
     mech.assemble()
     names = fmu_file_name(mech.model.name, FMI_CHOICES[args.fmi or "both"])

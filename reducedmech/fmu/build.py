@@ -27,7 +27,8 @@ from .description import Description, build_description, model_description
 from .variables import layout as make_layout
 from .wrapper import render_wrapper, wrapper_name
 
-__all__ = ["FMUError", "CFLAGS", "PLATFORM_DIR", "fmu_files", "build_fmu", "find_compiler", "fmu_file_name"]
+__all__ = ["FMUError", "CFLAGS", "PLATFORM_DIR", "fmu_files", "build_fmu", "find_compiler", "check_platform",
+           "fmu_file_name"]
 
 #: The flags of the FMU's shared library: only the fmi2*/fmi3* entry points are exported
 #: (the FMI headers mark them visible; everything else is hidden).
@@ -50,20 +51,23 @@ def fmu_file_name(name: str, versions) -> dict:
     return {v: f"{name}.fmu" if len(versions) == 1 else f"{name}_fmi{v}.fmu" for v in versions}
 
 
-def find_compiler(cc=None) -> str:
-    """The C compiler (``cc``, else ``$CC``, else ``gcc``) as a path; FMUError if absent."""
+def find_compiler(cc=None, source=None) -> str:
+    """The C compiler (``cc``, else ``$CC``, else ``gcc``) as a path; FMUError (naming
+    ``source``, the command) if absent."""
     cc = cc or os.environ.get("CC") or "gcc"
     path = shutil.which(cc)
     if path is None:
-        raise FMUError(f"no C compiler: {cc!r} is not on the PATH", where="--target fmu",
+        raise FMUError(f"no C compiler: {cc!r} is not on the PATH", source=source, where="--target fmu",
                        hint="install gcc, or set CC to a C99 compiler")
     return path
 
 
-def _check_platform():
+def check_platform(source=None) -> None:
+    """FMUError (naming ``source``) unless this is Linux x86-64, the one platform built."""
     if platform.system() != "Linux" or platform.machine() not in ("x86_64", "AMD64"):
         raise FMUError(f"the FMU target builds Linux x86-64 binaries only, not {platform.system()} "
-                       f"{platform.machine()}", where="--target fmu", hint="build the FMU on Linux x86-64")
+                       f"{platform.machine()}", source=source, where="--target fmu",
+                       hint="build the FMU on Linux x86-64")
 
 
 def _header(version, name) -> tuple:
@@ -130,7 +134,7 @@ def _zip(files) -> bytes:
 
 def build_fmu(mech, version: int, cc=None) -> bytes:
     """The FMU of ``mech`` for FMI ``version`` (2 or 3) as the bytes of its archive."""
-    _check_platform()
+    check_platform()
     cc = find_compiler(cc)
     files = fmu_files(mech, version)
     name = mech.model.name
