@@ -79,6 +79,15 @@ def _final(res, names):
 @pytest.mark.parametrize("name", EXAMPLES)
 def test_validates(fmus, name, version):
     assert validate_fmu(str(fmus(name, version))) == []
+    if version == 3:  # and the build description against FMPy's copy of its schema
+        import zipfile
+
+        from lxml import etree
+
+        xsd = Path(fmpy.__file__).parent / "schema" / "fmi3" / "fmi3BuildDescription.xsd"
+        schema = etree.XMLSchema(etree.parse(str(xsd)))
+        with zipfile.ZipFile(fmus(name, version)) as zf:
+            assert schema.validate(etree.fromstring(zf.read("sources/buildDescription.xml"))), schema.error_log
 
 
 @pytest.mark.parametrize("version", VERSIONS)
