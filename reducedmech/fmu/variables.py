@@ -55,11 +55,8 @@ class Layout:
     def size(self) -> int:
         return len(self.variables)
 
-    def by_causality(self, causality: str) -> list:
-        return [v for v in self.variables if v.causality == causality]
 
-
-def _symbols(obj, seen=None) -> set:
+def _symbols(obj) -> set:
     """Every free symbol in a value made of dataclasses, mappings, sequences and SymPy
     expressions."""
     if isinstance(obj, sp.Basic):
