@@ -263,6 +263,24 @@ def test_spec_names_win_over_the_fmus_own(tmp_path):
     assert by_name["power_"].causality == by_name["T_"].causality == "output"
 
 
+def test_deterministic_across_processes(tmp_path):
+    """`reducedmech generate --target fmu` in two processes with empty caches of their
+    own (derived and rendered afresh): byte-identical files."""
+    import os
+    import sys
+
+    out = []
+    for k in range(2):
+        env = {**os.environ, "REDUCEDMECH_CACHE": str(tmp_path / f"cache{k}")}
+        folder = tmp_path / f"out{k}"
+        res = subprocess.run([sys.executable, "-m", "reducedmech.cli", "generate", "slider_crank", "--target", "fmu",
+                              "--out", str(folder)], capture_output=True, text=True, env=env, timeout=600)
+        assert res.returncode == 0, res.stderr
+        out.append({p.name: p.read_bytes() for p in folder.iterdir()})
+    assert sorted(out[0]) == ["slider_crank_fmi2.fmu", "slider_crank_fmi3.fmu"]
+    assert out[0] == out[1]
+
+
 def test_xml_escapes_text():
     text = 'a <b> & "c" \x01 end'
     lay = Layout((Variable("time", 0, "independent", "continuous", None),
