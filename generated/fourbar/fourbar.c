@@ -10,7 +10,7 @@
 #include <math.h>
 
 #include "_reducedmech_runtime.h"
-#if REDUCEDMECH_RUNTIME != 3
+#if REDUCEDMECH_RUNTIME != 4
 #error "_reducedmech_runtime.h is from another version of reducedmech: regenerate this module"
 #endif
 
@@ -1577,16 +1577,16 @@ int fourbar_forward(const double *FOURBAR_RESTRICT drivers, const double *FOURBA
     return reducedmech_forward(&fourbar_mechanism, drivers, qd, guess, p, 0.0, x, acc, eps, work);
 }
 
-size_t fourbar_accelerations_batch(size_t n, const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status)
+size_t fourbar_accelerations_batch(size_t n, const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, size_t p_stride, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status)
 {
     double work[FOURBAR_WORK];
-    return reducedmech_accelerations_batch(&fourbar_mechanism, n, x, qd, p, 0.0, acc, eps, status, work);
+    return reducedmech_accelerations_batch(&fourbar_mechanism, n, x, qd, p, p_stride, 0.0, acc, eps, status, work);
 }
 
-size_t fourbar_forward_batch(size_t n, const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status)
+size_t fourbar_forward_batch(size_t n, const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, size_t p_stride, double *FOURBAR_RESTRICT x, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status)
 {
     double work[FOURBAR_WORK];
-    return reducedmech_forward_batch(&fourbar_mechanism, n, drivers, qd, guess, p, 0.0, x, acc, eps, status, work);
+    return reducedmech_forward_batch(&fourbar_mechanism, n, drivers, qd, guess, p, p_stride, 0.0, x, acc, eps, status, work);
 }
 
 int fourbar_simulate_rk4(const double *FOURBAR_RESTRICT drivers0, const double *FOURBAR_RESTRICT qd0, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *FOURBAR_RESTRICT traj_x, double *FOURBAR_RESTRICT traj_xd, double *FOURBAR_RESTRICT traj_acc, double *FOURBAR_RESTRICT traj_chart, size_t *FOURBAR_RESTRICT done)

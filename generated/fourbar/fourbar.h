@@ -197,11 +197,13 @@ int fourbar_accelerations(const double *FOURBAR_RESTRICT x, const double *FOURBA
 int fourbar_solve_position(const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x);
 /* Forward dynamics from the drivers alone: solve_position, then accelerations. */
 int fourbar_forward(const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps);
-/* accelerations over n states (x: n x 3, qd: n x 1, row-major; one parameter set);
- * status[i] per state; returns the number of states with a nonzero status. */
-size_t fourbar_accelerations_batch(size_t n, const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status);
-/* forward over n states (drivers: n x 1, qd: n x 1, guess: n x 2). */
-size_t fourbar_forward_batch(size_t n, const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status);
+/* accelerations over n states (x: n x 3, qd: n x 1, row-major); state k reads the
+ * parameters p + k * p_stride: p_stride 0, one set for all; FOURBAR_N_PARAMS, p is n x FOURBAR_N_PARAMS,
+ * one row per state. status[i] per state; returns the number of states with a nonzero status. */
+size_t fourbar_accelerations_batch(size_t n, const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, size_t p_stride, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status);
+/* forward over n states (drivers: n x 1, qd: n x 1, guess: n x 2; parameters
+ * p + k * p_stride for state k, as accelerations_batch). */
+size_t fourbar_forward_batch(size_t n, const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, size_t p_stride, double *FOURBAR_RESTRICT x, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status);
 /* Law of motion, fixed-step RK4 over nsteps steps of dt from t0. In the drivers' chart (the
  * drivers and their rates; every stage does the position analysis, warm-started, and the
  * exact accelerations) while its dependent block is well conditioned; through its dead

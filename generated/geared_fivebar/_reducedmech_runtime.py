@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 #: The interface version; a generated module refuses a runtime of another one.
-API = 3
+API = 4
 
 
 class SingularPoseError(ArithmeticError):

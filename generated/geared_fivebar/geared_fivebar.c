@@ -10,7 +10,7 @@
 #include <math.h>
 
 #include "_reducedmech_runtime.h"
-#if REDUCEDMECH_RUNTIME != 3
+#if REDUCEDMECH_RUNTIME != 4
 #error "_reducedmech_runtime.h is from another version of reducedmech: regenerate this module"
 #endif
 
@@ -1939,16 +1939,16 @@ int geared_fivebar_forward(const double *GEARED_FIVEBAR_RESTRICT drivers, const 
     return reducedmech_forward(&geared_fivebar_mechanism, drivers, qd, guess, p, 0.0, x, acc, eps, work);
 }
 
-size_t geared_fivebar_accelerations_batch(size_t n, const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps, int *GEARED_FIVEBAR_RESTRICT status)
+size_t geared_fivebar_accelerations_batch(size_t n, const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT p, size_t p_stride, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps, int *GEARED_FIVEBAR_RESTRICT status)
 {
     double work[GEARED_FIVEBAR_WORK];
-    return reducedmech_accelerations_batch(&geared_fivebar_mechanism, n, x, qd, p, 0.0, acc, eps, status, work);
+    return reducedmech_accelerations_batch(&geared_fivebar_mechanism, n, x, qd, p, p_stride, 0.0, acc, eps, status, work);
 }
 
-size_t geared_fivebar_forward_batch(size_t n, const double *GEARED_FIVEBAR_RESTRICT drivers, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT guess, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT x, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps, int *GEARED_FIVEBAR_RESTRICT status)
+size_t geared_fivebar_forward_batch(size_t n, const double *GEARED_FIVEBAR_RESTRICT drivers, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT guess, const double *GEARED_FIVEBAR_RESTRICT p, size_t p_stride, double *GEARED_FIVEBAR_RESTRICT x, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps, int *GEARED_FIVEBAR_RESTRICT status)
 {
     double work[GEARED_FIVEBAR_WORK];
-    return reducedmech_forward_batch(&geared_fivebar_mechanism, n, drivers, qd, guess, p, 0.0, x, acc, eps, status, work);
+    return reducedmech_forward_batch(&geared_fivebar_mechanism, n, drivers, qd, guess, p, p_stride, 0.0, x, acc, eps, status, work);
 }
 
 int geared_fivebar_simulate_rk4(const double *GEARED_FIVEBAR_RESTRICT drivers0, const double *GEARED_FIVEBAR_RESTRICT qd0, const double *GEARED_FIVEBAR_RESTRICT guess, const double *GEARED_FIVEBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *GEARED_FIVEBAR_RESTRICT traj_x, double *GEARED_FIVEBAR_RESTRICT traj_xd, double *GEARED_FIVEBAR_RESTRICT traj_acc, double *GEARED_FIVEBAR_RESTRICT traj_chart, size_t *GEARED_FIVEBAR_RESTRICT done)

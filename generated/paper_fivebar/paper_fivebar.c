@@ -10,7 +10,7 @@
 #include <math.h>
 
 #include "_reducedmech_runtime.h"
-#if REDUCEDMECH_RUNTIME != 3
+#if REDUCEDMECH_RUNTIME != 4
 #error "_reducedmech_runtime.h is from another version of reducedmech: regenerate this module"
 #endif
 
@@ -1949,16 +1949,16 @@ int paper_fivebar_forward(const double *PAPER_FIVEBAR_RESTRICT drivers, const do
     return reducedmech_forward(&paper_fivebar_mechanism, drivers, qd, guess, p, 0.0, x, acc, eps, work);
 }
 
-size_t paper_fivebar_accelerations_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status)
+size_t paper_fivebar_accelerations_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT p, size_t p_stride, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status)
 {
     double work[PAPER_FIVEBAR_WORK];
-    return reducedmech_accelerations_batch(&paper_fivebar_mechanism, n, x, qd, p, 0.0, acc, eps, status, work);
+    return reducedmech_accelerations_batch(&paper_fivebar_mechanism, n, x, qd, p, p_stride, 0.0, acc, eps, status, work);
 }
 
-size_t paper_fivebar_forward_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT drivers, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT x, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status)
+size_t paper_fivebar_forward_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT drivers, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, size_t p_stride, double *PAPER_FIVEBAR_RESTRICT x, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status)
 {
     double work[PAPER_FIVEBAR_WORK];
-    return reducedmech_forward_batch(&paper_fivebar_mechanism, n, drivers, qd, guess, p, 0.0, x, acc, eps, status, work);
+    return reducedmech_forward_batch(&paper_fivebar_mechanism, n, drivers, qd, guess, p, p_stride, 0.0, x, acc, eps, status, work);
 }
 
 int paper_fivebar_simulate_rk4(const double *PAPER_FIVEBAR_RESTRICT drivers0, const double *PAPER_FIVEBAR_RESTRICT qd0, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double t0, double dt, size_t nsteps, double *PAPER_FIVEBAR_RESTRICT traj_x, double *PAPER_FIVEBAR_RESTRICT traj_xd, double *PAPER_FIVEBAR_RESTRICT traj_acc, double *PAPER_FIVEBAR_RESTRICT traj_chart, size_t *PAPER_FIVEBAR_RESTRICT done)

@@ -188,11 +188,13 @@ int paper_fivebar_accelerations(const double *PAPER_FIVEBAR_RESTRICT x, const do
 int paper_fivebar_solve_position(const double *PAPER_FIVEBAR_RESTRICT drivers, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT x);
 /* Forward dynamics from the drivers alone: solve_position, then accelerations. */
 int paper_fivebar_forward(const double *PAPER_FIVEBAR_RESTRICT drivers, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT x, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps);
-/* accelerations over n states (x: n x 4, qd: n x 2, row-major; one parameter set);
- * status[i] per state; returns the number of states with a nonzero status. */
-size_t paper_fivebar_accelerations_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status);
-/* forward over n states (drivers: n x 2, qd: n x 2, guess: n x 2). */
-size_t paper_fivebar_forward_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT drivers, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT x, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status);
+/* accelerations over n states (x: n x 4, qd: n x 2, row-major); state k reads the
+ * parameters p + k * p_stride: p_stride 0, one set for all; PAPER_FIVEBAR_N_PARAMS, p is n x PAPER_FIVEBAR_N_PARAMS,
+ * one row per state. status[i] per state; returns the number of states with a nonzero status. */
+size_t paper_fivebar_accelerations_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT p, size_t p_stride, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status);
+/* forward over n states (drivers: n x 2, qd: n x 2, guess: n x 2; parameters
+ * p + k * p_stride for state k, as accelerations_batch). */
+size_t paper_fivebar_forward_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT drivers, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, size_t p_stride, double *PAPER_FIVEBAR_RESTRICT x, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status);
 /* Law of motion, fixed-step RK4 over nsteps steps of dt from t0. In the drivers' chart (the
  * drivers and their rates; every stage does the position analysis, warm-started, and the
  * exact accelerations) while its dependent block is well conditioned; through its dead

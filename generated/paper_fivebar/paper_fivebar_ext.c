@@ -18,7 +18,8 @@
  *
  * The batches run over a leading axis in C: x (n, 4), qd and drivers (n, 2), guess (n, 2),
  * acc (n, 2), eps (n, 4), status (n,) of C ints; they never raise for a
- * state. The one-state calls raise SingularPoseError (status 1 or 2) or AssemblyError
+ * state. Their p is one parameter vector for every state (None: the defaults) or a
+ * buffer of n rows of 9, one per state. The one-state calls raise SingularPoseError (status 1 or 2) or AssemblyError
  * (status 3), both ArithmeticErrors of this module.
  */
 #define Py_LIMITED_API 0x030B0000
@@ -137,6 +138,32 @@ static int paper_fivebar_params(PyObject *const *args, Py_ssize_t nargs, Py_ssiz
     return 0;
 }
 
+/* A batch's parameters args[at]: None (the defaults), one vector (a tuple, a list, or a
+ * buffer of one row) for every state, or a C-contiguous buffer of n rows, one per state.
+ * *pp points at the first row (into *view when *held), *stride is 0 or N_PARAMS. */
+static int paper_fivebar_batch_params(PyObject *const *args, Py_ssize_t at, Py_ssize_t n, double *p, Py_buffer *view,
+                                     int *held, const double **pp, size_t *stride)
+{
+    Py_ssize_t rows;
+    PyObject *o = args[at];
+    *held = 0;
+    *pp = p;
+    *stride = 0;
+    if (o == Py_None || PyTuple_Check(o) || PyList_Check(o) || !PyObject_CheckBuffer(o))
+        return paper_fivebar_params(args, at + 1, at, p);
+    if (paper_fivebar_view(o, view, PAPER_FIVEBAR_N_PARAMS, 0, 0, &rows, "p") < 0) return -1;
+    *held = 1;
+    *pp = (const double *)view->buf;
+    if (rows == n && n != 1) *stride = PAPER_FIVEBAR_N_PARAMS;
+    else if (rows != 1) {
+        PyErr_Format(PyExc_ValueError, "p: %zd rows of parameters for %zd states (one row, or one per state)", rows, n);
+        PyBuffer_Release(view);
+        *held = 0;
+        return -1;
+    }
+    return 0;
+}
+
 static PyObject *paper_fivebar_py_accelerations(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double x[PAPER_FIVEBAR_N_COORDS], qd[PAPER_FIVEBAR_N_DRIVERS], acc[PAPER_FIVEBAR_N_DRIVERS], eps[4];
@@ -227,14 +254,17 @@ static PyObject *paper_fivebar_py_solve_position(PyObject *self, PyObject *const
 static PyObject *paper_fivebar_py_accelerations_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double p[PAPER_FIVEBAR_N_PARAMS];
-    Py_buffer v[5];
+    Py_buffer v[5], vp;
     Py_ssize_t rows[5], k, i, bad = 0;
+    const double *pp = NULL;
+    size_t pstride = 0;
+    int pheld = 0;
     static const Py_ssize_t width[5] = { PAPER_FIVEBAR_N_COORDS, PAPER_FIVEBAR_N_DRIVERS, PAPER_FIVEBAR_N_DRIVERS, 4, 1 };
     static const char *names[5] = { "x", "qd", "acc", "eps", "status" };
     static const int at[5] = { 0, 1, 3, 4, 5 };
     int nv = 0, failed = 0;
     (void)self;
-    if (paper_fivebar_nargs(nargs, 6, 6, "accelerations_batch") || paper_fivebar_params(args, nargs, 2, p))
+    if (paper_fivebar_nargs(nargs, 6, 6, "accelerations_batch"))
         return NULL;
     for (k = 0; k < 5 && !failed; ++k, ++nv)
         failed = paper_fivebar_view(args[at[k]], &v[k], width[k], k >= 2, k == 4, &rows[k], names[k]) < 0;
@@ -243,6 +273,7 @@ static PyObject *paper_fivebar_py_accelerations_batch(PyObject *self, PyObject *
         PyErr_SetString(PyExc_ValueError, "the batch's buffers have different numbers of rows");
         failed = 1;
     }
+    if (!failed) failed = paper_fivebar_batch_params(args, 2, rows[0], p, &vp, &pheld, &pp, &pstride) < 0;
     if (!failed) {
         const double *x = (const double *)v[0].buf, *qd = (const double *)v[1].buf;
         double *acc = (double *)v[2].buf, *eps = (double *)v[3].buf;
@@ -250,28 +281,32 @@ static PyObject *paper_fivebar_py_accelerations_batch(PyObject *self, PyObject *
         const Py_ssize_t qstep = rows[1] == 1 ? 0 : PAPER_FIVEBAR_N_DRIVERS;
         Py_BEGIN_ALLOW_THREADS
         for (i = 0; i < rows[0]; ++i) {
-            status[i] = paper_fivebar_accelerations(x + i * PAPER_FIVEBAR_N_COORDS, qd + i * qstep, p, acc + i * PAPER_FIVEBAR_N_DRIVERS,
+            status[i] = paper_fivebar_accelerations(x + i * PAPER_FIVEBAR_N_COORDS, qd + i * qstep, pp + (size_t)i * pstride, acc + i * PAPER_FIVEBAR_N_DRIVERS,
                                                    eps + i * 4);
             bad += status[i] != PAPER_FIVEBAR_OK;
         }
         Py_END_ALLOW_THREADS
     }
     for (k = 0; k < nv; ++k) PyBuffer_Release(&v[k]);
+    if (pheld) PyBuffer_Release(&vp);
     return failed ? NULL : PyLong_FromSsize_t(bad);
 }
 
 static PyObject *paper_fivebar_py_forward_batch(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     double p[PAPER_FIVEBAR_N_PARAMS];
-    Py_buffer v[7];
+    Py_buffer v[7], vp;
     Py_ssize_t rows[7], k, i, bad = 0;
+    const double *pp = NULL;
+    size_t pstride = 0;
+    int pheld = 0;
     static const Py_ssize_t width[7] = { PAPER_FIVEBAR_N_DRIVERS, PAPER_FIVEBAR_N_DRIVERS, 2, PAPER_FIVEBAR_N_COORDS, PAPER_FIVEBAR_N_DRIVERS,
                                          4, 1 };
     static const char *names[7] = { "drivers", "qd", "guess", "x", "acc", "eps", "status" };
     static const int at[7] = { 0, 1, 2, 4, 5, 6, 7 };
     int nv = 0, failed = 0;
     (void)self;
-    if (paper_fivebar_nargs(nargs, 8, 8, "forward_batch") || paper_fivebar_params(args, nargs, 3, p))
+    if (paper_fivebar_nargs(nargs, 8, 8, "forward_batch"))
         return NULL;
     for (k = 0; k < 7 && !failed; ++k, ++nv)
         failed = paper_fivebar_view(args[at[k]], &v[k], width[k], k >= 3, k == 6, &rows[k], names[k]) < 0;
@@ -281,6 +316,7 @@ static PyObject *paper_fivebar_py_forward_batch(PyObject *self, PyObject *const 
             if (rows[k] != rows[0] && !(k <= 2 && rows[k] == 1)) failed = 1;
         if (failed) PyErr_SetString(PyExc_ValueError, "the batch's buffers have different numbers of rows");
     }
+    if (!failed) failed = paper_fivebar_batch_params(args, 3, rows[0], p, &vp, &pheld, &pp, &pstride) < 0;
     if (!failed) {
         const double *drv = (const double *)v[0].buf, *qd = (const double *)v[1].buf, *guess = (const double *)v[2].buf;
         double *x = (double *)v[3].buf, *acc = (double *)v[4].buf, *eps = (double *)v[5].buf;
@@ -288,13 +324,14 @@ static PyObject *paper_fivebar_py_forward_batch(PyObject *self, PyObject *const 
         const Py_ssize_t qstep = rows[1] == 1 ? 0 : PAPER_FIVEBAR_N_DRIVERS, gstep = rows[2] == 1 ? 0 : 2;
         Py_BEGIN_ALLOW_THREADS
         for (i = 0; i < rows[0]; ++i) {
-            status[i] = paper_fivebar_forward(drv + i * PAPER_FIVEBAR_N_DRIVERS, qd + i * qstep, guess + i * gstep, p, x + i * PAPER_FIVEBAR_N_COORDS,
+            status[i] = paper_fivebar_forward(drv + i * PAPER_FIVEBAR_N_DRIVERS, qd + i * qstep, guess + i * gstep, pp + (size_t)i * pstride, x + i * PAPER_FIVEBAR_N_COORDS,
                                              acc + i * PAPER_FIVEBAR_N_DRIVERS, eps + i * 4);
             bad += status[i] != PAPER_FIVEBAR_OK;
         }
         Py_END_ALLOW_THREADS
     }
     for (k = 0; k < nv; ++k) PyBuffer_Release(&v[k]);
+    if (pheld) PyBuffer_Release(&vp);
     return failed ? NULL : PyLong_FromSsize_t(bad);
 }
 

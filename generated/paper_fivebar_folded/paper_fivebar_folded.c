@@ -10,7 +10,7 @@
 #include <math.h>
 
 #include "_reducedmech_runtime.h"
-#if REDUCEDMECH_RUNTIME != 3
+#if REDUCEDMECH_RUNTIME != 4
 #error "_reducedmech_runtime.h is from another version of reducedmech: regenerate this module"
 #endif
 
@@ -1818,13 +1818,13 @@ int paper_fivebar_folded_forward(const double *PAPER_FIVEBAR_FOLDED_RESTRICT dri
 size_t paper_fivebar_folded_accelerations_batch(size_t n, const double *PAPER_FIVEBAR_FOLDED_RESTRICT x, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, double *PAPER_FIVEBAR_FOLDED_RESTRICT acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT eps, int *PAPER_FIVEBAR_FOLDED_RESTRICT status)
 {
     double work[PAPER_FIVEBAR_FOLDED_WORK];
-    return reducedmech_accelerations_batch(&paper_fivebar_folded_mechanism, n, x, qd, NULL, 0.0, acc, eps, status, work);
+    return reducedmech_accelerations_batch(&paper_fivebar_folded_mechanism, n, x, qd, NULL, 0, 0.0, acc, eps, status, work);
 }
 
 size_t paper_fivebar_folded_forward_batch(size_t n, const double *PAPER_FIVEBAR_FOLDED_RESTRICT drivers, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd, const double *PAPER_FIVEBAR_FOLDED_RESTRICT guess, double *PAPER_FIVEBAR_FOLDED_RESTRICT x, double *PAPER_FIVEBAR_FOLDED_RESTRICT acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT eps, int *PAPER_FIVEBAR_FOLDED_RESTRICT status)
 {
     double work[PAPER_FIVEBAR_FOLDED_WORK];
-    return reducedmech_forward_batch(&paper_fivebar_folded_mechanism, n, drivers, qd, guess, NULL, 0.0, x, acc, eps, status, work);
+    return reducedmech_forward_batch(&paper_fivebar_folded_mechanism, n, drivers, qd, guess, NULL, 0, 0.0, x, acc, eps, status, work);
 }
 
 int paper_fivebar_folded_simulate_rk4(const double *PAPER_FIVEBAR_FOLDED_RESTRICT drivers0, const double *PAPER_FIVEBAR_FOLDED_RESTRICT qd0, const double *PAPER_FIVEBAR_FOLDED_RESTRICT guess, double t0, double dt, size_t nsteps, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_x, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_xd, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_acc, double *PAPER_FIVEBAR_FOLDED_RESTRICT traj_chart, size_t *PAPER_FIVEBAR_FOLDED_RESTRICT done)

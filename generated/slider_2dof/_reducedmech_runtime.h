@@ -10,7 +10,7 @@
  */
 #ifndef REDUCEDMECH_RUNTIME
 /* The interface version; a generated module refuses a runtime of another one. */
-#define REDUCEDMECH_RUNTIME 3
+#define REDUCEDMECH_RUNTIME 4
 
 #include <math.h>
 #include <stddef.h>
@@ -537,31 +537,42 @@ static inline int reducedmech_forward(const reducedmech_mechanism *m, const doub
     return status;
 }
 
-/* accelerations over n states (row-major); returns the number of nonzero statuses. */
+/* State k's parameters: p + k * p_stride (p itself for a stride 0: p may be NULL). */
+static inline const double *reducedmech_row_params(const double *p, size_t p_stride, size_t k)
+{
+    return p_stride ? p + k * p_stride : p;
+}
+
+/* accelerations over n states (row-major), state k with the parameters p + k * p_stride;
+ * returns the number of nonzero statuses. */
 static inline size_t reducedmech_accelerations_batch(const reducedmech_mechanism *m, size_t n, const double *x,
-                                                     const double *qd, const double *p, double t, double *acc,
-                                                     double *eps, int *status, double *work)
+                                                     const double *qd, const double *p, size_t p_stride, double t,
+                                                     double *acc, double *eps, int *status, double *work)
 {
     const size_t nc = (size_t)(m->n_drivers + m->n_dep), nd = (size_t)m->n_drivers, nb = (size_t)m->n_bodies;
     size_t k, bad = 0;
     for (k = 0; k < n; ++k) {
-        status[k] = reducedmech_accelerations(m, x + k * nc, qd + k * nd, p, t, acc + k * nd, eps + k * nb, work);
+        status[k] = reducedmech_accelerations(m, x + k * nc, qd + k * nd, reducedmech_row_params(p, p_stride, k), t,
+                                              acc + k * nd, eps + k * nb, work);
         bad += status[k] != m->ok;
     }
     return bad;
 }
 
-/* forward over n states (row-major); returns the number of nonzero statuses. */
+/* forward over n states (row-major), state k with the parameters p + k * p_stride;
+ * returns the number of nonzero statuses. */
 static inline size_t reducedmech_forward_batch(const reducedmech_mechanism *m, size_t n, const double *drivers,
-                                               const double *qd, const double *guess, const double *p, double t,
-                                               double *x, double *acc, double *eps, int *status, double *work)
+                                               const double *qd, const double *guess, const double *p,
+                                               size_t p_stride, double t, double *x, double *acc, double *eps,
+                                               int *status, double *work)
 {
     const size_t nc = (size_t)(m->n_drivers + m->n_dep), nd = (size_t)m->n_drivers, nb = (size_t)m->n_bodies;
     const size_t ndep = (size_t)m->n_dep;
     size_t k, bad = 0;
     for (k = 0; k < n; ++k) {
-        status[k] = reducedmech_forward(m, drivers + k * nd, qd + k * nd, guess + k * ndep, p, t, x + k * nc,
-                                        acc + k * nd, eps + k * nb, work);
+        status[k] = reducedmech_forward(m, drivers + k * nd, qd + k * nd, guess + k * ndep,
+                                        reducedmech_row_params(p, p_stride, k), t, x + k * nc, acc + k * nd,
+                                        eps + k * nb, work);
         bad += status[k] != m->ok;
     }
     return bad;

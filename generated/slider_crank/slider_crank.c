@@ -10,7 +10,7 @@
 #include <math.h>
 
 #include "_reducedmech_runtime.h"
-#if REDUCEDMECH_RUNTIME != 3
+#if REDUCEDMECH_RUNTIME != 4
 #error "_reducedmech_runtime.h is from another version of reducedmech: regenerate this module"
 #endif
 
@@ -1450,16 +1450,16 @@ int slider_crank_forward(const double *SLIDER_CRANK_RESTRICT drivers, const doub
     return reducedmech_forward(&slider_crank_mechanism, drivers, qd, guess, p, 0.0, x, acc, eps, work);
 }
 
-size_t slider_crank_accelerations_batch(size_t n, const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps, int *SLIDER_CRANK_RESTRICT status)
+size_t slider_crank_accelerations_batch(size_t n, const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, size_t p_stride, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps, int *SLIDER_CRANK_RESTRICT status)
 {
     double work[SLIDER_CRANK_WORK];
-    return reducedmech_accelerations_batch(&slider_crank_mechanism, n, x, qd, p, 0.0, acc, eps, status, work);
+    return reducedmech_accelerations_batch(&slider_crank_mechanism, n, x, qd, p, p_stride, 0.0, acc, eps, status, work);
 }
 
-size_t slider_crank_forward_batch(size_t n, const double *SLIDER_CRANK_RESTRICT drivers, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT x, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps, int *SLIDER_CRANK_RESTRICT status)
+size_t slider_crank_forward_batch(size_t n, const double *SLIDER_CRANK_RESTRICT drivers, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, size_t p_stride, double *SLIDER_CRANK_RESTRICT x, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps, int *SLIDER_CRANK_RESTRICT status)
 {
     double work[SLIDER_CRANK_WORK];
-    return reducedmech_forward_batch(&slider_crank_mechanism, n, drivers, qd, guess, p, 0.0, x, acc, eps, status, work);
+    return reducedmech_forward_batch(&slider_crank_mechanism, n, drivers, qd, guess, p, p_stride, 0.0, x, acc, eps, status, work);
 }
 
 int slider_crank_simulate_rk4(const double *SLIDER_CRANK_RESTRICT drivers0, const double *SLIDER_CRANK_RESTRICT qd0, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double t0, double dt, size_t nsteps, double *SLIDER_CRANK_RESTRICT traj_x, double *SLIDER_CRANK_RESTRICT traj_xd, double *SLIDER_CRANK_RESTRICT traj_acc, double *SLIDER_CRANK_RESTRICT traj_chart, size_t *SLIDER_CRANK_RESTRICT done)

@@ -66,7 +66,7 @@ int main(int argc, char **argv)
         if (r) best[0][r - 1] = (now() - t0) / n;
         /* 1: the batched entry point */
         t0 = now();
-        {prefix}_accelerations_batch(n, x, qd, {pargs}acc, eps, status);
+        {prefix}_accelerations_batch(n, x, qd, {bpargs}acc, eps, status);
         if (r) best[1][r - 1] = (now() - t0) / n;
         /* 2: forward dynamics from the drivers alone, warm guess: the state's own dependent coordinates + 1e-3 */
         t0 = now();
@@ -126,7 +126,8 @@ def time_c(c_path, X, QD, p=None, reps=15, cc=None, cold=None):
     P = name.upper()
     pargs = "" if folded else f"{name}_defaults, "
     single = f"{name}_accelerations(x + k * NC, qd + k * ND, {pargs}acc + k * ND, eps + k * NB);"
-    src = _HARNESS.format(name=name, P=P, prefix=name, pargs=pargs, placeholder_single=single)
+    bpargs = "" if folded else f"{name}_defaults, 0, "
+    src = _HARNESS.format(name=name, P=P, prefix=name, pargs=pargs, bpargs=bpargs, placeholder_single=single)
     if p is not None and not folded:
         raise ValueError("the harness uses the generated defaults")
     cc = cc or os.environ.get("CC", "cc")

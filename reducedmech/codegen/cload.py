@@ -103,6 +103,21 @@ class CModule:
         arr = np.ascontiguousarray(self.defaults if p is None else p, dtype=float)
         return [self._ptr(arr)], arr
 
+    def _batch_p(self, p, n):
+        """A batch's parameter arguments ``[p, p_stride]`` (none when folded) and the array
+        kept alive: ``p`` None (the defaults) or one vector for every state (stride 0),
+        or ``(n, n_params)`` rows, one per state (stride n_params)."""
+        if self.folded:
+            return [], None
+        arr = np.ascontiguousarray(self.defaults if p is None else p, dtype=float)
+        if arr.ndim == 1 or (arr.ndim == 2 and arr.shape[0] == 1 and n != 1):
+            if arr.size != self.n_params:
+                raise ValueError(f"p: {arr.size} values, expected {self.n_params}")
+            return [self._ptr(arr), 0], arr
+        if arr.shape != (n, self.n_params):
+            raise ValueError(f"p: shape {arr.shape}, expected ({self.n_params},) or ({n}, {self.n_params})")
+        return [self._ptr(arr), self.n_params], arr
+
     def accelerations(self, x, qd, p=None, t=0.0):
         """One state: ``(acc, eps, status)``."""
         x = np.ascontiguousarray(x, dtype=float)
@@ -115,11 +130,12 @@ class CModule:
         return acc, eps, st
 
     def accelerations_batch(self, x, qd, p=None, t=0.0):
-        """n states in one C call: ``(acc (n, s), eps (n, nb), status (n,))``."""
+        """n states in one C call: ``(acc (n, s), eps (n, nb), status (n,))``; ``p`` one
+        parameter vector for all states or ``(n, n_params)``, one row per state."""
         x = np.ascontiguousarray(x, dtype=float).reshape(-1, self.n_coords)
         n = x.shape[0]
         qd = np.ascontiguousarray(np.broadcast_to(qd, (n, self.n_drivers)), dtype=float)
-        pa, keep = self._args_p(p)
+        pa, keep = self._batch_p(p, n)
         acc = np.empty((n, self.n_drivers))
         eps = np.empty((n, self.n_bodies))
         status = np.empty(n, dtype=np.intc)
@@ -137,11 +153,13 @@ class CModule:
         return x, st
 
     def forward_batch(self, drivers, qd, guess, p=None, t=0.0):
+        """n states in one C call: ``(x, acc, eps, status)``; ``qd`` and ``guess`` broadcast,
+        ``p`` one parameter vector for all states or ``(n, n_params)``, one row per state."""
         d = np.ascontiguousarray(drivers, dtype=float).reshape(-1, self.n_drivers)
         n = d.shape[0]
         qd = np.ascontiguousarray(np.broadcast_to(qd, (n, self.n_drivers)), dtype=float)
         g = np.ascontiguousarray(np.broadcast_to(guess, (n, self.n_dep)), dtype=float)
-        pa, keep = self._args_p(p)
+        pa, keep = self._batch_p(p, n)
         x = np.empty((n, self.n_coords))
         acc = np.empty((n, self.n_drivers))
         eps = np.empty((n, self.n_bodies))

@@ -245,7 +245,7 @@ def _py_params(args):
 
 
 #: What the runtime is passed for an argument the module does not have.
-_ABSENT = {"c": {"p": "NULL", "t": "0.0"}, "numpy": {"p": "None", "t": "0.0"}}
+_ABSENT = {"c": {"p": "NULL", "p_stride": "0", "t": "0.0"}, "numpy": {"p": "None", "p_stride": "0", "t": "0.0"}}
 
 
 def _entries(target, prefix, fold, time_dependent, sizes, fmt):
@@ -260,7 +260,7 @@ def _entries(target, prefix, fold, time_dependent, sizes, fmt):
         for a in e.args:
             if target not in a.targets:
                 continue
-            if (a.name == "p" and fold) or (a.name == "t" and not time_dependent):
+            if (a.name in ("p", "p_stride") and fold) or (a.name == "t" and not time_dependent):
                 call.append(_ABSENT[target][a.name])
                 continue
             args.append(_arg(a))

@@ -22,7 +22,7 @@ __all__ = ["C_TYPES", "RETURNED", "Arg", "Entry", "RUNTIME_ENTRIES", "RUNTIME_KE
 
 #: The version of the runtime's interface (the runtime files carry the same number; a
 #: generated module refuses a runtime of another one).
-RUNTIME_API = 3
+RUNTIME_API = 4
 
 #: C type of each argument kind (``struct``: a pointer to the module's ``NAME_<struct>_t``).
 C_TYPES = {
@@ -71,6 +71,9 @@ class Entry:
 
 _P = Arg("p", "in", "DEFAULTS")
 _T = Arg("t", "scalar", "0.0")
+#: A batch's parameter stride: 0, one parameter set ``p`` for every state; N_PARAMS, row
+#: k of ``p`` (n x N_PARAMS) for state k (absent with ``p`` in a folded build).
+_P_STRIDE = Arg("p_stride", "count", "0")
 
 RUNTIME_ENTRIES = (
     Entry("accelerations", "int",
@@ -112,19 +115,21 @@ RUNTIME_ENTRIES = (
           "accelerations. Returns ``x, acc, eps, status``.",
           work=True),
     Entry("accelerations_batch", "size_t",
-          (Arg("n", "count"), Arg("x", "in"), Arg("qd", "in"), _P, _T,
+          (Arg("n", "count"), Arg("x", "in"), Arg("qd", "in"), _P, _P_STRIDE, _T,
            Arg("acc", "out", shape=("n", "drivers")), Arg("eps", "out", shape=("n", "bodies")),
            Arg("status", "status", shape=("n",))),
           (),
-          "accelerations over n states (x: n x {n_coords}, qd: n x {n_drivers}, row-major; one parameter set);\n"
-          " * status[i] per state; returns the number of states with a nonzero status.",
+          "accelerations over n states (x: n x {n_coords}, qd: n x {n_drivers}, row-major); state k reads the\n"
+          " * parameters p + k * p_stride: p_stride 0, one set for all; {PREFIX}_N_PARAMS, p is n x {PREFIX}_N_PARAMS,\n"
+          " * one row per state. status[i] per state; returns the number of states with a nonzero status.",
           "", work=True, targets=("c",)),
     Entry("forward_batch", "size_t",
-          (Arg("n", "count"), Arg("drivers", "in"), Arg("qd", "in"), Arg("guess", "in"), _P, _T,
+          (Arg("n", "count"), Arg("drivers", "in"), Arg("qd", "in"), Arg("guess", "in"), _P, _P_STRIDE, _T,
            Arg("x", "out", shape=("n", "coords")), Arg("acc", "out", shape=("n", "drivers")),
            Arg("eps", "out", shape=("n", "bodies")), Arg("status", "status", shape=("n",))),
           (),
-          "forward over n states (drivers: n x {n_drivers}, qd: n x {n_drivers}, guess: n x {n_dep}).",
+          "forward over n states (drivers: n x {n_drivers}, qd: n x {n_drivers}, guess: n x {n_dep}; parameters\n"
+          " * p + k * p_stride for state k, as accelerations_batch).",
           "", work=True, targets=("c",)),
     Entry("simulate_rk4", "int",
           (Arg("drivers0", "in"), Arg("qd0", "in"), Arg("guess", "in"), _P, Arg("t0", "scalar", "0.0"),

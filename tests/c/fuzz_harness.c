@@ -76,9 +76,11 @@
 /* The parameter argument (absent in a folded build) and the time argument. */
 #if NP > 0
 #define PA p,
+#define PBA p, 0,
 #define NPA NP
 #else
 #define PA
+#define PBA
 #define NPA 1
 #endif
 #define TA(fn) CAT(TA_, fn)
@@ -569,7 +571,7 @@ static void iteration(int kind)
         }
         for (k = 0; k < n * NC; ++k) bxs[k] = SENT_A;
         for (k = 0; k <= n; ++k) bst[k] = -77;
-        ret = FN(accelerations_batch)(n, bx, bqd, PA TA(accelerations_batch) bacc, beps, bst);
+        ret = FN(accelerations_batch)(n, bx, bqd, PBA TA(accelerations_batch) bacc, beps, bst);
         ++n_calls;
         for (k = 0; k < n; ++k) {
             s_ = FN(accelerations)(bx + k * NC, bqd + k * ND, PA TA(accelerations) sacc, seps);
@@ -583,7 +585,7 @@ static void iteration(int kind)
 
         for (k = 0; k <= n; ++k) bst[k] = -77;
         bad = 0;
-        ret = FN(forward_batch)(n, bdrv, bqd, bguess, PA TA(forward_batch) bxs, bacc, beps, bst);
+        ret = FN(forward_batch)(n, bdrv, bqd, bguess, PBA TA(forward_batch) bxs, bacc, beps, bst);
         ++n_calls;
         for (k = 0; k < n; ++k) {
             s_ = FN(forward)(bdrv + k * ND, bqd + k * ND, bguess + k * NDEP, PA TA(forward) sx, sacc, seps);
