@@ -25,7 +25,8 @@ import sympy as sp
 
 from ..model import GROUND
 
-__all__ = ["TransmissionJoint", "transmission_joints", "transmission_angles", "mechanical_advantage"]
+__all__ = ["TransmissionJoint", "transmission_joints", "transmission_angles", "transmission_fn",
+           "mechanical_advantage"]
 
 
 @dataclass(frozen=True)
@@ -92,20 +93,31 @@ def _directions_fn(mech, tjoints):
 
 
 def transmission_angles(mech, coords, params) -> dict[str, np.ndarray]:
-    """``{joint: mu (N,) [rad]}`` at the poses ``coords`` (N, n)."""
+    """``{joint: mu (N,) [rad]}`` at the poses ``coords`` (N, n); ``params`` one parameter
+    vector, or (n_params, N): a vector per pose."""
+    return transmission_fn(mech)(coords, params)
+
+
+def transmission_fn(mech):
+    """``f(coords (N, n), params) -> {joint: mu (N,) [rad]}`` as :func:`transmission_angles`,
+    its expressions turned into a function once (for repeated calls)."""
     tjoints = transmission_joints(mech.model)
-    if not tjoints:
-        return {}
-    fn = _directions_fn(mech, tjoints)
-    coords = np.atleast_2d(np.asarray(coords, dtype=float))
+    fn = _directions_fn(mech, tjoints) if tjoints else None
     npar = len(mech.model.parameters)
-    vals = [np.broadcast_to(np.asarray(v, dtype=float), coords.shape[:1])
-            for v in fn(coords.T, list(params[:npar]))]
-    out = {}
-    for i, tj in enumerate(tjoints):
-        ux, uy, vx, vy = vals[4 * i:4 * i + 4]
-        out[tj.joint] = np.arctan2(np.abs(ux * vy - uy * vx), ux * vx + uy * vy)
-    return out
+
+    def angles(coords, params):
+        if fn is None:
+            return {}
+        coords = np.atleast_2d(np.asarray(coords, dtype=float))
+        vals = [np.broadcast_to(np.asarray(v, dtype=float), coords.shape[:1])
+                for v in fn(coords.T, list(params[:npar]))]
+        out = {}
+        for i, tj in enumerate(tjoints):
+            ux, uy, vx, vy = vals[4 * i:4 * i + 4]
+            out[tj.joint] = np.arctan2(np.abs(ux * vy - uy * vx), ux * vx + uy * vy)
+        return out
+
+    return angles
 
 
 def mechanical_advantage(K, q) -> np.ndarray:

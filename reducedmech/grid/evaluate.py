@@ -1,0 +1,165 @@
+"""One chunk of a design sweep: every design of the chunk turned through a full turn of
+its driver at constant speed, all poses of all designs in one batch.
+
+The poses and the reduced quantities come from one call of the cycle kernel
+(:mod:`~reducedmech.grid.kernel`: the generated C module's position analysis, warm-started
+pose to pose, its partial reduced mechanism of the swept driver and its pose check, with a
+parameter row per design); the transmission angles from the poses
+(:func:`reducedmech.design.transmission.transmission_fn`, vectorised over all poses).
+
+Per design (one row) :func:`summarise` gives the columns of :data:`COLUMNS`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .axes import Grid
+
+__all__ = ["SweepSetup", "Evaluator", "COLUMNS", "STATUSES", "summary_columns"]
+
+#: A design's status: every pose assembled and regular; the driver cannot turn fully (dead
+#: centres bound its range; the summaries are over the feasible poses); no pose assembles;
+#: a pose of the turn is singular, or the assembly changes branch (a dead centre crossed).
+STATUSES = ("ok", "no_full_turn", "cannot_assemble", "singular")
+
+#: The summary columns, their units and whether a designer wants them small (False) or large.
+COLUMNS = {
+    "feasible_fraction": ("1", True), "full_turn": ("1", True), "dead_centres": ("1", False),
+    "Jstar_min": ("kg m^2", False), "Jstar_max": ("kg m^2", False), "Jstar_mean": ("kg m^2", False),
+    "tau_peak": ("N m", False), "tau_rms": ("N m", False), "tau_mean": ("N m", False),
+    "transmission_min": ("deg", True), "min_indicator": ("1", True),
+    "dE": ("J", False), "J_required": ("kg m^2", False), "J_fly": ("kg m^2", False),
+}
+
+
+def summary_columns(delta) -> list[str]:
+    """The summary columns of a sweep (the flywheel's only with ``delta``)."""
+    return [c for c in COLUMNS if delta is not None or c not in ("dE", "J_required", "J_fly")]
+
+
+@dataclass(frozen=True)
+class SweepSetup:
+    """Everything a worker needs to evaluate a chunk (picklable): the ``spec`` (a file
+    path or a bundled name), the :class:`Grid`, the swept ``driver`` (its index), the
+    ``points`` per turn, the constant speed ``omega`` [rad/s], the flywheel's ``delta``
+    (or None), the instant's driver values ``drivers0`` and dependent ``guess`` (the
+    assembly branch), and ``chunk`` designs per chunk."""
+
+    spec: str
+    spec_hash: str
+    grid: Grid
+    driver: int
+    points: int
+    omega: float
+    delta: float | None
+    drivers0: tuple[float, ...]
+    guess: tuple[float, ...]
+    chunk: int
+
+    @property
+    def n_chunks(self) -> int:
+        return -(-self.grid.size // self.chunk)
+
+    def bounds(self, index: int) -> tuple[int, int]:
+        """The designs ``start..stop-1`` of chunk ``index``."""
+        start = index * self.chunk
+        return start, min(start + self.chunk, self.grid.size)
+
+    def angles(self) -> np.ndarray:
+        """The driver's values over the turn [rad]: N equal steps from the instant's."""
+        return self.drivers0[self.driver] + 2.0 * math.pi * np.arange(self.points) / self.points
+
+    def describe(self) -> dict:
+        """The setup as JSON-able data (what makes two sweeps the same)."""
+        return {"spec": self.spec_hash, "axes": self.grid.describe(), "base": list(self.grid.base),
+                "driver": self.driver, "points": self.points, "omega": self.omega, "delta": self.delta,
+                "drivers0": list(self.drivers0), "guess": list(self.guess), "chunk": self.chunk}
+
+
+class Evaluator:
+    """The compiled cycle kernel of a mechanism (:class:`~reducedmech.grid.kernel.CycleKernel`),
+    its transmission angles, and the chunk evaluation (:meth:`chunk`)."""
+
+    def __init__(self, mech, setup: SweepSetup):
+        from ..design.transmission import transmission_fn
+        from .kernel import CycleKernel
+
+        self.setup = setup
+        self.kernel = CycleKernel(mech, setup.driver)
+        self._transmission = transmission_fn(mech)
+        self.s = len(mech.model.drivers)
+
+    def chunk(self, P: np.ndarray) -> dict[str, np.ndarray]:
+        """The summary columns (:data:`COLUMNS`, and ``status``) of the designs ``P`` (m, n_params)."""
+        su = self.setup
+        m, N = len(P), su.points
+        qd = np.zeros(self.s)
+        qd[su.driver] = su.omega
+        x, Jstar, tau, indicator, S, dets = self.kernel(P, su.angles(), su.drivers0, qd, su.guess)
+        valid = S == 0
+        assembled = S != self.kernel.interface["status"]["ASSEMBLY_FAILED"]
+        mu = self._transmission(x.reshape(m * N, -1), np.repeat(P, N, axis=0).T)
+        quality = (np.min([np.minimum(a, np.pi - a) for a in mu.values()], axis=0).reshape(m, N)
+                   if mu else np.full((m, N), np.nan))
+        return _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality)
+
+
+def _masked(fn, a, mask):
+    """``fn`` over each row's entries where ``mask`` (NaN for a row without any)."""
+    filled = np.where(mask, a, np.nan)
+    with np.errstate(all="ignore"):
+        out = fn(filled, axis=1)
+    return np.where(mask.any(axis=1), out, np.nan)
+
+
+def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
+    m, N = S.shape
+    n_ok = valid.sum(axis=1)
+    signs = np.sign(np.where(valid[:, :, None], dets, 0.0))
+    crossed = ((signs > 0).any(axis=1) & (signs < 0).any(axis=1)).any(axis=1)
+    full = assembled.all(axis=1)
+    status = np.where(~assembled.any(axis=1) | (n_ok == 0), "cannot_assemble",
+                      np.where(~full, "no_full_turn", np.where((n_ok < N) | crossed, "singular", "ok")))
+    cols = {
+        "status": status.astype("<U16"),
+        "feasible_fraction": assembled.mean(axis=1),
+        "full_turn": full.astype(float),
+        "dead_centres": (~full & assembled.any(axis=1)).astype(float),
+        "Jstar_min": _masked(np.nanmin, Jstar, valid),
+        "Jstar_max": _masked(np.nanmax, Jstar, valid),
+        "Jstar_mean": _masked(np.nanmean, Jstar, valid),
+        "tau_peak": _masked(np.nanmax, np.abs(tau), valid),
+        "tau_rms": np.sqrt(_masked(np.nanmean, tau * tau, valid)),
+        "tau_mean": _masked(np.nanmean, tau, valid),
+        "transmission_min": np.degrees(_masked(np.nanmin, quality, valid & np.isfinite(quality))),
+        "min_indicator": _masked(np.nanmin, indicator, valid),
+    }
+    if su.delta is not None:
+        ok = status == "ok"
+        dE = np.full(m, np.nan)
+        if ok.any():
+            dE[ok] = energy_fluctuation_rows(tau[ok])
+        Jreq = dE / (su.delta * su.omega ** 2)
+        cols["dE"] = dE
+        cols["J_required"] = Jreq
+        cols["J_fly"] = np.where(ok, np.maximum(Jreq - cols["Jstar_mean"], 0.0), np.nan)
+    return cols
+
+
+def energy_fluctuation_rows(tau, refine=16):
+    """:func:`reducedmech.design.flywheel.energy_fluctuation`'s ``dE`` of every row of
+    ``tau`` (rows of N equal steps of a full turn), the rows at once."""
+    tau = np.asarray(tau, float)
+    n = tau.shape[1]
+    c = np.fft.rfft(tau - tau.mean(axis=1, keepdims=True), axis=1)
+    k = np.arange(c.shape[1])
+    C = np.zeros_like(c)
+    C[:, 1:] = c[:, 1:] / (1j * k[1:])
+    if n % 2 == 0:
+        C[:, -1] = 0.0
+    E = np.fft.irfft(C, n=refine * n, axis=1) * refine
+    return E.max(axis=1) - E.min(axis=1)
