@@ -2,7 +2,9 @@
 
 The extras of the package: ``[sim]`` (scipy: the adaptive integrators, motion tables),
 ``[plot]`` (matplotlib and pillow: the charts, the drawings and the animated GIF),
-``[c]`` (cffi: the generated C module called from Python) and ``[all]``.
+``[c]`` (cffi: the generated C module called from Python), ``[all]`` (those three) and
+``[sweep]`` (dask, distributed, pyarrow, tqdm: design sweeps on Dask, Parquet tables, the
+progress bar).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ __all__ = ["EXTRAS", "MissingExtraError", "require", "available"]
 
 #: Extra -> the distributions it installs.
 EXTRAS = {"sim": ("scipy",), "plot": ("matplotlib", "pillow"), "c": ("cffi",),
-          "all": ("scipy", "matplotlib", "pillow", "cffi")}
+          "all": ("scipy", "matplotlib", "pillow", "cffi"), "sweep": ("dask", "distributed", "pyarrow", "tqdm")}
 
 #: Import name -> distribution name, where they differ.
 _DISTRIBUTION = {"PIL": "pillow"}

@@ -73,6 +73,7 @@ def test_dependencies_and_extras():
     extras = {k: set(v) for k, v in project["optional-dependencies"].items()}
     assert extras["all"] == extras["sim"] | extras["plot"] | extras["c"]
     assert extras["all"] <= extras["test"] and extras["all"] <= extras["bench"]
+    assert extras["sweep"] <= extras["test"]  # CI runs the Dask sweep tests
     assert {"pytest", "mpmath", "hypothesis", "nbclient", "nbformat", "ipykernel", "ruff", "mypy"} <= {
         _name(r) for r in extras["test"]}
     assert all(_name(r) != "reducedmech" for v in extras.values() for r in v)  # no self-reference

@@ -1,5 +1,5 @@
-"""Command line: ``reducedmech [demo|derive|solve|generate|simulate|torque|cycle|members|
-prune|draw|bench|cache] [SPEC] ...``; plain ``reducedmech`` runs ``demo``, the main job.
+"""Command line: ``reducedmech [demo|derive|solve|generate|simulate|torque|cycle|sweep|
+members|prune|draw|bench|cache] [SPEC] ...``; plain ``reducedmech`` runs ``demo``, the main job.
 
 One module per subcommand, each with ``add_parser(subparsers)`` and ``run(args) -> int``;
 ``_common`` holds what they share. Every user mistake is one line on stderr and exit code
@@ -17,8 +17,8 @@ from ._common import PROG, Parser, print_error, run_command
 __all__ = ["main", "build_parser", "COMMANDS", "version"]
 
 #: The subcommands, in the order of the help.
-COMMANDS = ("demo", "derive", "solve", "generate", "simulate", "torque", "cycle", "members", "prune", "draw", "bench",
-            "cache")
+COMMANDS = ("demo", "derive", "solve", "generate", "simulate", "torque", "cycle", "sweep", "members", "prune", "draw",
+            "bench", "cache")
 DEFAULT_COMMAND = "demo"
 
 
