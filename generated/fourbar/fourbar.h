@@ -198,8 +198,9 @@ int fourbar_solve_position(const double *FOURBAR_RESTRICT drivers, const double 
 /* Forward dynamics from the drivers alone: solve_position, then accelerations. */
 int fourbar_forward(const double *FOURBAR_RESTRICT drivers, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT guess, const double *FOURBAR_RESTRICT p, double *FOURBAR_RESTRICT x, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps);
 /* accelerations over n states (x: n x 3, qd: n x 1, row-major); state k reads the
- * parameters p + k * p_stride: p_stride 0, one set for all; FOURBAR_N_PARAMS, p is n x FOURBAR_N_PARAMS,
- * one row per state. status[i] per state; returns the number of states with a nonzero status. */
+ * parameters p + k * p_stride: p_stride 0, one set for all; FOURBAR_N_PARAMS, p holds n rows
+ * of FOURBAR_N_PARAMS, one per state. status[i] per state; returns the number of states with a
+ * nonzero status. */
 size_t fourbar_accelerations_batch(size_t n, const double *FOURBAR_RESTRICT x, const double *FOURBAR_RESTRICT qd, const double *FOURBAR_RESTRICT p, size_t p_stride, double *FOURBAR_RESTRICT acc, double *FOURBAR_RESTRICT eps, int *FOURBAR_RESTRICT status);
 /* forward over n states (drivers: n x 1, qd: n x 1, guess: n x 2; parameters
  * p + k * p_stride for state k, as accelerations_batch). */

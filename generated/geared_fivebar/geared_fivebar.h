@@ -196,8 +196,9 @@ int geared_fivebar_solve_position(const double *GEARED_FIVEBAR_RESTRICT drivers,
 /* Forward dynamics from the drivers alone: solve_position, then accelerations. */
 int geared_fivebar_forward(const double *GEARED_FIVEBAR_RESTRICT drivers, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT guess, const double *GEARED_FIVEBAR_RESTRICT p, double *GEARED_FIVEBAR_RESTRICT x, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps);
 /* accelerations over n states (x: n x 4, qd: n x 1, row-major); state k reads the
- * parameters p + k * p_stride: p_stride 0, one set for all; GEARED_FIVEBAR_N_PARAMS, p is n x GEARED_FIVEBAR_N_PARAMS,
- * one row per state. status[i] per state; returns the number of states with a nonzero status. */
+ * parameters p + k * p_stride: p_stride 0, one set for all; GEARED_FIVEBAR_N_PARAMS, p holds n rows
+ * of GEARED_FIVEBAR_N_PARAMS, one per state. status[i] per state; returns the number of states with a
+ * nonzero status. */
 size_t geared_fivebar_accelerations_batch(size_t n, const double *GEARED_FIVEBAR_RESTRICT x, const double *GEARED_FIVEBAR_RESTRICT qd, const double *GEARED_FIVEBAR_RESTRICT p, size_t p_stride, double *GEARED_FIVEBAR_RESTRICT acc, double *GEARED_FIVEBAR_RESTRICT eps, int *GEARED_FIVEBAR_RESTRICT status);
 /* forward over n states (drivers: n x 1, qd: n x 1, guess: n x 3; parameters
  * p + k * p_stride for state k, as accelerations_batch). */

@@ -189,8 +189,9 @@ int paper_fivebar_solve_position(const double *PAPER_FIVEBAR_RESTRICT drivers, c
 /* Forward dynamics from the drivers alone: solve_position, then accelerations. */
 int paper_fivebar_forward(const double *PAPER_FIVEBAR_RESTRICT drivers, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT guess, const double *PAPER_FIVEBAR_RESTRICT p, double *PAPER_FIVEBAR_RESTRICT x, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps);
 /* accelerations over n states (x: n x 4, qd: n x 2, row-major); state k reads the
- * parameters p + k * p_stride: p_stride 0, one set for all; PAPER_FIVEBAR_N_PARAMS, p is n x PAPER_FIVEBAR_N_PARAMS,
- * one row per state. status[i] per state; returns the number of states with a nonzero status. */
+ * parameters p + k * p_stride: p_stride 0, one set for all; PAPER_FIVEBAR_N_PARAMS, p holds n rows
+ * of PAPER_FIVEBAR_N_PARAMS, one per state. status[i] per state; returns the number of states with a
+ * nonzero status. */
 size_t paper_fivebar_accelerations_batch(size_t n, const double *PAPER_FIVEBAR_RESTRICT x, const double *PAPER_FIVEBAR_RESTRICT qd, const double *PAPER_FIVEBAR_RESTRICT p, size_t p_stride, double *PAPER_FIVEBAR_RESTRICT acc, double *PAPER_FIVEBAR_RESTRICT eps, int *PAPER_FIVEBAR_RESTRICT status);
 /* forward over n states (drivers: n x 2, qd: n x 2, guess: n x 2; parameters
  * p + k * p_stride for state k, as accelerations_batch). */

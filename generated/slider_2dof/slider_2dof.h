@@ -210,8 +210,9 @@ int slider_2dof_solve_position(const double *SLIDER_2DOF_RESTRICT drivers, const
 /* Forward dynamics from the drivers alone: solve_position, then accelerations. */
 int slider_2dof_forward(const double *SLIDER_2DOF_RESTRICT drivers, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT guess, const double *SLIDER_2DOF_RESTRICT p, double *SLIDER_2DOF_RESTRICT x, double *SLIDER_2DOF_RESTRICT acc, double *SLIDER_2DOF_RESTRICT eps);
 /* accelerations over n states (x: n x 4, qd: n x 2, row-major); state k reads the
- * parameters p + k * p_stride: p_stride 0, one set for all; SLIDER_2DOF_N_PARAMS, p is n x SLIDER_2DOF_N_PARAMS,
- * one row per state. status[i] per state; returns the number of states with a nonzero status. */
+ * parameters p + k * p_stride: p_stride 0, one set for all; SLIDER_2DOF_N_PARAMS, p holds n rows
+ * of SLIDER_2DOF_N_PARAMS, one per state. status[i] per state; returns the number of states with a
+ * nonzero status. */
 size_t slider_2dof_accelerations_batch(size_t n, const double *SLIDER_2DOF_RESTRICT x, const double *SLIDER_2DOF_RESTRICT qd, const double *SLIDER_2DOF_RESTRICT p, size_t p_stride, double *SLIDER_2DOF_RESTRICT acc, double *SLIDER_2DOF_RESTRICT eps, int *SLIDER_2DOF_RESTRICT status);
 /* forward over n states (drivers: n x 2, qd: n x 2, guess: n x 2; parameters
  * p + k * p_stride for state k, as accelerations_batch). */

@@ -188,8 +188,9 @@ int slider_crank_solve_position(const double *SLIDER_CRANK_RESTRICT drivers, con
 /* Forward dynamics from the drivers alone: solve_position, then accelerations. */
 int slider_crank_forward(const double *SLIDER_CRANK_RESTRICT drivers, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT guess, const double *SLIDER_CRANK_RESTRICT p, double *SLIDER_CRANK_RESTRICT x, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps);
 /* accelerations over n states (x: n x 3, qd: n x 1, row-major); state k reads the
- * parameters p + k * p_stride: p_stride 0, one set for all; SLIDER_CRANK_N_PARAMS, p is n x SLIDER_CRANK_N_PARAMS,
- * one row per state. status[i] per state; returns the number of states with a nonzero status. */
+ * parameters p + k * p_stride: p_stride 0, one set for all; SLIDER_CRANK_N_PARAMS, p holds n rows
+ * of SLIDER_CRANK_N_PARAMS, one per state. status[i] per state; returns the number of states with a
+ * nonzero status. */
 size_t slider_crank_accelerations_batch(size_t n, const double *SLIDER_CRANK_RESTRICT x, const double *SLIDER_CRANK_RESTRICT qd, const double *SLIDER_CRANK_RESTRICT p, size_t p_stride, double *SLIDER_CRANK_RESTRICT acc, double *SLIDER_CRANK_RESTRICT eps, int *SLIDER_CRANK_RESTRICT status);
 /* forward over n states (drivers: n x 1, qd: n x 1, guess: n x 2; parameters
  * p + k * p_stride for state k, as accelerations_batch). */

@@ -120,8 +120,9 @@ RUNTIME_ENTRIES = (
            Arg("status", "status", shape=("n",))),
           (),
           "accelerations over n states (x: n x {n_coords}, qd: n x {n_drivers}, row-major); state k reads the\n"
-          " * parameters p + k * p_stride: p_stride 0, one set for all; {PREFIX}_N_PARAMS, p is n x {PREFIX}_N_PARAMS,\n"
-          " * one row per state. status[i] per state; returns the number of states with a nonzero status.",
+          " * parameters p + k * p_stride: p_stride 0, one set for all; {PREFIX}_N_PARAMS, p holds n rows\n"
+          " * of {PREFIX}_N_PARAMS, one per state. status[i] per state; returns the number of states with a\n"
+          " * nonzero status.",
           "", work=True, targets=("c",)),
     Entry("forward_batch", "size_t",
           (Arg("n", "count"), Arg("drivers", "in"), Arg("qd", "in"), Arg("guess", "in"), _P, _P_STRIDE, _T,

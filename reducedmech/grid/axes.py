@@ -1,6 +1,7 @@
 """The design grid of a parameter sweep: ``--param NAME=START:STOP:COUNT`` (COUNT values,
-both ends included, equally spaced) or ``--param NAME=V1,V2,...`` (a list), the designs
-the Cartesian product of the axes, the first axis varying slowest.
+both ends included, equally spaced, each rounded to 15 significant digits) or ``--param
+NAME=V1,V2,...`` (a list), the designs the Cartesian product of the axes, the first axis
+varying slowest.
 
 Every value is read by the spec's rules (:func:`reducedmech.spec.parse_value`) and every
 axis's extreme values put back into the spec and the spec validated, so that a value
@@ -107,7 +108,8 @@ def parse_axis(text: str, source=None) -> tuple[str, tuple[float, ...]]:
         if count == 1 and lo != hi:
             raise SpecError(f"one value between {lo:g} and {hi:g}: give COUNT >= 2 or START = STOP", source=source,
                             where=where, hint="e.g. 0.04:0.07:20")
-        values = tuple(float(v) for v in np.linspace(lo, hi, count))
+        # 15 significant digits: 0.04:0.07:4 is 0.04, 0.05, 0.06, 0.07 (not 0.060000000000000005).
+        values = tuple(float(f"{v:.15g}") for v in np.linspace(lo, hi, count))
     else:
         items = [s.strip() for s in rest.split(",")]
         if any(not s for s in items):

@@ -13,6 +13,7 @@ Per design (one row) :func:`summarise` gives the columns of :data:`COLUMNS`.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -111,7 +112,8 @@ class Evaluator:
 def _masked(fn, a, mask):
     """``fn`` over each row's entries where ``mask`` (NaN for a row without any)."""
     filled = np.where(mask, a, np.nan)
-    with np.errstate(all="ignore"):
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: NaN, as intended
         out = fn(filled, axis=1)
     return np.where(mask.any(axis=1), out, np.nan)
 
@@ -120,7 +122,8 @@ def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
     m, N = S.shape
     n_ok = valid.sum(axis=1)
     signs = np.sign(np.where(valid[:, :, None], dets, 0.0))
-    crossed = ((signs > 0).any(axis=1) & (signs < 0).any(axis=1)).any(axis=1)
+    # A block determinant of both signs over the turn: the assembly changed branch.
+    crossed = np.any(np.any(signs > 0, axis=1) & np.any(signs < 0, axis=1), axis=1)
     full = assembled.all(axis=1)
     status = np.where(~assembled.any(axis=1) | (n_ok == 0), "cannot_assemble",
                       np.where(~full, "no_full_turn", np.where((n_ok < N) | crossed, "singular", "ok")))

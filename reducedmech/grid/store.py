@@ -62,7 +62,7 @@ def read_chunk(out, index: int, key: str, rows: int, names) -> dict | None:
     if not path.is_file():
         return None
     try:
-        with np.load(path, allow_pickle=False) as z:
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:
             if str(z["__key__"]) != key or int(z["__index__"]) != index:
                 return None
             cols = {k[2:]: z[k] for k in z.files if k.startswith("c_")}
