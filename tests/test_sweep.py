@@ -124,8 +124,11 @@ def _brute_force(P, phi0, branch, omega, n=360):
     Jstar = kinetic(phi)
     dP = fd(points, phi, 1e-4)
     tau = 0.5 * omega ** 2 * fd(kinetic, phi, 1e-3) + fd(potential, phi, 1e-4) - M1 - (FPx * dP[6] + FPy * dP[7])
-    full = _four_bar_positions(phi, a, b, c, d, px, py, branch)[4].all(axis=1)
-    return tau, Jstar, full
+    Bx, By, th2, th3, closes = _four_bar_positions(phi, a, b, c, d, px, py, branch)
+    # The transmission angle at C: between the coupler (C to B) and the rocker (C to D).
+    mu = np.abs(np.angle(np.exp(1j * (th2 - th3))))
+    quality = np.degrees(np.minimum(mu, np.pi - mu)).min(axis=1)
+    return tau, Jstar, closes.all(axis=1), quality
 
 
 def test_best_design_agrees_with_a_brute_force_evaluation(local, capsys):
@@ -145,12 +148,13 @@ def test_best_design_agrees_with_a_brute_force_evaluation(local, capsys):
     L = np.tile(np.array(st.params), (2 * len(links), 1))
     L[:, [0, 2]] = np.tile(links, (2, 1))
     L[:, 10] = np.repeat([0.0, 1.0], len(links))
-    tau_l, J_l, full_l = _brute_force(L, phi0, branch, 12.0)
+    tau_l, J_l, full_l, quality_l = _brute_force(L, phi0, branch, 12.0)
     n = len(links)
     m3 = P[:, 10:11]
     tau = tau_l[:n][which] + m3 * (tau_l[n:] - tau_l[:n])[which]
     Jstar = J_l[:n][which] + m3 * (J_l[n:] - J_l[:n])[which]
     full = full_l[:n][which]
+    quality = quality_l[:n][which]
     rms = np.sqrt(np.mean(tau ** 2, axis=1))
     ok = t["status"] == "ok"
     # Feasibility: a full turn exactly where the two circles meet at every angle (designs on
@@ -161,6 +165,7 @@ def test_best_design_agrees_with_a_brute_force_evaluation(local, capsys):
     # Every regular design's summaries, and the best design by tau_rms.
     assert np.allclose(t["tau_rms"][ok].astype(float), rms[ok], rtol=1e-7, atol=0)
     assert np.allclose(t["Jstar_max"][ok].astype(float), Jstar[ok].max(axis=1), rtol=1e-7, atol=0)
+    assert np.allclose(t["transmission_min"][ok].astype(float), quality[ok], rtol=0, atol=1e-9)
     best_brute = np.flatnonzero(ok)[np.argmin(rms[ok])]
     assert main([*ARGS, "--out", str(local), "--best", "tau_rms", "--top", "1"]) == 0
     out = capsys.readouterr().out

@@ -26,7 +26,7 @@ import sympy as sp
 from ..model import GROUND
 
 __all__ = ["TransmissionJoint", "transmission_joints", "transmission_angles", "transmission_fn",
-           "mechanical_advantage"]
+           "direction_exprs", "mechanical_advantage"]
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,13 @@ def transmission_joints(model) -> tuple[TransmissionJoint, ...]:
 def _directions_fn(mech, tjoints):
     """``f(coords, params) -> [ux, uy, vx, vy] per joint`` (vectorised): each link's
     line direction at the joint (not normalised)."""
+    exprs = direction_exprs(mech, tjoints)
+    return sp.lambdify((mech.chain.coords, mech.model.parameters), exprs or [0], dummify=True, modules="numpy")
+
+
+def direction_exprs(mech, tjoints) -> list:
+    """``[ux, uy, vx, vy]`` per joint of ``tjoints``: each link's line direction at the
+    joint (not normalised), in the chain's coordinates and the model's parameters."""
     chain, model = mech.chain, mech.model
     joints = {j.name: j for j in model.joints}
     exprs = []
@@ -89,7 +96,7 @@ def _directions_fn(mech, tjoints):
                     * sp.Matrix(slide.axis)
                 d = sp.Matrix([-axis[1], axis[0]])  # the normal to the slide
             exprs += [d[0], d[1]]
-    return sp.lambdify((chain.coords, model.parameters), exprs or [0], dummify=True, modules="numpy")
+    return exprs
 
 
 def transmission_angles(mech, coords, params) -> dict[str, np.ndarray]:

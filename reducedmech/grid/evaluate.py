@@ -3,9 +3,9 @@ its driver at constant speed, all poses of all designs in one batch.
 
 The poses and the reduced quantities come from one call of the cycle kernel
 (:mod:`~reducedmech.grid.kernel`: the generated C module's position analysis, warm-started
-pose to pose, its partial reduced mechanism of the swept driver and its pose check, with a
-parameter row per design); the transmission angles from the poses
-(:func:`reducedmech.design.transmission.transmission_fn`, vectorised over all poses).
+pose to pose, its partial reduced mechanism of the swept driver, its pose check and the
+transmission angles, with a parameter row per design); NumPy reduces them to one row per
+design.
 
 Per design (one row) :func:`summarise` gives the columns of :data:`COLUMNS`.
 """
@@ -82,30 +82,24 @@ class SweepSetup:
 
 
 class Evaluator:
-    """The compiled cycle kernel of a mechanism (:class:`~reducedmech.grid.kernel.CycleKernel`),
-    its transmission angles, and the chunk evaluation (:meth:`chunk`)."""
+    """The compiled cycle kernel of a mechanism (:class:`~reducedmech.grid.kernel.CycleKernel`)
+    and the chunk evaluation (:meth:`chunk`)."""
 
     def __init__(self, mech, setup: SweepSetup):
-        from ..design.transmission import transmission_fn
         from .kernel import CycleKernel
 
         self.setup = setup
         self.kernel = CycleKernel(mech, setup.driver)
-        self._transmission = transmission_fn(mech)
         self.s = len(mech.model.drivers)
 
     def chunk(self, P: np.ndarray) -> dict[str, np.ndarray]:
         """The summary columns (:data:`COLUMNS`, and ``status``) of the designs ``P`` (m, n_params)."""
         su = self.setup
-        m, N = len(P), su.points
         qd = np.zeros(self.s)
         qd[su.driver] = su.omega
-        x, Jstar, tau, indicator, S, dets = self.kernel(P, su.angles(), su.drivers0, qd, su.guess)
+        Jstar, tau, indicator, quality, S, dets = self.kernel(P, su.angles(), su.drivers0, qd, su.guess)
         valid = S == 0
         assembled = S != self.kernel.interface["status"]["ASSEMBLY_FAILED"]
-        mu = self._transmission(x.reshape(m * N, -1), np.repeat(P, N, axis=0).T)
-        quality = (np.min([np.minimum(a, np.pi - a) for a in mu.values()], axis=0).reshape(m, N)
-                   if mu else np.full((m, N), np.nan))
         return _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality)
 
 

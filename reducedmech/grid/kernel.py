@@ -6,7 +6,7 @@ into the loop) and defines::
 
     size_t NAME_cycle(size_t m, size_t npts, const double *angles, const double *drivers0,
                       const double *qd, const double *guess0, const double *p, size_t p_stride,
-                      double *x, double *jstar, double *tau, double *dets, double *indicator,
+                      double *jstar, double *tau, double *dets, double *indicator, double *trans,
                       int *status);
 
 Design d (parameters ``p + d * p_stride``) is turned through the ``npts`` values
@@ -15,9 +15,12 @@ analysis (``NAME_solve_position``: the closed-form dyads on the guess's branch, 
 where they do not answer) warm-started from the previous pose (the first from
 ``guess0``), the partial reduced mechanism of the swept driver at the rates ``qd``
 (``J*_q`` and the driving torque for the constant speed, ``-(M*_ext,q + M*_in,q)``, the
-other drivers blocked) and the loop-closure Jacobian's block determinants and smallest
-singularity indicator. Outputs are row-major over (design, pose); a pose whose status is
-nonzero holds NaN. Returns the number of such poses. No allocation; C99 warning-free.
+other drivers blocked), the loop-closure Jacobian's block determinants and smallest
+singularity indicator, and the transmission quality ``min(mu, pi - mu)`` [rad] of the
+worst joint (:mod:`reducedmech.design.transmission`; NaN without such a joint), its
+expressions written here from the chain's (``sympy.ccode``). Outputs are row-major over
+(design, pose); a pose whose status is nonzero holds NaN. Returns the number of such
+poses. No allocation; C99 warning-free.
 """
 
 from __future__ import annotations
@@ -38,12 +41,12 @@ _TEMPLATE = """/* {name}_cycle: a design sweep's cycle kernel over the generated
 #include "{name}.c"
 
 size_t {name}_cycle(size_t m, size_t npts, const double *angles, const double *drivers0, const double *qd,
-                    const double *guess0, const double *p, size_t p_stride, double *xs, double *jstar,
-                    double *tau, double *dets, double *indicator, int *status);
+                    const double *guess0, const double *p, size_t p_stride, double *jstar, double *tau,
+                    double *dets, double *indicator, double *trans, int *status);
 
 size_t {name}_cycle(size_t m, size_t npts, const double *angles, const double *drivers0, const double *qd,
-                    const double *guess0, const double *p, size_t p_stride, double *xs, double *jstar,
-                    double *tau, double *dets, double *indicator, int *status)
+                    const double *guess0, const double *p, size_t p_stride, double *jstar, double *tau,
+                    double *dets, double *indicator, double *trans, int *status)
 {{
     size_t d, k, bad = 0;
     int i;
@@ -54,8 +57,8 @@ size_t {name}_cycle(size_t m, size_t npts, const double *angles, const double *d
         for (i = 0; i < {nd}; ++i) drv[i] = drivers0[i];
         for (k = 0; k < npts; ++k) {{
             const size_t r = d * npts + k;
-            double *x = xs + r * {nc}, *det = dets + r * {nblk};
-            double sing[{nblk}], resid = 0.0, scale = 0.0, low;
+            double x[{nc}], *det = dets + r * {nblk};
+            double sing[{nblk}], resid = 0.0, scale = 0.0, low, quality = HUGE_VAL;
             {prefix}_partial_t out;
             int st;
             drv[{q}] = angles[k];
@@ -68,9 +71,8 @@ size_t {name}_cycle(size_t m, size_t npts, const double *angles, const double *d
             status[r] = st;
             if (st != {PREFIX}_OK) {{
                 ++bad;
-                jstar[r] = tau[r] = indicator[r] = NAN;
+                jstar[r] = tau[r] = indicator[r] = trans[r] = NAN;
                 for (i = 0; i < {nblk}; ++i) det[i] = NAN;
-                for (i = 0; i < {nc}; ++i) x[i] = NAN;
                 continue;
             }}
             for (i = 0; i < {ndep}; ++i) guess[i] = x[{nd} + i];
@@ -79,6 +81,10 @@ size_t {name}_cycle(size_t m, size_t npts, const double *angles, const double *d
             jstar[r] = out.Jstar;
             tau[r] = -(out.Mext + out.Min);
             indicator[r] = sqrt(fabs(low));
+            {{
+{transmission}
+            }}
+            trans[r] = quality < HUGE_VAL ? quality : NAN;
         }}
     }}
     return bad;
@@ -86,16 +92,46 @@ size_t {name}_cycle(size_t m, size_t npts, const double *angles, const double *d
 """
 
 _CDEF = ("size_t {name}_cycle(size_t m, size_t npts, const double *angles, const double *drivers0, "
-         "const double *qd, const double *guess0, const double *p, size_t p_stride, double *xs, double *jstar, "
-         "double *tau, double *dets, double *indicator, int *status);")
+         "const double *qd, const double *guess0, const double *p, size_t p_stride, double *jstar, double *tau, "
+         "double *dets, double *indicator, double *trans, int *status);")
 
 #: The module's C flags (reducedmech.codegen.cload), the kernel included.
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 
 
-def kernel_source(interface: dict, driver: int, digest: str) -> str:
-    """``NAME_cycle.c`` for the module of ``interface`` (its NAME.json) and the swept
-    driver's index ``driver``."""
+def transmission_code(mech, indent=16) -> str:
+    """C statements that lower ``quality`` (a double, HUGE_VAL before) to the smallest
+    ``min(mu, pi - mu)`` [rad] of the transmission joints at the pose ``x`` with the
+    parameters ``pd``; an empty statement for a mechanism without such a joint."""
+    import sympy as sp
+
+    from ..design.transmission import direction_exprs, transmission_joints
+
+    pad = " " * indent
+    tjoints = transmission_joints(mech.model)
+    if not tjoints:
+        return pad + ";"
+    subs = {c: sp.Symbol(f"x[{i}]", real=True) for i, c in enumerate(mech.chain.coords)}
+    subs.update({p: sp.Symbol(f"pd[{j}]", real=True) for j, p in enumerate(mech.model.parameters)})
+    exprs = [sp.sympify(e).xreplace(subs) for e in direction_exprs(mech, tjoints)]
+    common, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("tr"))
+
+    def c(e):
+        return sp.ccode(e, standard="c99").replace("M_PI", "3.141592653589793")
+
+    lines = [f"const double {s} = {c(e)};" for s, e in common]
+    for k in range(len(tjoints)):
+        ux, uy, vx, vy = (c(e) for e in reduced[4 * k:4 * k + 4])
+        lines += [f"const double mu{k} = atan2(fabs(({ux}) * ({vy}) - ({uy}) * ({vx})), "
+                  f"({ux}) * ({vx}) + ({uy}) * ({vy}));",
+                  f"const double q{k} = mu{k} < 3.141592653589793 - mu{k} ? mu{k} : 3.141592653589793 - mu{k};",
+                  f"if (q{k} < quality) quality = q{k};"]
+    return "\n".join(pad + line for line in lines)
+
+
+def kernel_source(interface: dict, driver: int, digest: str, transmission: str = "                ;") -> str:
+    """``NAME_cycle.c`` for the module of ``interface`` (its NAME.json), the swept driver's
+    index ``driver`` and the transmission statements (:func:`transmission_code`)."""
     name = interface["name"]
     sizes = interface["sizes"]
     dname = interface["drivers"][driver]
@@ -104,7 +140,7 @@ def kernel_source(interface: dict, driver: int, digest: str) -> str:
     return _TEMPLATE.format(
         name=name, prefix=name, PREFIX=name.upper(), digest=digest, nd=sizes["drivers"], ndep=sizes["dependent"],
         ndep1=max(sizes["dependent"], 1), nc=sizes["coords"], nblk=max(sizes["blocks"], 1), q=driver,
-        driver=dname, partial_args=", ".join(args[a["name"]] for a in fn["args"]))
+        driver=dname, partial_args=", ".join(args[a["name"]] for a in fn["args"]), transmission=transmission)
 
 
 class CycleKernel:
@@ -126,7 +162,7 @@ class CycleKernel:
         self.nc, self.nblk = sizes["coords"], max(sizes["blocks"], 1)
         self.n_params = sizes["params"]
         digest = c_path.parent.name
-        src = kernel_source(self.interface, driver, digest)
+        src = kernel_source(self.interface, driver, digest, transmission_code(mech))
         self.path = _build(c_path, src, cc)
         self.ffi = cffi.FFI()
         self.ffi.cdef(_CDEF.format(name=self.name))
@@ -134,21 +170,20 @@ class CycleKernel:
         self._fn = getattr(self.lib, f"{self.name}_cycle")
 
     def __call__(self, P, angles, drivers0, qd, guess0):
-        """Every design of ``P`` (m, n_params) over the ``angles``: ``x`` (m, N, n),
-        ``jstar``, ``tau``, ``indicator``, ``status`` (m, N) and ``dets`` (m, N, blocks)."""
+        """Every design of ``P`` (m, n_params) over the ``angles``: ``jstar``, ``tau``,
+        ``indicator``, ``trans``, ``status`` (m, N) and ``dets`` (m, N, blocks)."""
         P = np.ascontiguousarray(P, dtype=float)
         m, N = P.shape[0], len(angles)
         if P.shape[1] != self.n_params:
             raise ValueError(f"P: {P.shape[1]} parameters, expected {self.n_params}")
         ins = [np.ascontiguousarray(a, dtype=float) for a in (angles, drivers0, qd, guess0)]
-        x = np.empty((m, N, self.nc))
-        jstar, tau, indicator = (np.empty((m, N)) for _ in range(3))
+        jstar, tau, indicator, trans = (np.empty((m, N)) for _ in range(4))
         dets = np.empty((m, N, self.nblk))
         status = np.empty((m, N), dtype=np.intc)
         ptr = self._ptr
-        self._fn(m, N, *[ptr(a) for a in ins], ptr(P), self.n_params, ptr(x), ptr(jstar), ptr(tau), ptr(dets),
-                 ptr(indicator), self.ffi.cast("int *", status.ctypes.data))
-        return x, jstar, tau, indicator, status, dets
+        self._fn(m, N, *[ptr(a) for a in ins], ptr(P), self.n_params, ptr(jstar), ptr(tau), ptr(dets),
+                 ptr(indicator), ptr(trans), self.ffi.cast("int *", status.ctypes.data))
+        return jstar, tau, indicator, trans, status, dets
 
     def _ptr(self, a):
         return self.ffi.cast("double *", a.ctypes.data)

@@ -78,11 +78,12 @@ def _client(workers, scheduler):
 
 
 def run_sweep(setup: SweepSetup, out, *, workers: int | None = None, scheduler: str | None = None,
-              progress: bool = True) -> SweepRun:
+              progress: bool = True, client=None) -> SweepRun:
     """Evaluate every chunk of ``setup`` not already complete in ``out`` (see
     :mod:`reducedmech.grid.store`) and return the whole table. ``workers``: that many
     local worker processes (one thread each); ``scheduler``: the address of a running
-    Dask scheduler; neither: this process."""
+    Dask scheduler; ``client``: a connected ``dask.distributed.Client`` (kept open);
+    none of them: this process."""
     key = sweep_key(setup)
     names = table_names(setup)
     chunks: dict[int, dict] = {}
@@ -102,16 +103,18 @@ def run_sweep(setup: SweepSetup, out, *, workers: int | None = None, scheduler: 
             bar.update(1)
 
     try:
-        if pending and (workers or scheduler):
+        if pending and (workers or scheduler or client is not None):
             from dask.distributed import as_completed
 
-            client, cluster = _client(workers, scheduler)
+            own, cluster = (None, None) if client is not None else _client(workers, scheduler)
+            cl = client if client is not None else own
             try:
-                futures = {client.submit(evaluate_chunk, setup, i, pure=False): i for i in pending}
+                futures = {cl.submit(evaluate_chunk, setup, i, pure=False): i for i in pending}
                 for fut, cols in as_completed(futures, with_results=True):
                     done(futures[fut], cols)
             finally:
-                client.close()
+                if own is not None:
+                    own.close()
                 if cluster is not None:
                     cluster.close()
         else:

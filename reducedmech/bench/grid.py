@@ -1,0 +1,122 @@
+"""Throughput of a design sweep (``reducedmech sweep``) against the raw batch call.
+
+``python -m reducedmech.bench.grid [--designs 2000] [--points 360] [--workers 1,2]
+[--spec fourbar]`` sweeps the four-bar's crank length, rocker length and rocker mass
+(a grid of about ``--designs`` designs, each over ``--points`` crank angles) and prints
+one JSON object:
+
+- ``raw_batch``: the generated C module's ``forward_batch`` with a parameter row per
+  state (``p_stride`` = N_PARAMS) over the same states, through cffi: CPU states per
+  second of this process (one core);
+- ``kernel``: the sweep's cycle kernel alone (:mod:`reducedmech.grid.kernel`: position,
+  partial reduced mechanism and pose check at every state);
+- ``sweep``: the whole sweep in this process (:func:`reducedmech.grid.run_sweep`: the
+  kernel, the transmission angles, the summaries, a chunk file per chunk), CPU states per
+  second, and its ratio to ``raw_batch``;
+- ``workers``: for each worker count, wall-clock states per second of the sweep on a
+  ``LocalCluster`` (processes, one thread each), the workers started and their modules
+  loaded before the clock starts.
+
+A measurement, not a test: the figures depend on the machine and its load.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+__all__ = ["measure", "main"]
+
+
+def _best(fn, repeats=3):
+    """The least CPU seconds of ``fn()`` over ``repeats`` runs."""
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
+
+
+def measure(spec="fourbar", designs=2000, points=360, workers=(1, 2), chunk=200):
+    """The figures of the module's docstring, as a dict."""
+    from ..design.common import c_module
+    from ..grid import make_setup, run_sweep
+    from ..grid.run import _evaluator
+    from ..grid.store import sweep_key
+    from ..mechanism import load
+
+    mech = load(spec)
+    side = max(2, round(designs ** (1 / 3)))
+    params = [f"a=0.04:0.07:{side}", f"c=0.13:0.17:{side}", f"m3=0.3:1.2:{side}"]
+    setup = make_setup(mech, spec, params, points=points, chunk=chunk)
+    n_states = setup.grid.size * points
+    P = setup.grid.params(0, setup.grid.size)
+    # The raw batch: the same states, one C call, a parameter row per state.
+    cmod = c_module(mech)
+    s = len(mech.model.drivers)
+    drv = np.tile(np.asarray(setup.drivers0), (n_states, 1))
+    drv[:, setup.driver] = np.tile(setup.angles(), setup.grid.size)
+    qd = np.zeros(s)
+    qd[setup.driver] = setup.omega
+    PP = np.repeat(P, points, axis=0)
+    guess = np.asarray(setup.guess)
+    raw = _best(lambda: cmod.forward_batch(drv, qd, guess, PP))
+    ev = _evaluator(setup, sweep_key(setup))
+    kernel = _best(lambda: ev.kernel(P, setup.angles(), setup.drivers0, qd, setup.guess))
+
+    def whole():
+        with tempfile.TemporaryDirectory() as tmp:
+            run_sweep(setup, tmp, progress=False)
+
+    sweep = _best(whole)
+    out = {"spec": spec, "designs": setup.grid.size, "points": points, "states": n_states, "chunk": chunk,
+           "raw_batch": {"states_per_s_per_core": round(n_states / raw)},
+           "kernel": {"states_per_s_per_core": round(n_states / kernel)},
+           "sweep": {"states_per_s_per_core": round(n_states / sweep), "of_raw_batch": round(raw / sweep, 3)},
+           "workers": {}}
+    for n in workers:
+        out["workers"][str(n)] = _cluster_rate(setup, n, n_states)
+    return out
+
+
+def _cluster_rate(setup, n, n_states):
+    """Wall-clock states per second of the sweep on a LocalCluster of ``n`` workers."""
+    from dask.distributed import Client, LocalCluster
+
+    from ..grid import evaluate_chunk, run_sweep
+
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        client.run(lambda: None)
+        client.gather(client.map(evaluate_chunk, [setup] * n, [0] * n, pure=False))  # load the modules
+        best = float("inf")
+        for _ in range(2):
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                run_sweep(setup, tmp, progress=False, client=client)
+                best = min(best, time.perf_counter() - t0)
+    return {"wall_s": round(best, 3), "states_per_s": round(n_states / best)}
+
+
+def main(argv=None):
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m reducedmech.bench.grid", description=__doc__.split("\n")[0])
+    p.add_argument("--spec", default="fourbar")
+    p.add_argument("--designs", type=int, default=2000)
+    p.add_argument("--points", type=int, default=360)
+    p.add_argument("--chunk", type=int, default=200)
+    p.add_argument("--workers", default="1,2", help="worker counts, e.g. 1,2 ('' for none)")
+    args = p.parse_args(argv)
+    workers = tuple(int(v) for v in args.workers.split(",") if v.strip())
+    print(json.dumps(measure(args.spec, args.designs, args.points, workers, args.chunk), indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
