@@ -113,6 +113,8 @@ def _masked(fn, a, mask):
 
 
 def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
+    """The columns from the kernel's per-pose outputs (``quality``: the sine of the worst
+    transmission angle's distance from a dead centre)."""
     m, N = S.shape
     n_ok = valid.sum(axis=1)
     signs = np.sign(np.where(valid[:, :, None], dets, 0.0))
@@ -132,7 +134,8 @@ def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
         "tau_peak": _masked(np.nanmax, np.abs(tau), valid),
         "tau_rms": np.sqrt(_masked(np.nanmean, tau * tau, valid)),
         "tau_mean": _masked(np.nanmean, tau, valid),
-        "transmission_min": np.degrees(_masked(np.nanmin, quality, valid & np.isfinite(quality))),
+        "transmission_min": np.degrees(np.arcsin(np.minimum(_masked(np.nanmin, quality, valid & np.isfinite(quality)),
+                                                            1.0))),
         "min_indicator": _masked(np.nanmin, indicator, valid),
     }
     if su.delta is not None:

@@ -16,8 +16,8 @@ where they do not answer) warm-started from the previous pose (the first from
 ``guess0``), the partial reduced mechanism of the swept driver at the rates ``qd``
 (``J*_q`` and the driving torque for the constant speed, ``-(M*_ext,q + M*_in,q)``, the
 other drivers blocked), the loop-closure Jacobian's block determinants and smallest
-singularity indicator, and the transmission quality ``min(mu, pi - mu)`` [rad] of the
-worst joint (:mod:`reducedmech.design.transmission`; NaN without such a joint), its
+singularity indicator, and ``sin(min(mu, pi - mu))`` of the worst joint's transmission
+angle ``mu`` (:mod:`reducedmech.design.transmission`; NaN without such a joint), its
 expressions written here from the chain's (``sympy.ccode``). Outputs are row-major over
 (design, pose); a pose whose status is nonzero holds NaN. Returns the number of such
 poses. No allocation; C99 warning-free.
@@ -101,8 +101,9 @@ CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"
 
 def transmission_code(mech, indent=16) -> str:
     """C statements that lower ``quality`` (a double, HUGE_VAL before) to the smallest
-    ``min(mu, pi - mu)`` [rad] of the transmission joints at the pose ``x`` with the
-    parameters ``pd``; an empty statement for a mechanism without such a joint."""
+    ``sin(mu) = |u x v| / (|u| |v|)`` of the transmission joints at the pose ``x`` with the
+    parameters ``pd`` (``sin(min(mu, pi - mu))``: no arc function per pose); an empty
+    statement for a mechanism without such a joint."""
     import sympy as sp
 
     from ..design.transmission import direction_exprs, transmission_joints
@@ -122,9 +123,9 @@ def transmission_code(mech, indent=16) -> str:
     lines = [f"const double {s} = {c(e)};" for s, e in common]
     for k in range(len(tjoints)):
         ux, uy, vx, vy = (c(e) for e in reduced[4 * k:4 * k + 4])
-        lines += [f"const double mu{k} = atan2(fabs(({ux}) * ({vy}) - ({uy}) * ({vx})), "
-                  f"({ux}) * ({vx}) + ({uy}) * ({vy}));",
-                  f"const double q{k} = mu{k} < 3.141592653589793 - mu{k} ? mu{k} : 3.141592653589793 - mu{k};",
+        lines += [f"const double ux{k} = {ux}, uy{k} = {uy}, vx{k} = {vx}, vy{k} = {vy};",
+                  f"const double q{k} = fabs(ux{k} * vy{k} - uy{k} * vx{k}) / "
+                  f"sqrt((ux{k} * ux{k} + uy{k} * uy{k}) * (vx{k} * vx{k} + vy{k} * vy{k}));",
                   f"if (q{k} < quality) quality = q{k};"]
     return "\n".join(pad + line for line in lines)
 
