@@ -183,6 +183,24 @@ def test_a_local_cluster_of_two_workers_gives_the_same_bytes(local, tmp_path):
         assert (out / name).read_bytes() == (local / name).read_bytes(), name
 
 
+@pytest.mark.skipif(not _dask(), reason="dask.distributed is not installed (pip install 'reducedmech[sweep]')")
+def test_a_running_scheduler_gives_the_same_table(tmp_path, capsys, monkeypatch):
+    from dask.distributed import LocalCluster
+
+    import reducedmech.grid.run
+
+    small = ["sweep", "fourbar", "--param", "a=0.05:0.07:5", "--param", "m3=0.3,0.9", "--chunk", "3", "--no-progress"]
+    assert main([*small, "--out", str(tmp_path / "here")]) == 0
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        assert main([*small, "--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "there")]) == 0
+    assert (tmp_path / "there" / "sweep.csv").read_bytes() == (tmp_path / "here" / "sweep.csv").read_bytes()
+    capsys.readouterr()
+    monkeypatch.setattr(reducedmech.grid.run, "CONNECT_TIMEOUT", "1s")
+    assert main([*small, "--scheduler", "tcp://127.0.0.1:9", "--out", str(tmp_path / "nowhere")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--scheduler: cannot connect to the Dask scheduler" in err
+
+
 def test_killed_halfway_it_resumes_and_gives_the_same_table(local, tmp_path, capsys):
     out = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "reducedmech.cli", *ARGS, "--out", str(out)],

@@ -11,8 +11,8 @@ one JSON object:
 - ``kernel``: the sweep's cycle kernel alone (:mod:`reducedmech.grid.kernel`: position,
   partial reduced mechanism and pose check at every state);
 - ``sweep``: the whole sweep in this process (:func:`reducedmech.grid.run_sweep`: the
-  kernel, the transmission angles, the summaries, a chunk file per chunk), CPU states per
-  second, and its ratio to ``raw_batch``;
+  kernel, the summaries, a chunk file per chunk), CPU states per second, its ratio to
+  ``raw_batch``, and wall-clock states per second (to compare with ``workers``);
 - ``workers``: for each worker count, wall-clock states per second of the sweep on a
   ``LocalCluster`` (processes, one thread each), the workers started and their modules
   loaded before the clock starts.
@@ -74,10 +74,14 @@ def measure(spec="fourbar", designs=2000, points=360, workers=(1, 2), chunk=200)
             run_sweep(setup, tmp, progress=False)
 
     sweep = _best(whole)
+    t0 = time.perf_counter()
+    whole()
+    wall = time.perf_counter() - t0
     out = {"spec": spec, "designs": setup.grid.size, "points": points, "states": n_states, "chunk": chunk,
            "raw_batch": {"states_per_s_per_core": round(n_states / raw)},
            "kernel": {"states_per_s_per_core": round(n_states / kernel)},
-           "sweep": {"states_per_s_per_core": round(n_states / sweep), "of_raw_batch": round(raw / sweep, 3)},
+           "sweep": {"states_per_s_per_core": round(n_states / sweep), "of_raw_batch": round(raw / sweep, 3),
+                     "wall_states_per_s": round(n_states / wall)},
            "workers": {}}
     for n in workers:
         out["workers"][str(n)] = _cluster_rate(setup, n, n_states)

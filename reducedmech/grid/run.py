@@ -19,6 +19,9 @@ from .store import read_chunk, sweep_key, write_chunk
 
 __all__ = ["SweepRun", "evaluate_chunk", "run_sweep", "table_names"]
 
+#: How long connecting to ``--scheduler`` may take.
+CONNECT_TIMEOUT = "10s"
+
 #: Evaluators of this process, by sweep key (a worker loads the modules once).
 _EVALUATORS: dict[str, Evaluator] = {}
 
@@ -72,7 +75,14 @@ def _client(workers, scheduler):
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        return Client(scheduler), None
+        try:
+            return Client(scheduler, timeout=CONNECT_TIMEOUT), None
+        except (OSError, TimeoutError, ValueError) as exc:
+            from ..errors import ReducedMechError
+
+            raise ReducedMechError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}",
+                                   where="--scheduler", hint="start one (dask scheduler) or give its address, "
+                                   "e.g. tcp://127.0.0.1:8786") from None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
     return Client(cluster), cluster
 

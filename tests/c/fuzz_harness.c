@@ -37,7 +37,8 @@
  *   closed        when solve_position, forward, a forward_batch row or a trajectory row
  *                 reports 0, the coordinates are finite (closed-nan) and the loops close,
  *                 whatever the inputs (closed-wild, closed-nan-wild: wild and huge ones);
- *   batch         a batch call equals the single calls row by row, returns the number of
+ *   batch         a batch call equals the single calls row by row (one parameter set, and a
+ *                 parameter row per state), returns the number of
  *                 nonzero statuses and writes nothing past n;
  *   consistency   reduced and accelerations_driver_chart agree (status, and acc to rounding), for
  *                 finite moderate inputs;
@@ -597,6 +598,35 @@ static void iteration(int kind)
             bad += bst[k] != 0;
         }
         CHECK("batch", "forward_batch", ret == bad, "return value is not the number of nonzero statuses");
+#if NP > 0
+        {   /* A parameter row per state (p_stride = NP), each row scaled: row k equals the single call with it. */
+            double bp[NBATCH_MAX * NP + 1];
+            size_t j;
+            for (k = 0; k < n; ++k)
+                for (j = 0; j < (size_t)NP; ++j) bp[k * NP + j] = p[j] * (1.0 + 0.01 * (double)k);
+            bad = 0;
+            ret = FN(forward_batch)(n, bdrv, bqd, bguess, bp, (size_t)NP, TA(forward_batch) bxs, bacc, beps, bst);
+            ++n_calls;
+            for (k = 0; k < n; ++k) {
+                s_ = FN(forward)(bdrv + k * ND, bqd + k * ND, bguess + k * NDEP, bp + k * NP, TA(forward) sx, sacc,
+                                 seps);
+                CHECK("batch", "forward_batch", bst[k] == s_ && memcmp(sx, bxs + k * NC, sizeof sx) == 0
+                      && memcmp(sacc, bacc + k * ND, sizeof sacc) == 0, "a row of per-state parameters differs");
+                bad += bst[k] != 0;
+            }
+            CHECK("batch", "forward_batch", ret == bad, "return value is not the number of nonzero statuses");
+            bad = 0;
+            ret = FN(accelerations_batch)(n, bx, bqd, bp, (size_t)NP, TA(accelerations_batch) bacc, beps, bst);
+            ++n_calls;
+            for (k = 0; k < n; ++k) {
+                s_ = FN(accelerations)(bx + k * NC, bqd + k * ND, bp + k * NP, TA(accelerations) sacc, seps);
+                CHECK("batch", "accelerations_batch", bst[k] == s_ && memcmp(sacc, bacc + k * ND, sizeof sacc) == 0
+                      && memcmp(seps, beps + k * NB, sizeof seps) == 0, "a row of per-state parameters differs");
+                bad += bst[k] != 0;
+            }
+            CHECK("batch", "accelerations_batch", ret == bad, "return value is not the number of nonzero statuses");
+        }
+#endif
     }
 
     /* The law of motion, a few RK4 steps. */
