@@ -76,6 +76,10 @@ def test_a_sweep_of_8000_designs_writes_one_row_each(local, capsys):
     partial = t["status"] == "no_full_turn"
     assert np.all(t["dead_centres"][partial].astype(float) == 1) and np.all(t["J_fly"][partial] == "nan")
     assert np.all(t["feasible_fraction"][partial].astype(float) < 1)
+    # Its feasible range is one arc of the crank's turn (1 deg per pose), the full turn otherwise.
+    lo, hi = t["feasible_from"].astype(float), t["feasible_to"].astype(float)
+    assert np.allclose(hi[partial] - lo[partial], t["feasible_fraction"][partial].astype(float) * 360 - 1)
+    assert np.allclose(hi[~partial] - lo[~partial], 360)
 
 
 def _four_bar_positions(phi, a, b, c, d, px, py, branch):

@@ -30,6 +30,7 @@ STATUSES = ("ok", "no_full_turn", "cannot_assemble", "singular")
 #: The summary columns, their units and whether a designer wants them small (False) or large.
 COLUMNS = {
     "feasible_fraction": ("1", True), "full_turn": ("1", True), "dead_centres": ("1", False),
+    "feasible_from": ("deg", False), "feasible_to": ("deg", False),
     "Jstar_min": ("kg m^2", False), "Jstar_max": ("kg m^2", False), "Jstar_mean": ("kg m^2", False),
     "tau_peak": ("N m", False), "tau_rms": ("N m", False), "tau_mean": ("N m", False),
     "transmission_min": ("deg", True), "min_indicator": ("1", True),
@@ -128,6 +129,7 @@ def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
         "feasible_fraction": assembled.mean(axis=1),
         "full_turn": full.astype(float),
         "dead_centres": (~full & assembled.any(axis=1)).astype(float),
+        **_feasible_arc(assembled, su.angles()),
         "Jstar_min": _masked(np.nanmin, Jstar, valid),
         "Jstar_max": _masked(np.nanmax, Jstar, valid),
         "Jstar_mean": _masked(np.nanmean, Jstar, valid),
@@ -148,6 +150,28 @@ def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
         cols["J_required"] = Jreq
         cols["J_fly"] = np.where(ok, np.maximum(Jreq - cols["Jstar_mean"], 0.0), np.nan)
     return cols
+
+
+def _feasible_arc(assembled, angles):
+    """``feasible_from``, ``feasible_to`` [deg]: the ends of each row's longest run of
+    assembled poses around the turn (the whole turn from its start for a full turn,
+    NaN where no pose assembles)."""
+    m, N = assembled.shape
+    step = 360.0 / N
+    first_gap = np.argmin(assembled, axis=1)  # a pose that does not assemble (0 for a full turn)
+    idx = (first_gap[:, None] + np.arange(N)) % N  # rolled: no run wraps around
+    a = np.take_along_axis(assembled, idx, axis=1)
+    c = np.cumsum(a, axis=1)
+    run = c - np.maximum.accumulate(np.where(a, 0, c), axis=1)  # the run ending at each pose
+    end = np.argmax(run, axis=1)
+    length = run[np.arange(m), end]
+    start = np.take_along_axis(idx, (end - length + 1)[:, None] % N, axis=1)[:, 0]
+    lo = np.degrees(angles[start])
+    full = length == N
+    lo = np.where(full, np.degrees(angles[0]), lo)
+    hi = np.where(full, np.degrees(angles[0]) + 360.0, lo + (length - 1) * step)
+    none = length == 0
+    return {"feasible_from": np.where(none, np.nan, lo), "feasible_to": np.where(none, np.nan, hi)}
 
 
 def energy_fluctuation_rows(tau, refine=16):
