@@ -157,8 +157,18 @@ def _feasible_arc(assembled, angles):
     assembled poses around the turn (the whole turn from its start for a full turn,
     NaN where no pose assembles)."""
     m, N = assembled.shape
+    lo, hi = np.full(m, np.degrees(angles[0])), np.full(m, np.degrees(angles[0]) + 360.0)
+    part = ~assembled.all(axis=1)
+    if part.any():
+        lo[part], hi[part] = _longest_arc(assembled[part], angles)
+    return {"feasible_from": lo, "feasible_to": hi}
+
+
+def _longest_arc(assembled, angles):
+    """:func:`_feasible_arc` for rows with a pose that does not assemble."""
+    m, N = assembled.shape
     step = 360.0 / N
-    first_gap = np.argmin(assembled, axis=1)  # a pose that does not assemble (0 for a full turn)
+    first_gap = np.argmin(assembled, axis=1)  # a pose that does not assemble
     idx = (first_gap[:, None] + np.arange(N)) % N  # rolled: no run wraps around
     a = np.take_along_axis(assembled, idx, axis=1)
     c = np.cumsum(a, axis=1)
@@ -167,11 +177,9 @@ def _feasible_arc(assembled, angles):
     length = run[np.arange(m), end]
     start = np.take_along_axis(idx, (end - length + 1)[:, None] % N, axis=1)[:, 0]
     lo = np.degrees(angles[start])
-    full = length == N
-    lo = np.where(full, np.degrees(angles[0]), lo)
-    hi = np.where(full, np.degrees(angles[0]) + 360.0, lo + (length - 1) * step)
+    hi = lo + (length - 1) * step
     none = length == 0
-    return {"feasible_from": np.where(none, np.nan, lo), "feasible_to": np.where(none, np.nan, hi)}
+    return np.where(none, np.nan, lo), np.where(none, np.nan, hi)
 
 
 def energy_fluctuation_rows(tau, refine=16):
