@@ -23,6 +23,7 @@ A measurement, not a test: the figures depend on the machine and its load.
 from __future__ import annotations
 
 import json
+import logging
 import sys
 import tempfile
 import time
@@ -94,7 +95,8 @@ def _cluster_rate(setup, n, n_states):
 
     from ..grid import evaluate_chunk, run_sweep
 
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                      silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
         client.run(lambda: None)
         client.gather(client.map(evaluate_chunk, [setup] * n, [0] * n, pure=False))  # load the modules

@@ -9,6 +9,7 @@ sweep key in the process) and then only evaluates chunks.
 
 from __future__ import annotations
 
+import logging
 import sys
 from dataclasses import dataclass
 
@@ -83,7 +84,8 @@ def _client(workers, scheduler):
             raise ReducedMechError(f"cannot connect to the Dask scheduler at {scheduler}: {exc}",
                                    where="--scheduler", hint="start one (dask scheduler) or give its address, "
                                    "e.g. tcp://127.0.0.1:8786") from None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
