@@ -82,6 +82,34 @@ def test_a_sweep_of_8000_designs_writes_one_row_each(local, capsys):
     assert np.allclose(hi[~partial] - lo[~partial], 360)
 
 
+@pytest.mark.skipif(not _parquet(), reason="pyarrow is not installed (pip install 'reducedmech[sweep]')")
+def test_the_parquet_table_holds_the_csv_table(local):
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(local / "sweep.parquet")
+    t = _table(local / "sweep.csv")
+    assert table.column_names == list(t)
+    assert table.column("status").to_pylist() == list(t["status"])
+    for name in ("a", "tau_rms", "J_fly"):
+        assert np.array_equal(table.column(name).to_numpy(), t[name].astype(float), equal_nan=True)
+
+
+def test_best_rows_and_a_heat_map(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "plot"
+    args = ["sweep", "fourbar", "--param", "a=0.04:0.12:6", "--param", "c=0.10:0.17:5", "--param", "m3=0.3,0.9",
+            "--best", "transmission_min", "--top", "2", "--plot", "transmission_min", "--no-progress"]
+    assert main([*args, "--out", str(out)]) == 0
+    report = capsys.readouterr().out
+    rows = report.split("best by transmission_min (status ok):")[1].strip().splitlines()[1:3]
+    best = [float(r.split()[-1]) for r in rows]
+    t = _table(out / "sweep.csv")
+    ok = t["status"] == "ok"
+    assert best[0] == pytest.approx(t["transmission_min"][ok].astype(float).max(), rel=1e-8) and best[0] >= best[1]
+    png = (out / "transmission_min.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def _four_bar_positions(phi, a, b, c, d, px, py, branch):
     """Two circles: B on the crank, C where the coupler (from B) meets the rocker (from D)."""
     Bx, By = a * np.cos(phi), a * np.sin(phi)
