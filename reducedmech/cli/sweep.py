@@ -31,8 +31,8 @@ def add_parser(subparsers):
                    help="the constant speed [rad/s] (default: the instant's)")
     p.add_argument("--delta", type=number("a fraction of the mean speed, e.g. --delta 0.02"), default=None,
                    help="speed-fluctuation coefficient for the flywheel columns dE, J_required, J_fly")
-    p.add_argument("--chunk", type=integer("designs per chunk, e.g. --chunk 200"), default=200,
-                   help="designs per chunk: one task and one file (default 200)")
+    p.add_argument("--chunk", type=integer("designs per chunk, e.g. --chunk 200"), default=None,
+                   help="designs per chunk: one task and one file (default 72000 poses' worth: 200 designs of 360)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--workers", type=integer("a number of processes, e.g. --workers 2"), default=None,
                        help="run on a local Dask cluster of this many worker processes (one thread each)")

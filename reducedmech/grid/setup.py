@@ -11,17 +11,24 @@ from ..errors import SpecError
 from .axes import build_grid
 from .evaluate import SweepSetup
 
-__all__ = ["make_setup", "DEFAULT_CHUNK"]
+__all__ = ["make_setup", "default_chunk", "CHUNK_STATES"]
 
-#: Designs per chunk (a chunk is one task and one file).
-DEFAULT_CHUNK = 200
+#: Poses per chunk by default (a chunk is one task and one file): 200 designs of 360
+#: poses; fewer designs for more poses, so that a chunk's arrays stay small.
+CHUNK_STATES = 72_000
+
+
+def default_chunk(points: int) -> int:
+    """Designs per chunk for ``points`` poses per design (:data:`CHUNK_STATES`)."""
+    return max(1, CHUNK_STATES // max(int(points), 1))
 
 
 def make_setup(mech, spec, params, *, set_params=None, instant=None, driver=None, points=360, rate=None,
-               delta=None, chunk=DEFAULT_CHUNK) -> SweepSetup:
+               delta=None, chunk=None) -> SweepSetup:
     """The setup of sweeping the ``--param`` strings ``params`` over ``mech`` (loaded from
     ``spec``: a file path or a bundled name), on the parameters ``set_params`` (name ->
-    value) and the ``instant`` of ``--set``."""
+    value) and the ``instant`` of ``--set``; ``chunk`` designs per chunk (default
+    :func:`default_chunk`)."""
     model = mech.model
     q = driver_index(mech, driver)
     if not is_angle(mech, q):
@@ -30,6 +37,7 @@ def make_setup(mech, spec, params, *, set_params=None, instant=None, driver=None
     if points < 8:
         raise SpecError(f"{points} poses per turn is too few", source=model.source, where="--points",
                         hint="e.g. --points 360")
+    chunk = default_chunk(points) if chunk is None else chunk
     if chunk < 1:
         raise SpecError(f"{chunk} designs per chunk", source=model.source, where="--chunk", hint="e.g. --chunk 200")
     grid = build_grid(mech, params, set_params)
