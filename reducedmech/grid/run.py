@@ -119,7 +119,8 @@ def run_sweep(setup: SweepSetup, out, *, workers: int | None = None, scheduler: 
             from dask.distributed import as_completed
 
             own, cluster = (None, None) if client is not None else _client(workers, scheduler)
-            cl = client if client is not None else own
+            cl = own if client is None else client
+            assert cl is not None
             try:
                 futures = {cl.submit(evaluate_chunk, setup, i, pure=False): i for i in pending}
                 for fut, cols in as_completed(futures, with_results=True):
