@@ -7,7 +7,8 @@ pose to pose, its partial reduced mechanism of the swept driver, its pose check 
 transmission angles, with a parameter row per design); NumPy reduces them to one row per
 design.
 
-Per design (one row) :func:`summarise` gives the columns of :data:`COLUMNS`.
+:meth:`Evaluator.chunk` gives one row per design: ``status`` (:data:`STATUSES`) and the
+columns of :data:`COLUMNS`.
 """
 
 from __future__ import annotations
@@ -122,7 +123,7 @@ def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
     # A block determinant of both signs over the turn: the assembly changed branch.
     crossed = np.any(np.any(signs > 0, axis=1) & np.any(signs < 0, axis=1), axis=1)
     full = assembled.all(axis=1)
-    status = np.where(~assembled.any(axis=1) | (n_ok == 0), "cannot_assemble",
+    status = np.where(~assembled.any(axis=1), "cannot_assemble",
                       np.where(~full, "no_full_turn", np.where((n_ok < N) | crossed, "singular", "ok")))
     cols = {
         "status": status.astype("<U16"),
