@@ -155,8 +155,8 @@ def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
 
 def _feasible_arc(assembled, angles):
     """``feasible_from``, ``feasible_to`` [deg]: the ends of each row's longest run of
-    assembled poses around the turn (the whole turn from its start for a full turn,
-    NaN where no pose assembles)."""
+    assembled poses around the turn, from a start in [-180, 180) (the whole turn from the
+    instant's driver value for a full turn, NaN where no pose assembles)."""
     m, N = assembled.shape
     lo, hi = np.full(m, np.degrees(angles[0])), np.full(m, np.degrees(angles[0]) + 360.0)
     part = ~assembled.all(axis=1)
@@ -177,7 +177,7 @@ def _longest_arc(assembled, angles):
     end = np.argmax(run, axis=1)
     length = run[np.arange(m), end]
     start = np.take_along_axis(idx, (end - length + 1)[:, None] % N, axis=1)[:, 0]
-    lo = np.degrees(angles[start])
+    lo = (np.degrees(angles[start]) + 180.0) % 360.0 - 180.0  # in [-180, 180)
     hi = lo + (length - 1) * step
     none = length == 0
     return np.where(none, np.nan, lo), np.where(none, np.nan, hi)
