@@ -33,7 +33,7 @@ import numpy as np
 __all__ = ["measure", "main"]
 
 
-def _best(fn, repeats=3):
+def _best(fn, repeats=5):
     """The least CPU seconds of ``fn()`` over ``repeats`` runs."""
     best = float("inf")
     for _ in range(repeats):
