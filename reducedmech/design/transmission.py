@@ -25,7 +25,8 @@ import sympy as sp
 
 from ..model import GROUND
 
-__all__ = ["TransmissionJoint", "transmission_joints", "transmission_angles", "mechanical_advantage"]
+__all__ = ["TransmissionJoint", "transmission_joints", "transmission_angles", "transmission_fn",
+           "direction_exprs", "mechanical_advantage"]
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,13 @@ def transmission_joints(model) -> tuple[TransmissionJoint, ...]:
 def _directions_fn(mech, tjoints):
     """``f(coords, params) -> [ux, uy, vx, vy] per joint`` (vectorised): each link's
     line direction at the joint (not normalised)."""
+    exprs = direction_exprs(mech, tjoints)
+    return sp.lambdify((mech.chain.coords, mech.model.parameters), exprs or [0], dummify=True, modules="numpy")
+
+
+def direction_exprs(mech, tjoints) -> list:
+    """``[ux, uy, vx, vy]`` per joint of ``tjoints``: each link's line direction at the
+    joint (not normalised), in the chain's coordinates and the model's parameters."""
     chain, model = mech.chain, mech.model
     joints = {j.name: j for j in model.joints}
     exprs = []
@@ -88,24 +96,35 @@ def _directions_fn(mech, tjoints):
                     * sp.Matrix(slide.axis)
                 d = sp.Matrix([-axis[1], axis[0]])  # the normal to the slide
             exprs += [d[0], d[1]]
-    return sp.lambdify((chain.coords, model.parameters), exprs or [0], dummify=True, modules="numpy")
+    return exprs
 
 
 def transmission_angles(mech, coords, params) -> dict[str, np.ndarray]:
-    """``{joint: mu (N,) [rad]}`` at the poses ``coords`` (N, n)."""
+    """``{joint: mu (N,) [rad]}`` at the poses ``coords`` (N, n); ``params`` one parameter
+    vector, or (n_params, N): a vector per pose."""
+    return transmission_fn(mech)(coords, params)
+
+
+def transmission_fn(mech):
+    """``f(coords (N, n), params) -> {joint: mu (N,) [rad]}`` as :func:`transmission_angles`,
+    its expressions turned into a function once (for repeated calls)."""
     tjoints = transmission_joints(mech.model)
-    if not tjoints:
-        return {}
-    fn = _directions_fn(mech, tjoints)
-    coords = np.atleast_2d(np.asarray(coords, dtype=float))
+    fn = _directions_fn(mech, tjoints) if tjoints else None
     npar = len(mech.model.parameters)
-    vals = [np.broadcast_to(np.asarray(v, dtype=float), coords.shape[:1])
-            for v in fn(coords.T, list(params[:npar]))]
-    out = {}
-    for i, tj in enumerate(tjoints):
-        ux, uy, vx, vy = vals[4 * i:4 * i + 4]
-        out[tj.joint] = np.arctan2(np.abs(ux * vy - uy * vx), ux * vx + uy * vy)
-    return out
+
+    def angles(coords, params):
+        if fn is None:
+            return {}
+        coords = np.atleast_2d(np.asarray(coords, dtype=float))
+        vals = [np.broadcast_to(np.asarray(v, dtype=float), coords.shape[:1])
+                for v in fn(coords.T, list(params[:npar]))]
+        out = {}
+        for i, tj in enumerate(tjoints):
+            ux, uy, vx, vy = vals[4 * i:4 * i + 4]
+            out[tj.joint] = np.arctan2(np.abs(ux * vy - uy * vx), ux * vx + uy * vy)
+        return out
+
+    return angles
 
 
 def mechanical_advantage(K, q) -> np.ndarray:

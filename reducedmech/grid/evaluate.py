@@ -1,0 +1,198 @@
+"""One chunk of a design sweep: every design of the chunk turned through a full turn of
+its driver at constant speed, all poses of all designs in one batch.
+
+The poses and the reduced quantities come from one call of the cycle kernel
+(:mod:`~reducedmech.grid.kernel`: the generated C module's position analysis, warm-started
+pose to pose, its partial reduced mechanism of the swept driver, its pose check and the
+transmission angles, with a parameter row per design); NumPy reduces them to one row per
+design.
+
+:meth:`Evaluator.chunk` gives one row per design: ``status`` (:data:`STATUSES`) and the
+columns of :data:`COLUMNS`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .axes import Grid
+
+__all__ = ["SweepSetup", "Evaluator", "COLUMNS", "STATUSES", "summary_columns"]
+
+#: A design's status: every pose assembled and regular; the driver cannot turn fully (dead
+#: centres bound its range; the summaries are over the feasible poses); no pose assembles;
+#: a pose of the turn is singular, or the assembly changes branch (a dead centre crossed).
+STATUSES = ("ok", "no_full_turn", "cannot_assemble", "singular")
+
+#: The summary columns, their units and whether a designer wants them small (False) or large.
+COLUMNS = {
+    "feasible_fraction": ("1", True), "full_turn": ("1", True), "dead_centres": ("1", False),
+    "feasible_from": ("deg", False), "feasible_to": ("deg", False),
+    "Jstar_min": ("kg m^2", False), "Jstar_max": ("kg m^2", False), "Jstar_mean": ("kg m^2", False),
+    "tau_peak": ("N m", False), "tau_rms": ("N m", False), "tau_mean": ("N m", False),
+    "transmission_min": ("deg", True), "min_indicator": ("1", True),
+    "dE": ("J", False), "J_required": ("kg m^2", False), "J_fly": ("kg m^2", False),
+}
+
+
+def summary_columns(delta) -> list[str]:
+    """The summary columns of a sweep (the flywheel's only with ``delta``)."""
+    return [c for c in COLUMNS if delta is not None or c not in ("dE", "J_required", "J_fly")]
+
+
+@dataclass(frozen=True)
+class SweepSetup:
+    """Everything a worker needs to evaluate a chunk (picklable): the ``spec`` (a file
+    path or a bundled name), the :class:`Grid`, the swept ``driver`` (its index), the
+    ``points`` per turn, the constant speed ``omega`` [rad/s], the flywheel's ``delta``
+    (or None), the instant's driver values ``drivers0`` and dependent ``guess`` (the
+    assembly branch), and ``chunk`` designs per chunk."""
+
+    spec: str
+    spec_hash: str
+    grid: Grid
+    driver: int
+    points: int
+    omega: float
+    delta: float | None
+    drivers0: tuple[float, ...]
+    guess: tuple[float, ...]
+    chunk: int
+
+    @property
+    def n_chunks(self) -> int:
+        return -(-self.grid.size // self.chunk)
+
+    def bounds(self, index: int) -> tuple[int, int]:
+        """The designs ``start..stop-1`` of chunk ``index``."""
+        start = index * self.chunk
+        return start, min(start + self.chunk, self.grid.size)
+
+    def angles(self) -> np.ndarray:
+        """The driver's values over the turn [rad]: N equal steps from the instant's."""
+        return self.drivers0[self.driver] + 2.0 * math.pi * np.arange(self.points) / self.points
+
+    def describe(self) -> dict:
+        """The setup as JSON-able data (what makes two sweeps the same)."""
+        return {"spec": self.spec_hash, "axes": self.grid.describe(), "base": list(self.grid.base),
+                "driver": self.driver, "points": self.points, "omega": self.omega, "delta": self.delta,
+                "drivers0": list(self.drivers0), "guess": list(self.guess), "chunk": self.chunk}
+
+
+class Evaluator:
+    """The compiled cycle kernel of a mechanism (:class:`~reducedmech.grid.kernel.CycleKernel`)
+    and the chunk evaluation (:meth:`chunk`)."""
+
+    def __init__(self, mech, setup: SweepSetup):
+        from .kernel import CycleKernel
+
+        self.setup = setup
+        self.kernel = CycleKernel(mech, setup.driver)
+        self.s = len(mech.model.drivers)
+
+    def chunk(self, P: np.ndarray) -> dict[str, np.ndarray]:
+        """The summary columns (:data:`COLUMNS`, and ``status``) of the designs ``P`` (m, n_params)."""
+        su = self.setup
+        qd = np.zeros(self.s)
+        qd[su.driver] = su.omega
+        Jstar, tau, indicator, quality, S, dets = self.kernel(P, su.angles(), su.drivers0, qd, su.guess)
+        valid = S == 0
+        assembled = S != self.kernel.interface["status"]["ASSEMBLY_FAILED"]
+        return _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality)
+
+
+def _masked(fn, a, mask):
+    """``fn`` over each row's entries where ``mask`` (NaN for a row without any)."""
+    filled = np.where(mask, a, np.nan)
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: NaN, as intended
+        out = fn(filled, axis=1)
+    return np.where(mask.any(axis=1), out, np.nan)
+
+
+def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
+    """The columns from the kernel's per-pose outputs (``quality``: the sine of the worst
+    transmission angle's distance from a dead centre)."""
+    m, N = S.shape
+    n_ok = valid.sum(axis=1)
+    signs = np.sign(np.where(valid[:, :, None], dets, 0.0))
+    # A block determinant of both signs over the turn: the assembly changed branch.
+    crossed = np.any(np.any(signs > 0, axis=1) & np.any(signs < 0, axis=1), axis=1)
+    full = assembled.all(axis=1)
+    status = np.where(~assembled.any(axis=1), "cannot_assemble",
+                      np.where(~full, "no_full_turn", np.where((n_ok < N) | crossed, "singular", "ok")))
+    cols = {
+        "status": status.astype("<U16"),
+        "feasible_fraction": assembled.mean(axis=1),
+        "full_turn": full.astype(float),
+        "dead_centres": (~full & assembled.any(axis=1)).astype(float),
+        **_feasible_arc(assembled, su.angles()),
+        "Jstar_min": _masked(np.nanmin, Jstar, valid),
+        "Jstar_max": _masked(np.nanmax, Jstar, valid),
+        "Jstar_mean": _masked(np.nanmean, Jstar, valid),
+        "tau_peak": _masked(np.nanmax, np.abs(tau), valid),
+        "tau_rms": np.sqrt(_masked(np.nanmean, tau * tau, valid)),
+        "tau_mean": _masked(np.nanmean, tau, valid),
+        "transmission_min": np.degrees(np.arcsin(np.minimum(_masked(np.nanmin, quality, valid & np.isfinite(quality)),
+                                                            1.0))),
+        "min_indicator": _masked(np.nanmin, indicator, valid),
+    }
+    if su.delta is not None:
+        ok = status == "ok"
+        dE = np.full(m, np.nan)
+        if ok.any():
+            dE[ok] = energy_fluctuation_rows(tau[ok])
+        Jreq = dE / (su.delta * su.omega ** 2)
+        cols["dE"] = dE
+        cols["J_required"] = Jreq
+        cols["J_fly"] = np.where(ok, np.maximum(Jreq - cols["Jstar_mean"], 0.0), np.nan)
+    return cols
+
+
+def _feasible_arc(assembled, angles):
+    """``feasible_from``, ``feasible_to`` [deg]: the ends of each row's longest run of
+    assembled poses around the turn, from a start in [-180, 180) (the whole turn from the
+    instant's driver value for a full turn, NaN where no pose assembles)."""
+    m, N = assembled.shape
+    lo, hi = np.full(m, np.degrees(angles[0])), np.full(m, np.degrees(angles[0]) + 360.0)
+    part = ~assembled.all(axis=1)
+    if part.any():
+        lo[part], hi[part] = _longest_arc(assembled[part], angles)
+    return {"feasible_from": lo, "feasible_to": hi}
+
+
+def _longest_arc(assembled, angles):
+    """:func:`_feasible_arc` for rows with a pose that does not assemble."""
+    m, N = assembled.shape
+    step = 360.0 / N
+    first_gap = np.argmin(assembled, axis=1)  # a pose that does not assemble
+    idx = (first_gap[:, None] + np.arange(N)) % N  # rolled: no run wraps around
+    a = np.take_along_axis(assembled, idx, axis=1)
+    c = np.cumsum(a, axis=1)
+    run = c - np.maximum.accumulate(np.where(a, 0, c), axis=1)  # the run ending at each pose
+    end = np.argmax(run, axis=1)
+    length = run[np.arange(m), end]
+    start = np.take_along_axis(idx, (end - length + 1)[:, None] % N, axis=1)[:, 0]
+    lo = (np.degrees(angles[start]) + 180.0) % 360.0 - 180.0  # in [-180, 180)
+    hi = lo + (length - 1) * step
+    none = length == 0
+    return np.where(none, np.nan, lo), np.where(none, np.nan, hi)
+
+
+def energy_fluctuation_rows(tau, refine=16):
+    """:func:`reducedmech.design.flywheel.energy_fluctuation`'s ``dE`` of every row of
+    ``tau`` (rows of N equal steps of a full turn), the rows at once."""
+    tau = np.asarray(tau, float)
+    n = tau.shape[1]
+    c = np.fft.rfft(tau - tau.mean(axis=1, keepdims=True), axis=1)
+    k = np.arange(c.shape[1])
+    C = np.zeros_like(c)
+    C[:, 1:] = c[:, 1:] / (1j * k[1:])
+    if n % 2 == 0:
+        C[:, -1] = 0.0
+    E = np.fft.irfft(C, n=refine * n, axis=1) * refine
+    return E.max(axis=1) - E.min(axis=1)
