@@ -96,15 +96,27 @@ def test_main_puts_the_signal_handlers_back(tmp_path, capsys):
 
 @pytest.mark.parametrize("sig,code", [("SIGINT", 130), ("SIGTERM", 143)])
 def test_a_signal_after_the_command_finished_still_exits_with_its_code(sig, code):
-    """Run as the process's command line, a signal that arrives after main() returned
-    (the interpreter shutting down) ends in the one line and 130 or 143, never in a
-    KeyboardInterrupt or death by the signal."""
+    """As the program (``entry``), a signal that arrives after main() returned ends in
+    the one line and 130 or 143, never in a KeyboardInterrupt or death by the signal."""
     script = ("import os, signal, sys, time; sys.argv = ['reducedmech', '--version']; "
-              "from reducedmech.cli import main; rc = main(); "
-              f"os.kill(os.getpid(), signal.{sig}); time.sleep(5); sys.exit(rc)")
+              "import reducedmech.cli as cli; main = cli.main; "
+              f"cli.main = lambda: (main(), os.kill(os.getpid(), signal.{sig}), time.sleep(5))[0]; cli.entry()")
     res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
     assert res.returncode == code, res.stderr
     assert res.stderr.strip().count("\n") == 0 and "stopped" in res.stderr
+
+
+def test_the_program_ends_without_interpreter_finalization():
+    """The program ends with its code once the output is flushed: the interpreter's
+    finalization, which puts the default signal actions back (a SIGINT there would kill
+    the finished process), does not run; here an exit hook that would signal the process
+    never runs, and the code is main()'s."""
+    script = ("import atexit, os, signal, sys; sys.argv = ['reducedmech', '--version']; "
+              "atexit.register(lambda: os.kill(os.getpid(), signal.SIGINT)); "
+              "import reducedmech.cli as cli; cli.entry()")
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.startswith("reducedmech ") and res.stderr == ""
 
 
 def test_every_subcommand_is_a_module_that_imports_alone():

@@ -10,11 +10,12 @@ complete or not at all, and an interrupt (SIGINT, SIGTERM) leaves no temporary b
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 from ._common import PROG, Parser, print_error, run_command
 
-__all__ = ["main", "build_parser", "COMMANDS", "version"]
+__all__ = ["main", "entry", "build_parser", "COMMANDS", "version"]
 
 #: The subcommands, in the order of the help.
 COMMANDS = ("demo", "derive", "solve", "generate", "simulate", "torque", "cycle", "sweep", "members", "prune", "draw",
@@ -54,6 +55,21 @@ def _with_command(argv: list[str]) -> list[str]:
 
 def _keep_handlers() -> None:
     pass
+
+
+def entry() -> None:
+    """The ``reducedmech`` program: :func:`main` on the process's command line, then the
+    process ends at once with its code (after flushing the output). Interpreter
+    finalization is skipped on purpose: it puts the default signal actions back, so a
+    SIGINT in that window would kill the finished process with the signal instead of
+    ending it as the handlers do."""
+    code = main()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(code if isinstance(code, int) else 1)
 
 
 def main(argv=None) -> int:
