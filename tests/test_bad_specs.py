@@ -19,6 +19,9 @@ import pytest
 
 from reducedmech.cli import main
 
+#: Its module fixtures are built once, on one worker (pytest-xdist, --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("bad_specs")
+
 BAD = Path(__file__).parent / "data" / "bad"
 
 # name -> (command, location, message fragment, hint fragment). The location is the

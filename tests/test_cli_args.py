@@ -15,6 +15,9 @@ import pytest
 
 from reducedmech.cli import main
 
+#: Its module fixtures are built once, on one worker (pytest-xdist, --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("cli_args")
+
 SIM = ["simulate", "fourbar", "--t-end", "0.05"]
 
 # (id, arguments after the command's own, the option named, a fragment of the message)
@@ -157,6 +160,7 @@ class Block:
             raise ModuleNotFoundError(f"No module named {name!r}")
 sys.meta_path.insert(0, Block())
 from reducedmech.cli import main
+
 sys.exit(main(sys.argv[1:]))
 """
 

@@ -42,6 +42,9 @@ from reducedmech.reference import absolute
 
 from conftest import mechanism, spec_path
 
+#: Its module fixtures are built once, on one worker (pytest-xdist, --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("dead_centres")
+
 #: Relative, normwise: the bound behind every status OK.
 BOUND = 1e-10
 #: Nominal distances of the moving driver from the dead centre [rad or m]; 0 is the

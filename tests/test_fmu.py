@@ -14,7 +14,9 @@ import pytest
 from conftest import BUNDLED, mechanism, spec_path
 
 fmpy = pytest.importorskip("fmpy", reason="the FMU tests need FMPy (pip install fmpy)")
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="building an FMU needs gcc")
+#: Its module fixtures are built once, on one worker (pytest-xdist, --dist loadgroup).
+pytestmark = [pytest.mark.skipif(shutil.which("gcc") is None, reason="building an FMU needs gcc"),
+              pytest.mark.xdist_group("fmu")]
 
 from fmpy.validation import validate_fmu  # noqa: E402
 

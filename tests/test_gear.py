@@ -23,6 +23,9 @@ from reducedmech.reference import absolute
 
 from conftest import random_states, reference, rel_err
 
+#: Its module fixtures are built once, on one worker (pytest-xdist, --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("gear")
+
 EXAMPLE = Path(str(resources.files("reducedmech.examples").joinpath("geared_fivebar.toml")))
 D = 0.2  # the example's centre distance O1 O2 [m]
 

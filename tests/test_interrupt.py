@@ -25,6 +25,9 @@ import pytest
 
 from reducedmech.io import TEMP_MARK
 
+#: Its module fixtures are built once, on one worker (pytest-xdist, --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("interrupt")
+
 COMMANDS = {
     "generate": ["generate", "fourbar", "--target", "all", "--out"],
     "simulate": ["simulate", "fourbar", "--t-end", "0.05", "--out"],
@@ -164,6 +167,7 @@ CLEANUP_SCRIPT = """
 import sys, time
 from pathlib import Path
 from reducedmech import io
+
 io.install_signal_cleanup()
 tmp = io.temporary_path(Path(sys.argv[1]) / "result.bin")
 tmp.write_bytes(b"half of it")

@@ -26,7 +26,8 @@ import pytest
 import reducedmech
 from reducedmech.codegen.cload import load_c
 
-pytestmark = pytest.mark.slow
+#: Its module fixtures are built once, on one worker (pytest-xdist, --dist loadgroup).
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("sanitizers")]
 
 ROOT = Path(__file__).resolve().parent.parent
 GEN = ROOT / "generated"

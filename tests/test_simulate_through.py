@@ -11,6 +11,9 @@ from reducedmech.simulate import simulate
 
 from conftest import mechanism, spec_path
 
+#: Its module fixtures are built once, on one worker (pytest-xdist, --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("simulate_through")
+
 #: (spec, end time, reference step, the driver chart's dead centres in that time [s])
 RUNS = {"paper_fivebar": (0.03, 1e-4, [0.010438]), "slider_2dof": (0.2, 2e-4, [0.0929, 0.1110, 0.1353])}
 

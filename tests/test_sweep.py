@@ -20,6 +20,9 @@ from reducedmech.grid.axes import build_grid
 
 from conftest import mechanism
 
+#: Its module fixtures are built once, on one worker (pytest-xdist, --dist loadgroup).
+pytestmark = pytest.mark.xdist_group("sweep")
+
 
 def _parquet():
     try:
