@@ -8,29 +8,43 @@ one JSON object:
 - ``raw_batch``: the generated C module's ``forward_batch`` with a parameter row per
   state (``p_stride`` = N_PARAMS) over the same states, through cffi: CPU states per
   second of this process (one core);
-- ``kernel``: the sweep's cycle kernel alone (:mod:`reducedmech.grid.kernel`: position,
-  partial reduced mechanism and pose check at every state);
-- ``sweep``: the whole sweep in this process (:func:`reducedmech.grid.run_sweep`: the
-  kernel, the summaries, a chunk file per chunk), CPU states per second, its ratio to
-  ``raw_batch``, and wall-clock states per second (to compare with ``workers``);
+- ``kernel``: the sweep's cycle kernel alone (:mod:`reducedmech.grid.kernel`);
+- ``sweep``: the whole sweep in this process (:func:`reducedmech.grid.run_sweep`), CPU
+  states per second, its ratio to ``raw_batch``, and wall-clock states per second (to
+  compare with ``workers``);
 - ``workers``: for each worker count, wall-clock states per second of the sweep on a
   ``LocalCluster`` (processes, one thread each), the workers started and their modules
-  loaded before the clock starts.
+  loaded before the clock starts;
+- ``load_average``: the machine's 1-, 5- and 15-minute load averages at the end.
 
-A measurement, not a test: the figures depend on the machine and its load.
+Each route's ``includes`` says what it computes per state. A measurement, not a test:
+the figures depend on the machine and its load.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import os
 import sys
 import tempfile
 import time
 
 import numpy as np
 
-__all__ = ["measure", "main"]
+__all__ = ["measure", "main", "INCLUDES"]
+
+#: What each route computes per state (like with like: every route's inputs are ready
+#: arrays, its outputs filled arrays).
+INCLUDES = {
+    "raw_batch": "position analysis (closed form, from a given guess) and the exact accelerations of the driver "
+                 "chart; the states' arrays (drivers, guesses, a parameter row each) built beforehand",
+    "kernel": "position analysis warm-started from the previous pose, J*_q and the driving torque at constant "
+              "speed, the block determinants and singularity indicators, the transmission angles, and the "
+              "per-design reductions over the turn",
+    "sweep": "the kernel, the design rows of each chunk built from the grid, the summary columns, a chunk "
+             "file per chunk (written and digested) and the columns assembled (no CSV or Parquet table)",
+}
 
 
 def _best(fn, repeats=5):
@@ -79,13 +93,15 @@ def measure(spec="fourbar", designs=2000, points=360, workers=(1, 2), chunk=200)
     whole()
     wall = time.perf_counter() - t0
     out = {"spec": spec, "designs": setup.grid.size, "points": points, "states": n_states, "chunk": chunk,
-           "raw_batch": {"states_per_s_per_core": round(n_states / raw)},
-           "kernel": {"states_per_s_per_core": round(n_states / kernel)},
+           "raw_batch": {"states_per_s_per_core": round(n_states / raw), "includes": INCLUDES["raw_batch"]},
+           "kernel": {"states_per_s_per_core": round(n_states / kernel), "of_raw_batch": round(raw / kernel, 3),
+                      "includes": INCLUDES["kernel"]},
            "sweep": {"states_per_s_per_core": round(n_states / sweep), "of_raw_batch": round(raw / sweep, 3),
-                     "wall_states_per_s": round(n_states / wall)},
+                     "wall_states_per_s": round(n_states / wall), "includes": INCLUDES["sweep"]},
            "workers": {}}
     for n in workers:
         out["workers"][str(n)] = _cluster_rate(setup, n, n_states)
+    out["load_average"] = [round(v, 2) for v in os.getloadavg()]
     return out
 
 

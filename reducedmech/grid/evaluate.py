@@ -14,7 +14,6 @@ columns of :data:`COLUMNS`.
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,47 +98,38 @@ class Evaluator:
         su = self.setup
         qd = np.zeros(self.s)
         qd[su.driver] = su.omega
-        Jstar, tau, indicator, quality, S, dets = self.kernel(P, su.angles(), su.drivers0, qd, su.guess)
-        valid = S == 0
-        assembled = S != self.kernel.interface["status"]["ASSEMBLY_FAILED"]
-        return _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality)
+        tau, S, summary = self.kernel(P, su.angles(), su.drivers0, qd, su.guess)
+        return _summaries(su, S, self.kernel.interface["status"]["ASSEMBLY_FAILED"], tau, summary)
 
 
-def _masked(fn, a, mask):
-    """``fn`` over each row's entries where ``mask`` (NaN for a row without any)."""
-    filled = np.where(mask, a, np.nan)
-    with warnings.catch_warnings(), np.errstate(all="ignore"):
-        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: NaN, as intended
-        out = fn(filled, axis=1)
-    return np.where(mask.any(axis=1), out, np.nan)
+def _summaries(su, S, failed, tau, summary):
+    """The columns from the kernel's per-design reductions ``summary``
+    (:data:`reducedmech.grid.kernel.SUMMARY`), its statuses ``S`` (m, N; ``failed``: the
+    status of a pose that does not assemble) and torques ``tau`` (for the flywheel)."""
+    from .kernel import SUMMARY
 
-
-def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
-    """The columns from the kernel's per-pose outputs (``quality``: the sine of the worst
-    transmission angle's distance from a dead centre)."""
     m, N = S.shape
-    n_ok = valid.sum(axis=1)
-    signs = np.sign(np.where(valid[:, :, None], dets, 0.0))
-    # A block determinant of both signs over the turn: the assembly changed branch.
-    crossed = np.any(np.any(signs > 0, axis=1) & np.any(signs < 0, axis=1), axis=1)
-    full = assembled.all(axis=1)
-    status = np.where(~assembled.any(axis=1), "cannot_assemble",
-                      np.where(~full, "no_full_turn", np.where((n_ok < N) | crossed, "singular", "ok")))
+    col = dict(zip(SUMMARY, summary.T))
+    n_ok, n_asm = col["n_ok"], col["n_assembled"]
+    with np.errstate(all="ignore"):
+        mean = np.where(n_ok > 0, 1.0 / n_ok, np.nan)
+    full, some = n_asm == N, n_asm > 0
+    status = np.where(~some, "cannot_assemble",
+                      np.where(~full, "no_full_turn", np.where((n_ok < N) | (col["crossed"] > 0), "singular", "ok")))
     cols = {
         "status": status.astype("<U16"),
-        "feasible_fraction": assembled.mean(axis=1),
+        "feasible_fraction": n_asm / N,
         "full_turn": full.astype(float),
-        "dead_centres": (~full & assembled.any(axis=1)).astype(float),
-        **_feasible_arc(assembled, su.angles()),
-        "Jstar_min": _masked(np.nanmin, Jstar, valid),
-        "Jstar_max": _masked(np.nanmax, Jstar, valid),
-        "Jstar_mean": _masked(np.nanmean, Jstar, valid),
-        "tau_peak": _masked(np.nanmax, np.abs(tau), valid),
-        "tau_rms": np.sqrt(_masked(np.nanmean, tau * tau, valid)),
-        "tau_mean": _masked(np.nanmean, tau, valid),
-        "transmission_min": np.degrees(np.arcsin(np.minimum(_masked(np.nanmin, quality, valid & np.isfinite(quality)),
-                                                            1.0))),
-        "min_indicator": _masked(np.nanmin, indicator, valid),
+        "dead_centres": (~full & some).astype(float),
+        **_feasible_arc(S, failed, full, su.angles()),
+        "Jstar_min": col["Jstar_min"],
+        "Jstar_max": col["Jstar_max"],
+        "Jstar_mean": col["Jstar_sum"] * mean,
+        "tau_peak": col["tau_peak"],
+        "tau_rms": np.sqrt(col["tau2_sum"] * mean),
+        "tau_mean": col["tau_sum"] * mean,
+        "transmission_min": np.degrees(np.arcsin(np.minimum(col["quality_min"], 1.0))),
+        "min_indicator": col["indicator_min"],
     }
     if su.delta is not None:
         ok = status == "ok"
@@ -153,15 +143,16 @@ def _summaries(su, S, assembled, valid, dets, indicator, Jstar, tau, quality):
     return cols
 
 
-def _feasible_arc(assembled, angles):
+def _feasible_arc(S, failed, full, angles):
     """``feasible_from``, ``feasible_to`` [deg]: the ends of each row's longest run of
-    assembled poses around the turn, from a start in [-180, 180) (the whole turn from the
-    instant's driver value for a full turn, NaN where no pose assembles)."""
-    m, N = assembled.shape
+    assembled poses (status not ``failed``) around the turn, from a start in [-180, 180)
+    (the whole turn from the instant's driver value for a full turn, NaN where no pose
+    assembles)."""
+    m = S.shape[0]
     lo, hi = np.full(m, np.degrees(angles[0])), np.full(m, np.degrees(angles[0]) + 360.0)
-    part = ~assembled.all(axis=1)
+    part = ~full
     if part.any():
-        lo[part], hi[part] = _longest_arc(assembled[part], angles)
+        lo[part], hi[part] = _longest_arc(S[part] != failed, angles)
     return {"feasible_from": lo, "feasible_to": hi}
 
 
