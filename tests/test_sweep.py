@@ -278,3 +278,30 @@ def test_bad_inputs_are_one_line_and_exit_2_and_write_nothing(args, where, tmp_p
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("reducedmech: error: ") and where in err, err
     assert not out.exists()
+
+
+@pytest.mark.parametrize("spec", ["fourbar", "slider_crank", "slider_2dof", "paper_fivebar", "geared_fivebar"])
+def test_the_pose_function_gives_the_modules_route_to_rounding(spec):
+    """The cycle kernel's generated pose function against the module's own three calls
+    at every pose, over designs around the spec's (some beyond a dead centre)."""
+    from reducedmech.grid import make_setup
+    from reducedmech.grid.kernel import SUMMARY, CycleKernel
+    from reducedmech.grid.setup import is_angle
+
+    mech = mechanism(spec)
+    st = mech.assemble()
+    params = [f"{p.name}={0.7 * v}:{1.3 * v}:5" for p, v in zip(mech.model.parameters[:3], st.params)]
+    for q in (q for q in range(len(mech.model.drivers)) if is_angle(mech, q)):
+        su = make_setup(mech, spec, params, points=90, driver=mech.model.drivers[q].name)
+        qd = np.zeros(len(mech.model.drivers))
+        qd[q] = su.omega
+        P = su.grid.params(0, su.grid.size)
+        args = (P, su.angles(), su.drivers0, qd, su.guess)
+        tau, S, summ = CycleKernel(mech, q)(*args)
+        tau0, S0, summ0 = CycleKernel(mech, q, fused=False)(*args)
+        assert np.array_equal(S, S0)
+        assert np.array_equal(np.isnan(summ), np.isnan(summ0))
+        scale = np.nanmax(np.abs(summ0), axis=0)
+        for k, name in enumerate(SUMMARY):
+            assert np.allclose(summ[:, k], summ0[:, k], rtol=1e-11, atol=1e-11 * scale[k], equal_nan=True), name
+        assert np.allclose(tau, tau0, rtol=1e-11, atol=1e-11 * np.nanmax(np.abs(tau0)), equal_nan=True)

@@ -1,11 +1,12 @@
 """One chunk of a design sweep: every design of the chunk turned through a full turn of
 its driver at constant speed, all poses of all designs in one batch.
 
-The poses and the reduced quantities come from one call of the cycle kernel
-(:mod:`~reducedmech.grid.kernel`: the generated C module's position analysis, warm-started
-pose to pose, its partial reduced mechanism of the swept driver, its pose check and the
-transmission angles, with a parameter row per design); NumPy reduces them to one row per
-design.
+The poses, the reduced quantities and their reductions over each design's turn come
+from one call of the cycle kernel (:mod:`~reducedmech.grid.kernel`: position analysis
+warm-started pose to pose, the swept driver's partial reduced mechanism, the block
+determinants and the transmission angles, with a parameter row per design); NumPy turns
+its per-design row into the columns (the means, the status, the feasible arc and the
+flywheel's energy fluctuation, which needs every pose's torque).
 
 :meth:`Evaluator.chunk` gives one row per design: ``status`` (:data:`STATUSES`) and the
 columns of :data:`COLUMNS`.

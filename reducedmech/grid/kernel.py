@@ -257,9 +257,10 @@ def _pose_source(mech, driver: int) -> tuple[str, int]:
 
 class CycleKernel:
     """The compiled cycle kernel of a mechanism's generated C module for one driver
-    (built into the cache once per source, loaded with cffi)."""
+    (built into the cache once per source, loaded with cffi); ``fused=False``: without the
+    pose function, every pose by the module's own route (for comparison)."""
 
-    def __init__(self, mech, driver: int, cc=None):
+    def __init__(self, mech, driver: int, cc=None, fused: bool = True):
         import json
 
         import cffi
@@ -275,7 +276,8 @@ class CycleKernel:
         self.n_params = sizes["params"]
         digest = c_path.parent.name
         pose, n_joints = _pose_source(mech, driver)
-        src = kernel_source(self.interface, driver, digest, pose, n_joints, transmission_code(mech))
+        src = kernel_source(self.interface, driver, digest, pose if fused else "", n_joints if fused else 0,
+                            transmission_code(mech))
         self.path = _build(c_path, src, cc)
         self.ffi = cffi.FFI()
         self.ffi.cdef(_CDEF.format(name=self.name))
