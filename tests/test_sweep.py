@@ -280,17 +280,20 @@ def test_bad_inputs_are_one_line_and_exit_2_and_write_nothing(args, where, tmp_p
     assert not out.exists()
 
 
-@pytest.mark.parametrize("spec", ["fourbar", "slider_crank", "slider_2dof", "paper_fivebar", "geared_fivebar"])
+@pytest.mark.parametrize("spec", ["fourbar", "slider_crank", "slider_2dof", "paper_fivebar", "geared_fivebar",
+                                  "fourbar_motor", "pendulum"])
 def test_the_pose_function_gives_the_modules_route_to_rounding(spec):
     """The cycle kernel's generated pose function against the module's own three calls
-    at every pose, over designs around the spec's (some beyond a dead centre)."""
+    at every pose, over designs around the spec's (some beyond a dead centre); loads that
+    depend on time (fourbar_motor) and a mechanism without loops (pendulum: no pose
+    function) included."""
     from reducedmech.grid import make_setup
     from reducedmech.grid.kernel import SUMMARY, CycleKernel
     from reducedmech.grid.setup import is_angle
 
     mech = mechanism(spec)
     st = mech.assemble()
-    params = [f"{p.name}={0.7 * v}:{1.3 * v}:5" for p, v in zip(mech.model.parameters[:3], st.params)]
+    params = [f"{p.name}={0.7 * v}:{1.3 * v}:5" for p, v in zip(mech.model.parameters, st.params) if v][:3]
     for q in (q for q in range(len(mech.model.drivers)) if is_angle(mech, q)):
         su = make_setup(mech, spec, params, points=90, driver=mech.model.drivers[q].name)
         qd = np.zeros(len(mech.model.drivers))
@@ -301,7 +304,7 @@ def test_the_pose_function_gives_the_modules_route_to_rounding(spec):
         tau0, S0, summ0 = CycleKernel(mech, q, fused=False)(*args)
         assert np.array_equal(S, S0)
         assert np.array_equal(np.isnan(summ), np.isnan(summ0))
-        scale = np.nanmax(np.abs(summ0), axis=0)
+        scale = np.max(np.abs(np.nan_to_num(summ0)), axis=0)
         for k, name in enumerate(SUMMARY):
             assert np.allclose(summ[:, k], summ0[:, k], rtol=1e-11, atol=1e-11 * scale[k], equal_nan=True), name
-        assert np.allclose(tau, tau0, rtol=1e-11, atol=1e-11 * np.nanmax(np.abs(tau0)), equal_nan=True)
+        assert np.allclose(tau, tau0, rtol=1e-11, atol=1e-11 * np.max(np.abs(np.nan_to_num(tau0))), equal_nan=True)

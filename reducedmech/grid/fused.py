@@ -8,7 +8,8 @@ swept driver's ``J*_q`` and driving torque at constant speed ``-(M*_ext,q + M*_i
 the loop-closure Jacobian's block determinants and squared singularity indicators, and
 the transmission joints' line directions. The sines and cosines of the drivers are
 computed once, those of the dependent angles come from the closed form's vectors, and
-one global CSE runs over all outputs. ``out`` holds ``J*``, the torque, the ``nblk``
+one global CSE runs over all outputs; loads that depend on time are taken at ``t = 0``
+(as the kernel's calls of the module take them). ``out`` holds ``J*``, the torque, the ``nblk``
 determinants, the ``nblk`` indicators and four direction components per transmission
 joint, in that order.
 
@@ -83,10 +84,12 @@ def pose_function(mech, driver: int, directions) -> str:
     cse = GlobalCSE(program, outputs)
     table = identifier_table(d, program, list(d.params), module_table(d, list(d.params), prefix))
     inputs = {"x": list(d.coords), "qd": list(d.rates), "p": list(d.params)}
-    (fn,) = _lower_specs([spec], cse, CMechPrinter(), table, inputs, False, None, prefix)
+    (fn,) = _lower_specs([spec], cse, CMechPrinter(), table, inputs, False, d.time, prefix)
     lines = [f"static int {prefix}_cycle_pose(const double *x, const double *qd, const double *p, double *solved, "
              "double *out)", "{"]
     lines += [f"    (void){g};" for g in fn["unused"]]
+    if fn["scalars"]:  # loads that depend on time: the sweep's poses are at t = 0, as the module's calls
+        lines += ["    const double t = 0.0;"]
     for g in fn["inputs"]:
         lines += [f"    const double {it['name']} = {g}[{it['index']}];" for it in fn["unpack"][g] if it["used"]]
     for st in fn["statements"]:
