@@ -17,8 +17,8 @@ at that pose, the partial reduced mechanism's ``J*_q`` and driving torque at con
 speed ``-(M*_ext,q + M*_in,q)`` (rates ``qd``, the other drivers blocked), the
 loop-closure Jacobian's block determinants and squared singularity indicators and the
 transmission joints' line directions. Where it does not answer OK (a dyad near its dead
-centre, the drivers' dead centre near, a mechanism without a complete closed form) the
-module's own route answers: ``NAME_solve_position`` (Newton where the closed form does
+centre, a pose near a dead centre of the drivers, a mechanism without a complete closed
+form) the module's own route answers: ``NAME_solve_position`` (Newton where the closed form does
 not answer), ``NAME_partial_<driver>`` and ``NAME_pose_check``, the transmission
 directions then printed from the chain's (``sympy.ccode``). The transmission quality is
 ``sin(min(mu, pi - mu))`` of the worst joint's angle ``mu``
