@@ -34,11 +34,12 @@ import numpy as np
 
 __all__ = ["measure", "main", "INCLUDES"]
 
-#: What each route computes per state (like with like: every route's inputs are ready
-#: arrays, its outputs filled arrays).
+#: What each route computes per state (like with like: the raw batch's and the kernel's
+#: inputs are ready arrays; the sweep builds its own from the grid).
 INCLUDES = {
-    "raw_batch": "position analysis (closed form, from a given guess) and the exact accelerations of the driver "
-                 "chart; the states' arrays (drivers, guesses, a parameter row each) built beforehand",
+    "raw_batch": "position analysis (closed form, from the instant's guess at every state) and the exact "
+                 "accelerations of the driver chart; the states' arrays (drivers, a parameter row each) built "
+                 "beforehand",
     "kernel": "position analysis warm-started from the previous pose, J*_q and the driving torque at constant "
               "speed, the block determinants and singularity indicators, the transmission angles, and the "
               "per-design reductions over the turn",
