@@ -78,11 +78,13 @@ def _cell(v) -> str:
     if isinstance(v, str):
         return v
     f = float(v)
-    return f"{f:.17g}" if math.isfinite(f) else ("nan" if math.isnan(f) else ("inf" if f > 0 else "-inf"))
+    if not math.isfinite(f):
+        return "nan" if math.isnan(f) else ("inf" if f > 0 else "-inf")
+    return repr(f).removesuffix(".0")  # the shortest digits that read back to the same double
 
 
 def write_csv(path, columns: dict) -> Path:
-    """The table as CSV: a header, one row per design; numbers with 17 significant digits."""
+    """The table as CSV: a header, one row per design; numbers in the shortest digits that read back to the same double (0.05, not 0.050000000000000003)."""
     names = list(columns)
     cols = [c.tolist() for c in columns.values()]
     lines = [",".join(names)] + [",".join(_cell(c[i]) for c in cols) for i in range(len(cols[0]) if cols else 0)]
