@@ -136,11 +136,19 @@ def layout(mech, interface) -> Layout:
     add("T", "output", "continuous", "calculated", description="kinetic energy [J]")
     add("V", "output", "continuous", "calculated", description="potential energy (gravity, springs) [J]")
     add("power", "output", "continuous", "calculated",
-        description="power of the non-conservative loads [W]")
+        description="power of the spec's non-conservative loads (the inputs' not included) [W]")
+    add("input_power", "output", "continuous", "calculated",
+        description="power of the inputs tau: sum of tau.<driver> times the driver's rate [W]")
     offsets["indicator"] = len(vs)
     if blocks:
         add("dead_centre_margin", "local", "continuous", "calculated",
             description="smallest block singularity indicator minus dead_centre_tol (event indicator)")
+    offsets["tau"] = len(vs)
+    for d in model.drivers:
+        unit, what = ("N m", "moment") if d.kind == "angle" else ("N", "force")
+        add(f"tau.{d.name}", "input", "continuous", None, 0.0,
+            description=f"input: the {what} on the driver beyond the spec's loads, positive in the sense of "
+                        f"its coordinate [{unit}]")
     offsets["p"] = len(vs)
     for i, par in enumerate(interface["parameters"]):
         role = roles.get(par["name"], "driver scale")

@@ -35,7 +35,7 @@ def wrapper_name(name: str, version: int) -> str:
 
 
 def _call(interface, fn, **given) -> str:
-    args = [given.get(a["name"], _ARGS[a["name"]]) for a in interface["functions"][fn]["args"]]
+    args = [given[a["name"]] if a["name"] in given else _ARGS[a["name"]] for a in interface["functions"][fn]["args"]]
     return f"{interface['name']}_{fn}({', '.join(args)})"
 
 
@@ -69,7 +69,8 @@ def render_wrapper(layout, interface, drivers, version: int, token: str, tool_ve
                    for v in layout.variables],
         "tunable": _runs([v.vr for v in layout.variables if v.causality == "parameter" and v.variability == "tunable"]),
         "calls": {**{fn: _call(interface, fn) for fn in _CALLED},
-                  "solve_position_start": _call(interface, "solve_position", drivers="q", guess="m->r + VR_GUESS")},
+                  "solve_position_start": _call(interface, "solve_position", drivers="q", guess="m->r + VR_GUESS"),
+                  "inverse_dynamics": _call(interface, "inverse_dynamics", qdd="qdd", tau="out")},
         "instance_fields": _INSTANCE_FIELDS[version], "other_types": FMI3_OTHER_TYPES,
         "driver_is_angle": ["1" if d.kind == "angle" else "0" for d in drivers],
     }
