@@ -118,6 +118,202 @@ def test_model_exchange_matches_simulate(fmus, name, version):
     assert np.max(np.abs(_final(res, names) - ref)) < STATE_TOL
 
 
+def _constant_input(values):
+    """An FMPy input signal: every ``tau.<driver>`` in ``values`` held constant."""
+    dtype = [("time", np.float64)] + [(n, np.float64) for n in values]
+    return np.array([(0.0, *values.values()), (1.0, *values.values())], dtype=dtype)
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_input_moment_is_a_load(fmus, version):
+    """The four-bar's crank moment M1 lowered by D and the input tau.crank = D: the state
+    of the plain spec. Without the input (M1 lowered alone) the run differs."""
+    mech = mechanism("fourbar")
+    _, names = _state_names(mech)
+    _, ref = _reference_state(mech, T_RUN)
+    D = 2.5
+    lowered = {"M1": 6.0 - D}
+    res = _run_me(fmus("fourbar", version), names + ["input_power"], T_RUN, start_values=lowered,
+                  input=_constant_input({"tau.crank": D}))
+    got = _final(res, names)
+    assert np.max(np.abs(got - ref)) < STATE_TOL
+    assert res["input_power"][-1] == pytest.approx(D * res["dphi_crank"][-1], rel=1e-14)
+    plain = _run_me(fmus("fourbar", version), names, T_RUN, start_values=lowered)
+    assert np.max(np.abs(_final(plain, names) - ref)) > 1e-3
+
+
+@pytest.mark.parametrize("name, shifted, inputs", [
+    ("slider_2dof", {"M1": 1.8, "Fs": 75.0}, {"tau.crank": 1.2, "tau.slide": 15.0}),
+    ("paper_fivebar", {"M1": 160.0, "M4": 325.0}, {"tau.crank": 40.0, "tau.rocker": -25.0}),
+])
+def test_input_accelerations_are_exact(fmus, name, shifted, inputs):
+    """At the start state, the loads shifted and the inputs making up for it: the
+    accelerations of the plain spec to rounding (M^-1 tau of the coupled drivers); the
+    shift alone changes them."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+
+    path = fmus(name, 2)
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    probe = [vr[v.name] for v in md.modelVariables if v.name.startswith("der(d")]
+
+    def accelerations(values):
+        fmu = FMU2Model(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=name, instanceName="i")
+        fmu.instantiate()
+        try:
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+            fmu.setReal([vr[k] for k in values], list(values.values()))
+            fmu.exitInitializationMode()
+            return np.array(fmu.getReal(probe))
+        finally:
+            fmu.terminate()
+            fmu.freeInstance()
+
+    plain = accelerations({})
+    assert len(plain) == 2
+    assert np.max(np.abs(accelerations({**shifted, **inputs}) - plain) / np.abs(plain)) < 1e-14
+    assert np.max(np.abs(accelerations(shifted) - plain) / np.abs(plain)) > 1e-3
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+@pytest.mark.parametrize("name, loads, inputs, t_end", [
+    # The crank's moment M1 and the slider's force -Fs (towards -x, against s): the
+    # inputs' signs are the coordinates' (tau.slide = D pushes towards +x).
+    ("slider_2dof", {"M1": (3.0, -1.2)}, {"tau.crank": 1.2}, T_RUN),
+    ("paper_fivebar", {"M1": (200.0, -40.0), "M4": (300.0, 25.0)}, {"tau.crank": 40.0, "tau.rocker": -25.0}, 0.008),
+])
+def test_inputs_on_two_drivers(fmus, name, loads, inputs, t_end, version):
+    """A 2-DOF mechanism with a constant input on each driver, the spec's loads shifted
+    by the opposite amounts: the state of the plain spec (the coupled M^-1 tau of both
+    drivers). The paper five-bar's run ends before its dead centre (t = 0.0104 s)."""
+    mech = mechanism(name)
+    _, names = _state_names(mech)
+    start = {k: v0 + dv for k, (v0, dv) in loads.items()}
+    if name == "slider_2dof":  # the slider's force: -(Fs + D) along x with tau.slide = D
+        start["Fs"] = 60.0 + 15.0
+        inputs = {**inputs, "tau.slide": 15.0}
+    _, ref = _reference_state(mech, t_end)
+    res = _run_me(fmus(name, version), names, t_end, start_values=start, input=_constant_input(inputs))
+    assert res["time"][-1] == pytest.approx(t_end, abs=1e-12)
+    assert np.max(np.abs(_final(res, names) - ref)) < STATE_TOL
+    _, shifted = _reference_state(mech, t_end, params=start)
+    assert np.max(np.abs(shifted - ref)) > 1e-4  # the inputs matter
+
+
+def _run_me_driven(path, version, names, t_end, inputs):
+    """Model Exchange under scipy's DOP853 (rtol = atol = 1e-12), the inputs set at every
+    derivative evaluation to ``inputs(t)`` (name -> value): FMPy's CVode driver sets
+    them only at its root-function calls, so its derivatives see a lagging time-varying
+    input. Returns the final values of ``names``."""
+    from ctypes import POINTER, c_double
+
+    from fmpy import extract, read_model_description
+    from scipy.integrate import DOP853
+
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    n_states = len(md.derivatives)
+    if version == 2:
+        from fmpy.fmi2 import FMU2Model as Model
+    else:
+        from fmpy.fmi3 import FMU3Model as Model
+    token = md.guid if version == 2 else md.instantiationToken
+    fmu = Model(guid=token, unzipDirectory=extract(str(path)), modelIdentifier=md.modelExchange.modelIdentifier,
+                instanceName="driven")
+    get, put = (fmu.getReal, fmu.setReal) if version == 2 else (fmu.getFloat64, fmu.setFloat64)
+    x = np.zeros(n_states)
+    dx = np.zeros(n_states)
+    px, pdx = x.ctypes.data_as(POINTER(c_double)), dx.ctypes.data_as(POINTER(c_double))
+
+    def set_inputs(t):
+        values = inputs(t)
+        put([vr[n] for n in values], list(values.values()))
+
+    def rhs(t, y):
+        fmu.setTime(t)
+        set_inputs(t)
+        x[:] = y
+        fmu.setContinuousStates(px, n_states)
+        if version == 2:
+            fmu.getDerivatives(pdx, n_states)
+        else:
+            fmu.getContinuousStateDerivatives(pdx, n_states)
+        return dx.copy()
+
+    fmu.instantiate()
+    try:
+        if version == 2:
+            fmu.setupExperiment(startTime=0.0)
+            fmu.enterInitializationMode()
+        else:
+            fmu.enterInitializationMode(startTime=0.0)
+        set_inputs(0.0)
+        fmu.exitInitializationMode()
+        if version == 2:
+            fmu.newDiscreteStates()
+        else:
+            fmu.updateDiscreteStates()
+        fmu.enterContinuousTimeMode()
+        fmu.getContinuousStates(px, n_states)
+        solver = DOP853(rhs, 0.0, x.copy(), t_end, rtol=1e-12, atol=1e-12)
+        while solver.status == "running":
+            solver.step()
+            rhs(solver.t, solver.y)
+            fmu.completedIntegratorStep()
+        assert solver.status == "finished" and solver.t == t_end
+        rhs(solver.t, solver.y)
+        return np.array(get([vr[n] for n in names]))
+    finally:
+        fmu.terminate()
+        fmu.freeInstance()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_time_varying_input(fmus, tmp_path, version):
+    """A ramp tau.crank = R t, set at every derivative evaluation, equals the four-bar
+    whose crank moment is M1 + R t in the spec (a load that depends on t)."""
+    import reducedmech
+    from reducedmech.spec import bundled_spec
+
+    R = 120.0
+    text = Path(str(bundled_spec("fourbar"))).read_text(encoding="utf-8")
+    spec = tmp_path / "fourbar_ramp.toml"
+    spec.write_text(text.replace('moment = "M1"', f'moment = "M1 + {R!r}*t"'), encoding="utf-8")
+    ramp = reducedmech.load(spec)
+    _, names = _state_names(ramp)
+    _, ref = _reference_state(ramp, T_RUN)
+    _, plain = _reference_state(mechanism("fourbar"), T_RUN)
+    got = _run_me_driven(fmus("fourbar", version), version, names, T_RUN, lambda t: {"tau.crank": R * t})
+    assert np.max(np.abs(got - ref)) < 1e-7
+    assert np.max(np.abs(plain - ref)) > 1e-3
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_co_simulation_holds_the_inputs(fmus, version):
+    """Co-Simulation holds an input over the communication step: with tau.crank = D and
+    M1 lowered by D it is the rk4 of the plain spec, as without inputs."""
+    mech = mechanism("fourbar")
+    _, names = _state_names(mech)
+    tr = simulate(mech, T_RUN, method="rk4", dt=1e-4, progress=False)
+    ref = np.concatenate([tr.coords[-1], tr.rates[-1, :1]])
+    res = fmpy.simulate_fmu(str(fmus("fourbar", version)), fmi_type="CoSimulation", stop_time=T_RUN,
+                            output_interval=1e-3, output=names, start_values={"M1": 4.0},
+                            input=_constant_input({"tau.crank": 2.0}))
+    assert np.max(np.abs(_final(res, names) - ref)) < 1e-10
+
+
+def test_inputs_in_the_model_description(fmus):
+    """One input per driver, in the drivers' order, start 0, with its unit."""
+    for version in VERSIONS:
+        md = fmpy.read_model_description(str(fmus("slider_2dof", version)))
+        inputs = [v for v in md.modelVariables if v.causality == "input"]
+        assert [v.name for v in inputs] == ["tau.crank", "tau.slide"]
+        assert all(v.variability == "continuous" and float(v.start) == 0.0 for v in inputs)
+        assert "[N m]" in inputs[0].description and "[N]" in inputs[1].description
+
+
 def test_trial_states_do_not_move_the_branch(fmus):
     """A trial state far from the last accepted pose (the crank 2.8 rad on) is solved on
     the run's branch (tracked from that pose), and evaluating it leaves the warm start
@@ -342,7 +538,8 @@ def test_cli_fmi_needs_the_fmu_target(tmp_path, capsys):
 def test_wrapper_under_the_sanitizers(tmp_path, name, version):
     """The wrapper and the module under AddressSanitizer and UndefinedBehaviorSanitizer,
     driven through the FMI calls by tests/c/fmu_harness.c (Model Exchange to the end or
-    the dead centre, every getter, refused calls, reset, Co-Simulation)."""
+    the dead centre, every getter, refused calls, reset, Co-Simulation), with inputs set
+    on the drivers (the inputs' solve M^-1 tau runs at every evaluation)."""
     from reducedmech.fmu import fmu_files
     from reducedmech.fmu.wrapper import wrapper_name
 
@@ -372,6 +569,8 @@ def test_wrapper_under_the_sanitizers(tmp_path, name, version):
     assert build.returncode == 0, build.stderr
     env = {"ASAN_OPTIONS": "detect_leaks=0:halt_on_error=1", "UBSAN_OPTIONS": "print_stacktrace=1:halt_on_error=1",
            "PATH": "/usr/bin:/bin"}
-    res = subprocess.run([str(exe), token, str(len(variables)), str(nx), str(nz), fixed], capture_output=True,
-                         text=True, env=env, timeout=300)
+    inputs = [e.get("valueReference") for e in variables if e.get("causality") == "input"]
+    assert len(inputs) == len(mechanism(name).model.drivers)
+    res = subprocess.run([str(exe), token, str(len(variables)), str(nx), str(nz), fixed, *inputs],
+                         capture_output=True, text=True, env=env, timeout=300)
     assert res.returncode == 0 and res.stdout.strip() == "ok", res.stderr[-3000:]

@@ -4,8 +4,9 @@
  * unknown value reference, a fixed parameter after initialization); reset; then
  * Co-Simulation to the end or the stop. Arguments: the token, the number of value
  * references, the number of states, the number of event indicators, a fixed
- * parameter's value reference. Prints "ok" and exits 0 when every call answered as
- * expected. */
+ * parameter's value reference, and the value references of the inputs (the first two
+ * set to INPUT_VALUE in both runs, the rest left at 0). Prints "ok" and exits 0 when
+ * every call answered as expected. */
 
 #include <math.h>
 #include <stdio.h>
@@ -14,6 +15,12 @@
 
 #define MAX_VR 4096
 #define MAX_X 64
+#define MAX_INPUTS 2
+#define INPUT_VALUE 0.25
+
+static unsigned input_vr[MAX_INPUTS];
+static double input_value[MAX_INPUTS] = {INPUT_VALUE, -INPUT_VALUE};
+static size_t n_inputs = 0;
 
 static int failures = 0;
 
@@ -49,6 +56,7 @@ static int run(const char *token, unsigned nvr, size_t nx, size_t nz, unsigned f
     CHECK(fmi2ExitInitializationMode(c) == fmi2OK);
     CHECK(fmi2NewDiscreteStates(c, &info) == fmi2OK && !info.terminateSimulation);
     CHECK(fmi2EnterContinuousTimeMode(c) == fmi2OK);
+    CHECK(fmi2SetReal(c, input_vr, n_inputs, input_value) == fmi2OK);
     for (step = 0; step < 20000 && !stop; ++step) {
         CHECK(fmi2GetContinuousStates(c, x, nx) == fmi2OK);
         CHECK(fmi2GetDerivatives(c, dx, nx) == fmi2OK);
@@ -78,6 +86,7 @@ static int run(const char *token, unsigned nvr, size_t nx, size_t nz, unsigned f
     CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK);
     CHECK(fmi2EnterInitializationMode(c) == fmi2OK);
     CHECK(fmi2ExitInitializationMode(c) == fmi2OK);
+    CHECK(fmi2SetReal(c, input_vr, n_inputs, input_value) == fmi2OK);
     for (step = 0; step < 50; ++step) {
         fmi2Status st = fmi2DoStep(c, 1e-3 * step, 1e-3, fmi2True);
         CHECK(st == fmi2OK || st == fmi2Discard);
@@ -122,6 +131,7 @@ static int run(const char *token, unsigned nvr, size_t nx, size_t nz, unsigned f
     CHECK(fmi3ExitInitializationMode(c) == fmi3OK);
     CHECK(fmi3UpdateDiscreteStates(c, &a, &b, &d, &e, &f, &next) == fmi3OK && !b);
     CHECK(fmi3EnterContinuousTimeMode(c) == fmi3OK);
+    CHECK(fmi3SetFloat64(c, input_vr, n_inputs, input_value, n_inputs) == fmi3OK);
     for (step = 0; step < 20000 && !stop; ++step) {
         CHECK(fmi3GetContinuousStates(c, x, nx) == fmi3OK);
         CHECK(fmi3GetContinuousStateDerivatives(c, dx, nx) == fmi3OK);
@@ -151,6 +161,7 @@ static int run(const char *token, unsigned nvr, size_t nx, size_t nz, unsigned f
     CHECK(c != NULL);
     CHECK(fmi3EnterInitializationMode(c, fmi3False, 0.0, 0.0, fmi3False, 0.0) == fmi3OK);
     CHECK(fmi3ExitInitializationMode(c) == fmi3OK);
+    CHECK(fmi3SetFloat64(c, input_vr, n_inputs, input_value, n_inputs) == fmi3OK);
     for (step = 0; step < 50; ++step) {
         CHECK(fmi3DoStep(c, 1e-3 * step, 1e-3, fmi3True, &a, &stop, &g, &last) == fmi3OK);
         if (stop) {
@@ -167,9 +178,13 @@ static int run(const char *token, unsigned nvr, size_t nx, size_t nz, unsigned f
 
 int main(int argc, char **argv)
 {
-    if (argc != 6) {
-        fprintf(stderr, "usage: %s TOKEN NVR NX NZ FIXED_VR\n", argv[0]);
+    int k;
+    if (argc < 6) {
+        fprintf(stderr, "usage: %s TOKEN NVR NX NZ FIXED_VR [INPUT_VR...]\n", argv[0]);
         return 2;
+    }
+    for (k = 6; k < argc && n_inputs < MAX_INPUTS; ++k) {
+        input_vr[n_inputs++] = (unsigned)atoi(argv[k]);
     }
     if (run(argv[1], (unsigned)atoi(argv[2]), (size_t)atoi(argv[3]), (size_t)atoi(argv[4]),
             (unsigned)atoi(argv[5])) != 0) {
