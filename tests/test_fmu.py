@@ -133,10 +133,12 @@ def test_input_moment_is_a_load(fmus, version):
     _, ref = _reference_state(mech, T_RUN)
     D = 2.5
     lowered = {"M1": 6.0 - D}
-    res = _run_me(fmus("fourbar", version), names + ["input_power"], T_RUN, start_values=lowered,
+    outputs = ["out.phi_crank", "out.dphi_crank"]
+    res = _run_me(fmus("fourbar", version), names + ["input_power"] + outputs, T_RUN, start_values=lowered,
                   input=_constant_input({"tau.crank": D}))
     got = _final(res, names)
     assert np.max(np.abs(got - ref)) < STATE_TOL
+    assert list(_final(res, outputs)) == [got[0], got[-1]]  # the driver's state, as outputs for a motor
     assert res["input_power"][-1] == pytest.approx(D * res["dphi_crank"][-1], rel=1e-14)
     plain = _run_me(fmus("fourbar", version), names, T_RUN, start_values=lowered)
     assert np.max(np.abs(_final(plain, names) - ref)) > 1e-3
@@ -304,14 +306,34 @@ def test_co_simulation_holds_the_inputs(fmus, version):
     assert np.max(np.abs(_final(res, names) - ref)) < 1e-10
 
 
+def test_energy_balance_with_inputs(fmus):
+    """slider_2dof with inputs on both drivers (a moment and a force): d(T + V)/dt (central
+    differences at 1e-5 s) is power + input_power, not power alone; the inputs' power is
+    tau times the coordinates' rates, so their sign is the coordinates'."""
+    h = 1e-5
+    res = fmpy.simulate_fmu(str(fmus("slider_2dof", 2)), fmi_type="ModelExchange", solver="CVode",
+                            relative_tolerance=CVODE_RTOL, stop_time=0.02, output_interval=h,
+                            output=["T", "V", "power", "input_power"],
+                            input=_constant_input({"tau.crank": 1.2, "tau.slide": 15.0}))
+    energy = res["T"] + res["V"]
+    rate = (energy[2:] - energy[:-2]) / (2 * h)
+    total = (res["power"] + res["input_power"])[1:-1]
+    scale = np.max(np.abs(total))
+    assert np.max(np.abs(rate - total)) < 1e-6 * scale
+    assert np.max(np.abs(rate - res["power"][1:-1])) > 0.05 * scale
+
+
 def test_inputs_in_the_model_description(fmus):
-    """One input per driver, in the drivers' order, start 0, with its unit."""
+    """One input per driver, in the drivers' order, start 0, with its unit; the drivers'
+    coordinates and rates as outputs (the states are local: an importer connects these)."""
     for version in VERSIONS:
         md = fmpy.read_model_description(str(fmus("slider_2dof", version)))
         inputs = [v for v in md.modelVariables if v.causality == "input"]
         assert [v.name for v in inputs] == ["tau.crank", "tau.slide"]
         assert all(v.variability == "continuous" and float(v.start) == 0.0 for v in inputs)
         assert "[N m]" in inputs[0].description and "[N]" in inputs[1].description
+        outputs = [v.name for v in md.modelVariables if v.causality == "output" and v.name.startswith("out.")]
+        assert outputs == ["out.phi_crank", "out.s_slide", "out.dphi_crank", "out.ds_slide"]
 
 
 def test_trial_states_do_not_move_the_branch(fmus):

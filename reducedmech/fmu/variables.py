@@ -100,6 +100,8 @@ def layout(mech, interface) -> Layout:
     s = interface["sizes"]["drivers"]
     coords = interface["coordinates"]
     drivers, dependent = coords[:s], coords[s:]
+    if [d.name for d in model.drivers] != list(interface["drivers"]):
+        raise ValueError("the C module's drivers are not the model's, in order")
     points = point_names(model)
     roles = parameter_roles(model)
     blocks = interface["sizes"]["blocks"]
@@ -128,6 +130,15 @@ def layout(mech, interface) -> Layout:
     offsets["dep"] = len(vs)
     for n in dependent:
         add(n, "output", "continuous", "calculated", description="dependent coordinate (position analysis)")
+    offsets["out"] = len(vs)
+    for d, n in zip(model.drivers, drivers):
+        unit = "rad" if d.kind == "angle" else "m"
+        add(f"out.{n}", "output", "continuous", "calculated",
+            description=f"driver coordinate, as an output (the state {n}) [{unit}]")
+    for d, n in zip(model.drivers, drivers):
+        unit = "rad/s" if d.kind == "angle" else "m/s"
+        add(f"out.d{n}", "output", "continuous", "calculated",
+            description=f"driver rate, as an output (the state d{n}) [{unit}]")
     offsets["points"] = len(vs)
     for n in points:
         add(f"{n}.x", "output", "continuous", "calculated", description="point position, world x [m]")
