@@ -1,7 +1,8 @@
 """The FMU target (docs/fmu.md): FMI 2.0 and 3.0 FMUs of every bundled example validate
 with FMPy, run under FMPy's CVode to the state of reducedmech's own simulate (DOP853 at
-a tight tolerance), take parameter overrides, stop cleanly at the paper five-bar's dead
-centre, and build deterministically."""
+a tight tolerance), take parameter overrides and inputs on the drivers (the moments
+beyond the spec's loads, equal to the same loads in the spec), stop cleanly at the paper
+five-bar's dead centre, and build deterministically."""
 
 import shutil
 import subprocess
@@ -304,6 +305,20 @@ def test_co_simulation_holds_the_inputs(fmus, version):
                             output_interval=1e-3, output=names, start_values={"M1": 4.0},
                             input=_constant_input({"tau.crank": 2.0}))
     assert np.max(np.abs(_final(res, names) - ref)) < 1e-10
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_inputs_keep_the_dead_centre_stop(fmus, version):
+    """The paper five-bar with inputs on both drivers still stops at its dead-centre
+    event (the solve with the ill-conditioned M is never reached), without solver error."""
+    logs = []
+    inputs = _constant_input({"tau.crank": 40.0, "tau.rocker": -25.0})
+    res = _run_me(fmus("paper_fivebar", version), ["phi_crank", "dead_centre_margin"], 0.05, debug_logging=True,
+                  logger=lambda *args: logs.append(args), input=inputs)
+    t_stop = res["time"][-1]
+    assert 0.009 < t_stop < 0.0111
+    assert abs(res["dead_centre_margin"][-1]) < 1e-9
+    assert [a[-2] for a in logs] == [b"logEvents"]
 
 
 def test_energy_balance_with_inputs(fmus):
