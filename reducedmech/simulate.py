@@ -545,7 +545,8 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
         aug = mech.augmented
         x_last = xs[-1]
         xd_last = aug.rates(x_last, aug.driver_chart(x_last, p), vs[-1], p)
-        h_last = ts[-1] - ts[-2] if len(ts) > 1 else None
+        # The last step, at most what is left of the run (a hand-over just before t_end).
+        h_last = min(ts[-1] - ts[-2], t_end - ts[-1]) if len(ts) > 1 and ts[-1] < t_end else None
         run = integrate_in_charts(mech, solver_cls, ts[-1], t_end, x_last, xd_last, p, rtol, work0=ws[-1],
                                   max_step=max_step, progress=bar, aug=aug, first_step=h_last)
         status, message = run.status, run.message
