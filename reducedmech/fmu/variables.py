@@ -100,6 +100,8 @@ def layout(mech, interface) -> Layout:
     s = interface["sizes"]["drivers"]
     coords = interface["coordinates"]
     drivers, dependent = coords[:s], coords[s:]
+    if [d.name for d in model.drivers] != list(interface["drivers"]):
+        raise ValueError("the C module's drivers are not the model's, in order")
     points = point_names(model)
     roles = parameter_roles(model)
     blocks = interface["sizes"]["blocks"]
@@ -128,6 +130,15 @@ def layout(mech, interface) -> Layout:
     offsets["dep"] = len(vs)
     for n in dependent:
         add(n, "output", "continuous", "calculated", description="dependent coordinate (position analysis)")
+    offsets["out"] = len(vs)
+    for d, n in zip(model.drivers, drivers):
+        unit = "rad" if d.kind == "angle" else "m"
+        add(f"out.{n}", "output", "continuous", "calculated",
+            description=f"driver coordinate, as an output (the state {n}) [{unit}]")
+    for d, n in zip(model.drivers, drivers):
+        unit = "rad/s" if d.kind == "angle" else "m/s"
+        add(f"out.d{n}", "output", "continuous", "calculated",
+            description=f"driver rate, as an output (the state d{n}) [{unit}]")
     offsets["points"] = len(vs)
     for n in points:
         add(f"{n}.x", "output", "continuous", "calculated", description="point position, world x [m]")
@@ -136,11 +147,19 @@ def layout(mech, interface) -> Layout:
     add("T", "output", "continuous", "calculated", description="kinetic energy [J]")
     add("V", "output", "continuous", "calculated", description="potential energy (gravity, springs) [J]")
     add("power", "output", "continuous", "calculated",
-        description="power of the non-conservative loads [W]")
+        description="power of the spec's non-conservative loads (the inputs' not included) [W]")
+    add("input_power", "output", "continuous", "calculated",
+        description="power of the inputs tau: sum of tau.<driver> times the driver's rate [W]")
     offsets["indicator"] = len(vs)
     if blocks:
         add("dead_centre_margin", "local", "continuous", "calculated",
             description="smallest block singularity indicator minus dead_centre_tol (event indicator)")
+    offsets["tau"] = len(vs)
+    for d in model.drivers:
+        unit, what = ("N m", "moment") if d.kind == "angle" else ("N", "force")
+        add(f"tau.{d.name}", "input", "continuous", None, 0.0,
+            description=f"input: the {what} on the driver beyond the spec's loads, positive in the sense of "
+                        f"its coordinate [{unit}]")
     offsets["p"] = len(vs)
     for i, par in enumerate(interface["parameters"]):
         role = roles.get(par["name"], "driver scale")
