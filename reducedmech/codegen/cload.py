@@ -22,7 +22,7 @@ import numpy as np
 from .. import cache
 from .signatures import cdef
 
-__all__ = ["load_c", "CModule", "compile_shared", "CFLAGS"]
+__all__ = ["load_c", "CModule", "compile_shared", "compile_sealed", "CFLAGS"]
 
 CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 
@@ -45,14 +45,23 @@ def compile_shared(c_path, extra_flags=(), cc=None):
               + " ".join([cc] + flags).encode())
     digest = hashlib.sha256(source).hexdigest()[:16]
     out = _cache_dir() / f"{c_path.stem}-{digest}.so"
-    if not cache.sealed(out):
-        tmp = out.with_suffix(f".{os.getpid()}.tmp")
-        cmd = [cc, *flags, "-shared", "-I", str(c_path.parent), str(c_path), "-o", str(tmp), "-lm"]
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"compiling {c_path} failed:\n{' '.join(cmd)}\n{res.stderr}")
-        cache.seal_as(tmp, out)
-        os.replace(tmp, out)
+    return compile_sealed(out, [cc, *flags, "-shared", "-I", str(c_path.parent), str(c_path)], c_path)
+
+
+def compile_sealed(out, cmd, what):
+    """The shared library ``out`` of the cache: built by the compiler command ``cmd`` (all
+    but its output and ``-lm``) into a temporary that is sealed and renamed, unless ``out``
+    is sealed already (another process may build the same library at the same time)."""
+    out = Path(out)
+    if cache.sealed(out):
+        return out
+    tmp = out.with_suffix(f".{os.getpid()}.tmp")
+    cmd = [*cmd, "-o", str(tmp), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"compiling {what} failed:\n{' '.join(cmd)}\n{res.stderr}")
+    cache.seal_as(tmp, out)
+    os.replace(tmp, out)
     return out
 
 

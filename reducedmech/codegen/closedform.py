@@ -50,12 +50,11 @@ def closed_form_specs(d):
     return cf.program, [spec], cf
 
 
-def forward_specs(d):
-    """``(program, specs)``: the program and the kernel ``forward_closed_form`` of ``d``:
-    the closed form's program, then the driver chart's intermediates that the
-    accelerations and their guards need, at the closed-form pose."""
-    cf = closed_form_of(d)
-    chart = next(spec for spec in function_specs(d) if spec.name == "accelerations_driver_chart")
+def program_at_closed_form(d, cf, outs):
+    """``(program, moved)``: the closed form ``cf``'s program, then the intermediates of
+    ``d`` that ``outs`` and every guard need, moved to the closed-form pose (its dependent
+    coordinates, and their sines and cosines, from the closed form); ``moved`` moves any
+    expression of ``d`` there."""
     trig, at_pose = {}, dict(zip(d.chain.dependent, cf.solved))
     for q, (c, s) in cf.trig.items():
         trig[sp.cos(q)], trig[sp.sin(q)] = c, s
@@ -63,13 +62,22 @@ def forward_specs(d):
     def moved(e):
         return sp.sympify(e).xreplace(trig).xreplace(at_pose)
 
-    outs = [e for f in chart.fields for e in f.exprs]
     guards = [sym for sym, rec in d.program.records.items() if rec.kind in GUARDS.values()]
     program = Program()
     for sym, e in cf.program.assignments:
         program.assign_as(sym, cf.program.record(sym), e)
-    for sym, e in d.program.needed(outs + guards):
+    for sym, e in d.program.needed(list(outs) + guards):
         program.assign_as(sym, d.program.record(sym), moved(e))
+    return program, moved
+
+
+def forward_specs(d):
+    """``(program, specs)``: the program and the kernel ``forward_closed_form`` of ``d``:
+    the closed form's program, then the driver chart's intermediates that the
+    accelerations and their guards need, at the closed-form pose."""
+    cf = closed_form_of(d)
+    chart = next(spec for spec in function_specs(d) if spec.name == "accelerations_driver_chart")
+    program, moved = program_at_closed_form(d, cf, [e for f in chart.fields for e in f.exprs])
     doc = ("Forward dynamics from the drivers in one function: the closed-form position analysis (as closed_form, "
            "from the guess in x) and the exact accelerations of the driver chart at that pose (as "
            "accelerations_driver_chart), its dependent angles' sines and cosines from the closed form.")

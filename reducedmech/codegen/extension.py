@@ -11,12 +11,9 @@ headers into the cache folder, keyed by the sources' hash and the flags.
 import hashlib
 import importlib.util
 import os
-import subprocess
 import sys
 import sysconfig
 from pathlib import Path
-
-from .. import cache
 
 __all__ = ["build_extension", "load_extension", "EXT_CFLAGS"]
 
@@ -29,7 +26,7 @@ _LOADED = {}
 def build_extension(c_path, cc=None):
     """Compile ``NAME.c`` and ``NAME_ext.c`` (header and runtime beside them) into
     ``NAME_ext.abi3.so`` in the cache; returns its path."""
-    from .cload import _cache_dir
+    from .cload import _cache_dir, compile_sealed
     from .render import TARGETS
 
     c_path = Path(c_path)
@@ -43,16 +40,8 @@ def build_extension(c_path, cc=None):
     digest = hashlib.sha256(b"\0".join(parts) + " ".join([cc, *flags]).encode()).hexdigest()[:16]
     folder = _cache_dir() / f"ext-{name}-{digest}"
     out = folder / f"{name}_ext.abi3.so"
-    if not cache.sealed(out):
-        folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / f".{name}_ext.{os.getpid()}.tmp"
-        cmd = [cc, *flags, "-shared", str(c_path), str(ext_path), "-o", str(tmp), "-lm"]
-        res = subprocess.run(cmd, capture_output=True, text=True)
-        if res.returncode != 0:
-            raise RuntimeError(f"compiling {ext_path} failed:\n{' '.join(cmd)}\n{res.stderr}")
-        cache.seal_as(tmp, out)
-        os.replace(tmp, out)
-    return out
+    folder.mkdir(parents=True, exist_ok=True)
+    return compile_sealed(out, [cc, *flags, "-shared", str(c_path), str(ext_path)], ext_path)
 
 
 def load_extension(c_path, cc=None):

@@ -33,28 +33,14 @@ _TESTS = {"sing": ">= {P}_SING_TOL2", "sing_block": ">= {P}_BLOCK_SING_TOL2", "r
 
 def _pose_spec(d, driver: int, directions):
     """``(program, spec)`` of the pose function of the derived mechanism ``d``."""
-    from ..codegen.closedform import closed_form_of
+    from ..codegen.closedform import closed_form_of, program_at_closed_form
     from ..codegen.functions import Field, FunctionSpec
-    from ..program import Program
-    from ..quantities import GUARDS
 
     cf = closed_form_of(d)
-    trig, at_pose = {}, dict(zip(d.chain.dependent, cf.solved))
-    for q, (c, s) in cf.trig.items():
-        trig[sp.cos(q)], trig[sp.sin(q)] = c, s
-
-    def moved(e):
-        return sp.sympify(e).xreplace(trig).xreplace(at_pose)
-
     jstar = d.partials["Jstar"][driver]
     torque = -(d.partials["Mext"][driver] + d.partials["Min"][driver])
     outs = [jstar, torque, *d.block_dets, *d.singular]
-    guards = [sym for sym, rec in d.program.records.items() if rec.kind in GUARDS.values()]
-    program = Program()
-    for sym, e in cf.program.assignments:
-        program.assign_as(sym, cf.program.record(sym), e)
-    for sym, e in d.program.needed(outs + guards):
-        program.assign_as(sym, d.program.record(sym), moved(e))
+    program, moved = program_at_closed_form(d, cf, outs)
     name = f"partial_{d.driver_names[driver]}_pose"  # a partial's name: its strict guards
     spec = FunctionSpec(name, "", ("x", "qd", "p"),
                         [Field("solved", (len(d.dependent_names),), list(cf.solved), ""),

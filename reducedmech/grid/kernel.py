@@ -34,12 +34,12 @@ from __future__ import annotations
 
 import hashlib
 import os
-import subprocess
 from pathlib import Path
 
 import numpy as np
 
 from .. import cache, io
+from ..codegen.cload import CFLAGS, compile_sealed
 
 __all__ = ["CycleKernel", "kernel_source", "SUMMARY"]
 
@@ -157,9 +157,6 @@ size_t {name}_cycle(size_t m, size_t npts, const double *angles, const double *d
 _CDEF = ("size_t {name}_cycle(size_t m, size_t npts, const double *angles, const double *drivers0, "
          "const double *qd, const double *guess0, const double *p, size_t p_stride, double *tau, double *summary, "
          "int *status);")
-
-#: The module's C flags (reducedmech.codegen.cload), the kernel included.
-CFLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-fPIC"]
 
 
 def transmission_code(mech, indent=16) -> str:
@@ -319,11 +316,4 @@ def _build(c_path: Path, src: str, cc=None) -> Path:
     kernel_c = c_path.with_name(f"{c_path.stem}_cycle.c")
     if not kernel_c.is_file() or kernel_c.read_text(encoding="utf-8") != src:
         io.write_atomic(kernel_c, src)
-    tmp = out.with_suffix(f".{os.getpid()}.tmp")
-    cmd = [cc, *CFLAGS, "-shared", "-I", str(c_path.parent), str(kernel_c), "-o", str(tmp), "-lm"]
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
-        raise RuntimeError(f"compiling {kernel_c} failed:\n{' '.join(cmd)}\n{res.stderr}")
-    cache.seal_as(tmp, out)
-    os.replace(tmp, out)
-    return out
+    return compile_sealed(out, [cc, *CFLAGS, "-shared", "-I", str(c_path.parent), str(kernel_c)], kernel_c)

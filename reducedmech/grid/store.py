@@ -84,7 +84,8 @@ def _cell(v) -> str:
 
 
 def write_csv(path, columns: dict) -> Path:
-    """The table as CSV: a header, one row per design; numbers in the shortest digits that read back to the same double (0.05, not 0.050000000000000003)."""
+    """The table as CSV: a header, one row per design; numbers in the shortest digits
+    that read back to the same double (0.05, not 0.050000000000000003)."""
     names = list(columns)
     cols = [c.tolist() for c in columns.values()]
     lines = [",".join(names)] + [",".join(_cell(c[i]) for c in cols) for i in range(len(cols[0]) if cols else 0)]
