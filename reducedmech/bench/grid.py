@@ -115,8 +115,10 @@ def _cluster_rate(setup, n, n_states):
     with LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                       silence_logs=logging.ERROR) as cluster, \
             Client(cluster) as client:
-        client.run(lambda: None)
-        client.gather(client.map(evaluate_chunk, [setup] * n, [0] * n, pure=False))  # load the modules
+        # Every worker loads its module before the timing: one task pinned to each (tasks
+        # left to the scheduler may all land on one worker).
+        client.gather([client.submit(evaluate_chunk, setup, 0, pure=False, workers=[w])
+                       for w in sorted(client.scheduler_info()["workers"])])
         best = float("inf")
         for _ in range(2):
             with tempfile.TemporaryDirectory() as tmp:
