@@ -118,9 +118,9 @@ RK4_STEP = {"paper_fivebar": 1e-5, "slider_2dof": 2.5e-5}
 def test_generated_rk4_passes_every_dead_centre_and_agrees_with_the_independent_run(name, backend, runs):
     """The generated modules' fixed-step RK4 leaves the drivers' chart for all
     coordinates around each dead centre, comes back, and stays on the independent run.
-    The NumPy module's RK4 (the same template as C's, step for step; its equality with C
-    is tests/test_properties.py's) runs the five-bar only: its Python loop over the
-    slider's 8000 steps costs a minute and a half."""
+    The NumPy module's RK4 (the same algorithm as C's, step for step; the two agree in
+    tests/test_simulate.py) runs the five-bar only: its Python loop over the slider's
+    8000 steps costs a minute and a half."""
     from reducedmech.codegen.inmemory import c_module, numpy_module
 
     ref, _ = runs(name)
