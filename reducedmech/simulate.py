@@ -167,10 +167,12 @@ class Trajectory:
 
 
 class _Progress:
-    """A one-line progress bar on stderr for runs longer than a few seconds."""
+    """A one-line progress bar on stderr for runs longer than a few seconds, drawn only on
+    a terminal (a log or a pipe gets no carriage-return lines)."""
 
     def __init__(self, t0, t1, enabled, label="simulating"):
-        self.t0, self.t1, self.enabled, self.label = t0, t1, enabled, label
+        self.t0, self.t1, self.label = t0, t1, label
+        self.enabled = bool(enabled) and _is_terminal(sys.stderr)
         self.start = time.perf_counter()
         self.last = self.start
         self.shown = False
@@ -191,6 +193,13 @@ class _Progress:
     def close(self):
         if self.shown:
             sys.stderr.write("\n")
+
+
+def _is_terminal(stream) -> bool:
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):
+        return False
 
 
 def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_steps, work=None, xd_all=None,

@@ -311,3 +311,23 @@ def test_the_pose_function_gives_the_modules_route_to_rounding(spec):
         for k, name in enumerate(SUMMARY):
             assert np.allclose(summ[:, k], summ0[:, k], rtol=1e-11, atol=1e-11 * scale[k], equal_nan=True), name
         assert np.allclose(tau, tau0, rtol=1e-11, atol=1e-11 * np.max(np.abs(np.nan_to_num(tau0))), equal_nan=True)
+
+
+def test_the_progress_bar_is_drawn_on_a_terminal_only(monkeypatch):
+    """tqdm's bar goes to a terminal; a pipe or a log file gets none of its lines."""
+    import io
+
+    pytest.importorskip("tqdm")
+    from reducedmech.grid import run
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    monkeypatch.setattr(sys, "stderr", io.StringIO())
+    assert run._progress(10, 0, True) is None
+    monkeypatch.setattr(sys, "stderr", Terminal())
+    bar = run._progress(10, 0, True)
+    assert bar is not None
+    bar.close()
+    assert run._progress(10, 0, False) is None

@@ -62,7 +62,12 @@ def evaluate_chunk(setup: SweepSetup, index: int) -> dict:
 
 
 def _progress(total, initial, enabled):
-    if not enabled:
+    """tqdm's bar on stderr, on a terminal only (a log or a pipe gets none of its lines)."""
+    try:
+        terminal = sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        terminal = False
+    if not (enabled and terminal):
         return None
     try:
         from tqdm import tqdm
