@@ -5,6 +5,7 @@ this module draws; every file goes through :mod:`reducedmech.io` (atomic writes)
 
 import math
 from io import BytesIO
+from pathlib import Path
 
 import numpy as np
 
@@ -243,9 +244,9 @@ def auto_frames(traj):
     return int(min(MAX_AUTO_FRAMES, max(MIN_FRAMES, math.ceil(turn / FRAME_TURN))))
 
 
-def animate(mech, traj, path, frames=None, fps=20, trace=()):
+def animate(mech, traj, path, frames=None, fps=20, trace=(), progress=True):
     """An animated GIF of the motion; returns the number of frames written (``frames``
-    None: :func:`auto_frames`).
+    None: :func:`auto_frames`; ``progress``: a bar on a terminal when it takes long).
 
     The axes, the ground and the ground's guides are rendered once; each frame restores
     them and draws the moving parts (:class:`reducedmech.drawing.Scene`) and the title
@@ -254,6 +255,7 @@ def animate(mech, traj, path, frames=None, fps=20, trace=()):
     from PIL import Image
 
     from .drawing import Scene
+    from .progress import Progress
 
     plt = _plt()
 
@@ -275,7 +277,9 @@ def animate(mech, traj, path, frames=None, fps=20, trace=()):
     canvas.draw()  # everything that does not move, once
     background = canvas.copy_from_bbox(fig.bbox)
     images = []
+    bar = Progress(0, len(idx), progress, label=f"writing {Path(path).name}")
     for j, k in enumerate(idx):
+        bar.update(j)
         canvas.restore_region(background)
         if j:
             for art in moving:
@@ -291,6 +295,7 @@ def animate(mech, traj, path, frames=None, fps=20, trace=()):
     out = BytesIO()
     images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     io.write_atomic(path, out.getvalue())
+    bar.close()
     plt.close(fig)
     return len(idx)
 

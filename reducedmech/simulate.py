@@ -11,13 +11,13 @@ message naming the time and the pose; what was computed up to then is kept.
 """
 
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import ReducedMechError
+from .progress import Progress
 
 __all__ = ["Trajectory", "simulate", "check_settings", "SimulationStopped", "METHODS", "DEFAULT_DT", "DEFAULT_RTOL",
            "MIN_RTOL", "MAX_STEPS"]
@@ -164,42 +164,6 @@ class Trajectory:
         from .io import write_csv
 
         write_csv(path, self.columns(point_rates=False))
-
-
-class _Progress:
-    """A one-line progress bar on stderr for runs longer than a few seconds, drawn only on
-    a terminal (a log or a pipe gets no carriage-return lines)."""
-
-    def __init__(self, t0, t1, enabled, label="simulating"):
-        self.t0, self.t1, self.label = t0, t1, label
-        self.enabled = bool(enabled) and _is_terminal(sys.stderr)
-        self.start = time.perf_counter()
-        self.last = self.start
-        self.shown = False
-
-    def update(self, t):
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self.start > 2.0 and now - self.last > 0.25:
-            frac = min(1.0, (t - self.t0) / (self.t1 - self.t0))
-            bar = "#" * int(30 * frac)
-            shown = f"  t = {t:.4g} s" if self.label == "simulating" else ""
-            sys.stderr.write(f"\r  {self.label} [{bar:<30}] {100 * frac:5.1f}%{shown}")
-            sys.stderr.flush()
-            self.last = now
-            self.shown = True
-
-    def close(self):
-        if self.shown:
-            sys.stderr.write("\n")
-
-
-def _is_terminal(stream) -> bool:
-    try:
-        return stream.isatty()
-    except (AttributeError, ValueError):
-        return False
 
 
 def _finish(mech, mod, method, backend, t, x, qd, p, status, message, cpu, n_steps, work=None, xd_all=None,
@@ -414,7 +378,7 @@ def simulate(mech, t_end, *, dt=None, rtol=None, method="rk4", backend="c", inst
     if reactions:
         from .reactions import along
 
-        bar = _Progress(0.0, 1.0, progress, label="reactions")
+        bar = Progress(0.0, 1.0, progress, label="reactions")
         traj.reactions = along(mech, traj, progress=bar.update)
         bar.close()
     from .points import paths
@@ -511,7 +475,7 @@ def _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progre
     solver = solver_cls(rhs, t0, y0, t_end, rtol=rtol, atol=rtol * scale, max_step=max_step)
     ts, xs, vs, ws = [t0], [x0.copy()], [v0.copy()], [0.0]
     signs0 = np.sign(mod.pose_check(x0, p)[0])
-    bar = _Progress(t0, t_end, progress)
+    bar = Progress(t0, t_end, progress)
     status, message = 0, ""
     handover = False
     while solver.status == "running":

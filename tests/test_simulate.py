@@ -252,24 +252,3 @@ def test_a_step_too_coarse_for_the_motion_is_flagged(tmp_path):
                           "--no-plots", "--out", str(tmp_path / "o"), "--quiet"], capture_output=True, text=True)
     assert res.returncode == 0
     assert re.fullmatch(r"reducedmech: warning: the energy balance is off by .* --method dop853\n", res.stderr)
-
-
-def test_the_progress_bar_is_drawn_on_a_terminal_only(monkeypatch):
-    """A long run's progress bar goes to a terminal; a pipe or a log file gets none of its
-    carriage-return lines."""
-    import io
-
-    from reducedmech import simulate as sim
-
-    class Terminal(io.StringIO):
-        def isatty(self):
-            return True
-
-    for stream, drawn in ((io.StringIO(), False), (Terminal(), True)):
-        monkeypatch.setattr(sys, "stderr", stream)
-        bar = sim._Progress(0.0, 1.0, True)
-        bar.start -= 10.0  # a run that has taken long enough to show it
-        bar.last -= 10.0
-        bar.update(0.5)
-        bar.close()
-        assert ("\r" in stream.getvalue() and "50.0%" in stream.getvalue()) is drawn, stream.getvalue()

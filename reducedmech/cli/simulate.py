@@ -151,4 +151,5 @@ def _write(mech, traj, out, args):
         out.draw("reactions.png", plots.plot_reactions, traj)
     out.draw("poses.png", plots.draw_poses, mech, traj, instants=args.draw_at, trace=args.trace)
     if not args.no_gif:
-        out.draw("animation.gif", plots.animate, mech, traj, frames=args.frames, trace=args.trace)
+        out.draw("animation.gif", plots.animate, mech, traj, frames=args.frames, trace=args.trace,
+                 progress=not args.quiet)
