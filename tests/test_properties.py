@@ -620,6 +620,31 @@ def rescaled(des, L):
     return Design(des.topo, vals, pose, rates, dict(des.mass_models), des.loads)
 
 
+def load_scale(des, L):
+    """The natural size [N] of the forces the design's loads put into the joints, whatever
+    they happen to give at its pose: a spring's k times its rest or the mechanism's length
+    (at its rest length it gives zero, but its rounding is k l0 u), a damper's c times the
+    rates times L, a force's magnitude, a moment over L; where they cancel, the reactions
+    are rounding of these."""
+    def v(name):
+        return float(des.values[name]) if isinstance(name, str) else float(name)
+
+    rate = max([abs(r) for r in des.rates.values()] + [0.0])
+    sizes = [0.0]
+    for i, ld in enumerate(template(des.topo)["loads"]):
+        if des.loads and i not in des.loads:
+            continue
+        if "spring" in ld:
+            sizes.append(abs(v(ld["k"])) * max(abs(v(ld.get("length", 0.0))), L))
+        elif "damper" in ld:
+            sizes.append(abs(v(ld["c"])) * rate * L)
+        elif "force" in ld:
+            sizes.append(math.hypot(*(v(c) for c in ld["force"])))
+        elif "moment" in ld:
+            sizes.append(abs(v(ld["moment"])) / L)
+    return max(sizes)
+
+
 def _solve_both(des, inline):
     mech, state = build(des, inline)
     assume(mech.condition(state) < 1e3)
@@ -665,7 +690,8 @@ def test_rigid_motion_invariance(topo, data):
     assert close([red2.eps53[q] for q in drivers], [red.eps53[q] for q in drivers], tol, acc_scale)
     R = np.array([[math.cos(alpha), -math.sin(alpha)], [math.sin(alpha), math.cos(alpha)]])
     reac = _reactions(mech, cla, R=R)
-    assert close(_reactions(mech2, cla2), reac, tol, force_scale / max(0.1, mech.chain.length_scale(state.params)))
+    L = max(0.1, mech.chain.length_scale(state.params))
+    assert close(_reactions(mech2, cla2), reac, tol, max(force_scale / L, load_scale(des, L)))
 
 
 @pytest.mark.parametrize("topo", TOPOLOGIES)
