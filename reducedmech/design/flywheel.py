@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import SpecError
 from .common import DesignError
 
-__all__ = ["energy_fluctuation", "Flywheel", "flywheel"]
+__all__ = ["energy_fluctuation", "energy_curves", "Flywheel", "flywheel"]
 
 
 def energy_fluctuation(tau, refine=16):
@@ -22,18 +22,24 @@ def energy_fluctuation(tau, refine=16):
     rad of tau's unit, i.e. J for tau in N m] at the fractions ``k / (refine N)`` of the
     turn from the sweep's start.
     """
-    tau = np.asarray(tau, float)
-    n = len(tau)
-    c = np.fft.rfft(tau - tau.mean())
-    k = np.arange(len(c))
-    C = np.zeros_like(c)
-    C[1:] = c[1:] / (1j * k[1:])  # d/dphi e^{ik phi} = ik e^{ik phi}; phi in rad over one turn of 2 pi
-    if n % 2 == 0:
-        C[-1] = 0.0  # the Nyquist term has no antiderivative on the grid
-    m = refine * n
-    E = np.fft.irfft(C, n=m) * (m / n)
+    E = energy_curves(np.asarray(tau, float)[None, :], refine)[0]
     E -= E[0]
+    m = len(E)
     return float(E.max() - E.min()), E, np.arange(m) / m
+
+
+def energy_curves(tau, refine=16):
+    """:func:`energy_fluctuation`'s ``E`` (up to a constant) of every row of ``tau`` (rows
+    of N equal steps of a full turn), the rows at once: shape (rows, refine N)."""
+    tau = np.asarray(tau, float)
+    n = tau.shape[1]
+    c = np.fft.rfft(tau - tau.mean(axis=1, keepdims=True), axis=1)
+    k = np.arange(c.shape[1])
+    C = np.zeros_like(c)
+    C[:, 1:] = c[:, 1:] / (1j * k[1:])  # d/dphi e^{ik phi} = ik e^{ik phi}; phi in rad over one turn of 2 pi
+    if n % 2 == 0:
+        C[:, -1] = 0.0  # the Nyquist term has no antiderivative on the grid
+    return np.fft.irfft(C, n=refine * n, axis=1) * refine
 
 
 @dataclass

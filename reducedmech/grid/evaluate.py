@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..design.flywheel import energy_curves
 from .axes import Grid
 
 __all__ = ["SweepSetup", "Evaluator", "COLUMNS", "STATUSES", "summary_columns"]
@@ -178,13 +179,5 @@ def _longest_arc(assembled, angles):
 def energy_fluctuation_rows(tau, refine=16):
     """:func:`reducedmech.design.flywheel.energy_fluctuation`'s ``dE`` of every row of
     ``tau`` (rows of N equal steps of a full turn), the rows at once."""
-    tau = np.asarray(tau, float)
-    n = tau.shape[1]
-    c = np.fft.rfft(tau - tau.mean(axis=1, keepdims=True), axis=1)
-    k = np.arange(c.shape[1])
-    C = np.zeros_like(c)
-    C[:, 1:] = c[:, 1:] / (1j * k[1:])
-    if n % 2 == 0:
-        C[:, -1] = 0.0
-    E = np.fft.irfft(C, n=refine * n, axis=1) * refine
+    E = energy_curves(tau, refine)
     return E.max(axis=1) - E.min(axis=1)

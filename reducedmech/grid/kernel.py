@@ -182,12 +182,17 @@ def transmission_code(mech, indent=16) -> str:
 
     lines = [f"const double {s} = {c(e)};" for s, e in common]
     for k in range(len(tjoints)):
-        ux, uy, vx, vy = (c(e) for e in reduced[4 * k:4 * k + 4])
-        lines += [f"const double ux{k} = {ux}, uy{k} = {uy}, vx{k} = {vx}, vy{k} = {vy};",
-                  f"const double q{k} = fabs(ux{k} * vy{k} - uy{k} * vx{k}) / "
-                  f"sqrt((ux{k} * ux{k} + uy{k} * uy{k}) * (vx{k} * vx{k} + vy{k} * vy{k}));",
-                  f"if (q{k} < quality) quality = q{k};"]
+        lines += _quality_lines(k, *(c(e) for e in reduced[4 * k:4 * k + 4]))
     return "\n".join(pad + line for line in lines)
+
+
+def _quality_lines(k, ux, uy, vx, vy) -> list[str]:
+    """Joint ``k``'s directions from the C expressions given, and ``quality`` lowered to
+    its ``sin(mu)``."""
+    return [f"const double ux{k} = {ux}, uy{k} = {uy}, vx{k} = {vx}, vy{k} = {vy};",
+            f"const double q{k} = fabs(ux{k} * vy{k} - uy{k} * vx{k}) / "
+            f"sqrt((ux{k} * ux{k} + uy{k} * uy{k}) * (vx{k} * vx{k} + vy{k} * vy{k}));",
+            f"if (q{k} < quality) quality = q{k};"]
 
 
 def fused_transmission_code(n_joints: int, offset: int, indent=16) -> str:
@@ -198,11 +203,7 @@ def fused_transmission_code(n_joints: int, offset: int, indent=16) -> str:
         return pad + ";"
     lines = []
     for k in range(n_joints):
-        o = offset + 4 * k
-        lines += [f"const double ux{k} = out[{o}], uy{k} = out[{o + 1}], vx{k} = out[{o + 2}], vy{k} = out[{o + 3}];",
-                  f"const double q{k} = fabs(ux{k} * vy{k} - uy{k} * vx{k}) / "
-                  f"sqrt((ux{k} * ux{k} + uy{k} * uy{k}) * (vx{k} * vx{k} + vy{k} * vy{k}));",
-                  f"if (q{k} < quality) quality = q{k};"]
+        lines += _quality_lines(k, *(f"out[{offset + 4 * k + i}]" for i in range(4)))
     return "\n".join(pad + line for line in lines)
 
 
