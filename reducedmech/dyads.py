@@ -34,6 +34,7 @@ import sympy as sp
 
 from .program import Program
 from .quantities import Kind, Quantity
+from .renaming import up_to_renaming
 
 __all__ = ["copysign", "Group", "ClosedForm", "closed_form"]
 
@@ -110,6 +111,7 @@ def _trig_form(E, angles, lengths):
     return sp.Matrix(P), M, V
 
 
+@up_to_renaming
 def _similarity(M):
     """``k`` where ``M^T M = k I`` with ``k`` not identically zero (a scaled rotation or
     reflection), else None."""
@@ -136,10 +138,17 @@ def _sine_factor(e):
     return sp.Mul(*[f for f in factors if f is not trig[0]]), z
 
 
+@up_to_renaming
 def _ratio(det, dF):
     """The constant ``det / F'`` (a nonzero number), else None."""
     r = sp.simplify(sp.trigsimp(det / dF))
     return r if r.is_number and r != 0 and r.is_real else None
+
+
+@up_to_renaming
+def _trigsimp(e):
+    """``sympy.trigsimp``, memoised: each loop of a chain asks it of its determinant."""
+    return sp.trigsimp(e)
 
 
 class _Builder:
@@ -224,7 +233,7 @@ class _Builder:
         self.assign(Kind.DYAD_MARGIN, k, sp.sqrt(sp.Max(reach, 0)))
         # F'(v) = -sigma sqrt(A^2 + B^2 - C^2) and det = ratio F'(v): sigma = -sign(ratio det).
         # A determinant k sin z has the sign of k times z reduced to half a turn: no call of sin.
-        signed = sp.trigsimp(-sp.sign(ratio) * det)
+        signed = _trigsimp(-sp.sign(ratio) * det)
         factor = _sine_factor(signed)
         if factor is not None:
             signed = factor[0] * self.assign(Kind.DYAD_TURN, k, _half_turn(factor[1]))
@@ -304,7 +313,7 @@ class _Builder:
         h2 = self.assign(Kind.DYAD_H2, k, B**2 + 4 * A * Pv.dot(Pv))
         reach = self.assign(Kind.DYAD_REACH, k, (B**2 - 4 * A * C) / h2)
         margin = self.assign(Kind.DYAD_MARGIN, k, sp.sqrt(sp.Max(reach, 0)))
-        branch = self.assign(Kind.DYAD_BRANCH, k, sp.sign(ratio) * sp.trigsimp(det))
+        branch = self.assign(Kind.DYAD_BRANCH, k, sp.sign(ratio) * _trigsimp(det))
         root = self.assign(Kind.DYAD_ROOT, k, copysign(sp.sqrt(h2) * margin, branch))
         self.coordinate(cs, (root - B) / (2 * A))
         sol = self.solved[s]

@@ -152,9 +152,13 @@ def point_kinematics(d):
     for b, body in model.bodies.items():
         for local in body.points.values():
             r = ch.world_local(b, local)
-            J = r.jacobian(x)
-            v = J * xd
-            a = J * sp.Matrix(xdd) + _rate_of(J, x, xd) * xd
+            # Only the coordinates r reads: the other columns of r_x are zeros (a point of
+            # a long chain reads a few), and a dense r_x makes the chain's points cubic.
+            cols = [k for k, c in enumerate(x) if c in r.free_symbols]
+            xs, xds = [x[k] for k in cols], xd.extract(cols, [0])
+            J = r.jacobian(xs) if xs else sp.zeros(r.rows, 0)
+            v = J * xds
+            a = J * sp.Matrix(len(cols), 1, [xdd[k] for k in cols]) + _rate_of(J, xs, xds) * xds
             pos += list(r)
             vel += list(v)
             acc += list(a)
