@@ -31,7 +31,15 @@ class FunctionSpec:
 
 
 def function_specs(d):
-    """The straight-line functions generated for every mechanism (docs/method.md 1-6)."""
+    """The straight-line functions generated for every mechanism (docs/method.md 1-6),
+    built once per derived mechanism ``d`` (cached on it)."""
+    cache = d.__dict__.setdefault("_function_specs_cache", {})
+    if "specs" not in cache:
+        cache["specs"] = _function_specs(d)
+    return cache["specs"]
+
+
+def _function_specs(d):
     s, nb, m = len(d.driver_names), len(d.body_names), len(d.dependent_names)
     drv, bodies, dep = d.driver_names, d.body_names, d.dependent_names
     ch = d.chain
@@ -154,7 +162,8 @@ def point_kinematics(d):
             r = ch.world_local(b, local)
             # Only the coordinates r reads: the other columns of r_x are zeros (a point of
             # a long chain reads a few), and a dense r_x makes the chain's points cubic.
-            cols = [k for k, c in enumerate(x) if c in r.free_symbols]
+            reads = r.free_symbols
+            cols = [k for k, c in enumerate(x) if c in reads]
             xs, xds = [x[k] for k in cols], xd.extract(cols, [0])
             J = r.jacobian(xs) if xs else sp.zeros(r.rows, 0)
             v = J * xds

@@ -2,6 +2,7 @@
 the generated functions (:class:`GlobalCSE`)."""
 
 import re
+from collections import ChainMap
 
 import sympy as sp
 
@@ -34,13 +35,14 @@ class GlobalCSE:
         self.outputs = reduced[len(names):]
         self.named_index = {sym: k for k, sym in enumerate(names)}
         self.order = []
+        self._dep_cache = {}
         placed = set()
 
         def emit(sym):
             if sym in placed:
                 return
             placed.add(sym)
-            for dep in sorted(self._deps(self.defs[sym]), key=self._key):
+            for dep in sorted(self._def_deps(sym), key=self._key):
                 emit(dep)
             self.order.append(sym)
 
@@ -67,13 +69,20 @@ class GlobalCSE:
     def _deps(self, expr):
         return {x for x in expr.free_symbols if x in self.defs}
 
+    def _def_deps(self, sym):
+        """The definitions ``sym``'s definition reads (kept: every function asks them again)."""
+        deps = self._dep_cache.get(sym)
+        if deps is None:
+            deps = self._dep_cache[sym] = self._deps(self.defs[sym])
+        return deps
+
     def needed(self, exprs):
         need, stack = set(), [x for e in exprs for x in self._deps(e)]
         while stack:
             x = stack.pop()
             if x not in need:
                 need.add(x)
-                stack.extend(self._deps(self.defs[x]))
+                stack.extend(self._def_deps(x))
         return sorted(need, key=self.position.__getitem__)
 
     def ops(self, sym):
@@ -108,8 +117,9 @@ class GlobalCSE:
         if key not in self._printed:
             expr = self.defs[sym]
             names = printer.identifiers
-            printer.identifiers = {**names, **{x: f"@{self.temp_index[x]}@" for x in expr.free_symbols
-                                              if x in self.temp_index}}
+            # An overlay, not a copy: the table has an entry per intermediate of the program.
+            printer.identifiers = ChainMap({x: f"@{self.temp_index[x]}@" for x in expr.free_symbols
+                                            if x in self.temp_index}, names)
             self._printed[key] = printer.doprint(expr)
             printer.identifiers = names
         text = self._printed[key]
