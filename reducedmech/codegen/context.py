@@ -149,10 +149,12 @@ def _lower(cse, out_index, printer, table):
     statements = []
     used = set()
     for sym in needed:
-        used |= cse.defs[sym].free_symbols
+        reads = cse.reads(sym)
+        used |= reads
         name = temps[sym] if cse.is_temp(sym) else table[sym]
         statements.append({"kind": "tmp" if cse.is_temp(sym) else "named", "name": name,
-                           "code": cse.printed(printer, sym, temps), "uses": _reads(cse.defs[sym], ident)})
+                           "code": cse.printed(printer, sym, temps),
+                           "uses": [] if cse.defs[sym].is_Number else sorted(ident[x] for x in reads if x in ident)})
         rec = cse.program.record(sym)
         if rec is not None and rec.kind in _CHECKS:
             test, status = _CHECKS[rec.kind]

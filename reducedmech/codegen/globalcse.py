@@ -36,6 +36,7 @@ class GlobalCSE:
         self.named_index = {sym: k for k, sym in enumerate(names)}
         self.order = []
         self._dep_cache = {}
+        self._reads = {}
         placed = set()
 
         def emit(sym):
@@ -69,11 +70,19 @@ class GlobalCSE:
     def _deps(self, expr):
         return {x for x in expr.free_symbols if x in self.defs}
 
+    def reads(self, sym):
+        """The free symbols of ``sym``'s definition (kept: SymPy walks the expression
+        for each ``free_symbols``, and every function asks them again)."""
+        free = self._reads.get(sym)
+        if free is None:
+            free = self._reads[sym] = self.defs[sym].free_symbols
+        return free
+
     def _def_deps(self, sym):
-        """The definitions ``sym``'s definition reads (kept: every function asks them again)."""
+        """The definitions ``sym``'s definition reads."""
         deps = self._dep_cache.get(sym)
         if deps is None:
-            deps = self._dep_cache[sym] = self._deps(self.defs[sym])
+            deps = self._dep_cache[sym] = {x for x in self.reads(sym) if x in self.defs}
         return deps
 
     def needed(self, exprs):
@@ -118,7 +127,7 @@ class GlobalCSE:
             expr = self.defs[sym]
             names = printer.identifiers
             # An overlay, not a copy: the table has an entry per intermediate of the program.
-            printer.identifiers = ChainMap({x: f"@{self.temp_index[x]}@" for x in expr.free_symbols
+            printer.identifiers = ChainMap({x: f"@{self.temp_index[x]}@" for x in self.reads(sym)
                                             if x in self.temp_index}, names)
             self._printed[key] = printer.doprint(expr)
             printer.identifiers = names
