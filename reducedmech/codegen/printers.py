@@ -16,7 +16,16 @@ from ..names import IdentifierPrinting
 __all__ = ["NumpyMechPrinter", "MathMechPrinter", "CMechPrinter"]
 
 
-class _FloatPrinting:
+class _ScanOnce:
+    """SymPy's code printers rebuild every statement to rewrite its ``re(...)`` calls
+    before printing it; a statement without one (every statement here) is printed as it
+    is, after a cheaper search."""
+
+    def _handle_UnevaluatedExpr(self, expr):  # noqa: N802 (SymPy's naming)
+        return super()._handle_UnevaluatedExpr(expr) if expr.has(sp.re) else expr
+
+
+class _FloatPrinting(_ScanOnce):
     """What both Python printers share, so that the NumPy module's batch path and its
     one-state path print the same operations: small integer powers as products, floats
     and rationals as doubles; ``Max``/``Min`` nested two at a time with ``_MAX``/``_MIN``."""
@@ -94,7 +103,7 @@ class MathMechPrinter(IdentifierPrinting, _FloatPrinting, PythonCodePrinter):
         return super()._module_format(fqn, register=False)
 
 
-class CMechPrinter(IdentifierPrinting, C99CodePrinter):
+class CMechPrinter(IdentifierPrinting, _ScanOnce, C99CodePrinter):
     """C99 printer for double-precision code; symbols print as the name table's
     identifiers."""
 
