@@ -1,6 +1,7 @@
 """Common-subexpression elimination of a mechanism's program and outputs, once for all
 the generated functions (:class:`GlobalCSE`)."""
 
+import functools
 import re
 from collections import ChainMap
 
@@ -144,14 +145,28 @@ CSE_BLOCK = 1500
 
 
 def _cse(exprs):
-    """``sympy.cse`` of ``exprs`` (canonical order, :class:`sympy.Dummy` temporaries), in
-    blocks of :data:`CSE_BLOCK` when there are more."""
-    symbols = sp.numbered_symbols("cse", cls=sp.Dummy, real=True)
+    """``sympy.cse`` of ``exprs`` (canonical order, :class:`sympy.Dummy` temporaries
+    ``cse0``, ``cse1``, ... numbered on through the blocks), in blocks of
+    :data:`CSE_BLOCK` when there are more."""
     if len(exprs) <= CSE_BLOCK:
-        return sp.cse(exprs, symbols=symbols, order="canonical")
+        repl, reduced = _cse_block(tuple(exprs), 0)
+        return list(repl), list(reduced)
     repl, reduced = [], []
+    start = 0
     for k in range(0, len(exprs), CSE_BLOCK):
-        r, e = sp.cse(exprs[k:k + CSE_BLOCK], symbols=symbols, order="canonical")
+        r, e = _cse_block(tuple(exprs[k:k + CSE_BLOCK]), start)
         repl += r
         reduced += e
+        if r:  # where one numbering through all blocks goes on
+            start = int(r[-1][0].name[len("cse"):]) + 1
     return repl, reduced
+
+
+@functools.lru_cache(maxsize=8)
+def _cse_block(exprs, start):
+    """One block's ``sympy.cse``, its temporaries numbered from ``start``. Kept: the
+    closed form's program opens the input of both its own kernel's and
+    ``forward_closed_form``'s elimination, and a block's temporaries never leave it."""
+    symbols = sp.numbered_symbols("cse", cls=sp.Dummy, start=start, real=True)
+    repl, reduced = sp.cse(list(exprs), symbols=symbols, order="canonical")
+    return tuple(repl), tuple(reduced)
