@@ -8,6 +8,7 @@ import pickle
 from . import cache
 from .dynamics import DerivedMechanism
 from .dynamics import derive as _derive
+from .gcscope import fewer_collections
 
 __all__ = ["derive"]
 
@@ -30,5 +31,10 @@ def derive(model, *, reduce: bool = True) -> DerivedMechanism:
     the cache when an entry of the same content, package and code is there."""
     content, load = _load(model)
     key = cache.key("derive", content, reduce)
-    return cache.memo("derive", key, lambda: _derive(model, reduce=reduce),
+    return cache.memo("derive", key, lambda: _derive_collecting_less(model, reduce),
                       lambda d: pickle.dumps(d, protocol=pickle.HIGHEST_PROTOCOL), load)
+
+
+def _derive_collecting_less(model, reduce):
+    with fewer_collections():
+        return _derive(model, reduce=reduce)

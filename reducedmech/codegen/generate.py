@@ -5,6 +5,7 @@ from pathlib import Path
 
 from .. import cache
 from ..errors import ReducedMechError
+from ..gcscope import fewer_collections
 from ..io import write_atomic
 from .context import build_context
 from .render import TARGETS, render
@@ -26,6 +27,11 @@ def generate_files(mechanism, target="all", fold=False):
 
 
 def _render_files(mechanism, target, fold):
+    with fewer_collections():
+        return _render_files_now(mechanism, target, fold)
+
+
+def _render_files_now(mechanism, target, fold):
     derived = mechanism.derive().derived
     targets = tuple(TARGETS) if target == "all" else (target,)
     files, runtimes = {}, {}
