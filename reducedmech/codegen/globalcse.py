@@ -8,6 +8,7 @@ from collections import ChainMap
 import sympy as sp
 
 from ..quantities import GUARDS
+from .opcount import count_ops
 
 __all__ = ["GlobalCSE", "CSE_BLOCK"]
 
@@ -97,7 +98,7 @@ class GlobalCSE:
 
     def ops(self, sym):
         if sym not in self._ops:
-            self._ops[sym] = int(sp.count_ops(self.defs[sym]))
+            self._ops[sym] = count_ops(self.defs[sym])
         return self._ops[sym]
 
     def output_ops(self, expr):
@@ -105,9 +106,9 @@ class GlobalCSE:
         if expr.is_Symbol:
             return 0
         if not expr.is_Number:
-            return int(sp.count_ops(expr))
+            return count_ops(expr)
         if expr not in self._ops:
-            self._ops[expr] = int(sp.count_ops(expr))
+            self._ops[expr] = count_ops(expr)
         return self._ops[expr]
 
     def printed_output(self, printer, expr):
