@@ -152,7 +152,7 @@ def point_kinematics(d):
     x = list(d.coords)
     drv, dep = d.driver_names, d.dependent_names
     s = len(drv)
-    xd = sp.Matrix(list(d.coord_rates))
+    xd = list(d.coord_rates)
     xdd = list(d.qdd) + [sum(d.K[(j, q)] * d.qdd[a] for a, q in enumerate(drv))
                          + sum(d.H[(j, drv[min(a, b)], drv[max(a, b)])] * d.rates[a] * d.rates[b]
                                for a in range(s) for b in range(s)) for j in dep]
@@ -164,13 +164,12 @@ def point_kinematics(d):
             # a long chain reads a few), and a dense r_x makes the chain's points cubic.
             reads = r.free_symbols
             cols = [k for k, c in enumerate(x) if c in reads]
-            xs, xds = [x[k] for k in cols], xd.extract(cols, [0])
-            J = r.jacobian(xs) if xs else sp.zeros(r.rows, 0)
-            v = J * xds
-            a = J * sp.Matrix(len(cols), 1, [xdd[k] for k in cols]) + _rate_of(J, xs, xds) * xds
+            J = [[e.diff(x[k]) for k in cols] for e in r]
+            rate = [[sp.Add(*[Jik.diff(x[c]) * xd[c] for c in cols]) for Jik in row] for row in J]
             pos += list(r)
-            vel += list(v)
-            acc += list(a)
+            vel += [_dot(row, [xd[k] for k in cols]) for row in J]
+            acc += [_dot(row, [xdd[k] for k in cols]) + _dot(rrow, [xd[k] for k in cols])
+                    for row, rrow in zip(J, rate)]
     names = ", ".join(point_names(model))
     n = len(pos) // 2
     return FunctionSpec(
@@ -181,6 +180,7 @@ def point_kinematics(d):
          Field("point_acc", (n, 2), acc, "accelerations [m/s^2]")])
 
 
-def _rate_of(J, x, xd):
-    """``d(J)/dt = sum_c dJ/dx_c xd_c`` along the motion."""
-    return sum((J.diff(c) * xd[k] for k, c in enumerate(x)), sp.zeros(*J.shape))
+def _dot(row, v):
+    """``sum_k row[k] v[k]`` over the nonzero entries, as one Add (as the dense product sums)."""
+    terms = [a * b for a, b in zip(row, v) if a != 0]
+    return sp.Add(*terms) if terms else sp.Integer(0)
