@@ -1,4 +1,5 @@
-"""The content-hash cache of derivations, generated code and compiled libraries.
+"""The content-hash cache of derivations, generated code, compiled libraries and the
+answers of commands replayed (:mod:`reducedmech.cli.replay`).
 
 An entry is keyed by a SHA-256 over everything its content depends on: the mechanism's
 canonical content (:func:`model_content`: every field of the parsed spec, with the
@@ -10,7 +11,7 @@ at the same path gives the same entry in every process.
 Where it lives: ``$REDUCEDMECH_CACHE`` when set, else the platform's user cache folder
 (``$XDG_CACHE_HOME/reducedmech`` or ``~/.cache/reducedmech`` on Linux,
 ``~/Library/Caches/reducedmech`` on macOS, ``%LOCALAPPDATA%\\reducedmech\\Cache`` on
-Windows). ``REDUCEDMECH_NO_CACHE=1`` turns the derivation and code entries off (the
+Windows). ``REDUCEDMECH_NO_CACHE=1`` turns the derivation, code and answer entries off (the
 compiled libraries are always cached: a shared library must be a file to be loaded).
 
 Safe when several processes share it: an entry is written to a temporary file and
@@ -39,18 +40,17 @@ from functools import lru_cache
 from pathlib import Path, PurePath
 from typing import Any, TypeVar
 
-import sympy as sp
-
 from .io import write_atomic
 from .resources import template_root
 
 __all__ = ["FORMAT", "KINDS", "root", "enabled", "folder", "code_fingerprint", "model_content", "key",
-           "read", "write", "memo", "seal_as", "sealed", "info", "clear"]
+           "read", "write", "drop", "memo", "seal_as", "sealed", "info", "clear"]
 
 #: The layout version of the entries; part of every key.
 FORMAT = 1
-#: The kinds of entry, one subfolder each: pickled derivations, generated files, compiled libraries.
-KINDS = ("derive", "code", "lib")
+#: The kinds of entry, one subfolder each: pickled derivations, generated files, compiled
+#: libraries, and the printed answers of commands replayed (:mod:`reducedmech.cli.replay`).
+KINDS = ("derive", "code", "lib", "answer")
 _MAGIC = b"reducedmech-cache 1\n"
 _SUFFIX = ".entry"
 
@@ -111,12 +111,14 @@ def _versions() -> list[str]:
         except metadata.PackageNotFoundError:
             return "absent"
 
-    return [__version__, platform.python_version(), sp.__version__, version("jinja2")]
+    return [__version__, platform.python_version(), version("sympy"), version("jinja2")]
 
 
 def _canonical(obj: Any) -> Any:
     """A JSON-able form of a model's value that tells apart everything that differs:
     SymPy objects by ``srepr`` (exact numbers, assumptions), floats by ``repr``."""
+    import sympy as sp
+
     if isinstance(obj, sp.Basic):
         return ["sympy", sp.srepr(obj)]
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
@@ -173,6 +175,11 @@ def read(kind: str, k: str) -> bytes | None:
         _drop(path)
         return None
     return payload
+
+
+def drop(kind: str, k: str) -> None:
+    """Remove an entry (one that its reader found unusable)."""
+    _drop(_entry(kind, k))
 
 
 def write(kind: str, k: str, payload: bytes) -> None:

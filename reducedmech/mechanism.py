@@ -12,11 +12,11 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .bundled import resolve
 from .classical import ClassicalResult, ClassicalSolver
 from .derivations import derive
 from .dynamics import DerivedMechanism
@@ -27,7 +27,7 @@ from .numeric import compile_program
 from .partition import AugmentedAnswer, AugmentedSystem, equilibrated_cond
 from .partition import answer as partition_answer
 from .quantities import Kind, Quantity
-from .spec import BUNDLED, bundled_spec, load_spec
+from .spec import load_spec
 from .tolerances import ACCURACY_BOUND, MASS_ERROR_FACTOR, REDUCED_ERROR_FACTOR, UNIT_ROUNDOFF
 
 __all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State", "Solution"]
@@ -57,11 +57,7 @@ def _mass_condition(vals: Mapping[Quantity, float], drivers: tuple[str, ...], mu
 def load(path: str | PathLike[str] | None = None) -> "Mechanism":
     """Load a spec file (TOML or JSON), or a bundled example by name (``"fourbar"``);
     with no path, the bundled paper five-bar."""
-    if path is None:
-        return Mechanism(load_spec(bundled_spec()))
-    if str(path) in BUNDLED and not Path(str(path)).exists():
-        return Mechanism(load_spec(bundled_spec(str(path))))
-    return Mechanism(load_spec(path))
+    return Mechanism(load_spec(resolve(path)))
 
 
 @dataclass(frozen=True)

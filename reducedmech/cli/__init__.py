@@ -13,6 +13,7 @@ import importlib
 import os
 import sys
 
+from . import replay
 from ._common import PROG, Parser, print_error, run_command
 
 __all__ = ["main", "entry", "build_parser", "COMMANDS", "version"]
@@ -86,6 +87,10 @@ def main(argv=None) -> int:
         restore = _keep_handlers
     try:
         argv = _with_command(list(sys.argv[1:] if argv is None else argv))
+        answer_key = replay.key(argv)
+        answer = replay.lookup(answer_key)
+        if answer is not None:
+            return answer.emit()
         try:
             args = build_parser().parse_args(argv)
         except ReducedMechError as exc:
@@ -93,6 +98,10 @@ def main(argv=None) -> int:
             return 2
         except SystemExit as exc:  # --help, --version
             return exc.code if isinstance(exc.code, int) else 0
-        return run_command(args)
+        with replay.recording(answer_key) as rec:
+            code = run_command(args)
+            if rec is not None:
+                rec.store(code)
+        return code
     finally:
         restore()

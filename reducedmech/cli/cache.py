@@ -33,7 +33,8 @@ def run(args) -> int:
         print(json.dumps({"action": args.action, **report, "enabled": cache.enabled()}, indent=2))
         return 0
     kinds = report["kinds"]
-    what = {"derive": "derivations", "code": "generated code", "lib": "compiled libraries"}
+    what = {"derive": "derivations", "code": "generated code", "lib": "compiled libraries",
+            "answer": "replayed answers"}
     if args.action == "clear":
         total = sum(v["entries"] for v in kinds.values())
         parts = ", ".join(f"{v['entries']} {what[k]} ({_size(v['bytes'])})" for k, v in kinds.items())

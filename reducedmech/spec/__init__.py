@@ -15,11 +15,10 @@ read fields with their messages, and one module per section (parameters, bodies,
 joints, loads, drivers and instant) builds its part of the model, in :mod:`.parse`.
 """
 
-from importlib import resources
 from importlib.abc import Traversable
 from os import PathLike
 
-from ..errors import SpecError
+from ..bundled import BUNDLED, bundled_spec
 from ..model import Model
 from .limits import CAPS, MAX_DEPTH, MAX_DESCRIPTION_LENGTH, MAX_NAME_LENGTH, MAX_SPEC_BYTES, SHADOWED_MODULES, Cap
 from .parse import parse_spec
@@ -42,16 +41,6 @@ __all__ = [
     "MAX_DEPTH",
     "SHADOWED_MODULES",
 ]
-
-BUNDLED = ("paper_fivebar", "fourbar", "slider_crank", "slider_2dof", "geared_fivebar")
-
-
-def bundled_spec(name: str = "paper_fivebar") -> Traversable:
-    """Path of a bundled example spec (package data)."""
-    if name not in BUNDLED:
-        raise SpecError(f"no bundled example {name!r}", hint=f"choose one of {', '.join(BUNDLED)}")
-    return resources.files("reducedmech.examples").joinpath(f"{name}.toml")
-
 
 def load_spec(path: str | PathLike[str] | Traversable, overrides: dict[str, float] | None = None) -> Model:
     """Read and validate a spec file; returns the :class:`Model`.
