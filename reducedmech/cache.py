@@ -35,6 +35,7 @@ import pickle
 import platform
 import shutil
 import sys
+import weakref
 from collections.abc import Callable
 from functools import lru_cache
 from pathlib import Path, PurePath
@@ -139,9 +140,24 @@ def _canonical(obj: Any) -> Any:
 def model_content(model: Any) -> str:
     """The canonical content of a :class:`~reducedmech.model.Model`: every field, with
     the ``--set`` values it was loaded with; of its source only the file's name (which
-    the generated code's header quotes), so a spec moved or copied keeps its entries."""
+    the generated code's header quotes), so a spec moved or copied keeps its entries.
+    Worked out once per model object (a model is frozen)."""
+    memo = _contents.get(id(model))
+    if memo is not None and memo[0]() is model:
+        return memo[1]
     named = dataclasses.replace(model, source=PurePath(str(model.source)).name) if model.source else model
-    return json.dumps(_canonical(named), separators=(",", ":"))
+    content = json.dumps(_canonical(named), separators=(",", ":"))
+    key = id(model)
+    try:
+        ref = weakref.ref(model, lambda _: _contents.pop(key, None))
+    except TypeError:  # not weakly referable: not remembered
+        return content
+    _contents[key] = (ref, content)
+    return content
+
+
+#: ``id(model) -> (weak reference, content)`` of the models seen (dropped with the model).
+_contents: dict[int, tuple[Any, str]] = {}
 
 
 def key(kind: str, *parts: Any) -> str:

@@ -17,6 +17,7 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
+from .compiled import lambdified
 from .errors import SingularPoseError
 from .joints import perp
 from .loads import BodyMoment, ProbeKinematics, lower
@@ -170,13 +171,13 @@ class ClassicalSolver:
         self.model = model
         self.bodies = list(model.bodies)
         args = (chain.coords, model.parameters)
-        pose = []
-        for b in self.bodies:
-            pose += [chain.origin[b][0], chain.origin[b][1], chain.theta[b]]
-        self._pose = sp.lambdify(args, pose, dummify=True, modules="math")
-        self._params = sp.lambdify((model.parameters,), self._param_exprs(), dummify=True, modules="math")
-        self._joint_params = sp.lambdify((model.parameters,), [e for j in model.joints for e in
-                                                               j.classical_parameters()], dummify=True, modules="math")
+        pose = lambda: (args, [e for b in self.bodies  # noqa: E731
+                               for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])])
+        self._pose = lambdified(model, "Mechanism.body_poses", pose)
+        self._params = lambdified(model, "ClassicalSolver.parameters", lambda: ((model.parameters,),
+                                                                               self._param_exprs()))
+        self._joint_params = lambdified(model, "ClassicalSolver.joint_parameters", lambda: (
+            (model.parameters,), [e for j in model.joints for e in j.classical_parameters()]))
 
     def _param_exprs(self):
         """Every numeric spec quantity the method needs, as one flat list."""
@@ -246,9 +247,11 @@ class ClassicalSolver:
         point, in body order) then replaces the velocity solve."""
         model = self.model
         if not hasattr(self, "_loads_fn"):
-            th, om, ss, ds, tt = self._state_symbols
-            self._loads_fn = sp.lambdify((th, om, ss, ds, tt, model.parameters, self._probe[0].symbols()),
-                                         self._load_exprs(), dummify=True, modules="math")
+            def loads():
+                th, om, ss, ds, tt = self._state_symbols
+                return (th, om, ss, ds, tt, model.parameters, self._probe[0].symbols()), self._load_exprs()
+
+            self._loads_fn = lambdified(model, "ClassicalSolver.loads", loads)
         vals = iter(self._params(pvals))
         nb = len(self.bodies)
         idx = {b: i for i, b in enumerate(self.bodies)}

@@ -183,9 +183,11 @@ class Chain:
     # -- numeric position analysis -------------------------------------------------
     def _lambdified(self):
         if self._numeric is None:
+            from .compiled import lambdified
+
             args = (self.coords, self.model.parameters)
-            f = sp.lambdify(args, list(self.Phi), dummify=True, modules="math", cse=True)
-            J = sp.lambdify(args, self.Phi_x.tolist(), dummify=True, modules="math", cse=True)
+            f = lambdified(self.model, "Chain.residual", lambda: (args, list(self.Phi)), cse=True)
+            J = lambdified(self.model, "Chain.jacobian", lambda: (args, self.Phi_x.tolist()), cse=True)
             self._numeric = (f, J)
         return self._numeric
 
@@ -200,9 +202,11 @@ class Chain:
     def length_scale(self, pvals):
         """The largest point coordinate of the spec [m] (1 if all are zero)."""
         if not hasattr(self, "_scale_fn"):
+            from .compiled import lambdified
+
             pts = [v for b in self.model.bodies.values() for v in b.points.values()] + list(self.model.ground.values())
-            self._scale_fn = sp.lambdify((self.model.parameters,), [c for p in pts for c in p], dummify=True,
-                                         modules="math")
+            self._scale_fn = lambdified(self.model, "Chain.length_scale",
+                                        lambda: ((self.model.parameters,), [c for p in pts for c in p]))
         vals = [abs(float(v)) for v in self._scale_fn(list(pvals)[:len(self.model.parameters)])]
         return max([v for v in vals if v > 0] or [1.0])
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from .bundled import resolve
 from .classical import ClassicalResult, ClassicalSolver
+from .compiled import lambdified
 from .derivations import derive
 from .dynamics import DerivedMechanism
 from .errors import MobilityError, SingularPoseError, SpecError
@@ -164,11 +165,14 @@ class Mechanism:
 
     @cached_property
     def _angle_gradients_fn(self) -> Callable[..., list[list[float]]]:
-        import sympy as sp
+        def build():
+            import sympy as sp
 
-        chain = self.chain
-        grads = [[sp.diff(chain.theta[b], c) for c in chain.coords] for b in self.model.bodies]
-        return sp.lambdify((self.model.parameters,), grads, dummify=True, modules="math")
+            chain = self.chain
+            return ((self.model.parameters,),
+                    [[sp.diff(chain.theta[b], c) for c in chain.coords] for b in self.model.bodies])
+
+        return lambdified(self.model, "Mechanism.angle_gradients", build)
 
     def angle_gradients(self, params: tuple[float, ...]) -> np.ndarray:
         """``d(theta_body)/dx`` (bodies x coordinates): every body's angle is linear in the
@@ -228,11 +232,12 @@ class Mechanism:
 
     @cached_property
     def _pose_fn(self) -> Callable[..., list[float]]:
-        import sympy as sp
+        def build():
+            chain = self.chain
+            return ((chain.coords, self.model.parameters),
+                    [e for b in self.model.bodies for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])])
 
-        chain = self.chain
-        exprs = [e for b in self.model.bodies for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])]
-        return sp.lambdify((chain.coords, self.model.parameters), exprs, dummify=True, modules="math")
+        return lambdified(self.model, "Mechanism.body_poses", build)
 
     def body_poses(self, state: State) -> dict[str, tuple[float, float, float]]:
         """Every body's frame origin and angle at an assembled state: ``{body: (x, y, theta)}``."""
@@ -302,17 +307,20 @@ class Equations:
     @cached_property
     def _indicator_fn(self) -> Callable[..., list[float]]:
         d = self.derived
-        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], d.singular + [d.mass_det])
+        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], d.singular + [d.mass_det],
+                               cache_as=(d.model, "Equations.indicator"))
 
     @cached_property
     def _evaluate_fn(self) -> Callable[..., list[float]]:
         d = self.derived
-        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()))
+        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()),
+                               cache_as=(d.model, "Equations.evaluate"))
 
     @cached_property
     def _inverse_fn(self) -> Callable[..., list[float]]:
         d = self.derived
-        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,), d.qdd], list(d.tau))
+        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,), d.qdd], list(d.tau),
+                               cache_as=(d.model, "Equations.inverse_dynamics"))
 
     def inverse_dynamics(self, state: State, accelerations: Mapping[str, float]) -> dict[str, float]:
         """The driving moments (forces for sliders) that prescribed driver ``accelerations``

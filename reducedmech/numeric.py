@@ -24,7 +24,7 @@ class _MpmathPrinter(IdentifierPrinting, MpmathPrinter):
     pass
 
 
-def compile_program(program, groups, outputs, backend="math", overrides=()):
+def compile_program(program, groups, outputs, backend="math", overrides=(), cache_as=None):
     """Compile the program into ``f(*groups) -> list`` of the ``outputs``' values.
 
     Parameters
@@ -37,10 +37,29 @@ def compile_program(program, groups, outputs, backend="math", overrides=()):
     overrides : sequence of str
         Names of intermediates whose values the compiled function takes from an extra
         last argument (a dict) instead of computing them.
+    cache_as : (model, name), optional
+        Keep the function's source in the cache as ``name`` of ``model``
+        (:func:`reducedmech.compiled.from_source`): the caller vouches that the name
+        says which program, groups and outputs these are.
 
     Every symbol prints as an identifier of a :class:`~reducedmech.names.IdentifierTable`,
     so no input or intermediate can shadow ``math`` or ``mpmath``.
     """
+    if cache_as is not None:
+        from .compiled import from_source
+
+        model, name = cache_as
+        return from_source(model, name, [backend, list(overrides)],
+                           lambda: (_source(program, groups, outputs, backend, overrides), "_f",
+                                    {"math": math, "mpmath": mpmath}))
+    namespace = {"math": math, "mpmath": mpmath}
+    exec(compile(_source(program, groups, outputs, backend, overrides), f"<reducedmech {backend}>", "exec"),
+         namespace)
+    return namespace["_f"]
+
+
+def _source(program, groups, outputs, backend, overrides):
+    """The source of :func:`compile_program`'s function ``_f``."""
     printer = (_MathPrinter if backend == "math" else _MpmathPrinter)(
         {"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False}
     )
@@ -67,6 +86,4 @@ def compile_program(program, groups, outputs, backend="math", overrides=()):
         else:
             lines.append(f"    {printer.doprint(sym)} = {printer.doprint(expr)}")
     lines.append(f"    return [{', '.join(printer.doprint(sp.sympify(o)) for o in outputs)}]")
-    namespace = {"math": math, "mpmath": mpmath}
-    exec(compile("\n".join(lines), f"<reducedmech {backend}>", "exec"), namespace)
-    return namespace["_f"]
+    return "\n".join(lines) + "\n"

@@ -26,6 +26,7 @@ from functools import cached_property
 import numpy as np
 import sympy as sp
 
+from .compiled import lambdified
 from .model import Driver
 from .numeric import compile_program
 from .quantities import Kind, Quantity
@@ -105,18 +106,22 @@ class AugmentedSystem:
         outs = [dm.M[q, r] for q in range(k) for r in range(k)]
         outs += [dm.Q[q] + dm.Qin[q] for q in range(k)]
         outs += [dm.program.value(Quantity(Kind.POTENTIAL)), dm.program.value(Quantity(Kind.POWER_NC))]
-        return compile_program(dm.program, [dm.coords, dm.rates, dm.params, (dm.time,)], outs)
+        return compile_program(dm.program, [dm.coords, dm.rates, dm.params, (dm.time,)], outs,
+                               cache_as=(dm.model, "AugmentedSystem.dynamics"))
 
     @cached_property
     def _gamma_fn(self):
-        chain = self.chain
-        x = list(chain.coords)
-        xd = [sp.Dummy(f"d{c.name}") for c in x]
         if not self.m:
             return None
-        Phi_x = chain.Phi.jacobian(x)
-        gamma = (Phi_x * sp.Matrix(xd)).jacobian(x) * sp.Matrix(xd)
-        return sp.lambdify((x, xd, self.mech.model.parameters), list(gamma), dummify=True, modules="math", cse=True)
+
+        def build():
+            chain = self.chain
+            x = list(chain.coords)
+            xd = [sp.Dummy(f"d{c.name}") for c in x]
+            gamma = (chain.Phi.jacobian(x) * sp.Matrix(xd)).jacobian(x) * sp.Matrix(xd)
+            return (x, xd, self.mech.model.parameters), list(gamma)
+
+        return lambdified(self.mech.model, "AugmentedSystem.gamma", build, cse=True)
 
     def dynamics(self, x, xd, params, t=0.0):
         """``M`` (n x n), ``h`` (n), the potential energy and the power of the

@@ -48,24 +48,31 @@ class PointPaths:
 
 def evaluator(mech):
     """``f(x, xd, xdd, params) -> (pos, vel, acc)`` over a batch (rows of all coordinates),
-    lambdified once per mechanism."""
+    lambdified once per mechanism (and kept in the cache: :mod:`reducedmech.compiled`)."""
     import sympy as sp
+
+    from .compiled import lambdified
 
     if "_point_paths_fn" in mech.__dict__:
         return mech.__dict__["_point_paths_fn"]
-    chain, model = mech.chain, mech.model
-    x = list(chain.coords)
-    xd = sp.symbols(f"_xd0:{len(x)}", real=True)
-    xdd = sp.symbols(f"_xdd0:{len(x)}", real=True)
-    exprs = []
-    for b, body in model.bodies.items():
-        for local in body.points.values():
-            r = chain.world_local(b, local)
-            J = r.jacobian(x)
-            v = J * sp.Matrix(xd)
-            a = J * sp.Matrix(xdd) + v.jacobian(x) * sp.Matrix(xd)
-            exprs += [r[0], r[1], v[0], v[1], a[0], a[1]]
-    fn = sp.lambdify((x, xd, xdd, model.parameters), exprs or [0], dummify=True, modules="numpy", cse=True)
+    model = mech.model
+
+    def build():
+        chain = mech.chain
+        x = list(chain.coords)
+        xd = sp.symbols(f"_xd0:{len(x)}", real=True)
+        xdd = sp.symbols(f"_xdd0:{len(x)}", real=True)
+        exprs = []
+        for b, body in model.bodies.items():
+            for local in body.points.values():
+                r = chain.world_local(b, local)
+                J = r.jacobian(x)
+                v = J * sp.Matrix(xd)
+                a = J * sp.Matrix(xdd) + v.jacobian(x) * sp.Matrix(xd)
+                exprs += [r[0], r[1], v[0], v[1], a[0], a[1]]
+        return (x, xd, xdd, model.parameters), exprs or [0]
+
+    fn = lambdified(model, "points.paths", build, modules="numpy", cse=True)
     npar = len(model.parameters)
 
     def evaluate(X, XD, XDD, params):

@@ -21,6 +21,7 @@ from ..codegen.generate import generate_files
 from ..codegen.inmemory import c_module, extension_module, numpy_module
 from ..io import write_atomic
 from ..mechanism import load
+from . import cli_timing
 from .charness import time_c
 from .derivation import derivation_cost
 from .oracle import reference
@@ -528,6 +529,8 @@ def run(out, quick=False, log=print):
     results["work_precision"] = work_precision(quick, log)
     log("derivation cost")
     results["derivation"], results["derivation_method"] = derivation_cost(quick, log)
+    log("commands from the shell, cold and warm")
+    results["cli"] = cli_timing.measure(quick, log)
     results["targets"] = targets(results)
     results["seconds"] = time.perf_counter() - t_start
     results["machine"]["load_after"] = _load_average()

@@ -10,6 +10,9 @@ Python bindings in a table of their own.
 __all__ = ["targets", "summary", "ANCHOR", "COMMANDS"]
 
 ANCHOR = "C, called from C, one state"
+EXT_TUPLES = "C via the CPython extension, one state per call (tuples in and out)"
+EXT_ARRAYS = "C via the CPython extension, one state per call (arrays in, into arrays)"
+NUMPY_ONE = "NumPy module, one state per call"
 
 #: How to reproduce each figure (run from any folder, in an environment with the bench extra).
 COMMANDS = {
@@ -59,7 +62,32 @@ def targets(results):
         add("C, paper five-bar, batched / trig floor", batch / floor, "<= 1.5", batch / floor <= 1.5, "x")
         add("C from the drivers, warm guess / trig floor", fwd / floor, "<= 4", fwd / floor <= 4, "x")
         if cold:
-            add("C from the drivers, cold guess / trig floor", cold / floor, "<= 4", cold / floor <= 4, "x")
+            add("C from the drivers, cold guess / trig floor, paper five-bar", cold / floor, "<= 3", cold / floor <= 3,
+                "x")
+    fb_floor = _t(r, "fourbar", "trig floor (sin, cos of every coordinate), C")
+    fb_cold = _t(r, "fourbar", "C from the drivers, cold guess (position analysis + accelerations), from C")
+    if fb_floor and fb_cold:
+        add("C from the drivers, cold guess / trig floor, four-bar", fb_cold / fb_floor, "<= 3",
+            fb_cold / fb_floor <= 3, "x")
+    for label, goal in ((EXT_TUPLES, 0.5), (EXT_ARRAYS, 1.0), (NUMPY_ONE, 4.0)):
+        t = _t(r, fb, label)
+        if t is not None:
+            add(f"{label}, paper five-bar", t * 1e6, f"<= {goal:g} us", t * 1e6 <= goal, "us")
+    ext = _t(r, fb, EXT_TUPLES)
+    pin = [t for t, _ in _peer_rows(evs, "pinocchio", "python")]
+    if ext and pin:
+        add("Pinocchio's Python binding / C via the CPython extension (one state per call)", min(pin) / ext, ">= 5",
+            min(pin) / ext >= 5, "x", "both called from a Python loop")
+    cli = r.get("cli") or {}
+    if "solve" in cli:
+        add("reducedmech solve paper_fivebar, warm cache (wall, fresh process)", cli["solve"]["warm_replayed_s"],
+            "< 0.5 s", cli["solve"]["warm_replayed_s"] < 0.5, "s", "the same command line: its answer replayed")
+    sims = [d for d in cli.get("simulate", []) if "warm_beyond_integration_s" in d]
+    if sims:
+        worst = max(sims, key=lambda d: d["warm_beyond_integration_s"])
+        add("reducedmech simulate --no-plots --no-gif, warm, beyond the integration (wall, worst bundled example)",
+            worst["warm_beyond_integration_s"], "< 1 s", worst["warm_beyond_integration_s"] < 1, "s",
+            worst["example"])
     for label, prefix, goal in (("sympy.physics.mechanics", "sympy_mechanics", 100), ("Pinocchio", "pinocchio", 20),
                                 ("MuJoCo", "mujoco", 10)):
         cands = _peer_rows(evs, prefix, "native")
@@ -267,6 +295,7 @@ def summary(results):
                      f"{d.get('ops_accelerations') or '-'} | {_mib(d.get('peak_rss_bytes'))} | {kane} | "
                      f"{d.get('kane_ops', '-')} | {_mib(d.get('kane_peak_rss_bytes'))} |")
     wp = r["work_precision"]
+    lines += _cli_section(r.get("cli") or {})
     lines += ["", "## Law of motion (work-precision, paper five-bar with springs, 1 s)", "",
               f"Reference: {wp['reference']} (its right-hand side within {wp['reference_rhs_error']:.1e} of the "
               "50-digit solve).", "", "| route | CPU time | final-state error |", "|---|---|---|"]
@@ -276,3 +305,30 @@ def summary(results):
                          f"{p['cpu']:.3g} s | {p['error']:.2e} |")
     lines.append("")
     return "\n".join(lines)
+
+
+def _cli_section(cli):
+    """The table of :mod:`reducedmech.bench.cli_timing`."""
+    if not cli:
+        return []
+    lines = ["", "## Commands from the shell (fresh processes, wall seconds)", "",
+             "Each command line once cold (an empty cache of the run's own), then warm; medians of the warm calls. "
+             "Command: `python -m reducedmech.bench.cli_timing`.", ""]
+    if "skipped" in cli:
+        return lines + [f"skipped: {cli['skipped']}"]
+    sv = cli["solve"]
+    lines += ["| command | cold | warm | warm, beyond the integration | note |", "|---|---|---|---|---|",
+              f"| `{sv['command']}` | {sv['cold_s']:.2f} s | {sv['warm_replayed_s']:.2f} s | - | the same command "
+              f"line: the stored answer replayed, no SymPy |",
+              f"| `{sv['command']} --set M1=...` (a new value each call) | - | {sv['warm_new_set_s']:.2f} s | - | "
+              f"derivation and code from the cache, the instant solved |"]
+    for d in cli.get("simulate", []):
+        if "skipped" in d:
+            lines.append(f"| simulate {d['example']} | - | - | - | skipped: {d['skipped']} |")
+            continue
+        note = f"integration {d['integration_cpu_s']:.3g} s CPU"
+        if d["exit_code"] != 0:
+            note += f"; exit code {d['exit_code']}"
+        lines.append(f"| `{d['command']}` | {d['cold_s']:.2f} s | {d['warm_s']:.2f} s | "
+                     f"{d['warm_beyond_integration_s']:.2f} s | {note} |")
+    return lines

@@ -34,11 +34,11 @@ def _cache_dir():
 def compile_shared(c_path, extra_flags=(), cc=None):
     """Compile ``c_path`` (its header and the runtime beside it) into a shared library;
     returns its path."""
-    from .render import TARGETS
+    from .files import RUNTIME_FILES
 
     c_path = Path(c_path)
     h_path = c_path.with_suffix(".h")
-    runtime = c_path.parent / TARGETS["c"].runtime[1]
+    runtime = c_path.parent / RUNTIME_FILES["c"]
     cc = cc or os.environ.get("CC", "cc")
     flags = CFLAGS + list(extra_flags)
     source = (c_path.read_bytes() + h_path.read_bytes() + (runtime.read_bytes() if runtime.is_file() else b"")

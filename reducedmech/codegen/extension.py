@@ -27,12 +27,12 @@ def build_extension(c_path, cc=None):
     """Compile ``NAME.c`` and ``NAME_ext.c`` (header and runtime beside them) into
     ``NAME_ext.abi3.so`` in the cache; returns its path."""
     from .cload import _cache_dir, compile_sealed
-    from .render import TARGETS
+    from .files import RUNTIME_FILES
 
     c_path = Path(c_path)
     name = c_path.stem
     ext_path = c_path.with_name(f"{name}_ext.c")
-    runtime = c_path.parent / TARGETS["c"].runtime[1]
+    runtime = c_path.parent / RUNTIME_FILES["c"]
     cc = cc or os.environ.get("CC", "cc")
     include = sysconfig.get_paths()["include"]
     flags = EXT_CFLAGS + ["-I", include, "-I", str(c_path.parent)]

@@ -6,8 +6,6 @@ from pathlib import Path
 from .. import cache
 from ..errors import ReducedMechError
 from ..io import write_atomic
-from .context import build_context
-from .render import TARGETS, render
 
 __all__ = ["generate_files", "generate", "write_atomic", "compare_or_update", "StaleError"]
 
@@ -26,6 +24,9 @@ def generate_files(mechanism, target="all", fold=False):
 
 
 def _render_files(mechanism, target, fold):
+    from .context import build_context  # the printers and Jinja2: only when not cached
+    from .render import TARGETS, render
+
     derived = mechanism.derive().derived
     targets = tuple(TARGETS) if target == "all" else (target,)
     files, runtimes = {}, {}

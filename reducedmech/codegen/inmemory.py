@@ -42,10 +42,10 @@ def _runtime(text):
 
 
 def _numpy_module(mechanism, fold):
-    from .render import TARGETS
+    from .files import RUNTIME_FILES
 
     files = generate_files(mechanism, "numpy", fold=fold)
-    runtime = _runtime(files.pop(TARGETS["numpy"].runtime[1]))
+    runtime = _runtime(files.pop(RUNTIME_FILES["numpy"]))
     (name, text), = files.items()
     key = ("numpy", hashlib.sha256(text.encode()).hexdigest())
     if key not in _CACHE:

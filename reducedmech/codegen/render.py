@@ -14,6 +14,7 @@ import jinja2
 
 from ..resources import template_root
 from .context import interface
+from .files import RUNTIME_FILES
 from .printers import CMechPrinter, NumpyMechPrinter
 
 __all__ = ["Target", "TARGETS", "environment", "render", "runtime_text", "load_numpy", "load_c"]
@@ -56,10 +57,10 @@ class Target:
 
 TARGETS = {
     "numpy": Target("numpy", NumpyMechPrinter, (("numpy/MECHANISM.py.jinja", "{name}.py"),),
-                    ("numpy/_reducedmech_runtime.py", "_reducedmech_runtime.py"), load_numpy),
+                    ("numpy/_reducedmech_runtime.py", RUNTIME_FILES["numpy"]), load_numpy),
     "c": Target("c", CMechPrinter, (("c/MECHANISM.h.jinja", "{name}.h"), ("c/MECHANISM.c.jinja", "{name}.c"),
                                     ("c/MECHANISM_ext.c.jinja", "{name}_ext.c")),
-                ("c/_reducedmech_runtime.h", "_reducedmech_runtime.h"), load_c, interface_file="{name}.json"),
+                ("c/_reducedmech_runtime.h", RUNTIME_FILES["c"]), load_c, interface_file="{name}.json"),
 }
 
 
