@@ -238,8 +238,9 @@ def _off_chart(mech, x, xd, p, t):
     the power of the non-conservative loads, from the augmented equations."""
     aug = mech.augmented
     grads = mech.angle_gradients(tuple(p))
-    M, _, V, power = aug.dynamics(x, xd, p, t)
-    xdd = aug.accelerations(x, xd, p, t)[0]
+    dyn = aug.dynamics(x, xd, p, t)
+    M, _, V, power = dyn
+    xdd = aug.accelerations(x, xd, p, t, dynamics=dyn)[0]
     return xd, grads @ xd, xdd, grads @ xdd, 0.5 * float(xd @ M @ xd), V, power
 
 

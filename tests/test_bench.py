@@ -133,11 +133,45 @@ def test_targets_are_anchored_on_the_c_called_from_c():
     rows = {t["target"]: t for t in targets(_fake_results())}
     pin = next(t for k, t in rows.items() if k.startswith("pinocchio"))
     assert "C++" in pin["target"] and abs(pin["value"] - 20.0) < 1e-9 and pin["met"]  # 2.0 us / 0.1 us
-    cold = rows["C from the drivers, cold guess / trig floor"]
+    cold = rows["C from the drivers, cold guess / trig floor, paper five-bar"]
     assert abs(cold["value"] - 10.0) < 1e-9 and cold["met"] is False
     # without the C++ route: the Python one, and the skip's reason, are said
     pin = next(t for k, t in ((t["target"], t) for t in targets(_fake_results(False))) if k.startswith("pinocchio"))
     assert "loop" in pin["target"] and "no compiler" in pin["note"] and abs(pin["value"] - 30.0) < 1e-9
+
+
+def test_targets_of_the_calls_from_python_and_from_the_shell():
+    from reducedmech.bench.summary import EXT_ARRAYS, EXT_TUPLES, NUMPY_ONE, _cli_section, targets
+
+    r = _fake_results()
+    t = lambda us: {"time": {"median": us * 1e-6, "min": us * 1e-6, "repeats": 3}}  # noqa: E731
+    evs = r["mechanisms"]["paper_fivebar"]["evaluators"]
+    evs.update({EXT_TUPLES: t(0.4), EXT_ARRAYS: t(1.2), NUMPY_ONE: t(3.0)})
+    r["mechanisms"]["fourbar"] = {"evaluators": {
+        "trig floor (sin, cos of every coordinate), C": t(0.05),
+        "C from the drivers, cold guess (position analysis + accelerations), from C": t(0.14)}}
+    r["cli"] = {"solve": {"command": "reducedmech solve paper_fivebar", "cold_s": 3.0, "warm_replayed_s": 0.2,
+                          "warm_new_set_s": 0.7, "repeats": 3},
+                "simulate": [{"example": "fourbar", "command": "reducedmech simulate fourbar", "cold_s": 9.0,
+                              "warm_s": 0.9, "integration_cpu_s": 0.002, "warm_beyond_integration_s": 0.898,
+                              "exit_code": 0, "repeats": 3},
+                             {"example": "slider_2dof", "command": "reducedmech simulate slider_2dof", "cold_s": 9.0,
+                              "warm_s": 1.3, "integration_cpu_s": 0.2, "warm_beyond_integration_s": 1.1,
+                              "exit_code": 0, "repeats": 3}]}
+    rows = {row["target"]: row for row in targets(r)}
+    ext = rows[f"{EXT_TUPLES}, paper five-bar"]
+    assert ext["met"] and abs(ext["value"] - 0.4) < 1e-9
+    assert rows[f"{EXT_ARRAYS}, paper five-bar"]["met"] is False
+    assert rows[f"{NUMPY_ONE}, paper five-bar"]["met"]
+    four = rows["C from the drivers, cold guess / trig floor, four-bar"]
+    assert abs(four["value"] - 2.8) < 1e-9 and four["met"]
+    pin = next(v for k, v in rows.items() if k.startswith("Pinocchio's Python binding"))
+    assert abs(pin["value"] - 7.5) < 1e-9 and pin["met"]  # 3.0 us / 0.4 us
+    assert next(v for k, v in rows.items() if k.startswith("reducedmech solve"))["met"]
+    sim = next(v for k, v in rows.items() if k.startswith("reducedmech simulate"))
+    assert sim["note"] == "slider_2dof" and sim["met"] is False  # the worst example decides
+    text = "\n".join(_cli_section(r["cli"]))
+    assert "replayed" in text and "| `reducedmech simulate slider_2dof` | 9.00 s | 1.30 s | 1.10 s |" in text
 
 
 def test_summary_reports_skipped_rows_with_their_reason():

@@ -2,10 +2,12 @@
 rendered text, the C module compiled into the cache and loaded through cffi."""
 
 import hashlib
+import marshal
 import sys
 import types
 from pathlib import Path
 
+from .. import cache
 from ..io import write_atomic
 from .generate import generate_files
 
@@ -29,6 +31,13 @@ _RUNTIME_IMPORT = "_reducedmech_runtime"
 _RUNTIME_MODULE = "reducedmech_generated__runtime"
 
 
+def _bytecode(text, filename):
+    """``compile(text, filename, "exec")``, its code object kept in the cache (marshalled,
+    like a ``.pyc``; the key holds Python's version) by the text's digest."""
+    k = cache.key("code", "bytecode", hashlib.sha256(text.encode()).hexdigest(), filename)
+    return cache.memo("code", k, lambda: compile(text, filename, "exec"), marshal.dumps, marshal.loads)
+
+
 def _runtime(text):
     """The NumPy runtime imported from its text, once per process and text."""
     key = ("numpy-runtime", hashlib.sha256(text.encode()).hexdigest())
@@ -36,7 +45,7 @@ def _runtime(text):
         mod = types.ModuleType(_RUNTIME_MODULE)
         mod.__file__ = f"<generated {_RUNTIME_IMPORT}.py>"
         sys.modules[mod.__name__] = mod  # its error classes pickle by this name
-        exec(compile(text, mod.__file__, "exec"), mod.__dict__)
+        exec(_bytecode(text, mod.__file__), mod.__dict__)
         _CACHE[key] = mod
     return _CACHE[key]
 
@@ -56,7 +65,7 @@ def _numpy_module(mechanism, fold):
         saved = sys.modules.get(_RUNTIME_IMPORT)
         sys.modules[_RUNTIME_IMPORT] = runtime
         try:
-            exec(compile(text, mod.__file__, "exec"), mod.__dict__)
+            exec(_bytecode(text, mod.__file__), mod.__dict__)
         finally:
             if saved is None:
                 del sys.modules[_RUNTIME_IMPORT]
