@@ -121,3 +121,26 @@ def test_cache_info_counts_answers(store, capsys):
     assert main(["cache", "clear"]) == 0
     assert "1 replayed answers" in capsys.readouterr().out
     assert not Path(store / "answer").exists() or not _answers(store)
+
+
+def test_a_spec_from_a_pipe_is_read_by_the_command_alone(store, tmp_path):
+    fifo = tmp_path / "spec.fifo"
+    os.mkfifo(fifo)
+    assert replay.key(["solve", str(fifo)]) is None  # returns at once: the pipe is not read
+
+
+def test_a_spec_edited_during_the_run_stores_no_answer(store, tmp_path, monkeypatch, capsys):
+    spec = tmp_path / "five.toml"
+    shutil.copyfile(str(bundled_spec("paper_fivebar")), spec)
+    import reducedmech.cli as cli
+
+    real = cli.run_command
+
+    def edit_then_run(args):
+        code = real(args)
+        spec.write_text(spec.read_text(encoding="utf-8").replace("M1 = 200", "M1 = 150"), encoding="utf-8")
+        return code
+
+    monkeypatch.setattr(cli, "run_command", edit_then_run)
+    assert main(["solve", str(spec)]) == 0
+    assert not _answers(store)

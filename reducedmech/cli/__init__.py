@@ -100,7 +100,7 @@ def main(argv=None) -> int:
             return exc.code if isinstance(exc.code, int) else 0
         with replay.recording(answer_key) as rec:
             code = run_command(args)
-            if rec is not None:
+            if rec is not None and replay.key(argv) == answer_key:  # the spec did not change meanwhile
                 rec.store(code)
         return code
     finally:

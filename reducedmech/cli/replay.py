@@ -71,8 +71,8 @@ def _spec_bytes(spec: str | None) -> tuple[str, bytes] | None:
     try:
         if isinstance(path, (str, os.PathLike)):
             local = Path(path).resolve()
-            if local.stat().st_size > _MAX_BYTES:
-                return None
+            if not local.is_file() or local.stat().st_size > _MAX_BYTES:
+                return None  # a pipe or a device is read once, by the command
             return str(local), local.read_bytes()
         return str(path), path.read_bytes()
     except (OSError, ValueError):
