@@ -398,7 +398,7 @@ def _run(mech, mod, method, backend, t0, t_end, dt, rtol, q0, v0, x0, p, progres
         if backend == "c":
             t, x, xd, acc, chart, status, done = cmod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
         else:
-            t, x, xd, acc, chart, status, done = mod.simulate_rk4(q0, v0, x0[s:], p, t0, dt, nsteps)
+            t, x, xd, acc, chart, status, done = _numpy_rk4(mod, q0, v0, x0[s:], p, t0, t_end, dt, nsteps, progress)
             status, done = int(status), int(done)
         cpu = time.process_time() - c0
         message = "" if status == 0 else _stop_message(mech, t[done], x[done], status)
@@ -407,6 +407,18 @@ def _run(mech, mod, method, backend, t0, t_end, dt, rtol, q0, v0, x0, p, progres
         return _finish(mech, mod, "rk4", backend, t, x, xd[:, :s], p, status, message, cpu, done, xd_all=xd,
                        chart=chart)
     return _adaptive(mech, mod, method, backend, t0, t_end, q0, v0, x0, p, rtol, progress, max_step)
+
+
+def _numpy_rk4(mod, q0, v0, guess, p, t0, t_end, dt, nsteps, progress):
+    """The generated NumPy module's ``simulate_rk4``; with a bar (on a terminal) its
+    runtime is given the bar's update as the callback after every step: the same steps."""
+    bar = Progress(t0, t_end, progress)
+    if not bar.enabled:
+        return mod.simulate_rk4(q0, v0, guess, p, t0, dt, nsteps)
+    try:
+        return mod._runtime.simulate_rk4(mod._MECHANISM, q0, v0, guess, p, t0, dt, nsteps, progress=bar.update)
+    finally:
+        bar.close()
 
 
 def solver_class(method):

@@ -587,7 +587,7 @@ def _step_all(m, t, dt, X, XD, A0, p, scale):
     return X1, XD1, ok2 & ok3 & ok4 & closed
 
 
-def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
+def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps, progress=None):
     """Law of motion by the classical fixed-step Runge-Kutta method (order 4). In the
     drivers' chart (every stage does the position analysis, warm-started from the last
     dependent coordinates, and the exact accelerations) while the condition number of its
@@ -597,7 +597,8 @@ def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
     below RETURN_COND, when the drivers' chart takes over again with its determinants'
     signs as they are then. A state whose status turns nonzero stops there. Returns ``t,
     x, xd, acc, chart, status, done`` (``xd``: all coordinates' rates; chart: 0 the
-    drivers', 1 all coordinates)."""
+    drivers', 1 all coordinates). ``progress``: None, or a callable given the time
+    reached after every step (a progress bar's; it does not change the steps)."""
     q = np.asarray(drivers0, dtype=float)
     v = np.asarray(qd0, dtype=float)
     g = np.asarray(guess, dtype=float)
@@ -683,6 +684,8 @@ def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
         X[n + 1][ok], XD[n + 1][ok], ACC[n + 1][ok] = x_new[ok], xd_new[ok], acc_new[ok]
         CHART[n + 1][ok] = chart[ok]
         done += ok
+        if progress is not None:
+            progress(t + dt)
     t = t0 + dt * np.arange(nsteps + 1)
     return (t, X.reshape((nsteps + 1,) + batch + (nc,)), XD.reshape((nsteps + 1,) + batch + (nc,)),
             ACC.reshape((nsteps + 1,) + batch + (s,)), CHART.reshape((nsteps + 1,) + batch)[()],
