@@ -13,6 +13,7 @@ import sympy as sp
 from .kinematics import Chain, rot
 from .loads import BodyMoment, lower
 from .program import Program, solve_blocks
+from .progress import staged, step
 from .quantities import Kind, Quantity
 from .reduced import reduce_partials, symmetric_solve
 from .sparse import gradient, jacobian_rows, matvec
@@ -151,6 +152,7 @@ class _DerivationKinematics:
         return P.assign(quantity, expr)
 
 
+@staged("deriving", 7)
 def derive(model, *, reduce=True):
     """Derive the partial reduced mechanisms of ``model`` symbolically.
 
@@ -165,8 +167,12 @@ def derive(model, *, reduce=True):
     loads lowered to primitives (:mod:`reducedmech.loads`), then
     :func:`reduced.reduce_partials` and the exact coupled solve. Every intermediate is a
     typed :class:`~reducedmech.quantities.Quantity` of the program.
+
+    ``progress=True`` (a keyword of :func:`~reducedmech.progress.staged`): a bar over the
+    phases on a terminal (also when an enclosing :func:`~reducedmech.progress.asked` asks).
     """
     t0 = time.perf_counter()
+    step("loop closure")
     chain = Chain(model)
     x = list(chain.coords)
     tsym = sp.Symbol("t", real=True)
@@ -187,6 +193,7 @@ def derive(model, *, reduce=True):
     qdd_in = [input_symbol(f"qdd_{d}", real=True) for d in drivers]
 
     # -- first order: K from Phi_d K = -Phi_i (eq. 5-7) -----------------------------
+    step("influence coefficients")
     m = len(chain.dependent)
     if m:
         blocks = chain.blocks
@@ -208,6 +215,7 @@ def derive(model, *, reduce=True):
     Tcol = [[T[a].get(q, 0) for a in range(n)] for q in range(s)] if m else []
 
     # -- velocities ---------------------------------------------------------------------
+    step("velocities")
     xd = list(qd) + [P.assign(Quantity(Kind.COORD_RATE, coordinate=dep_names[i], label=chain.dependent[i].name),
                               sum(v * qd[q] for q, v in T[s + i].items()))
                      for i in range(m)]
@@ -224,6 +232,7 @@ def derive(model, *, reduce=True):
         omega[b] = P.assign(Quantity(Kind.OMEGA, body=b), sum(v * xd[a] for a, v in g.items()))
 
     # -- second order: primary accelerations (docs/method.md section 2) ---------------
+    step("second partials")
     if m:
         gamma = chain.velocity_product(xd)
         acc0_dep = solve([-e for e in gamma], lambda c: Quantity(Kind.PRIMARY_COORD_ACC, coordinate=c))
@@ -278,6 +287,7 @@ def derive(model, *, reduce=True):
         state_subs[sp.Symbol(f"d{c.name}", real=True)] = xd[a]
 
     # -- generalized mass matrix, primary inertial forces -------------------------------
+    step("mass matrix")
     # Summed over the drivers each body moves with (its terms vanish for the others).
     # Terms collected per entry and added once: a running sum re-sorts all its terms at every step.
     mass = {}  # (q, r) -> the terms of M_qr, q <= r
@@ -303,6 +313,7 @@ def derive(model, *, reduce=True):
             Qin[q].append(-qin)  # eq. (34), (46)
 
     # -- generalized forces of the loads' primitives (eq. 32-33) -----------------------
+    step("loads")
     def body_kb(body, d):
         return Kb[(body, d)] if body in model.bodies else 0
 
@@ -346,6 +357,7 @@ def derive(model, *, reduce=True):
                         sum(Mm[q, r] * qdd_in[r] for r in range(s)) - Q[q] - Qin[q]) for q, d in enumerate(drivers)]
 
         # -- partial reduced mechanisms and the exact coupled accelerations -----------
+        step("partial reduced mechanisms")
         partials = reduce_partials(P, drivers, mu, Mm, Q, Qin)
         acc, mass_det = symmetric_solve(P, Mm, [Q[q] + Qin[q] for q in range(s)], drivers, chain.drivers)
         coord_acc = tuple(acc) + tuple(

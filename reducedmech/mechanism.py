@@ -26,6 +26,7 @@ from .model import Instant, Model
 from .numeric import compile_program
 from .partition import AugmentedAnswer, AugmentedSystem, equilibrated_cond
 from .partition import answer as partition_answer
+from .progress import asked, step
 from .quantities import Kind, Quantity
 from .spec import BUNDLED, bundled_spec, load_spec
 from .tolerances import ACCURACY_BOUND, MASS_ERROR_FACTOR, REDUCED_ERROR_FACTOR, UNIT_ROUNDOFF
@@ -153,9 +154,11 @@ class Mechanism:
     def chain(self) -> Chain:
         return Chain(self.model)
 
-    def derive(self) -> "Equations":
-        """Derive (once) and return the :class:`Equations`."""
-        return self._equations
+    def derive(self, progress: bool = False) -> "Equations":
+        """Derive (once) and return the :class:`Equations`; ``progress``: a bar over the
+        derivation's phases on a terminal when it takes long (:mod:`reducedmech.progress`)."""
+        with asked(progress):
+            return self._equations
 
     @cached_property
     def _equations(self) -> "Equations":
@@ -267,13 +270,16 @@ class Mechanism:
         Raises :class:`SingularPoseError` when neither method can answer.
         """
         st = instant if isinstance(instant, State) else self.assemble(instant, params, mu)
+        step("the reduced mechanisms")  # the phases of an enclosing progress stage (the CLI's)
         try:
             red = self.derive().evaluate(st)
         except SingularPoseError as exc:
             if any(st.rates):
                 raise  # moving through a dead centre: the true accelerations are unbounded
+            step("the classical method")
             cla = self.classical(st)  # at rest; raises in turn where the classical route is singular too
             return Solution({k: float(v) for k, v in cla.accelerations.items()}, "classical", st, None, cla, exc)
+        step("the classical method")
         try:
             return Solution(dict(red.accelerations), red.route, st, red, self.classical(st))
         except SingularPoseError:

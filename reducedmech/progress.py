@@ -77,12 +77,16 @@ class Progress:
         sys.stderr.flush()
         self.shown = True
 
-    def write(self, message):
-        """A line of text above the bar (the bar, once shown, is drawn again below it);
-        on stderr, whether or not the bar is drawn."""
+    def write(self, message, emit=None):
+        """A line of text above the bar (the bar, once shown, is drawn again below it):
+        ``emit(message)``, by default a line on stderr, whether or not the bar is drawn."""
         if self.shown:
             sys.stderr.write("\r" + " " * getattr(self, "_width", 0) + "\r")
-        sys.stderr.write(f"{message}\n")
+            sys.stderr.flush()
+        if emit is None:
+            sys.stderr.write(f"{message}\n")
+        else:
+            emit(message)
         if self.shown:
             self._draw()
         sys.stderr.flush()

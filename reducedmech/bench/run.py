@@ -21,6 +21,7 @@ from ..codegen.generate import generate_files
 from ..codegen.inmemory import c_module, extension_module, numpy_module
 from ..io import write_atomic
 from ..mechanism import load
+from ..progress import Progress
 from .charness import time_c
 from .derivation import derivation_cost
 from .oracle import reference
@@ -482,8 +483,40 @@ def work_precision(quick, log):
 
 
 # -- the run --------------------------------------------------------------------------------
-def run(out, quick=False, log=print):
-    """Run the benchmark into the folder ``out``: results.json, the charts, summary.md."""
+#: The phases of a run, as its bar counts them: two per mechanism, stability,
+#: work-precision, derivation cost, the charts.
+PHASES = 8
+
+
+class _Log:
+    """The run's log lines (``log``), written above its bar; :meth:`phase` also moves the bar."""
+
+    def __init__(self, log, bar):
+        self.log, self.bar, self.done = log, bar, 0
+
+    def __call__(self, message):
+        self.bar.write(message, emit=self.log)
+
+    def phase(self, message):
+        self.bar.update(self.done, message)
+        self(message)
+        self.done += 1
+
+
+def run(out, quick=False, log=print, progress=False):
+    """Run the benchmark into the folder ``out``: results.json, the charts, summary.md.
+    ``log`` gets a line per phase (and some within); ``progress``: a bar over the phases
+    too, on a terminal (:mod:`reducedmech.progress`)."""
+    bar = Progress(0, PHASES, progress, label="bench")
+    try:
+        results = _run(out, quick, _Log(log, bar))
+        bar.finish()
+        return results
+    finally:
+        bar.close()
+
+
+def _run(out, quick, log):
     from . import charts
 
     out = Path(out)
@@ -496,7 +529,7 @@ def run(out, quick=False, log=print):
     n_ref = 10 if quick else 1000
     rng = np.random.default_rng(2018)
     for name in ("paper_fivebar", "fourbar"):
-        log(f"{name}: states, evaluators")
+        log.phase(f"{name}: states, evaluators")
         mech = load(name)
         states = random_states(mech, n_states, rng)
         evs = evaluators(mech, states, quick, log)
@@ -504,7 +537,7 @@ def run(out, quick=False, log=print):
         if name == "paper_fivebar":
             peer_evs, notes = peer_evaluators(mech, states, quick, log)
             evs.update(peer_evs)
-        log(f"{name}: 50-digit reference on {n_ref} states")
+        log.phase(f"{name}: 50-digit reference on {n_ref} states")
         ref = reference_accelerations(mech, states[:n_ref])
         figs = {}
         for label, e in evs.items():
@@ -522,16 +555,17 @@ def run(out, quick=False, log=print):
             figs[label] = row
         results["mechanisms"][name] = {"states": n_states, "reference_states": n_ref, "evaluators": figs,
                                        "peer_notes": notes}
-    log("stability near singular poses")
+    log.phase("stability near singular poses")
     results["stability"] = stability(quick, log)
-    log("work-precision of the law of motion")
+    log.phase("work-precision of the law of motion")
     results["work_precision"] = work_precision(quick, log)
-    log("derivation cost")
+    log.phase("derivation cost")
     results["derivation"], results["derivation_method"] = derivation_cost(quick, log)
     results["targets"] = targets(results)
     results["seconds"] = time.perf_counter() - t_start
     results["machine"]["load_after"] = _load_average()
     write_atomic(out / "results.json", json.dumps(results, indent=1, default=float) + "\n")
+    log.phase("charts and summary")
     charts.speed_accuracy(results, out / "speed_accuracy.png")
     charts.stability(results, out / "stability.png")
     charts.work_precision(results, out / "work_precision.png")
@@ -548,7 +582,7 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="a small smoke run")
     ap.add_argument("--out", default="bench-out")
     args = ap.parse_args(argv)
-    run(args.out, quick=args.quick, log=lambda m: print(m, file=sys.stderr, flush=True))
+    run(args.out, quick=args.quick, log=lambda m: print(m, file=sys.stderr, flush=True), progress=True)
     return 0
 
 

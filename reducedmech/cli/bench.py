@@ -23,5 +23,5 @@ def run(args) -> int:
 
     check_folder(args.out)
     with Outputs(args.out) as out:
-        bench_run(out.out, quick=args.quick, log=lambda m: print(m, file=sys.stderr, flush=True))
+        bench_run(out.out, quick=args.quick, log=lambda m: print(m, file=sys.stderr, flush=True), progress=True)
     return 0

@@ -4,6 +4,7 @@ speed, flywheel."""
 
 from __future__ import annotations
 
+from ..progress import asked
 from ._common import load_mechanism, set_parent, spec_parent
 from ._design import check_points, check_rate, design, require_plots
 from ._numbers import check_range, integer, number
@@ -48,8 +49,9 @@ def run(args) -> int:
     mech = load_mechanism(args.spec)
     check_trace(COMMAND, mech, args.trace)
     params, instant = overrides(mech, args.set)
-    res = dm.cycle(mech, args.driver, args.points, rate=args.rate, delta=args.delta, params=params,
-                   instant=instant)
+    with asked():  # the bars of the derivation, the code generation and the poses, on a terminal
+        res = dm.cycle(mech, args.driver, args.points, rate=args.rate, delta=args.delta, params=params,
+                       instant=instant, progress=True)
     with Outputs(args.out) as out:
         res.to_csv(out.path("cycle.csv"))
         io.write_json(out.path("cycle.json"), res.summary())

@@ -20,7 +20,7 @@ def run(args) -> int:
     import sympy as sp
 
     mech = load_mechanism(args.spec)
-    eqs = mech.derive()
+    eqs = mech.derive(progress=True)  # a bar on a terminal, when it takes long
     d = eqs.derived
     show = sp.latex if args.latex else str
     out = [f"# {mech.model.name}: partial reduced mechanisms (derived in {eqs.derive_seconds:.3f} s)",

@@ -5,6 +5,7 @@ build the mechanism's FMU (``--target fmu``: FMI 2.0 and/or 3.0, docs/fmu.md).""
 from __future__ import annotations
 
 from ..io import write_atomic
+from ..progress import asked
 from ._common import load_mechanism, spec_parent
 from ._outputs import Outputs, check_folder
 
@@ -54,7 +55,8 @@ def run_fmu(args) -> int:
     mech = load_mechanism(args.spec)
     mech.assemble()
     names = fmu_file_name(mech.model.name, FMI_CHOICES[args.fmi or "both"])
-    archives = {names[v]: build_fmu(mech, v) for v in names}
+    with asked():  # the derivation's and the generation's bars, on a terminal
+        archives = {names[v]: build_fmu(mech, v) for v in names}
     with Outputs(args.out) as out:
         for fname, data in archives.items():
             write_atomic(out.path(fname), data)
@@ -73,10 +75,10 @@ def run(args) -> int:
     mech = load_mechanism(args.spec)
     mech.assemble()  # a spec whose instant cannot assemble is refused before any file is written
     if args.check:
-        written = generate(mech, args.out, target=args.target, fold=args.fold, check=True)
+        written = generate(mech, args.out, target=args.target, fold=args.fold, check=True, progress=True)
     else:
         with Outputs(args.out) as out:
-            written = generate(mech, out.out, target=args.target, fold=args.fold)
+            written = generate(mech, out.out, target=args.target, fold=args.fold, progress=True)
     for path in written:
         print(path)
     return 0

@@ -94,15 +94,17 @@ def _settings(args):
 def run(args) -> int:
     import numpy as np
 
+    from ..progress import asked
     from ..simulate import SimulationStopped, simulate
 
     method, backend = _settings(args)
     mech = load_mechanism(args.spec)
     check_trace(COMMAND, mech, args.trace)
     params, instant = overrides(mech, args.set)
-    traj = simulate(mech, args.t_end, dt=args.dt, rtol=args.rtol, method=method, backend=backend,
-                    instant=instant, params=params, progress=not args.quiet, stop_when=args.stop_when,
-                    reactions=args.reactions)
+    with asked(not args.quiet):  # the derivation's and the generation's bars too
+        traj = simulate(mech, args.t_end, dt=args.dt, rtol=args.rtol, method=method, backend=backend,
+                        instant=instant, params=params, progress=not args.quiet, stop_when=args.stop_when,
+                        reactions=args.reactions)
     with Outputs(args.out) as out:
         if len(traj.t):
             _write(mech, traj, out, args)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+from ..progress import asked, stage, step
 from ._common import load_mechanism, set_parent, spec_parent
 from ._overrides import overrides
 
@@ -22,7 +23,9 @@ def add_parser(subparsers):
 def payload(mech, params, instant):
     """``(payload dict, reduced result or None, classical result or None)`` of an instant."""
     eqs = mech.derive()
-    sol = mech.solve(instant, params)
+    with stage("solving", 3):  # drawn when the command line asks (progress.asked), on a terminal
+        step("position analysis")
+        sol = mech.solve(mech.assemble(instant, params))
     red, cla = sol.reduced, sol.classical
     out = {"spec": mech.model.name, "derive_seconds": eqs.derive_seconds,
            "coords": dict(zip(mech.chain.coord_names, sol.state.coords)),
@@ -48,7 +51,8 @@ def payload(mech, params, instant):
 def run(args) -> int:
     mech = load_mechanism(args.spec)
     params, instant = overrides(mech, args.set)
-    data, red, cla = payload(mech, params, instant)
+    with asked():  # the derivation's bars, on a terminal
+        data, red, cla = payload(mech, params, instant)
     if args.json:
         print(json.dumps(data, indent=2, sort_keys=False))
         return 0

@@ -12,6 +12,7 @@ import sympy as sp
 
 from .. import tolerances
 from ..names import IdentifierTable
+from ..progress import part, step
 from ..quantities import GUARDS, Kind
 from .closedform import closed_form_functions, closed_form_of, forward_functions
 from .escape import ESCAPERS, c_string_literal
@@ -323,6 +324,7 @@ def _lower_specs(specs, cse, printer, table, inputs_all, fold, time, prefix, che
     functions = []
     k0 = 0
     for spec in specs:
+        part(len(functions), len(specs), spec.name)
         n_out = sum(len(f.exprs) for f in spec.fields)
         statements, codes, ops, used, reads = _lower(cse, range(k0, k0 + n_out), printer, table)
         scalar = None
@@ -416,16 +418,22 @@ def build_context(derived, target, printer, fold=False):
     table = identifier_table(d, list(d.params), prefix)
     inputs_all = {"x": list(d.coords), "qd": list(d.rates), "qdd": list(d.qdd), "p": params}
     time_dependent = any(d.time in e.free_symbols for _, e in program.assignments)
+    step(f"{target}: function specs")
     specs = function_specs(d)
     cache = d.__dict__.setdefault("_cse_cache", {})
+    step(f"{target}: common subexpressions")
     if fold not in cache:
         outputs = [sp.sympify(e).xreplace(subs) for spec in specs for f in spec.fields for e in f.exprs]
         cache[fold] = GlobalCSE(program, outputs)
     scalar_printer = MathMechPrinter() if target == "numpy" else None
+    step(f"{target}: functions")
     functions = _lower_specs(specs, cache[fold], printer, table, inputs_all, fold,
                              d.time if time_dependent else None, prefix, scalar_printer=scalar_printer)
+    step(f"{target}: augmented route")
     functions += _augmented_functions(d, fold, printer, table, prefix, scalar_printer)
+    step(f"{target}: closed forms")
     functions += closed_form_functions(d, fold, printer, table, prefix, scalar_printer)
+    step(f"{target}: forward")
     functions += forward_functions(d, fold, printer, table, prefix, scalar_printer)
     # The runtime (forward, batches, RK4) takes t when the accelerations read it.
     time_dependent = any(f["name"] in ("accelerations_driver_chart", "augmented") and f["scalars"] for f in functions)

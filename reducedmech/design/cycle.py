@@ -10,6 +10,7 @@ import numpy as np
 
 from .. import io
 from ..points import PointPaths, point_names
+from ..progress import stage
 from .common import DesignError, is_angle, numpy_module, pose_check, reduced, time_kw
 from .flywheel import Flywheel, flywheel
 from .sweep import Sweep, sweep
@@ -181,23 +182,30 @@ class CycleResult:
         return "\n".join(lines)
 
 
-def cycle(mech, driver=None, points=360, *, rate=None, delta=None, params=None, instant=None, hold=None):
+def cycle(mech, driver=None, points=360, *, rate=None, delta=None, params=None, instant=None, hold=None,
+          progress=False):
     """Cycle analysis: sweep ``driver`` (see :func:`~reducedmech.design.sweep.sweep`) and
     evaluate every partial reduced mechanism at the poses, the singularity indicators and
     the torque needed for the constant speed ``rate`` (default the instant's rate; the
     other drivers at rest).
 
     With ``delta`` and a full turn, also the :class:`~reducedmech.design.flywheel.Flywheel`
-    estimate.
+    estimate. ``progress``: a bar over the poses (placed, then evaluated) on a terminal
+    when it takes long.
     """
+    mod = numpy_module(mech)  # first: a long code generation draws its own bar before the poses'
+    with stage("cycle", 2 * points, progress) as bar:
+        return _cycle(mech, mod, driver, points, rate, delta, params, instant, hold, bar)
+
+
+def _cycle(mech, mod, driver, points, rate, delta, params, instant, hold, bar):
     from ..mechanism import State
 
     model = mech.model
-    sw = sweep(mech, driver, points, params=params, instant=instant, hold=hold)
+    sw = sweep(mech, driver, points, params=params, instant=instant, hold=hold, progress=bar.update)
     i = sw.index
     inst = instant or model.instant
     omega = float(inst.rates[sw.driver]) if rate is None else float(rate)
-    mod = numpy_module(mech)
     p = np.array(sw.params)
     s = len(model.drivers)
     N = len(sw.values)
@@ -214,7 +222,10 @@ def cycle(mech, driver=None, points=360, *, rate=None, delta=None, params=None, 
     dets, sing = pose_check(mod, X, p)
     dets = np.asarray(dets, float).reshape(N, -1)
     ind = np.sqrt(np.abs(np.asarray(sing, float).reshape(N, -1)))
-    cond = np.array([mech.condition(State(tuple(x), tuple(v), tuple(p))) for x, v in zip(X, qd)])
+    cond = np.empty(N)
+    for k in range(N):
+        cond[k] = mech.condition(State(tuple(X[k]), tuple(qd[k]), tuple(p)))
+        bar.update(N + k + 1)
     res = CycleResult(model.name, sw.driver, tuple(d.name for d in model.drivers), tuple(mech.chain.coord_names), sw,
                       omega, np.asarray(out["Jstar"]).reshape(N, s), np.asarray(out["Jmix"]).reshape(N, s, s),
                       np.asarray(out["coupling"]).reshape(N, s, s), np.asarray(out["Mext"]).reshape(N, s),

@@ -80,7 +80,7 @@ def _locate_end(tr, x_good, i, direction, driver):
                       abs(tr.indicator(x_good)), float(np.max(np.abs(tr.residual(x_good)), initial=0.0)), False)
 
 
-def sweep(mech, driver=None, points=360, *, params=None, instant=None, hold=None, search=10.0):
+def sweep(mech, driver=None, points=360, *, params=None, instant=None, hold=None, search=10.0, progress=None):
     """Sweep ``driver`` over a full turn or its feasible range, the other drivers held.
 
     Parameters
@@ -95,6 +95,8 @@ def sweep(mech, driver=None, points=360, *, params=None, instant=None, hold=None
         A displacement driver (or an angle that does not turn fully) is followed until the
         loops stop closing; for a displacement the search stops after ``search`` length
         scales of the spec's geometry on each side.
+    progress : callable, optional
+        Given the number of poses placed so far (up to ``points``; a bar's update).
 
     Returns
     -------
@@ -130,6 +132,8 @@ def sweep(mech, driver=None, points=360, *, params=None, instant=None, hold=None
                 full = False
                 break
             xs.append(cur)
+            if progress is not None:
+                progress(min(k, points))
         if full:
             diff = xs[-1] - x0
             diff[tr.angles] = [math.remainder(v, 2 * math.pi) for v in diff[tr.angles]]
@@ -160,6 +164,7 @@ def sweep(mech, driver=None, points=360, *, params=None, instant=None, hold=None
     coords = np.empty((points, tr.n))
     up = [k for k in range(points) if values[k] > q0]
     down = [k for k in range(points) if values[k] <= q0][::-1]
+    placed = 0
     for order in (up, down):
         cur = x0
         for k in order:
@@ -168,5 +173,8 @@ def sweep(mech, driver=None, points=360, *, params=None, instant=None, hold=None
                 raise DesignError(f"the sweep of {name} lost the assembly at {values[k]:.9g} inside its feasible range",
                                   source=model.source, where="--driver")
             coords[k] = cur
+            placed += 1
+            if progress is not None:
+                progress(placed)
     dcs = [ends[s_] for s_ in ("lower", "upper") if bounded[s_]]
     return Sweep(name, i, values, coords, False, lo, hi, dcs, 0.0, pvec, bounded)
