@@ -157,7 +157,9 @@ class Mechanism:
     def derive(self, progress: bool = False) -> "Equations":
         """Derive (once) and return the :class:`Equations`; ``progress``: a bar over the
         derivation's phases on a terminal when it takes long (:mod:`reducedmech.progress`)."""
-        with asked(progress):
+        if not progress:  # the common call (once derived, every evaluation asks again): no context
+            return self._equations
+        with asked():
             return self._equations
 
     @cached_property

@@ -5,9 +5,9 @@ on a terminal only; from the library only when asked)."""
 import io
 
 import numpy as np
+from test_progress import Terminal, _forced
 
 from conftest import mechanism
-from test_progress import Terminal, _forced
 
 
 def _bar_done(text, label):
@@ -38,7 +38,11 @@ def test_the_code_generation_draws_its_phases_and_functions(monkeypatch):
     from reducedmech.progress import asked
 
     mech = mechanism("fourbar")
-    plain = _render_files(mech, "numpy", False)
+    log = io.StringIO()
+    _forced(monkeypatch, log)
+    with asked():
+        plain = _render_files(mech, "numpy", False)
+    assert log.getvalue() == ""  # off a terminal: nothing
     stream = Terminal()
     _forced(monkeypatch, stream)
     with asked():
