@@ -37,6 +37,12 @@ def _is_terminal(stream) -> bool:
         return False
 
 
+def _bar_stream():
+    """The stream a bar is drawn on: stderr, past a recorder of what the command prints
+    (:mod:`reducedmech.cli.replay`), to which a bar is no output."""
+    return getattr(sys.stderr, "bar_stream", sys.stderr)
+
+
 class Progress:
     """Progress from ``t0`` to ``t1`` (a time [s], or a count), labelled ``label``; the
     time reached is shown for ``label == "simulating"``, else the ``note`` of the last
@@ -73,16 +79,16 @@ class Progress:
         line = f"  {self.label} [{bar:<30}] {100 * frac:5.1f}%{shown}"
         width = max(len(line), getattr(self, "_width", 0))
         self._width = width
-        sys.stderr.write(f"\r{line:<{width}}")
-        sys.stderr.flush()
+        _bar_stream().write(f"\r{line:<{width}}")
+        _bar_stream().flush()
         self.shown = True
 
     def write(self, message, emit=None):
         """A line of text above the bar (the bar, once shown, is drawn again below it):
         ``emit(message)``, by default a line on stderr, whether or not the bar is drawn."""
         if self.shown:
-            sys.stderr.write("\r" + " " * getattr(self, "_width", 0) + "\r")
-            sys.stderr.flush()
+            _bar_stream().write("\r" + " " * getattr(self, "_width", 0) + "\r")
+            _bar_stream().flush()
         if emit is None:
             sys.stderr.write(f"{message}\n")
         else:
@@ -100,8 +106,8 @@ class Progress:
         """End the bar's line, drawn once more as it stands (when it is shown)."""
         if self.shown:
             self._draw()
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+            _bar_stream().write("\n")
+            _bar_stream().flush()
             self.shown = False
         self.enabled = False
 

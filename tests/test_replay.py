@@ -2,6 +2,7 @@
 what the first printed, without SymPy; any change of its inputs is a new answer; a
 corrupt entry is removed and never printed; a run that warned is not stored."""
 
+import io
 import json
 import os
 import shutil
@@ -144,3 +145,24 @@ def test_a_spec_edited_during_the_run_stores_no_answer(store, tmp_path, monkeypa
     monkeypatch.setattr(cli, "run_command", edit_then_run)
     assert main(["solve", str(spec)]) == 0
     assert not _answers(store)
+
+
+def test_a_progress_bar_is_drawn_past_the_recording(store, monkeypatch, capsys):
+    from reducedmech.progress import Progress
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term = Terminal()
+    monkeypatch.setattr(sys, "stderr", term)
+    k = replay.key(["solve", "fourbar"])
+    with replay.recording(k) as rec:
+        bar = Progress(0.0, 1.0, True, label="solving")
+        bar.start -= 10.0  # long enough to be drawn
+        bar.update(0.5)
+        bar.close()
+        print("the answer")
+        rec.store(0)
+    assert "50.0%" in term.getvalue()  # the user saw the bar
+    assert replay.lookup(k).stdout == "the answer\n"  # the answer holds no bar

@@ -10,8 +10,9 @@ new ``--set`` value, another checkout. The entry is the ``answer`` kind of the c
 (``reducedmech cache info|clear``), written atomically and checked against its digest on
 read like every entry: a corrupt one is removed and the command runs.
 
-Only a run that ended with exit code 0 and wrote nothing to stderr is stored (no
-warning, no progress bar), so a replay prints exactly what the run printed.
+Only a run that ended with exit code 0 and wrote nothing to stderr (no warning; a
+progress bar is drawn past the recording) is stored, so a replay prints exactly what the
+run printed.
 ``REDUCEDMECH_NO_CACHE=1`` turns replays off with the rest of the cache.
 """
 
@@ -149,6 +150,9 @@ class _Tee(io.TextIOBase):
         self._target, self._keep = target, keep
         self.text: list[str] = []
         self.written = False
+        #: Where a progress bar is drawn (:mod:`reducedmech.progress`): past the copy, as a
+        #: bar is no output of the command.
+        self.bar_stream = target
 
     def write(self, s: str) -> int:
         if s:
