@@ -9,6 +9,7 @@ complete or not at all, and an interrupt (SIGINT, SIGTERM) leaves no temporary b
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import os
 import sys
@@ -89,8 +90,8 @@ def main(argv=None) -> int:
         argv = _with_command(list(sys.argv[1:] if argv is None else argv))
         answer_key = replay.key(argv)
         answer = replay.lookup(answer_key)
-        if answer is not None:
-            return answer.emit()
+        if answer is not None:  # printed as a command prints (a closed pipe included)
+            return run_command(argparse.Namespace(run=lambda _: answer.emit()))
         try:
             args = build_parser().parse_args(argv)
         except ReducedMechError as exc:
