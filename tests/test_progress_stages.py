@@ -89,11 +89,12 @@ def test_the_benchmark_moves_its_bar_over_its_phases(monkeypatch, tmp_path):
         assert _bar_done(stream.getvalue(), "bench") is drawn and (stream.getvalue() == "") is not drawn
 
 
-def test_the_command_line_draws_on_stderr_only(monkeypatch, capsys):
+def test_the_command_line_draws_on_stderr_only(monkeypatch, capsys, tmp_path):
     """``reducedmech solve``: its bars on a terminal's stderr, none in its stdout; none
-    on a stderr that is a log."""
+    on a stderr that is a log. (A cache of its own: a stored answer would be replayed.)"""
     from reducedmech.cli import main
 
+    monkeypatch.setenv("REDUCEDMECH_CACHE", str(tmp_path / "cache"))
     stream = Terminal()
     _forced(monkeypatch, stream)
     assert main(["solve", "fourbar"]) == 0
