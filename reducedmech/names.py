@@ -25,7 +25,8 @@ import keyword
 import re
 from collections.abc import Hashable, Iterable
 
-__all__ = ["is_identifier", "mangle", "NameSpace", "IdentifierTable", "IdentifierPrinting", "RESERVED", "TEMPORARY"]
+__all__ = ["is_identifier", "mangle", "NameSpace", "IdentifierTable", "IdentifierPrinting", "RESERVED", "TEMPORARY",
+           "MATH_ALIASES"]
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -58,6 +59,10 @@ NULL offsetof ptrdiff_t size_t wchar_t max_align_t errno EDOM ERANGE EILSEQ
 main printf malloc free abs labs exit
 """.split())
 
+#: The ``math`` functions the NumPy module's one-state path calls by a module-level alias
+#: ``_name`` (``from math import sin as _sin``).
+MATH_ALIASES = ("atan2", "copysign", "cos", "floor", "sin", "sqrt")
+
 #: Names the generated Python and C code use for its own arguments, locals, fields and
 #: module-level constants.
 GENERATED = frozenset("""
@@ -71,7 +76,7 @@ STATUS_OK STATUS_SINGULAR STATUS_NO_INERTIA STATUS_ASSEMBLY_FAILED STATUS_BRANCH
 MASS_RDET_TOL OPERATION_COUNTS SingularPoseError AssemblyError RESIDUAL_TOL NEWTON_STOP_TOL STEP_TOL MAX_ANGLE_STEP
 NEWTON_MAX_ITER BLOCK_SINGULAR_TOL ACCURACY_BOUND UNIT_ROUNDOFF AUGMENTED_ERROR_FACTOR RK4_SWITCH_COND RETURN_COND
 DYAD_REACH_TOL DYAD_MARGIN_TOL solved point_pos point_vel point_acc p_stride
-""".split())
+""".split()) | frozenset("_" + f for f in MATH_ALIASES)
 
 PYTHON = frozenset(keyword.kwlist) | frozenset(keyword.softkwlist) | frozenset(dir(builtins))
 

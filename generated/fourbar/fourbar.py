@@ -40,6 +40,7 @@ Bodies (order of ``omega``, ``eps`` and ``mu``): crank, coupler, rocker.
 """
 
 import math
+from math import atan2 as _atan2, copysign as _copysign, cos as _cos, floor as _floor, sin as _sin, sqrt as _sqrt
 
 import numpy as np
 
@@ -187,16 +188,16 @@ def _residual_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_coupler = x
     a, b, c, d, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
-    t5 = math.cos(phi_coupler)
+    t4 = _sin(phi_rocker)
+    t5 = _cos(phi_coupler)
     t6 = t5*b
-    t7 = math.cos(phi_crank)
+    t7 = _cos(phi_crank)
     t8 = t7*a
-    t9 = math.sin(phi_crank)
+    t9 = _sin(phi_crank)
     t10 = t9*a
     t11 = t1 + t10
     t12 = t11 - t4*c
@@ -247,13 +248,13 @@ def _jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     _, phi_rocker, phi_coupler = x
     _, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     t8 = -t3
     return ([t5, -t1, t8, t7], ), 0
@@ -331,13 +332,13 @@ def _newton_step_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_coupler = x
     a, b, c, d, px, py, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -346,9 +347,9 @@ def _newton_step_1(x, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     t14 = t1 + t13
     t15 = t14 - t4*c
@@ -434,13 +435,13 @@ def _pose_check_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_coupler = x
     a, b, c, d, px, py, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -448,9 +449,9 @@ def _pose_check_1(x, p):
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     t14 = t1 + t13
     t15 = t14 - t4*c
@@ -516,13 +517,13 @@ def _influence_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_coupler = x
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -531,9 +532,9 @@ def _influence_1(x, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
     K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
@@ -600,13 +601,13 @@ def _second_partials_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_coupler = x
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -615,9 +616,9 @@ def _second_partials_1(x, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
     K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
@@ -691,13 +692,13 @@ def _velocities_1(x, qd, p):
     phi_crank, phi_rocker, phi_coupler = x
     dphi_crank, = qd
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -706,9 +707,9 @@ def _velocities_1(x, qd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
     K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
@@ -854,13 +855,13 @@ def _partial_crank_1(x, qd, p):
     phi_crank, phi_rocker, phi_coupler = x
     dphi_crank, = qd
     a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, mu_crank = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -869,9 +870,9 @@ def _partial_crank_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
     K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
@@ -1095,13 +1096,13 @@ def _reduced_1(x, qd, p):
     phi_crank, phi_rocker, phi_coupler = x
     dphi_crank, = qd
     a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, mu_crank = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1110,9 +1111,9 @@ def _reduced_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
     K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
@@ -1182,7 +1183,7 @@ def _reduced_1(x, qd, p):
     ddphi_crank = t43*acc_inv
     ddphi_rocker = K_crank_rocker*ddphi_crank + acc0_rocker
     ddphi_coupler = K_crank_coupler*ddphi_crank + acc0_coupler
-    return ([mu_crank, mu_coupler_crank, mu_rocker_crank], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], [Jstar_crank], [1], [ddphi_crank], [dphi_crank, dphi_coupler, dphi_rocker], [ddphi_crank, ddphi_coupler, ddphi_rocker], ), 0
+    return ([mu_crank, mu_coupler_crank, mu_rocker_crank], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], [Jstar_crank], [1.0], [ddphi_crank], [dphi_crank, dphi_coupler, dphi_rocker], [ddphi_crank, ddphi_coupler, ddphi_rocker], ), 0
 
 
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
@@ -1306,13 +1307,13 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     dphi_crank, = qd
     qdd_crank, = qdd
     a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1321,9 +1322,9 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
     K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
@@ -1484,13 +1485,13 @@ def _energy_1(x, qd, p):
     phi_crank, phi_rocker, phi_coupler = x
     dphi_crank, = qd
     a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1499,9 +1500,9 @@ def _energy_1(x, qd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
     K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
@@ -1638,13 +1639,13 @@ def _points_1(x, qd, qdd, p):
     dphi_crank, = qd
     qdd_crank, = qdd
     a, b, c, d, px, py, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1653,9 +1654,9 @@ def _points_1(x, qd, qdd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
     K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
@@ -1693,7 +1694,7 @@ def _points_1(x, qd, qdd, p):
     t41 = -t40
     t42 = t14*H_crank_crank_coupler + K_crank_coupler*qdd_crank
     t43 = t14*H_crank_crank_rocker + K_crank_rocker*qdd_crank
-    return ([0, 0, t11, t13, t11, t13, t28, t27, t11 + t32, t13 + t30, d, 0, t3 + d, t5], [0, 0, t36, t37, t36, t37, -t1*dphi_coupler - t35, t37 + t7*dphi_coupler, t31*dphi_coupler - t35, t32*dphi_coupler + t37, 0, 0, -t5*dphi_rocker, t3*dphi_rocker], [0, 0, t39, t41, t39, t41, -t1*t42 - t21 - t38, -t17 + t6*t42*b - t40, t16*t33 + t31*t42 - t38, t11*qdd_crank + t32*t42 + t34, 0, 0, -t22 - t5*t43, -t19 + t2*t43*c], ), 0
+    return ([0.0, 0.0, t11, t13, t11, t13, t28, t27, t11 + t32, t13 + t30, d, 0.0, t3 + d, t5], [0.0, 0.0, t36, t37, t36, t37, -t1*dphi_coupler - t35, t37 + t7*dphi_coupler, t31*dphi_coupler - t35, t32*dphi_coupler + t37, 0.0, 0.0, -t5*dphi_rocker, t3*dphi_rocker], [0.0, 0.0, t39, t41, t39, t41, -t1*t42 - t21 - t38, -t17 + t6*t42*b - t40, t16*t33 + t31*t42 - t38, t11*qdd_crank + t32*t42 + t34, 0.0, 0.0, -t22 - t5*t43, -t19 + t2*t43*c], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
@@ -1823,13 +1824,13 @@ def _accelerations_driver_chart_1(x, qd, p):
     phi_crank, phi_rocker, phi_coupler = x
     dphi_crank, = qd
     a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, _ = p
-    t0 = math.sin(phi_coupler)
+    t0 = _sin(phi_coupler)
     t1 = t0*b
-    t2 = math.cos(phi_rocker)
+    t2 = _cos(phi_rocker)
     t3 = t2*c
-    t4 = math.sin(phi_rocker)
+    t4 = _sin(phi_rocker)
     t5 = t4*c
-    t6 = math.cos(phi_coupler)
+    t6 = _cos(phi_coupler)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1838,9 +1839,9 @@ def _accelerations_driver_chart_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
-    t12 = math.sin(phi_crank)
+    t12 = _sin(phi_crank)
     t13 = t12*a
     K_crank_rocker = Jd_inv0*(t1*t11 - t13*t7)
     K_crank_coupler = Jd_inv0*(t10*t4*a*c - t13*t3)
@@ -1952,16 +1953,16 @@ def _constraint_jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_coupler = x
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_crank)
-    t1 = math.cos(phi_crank)
+    t0 = _sin(phi_crank)
+    t1 = _cos(phi_crank)
     t2 = t0*a
     t3 = -t2
     t4 = t1*a
-    t5 = math.sin(phi_coupler)
-    t6 = math.cos(phi_coupler)
-    t7 = math.sin(phi_rocker)
+    t5 = _sin(phi_coupler)
+    t6 = _cos(phi_coupler)
+    t7 = _sin(phi_rocker)
     t8 = t7*c
-    t9 = math.cos(phi_rocker)
+    t9 = _cos(phi_rocker)
     t10 = t9*c
     t11 = t5*b
     t12 = t6*b
@@ -2085,10 +2086,10 @@ def _augmented_1(x, xd, p):
     phi_crank, phi_rocker, phi_coupler = x
     dphi_crank, dphi_rocker, dphi_coupler = xd
     a, b, c, _, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy = p
-    t0 = math.sin(phi_crank)
+    t0 = _sin(phi_crank)
     t1 = 0.02*t0
     dr_C_crank_crank_x = -t1
-    t2 = math.cos(phi_crank)
+    t2 = _cos(phi_crank)
     t3 = 0.02*t2
     dr_C_crank_crank_y = t3
     t4 = dphi_crank*dphi_crank
@@ -2099,8 +2100,8 @@ def _augmented_1(x, xd, p):
     dr_C_coupler_crank_x = t6
     t7 = t2*a
     dr_C_coupler_crank_y = t7
-    t8 = math.sin(phi_coupler)
-    t9 = math.cos(phi_coupler)
+    t8 = _sin(phi_coupler)
+    t9 = _cos(phi_coupler)
     t10 = -0.095*t8 - 0.025*t9
     dr_C_coupler_coupler_x = t10
     t11 = 0.025*t8 - 0.095*t9
@@ -2110,11 +2111,11 @@ def _augmented_1(x, xd, p):
     a0_C_coupler_x = t11*t13 - t12
     t14 = t4*t5
     a0_C_coupler_y = t10*t13 - t14
-    t15 = math.sin(phi_rocker)
+    t15 = _sin(phi_rocker)
     t16 = t15*c
     t17 = (1.0/2.0)*t16
     dr_C_rocker_rocker_x = -t17
-    t18 = math.cos(phi_rocker)
+    t18 = _cos(phi_rocker)
     t19 = t18*c
     t20 = (1.0/2.0)*t19
     dr_C_rocker_rocker_y = t20
@@ -2144,7 +2145,7 @@ def _augmented_1(x, xd, p):
     Qin_coupler = -m2*(a0_C_coupler_x*dr_C_coupler_coupler_x + a0_C_coupler_y*dr_C_coupler_coupler_y)
     t29 = t8*b
     t30 = t9*b
-    return ([M_crank_crank, 0, M_crank_coupler, 0, M_rocker_rocker, 0, M_crank_coupler, 0, M_coupler_coupler], [Q_crank + Qin_crank, Q_rocker + Qin_rocker, Q_coupler + Qin_coupler], [-t12 - t13*t30 + t18*t21*c, -t13*t29 - t14 + t15*t21*c], [1, 0, 0, 0, 0, 1, 0, 1, 0], ), 0
+    return ([M_crank_crank, 0.0, M_crank_coupler, 0.0, M_rocker_rocker, 0.0, M_crank_coupler, 0.0, M_coupler_coupler], [Q_crank + Qin_crank, Q_rocker + Qin_rocker, Q_coupler + Qin_coupler], [-t12 - t13*t30 + t18*t21*c, -t13*t29 - t14 + t15*t21*c], [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0], ), 0
 
 
 def closed_form(x, p=DEFAULTS):
@@ -2206,33 +2207,33 @@ def _closed_form_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_coupler = x
     a, b, c, d, _, _, _, _, _, _, _, _, _, _, _ = p
-    dyad0_P0 = a*math.sin(phi_crank)
-    dyad0_P1 = a*math.cos(phi_crank) - d
+    dyad0_P0 = a*_sin(phi_crank)
+    dyad0_P1 = a*_cos(phi_crank) - d
     dyad0_A = b*dyad0_P1
     dyad0_B = b*dyad0_P0
     dyad0_C = -1.0/2.0*b*b + (1.0/2.0)*c*c - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t0 = dyad0_C*dyad0_C
     t1 = 1.0/(dyad0_h2)
-    dyad0_reach = -t0*t1 + 1
+    dyad0_reach = -t0*t1 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_coupler - phi_rocker - 2*math.pi*math.floor((1.0/2.0)*(phi_coupler - phi_rocker)/math.pi + 1.0/2.0)
+    dyad0_turn = phi_coupler - phi_rocker - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_coupler - phi_rocker)/3.141592653589793 + 1.0/2.0)
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t0 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t0 + dyad0_h2)), dyad0_branch)
     t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_coupler_closed = math.atan2(t2, t3)
+    phi_coupler_closed = _atan2(t2, t3)
     if not (phi_coupler_closed * 0.0 == 0.0):
         return None, 1
     dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
     dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
-    phi_rocker_closed = math.atan2(-c*dyad0_Q0, -c*dyad0_Q1)
+    phi_rocker_closed = _atan2(-c*dyad0_Q0, -c*dyad0_Q1)
     if not (phi_rocker_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_rocker_closed, phi_coupler_closed], ), 0
@@ -2381,10 +2382,10 @@ def _forward_closed_form_1(x, qd, p):
     phi_crank, phi_rocker, phi_coupler = x
     dphi_crank, = qd
     a, b, c, d, px, py, m1, J1A, m2, JC2, m3, JC3, M1, FPx, FPy, _ = p
-    t0 = math.sin(phi_crank)
+    t0 = _sin(phi_crank)
     t1 = t0*a
     dyad0_P0 = t1
-    t2 = math.cos(phi_crank)
+    t2 = _cos(phi_crank)
     t3 = t2*a
     dyad0_P1 = t3 - d
     dyad0_A = b*dyad0_P1
@@ -2395,28 +2396,28 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t6 = dyad0_C*dyad0_C
     t7 = 1.0/(dyad0_h2)
-    dyad0_reach = -t6*t7 + 1
+    dyad0_reach = -t6*t7 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_coupler - phi_rocker - 2*math.pi*math.floor((1.0/2.0)*(phi_coupler - phi_rocker)/math.pi + 1.0/2.0)
+    dyad0_turn = phi_coupler - phi_rocker - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_coupler - phi_rocker)/3.141592653589793 + 1.0/2.0)
     t8 = b*c
     dyad0_branch = t8*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t6 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t6 + dyad0_h2)), dyad0_branch)
     t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_coupler_closed = math.atan2(t9, t10)
+    phi_coupler_closed = _atan2(t9, t10)
     if not (phi_coupler_closed * 0.0 == 0.0):
         return None, 1
     phi_coupler_cos = t10*t7
     phi_coupler_sin = t7*t9
     dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
     dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
-    phi_rocker_closed = math.atan2(-c*dyad0_Q0, -c*dyad0_Q1)
+    phi_rocker_closed = _atan2(-c*dyad0_Q0, -c*dyad0_Q1)
     if not (phi_rocker_closed * 0.0 == 0.0):
         return None, 1
     t11 = t7/c

@@ -39,6 +39,7 @@ Bodies (order of ``omega``, ``eps`` and ``mu``): crank1, crank2, link1, link2.
 """
 
 import math
+from math import atan2 as _atan2, copysign as _copysign, cos as _cos, floor as _floor, sin as _sin, sqrt as _sqrt
 
 import numpy as np
 
@@ -195,16 +196,16 @@ def _residual_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank1, phi_crank2, phi_link1, phi_link2 = x
     d, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_crank1)
-    t1 = math.cos(phi_crank1)
-    t2 = math.sin(phi_crank2)
-    t3 = math.cos(phi_crank2)
-    t4 = math.sin(phi_link1)
+    t0 = _sin(phi_crank1)
+    t1 = _cos(phi_crank1)
+    t2 = _sin(phi_crank2)
+    t3 = _cos(phi_crank2)
+    t4 = _sin(phi_link1)
     t5 = t4*l1
-    t6 = math.cos(phi_link2)
+    t6 = _cos(phi_link2)
     t7 = t6*l2
-    t8 = math.sin(phi_link2)
-    t9 = math.cos(phi_link1)
+    t8 = _sin(phi_link2)
+    t9 = _cos(phi_link1)
     t10 = t0*r1
     t11 = t2*r2
     t12 = t1*r1
@@ -214,7 +215,7 @@ def _residual_1(x, p):
     t16 = t13 + d
     t17 = t7 + t16
     t18 = -t12 - t15 + t17
-    t19 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
+    t19 = phi_crank1 + 2.0*phi_crank2 - 4.0/3.0*3.141592653589793
     t20 = t10 + t5
     t21 = -t11 - t14 + t20
     t22 = -t18
@@ -268,20 +269,20 @@ def _jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     _, phi_crank2, phi_link1, phi_link2 = x
     _, _, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_crank2)
-    t1 = math.cos(phi_crank2)
-    t2 = math.sin(phi_link1)
+    t0 = _sin(phi_crank2)
+    t1 = _cos(phi_crank2)
+    t2 = _sin(phi_link1)
     t3 = t2*l1
-    t4 = math.cos(phi_link2)
+    t4 = _cos(phi_link2)
     t5 = t4*l2
-    t6 = math.sin(phi_link2)
-    t7 = math.cos(phi_link1)
+    t6 = _sin(phi_link2)
+    t7 = _cos(phi_link1)
     t8 = t0*r2
     t9 = t1*r2
     t10 = t6*l2
     t11 = t7*l1
     t12 = -t3
-    return ([t8, t12, t10, -t9, t11, -t5, 2, 0, 0], ), 0
+    return ([t8, t12, t10, -t9, t11, -t5, 2.0, 0.0, 0.0], ), 0
 
 
 def newton_step(x, p=DEFAULTS):
@@ -371,21 +372,21 @@ def _newton_step_1(x, p):
     phi_crank1, phi_crank2, phi_link1, phi_link2 = x
     d, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -399,7 +400,7 @@ def _newton_step_1(x, p):
     t18 = t5*r2
     t19 = t11*l2
     t20 = t12*l1
-    newton_crank2 = -1.0/2.0*phi_crank1 - phi_crank2 + (2.0/3.0)*math.pi
+    newton_crank2 = -1.0/2.0*phi_crank1 - phi_crank2 + (2.0/3.0)*3.141592653589793
     t21 = -t8
     t22 = t16 + t19
     t23 = -t15 + t18*newton_crank2 + t21 + t22
@@ -409,7 +410,7 @@ def _newton_step_1(x, p):
     t27 = -t16*newton_crank2 + t26
     newton_link1 = Jd_inv1*(t10*t27 + t19*t23)
     newton_link2 = Jd_inv1*(t20*t27 + t23*t8)
-    t28 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
+    t28 = phi_crank1 + 2.0*phi_crank2 - 4.0/3.0*3.141592653589793
     t29 = t15 + t8
     t30 = -t16 - t19 + t29
     t31 = -t26
@@ -500,21 +501,21 @@ def _pose_check_1(x, p):
     phi_crank1, phi_crank2, phi_link1, phi_link2 = x
     d, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -530,13 +531,13 @@ def _pose_check_1(x, p):
     t21 = t18 + d
     t22 = t10 + t21
     t23 = -t17 - t20 + t22
-    t24 = phi_crank1 + 2*phi_crank2 - 4.0/3.0*math.pi
+    t24 = phi_crank1 + 2.0*phi_crank2 - 4.0/3.0*3.141592653589793
     t25 = t15 + t8
     t26 = -t16 - t19 + t25
     t27 = -t23
     resid2 = t24*t24 + t26*t26 + t27*t27
     length_scale = max(abs(d), max(abs(l1), max(abs(l2), max(abs(r1), abs(r2)))))
-    return ([2, Jd_det1], [Jd_sing0, Jd_sing1], [resid2], [length_scale], ), 0
+    return ([2.0, Jd_det1], [Jd_sing0, Jd_sing1], [resid2], [length_scale], ), 0
 
 
 def influence(x, p=DEFAULTS):
@@ -608,21 +609,21 @@ def _influence_1(x, p):
     phi_crank1, phi_crank2, phi_link1, phi_link2 = x
     _, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -719,21 +720,21 @@ def _second_partials_1(x, p):
     phi_crank1, phi_crank2, phi_link1, phi_link2 = x
     _, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -758,7 +759,7 @@ def _second_partials_1(x, p):
     t27 = -t10*t25 + t18 - 1.0/4.0*t19 + t23*t24
     H_crank1_crank1_link1 = Jd_inv1*(t10*t27 + t22*t26)
     H_crank1_crank1_link2 = Jd_inv1*(t23*t27 + t26*t8)
-    return ([0, H_crank1_crank1_link1, H_crank1_crank1_link2], ), 0
+    return ([0.0, H_crank1_crank1_link1, H_crank1_crank1_link2], ), 0
 
 
 def velocities(x, qd, p=DEFAULTS):
@@ -838,21 +839,21 @@ def _velocities_1(x, qd, p):
     dphi_crank1, = qd
     _, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -1016,21 +1017,21 @@ def _partial_crank1_1(x, qd, p):
     dphi_crank1, = qd
     _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, mu_crank1 = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -1264,21 +1265,21 @@ def _reduced_1(x, qd, p):
     dphi_crank1, = qd
     _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, mu_crank1 = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -1356,7 +1357,7 @@ def _reduced_1(x, qd, p):
     ddphi_crank2 = -1.0/2.0*ddphi_crank1
     ddphi_link1 = K_crank1_link1*ddphi_crank1 + acc0_link1
     ddphi_link2 = K_crank1_link2*ddphi_crank1 + acc0_link2
-    return ([mu_crank1, mu_crank2_crank1, mu_link1_crank1, mu_link2_crank1], [Jstar_crank1], [Mext_crank1], [Min_crank1], [eps53_crank1], [Jstar_crank1], [1], [ddphi_crank1], [dphi_crank1, dphi_crank2, dphi_link1, dphi_link2], [ddphi_crank1, ddphi_crank2, ddphi_link1, ddphi_link2], ), 0
+    return ([mu_crank1, mu_crank2_crank1, mu_link1_crank1, mu_link2_crank1], [Jstar_crank1], [Mext_crank1], [Min_crank1], [eps53_crank1], [Jstar_crank1], [1.0], [ddphi_crank1], [dphi_crank1, dphi_crank2, dphi_link1, dphi_link2], [ddphi_crank1, ddphi_crank2, ddphi_link1, ddphi_link2], ), 0
 
 
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
@@ -1481,21 +1482,21 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     qdd_crank1, = qdd
     _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, _ = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -1661,21 +1662,21 @@ def _energy_1(x, qd, p):
     dphi_crank1, = qd
     _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, _ = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -1836,21 +1837,21 @@ def _points_1(x, qd, qdd, p):
     qdd_crank1, = qdd
     d, r1, r2, l1, l2, _, _, _, _, _, _, _, _, _ = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -1910,7 +1911,7 @@ def _points_1(x, qd, qdd, p):
     t57 = -t56
     t58 = t28*H_crank1_crank1_link1 + K_crank1_link1*qdd_crank1
     t59 = t28*H_crank1_crank1_link2 + K_crank1_link2*qdd_crank1
-    return ([0, 0, t18, t15, d, 0, t41, t16, t18, t15, t18 + t23, t43, t41, t16, t42, t40], [0, 0, t45, t46, 0, 0, t48, t49, t45, t46, -t44 - t8*dphi_link1, t23*dphi_link1 + t46, t48, t49, -t22*dphi_link2 - t47, t10*dphi_link2 + t49], [0, 0, t51, t53, 0, 0, t55, t57, t51, t53, -t35 - t50 - t58*t8, t12*t58*l1 - t31 - t52, t55, t57, -t22*t59 - t32 - t54, -t25 - t56 + t59*t9*l2], ), 0
+    return ([0.0, 0.0, t18, t15, d, 0.0, t41, t16, t18, t15, t18 + t23, t43, t41, t16, t42, t40], [0.0, 0.0, t45, t46, 0.0, 0.0, t48, t49, t45, t46, -t44 - t8*dphi_link1, t23*dphi_link1 + t46, t48, t49, -t22*dphi_link2 - t47, t10*dphi_link2 + t49], [0.0, 0.0, t51, t53, 0.0, 0.0, t55, t57, t51, t53, -t35 - t50 - t58*t8, t12*t58*l1 - t31 - t52, t55, t57, -t22*t59 - t32 - t54, -t25 - t56 + t59*t9*l2], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
@@ -2042,21 +2043,21 @@ def _accelerations_driver_chart_1(x, qd, p):
     dphi_crank1, = qd
     _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, _ = p
     t0 = r1*r1
-    t1 = math.sin(phi_crank1)
-    t2 = math.cos(phi_crank1)
+    t1 = _sin(phi_crank1)
+    t2 = _cos(phi_crank1)
     t3 = r2*r2
-    t4 = math.sin(phi_crank2)
-    t5 = math.cos(phi_crank2)
-    t6 = 4/(t4*t4*t3 + t5*t5*t3 + 4)
-    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1)))
+    t4 = _sin(phi_crank2)
+    t5 = _cos(phi_crank2)
+    t6 = 4.0/(t4*t4*t3 + t5*t5*t3 + 4.0)
+    Jd_sing0 = t6/(t6 + 1.0/((t1*t1*t0 + t2*t2*t0 + 1.0)))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
-    t7 = math.sin(phi_link1)
+    t7 = _sin(phi_link1)
     t8 = t7*l1
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
-    t11 = math.sin(phi_link2)
-    t12 = math.cos(phi_link1)
+    t11 = _sin(phi_link2)
+    t12 = _cos(phi_link1)
     Jd_det1 = -t10*t8 + t11*t12*l1*l2
     t13 = l1*l1
     t14 = l2*l2
@@ -2176,19 +2177,19 @@ def _constraint_jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank1, phi_crank2, phi_link1, phi_link2 = x
     _, r1, r2, l1, l2, _, _, _, _, _, _, _, _ = p
-    t0 = r1*math.sin(phi_crank1)
+    t0 = r1*_sin(phi_crank1)
     t1 = -t0
-    t2 = r1*math.cos(phi_crank1)
-    t3 = l1*math.sin(phi_link1)
-    t4 = l1*math.cos(phi_link1)
-    t5 = r2*math.sin(phi_crank2)
-    t6 = r2*math.cos(phi_crank2)
-    t7 = math.sin(phi_link2)
+    t2 = r1*_cos(phi_crank1)
+    t3 = l1*_sin(phi_link1)
+    t4 = l1*_cos(phi_link1)
+    t5 = r2*_sin(phi_crank2)
+    t6 = r2*_cos(phi_crank2)
+    t7 = _sin(phi_link2)
     t8 = t7*l2
-    t9 = math.cos(phi_link2)
+    t9 = _cos(phi_link2)
     t10 = t9*l2
     t11 = -t3
-    return ([t1, t5, t11, t8, t2, -t6, t4, -t10, 1, 2, 0, 0], ), 0
+    return ([t1, t5, t11, t8, t2, -t6, t4, -t10, 1.0, 2.0, 0.0, 0.0], ), 0
 
 
 def augmented(x, xd, p=DEFAULTS):
@@ -2305,15 +2306,15 @@ def _augmented_1(x, xd, p):
     phi_crank1, phi_crank2, phi_link1, phi_link2 = x
     dphi_crank1, dphi_crank2, dphi_link1, dphi_link2 = xd
     _, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P = p
-    t0 = r1*math.sin(phi_crank1)
+    t0 = r1*_sin(phi_crank1)
     t1 = -t0
     dr_C_link1_crank1_x = t1
-    t2 = r1*math.cos(phi_crank1)
+    t2 = r1*_cos(phi_crank1)
     dr_C_link1_crank1_y = t2
-    t3 = l1*math.sin(phi_link1)
+    t3 = l1*_sin(phi_link1)
     t4 = (1.0/2.0)*t3
     dr_C_link1_link1_x = -t4
-    t5 = l1*math.cos(phi_link1)
+    t5 = l1*_cos(phi_link1)
     t6 = (1.0/2.0)*t5
     dr_C_link1_link1_y = t6
     t7 = dphi_crank1*dphi_crank1
@@ -2322,15 +2323,15 @@ def _augmented_1(x, xd, p):
     a0_C_link1_x = -t6*t9 - t8
     t10 = t0*t7
     a0_C_link1_y = -t10 - t4*t9
-    t11 = r2*math.sin(phi_crank2)
+    t11 = r2*_sin(phi_crank2)
     dr_C_link2_crank2_x = -t11
-    t12 = r2*math.cos(phi_crank2)
+    t12 = r2*_cos(phi_crank2)
     dr_C_link2_crank2_y = t12
-    t13 = math.sin(phi_link2)
+    t13 = _sin(phi_link2)
     t14 = t13*l2
     t15 = (1.0/2.0)*t14
     dr_C_link2_link2_x = -t15
-    t16 = math.cos(phi_link2)
+    t16 = _cos(phi_link2)
     t17 = t16*l2
     t18 = (1.0/2.0)*t17
     dr_C_link2_link2_y = t18
@@ -2363,7 +2364,7 @@ def _augmented_1(x, xd, p):
     Qin_crank2 = -ml*(a0_C_link2_x*dr_C_link2_crank2_x + a0_C_link2_y*dr_C_link2_crank2_y)
     Qin_link1 = -ml*(a0_C_link1_x*dr_C_link1_link1_x + a0_C_link1_y*dr_C_link1_link1_y)
     Qin_link2 = -ml*(a0_C_link2_x*dr_C_link2_link2_x + a0_C_link2_y*dr_C_link2_link2_y)
-    return ([M_crank1_crank1, 0, M_crank1_link1, 0, 0, M_crank2_crank2, 0, M_crank2_link2, M_crank1_link1, 0, M_link1_link1, 0, 0, M_crank2_link2, 0, M_link2_link2], [Q_crank1 + Qin_crank1, Q_crank2 + Qin_crank2, Q_link1 + Qin_link1, Q_link2 + Qin_link2], [t16*t21*l2 + t20 - t23, t13*t21*l2 + t22 - t24, 0], [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1], ), 0
+    return ([M_crank1_crank1, 0.0, M_crank1_link1, 0.0, 0.0, M_crank2_crank2, 0.0, M_crank2_link2, M_crank1_link1, 0.0, M_link1_link1, 0.0, 0.0, M_crank2_link2, 0.0, M_link2_link2], [Q_crank1 + Qin_crank1, Q_crank2 + Qin_crank2, Q_link1 + Qin_link1, Q_link2 + Qin_link2], [t16*t21*l2 + t20 - t23, t13*t21*l2 + t22 - t24, 0.0], [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0], ), 0
 
 
 def closed_form(x, p=DEFAULTS):
@@ -2428,36 +2429,36 @@ def _closed_form_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank1, _, phi_link1, phi_link2 = x
     d, r1, r2, l1, l2, _, _, _, _, _, _, _, _ = p
-    phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*math.pi
+    phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*3.141592653589793
     if not (phi_crank2_closed * 0.0 == 0.0):
         return None, 1
-    dyad1_P0 = r1*math.sin(phi_crank1) - r2*math.sin(phi_crank2_closed)
-    dyad1_P1 = -d + r1*math.cos(phi_crank1) - r2*math.cos(phi_crank2_closed)
+    dyad1_P0 = r1*_sin(phi_crank1) - r2*_sin(phi_crank2_closed)
+    dyad1_P1 = -d + r1*_cos(phi_crank1) - r2*_cos(phi_crank2_closed)
     dyad1_A = -dyad1_P1*l2
     dyad1_B = -dyad1_P0*l2
     dyad1_C = -1.0/2.0*dyad1_P0*dyad1_P0 - 1.0/2.0*dyad1_P1*dyad1_P1 + (1.0/2.0)*l1*l1 - 1.0/2.0*l2*l2
     dyad1_h2 = dyad1_A*dyad1_A + dyad1_B*dyad1_B
     t0 = dyad1_C*dyad1_C
     t1 = 1.0/(dyad1_h2)
-    dyad1_reach = -t0*t1 + 1
+    dyad1_reach = -t0*t1 + 1.0
     if not (dyad1_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad1_margin = math.sqrt(max(0, dyad1_reach))
+    dyad1_margin = _sqrt(max(0.0, dyad1_reach))
     if not (dyad1_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad1_turn = phi_link1 - phi_link2 - 2*math.pi*math.floor((1.0/2.0)*(phi_link1 - phi_link2)/math.pi + 1.0/2.0)
+    dyad1_turn = phi_link1 - phi_link2 - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link1 - phi_link2)/3.141592653589793 + 1.0/2.0)
     dyad1_branch = -dyad1_turn*l1*l2
     if not (dyad1_branch * 0.0 == 0.0):
         return None, 1
-    dyad1_root = math.copysign(math.sqrt(max(0, -t0 + dyad1_h2)), dyad1_branch)
+    dyad1_root = _copysign(_sqrt(max(0.0, -t0 + dyad1_h2)), dyad1_branch)
     t2 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
     t3 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
-    phi_link2_closed = math.atan2(t2, t3)
+    phi_link2_closed = _atan2(t2, t3)
     if not (phi_link2_closed * 0.0 == 0.0):
         return None, 1
     dyad1_Q0 = t2*l2 - dyad1_P0*dyad1_h2
     dyad1_Q1 = t3*l2 - dyad1_P1*dyad1_h2
-    phi_link1_closed = math.atan2(dyad1_Q0*l1, dyad1_Q1*l1)
+    phi_link1_closed = _atan2(dyad1_Q0*l1, dyad1_Q1*l1)
     if not (phi_link1_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_crank2_closed, phi_link1_closed, phi_link2_closed], ), 0
@@ -2615,17 +2616,17 @@ def _forward_closed_form_1(x, qd, p):
     phi_crank1, _, phi_link1, phi_link2 = x
     dphi_crank1, = qd
     d, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, _ = p
-    phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*math.pi
+    phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*3.141592653589793
     if not (phi_crank2_closed * 0.0 == 0.0):
         return None, 1
-    t0 = math.sin(phi_crank1)
+    t0 = _sin(phi_crank1)
     t1 = t0*r1
-    t2 = math.sin(phi_crank2_closed)
+    t2 = _sin(phi_crank2_closed)
     t3 = t2*r2
     dyad1_P0 = t1 - t3
-    t4 = math.cos(phi_crank2_closed)
+    t4 = _cos(phi_crank2_closed)
     t5 = t4*r2
-    t6 = math.cos(phi_crank1)
+    t6 = _cos(phi_crank1)
     t7 = t6*r1
     dyad1_P1 = -t5 + t7 - d
     dyad1_A = -dyad1_P1*l2
@@ -2636,28 +2637,28 @@ def _forward_closed_form_1(x, qd, p):
     dyad1_h2 = dyad1_A*dyad1_A + dyad1_B*dyad1_B
     t10 = dyad1_C*dyad1_C
     t11 = 1.0/(dyad1_h2)
-    dyad1_reach = -t10*t11 + 1
+    dyad1_reach = -t10*t11 + 1.0
     if not (dyad1_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad1_margin = math.sqrt(max(0, dyad1_reach))
+    dyad1_margin = _sqrt(max(0.0, dyad1_reach))
     if not (dyad1_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad1_turn = phi_link1 - phi_link2 - 2*math.pi*math.floor((1.0/2.0)*(phi_link1 - phi_link2)/math.pi + 1.0/2.0)
+    dyad1_turn = phi_link1 - phi_link2 - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link1 - phi_link2)/3.141592653589793 + 1.0/2.0)
     t12 = l1*l2
     dyad1_branch = -t12*dyad1_turn
     if not (dyad1_branch * 0.0 == 0.0):
         return None, 1
-    dyad1_root = math.copysign(math.sqrt(max(0, -t10 + dyad1_h2)), dyad1_branch)
+    dyad1_root = _copysign(_sqrt(max(0.0, -t10 + dyad1_h2)), dyad1_branch)
     t13 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
     t14 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
-    phi_link2_closed = math.atan2(t13, t14)
+    phi_link2_closed = _atan2(t13, t14)
     if not (phi_link2_closed * 0.0 == 0.0):
         return None, 1
     phi_link2_cos = t11*t14
     phi_link2_sin = t11*t13
     dyad1_Q0 = t13*l2 - dyad1_P0*dyad1_h2
     dyad1_Q1 = t14*l2 - dyad1_P1*dyad1_h2
-    phi_link1_closed = math.atan2(dyad1_Q0*l1, dyad1_Q1*l1)
+    phi_link1_closed = _atan2(dyad1_Q0*l1, dyad1_Q1*l1)
     if not (phi_link1_closed * 0.0 == 0.0):
         return None, 1
     t15 = t11/l1
@@ -2665,8 +2666,8 @@ def _forward_closed_form_1(x, qd, p):
     phi_link1_sin = t15*dyad1_Q0
     t16 = r1*r1
     t17 = r2*r2
-    t18 = 4/(t2*t2*t17 + t4*t4*t17 + 4)
-    Jd_sing0 = t18/(t18 + 1.0/((t0*t0*t16 + t6*t6*t16 + 1)))
+    t18 = 4.0/(t2*t2*t17 + t4*t4*t17 + 4.0)
+    Jd_sing0 = t18/(t18 + 1.0/((t0*t0*t16 + t6*t6*t16 + 1.0)))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_det1 = t12*phi_link1_cos*phi_link2_sin - t12*phi_link1_sin*phi_link2_cos

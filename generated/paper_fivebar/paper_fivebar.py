@@ -35,6 +35,7 @@ Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, beam, rocker.
 """
 
 import math
+from math import atan2 as _atan2, copysign as _copysign, cos as _cos, floor as _floor, sin as _sin, sqrt as _sqrt
 
 import numpy as np
 
@@ -190,17 +191,17 @@ def _residual_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     L, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
-    t2 = math.sin(phi_rod)
-    t3 = math.cos(phi_beam)
-    t4 = math.cos(phi_crank)
-    t5 = math.sin(phi_crank)
-    t6 = math.cos(phi_rocker)
-    t7 = math.sin(phi_rocker)
-    t8 = 4*L
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
+    t2 = _sin(phi_rod)
+    t3 = _cos(phi_beam)
+    t4 = _cos(phi_crank)
+    t5 = _sin(phi_crank)
+    t6 = _cos(phi_rocker)
+    t7 = _sin(phi_rocker)
+    t8 = 4.0*L
     t9 = t1*t8
-    t10 = 3*L
+    t10 = 3.0*L
     t11 = t5*t10
     t12 = t8*t2
     t13 = t7*t8
@@ -214,7 +215,7 @@ def _residual_1(x, p):
     t21 = t9 + t18 + L
     t22 = t20 + t21
     t23 = t15 + t16
-    t24 = t14 + t19 + t23 - 8*L
+    t24 = t14 + t19 + t23 - 8.0*L
     return ([t24, t22], ), 0
 
 
@@ -258,11 +259,11 @@ def _jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     _, _, phi_rod, phi_beam = x
     L, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
-    t2 = math.sin(phi_rod)
-    t3 = math.cos(phi_beam)
-    t4 = 4*L
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
+    t2 = _sin(phi_rod)
+    t3 = _cos(phi_beam)
+    t4 = 4.0*L
     t5 = t1*t4
     t6 = t4*t2
     t7 = t4*t3
@@ -347,25 +348,25 @@ def _newton_step_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     L, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = math.sin(phi_crank)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
-    t11 = 4*L
+    t7 = _cos(phi_crank)
+    t8 = _sin(phi_crank)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
+    t11 = 4.0*L
     t12 = t2*t11
-    t13 = 3*L
+    t13 = 3.0*L
     t14 = t8*t13
     t15 = t11*t5
     t16 = t10*t11
@@ -380,12 +381,12 @@ def _newton_step_1(x, p):
     t25 = t23 + t24
     t26 = -t25
     t27 = t18 + t19
-    t28 = t17 + t22 + t27 - 8*L
+    t28 = t17 + t22 + t27 - 8.0*L
     t29 = -t28
     newton_rod = Jd_inv0*(-t12*t26 - t17*t29)
     newton_beam = Jd_inv0*(t15*t26 + t19*t29)
     resid2 = t25*t25 + t28*t28
-    length_scale = 8*abs(L)
+    length_scale = 8.0*abs(L)
     return ([newton_rod, newton_beam], [resid2], [length_scale], ), 0
 
 
@@ -464,24 +465,24 @@ def _pose_check_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     L, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t7 = math.cos(phi_crank)
-    t8 = math.sin(phi_crank)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
-    t11 = 4*L
+    t7 = _cos(phi_crank)
+    t8 = _sin(phi_crank)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
+    t11 = 4.0*L
     t12 = t2*t11
-    t13 = 3*L
+    t13 = 3.0*L
     t14 = t8*t13
     t15 = t11*t5
     t16 = t10*t11
@@ -495,9 +496,9 @@ def _pose_check_1(x, p):
     t24 = t12 + t21 + L
     t25 = t23 + t24
     t26 = t18 + t19
-    t27 = t17 + t22 + t26 - 8*L
+    t27 = t17 + t22 + t26 - 8.0*L
     resid2 = t25*t25 + t27*t27
-    length_scale = 8*abs(L)
+    length_scale = 8.0*abs(L)
     return ([Jd_det0], [Jd_sing0], [resid2], [length_scale], ), 0
 
 
@@ -556,29 +557,29 @@ def _influence_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     L, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
     return ([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], ), 0
 
 
@@ -667,32 +668,32 @@ def _second_partials_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     L, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
-    t14 = 4*L
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    t14 = 4.0*L
     t15 = t2*t14
-    t16 = 3*L
+    t16 = 3.0*L
     t17 = t10*t16
     t18 = t14*t5
     t19 = t13*t14
@@ -786,29 +787,29 @@ def _velocities_1(x, qd, p):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
     L, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     return ([dphi_crank, dphi_rocker, dphi_rod, dphi_beam], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], ), 0
@@ -935,37 +936,37 @@ def _partial_crank_1(x, qd, p):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
     L, J1A, m3, JC3, _, M1, _, mu_crank, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     mu_rod_crank = K_crank_rod*mu_crank
     mu_beam_crank = K_crank_beam*mu_crank
-    t14 = 4*L
+    t14 = 4.0*L
     t15 = t2*t14
     t16 = dphi_crank*dphi_crank
-    t17 = 3*L
+    t17 = 3.0*L
     t18 = t10*t17
     t19 = t16*t18
     t20 = dphi_rod*dphi_rod
@@ -989,13 +990,13 @@ def _partial_crank_1(x, qd, p):
     t38 = t31 + t33 + t37
     acc0_beam = Jd_inv0*(t21*t28 + t32*t38)
     t39 = K_crank_beam*K_crank_beam
-    t40 = 2*L
+    t40 = 2.0*L
     t41 = t40*K_crank_beam
     dr_C_beam_crank_x = t2*t41
     dr_C_beam_crank_y = -t6*t41
     t42 = t40*acc0_beam
     a0_C_beam_x = t2*t42 + t26*t6*t40 + t36
-    a0_C_beam_y = 2*t2*t26*L - t25 - t6*t42
+    a0_C_beam_y = 2.0*t2*t26*L - t25 - t6*t42
     M_crank_crank = t39*JC3 + J1A + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
     t43 = JC3*K_crank_beam
     Qin_crank = -t43*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
@@ -1005,7 +1006,7 @@ def _partial_crank_1(x, qd, p):
     Mext_crank = M1*mu_crank
     Min_crank = Qin_crank*mu_crank
     eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
-    return ([mu_crank, mu_rod_crank, mu_beam_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
+    return ([mu_crank, mu_rod_crank, mu_beam_crank, 0.0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
 
 
 def partial_rocker(x, qd, p=DEFAULTS):
@@ -1130,37 +1131,37 @@ def _partial_rocker_1(x, qd, p):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
     L, _, m3, JC3, J4H, _, M4, _, mu_rocker = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     mu_rod_rocker = K_rocker_rod*mu_rocker
     mu_beam_rocker = K_rocker_beam*mu_rocker
-    t14 = 4*L
+    t14 = 4.0*L
     t15 = t2*t14
     t16 = dphi_crank*dphi_crank
-    t17 = 3*L
+    t17 = 3.0*L
     t18 = t10*t17
     t19 = t16*t18
     t20 = dphi_rod*dphi_rod
@@ -1186,13 +1187,13 @@ def _partial_rocker_1(x, qd, p):
     t39 = -t24
     t40 = K_rocker_beam*K_rocker_beam
     t41 = -t34
-    t42 = 2*L
+    t42 = 2.0*L
     t43 = t42*K_rocker_beam
     dr_C_beam_rocker_x = t2*t43 + t39
     dr_C_beam_rocker_y = -t41 - t6*t43
     t44 = t42*acc0_beam
     a0_C_beam_x = t2*t44 + t26*t6*t42 + t36
-    a0_C_beam_y = 2*t2*t26*L - t25 - t6*t44
+    a0_C_beam_y = 2.0*t2*t26*L - t25 - t6*t44
     M_rocker_rocker = t40*JC3 + J4H + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
     Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
     Jstar_rocker = M_rocker_rocker*mu_rocker*mu_rocker
@@ -1201,7 +1202,7 @@ def _partial_rocker_1(x, qd, p):
     Mext_rocker = M4*mu_rocker
     Min_rocker = Qin_rocker*mu_rocker
     eps53_rocker = mu_rocker*(Mext_rocker + Min_rocker)/Jstar_rocker
-    return ([0, mu_rod_rocker, mu_beam_rocker, mu_rocker], [Jstar_rocker], [Mext_rocker], [Min_rocker], [eps53_rocker], ), 0
+    return ([0.0, mu_rod_rocker, mu_beam_rocker, mu_rocker], [Jstar_rocker], [Mext_rocker], [Min_rocker], [eps53_rocker], ), 0
 
 
 def reduced(x, qd, p=DEFAULTS):
@@ -1374,39 +1375,39 @@ def _reduced_1(x, qd, p):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
     L, J1A, m3, JC3, J4H, M1, M4, mu_crank, mu_rocker = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     mu_rod_crank = K_crank_rod*mu_crank
     mu_rod_rocker = K_rocker_rod*mu_rocker
     mu_beam_crank = K_crank_beam*mu_crank
     mu_beam_rocker = K_rocker_beam*mu_rocker
-    t14 = 4*L
+    t14 = 4.0*L
     t15 = t2*t14
     t16 = dphi_crank*dphi_crank
-    t17 = 3*L
+    t17 = 3.0*L
     t18 = t10*t17
     t19 = t16*t18
     t20 = dphi_rod*dphi_rod
@@ -1434,7 +1435,7 @@ def _reduced_1(x, qd, p):
     t40 = -t24
     t41 = K_rocker_beam*K_rocker_beam
     t42 = -t34
-    t43 = 2*L
+    t43 = 2.0*L
     t44 = t43*K_crank_beam
     dr_C_beam_crank_x = t2*t44
     dr_C_beam_crank_y = -t6*t44
@@ -1443,7 +1444,7 @@ def _reduced_1(x, qd, p):
     dr_C_beam_rocker_y = -t42 - t6*t45
     t46 = t43*acc0_beam
     a0_C_beam_x = t2*t46 + t26*t6*t43 + t36
-    a0_C_beam_y = 2*t2*t26*L - t25 - t6*t46
+    a0_C_beam_y = 2.0*t2*t26*L - t25 - t6*t46
     M_crank_crank = t39*JC3 + J1A + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
     t47 = JC3*K_crank_beam
     M_crank_rocker = t47*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
@@ -1466,7 +1467,7 @@ def _reduced_1(x, qd, p):
     eps53_rocker = mu_rocker*(Mext_rocker + Min_rocker)/Jstar_rocker
     Jmix_crank_rocker = M_crank_rocker*mu_crank*mu_rocker
     t50 = M_crank_crank*M_rocker_rocker
-    coupling_crank_rocker = abs(M_crank_rocker)/math.sqrt(t50)
+    coupling_crank_rocker = abs(M_crank_rocker)/_sqrt(t50)
     acc_det = t50 - M_crank_rocker*M_crank_rocker
     if not (acc_det > 0.0):
         return None, 2
@@ -1478,7 +1479,7 @@ def _reduced_1(x, qd, p):
     ddphi_rocker = acc_inv*(-t48*M_crank_rocker + t49*M_crank_crank)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
-    return ([mu_crank, mu_rod_crank, mu_beam_crank, 0, 0, mu_rod_rocker, mu_beam_rocker, mu_rocker], [Jstar_crank, Jstar_rocker], [Mext_crank, Mext_rocker], [Min_crank, Min_rocker], [eps53_crank, eps53_rocker], [Jstar_crank, Jmix_crank_rocker, Jmix_crank_rocker, Jstar_rocker], [1, coupling_crank_rocker, coupling_crank_rocker, 1], [ddphi_crank, ddphi_rocker], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
+    return ([mu_crank, mu_rod_crank, mu_beam_crank, 0.0, 0.0, mu_rod_rocker, mu_beam_rocker, mu_rocker], [Jstar_crank, Jstar_rocker], [Mext_crank, Mext_rocker], [Min_crank, Min_rocker], [eps53_crank, eps53_rocker], [Jstar_crank, Jmix_crank_rocker, Jmix_crank_rocker, Jstar_rocker], [1.0, coupling_crank_rocker, coupling_crank_rocker, 1.0], [ddphi_crank, ddphi_rocker], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
 
 
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
@@ -1600,35 +1601,35 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     dphi_crank, dphi_rocker = qd
     qdd_crank, qdd_rocker = qdd
     L, J1A, m3, JC3, J4H, M1, M4, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-    t14 = 4*L
+    t14 = 4.0*L
     t15 = t2*t14
     t16 = dphi_crank*dphi_crank
-    t17 = 3*L
+    t17 = 3.0*L
     t18 = t10*t17
     t19 = t16*t18
     t20 = dphi_rod*dphi_rod
@@ -1655,7 +1656,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t40 = -t24
     t41 = K_rocker_beam*K_rocker_beam
     t42 = -t34
-    t43 = 2*L
+    t43 = 2.0*L
     t44 = t43*K_crank_beam
     dr_C_beam_crank_x = t2*t44
     dr_C_beam_crank_y = -t6*t44
@@ -1664,7 +1665,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     dr_C_beam_rocker_y = -t42 - t6*t45
     t46 = t43*acc0_beam
     a0_C_beam_x = t2*t46 + t26*t6*t43 + t36
-    a0_C_beam_y = 2*t2*t26*L - t25 - t6*t46
+    a0_C_beam_y = 2.0*t2*t26*L - t25 - t6*t46
     M_crank_crank = t39*JC3 + J1A + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
     t47 = JC3*K_crank_beam
     M_crank_rocker = t47*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
@@ -1769,28 +1770,28 @@ def _energy_1(x, qd, p):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
     L, J1A, m3, JC3, J4H, M1, M4, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
-    t14 = 4*L
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    t14 = 4.0*L
     t15 = dphi_crank*dphi_crank
     t16 = dphi_rocker*dphi_rocker
     t17 = t13*t14
@@ -1799,7 +1800,7 @@ def _energy_1(x, qd, p):
     t20 = -t17
     t21 = K_rocker_beam*K_rocker_beam
     t22 = -t18
-    t23 = 2*L
+    t23 = 2.0*L
     t24 = t23*K_crank_beam
     dr_C_beam_crank_x = t2*t24
     dr_C_beam_crank_y = -t6*t24
@@ -1813,7 +1814,7 @@ def _energy_1(x, qd, p):
     t27 = dphi_crank*dphi_rocker
     kinetic = (1.0/2.0)*t15*M_crank_crank + (1.0/2.0)*t16*M_rocker_rocker + t27*M_crank_rocker
     power_nc = M1*dphi_crank + M4*dphi_rocker
-    return ([kinetic], [0], [power_nc], ), 0
+    return ([kinetic], [0.0], [power_nc], ), 0
 
 
 def points(x, qd, qdd, p=DEFAULTS):
@@ -1951,35 +1952,35 @@ def _points_1(x, qd, qdd, p):
     dphi_crank, dphi_rocker = qd
     qdd_crank, qdd_rocker = qdd
     L, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-    t14 = 4*L
+    t14 = 4.0*L
     t15 = t2*t14
     t16 = dphi_crank*dphi_crank
-    t17 = 3*L
+    t17 = 3.0*L
     t18 = t10*t17
     t19 = t16*t18
     t20 = dphi_rod*dphi_rod
@@ -2023,7 +2024,7 @@ def _points_1(x, qd, qdd, p):
     t52 = t15 + t45 + L
     t53 = t29 + t31
     t54 = dphi_crank*dphi_rocker
-    t55 = 8*L
+    t55 = 8.0*L
     t56 = t33 + t55
     t57 = -L
     t58 = t24 + t57
@@ -2034,15 +2035,15 @@ def _points_1(x, qd, qdd, p):
     t63 = t33*dphi_rocker
     t64 = t18*qdd_crank + t30
     t65 = -t64
-    t66 = t19 - 3*t7*L*qdd_crank
+    t66 = t19 - 3.0*t7*L*qdd_crank
     t67 = -t66
-    t68 = 2*t54
+    t68 = 2.0*t54
     t69 = t16*H_crank_crank_rod + t23*H_rocker_rocker_rod + t68*H_crank_rocker_rod + K_crank_rod*qdd_crank + K_rocker_rod*qdd_rocker
     t70 = t24*qdd_rocker
     t71 = t16*H_crank_crank_beam + t23*H_rocker_rocker_beam + t68*H_crank_rocker_beam + K_crank_beam*qdd_crank + K_rocker_beam*qdd_rocker
     t72 = -t34 - t70
-    t73 = 4*t12*L*qdd_rocker - t25
-    return ([0, 0, t29, t18, t29, t18, t53, t51, -t28 + t56, -t52, t56, t58, t55, t57, t56, t58], [0, 0, t60, t61, t60, t61, -t21*dphi_rod - t59, t31*dphi_rod + t61, t15*dphi_beam + t62, 4*t12*L*dphi_rocker - t28*dphi_beam, t62, t63, 0, 0, t62, t63], [0, 0, t65, t67, t65, t67, -t21*t69 - t32 - t64, 4*t0*t69*L - t22 - t66, t15*t71 + t36 - t70, t27 + t33*qdd_rocker - t28*t71, t72, t73, 0, 0, t72, t73], ), 0
+    t73 = 4.0*t12*L*qdd_rocker - t25
+    return ([0.0, 0.0, t29, t18, t29, t18, t53, t51, -t28 + t56, -t52, t56, t58, t55, t57, t56, t58], [0.0, 0.0, t60, t61, t60, t61, -t21*dphi_rod - t59, t31*dphi_rod + t61, t15*dphi_beam + t62, 4.0*t12*L*dphi_rocker - t28*dphi_beam, t62, t63, 0.0, 0.0, t62, t63], [0.0, 0.0, t65, t67, t65, t67, -t21*t69 - t32 - t64, 4.0*t0*t69*L - t22 - t66, t15*t71 + t36 - t70, t27 + t33*qdd_rocker - t28*t71, t72, t73, 0.0, 0.0, t72, t73], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
@@ -2173,35 +2174,35 @@ def _accelerations_driver_chart_1(x, qd, p):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
     L, J1A, m3, JC3, J4H, M1, M4, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = L*L
-    t2 = math.sin(phi_beam)
-    t3 = 16*t1
+    t2 = _sin(phi_beam)
+    t3 = 16.0*t1
     t4 = t2*t3
-    t5 = math.sin(phi_rod)
-    t6 = math.cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16*t1*t5*t6
+    t5 = _sin(phi_rod)
+    t6 = _cos(phi_beam)
+    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t7 = math.cos(phi_crank)
-    t8 = 12*t1
+    t7 = _cos(phi_crank)
+    t8 = 12.0*t1
     t9 = t7*t8
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*t8
     K_crank_rod = Jd_inv0*(t2*t9 - t11*t6)
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
-    t12 = math.cos(phi_rocker)
-    t13 = math.sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16*t12*t1*t5)
+    t12 = _cos(phi_rocker)
+    t13 = _sin(phi_rocker)
+    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
+    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-    t14 = 4*L
+    t14 = 4.0*L
     t15 = t2*t14
     t16 = dphi_crank*dphi_crank
-    t17 = 3*L
+    t17 = 3.0*L
     t18 = t10*t17
     t19 = t16*t18
     t20 = dphi_rod*dphi_rod
@@ -2229,7 +2230,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     t40 = -t24
     t41 = K_rocker_beam*K_rocker_beam
     t42 = -t34
-    t43 = 2*L
+    t43 = 2.0*L
     t44 = t43*K_crank_beam
     dr_C_beam_crank_x = t2*t44
     dr_C_beam_crank_y = -t6*t44
@@ -2238,7 +2239,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     dr_C_beam_rocker_y = -t42 - t6*t45
     t46 = t43*acc0_beam
     a0_C_beam_x = t2*t46 + t26*t6*t43 + t36
-    a0_C_beam_y = 2*t2*t26*L - t25 - t6*t46
+    a0_C_beam_y = 2.0*t2*t26*L - t25 - t6*t46
     M_crank_crank = t39*JC3 + J1A + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
     t47 = JC3*K_crank_beam
     M_crank_rocker = t47*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
@@ -2307,17 +2308,17 @@ def _constraint_jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     L, _, _, _, _, _, _ = p
-    t0 = 4*L
-    t1 = t0*math.sin(phi_rocker)
-    t2 = t0*math.cos(phi_rocker)
-    t3 = math.sin(phi_beam)
-    t4 = math.cos(phi_beam)
-    t5 = 3*L
-    t6 = t5*math.sin(phi_crank)
-    t7 = t0*math.sin(phi_rod)
+    t0 = 4.0*L
+    t1 = t0*_sin(phi_rocker)
+    t2 = t0*_cos(phi_rocker)
+    t3 = _sin(phi_beam)
+    t4 = _cos(phi_beam)
+    t5 = 3.0*L
+    t6 = t5*_sin(phi_crank)
+    t7 = t0*_sin(phi_rod)
     t8 = t0*t3
-    t9 = t5*math.cos(phi_crank)
-    t10 = t0*math.cos(phi_rod)
+    t9 = t5*_cos(phi_crank)
+    t10 = t0*_cos(phi_rod)
     t11 = t0*t4
     return ([-t6, t1, -t7, -t8, t9, -t2, t10, t11], ), 0
 
@@ -2407,16 +2408,16 @@ def _augmented_1(x, xd, p):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker, dphi_rod, dphi_beam = xd
     L, J1A, m3, JC3, J4H, M1, M4 = p
-    t0 = 4*L
-    t1 = t0*math.sin(phi_rocker)
+    t0 = 4.0*L
+    t1 = t0*_sin(phi_rocker)
     dr_C_beam_rocker_x = -t1
-    t2 = t0*math.cos(phi_rocker)
+    t2 = t0*_cos(phi_rocker)
     dr_C_beam_rocker_y = t2
-    t3 = math.sin(phi_beam)
-    t4 = 2*L
+    t3 = _sin(phi_beam)
+    t4 = 2.0*L
     t5 = t3*t4
     dr_C_beam_beam_x = t5
-    t6 = math.cos(phi_beam)
+    t6 = _cos(phi_beam)
     t7 = t4*t6
     dr_C_beam_beam_y = -t7
     t8 = dphi_beam*dphi_beam
@@ -2431,15 +2432,15 @@ def _augmented_1(x, xd, p):
     t12 = dphi_crank*dphi_crank
     Qin_rocker = -m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
     Qin_beam = -m3*(a0_C_beam_x*dr_C_beam_beam_x + a0_C_beam_y*dr_C_beam_beam_y)
-    t13 = 3*L
-    t14 = t13*math.sin(phi_crank)
-    t15 = t0*math.sin(phi_rod)
+    t13 = 3.0*L
+    t14 = t13*_sin(phi_crank)
+    t15 = t0*_sin(phi_rod)
     t16 = t0*t3
-    t17 = t13*math.cos(phi_crank)
-    t18 = t0*math.cos(phi_rod)
+    t17 = t13*_cos(phi_crank)
+    t18 = t0*_cos(phi_rod)
     t19 = t0*t6
     t20 = dphi_rod*dphi_rod
-    return ([J1A, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], [M1, M4 + Qin_rocker, 0, Qin_beam], [-t10 - t12*t17 - t18*t20 - t19*t8, -t11 - t12*t14 - t15*t20 - t16*t8], [1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], ), 0
+    return ([J1A, 0.0, 0.0, 0.0, 0.0, M_rocker_rocker, 0.0, M_rocker_beam, 0.0, 0.0, 0.0, 0.0, 0.0, M_rocker_beam, 0.0, M_beam_beam], [M1, M4 + Qin_rocker, 0.0, Qin_beam], [-t10 - t12*t17 - t18*t20 - t19*t8, -t11 - t12*t14 - t15*t20 - t16*t8], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0], ), 0
 
 
 def closed_form(x, p=DEFAULTS):
@@ -2500,34 +2501,34 @@ def _closed_form_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     L, _, _, _, _, _, _ = p
-    t0 = 4*L
-    dyad0_P0 = -t0*math.sin(phi_rocker) + 3*L*math.sin(phi_crank) + L
-    dyad0_P1 = -t0*math.cos(phi_rocker) + 3*L*math.cos(phi_crank) - 8*L
+    t0 = 4.0*L
+    dyad0_P0 = -t0*_sin(phi_rocker) + 3.0*L*_sin(phi_crank) + L
+    dyad0_P1 = -t0*_cos(phi_rocker) + 3.0*L*_cos(phi_crank) - 8.0*L
     dyad0_A = t0*dyad0_P1
     dyad0_B = t0*dyad0_P0
     dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t1 = dyad0_C*dyad0_C
     t2 = 1.0/(dyad0_h2)
-    dyad0_reach = -t1*t2 + 1
+    dyad0_reach = -t1*t2 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_beam - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_beam - phi_rod)/math.pi + 1.0/2.0)
-    dyad0_branch = -16*L*L*dyad0_turn
+    dyad0_turn = phi_beam - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_beam - phi_rod)/3.141592653589793 + 1.0/2.0)
+    dyad0_branch = -16.0*L*L*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t1 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t1 + dyad0_h2)), dyad0_branch)
     t3 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t4 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_beam_closed = math.atan2(t3, t4)
+    phi_beam_closed = _atan2(t3, t4)
     if not (phi_beam_closed * 0.0 == 0.0):
         return None, 1
     dyad0_Q0 = -t0*t3 - dyad0_P0*dyad0_h2
     dyad0_Q1 = -t0*t4 - dyad0_P1*dyad0_h2
-    phi_rod_closed = math.atan2(t0*dyad0_Q0, t0*dyad0_Q1)
+    phi_rod_closed = _atan2(t0*dyad0_Q0, t0*dyad0_Q1)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_rod_closed, phi_beam_closed], ), 0
@@ -2675,47 +2676,47 @@ def _forward_closed_form_1(x, qd, p):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
     L, J1A, m3, JC3, J4H, M1, M4, _, _ = p
-    t0 = math.sin(phi_crank)
-    t1 = 3*L
+    t0 = _sin(phi_crank)
+    t1 = 3.0*L
     t2 = t0*t1
-    t3 = math.sin(phi_rocker)
-    t4 = 4*L
+    t3 = _sin(phi_rocker)
+    t4 = 4.0*L
     t5 = t3*t4
     t6 = -t5
     dyad0_P0 = t2 + t6 + L
-    t7 = math.cos(phi_crank)
-    t8 = math.cos(phi_rocker)
+    t7 = _cos(phi_crank)
+    t8 = _cos(phi_rocker)
     t9 = t4*t8
-    dyad0_P1 = 3*t7*L - t9 - 8*L
+    dyad0_P1 = 3.0*t7*L - t9 - 8.0*L
     dyad0_A = t4*dyad0_P1
     dyad0_B = t4*dyad0_P0
     dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t10 = dyad0_C*dyad0_C
     t11 = 1.0/(dyad0_h2)
-    dyad0_reach = -t10*t11 + 1
+    dyad0_reach = -t10*t11 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_beam - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_beam - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_turn = phi_beam - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_beam - phi_rod)/3.141592653589793 + 1.0/2.0)
     t12 = L*L
-    t13 = 16*t12
+    t13 = 16.0*t12
     dyad0_branch = -t13*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t10 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t10 + dyad0_h2)), dyad0_branch)
     t14 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t15 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_beam_closed = math.atan2(t14, t15)
+    phi_beam_closed = _atan2(t14, t15)
     if not (phi_beam_closed * 0.0 == 0.0):
         return None, 1
     phi_beam_cos = t11*t15
     phi_beam_sin = t11*t14
     dyad0_Q0 = -t14*t4 - dyad0_P0*dyad0_h2
     dyad0_Q1 = -t15*t4 - dyad0_P1*dyad0_h2
-    phi_rod_closed = math.atan2(t4*dyad0_Q0, t4*dyad0_Q1)
+    phi_rod_closed = _atan2(t4*dyad0_Q0, t4*dyad0_Q1)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     t16 = (1.0/4.0)*t11/L
@@ -2728,12 +2729,12 @@ def _forward_closed_form_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t19 = 12*t12
+    t19 = 12.0*t12
     t20 = t0*t19
-    K_crank_rod = Jd_inv0*(12*t12*t7*phi_beam_sin - t20*phi_beam_cos)
+    K_crank_rod = Jd_inv0*(12.0*t12*t7*phi_beam_sin - t20*phi_beam_cos)
     K_crank_beam = Jd_inv0*(-t19*t7*phi_rod_sin + t20*phi_rod_cos)
     K_rocker_rod = Jd_inv0*(t17*t3 - t18*t8)
-    K_rocker_beam = Jd_inv0*(16*t12*t8*phi_rod_sin - t13*t3*phi_rod_cos)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t8*phi_rod_sin - t13*t3*phi_rod_cos)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     t21 = t4*phi_beam_cos
@@ -2748,7 +2749,7 @@ def _forward_closed_form_1(x, qd, p):
     t30 = t2*t24 + t22*t28 + t23*phi_rod_sin - t29
     acc0_rod = Jd_inv0*(-t21*t27 - t28*t30)
     acc0_beam = Jd_inv0*(t27*t4*phi_rod_cos + t30*t4*phi_rod_sin)
-    t31 = 2*L
+    t31 = 2.0*L
     t32 = t31*K_crank_beam
     dr_C_beam_crank_x = t32*phi_beam_sin
     dr_C_beam_crank_y = -t32*phi_beam_cos
@@ -2757,7 +2758,7 @@ def _forward_closed_form_1(x, qd, p):
     dr_C_beam_rocker_y = -t33*phi_beam_cos + t9
     t34 = t31*acc0_beam
     a0_C_beam_x = t22*t31*phi_beam_cos + t26 + t34*phi_beam_sin
-    a0_C_beam_y = 2*t22*L*phi_beam_sin - t29 - t34*phi_beam_cos
+    a0_C_beam_y = 2.0*t22*L*phi_beam_sin - t29 - t34*phi_beam_cos
     M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
     t35 = JC3*K_crank_beam
     M_crank_rocker = t35*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)

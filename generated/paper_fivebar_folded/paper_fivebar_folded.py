@@ -26,6 +26,7 @@ Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, beam, rocker.
 """
 
 import math
+from math import atan2 as _atan2, copysign as _copysign, cos as _cos, floor as _floor, sin as _sin, sqrt as _sqrt
 
 import numpy as np
 
@@ -177,14 +178,14 @@ def _residual_1(x):
     """residual for one state on plain floats (``math``): ``(fields, 0)``, or
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
-    t2 = math.sin(phi_rod)
-    t3 = math.cos(phi_beam)
-    t4 = math.cos(phi_crank)
-    t5 = math.sin(phi_crank)
-    t6 = math.cos(phi_rocker)
-    t7 = math.sin(phi_rocker)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
+    t2 = _sin(phi_rod)
+    t3 = _cos(phi_beam)
+    t4 = _cos(phi_crank)
+    t5 = _sin(phi_crank)
+    t6 = _cos(phi_rocker)
+    t7 = _sin(phi_rocker)
     t8 = 0.4*t1
     t9 = 0.3*t5
     t10 = 0.4*t2
@@ -240,10 +241,10 @@ def _jacobian_1(x):
     """jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
     ``(None, status)`` at the first failed check."""
     _, _, phi_rod, phi_beam = x
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
-    t2 = math.sin(phi_rod)
-    t3 = math.cos(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
+    t2 = _sin(phi_rod)
+    t3 = _cos(phi_beam)
     t4 = 0.4*t1
     t5 = 0.4*t2
     t6 = 0.4*t3
@@ -321,20 +322,20 @@ def _newton_step_1(x):
     """newton_step for one state on plain floats (``math``): ``(fields, 0)``, or
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
-    t6 = math.sin(phi_crank)
-    t7 = math.cos(phi_rocker)
-    t8 = math.sin(phi_rocker)
+    t5 = _cos(phi_crank)
+    t6 = _sin(phi_crank)
+    t7 = _cos(phi_rocker)
+    t8 = _sin(phi_rocker)
     t9 = 0.4*t1
     t10 = 0.3*t6
     t11 = 0.4*t3
@@ -426,19 +427,19 @@ def _pose_check_1(x):
     """pose_check for one state on plain floats (``math``): ``(fields, 0)``, or
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t5 = math.cos(phi_crank)
-    t6 = math.sin(phi_crank)
-    t7 = math.cos(phi_rocker)
-    t8 = math.sin(phi_rocker)
+    t5 = _cos(phi_crank)
+    t6 = _sin(phi_crank)
+    t7 = _cos(phi_rocker)
+    t8 = _sin(phi_rocker)
     t9 = 0.4*t1
     t10 = 0.3*t6
     t11 = 0.4*t3
@@ -508,24 +509,24 @@ def _influence_1(x):
     """influence for one state on plain floats (``math``): ``(fields, 0)``, or
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     return ([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], ), 0
@@ -609,24 +610,24 @@ def _second_partials_1(x):
     """second_partials for one state on plain floats (``math``): ``(fields, 0)``, or
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     t11 = 0.4*t1
@@ -718,24 +719,24 @@ def _velocities_1(x, qd):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
@@ -852,24 +853,24 @@ def _partial_crank_1(x, qd):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
@@ -907,17 +908,17 @@ def _partial_crank_1(x, qd):
     t36 = 0.2*t4
     a0_C_beam_x = 0.2*t1*acc0_beam + t18*t36 + t31
     a0_C_beam_y = 0.2*t1*t18 - t21 - t36*acc0_beam
-    M_crank_crank = 0.05*t34 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    M_crank_crank = 0.05*t34 + 4.0*dr_C_beam_crank_x*dr_C_beam_crank_x + 4.0*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
     t37 = 0.05*K_crank_beam
-    t38 = 4*dr_C_beam_crank_x
-    t39 = 4*dr_C_beam_crank_y
+    t38 = 4.0*dr_C_beam_crank_x
+    t39 = 4.0*dr_C_beam_crank_y
     Qin_crank = -t37*acc0_beam - t38*a0_C_beam_x - t39*a0_C_beam_y
     Jstar_crank = M_crank_crank
     if not (Jstar_crank > 0.0):
         return None, 2
     Min_crank = Qin_crank
-    eps53_crank = (Min_crank + 200)/Jstar_crank
-    return ([1, mu_rod_crank, mu_beam_crank, 0], [Jstar_crank], [200], [Min_crank], [eps53_crank], ), 0
+    eps53_crank = (Min_crank + 200.0)/Jstar_crank
+    return ([1.0, mu_rod_crank, mu_beam_crank, 0.0], [Jstar_crank], [200.0], [Min_crank], [eps53_crank], ), 0
 
 
 def partial_rocker(x, qd):
@@ -1028,24 +1029,24 @@ def _partial_rocker_1(x, qd):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
@@ -1085,14 +1086,14 @@ def _partial_rocker_1(x, qd):
     t38 = 0.2*t4
     a0_C_beam_x = 0.2*t1*acc0_beam + t18*t38 + t31
     a0_C_beam_y = 0.2*t1*t18 - t21 - t38*acc0_beam
-    M_rocker_rocker = 0.05*t35 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
-    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+    M_rocker_rocker = 0.05*t35 + 4.0*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4.0*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4.0*a0_C_beam_x*dr_C_beam_rocker_x - 4.0*a0_C_beam_y*dr_C_beam_rocker_y
     Jstar_rocker = M_rocker_rocker
     if not (Jstar_rocker > 0.0):
         return None, 2
     Min_rocker = Qin_rocker
-    eps53_rocker = (Min_rocker + 300)/Jstar_rocker
-    return ([0, mu_rod_rocker, mu_beam_rocker, 1], [Jstar_rocker], [300], [Min_rocker], [eps53_rocker], ), 0
+    eps53_rocker = (Min_rocker + 300.0)/Jstar_rocker
+    return ([0.0, mu_rod_rocker, mu_beam_rocker, 1.0], [Jstar_rocker], [300.0], [Min_rocker], [eps53_rocker], ), 0
 
 
 def reduced(x, qd):
@@ -1249,24 +1250,24 @@ def _reduced_1(x, qd):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
@@ -1313,27 +1314,27 @@ def _reduced_1(x, qd):
     t40 = 0.2*t4
     a0_C_beam_x = 0.2*t1*acc0_beam + t18*t40 + t31
     a0_C_beam_y = 0.2*t1*t18 - t21 - t40*acc0_beam
-    M_crank_crank = 0.05*t34 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    M_crank_crank = 0.05*t34 + 4.0*dr_C_beam_crank_x*dr_C_beam_crank_x + 4.0*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
     t41 = 0.05*K_crank_beam
-    t42 = 4*dr_C_beam_crank_x
-    t43 = 4*dr_C_beam_crank_y
+    t42 = 4.0*dr_C_beam_crank_x
+    t43 = 4.0*dr_C_beam_crank_y
     M_crank_rocker = t41*K_rocker_beam + t42*dr_C_beam_rocker_x + t43*dr_C_beam_rocker_y
-    M_rocker_rocker = 0.05*t36 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    M_rocker_rocker = 0.05*t36 + 4.0*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4.0*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
     Qin_crank = -t41*acc0_beam - t42*a0_C_beam_x - t43*a0_C_beam_y
-    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4.0*a0_C_beam_x*dr_C_beam_rocker_x - 4.0*a0_C_beam_y*dr_C_beam_rocker_y
     Jstar_crank = M_crank_crank
     if not (Jstar_crank > 0.0):
         return None, 2
     Min_crank = Qin_crank
-    eps53_crank = (Min_crank + 200)/Jstar_crank
+    eps53_crank = (Min_crank + 200.0)/Jstar_crank
     Jstar_rocker = M_rocker_rocker
     if not (Jstar_rocker > 0.0):
         return None, 2
     Min_rocker = Qin_rocker
-    eps53_rocker = (Min_rocker + 300)/Jstar_rocker
+    eps53_rocker = (Min_rocker + 300.0)/Jstar_rocker
     Jmix_crank_rocker = M_crank_rocker
     t44 = M_crank_crank*M_rocker_rocker
-    coupling_crank_rocker = abs(M_crank_rocker)/math.sqrt(t44)
+    coupling_crank_rocker = abs(M_crank_rocker)/_sqrt(t44)
     acc_det = t44 - M_crank_rocker*M_crank_rocker
     if not (acc_det > 0.0):
         return None, 2
@@ -1341,13 +1342,13 @@ def _reduced_1(x, qd):
     if not (acc_rdet >= MASS_RDET_TOL):
         return None, 1
     acc_inv = 1.0/(acc_det)
-    t45 = Qin_rocker + 300
-    t46 = Qin_crank + 200
+    t45 = Qin_rocker + 300.0
+    t46 = Qin_crank + 200.0
     ddphi_crank = acc_inv*(-t45*M_crank_rocker + t46*M_rocker_rocker)
     ddphi_rocker = acc_inv*(t45*M_crank_crank - t46*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
-    return ([1, mu_rod_crank, mu_beam_crank, 0, 0, mu_rod_rocker, mu_beam_rocker, 1], [Jstar_crank, Jstar_rocker], [200, 300], [Min_crank, Min_rocker], [eps53_crank, eps53_rocker], [Jstar_crank, Jmix_crank_rocker, Jmix_crank_rocker, Jstar_rocker], [1, coupling_crank_rocker, coupling_crank_rocker, 1], [ddphi_crank, ddphi_rocker], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
+    return ([1.0, mu_rod_crank, mu_beam_crank, 0.0, 0.0, mu_rod_rocker, mu_beam_rocker, 1.0], [Jstar_crank, Jstar_rocker], [200.0, 300.0], [Min_crank, Min_rocker], [eps53_crank, eps53_rocker], [Jstar_crank, Jmix_crank_rocker, Jmix_crank_rocker, Jstar_rocker], [1.0, coupling_crank_rocker, coupling_crank_rocker, 1.0], [ddphi_crank, ddphi_rocker], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
 
 
 def inverse_dynamics(x, qd, qdd):
@@ -1455,24 +1456,24 @@ def _inverse_dynamics_1(x, qd, qdd):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
     qdd_crank, qdd_rocker = qdd
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
@@ -1514,16 +1515,16 @@ def _inverse_dynamics_1(x, qd, qdd):
     t40 = 0.2*t4
     a0_C_beam_x = 0.2*t1*acc0_beam + t18*t40 + t31
     a0_C_beam_y = 0.2*t1*t18 - t21 - t40*acc0_beam
-    M_crank_crank = 0.05*t34 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    M_crank_crank = 0.05*t34 + 4.0*dr_C_beam_crank_x*dr_C_beam_crank_x + 4.0*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
     t41 = 0.05*K_crank_beam
-    t42 = 4*dr_C_beam_crank_x
-    t43 = 4*dr_C_beam_crank_y
+    t42 = 4.0*dr_C_beam_crank_x
+    t43 = 4.0*dr_C_beam_crank_y
     M_crank_rocker = t41*K_rocker_beam + t42*dr_C_beam_rocker_x + t43*dr_C_beam_rocker_y
-    M_rocker_rocker = 0.05*t36 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    M_rocker_rocker = 0.05*t36 + 4.0*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4.0*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
     Qin_crank = -t41*acc0_beam - t42*a0_C_beam_x - t43*a0_C_beam_y
-    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
-    tau_crank = M_crank_crank*qdd_crank + M_crank_rocker*qdd_rocker - Qin_crank - 200
-    tau_rocker = M_crank_rocker*qdd_crank + M_rocker_rocker*qdd_rocker - Qin_rocker - 300
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4.0*a0_C_beam_x*dr_C_beam_rocker_x - 4.0*a0_C_beam_y*dr_C_beam_rocker_y
+    tau_crank = M_crank_crank*qdd_crank + M_crank_rocker*qdd_rocker - Qin_crank - 200.0
+    tau_rocker = M_crank_rocker*qdd_crank + M_rocker_rocker*qdd_rocker - Qin_rocker - 300.0
     return ([tau_crank, tau_rocker], ), 0
 
 
@@ -1607,23 +1608,23 @@ def _energy_1(x, qd):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     t11 = dphi_crank*dphi_crank
     t12 = dphi_rocker*dphi_rocker
@@ -1639,16 +1640,16 @@ def _energy_1(x, qd):
     t20 = 0.2*K_rocker_beam
     dr_C_beam_rocker_x = t1*t20 + t16
     dr_C_beam_rocker_y = -t4*t20 - t18
-    M_crank_crank = 0.05*t15 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    M_crank_crank = 0.05*t15 + 4.0*dr_C_beam_crank_x*dr_C_beam_crank_x + 4.0*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
     t21 = 0.05*K_crank_beam
-    t22 = 4*dr_C_beam_crank_x
-    t23 = 4*dr_C_beam_crank_y
+    t22 = 4.0*dr_C_beam_crank_x
+    t23 = 4.0*dr_C_beam_crank_y
     M_crank_rocker = t21*K_rocker_beam + t22*dr_C_beam_rocker_x + t23*dr_C_beam_rocker_y
-    M_rocker_rocker = 0.05*t17 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    M_rocker_rocker = 0.05*t17 + 4.0*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4.0*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
     t24 = dphi_crank*dphi_rocker
     kinetic = (1.0/2.0)*t11*M_crank_crank + (1.0/2.0)*t12*M_rocker_rocker + t24*M_crank_rocker
-    power_nc = 200*dphi_crank + 300*dphi_rocker
-    return ([kinetic], [0], [power_nc], ), 0
+    power_nc = 200.0*dphi_crank + 300.0*dphi_rocker
+    return ([kinetic], [0.0], [power_nc], ), 0
 
 
 def points(x, qd, qdd):
@@ -1777,24 +1778,24 @@ def _points_1(x, qd, qdd):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
     qdd_crank, qdd_rocker = qdd
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
@@ -1855,13 +1856,13 @@ def _points_1(x, qd, qdd):
     t58 = -t57
     t59 = t14 - 0.3*t5*qdd_crank
     t60 = -t59
-    t61 = 2*t49
+    t61 = 2.0*t49
     t62 = t12*H_crank_crank_rod + t19*H_rocker_rocker_rod + t61*H_crank_rocker_rod + K_crank_rod*qdd_crank + K_rocker_rod*qdd_rocker
     t63 = t12*H_crank_crank_beam + t19*H_rocker_rocker_beam + t61*H_crank_rocker_beam + K_crank_beam*qdd_crank + K_rocker_beam*qdd_rocker
     t64 = t20*qdd_rocker
     t65 = -t29 - t64
     t66 = -t21 + 0.4*t9*qdd_rocker
-    return ([0, 0, t24, t13, t24, t13, t48, t46, -t23 + t50, -t47, t50, t51, 0.8, -0.1, t50, t51], [0, 0, t53, t54, t53, t54, -t16*dphi_rod - t52, t26*dphi_rod + t54, t11*dphi_beam + t55, -t23*dphi_beam + 0.4*t9*dphi_rocker, t55, t56, 0, 0, t55, t56], [0, 0, t58, t60, t58, t60, -t16*t62 - t27 - t57, 0.4*t0*t62 - t17 - t59, t11*t63 + t31 - t64, t22 + t28*qdd_rocker - t23*t63, t65, t66, 0, 0, t65, t66], ), 0
+    return ([0.0, 0.0, t24, t13, t24, t13, t48, t46, -t23 + t50, -t47, t50, t51, 0.8, -0.1, t50, t51], [0.0, 0.0, t53, t54, t53, t54, -t16*dphi_rod - t52, t26*dphi_rod + t54, t11*dphi_beam + t55, -t23*dphi_beam + 0.4*t9*dphi_rocker, t55, t56, 0.0, 0.0, t55, t56], [0.0, 0.0, t58, t60, t58, t60, -t16*t62 - t27 - t57, 0.4*t0*t62 - t17 - t59, t11*t63 + t31 - t64, t22 + t28*qdd_rocker - t23*t63, t65, t66, 0.0, 0.0, t65, t66], ), 0
 
 
 def accelerations_driver_chart(x, qd):
@@ -1980,24 +1981,24 @@ def _accelerations_driver_chart_1(x, qd):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
-    t0 = math.cos(phi_rod)
-    t1 = math.sin(phi_beam)
+    t0 = _cos(phi_rod)
+    t1 = _sin(phi_beam)
     t2 = 0.16*t1
-    t3 = math.sin(phi_rod)
-    t4 = math.cos(phi_beam)
+    t3 = _sin(phi_rod)
+    t4 = _cos(phi_beam)
     Jd_det0 = -t0*t2 + 0.16*t3*t4
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t5 = math.cos(phi_crank)
+    t5 = _cos(phi_crank)
     t6 = 0.12*t5
-    t7 = math.sin(phi_crank)
+    t7 = _sin(phi_crank)
     t8 = 0.12*t7
     K_crank_rod = Jd_inv0*(t1*t6 - t4*t8)
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
-    t9 = math.cos(phi_rocker)
-    t10 = math.sin(phi_rocker)
+    t9 = _cos(phi_rocker)
+    t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
     K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
@@ -2040,14 +2041,14 @@ def _accelerations_driver_chart_1(x, qd):
     t40 = 0.2*t4
     a0_C_beam_x = 0.2*t1*acc0_beam + t18*t40 + t31
     a0_C_beam_y = 0.2*t1*t18 - t21 - t40*acc0_beam
-    M_crank_crank = 0.05*t34 + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    M_crank_crank = 0.05*t34 + 4.0*dr_C_beam_crank_x*dr_C_beam_crank_x + 4.0*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
     t41 = 0.05*K_crank_beam
-    t42 = 4*dr_C_beam_crank_x
-    t43 = 4*dr_C_beam_crank_y
+    t42 = 4.0*dr_C_beam_crank_x
+    t43 = 4.0*dr_C_beam_crank_y
     M_crank_rocker = t41*K_rocker_beam + t42*dr_C_beam_rocker_x + t43*dr_C_beam_rocker_y
-    M_rocker_rocker = 0.05*t36 + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    M_rocker_rocker = 0.05*t36 + 4.0*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4.0*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
     Qin_crank = -t41*acc0_beam - t42*a0_C_beam_x - t43*a0_C_beam_y
-    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4.0*a0_C_beam_x*dr_C_beam_rocker_x - 4.0*a0_C_beam_y*dr_C_beam_rocker_y
     t44 = M_crank_crank*M_rocker_rocker
     acc_det = t44 - M_crank_rocker*M_crank_rocker
     if not (acc_det > 0.0):
@@ -2056,8 +2057,8 @@ def _accelerations_driver_chart_1(x, qd):
     if not (acc_rdet >= MASS_RDET_TOL):
         return None, 1
     acc_inv = 1.0/(acc_det)
-    t45 = Qin_rocker + 300
-    t46 = Qin_crank + 200
+    t45 = Qin_rocker + 300.0
+    t46 = Qin_crank + 200.0
     ddphi_crank = acc_inv*(-t45*M_crank_rocker + t46*M_rocker_rocker)
     ddphi_rocker = acc_inv*(t45*M_crank_crank - t46*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
@@ -2106,15 +2107,15 @@ def _constraint_jacobian_1(x):
     """constraint_jacobian for one state on plain floats (``math``): ``(fields, 0)``, or
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
-    t0 = 0.4*math.sin(phi_rocker)
-    t1 = 0.4*math.cos(phi_rocker)
-    t2 = math.sin(phi_beam)
-    t3 = math.cos(phi_beam)
-    t4 = 0.3*math.sin(phi_crank)
-    t5 = 0.4*math.sin(phi_rod)
+    t0 = 0.4*_sin(phi_rocker)
+    t1 = 0.4*_cos(phi_rocker)
+    t2 = _sin(phi_beam)
+    t3 = _cos(phi_beam)
+    t4 = 0.3*_sin(phi_crank)
+    t5 = 0.4*_sin(phi_rod)
     t6 = 0.4*t2
-    t7 = 0.3*math.cos(phi_crank)
-    t8 = 0.4*math.cos(phi_rod)
+    t7 = 0.3*_cos(phi_crank)
+    t8 = 0.4*_cos(phi_rod)
     t9 = 0.4*t3
     return ([-t4, t0, -t5, -t6, t7, -t1, t8, t9], ), 0
 
@@ -2195,14 +2196,14 @@ def _augmented_1(x, xd):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker, dphi_rod, dphi_beam = xd
-    t0 = 0.4*math.sin(phi_rocker)
+    t0 = 0.4*_sin(phi_rocker)
     dr_C_beam_rocker_x = -t0
-    t1 = 0.4*math.cos(phi_rocker)
+    t1 = 0.4*_cos(phi_rocker)
     dr_C_beam_rocker_y = t1
-    t2 = math.sin(phi_beam)
+    t2 = _sin(phi_beam)
     t3 = 0.2*t2
     dr_C_beam_beam_x = t3
-    t4 = math.cos(phi_beam)
+    t4 = _cos(phi_beam)
     t5 = 0.2*t4
     dr_C_beam_beam_y = -t5
     t6 = dphi_beam*dphi_beam
@@ -2211,22 +2212,22 @@ def _augmented_1(x, xd):
     a0_C_beam_x = t5*t6 + t8
     t9 = -t0*t7
     a0_C_beam_y = t3*t6 + t9
-    M_rocker_rocker = 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
-    t10 = 4*dr_C_beam_rocker_x
-    t11 = 4*dr_C_beam_rocker_y
+    M_rocker_rocker = 4.0*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4.0*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    t10 = 4.0*dr_C_beam_rocker_x
+    t11 = 4.0*dr_C_beam_rocker_y
     M_rocker_beam = t10*dr_C_beam_beam_x + t11*dr_C_beam_beam_y
-    M_beam_beam = 4*dr_C_beam_beam_x*dr_C_beam_beam_x + 4*dr_C_beam_beam_y*dr_C_beam_beam_y + 0.05
+    M_beam_beam = 4.0*dr_C_beam_beam_x*dr_C_beam_beam_x + 4.0*dr_C_beam_beam_y*dr_C_beam_beam_y + 0.05
     t12 = dphi_crank*dphi_crank
     Qin_rocker = -t10*a0_C_beam_x - t11*a0_C_beam_y
-    Qin_beam = -4*a0_C_beam_x*dr_C_beam_beam_x - 4*a0_C_beam_y*dr_C_beam_beam_y
-    t13 = 0.3*math.sin(phi_crank)
-    t14 = 0.4*math.sin(phi_rod)
+    Qin_beam = -4.0*a0_C_beam_x*dr_C_beam_beam_x - 4.0*a0_C_beam_y*dr_C_beam_beam_y
+    t13 = 0.3*_sin(phi_crank)
+    t14 = 0.4*_sin(phi_rod)
     t15 = 0.4*t2
-    t16 = 0.3*math.cos(phi_crank)
-    t17 = 0.4*math.cos(phi_rod)
+    t16 = 0.3*_cos(phi_crank)
+    t17 = 0.4*_cos(phi_rod)
     t18 = 0.4*t4
     t19 = dphi_rod*dphi_rod
-    return ([0.08, 0, 0, 0, 0, M_rocker_rocker, 0, M_rocker_beam, 0, 0, 0, 0, 0, M_rocker_beam, 0, M_beam_beam], [200, Qin_rocker + 300, 0, Qin_beam], [-t12*t16 - t17*t19 - t18*t6 - t8, -t12*t13 - t14*t19 - t15*t6 - t9], [1, 0, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0], ), 0
+    return ([0.08, 0.0, 0.0, 0.0, 0.0, M_rocker_rocker, 0.0, M_rocker_beam, 0.0, 0.0, 0.0, 0.0, 0.0, M_rocker_beam, 0.0, M_beam_beam], [200.0, Qin_rocker + 300.0, 0.0, Qin_beam], [-t12*t16 - t17*t19 - t18*t6 - t8, -t12*t13 - t14*t19 - t15*t6 - t9], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0], ), 0
 
 
 def closed_form(x):
@@ -2287,36 +2288,36 @@ def _closed_form_1(x):
     """closed_form for one state on plain floats (``math``): ``(fields, 0)``, or
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
-    dyad0_P0 = 0.3*math.sin(phi_crank) - 0.4*math.sin(phi_rocker) + 0.1
-    dyad0_P1 = 0.3*math.cos(phi_crank) - 0.4*math.cos(phi_rocker) - 0.8
+    dyad0_P0 = 0.3*_sin(phi_crank) - 0.4*_sin(phi_rocker) + 0.1
+    dyad0_P1 = 0.3*_cos(phi_crank) - 0.4*_cos(phi_rocker) - 0.8
     dyad0_A = 0.4*dyad0_P1
     dyad0_B = 0.4*dyad0_P0
     dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t0 = dyad0_C*dyad0_C
     t1 = 1.0/(dyad0_h2)
-    dyad0_reach = -t0*t1 + 1
+    dyad0_reach = -t0*t1 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_beam - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_beam - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_turn = phi_beam - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_beam - phi_rod)/3.141592653589793 + 1.0/2.0)
     dyad0_branch = -0.16*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t0 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t0 + dyad0_h2)), dyad0_branch)
     t2 = dyad0_A*dyad0_root
     t3 = dyad0_B*dyad0_C
     t4 = t2 + t3
     t5 = dyad0_A*dyad0_C
     t6 = t5 - dyad0_B*dyad0_root
-    phi_beam_closed = math.atan2(t4, t6)
+    phi_beam_closed = _atan2(t4, t6)
     if not (phi_beam_closed * 0.0 == 0.0):
         return None, 1
     dyad0_Q0 = -0.4*t2 - 0.4*t3 - dyad0_P0*dyad0_h2
     dyad0_Q1 = -0.4*t5 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
-    phi_rod_closed = math.atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+    phi_rod_closed = _atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_rod_closed, phi_beam_closed], ), 0
@@ -2455,14 +2456,14 @@ def _forward_closed_form_1(x, qd):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     dphi_crank, dphi_rocker = qd
-    t0 = math.sin(phi_crank)
+    t0 = _sin(phi_crank)
     t1 = 0.3*t0
-    t2 = math.sin(phi_rocker)
+    t2 = _sin(phi_rocker)
     t3 = 0.4*t2
     t4 = -t3
     dyad0_P0 = t1 + t4 + 0.1
-    t5 = math.cos(phi_crank)
-    t6 = math.cos(phi_rocker)
+    t5 = _cos(phi_crank)
+    t6 = _cos(phi_rocker)
     t7 = 0.4*t6
     dyad0_P1 = 0.3*t5 - t7 - 0.8
     dyad0_A = 0.4*dyad0_P1
@@ -2471,30 +2472,30 @@ def _forward_closed_form_1(x, qd):
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t8 = dyad0_C*dyad0_C
     t9 = 1.0/(dyad0_h2)
-    dyad0_reach = -t8*t9 + 1
+    dyad0_reach = -t8*t9 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_beam - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_beam - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_turn = phi_beam - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_beam - phi_rod)/3.141592653589793 + 1.0/2.0)
     dyad0_branch = -0.16*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t8 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t8 + dyad0_h2)), dyad0_branch)
     t10 = dyad0_A*dyad0_root
     t11 = dyad0_B*dyad0_C
     t12 = t10 + t11
     t13 = dyad0_A*dyad0_C
     t14 = t13 - dyad0_B*dyad0_root
-    phi_beam_closed = math.atan2(t12, t14)
+    phi_beam_closed = _atan2(t12, t14)
     if not (phi_beam_closed * 0.0 == 0.0):
         return None, 1
     phi_beam_cos = t14*t9
     phi_beam_sin = t12*t9
     dyad0_Q0 = -0.4*t10 - 0.4*t11 - dyad0_P0*dyad0_h2
     dyad0_Q1 = -0.4*t13 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
-    phi_rod_closed = math.atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+    phi_rod_closed = _atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     t15 = 2.5*t9
@@ -2535,14 +2536,14 @@ def _forward_closed_form_1(x, qd):
     t31 = 0.2*phi_beam_cos
     a0_C_beam_x = t20*t31 + t24 + 0.2*acc0_beam*phi_beam_sin
     a0_C_beam_y = 0.2*t20*phi_beam_sin - t27 - t31*acc0_beam
-    M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
+    M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4.0*dr_C_beam_crank_x*dr_C_beam_crank_x + 4.0*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
     t32 = 0.05*K_crank_beam
-    t33 = 4*dr_C_beam_crank_x
-    t34 = 4*dr_C_beam_crank_y
+    t33 = 4.0*dr_C_beam_crank_x
+    t34 = 4.0*dr_C_beam_crank_y
     M_crank_rocker = t32*K_rocker_beam + t33*dr_C_beam_rocker_x + t34*dr_C_beam_rocker_y
-    M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
+    M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4.0*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4.0*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
     Qin_crank = -t32*acc0_beam - t33*a0_C_beam_x - t34*a0_C_beam_y
-    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
+    Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4.0*a0_C_beam_x*dr_C_beam_rocker_x - 4.0*a0_C_beam_y*dr_C_beam_rocker_y
     acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
     if not (acc_det > 0.0):
         return None, 2
@@ -2550,8 +2551,8 @@ def _forward_closed_form_1(x, qd):
     if not (acc_rdet >= MASS_RDET_TOL):
         return None, 1
     acc_inv = 1.0/(acc_det)
-    t35 = Qin_rocker + 300
-    t36 = Qin_crank + 200
+    t35 = Qin_rocker + 300.0
+    t36 = Qin_crank + 200.0
     ddphi_crank = acc_inv*(-t35*M_crank_rocker + t36*M_rocker_rocker)
     ddphi_rocker = acc_inv*(t35*M_crank_crank - t36*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod

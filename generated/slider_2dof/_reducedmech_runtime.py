@@ -245,6 +245,10 @@ def solve_position(m, drivers, guess, p, max_iter):
     return x, status[()]
 
 
+_ndarray = np.ndarray
+_array = np.array
+
+
 def _flat(a):
     return np.asarray(a, dtype=float)
 
@@ -254,23 +258,23 @@ def accelerations(m, x, qd, p, t):
     form, and where it reports SINGULAR, the augmented equations in all coordinates
     (:func:`augmented_accelerations`). Returns ``acc, eps, status``. One state (1-D
     inputs) runs on plain floats where the driver chart answers."""
-    if type(x) is np.ndarray and x.ndim == 1 and type(qd) is np.ndarray and qd.ndim == 1 and type(t) is float \
-            and (p is None or type(p) is np.ndarray and p.ndim == 1):  # the common one-state call, checked cheaply
-        one = [x.tolist(), qd.tolist(), None if p is None else p.tolist(), t]
+    # the common one-state call (1-D arrays), checked cheaply; anything else by one_state
+    if type(x) is _ndarray and type(qd) is _ndarray and type(t) is float and x.ndim == 1 and qd.ndim == 1 and (
+            p is None or type(p) is _ndarray and p.ndim == 1):
+        one = (x.tolist(), qd.tolist(), None if p is None else p.tolist(), t)
     else:
         one = one_state((x, qd) if p is None else (x, qd, p), (t,))
         if one is not None and p is None:
             one.insert(2, None)
     if one is not None:
         try:
-            out = m.accelerations_driver_chart_1(*one)
+            values, status = m.accelerations_driver_chart_1(*one)
         except (ArithmeticError, ValueError, TypeError, IndexError):
-            out = None  # Python's floats refuse: the NumPy path gives the status
-        if out is not None and out[1] != m.singular:
-            if out[1]:
-                raise_for(m, out[1])
-            values = out[0]
-            return np.array(values[0]), np.array(values[1]), _OK
+            status = m.singular  # Python's floats refuse: the NumPy path gives the status
+        if not status:
+            return _array(values[0]), _array(values[1]), _OK
+        if status != m.singular:
+            raise_for(m, status)
     x, qd, t = _flat(x), _flat(qd), _flat(t)
     nd, nc = m.n_drivers, m.n_drivers + m.n_dep
     shapes = [x.shape[:-1], qd.shape[:-1], t.shape]

@@ -46,6 +46,7 @@ Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, link, slider.
 """
 
 import math
+from math import atan2 as _atan2, copysign as _copysign, cos as _cos, floor as _floor, sin as _sin, sqrt as _sqrt
 
 import numpy as np
 
@@ -197,17 +198,17 @@ def _residual_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, s_slide, phi_link, phi_rod = x
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
-    t8 = math.sin(phi_crank)
+    t8 = _sin(phi_crank)
     t9 = t8*a
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
     t12 = t1 + t11
     t13 = t5 - s_slide
@@ -258,13 +259,13 @@ def _jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     _, _, phi_link, phi_rod = x
     _, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     return ([-t3, -t7, t5, t1], ), 0
 
@@ -341,13 +342,13 @@ def _newton_step_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, s_slide, phi_link, phi_rod = x
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -356,9 +357,9 @@ def _newton_step_1(x, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     t13 = t12*a
     t14 = t1 + t13
     t15 = t5 - s_slide
@@ -445,13 +446,13 @@ def _pose_check_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, s_slide, phi_link, phi_rod = x
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -459,9 +460,9 @@ def _pose_check_1(x, p):
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     t13 = t12*a
     t14 = t1 + t13
     t15 = t5 - s_slide
@@ -530,13 +531,13 @@ def _influence_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, _, phi_link, phi_rod = x
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -545,9 +546,9 @@ def _influence_1(x, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -631,13 +632,13 @@ def _second_partials_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, _, phi_link, phi_rod = x
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -646,9 +647,9 @@ def _second_partials_1(x, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -740,13 +741,13 @@ def _velocities_1(x, qd, p):
     phi_crank, _, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -755,9 +756,9 @@ def _velocities_1(x, qd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -765,7 +766,7 @@ def _velocities_1(x, qd, p):
     K_slide_rod = t5*Jd_inv0
     dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
     dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
-    return ([dphi_crank, ds_slide, dphi_link, dphi_rod], [dphi_crank, dphi_rod, dphi_link, 0], ), 0
+    return ([dphi_crank, ds_slide, dphi_link, dphi_rod], [dphi_crank, dphi_rod, dphi_link, 0.0], ), 0
 
 
 def partial_crank(x, qd, p=DEFAULTS):
@@ -918,13 +919,13 @@ def _partial_crank_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, _, _, M1, _, k_, l0, mu_crank, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -933,9 +934,9 @@ def _partial_crank_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -985,7 +986,7 @@ def _partial_crank_1(x, qd, p):
     dr_link_C_crank_y = -t28
     t36 = t30 + 0.24
     t37 = t29 + 0.12
-    len_ground_K_link_C = math.sqrt(t36*t36 + t37*t37)
+    len_ground_K_link_C = _sqrt(t36*t36 + t37*t37)
     t38 = -l0 + len_ground_K_link_C
     tension_ground_K_link_C = t38*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
@@ -1009,7 +1010,7 @@ def _partial_crank_1(x, qd, p):
     Mext_crank = Q_crank*mu_crank
     Min_crank = Qin_crank*mu_crank
     eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
-    return ([mu_crank, mu_rod_crank, mu_link_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
+    return ([mu_crank, mu_rod_crank, mu_link_crank, 0.0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
 
 
 def partial_slide(x, qd, p=DEFAULTS):
@@ -1149,13 +1150,13 @@ def _partial_slide_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, _, _, m2, JC2, m3, JC3, m4, _, _, Fs, k_, l0, _, mu_slide = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1164,9 +1165,9 @@ def _partial_slide_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -1199,18 +1200,18 @@ def _partial_slide_1(x, qd, p):
     a0_C_rod_x = -t21 - 1.0/2.0*t22 - 1.0/2.0*t7*acc0_rod
     a0_C_rod_y = (1.0/2.0)*t0*acc0_rod*b - t15 - 1.0/2.0*t17
     t30 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t30 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t30 + 1.0
     t31 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t31
     t32 = t3*acc0_link
     a0_C_link_x = (1.0/2.0)*t23 + (1.0/2.0)*t32
     t33 = t5*acc0_link
     a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t33
-    dr_link_C_slide_x = t30 + 1
+    dr_link_C_slide_x = t30 + 1.0
     dr_link_C_slide_y = -t31
     t34 = t28 + 0.24
     t35 = t27 + 0.12
-    len_ground_K_link_C = math.sqrt(t34*t34 + t35*t35)
+    len_ground_K_link_C = _sqrt(t34*t34 + t35*t35)
     t36 = -l0 + len_ground_K_link_C
     tension_ground_K_link_C = t36*k_
     M_slide_slide = t25*JC3 + t26*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
@@ -1228,7 +1229,7 @@ def _partial_slide_1(x, qd, p):
     Mext_slide = Q_slide*mu_slide
     Min_slide = Qin_slide*mu_slide
     eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
-    return ([0, mu_rod_slide, mu_link_slide, 0], [Jstar_slide], [Mext_slide], [Min_slide], [eps53_slide], ), 0
+    return ([0.0, mu_rod_slide, mu_link_slide, 0.0], [Jstar_slide], [Mext_slide], [Min_slide], [eps53_slide], ), 0
 
 
 def reduced(x, qd, p=DEFAULTS):
@@ -1436,13 +1437,13 @@ def _reduced_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, mu_crank, mu_slide = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1451,9 +1452,9 @@ def _reduced_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -1503,7 +1504,7 @@ def _reduced_1(x, qd, p):
     dr_C_link_crank_x = (1.0/2.0)*t27
     dr_C_link_crank_y = -1.0/2.0*t28
     t37 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t37 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t37 + 1.0
     t38 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t38
     t39 = t3*acc0_link
@@ -1512,11 +1513,11 @@ def _reduced_1(x, qd, p):
     a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t40
     dr_link_C_crank_x = t27
     dr_link_C_crank_y = -t28
-    dr_link_C_slide_x = t37 + 1
+    dr_link_C_slide_x = t37 + 1.0
     dr_link_C_slide_y = -t38
     t41 = t32 + 0.24
     t42 = t31 + 0.12
-    len_ground_K_link_C = math.sqrt(t41*t41 + t42*t42)
+    len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
     t43 = -l0 + len_ground_K_link_C
     tension_ground_K_link_C = t43*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
@@ -1553,7 +1554,7 @@ def _reduced_1(x, qd, p):
     eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
     Jmix_crank_slide = M_crank_slide*mu_crank*mu_slide
     t57 = M_crank_crank*M_slide_slide
-    coupling_crank_slide = abs(M_crank_slide)/math.sqrt(t57)
+    coupling_crank_slide = abs(M_crank_slide)/_sqrt(t57)
     acc_det = t57 - M_crank_slide*M_crank_slide
     if not (acc_det > 0.0):
         return None, 2
@@ -1567,7 +1568,7 @@ def _reduced_1(x, qd, p):
     dds_slide = acc_inv*(t58*M_crank_crank - t59*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
-    return ([mu_crank, mu_rod_crank, mu_link_crank, 0, 0, mu_rod_slide, mu_link_slide, 0], [Jstar_crank, Jstar_slide], [Mext_crank, Mext_slide], [Min_crank, Min_slide], [eps53_crank, eps53_slide], [Jstar_crank, Jmix_crank_slide, Jmix_crank_slide, Jstar_slide], [1, coupling_crank_slide, coupling_crank_slide, 1], [ddphi_crank, dds_slide], [dphi_crank, dphi_rod, dphi_link, 0], [ddphi_crank, ddphi_rod, ddphi_link, 0], ), 0
+    return ([mu_crank, mu_rod_crank, mu_link_crank, 0.0, 0.0, mu_rod_slide, mu_link_slide, 0.0], [Jstar_crank, Jstar_slide], [Mext_crank, Mext_slide], [Min_crank, Min_slide], [eps53_crank, eps53_slide], [Jstar_crank, Jmix_crank_slide, Jmix_crank_slide, Jstar_slide], [1.0, coupling_crank_slide, coupling_crank_slide, 1.0], [ddphi_crank, dds_slide], [dphi_crank, dphi_rod, dphi_link, 0.0], [ddphi_crank, ddphi_rod, ddphi_link, 0.0], ), 0
 
 
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
@@ -1723,13 +1724,13 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     dphi_crank, ds_slide = qd
     qdd_crank, qdd_slide = qdd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1738,9 +1739,9 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -1786,7 +1787,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     dr_C_link_crank_x = (1.0/2.0)*t27
     dr_C_link_crank_y = -1.0/2.0*t28
     t37 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t37 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t37 + 1.0
     t38 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t38
     t39 = t3*acc0_link
@@ -1795,11 +1796,11 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t40
     dr_link_C_crank_x = t27
     dr_link_C_crank_y = -t28
-    dr_link_C_slide_x = t37 + 1
+    dr_link_C_slide_x = t37 + 1.0
     dr_link_C_slide_y = -t38
     t41 = t32 + 0.24
     t42 = t31 + 0.12
-    len_ground_K_link_C = math.sqrt(t41*t41 + t42*t42)
+    len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
     t43 = -l0 + len_ground_K_link_C
     tension_ground_K_link_C = t43*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
@@ -1963,13 +1964,13 @@ def _energy_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1978,9 +1979,9 @@ def _energy_1(x, qd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -2008,16 +2009,16 @@ def _energy_1(x, qd, p):
     dr_C_link_crank_x = (1.0/2.0)*t17
     dr_C_link_crank_y = -1.0/2.0*t18
     t27 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t27 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t27 + 1.0
     t28 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t28
     dr_link_C_crank_x = t17
     dr_link_C_crank_y = -t18
-    dr_link_C_slide_x = t27 + 1
+    dr_link_C_slide_x = t27 + 1.0
     dr_link_C_slide_y = -t28
     t29 = t22 + 0.24
     t30 = t21 + 0.12
-    len_ground_K_link_C = math.sqrt(t29*t29 + t30*t30)
+    len_ground_K_link_C = _sqrt(t29*t29 + t30*t30)
     t31 = -l0 + len_ground_K_link_C
     tension_ground_K_link_C = t31*k_
     M_crank_crank = t15*JC3 + t16*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
@@ -2164,13 +2165,13 @@ def _points_1(x, qd, qdd, p):
     dphi_crank, ds_slide = qd
     qdd_crank, qdd_slide = qdd
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -2179,9 +2180,9 @@ def _points_1(x, qd, qdd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -2231,10 +2232,10 @@ def _points_1(x, qd, qdd, p):
     t47 = -t46
     t48 = -t12*a*qdd_crank + t15
     t49 = -t48
-    t50 = 2*t40
+    t50 = 2.0*t40
     t51 = t14*H_crank_crank_rod + t41*H_slide_slide_rod + t50*H_crank_slide_rod + K_crank_rod*qdd_crank + K_slide_rod*qdd_slide
     t52 = t14*H_crank_crank_link + t41*H_slide_slide_link + t50*H_crank_slide_link + K_crank_link*qdd_crank + K_slide_link*qdd_slide
-    return ([0, 0, t13, t11, t13, t11, t36, t38, -t37, -t39, s_slide, t42, s_slide, t42], [0, 0, t44, t45, t44, t45, -t7*dphi_rod - t43, t1*dphi_rod + t45, t3*dphi_link + ds_slide, -t5*dphi_link, ds_slide, 0, ds_slide, 0], [0, 0, t47, t49, t47, t49, -t21 - t7*t51 - t46, t0*t51*b - t17 - t48, t22 + t3*t52 + qdd_slide, t19 - t5*t52, qdd_slide, 0, qdd_slide, 0], ), 0
+    return ([0.0, 0.0, t13, t11, t13, t11, t36, t38, -t37, -t39, s_slide, t42, s_slide, t42], [0.0, 0.0, t44, t45, t44, t45, -t7*dphi_rod - t43, t1*dphi_rod + t45, t3*dphi_link + ds_slide, -t5*dphi_link, ds_slide, 0.0, ds_slide, 0.0], [0.0, 0.0, t47, t49, t47, t49, -t21 - t7*t51 - t46, t0*t51*b - t17 - t48, t22 + t3*t52 + qdd_slide, t19 - t5*t52, qdd_slide, 0.0, qdd_slide, 0.0], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
@@ -2400,13 +2401,13 @@ def _accelerations_driver_chart_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -2415,9 +2416,9 @@ def _accelerations_driver_chart_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
@@ -2463,7 +2464,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     dr_C_link_crank_x = (1.0/2.0)*t27
     dr_C_link_crank_y = -1.0/2.0*t28
     t37 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t37 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t37 + 1.0
     t38 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t38
     t39 = t3*acc0_link
@@ -2472,11 +2473,11 @@ def _accelerations_driver_chart_1(x, qd, p):
     a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t40
     dr_link_C_crank_x = t27
     dr_link_C_crank_y = -t28
-    dr_link_C_slide_x = t37 + 1
+    dr_link_C_slide_x = t37 + 1.0
     dr_link_C_slide_y = -t38
     t41 = t32 + 0.24
     t42 = t31 + 0.12
-    len_ground_K_link_C = math.sqrt(t41*t41 + t42*t42)
+    len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
     t43 = -l0 + len_ground_K_link_C
     tension_ground_K_link_C = t43*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
@@ -2513,7 +2514,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     dds_slide = acc_inv*(t58*M_crank_crank - t59*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
-    return ([ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0], ), 0
+    return ([ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0.0], ), 0
 
 
 def constraint_jacobian(x, p=DEFAULTS):
@@ -2559,16 +2560,16 @@ def _constraint_jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, _, phi_link, phi_rod = x
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_crank)
-    t1 = math.cos(phi_crank)
+    t0 = _sin(phi_crank)
+    t1 = _cos(phi_crank)
     t2 = t0*a
     t3 = -t2
     t4 = t1*a
-    t5 = b*math.sin(phi_rod)
-    t6 = b*math.cos(phi_rod)
-    t7 = c*math.sin(phi_link)
-    t8 = c*math.cos(phi_link)
-    return ([t3, -1, -t7, -t5, t4, 0, t8, t6], ), 0
+    t5 = b*_sin(phi_rod)
+    t6 = b*_cos(phi_rod)
+    t7 = c*_sin(phi_link)
+    t8 = c*_cos(phi_link)
+    return ([t3, -1.0, -t7, -t5, t4, 0.0, t8, t6], ), 0
 
 
 def augmented(x, xd, p=DEFAULTS):
@@ -2697,10 +2698,10 @@ def _augmented_1(x, xd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, _, dphi_link, dphi_rod = xd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0 = p
-    t0 = math.sin(phi_crank)
+    t0 = _sin(phi_crank)
     t1 = 0.035*t0
     dr_C_crank_crank_x = -t1
-    t2 = math.cos(phi_crank)
+    t2 = _cos(phi_crank)
     t3 = 0.035*t2
     dr_C_crank_crank_y = t3
     t4 = dphi_crank*dphi_crank
@@ -2711,10 +2712,10 @@ def _augmented_1(x, xd, p):
     dr_C_rod_crank_x = t6
     t7 = t2*a
     dr_C_rod_crank_y = t7
-    t8 = b*math.sin(phi_rod)
+    t8 = b*_sin(phi_rod)
     t9 = (1.0/2.0)*t8
     dr_C_rod_rod_x = -t9
-    t10 = b*math.cos(phi_rod)
+    t10 = b*_cos(phi_rod)
     t11 = (1.0/2.0)*t10
     dr_C_rod_rod_y = t11
     t12 = t4*t7
@@ -2722,10 +2723,10 @@ def _augmented_1(x, xd, p):
     a0_C_rod_x = -t11*t13 - t12
     t14 = t4*t5
     a0_C_rod_y = -t13*t9 - t14
-    t15 = c*math.sin(phi_link)
+    t15 = c*_sin(phi_link)
     t16 = (1.0/2.0)*t15
     dr_C_link_link_x = t16
-    t17 = c*math.cos(phi_link)
+    t17 = c*_cos(phi_link)
     t18 = (1.0/2.0)*t17
     dr_C_link_link_y = -t18
     t19 = dphi_link*dphi_link
@@ -2737,7 +2738,7 @@ def _augmented_1(x, xd, p):
     t21 = t15*t19
     t22 = t15 + h + 0.24
     t23 = t17 - s_slide + 0.12
-    len_ground_K_link_C = math.sqrt(t22*t22 + t23*t23)
+    len_ground_K_link_C = _sqrt(t22*t22 + t23*t23)
     t24 = -l0 + len_ground_K_link_C
     tension_ground_K_link_C = t24*k_
     M_crank_crank = J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
@@ -2763,7 +2764,7 @@ def _augmented_1(x, xd, p):
     Qin_slide = -a0_C_link_x*m3
     Qin_link = -m3*(a0_C_link_x*dr_C_link_link_x + a0_C_link_y*dr_C_link_link_y)
     Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
-    return ([M_crank_crank, 0, 0, M_crank_rod, 0, M_slide_slide, M_slide_link, 0, 0, M_slide_link, M_link_link, 0, M_crank_rod, 0, 0, M_rod_rod], [Q_crank + Qin_crank, Q_slide + Qin_slide, Q_link + Qin_link, Q_rod + Qin_rod], [-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], [1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 0], ), 0
+    return ([M_crank_crank, 0.0, 0.0, M_crank_rod, 0.0, M_slide_slide, M_slide_link, 0.0, 0.0, M_slide_link, M_link_link, 0.0, M_crank_rod, 0.0, 0.0, M_rod_rod], [Q_crank + Qin_crank, Q_slide + Qin_slide, Q_link + Qin_link, Q_rod + Qin_rod], [-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0], ), 0
 
 
 def closed_form(x, p=DEFAULTS):
@@ -2826,33 +2827,33 @@ def _closed_form_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, s_slide, phi_link, phi_rod = x
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    dyad0_P0 = a*math.sin(phi_crank) + h
-    dyad0_P1 = a*math.cos(phi_crank) - s_slide
+    dyad0_P0 = a*_sin(phi_crank) + h
+    dyad0_P1 = a*_cos(phi_crank) - s_slide
     dyad0_A = b*dyad0_P1
     dyad0_B = b*dyad0_P0
     dyad0_C = -1.0/2.0*b*b + (1.0/2.0)*c*c - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t0 = dyad0_C*dyad0_C
     t1 = 1.0/(dyad0_h2)
-    dyad0_reach = -t0*t1 + 1
+    dyad0_reach = -t0*t1 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_link - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_link - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_turn = phi_link - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link - phi_rod)/3.141592653589793 + 1.0/2.0)
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t0 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t0 + dyad0_h2)), dyad0_branch)
     t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_rod_closed = math.atan2(t2, t3)
+    phi_rod_closed = _atan2(t2, t3)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
     dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
-    phi_link_closed = math.atan2(c*dyad0_Q0, c*dyad0_Q1)
+    phi_link_closed = _atan2(c*dyad0_Q0, c*dyad0_Q1)
     if not (phi_link_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_link_closed, phi_rod_closed], ), 0
@@ -3033,11 +3034,11 @@ def _forward_closed_form_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
-    t0 = math.sin(phi_crank)
+    t0 = _sin(phi_crank)
     t1 = t0*a
     dyad0_P0 = t1 + h
     t2 = -s_slide
-    t3 = math.cos(phi_crank)
+    t3 = _cos(phi_crank)
     t4 = t3*a
     dyad0_P1 = t2 + t4
     dyad0_A = b*dyad0_P1
@@ -3048,27 +3049,27 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t7 = dyad0_C*dyad0_C
     t8 = 1.0/(dyad0_h2)
-    dyad0_reach = -t7*t8 + 1
+    dyad0_reach = -t7*t8 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_link - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_link - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_turn = phi_link - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link - phi_rod)/3.141592653589793 + 1.0/2.0)
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t7 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t7 + dyad0_h2)), dyad0_branch)
     t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_rod_closed = math.atan2(t9, t10)
+    phi_rod_closed = _atan2(t9, t10)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     phi_rod_cos = t10*t8
     phi_rod_sin = t8*t9
     dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
     dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
-    phi_link_closed = math.atan2(c*dyad0_Q0, c*dyad0_Q1)
+    phi_link_closed = _atan2(c*dyad0_Q0, c*dyad0_Q1)
     if not (phi_link_closed * 0.0 == 0.0):
         return None, 1
     t11 = t8/c
@@ -3120,7 +3121,7 @@ def _forward_closed_form_1(x, qd, p):
     t31 = t12*K_crank_link
     dr_C_link_crank_y = -1.0/2.0*t31
     t32 = t15*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t32 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t32 + 1.0
     t33 = t12*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t33
     t34 = (1.0/2.0)*acc0_link
@@ -3128,11 +3129,11 @@ def _forward_closed_form_1(x, qd, p):
     a0_C_link_y = -t12*t34 + (1.0/2.0)*t18*c*phi_link_sin
     dr_link_C_crank_x = t30
     dr_link_C_crank_y = -t31
-    dr_link_C_slide_x = t32 + 1
+    dr_link_C_slide_x = t32 + 1.0
     dr_link_C_slide_y = -t33
     t35 = t15 + h + 0.24
     t36 = t12 + t2 + 0.12
-    len_ground_K_link_C = math.sqrt(t35*t35 + t36*t36)
+    len_ground_K_link_C = _sqrt(t35*t35 + t36*t36)
     tension_ground_K_link_C = k_*(-l0 + len_ground_K_link_C)
     M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + JC3*K_crank_link*K_crank_link + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t37 = JC2*K_crank_rod
@@ -3160,7 +3161,7 @@ def _forward_closed_form_1(x, qd, p):
     dds_slide = acc_inv*(t43*M_crank_crank - t44*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
-    return ([phi_link_closed, phi_rod_closed], [ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0], ), 0
+    return ([phi_link_closed, phi_rod_closed], [ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0.0], ), 0
 
 
 # The kernels as the runtime calls them.

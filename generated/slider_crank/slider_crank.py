@@ -35,6 +35,7 @@ Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, piston.
 """
 
 import math
+from math import atan2 as _atan2, copysign as _copysign, cos as _cos, floor as _floor, sin as _sin, sqrt as _sqrt
 
 import numpy as np
 
@@ -175,11 +176,11 @@ def _residual_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rod, s_guide = x
     r, l, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
-    t2 = math.sin(phi_rod)
-    t3 = math.cos(phi_crank)
-    t4 = math.sin(phi_crank)
+    t2 = _sin(phi_rod)
+    t3 = _cos(phi_crank)
+    t4 = _sin(phi_crank)
     t5 = t3*r
     t6 = t4*r
     t7 = t2*l
@@ -224,12 +225,12 @@ def _jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     _, phi_rod, _ = x
     _, l, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
-    t2 = math.sin(phi_rod)
+    t2 = _sin(phi_rod)
     t3 = t2*l
     t4 = -t3
-    return ([t4, -1, t1, 0], ), 0
+    return ([t4, -1.0, t1, 0.0], ), 0
 
 
 def newton_step(x, p=DEFAULTS):
@@ -301,26 +302,26 @@ def _newton_step_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rod, s_guide = x
     r, l, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -405,25 +406,25 @@ def _pose_check_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rod, s_guide = x
     r, l, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -434,7 +435,7 @@ def _pose_check_1(x, p):
     t19 = t14 + t18
     resid2 = t17*t17 + t19*t19
     length_scale = max(abs(l), abs(r))
-    return ([Jd_det0, -1], [Jd_sing0, Jd_sing1], [resid2], [length_scale], ), 0
+    return ([Jd_det0, -1.0], [Jd_sing0, Jd_sing1], [resid2], [length_scale], ), 0
 
 
 def influence(x, p=DEFAULTS):
@@ -494,26 +495,26 @@ def _influence_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rod, _ = x
     r, l, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -583,26 +584,26 @@ def _second_partials_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rod, _ = x
     r, l, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -679,26 +680,26 @@ def _velocities_1(x, qd, p):
     phi_crank, phi_rod, _ = x
     dphi_crank, = qd
     r, l, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -708,7 +709,7 @@ def _velocities_1(x, qd, p):
     K_crank_guide = -t15 - t16*K_crank_rod
     dphi_rod = K_crank_rod*dphi_crank
     ds_guide = K_crank_guide*dphi_crank
-    return ([dphi_crank, dphi_rod, ds_guide], [dphi_crank, dphi_rod, 0], ), 0
+    return ([dphi_crank, dphi_rod, ds_guide], [dphi_crank, dphi_rod, 0.0], ), 0
 
 
 def partial_crank(x, qd, p=DEFAULTS):
@@ -823,26 +824,26 @@ def _partial_crank_1(x, qd, p):
     phi_crank, phi_rod, _ = x
     dphi_crank, = qd
     r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, mu_crank = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -884,7 +885,7 @@ def _partial_crank_1(x, qd, p):
     Mext_crank = Q_crank*mu_crank
     Min_crank = Qin_crank*mu_crank
     eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
-    return ([mu_crank, mu_rod_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
+    return ([mu_crank, mu_rod_crank, 0.0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
 
 
 def reduced(x, qd, p=DEFAULTS):
@@ -1020,26 +1021,26 @@ def _reduced_1(x, qd, p):
     phi_crank, phi_rod, _ = x
     dphi_crank, = qd
     r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, mu_crank = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -1088,7 +1089,7 @@ def _reduced_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     ddphi_crank = t30*acc_inv
     ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
-    return ([mu_crank, mu_rod_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], [Jstar_crank], [1], [ddphi_crank], [dphi_crank, dphi_rod, 0], [ddphi_crank, ddphi_rod, 0], ), 0
+    return ([mu_crank, mu_rod_crank, 0.0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], [Jstar_crank], [1.0], [ddphi_crank], [dphi_crank, dphi_rod, 0.0], [ddphi_crank, ddphi_rod, 0.0], ), 0
 
 
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
@@ -1188,26 +1189,26 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     dphi_crank, = qd
     qdd_crank, = qdd
     r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -1336,26 +1337,26 @@ def _energy_1(x, qd, p):
     phi_crank, phi_rod, _ = x
     dphi_crank, = qd
     r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -1466,26 +1467,26 @@ def _points_1(x, qd, qdd, p):
     dphi_crank, = qd
     qdd_crank, = qdd
     r, l, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -1508,7 +1509,7 @@ def _points_1(x, qd, qdd, p):
     t25 = -t16
     t26 = t17*H_crank_crank_rod + K_crank_rod*qdd_crank
     t27 = t17*H_crank_crank_guide + K_crank_guide*qdd_crank
-    return ([0, 0, t14, t15, -t24, t25, s_guide, 0, s_guide, 0], [0, 0, -t15*dphi_crank, t14*dphi_crank, t16*dphi_rod + ds_guide, -t1*dphi_rod, ds_guide, 0, ds_guide, 0], [0, 0, -t15*qdd_crank - t21, t9*qdd_crank*r - t18, t16*t26 + t22 + t27, -t1*t26 + t20, t27, 0, t27, 0], ), 0
+    return ([0.0, 0.0, t14, t15, -t24, t25, s_guide, 0.0, s_guide, 0.0], [0.0, 0.0, -t15*dphi_crank, t14*dphi_crank, t16*dphi_rod + ds_guide, -t1*dphi_rod, ds_guide, 0.0, ds_guide, 0.0], [0.0, 0.0, -t15*qdd_crank - t21, t9*qdd_crank*r - t18, t16*t26 + t22 + t27, -t1*t26 + t20, t27, 0.0, t27, 0.0], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
@@ -1613,26 +1614,26 @@ def _accelerations_driver_chart_1(x, qd, p):
     phi_crank, phi_rod, _ = x
     dphi_crank, = qd
     r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*l
     Jd_det0 = t1
     t2 = l*l
     t3 = t0*t0*t2
-    t4 = math.sin(phi_rod)
+    t4 = _sin(phi_rod)
     t5 = t4*t4*t2
     t6 = 1.0/((t5 + t3))
     t7 = t3*t6
     t8 = r*r
-    t9 = math.cos(phi_crank)
+    t9 = _cos(phi_crank)
     t10 = t9*t9*t8
-    t11 = math.sin(phi_crank)
+    t11 = _sin(phi_crank)
     t12 = t11*t11*t8
     t13 = 1.0/((t12 + t10))
     Jd_sing0 = t7/(t10*t13 + t7)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t5*t6 + 1.0))
     if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     t14 = t9*r
@@ -1674,7 +1675,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     ddphi_crank = t30*acc_inv
     ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
-    return ([ddphi_crank], [ddphi_crank, ddphi_rod, 0], ), 0
+    return ([ddphi_crank], [ddphi_crank, ddphi_rod, 0.0], ), 0
 
 
 def constraint_jacobian(x, p=DEFAULTS):
@@ -1717,15 +1718,15 @@ def _constraint_jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, phi_rod, _ = x
     r, l, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_crank)
-    t1 = math.cos(phi_crank)
-    t2 = math.sin(phi_rod)
+    t0 = _sin(phi_crank)
+    t1 = _cos(phi_crank)
+    t2 = _sin(phi_rod)
     t3 = t2*l
-    t4 = math.cos(phi_rod)
+    t4 = _cos(phi_rod)
     t5 = t4*l
     t6 = t0*r
     t7 = t1*r
-    return ([-t6, -t3, -1, t7, t5, 0], ), 0
+    return ([-t6, -t3, -1.0, t7, t5, 0.0], ), 0
 
 
 def augmented(x, xd, p=DEFAULTS):
@@ -1813,20 +1814,20 @@ def _augmented_1(x, xd, p):
     phi_crank, phi_rod, _ = x
     dphi_crank, dphi_rod, _ = xd
     r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas = p
-    t0 = math.sin(phi_crank)
+    t0 = _sin(phi_crank)
     t1 = 0.008*t0
     dr_C_crank_crank_x = -t1
-    t2 = math.cos(phi_crank)
+    t2 = _cos(phi_crank)
     t3 = 0.008*t2
     dr_C_crank_crank_y = t3
     t4 = dphi_crank*dphi_crank
     a0_C_crank_x = -t3*t4
     a0_C_crank_y = -t1*t4
-    t5 = math.sin(phi_rod)
+    t5 = _sin(phi_rod)
     t6 = t5*l
     t7 = -0.055*t5 + t6
     dr_C_rod_rod_x = t7
-    t8 = math.cos(phi_rod)
+    t8 = _cos(phi_rod)
     t9 = t8*l
     t10 = -0.055*t8 + t9
     dr_C_rod_rod_y = -t10
@@ -1847,7 +1848,7 @@ def _augmented_1(x, xd, p):
     Qin_guide = -a0_C_rod_x*m2
     t14 = t0*r
     t15 = t2*r
-    return ([M_crank_crank, 0, 0, 0, M_rod_rod, M_rod_guide, 0, M_rod_guide, M_guide_guide], [Q_crank + Qin_crank, Q_rod + Qin_rod, Q_guide + Qin_guide], [-t11*t9 - t15*t4, -t11*t6 - t14*t4], [1, 0, 0, 0, 1, 0, 0, 0, 0], ), 0
+    return ([M_crank_crank, 0.0, 0.0, 0.0, M_rod_rod, M_rod_guide, 0.0, M_rod_guide, M_guide_guide], [Q_crank + Qin_crank, Q_rod + Qin_rod, Q_guide + Qin_guide], [-t11*t9 - t15*t4, -t11*t6 - t14*t4], [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0], ), 0
 
 
 def closed_form(x, p=DEFAULTS):
@@ -1904,29 +1905,29 @@ def _closed_form_1(x, p):
     phi_crank, phi_rod, _ = x
     r, l, _, _, _, _, _, _, _, _ = p
     dyad0_B = l
-    dyad0_C = -r*math.sin(phi_crank)
+    dyad0_C = -r*_sin(phi_crank)
     dyad0_h2 = dyad0_B*dyad0_B
     t0 = dyad0_C*dyad0_C
     t1 = 1.0/(dyad0_h2)
-    dyad0_reach = -t0*t1 + 1
+    dyad0_reach = -t0*t1 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    t2 = phi_rod + (1.0/2.0)*math.pi
-    dyad0_turn = t2 - 2*math.pi*math.floor((1.0/2.0)*t2/math.pi + 1.0/2.0)
+    t2 = phi_rod + (1.0/2.0)*3.141592653589793
+    dyad0_turn = t2 - 2.0*3.141592653589793*_floor((1.0/2.0)*t2/3.141592653589793 + 1.0/2.0)
     dyad0_branch = -dyad0_turn*l
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t0 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t0 + dyad0_h2)), dyad0_branch)
     t3 = dyad0_B*dyad0_C
     t4 = dyad0_B*dyad0_root
-    phi_rod_closed = math.atan2(t3, -t4)
+    phi_rod_closed = _atan2(t3, -t4)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     phi_rod_cos = -t1*t4
-    s_guide_closed = l*phi_rod_cos + r*math.cos(phi_crank)
+    s_guide_closed = l*phi_rod_cos + r*_cos(phi_crank)
     if not (s_guide_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_rod_closed, s_guide_closed], ), 0
@@ -2051,33 +2052,33 @@ def _forward_closed_form_1(x, qd, p):
     dphi_crank, = qd
     r, l, m1, J1A, m2, JC2, m3, _, M1, Fgas, _ = p
     dyad0_B = l
-    t0 = math.sin(phi_crank)
+    t0 = _sin(phi_crank)
     t1 = t0*r
     dyad0_C = -t1
     dyad0_h2 = dyad0_B*dyad0_B
     t2 = dyad0_C*dyad0_C
     t3 = 1.0/(dyad0_h2)
-    dyad0_reach = -t2*t3 + 1
+    dyad0_reach = -t2*t3 + 1.0
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    t4 = phi_rod + (1.0/2.0)*math.pi
-    dyad0_turn = t4 - 2*math.pi*math.floor((1.0/2.0)*t4/math.pi + 1.0/2.0)
+    t4 = phi_rod + (1.0/2.0)*3.141592653589793
+    dyad0_turn = t4 - 2.0*3.141592653589793*_floor((1.0/2.0)*t4/3.141592653589793 + 1.0/2.0)
     dyad0_branch = -dyad0_turn*l
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t2 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, -t2 + dyad0_h2)), dyad0_branch)
     t5 = dyad0_B*dyad0_C
     t6 = dyad0_B*dyad0_root
-    phi_rod_closed = math.atan2(t5, -t6)
+    phi_rod_closed = _atan2(t5, -t6)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     phi_rod_cos = -t3*t6
     phi_rod_sin = t3*t5
     t7 = l*phi_rod_cos
-    t8 = math.cos(phi_crank)
+    t8 = _cos(phi_crank)
     t9 = t8*r
     s_guide_closed = t7 + t9
     if not (s_guide_closed * 0.0 == 0.0):
@@ -2096,7 +2097,7 @@ def _forward_closed_form_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t17*t18 + 1))
+    Jd_sing1 = 1.0/((t12*t13 + t17*t18 + 1.0))
     if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     K_crank_rod = -t9*Jd_inv0
@@ -2129,7 +2130,7 @@ def _forward_closed_form_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     ddphi_crank = acc_inv*(Q_crank + Qin_crank)
     ddphi_rod = K_crank_rod*ddphi_crank + acc0_rod
-    return ([phi_rod_closed, s_guide_closed], [ddphi_crank], [ddphi_crank, ddphi_rod, 0], ), 0
+    return ([phi_rod_closed, s_guide_closed], [ddphi_crank], [ddphi_crank, ddphi_rod, 0.0], ), 0
 
 
 # The kernels as the runtime calls them.

@@ -11,7 +11,7 @@ from pathlib import Path
 import sympy as sp
 
 from .. import tolerances
-from ..names import IdentifierTable
+from ..names import MATH_ALIASES, IdentifierTable
 from ..quantities import GUARDS, Kind
 from .closedform import closed_form_functions, closed_form_of, forward_functions
 from .escape import ESCAPERS, c_string_literal
@@ -484,6 +484,7 @@ def build_context(derived, target, printer, fold=False):
         "adapters": _adapters(target, prefix, functions),
         "mechanism_fields": _mechanism_fields(target, prefix, sizes),
         "runtime_api": RUNTIME_API,
+        "math_aliases": list(MATH_ALIASES),
         # the CPython extension's call signatures and its name strings (C literals)
         "p_arg": "" if fold else ", p=None", "t_arg": ", t=0.0" if time_dependent else "",
         "p_pos": "" if fold else "p, ", "t_pos": "t, " if time_dependent else "",

@@ -11,7 +11,7 @@ from sympy.printing.numpy import NumPyPrinter
 from sympy.printing.precedence import precedence
 from sympy.printing.pycode import PythonCodePrinter
 
-from ..names import IdentifierPrinting
+from ..names import MATH_ALIASES, IdentifierPrinting
 
 __all__ = ["NumpyMechPrinter", "MathMechPrinter", "CMechPrinter"]
 
@@ -90,8 +90,26 @@ class MathMechPrinter(IdentifierPrinting, _FloatPrinting, PythonCodePrinter):
         super().__init__({"fully_qualified_modules": True, "allow_unknown_functions": False, **(settings or {})})
 
     def _module_format(self, fqn, register=True):
-        """``math.sin`` as it is (the module imports math); never registered."""
+        """``math.sin`` as its alias ``_sin`` (:data:`reducedmech.names.MATH_ALIASES`: one
+        global lookup per call instead of a global and an attribute), any other as it is
+        (the module imports math); never registered."""
+        module, _, name = fqn.partition(".")
+        if module == "math" and name in MATH_ALIASES:
+            return "_" + name
         return super()._module_format(fqn, register=False)
+
+    def _print_Integer(self, expr):
+        """Integers as floats (``16.0*t1``, the same product as ``16*t1``): CPython
+        specializes float-by-float arithmetic only, not a mixed int and float."""
+        return f"{float(expr)!r}" if abs(int(expr)) < 2**53 else super()._print_Integer(expr)
+
+    def _print_Pi(self, expr):
+        """pi as a literal (``math.pi``'s value): a product of constants folds when compiled."""
+        return repr(math.pi)
+
+    def _print_Exp1(self, expr):
+        """e as a literal, for the same reason."""
+        return repr(math.e)
 
 
 class CMechPrinter(IdentifierPrinting, C99CodePrinter):
