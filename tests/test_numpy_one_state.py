@@ -4,11 +4,13 @@ for every generated function of every committed module, at assembled states, at 
 centre and at inputs Python's floats refuse (NaN, a division by zero)."""
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from reducedmech.bench.states import random_states
 from reducedmech.codegen.render import load_numpy
 
 from conftest import mechanism
@@ -104,3 +106,34 @@ def test_one_state_takes_tuples_and_lists():
     for conv in (tuple, list):
         got = mod.accelerations(conv(st.coords), conv(st.rates))
         assert all(np.array_equal(a, b) for a, b in zip(got, want))
+
+
+@pytest.mark.parametrize("name", ["paper_fivebar", "paper_fivebar_folded", "slider_2dof", "geared_fivebar"])
+def test_one_state_accelerations_equal_the_batch_bit_for_bit(name):
+    """At random assembled states the one-state ``accelerations`` and driver-chart kernel
+    (plain floats) give the batch path's numbers to the last bit, and the same types:
+    the operations are the same wherever math's and NumPy's sine and cosine agree on the
+    coordinates (platforms' libraries may round differently; those states are left out)."""
+    mod = _module(name)
+    states = random_states(mechanism(name.replace("_folded", "")), 30, np.random.default_rng(11))
+    X = np.array([s.coords for s in states])
+    QD = np.array([s.rates for s in states])
+    p = () if mod.FOLDED else (np.array(states[0].params),)
+    batch = mod.accelerations(X, QD, *p), mod.accelerations_driver_chart(X, QD, *p)
+    compared = agreeing = 0
+    for i, x in enumerate(X):
+        if not all(math.sin(v) == np.sin(v) and math.cos(v) == np.cos(v) for v in x.tolist()):
+            continue
+        agreeing += 1
+        for fn, (acc_b, eps_b, st_b) in zip((mod.accelerations, mod.accelerations_driver_chart), batch):
+            if st_b[i] != mod.STATUS_OK:
+                continue
+            for xs, qds in ((x, QD[i]), (tuple(x), list(QD[i]))):
+                acc, eps, st = fn(xs, qds, *p)
+                assert type(acc) is type(eps) is np.ndarray and acc.dtype == eps.dtype == np.float64
+                assert acc.tobytes() == acc_b[i].tobytes() and eps.tobytes() == eps_b[i].tobytes(), (fn.__name__, i)
+                assert type(st) is np.int32 and st == 0
+            compared += 1
+    if not agreeing:
+        pytest.skip("math and NumPy round sine or cosine differently here at every state")
+    assert compared >= agreeing  # the driver chart answers at most of these well-conditioned states
