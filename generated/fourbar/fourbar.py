@@ -916,11 +916,11 @@ def _partial_crank_1(x, qd, p):
     dr_C_rocker_crank_y = t3*t35
     t36 = (1.0/2.0)*acc0_rocker
     a0_C_rocker_x = -1.0/2.0*t23 - t36*t5
-    a0_C_rocker_y = -1.0/2.0*t19 + t3*t36
+    a0_C_rocker_y = t3*t36 - 1.0/2.0*t19
     t37 = t0*px + t6*py
     t38 = -t37
     dr_coupler_P_crank_x = t29 + t38*K_crank_coupler
-    t39 = -t0*py + t6*px
+    t39 = t6*px - t0*py
     dr_coupler_P_crank_y = t11 + t39*K_crank_coupler
     M_crank_crank = t25*JC2 + t26*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
     t40 = 9.81*dr_C_coupler_crank_y*m2
@@ -1157,11 +1157,11 @@ def _reduced_1(x, qd, p):
     dr_C_rocker_crank_y = t3*t35
     t36 = (1.0/2.0)*acc0_rocker
     a0_C_rocker_x = -1.0/2.0*t23 - t36*t5
-    a0_C_rocker_y = -1.0/2.0*t19 + t3*t36
+    a0_C_rocker_y = t3*t36 - 1.0/2.0*t19
     t37 = t0*px + t6*py
     t38 = -t37
     dr_coupler_P_crank_x = t29 + t38*K_crank_coupler
-    t39 = -t0*py + t6*px
+    t39 = t6*px - t0*py
     dr_coupler_P_crank_y = t11 + t39*K_crank_coupler
     M_crank_crank = t25*JC2 + t26*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
     t40 = 9.81*dr_C_coupler_crank_y*m2
@@ -1366,11 +1366,11 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     dr_C_rocker_crank_y = t3*t35
     t36 = (1.0/2.0)*acc0_rocker
     a0_C_rocker_x = -1.0/2.0*t23 - t36*t5
-    a0_C_rocker_y = -1.0/2.0*t19 + t3*t36
+    a0_C_rocker_y = t3*t36 - 1.0/2.0*t19
     t37 = t0*px + t6*py
     t38 = -t37
     dr_coupler_P_crank_x = t29 + t38*K_crank_coupler
-    t39 = -t0*py + t6*px
+    t39 = t6*px - t0*py
     dr_coupler_P_crank_y = t11 + t39*K_crank_coupler
     M_crank_crank = t25*JC2 + t26*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
     t40 = 9.81*dr_C_coupler_crank_y*m2
@@ -1379,7 +1379,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     Q_crank = -t40 - t41 - t42 + FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1
     Qin_crank = -JC2*K_crank_coupler*acc0_coupler - JC3*K_crank_rocker*acc0_rocker - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y) - m3*(a0_C_rocker_x*dr_C_rocker_crank_x + a0_C_rocker_y*dr_C_rocker_crank_y)
     t43 = Q_crank + Qin_crank
-    tau_crank = -t43 + M_crank_crank*qdd_crank
+    tau_crank = M_crank_crank*qdd_crank - t43
     return ([tau_crank], ), 0
 
 
@@ -1525,7 +1525,7 @@ def _energy_1(x, qd, p):
     t24 = t0*px + t6*py
     t25 = -t24
     dr_coupler_P_crank_x = t19 + t25*K_crank_coupler
-    t26 = -t0*py + t6*px
+    t26 = t6*px - t0*py
     dr_coupler_P_crank_y = t11 + t26*K_crank_coupler
     M_crank_crank = t15*JC2 + t16*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
     t27 = 9.81*dr_C_coupler_crank_y*m2
@@ -1682,7 +1682,7 @@ def _points_1(x, qd, qdd, p):
     t29 = -t15
     t30 = t0*px + t6*py
     t31 = -t30
-    t32 = -t0*py + t6*px
+    t32 = t6*px - t0*py
     t33 = -t32
     t34 = t16*t31 + t29
     t35 = t13*dphi_crank
@@ -1690,11 +1690,11 @@ def _points_1(x, qd, qdd, p):
     t37 = t11*dphi_crank
     t38 = t13*qdd_crank + t20
     t39 = -t38
-    t40 = -t10*a*qdd_crank + t15
+    t40 = t15 - t10*a*qdd_crank
     t41 = -t40
     t42 = t14*H_crank_crank_coupler + K_crank_coupler*qdd_crank
     t43 = t14*H_crank_crank_rocker + K_crank_rocker*qdd_crank
-    return ([0.0, 0.0, t11, t13, t11, t13, t28, t27, t11 + t32, t13 + t30, d, 0.0, t3 + d, t5], [0.0, 0.0, t36, t37, t36, t37, -t1*dphi_coupler - t35, t37 + t7*dphi_coupler, t31*dphi_coupler - t35, t32*dphi_coupler + t37, 0.0, 0.0, -t5*dphi_rocker, t3*dphi_rocker], [0.0, 0.0, t39, t41, t39, t41, -t1*t42 - t21 - t38, -t17 + t6*t42*b - t40, t16*t33 + t31*t42 - t38, t11*qdd_crank + t32*t42 + t34, 0.0, 0.0, -t22 - t5*t43, -t19 + t2*t43*c], ), 0
+    return ([0.0, 0.0, t11, t13, t11, t13, t28, t27, t11 + t32, t13 + t30, d, 0.0, t3 + d, t5], [0.0, 0.0, t36, t37, t36, t37, -t1*dphi_coupler - t35, t37 + t7*dphi_coupler, t31*dphi_coupler - t35, t32*dphi_coupler + t37, 0.0, 0.0, -t5*dphi_rocker, t3*dphi_rocker], [0.0, 0.0, t39, t41, t39, t41, -t1*t42 - t21 - t38, t6*t42*b - t17 - t40, t16*t33 + t31*t42 - t38, t11*qdd_crank + t32*t42 + t34, 0.0, 0.0, -t22 - t5*t43, t2*t43*c - t19], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
@@ -1883,11 +1883,11 @@ def _accelerations_driver_chart_1(x, qd, p):
     dr_C_rocker_crank_y = t3*t35
     t36 = (1.0/2.0)*acc0_rocker
     a0_C_rocker_x = -1.0/2.0*t23 - t36*t5
-    a0_C_rocker_y = -1.0/2.0*t19 + t3*t36
+    a0_C_rocker_y = t3*t36 - 1.0/2.0*t19
     t37 = t0*px + t6*py
     t38 = -t37
     dr_coupler_P_crank_x = t29 + t38*K_crank_coupler
-    t39 = -t0*py + t6*px
+    t39 = t6*px - t0*py
     dr_coupler_P_crank_y = t11 + t39*K_crank_coupler
     M_crank_crank = t25*JC2 + t26*JC3 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
     t40 = 9.81*dr_C_coupler_crank_y*m2
@@ -2126,7 +2126,7 @@ def _augmented_1(x, xd, p):
     dr_coupler_P_crank_y = t7
     t22 = -t8*px - t9*py
     dr_coupler_P_coupler_x = t22
-    t23 = -t8*py + t9*px
+    t23 = t9*px - t8*py
     dr_coupler_P_coupler_y = t23
     M_crank_crank = J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y)
     M_crank_coupler = m2*(dr_C_coupler_coupler_x*dr_C_coupler_crank_x + dr_C_coupler_coupler_y*dr_C_coupler_crank_y)
@@ -2139,7 +2139,7 @@ def _augmented_1(x, xd, p):
     t27 = 9.81*dr_C_rocker_rocker_y*m3
     Q_rocker = -t27
     t28 = t24*dr_C_coupler_coupler_y
-    Q_coupler = -t28 + FPx*dr_coupler_P_coupler_x + FPy*dr_coupler_P_coupler_y
+    Q_coupler = FPx*dr_coupler_P_coupler_x - t28 + FPy*dr_coupler_P_coupler_y
     Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_coupler_x*dr_C_coupler_crank_x + a0_C_coupler_y*dr_C_coupler_crank_y)
     Qin_rocker = -m3*(a0_C_rocker_x*dr_C_rocker_rocker_x + a0_C_rocker_y*dr_C_rocker_rocker_y)
     Qin_coupler = -m2*(a0_C_coupler_x*dr_C_coupler_coupler_x + a0_C_coupler_y*dr_C_coupler_coupler_y)
@@ -2211,11 +2211,11 @@ def _closed_form_1(x, p):
     dyad0_P1 = a*_cos(phi_crank) - d
     dyad0_A = b*dyad0_P1
     dyad0_B = b*dyad0_P0
-    dyad0_C = -1.0/2.0*b*b + (1.0/2.0)*c*c - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_C = (1.0/2.0)*c*c - 1.0/2.0*b*b - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t0 = dyad0_C*dyad0_C
     t1 = 1.0/(dyad0_h2)
-    dyad0_reach = -t0*t1 + 1.0
+    dyad0_reach = 1.0 - t0*t1
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -2225,7 +2225,7 @@ def _closed_form_1(x, p):
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t0 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t0)), dyad0_branch)
     t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
     phi_coupler_closed = _atan2(t2, t3)
@@ -2392,11 +2392,11 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_B = b*dyad0_P0
     t4 = b*b
     t5 = c*c
-    dyad0_C = -1.0/2.0*t4 + (1.0/2.0)*t5 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_C = (1.0/2.0)*t5 - 1.0/2.0*t4 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t6 = dyad0_C*dyad0_C
     t7 = 1.0/(dyad0_h2)
-    dyad0_reach = -t6*t7 + 1.0
+    dyad0_reach = 1.0 - t6*t7
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -2407,7 +2407,7 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_branch = t8*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t6 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t6)), dyad0_branch)
     t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
     phi_coupler_closed = _atan2(t9, t10)
@@ -2423,15 +2423,15 @@ def _forward_closed_form_1(x, qd, p):
     t11 = t7/c
     phi_rocker_cos = -t11*dyad0_Q1
     phi_rocker_sin = -t11*dyad0_Q0
-    Jd_det0 = -t8*phi_coupler_cos*phi_rocker_sin + b*c*phi_coupler_sin*phi_rocker_cos
+    Jd_det0 = b*c*phi_coupler_sin*phi_rocker_cos - t8*phi_coupler_cos*phi_rocker_sin
     Jd_sing0 = Jd_det0*Jd_det0/((t4*phi_coupler_cos*phi_coupler_cos + t4*phi_coupler_sin*phi_coupler_sin)*(t5*phi_rocker_cos*phi_rocker_cos + t5*phi_rocker_sin*phi_rocker_sin))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t12 = b*phi_coupler_cos
-    K_crank_rocker = Jd_inv0*(-t1*t12 + t2*a*b*phi_coupler_sin)
+    K_crank_rocker = Jd_inv0*(t2*a*b*phi_coupler_sin - t1*t12)
     t13 = c*phi_rocker_cos
-    K_crank_coupler = Jd_inv0*(-t1*t13 + t2*a*c*phi_rocker_sin)
+    K_crank_coupler = Jd_inv0*(t2*a*c*phi_rocker_sin - t1*t13)
     dphi_rocker = K_crank_rocker*dphi_crank
     dphi_coupler = K_crank_coupler*dphi_crank
     t14 = dphi_coupler*dphi_coupler

@@ -387,7 +387,7 @@ def _newton_step_1(x, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -403,11 +403,11 @@ def _newton_step_1(x, p):
     newton_crank2 = -1.0/2.0*phi_crank1 - phi_crank2 + (2.0/3.0)*3.141592653589793
     t21 = -t8
     t22 = t16 + t19
-    t23 = -t15 + t18*newton_crank2 + t21 + t22
+    t23 = t18*newton_crank2 - t15 + t21 + t22
     t24 = t18 + d
     t25 = t10 + t24
     t26 = -t17 - t20 + t25
-    t27 = -t16*newton_crank2 + t26
+    t27 = t26 - t16*newton_crank2
     newton_link1 = Jd_inv1*(t10*t27 + t19*t23)
     newton_link2 = Jd_inv1*(t20*t27 + t23*t8)
     t28 = phi_crank1 + 2.0*phi_crank2 - 4.0/3.0*3.141592653589793
@@ -516,7 +516,7 @@ def _pose_check_1(x, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -624,7 +624,7 @@ def _influence_1(x, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -735,7 +735,7 @@ def _second_partials_1(x, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -756,7 +756,7 @@ def _second_partials_1(x, p):
     t24 = K_crank1_link1*K_crank1_link1
     t25 = K_crank1_link2*K_crank1_link2
     t26 = t15 - 1.0/4.0*t16 - t22*t25 + t24*t8
-    t27 = -t10*t25 + t18 - 1.0/4.0*t19 + t23*t24
+    t27 = t18 - t10*t25 - 1.0/4.0*t19 + t23*t24
     H_crank1_crank1_link1 = Jd_inv1*(t10*t27 + t22*t26)
     H_crank1_crank1_link2 = Jd_inv1*(t23*t27 + t26*t8)
     return ([0.0, H_crank1_crank1_link1, H_crank1_crank1_link2], ), 0
@@ -854,7 +854,7 @@ def _velocities_1(x, qd, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -1032,7 +1032,7 @@ def _partial_crank1_1(x, qd, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -1084,7 +1084,7 @@ def _partial_crank1_1(x, qd, p):
     a0_C_link1_x = -t36 - 1.0/2.0*t37 - 1.0/2.0*t44
     a0_C_link1_y = (1.0/2.0)*t12*acc0_link1*l1 - t29 - 1.0/2.0*t31
     t45 = (1.0/2.0)*K_crank1_link2
-    dr_C_link2_crank1_x = -t22*t45 + (1.0/2.0)*t4*r2
+    dr_C_link2_crank1_x = (1.0/2.0)*t4*r2 - t22*t45
     dr_C_link2_crank1_y = t10*t45 - t20
     a0_C_link2_x = -1.0/2.0*t22*acc0_link2 - 1.0/2.0*t34 - t35
     a0_C_link2_y = -1.0/2.0*t25 - t27 + (1.0/2.0)*t9*acc0_link2*l2
@@ -1092,7 +1092,7 @@ def _partial_crank1_1(x, qd, p):
     M_crank1_crank1 = t40*Jl + t41*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
     t46 = 9.81*ml
     t47 = t46*dr_C_link1_crank1_y + t46*dr_C_link2_crank1_y
-    Q_crank1 = -t47 + M1 - P*dr_link1_C_crank1_y
+    Q_crank1 = M1 - t47 - P*dr_link1_C_crank1_y
     Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
     Jstar_crank1 = M_crank1_crank1*mu_crank1*mu_crank1
     if not (Jstar_crank1 > 0.0):
@@ -1280,7 +1280,7 @@ def _reduced_1(x, qd, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -1332,7 +1332,7 @@ def _reduced_1(x, qd, p):
     a0_C_link1_x = -t36 - 1.0/2.0*t37 - 1.0/2.0*t44
     a0_C_link1_y = (1.0/2.0)*t12*acc0_link1*l1 - t29 - 1.0/2.0*t31
     t45 = (1.0/2.0)*K_crank1_link2
-    dr_C_link2_crank1_x = -t22*t45 + (1.0/2.0)*t4*r2
+    dr_C_link2_crank1_x = (1.0/2.0)*t4*r2 - t22*t45
     dr_C_link2_crank1_y = t10*t45 - t20
     a0_C_link2_x = -1.0/2.0*t22*acc0_link2 - 1.0/2.0*t34 - t35
     a0_C_link2_y = -1.0/2.0*t25 - t27 + (1.0/2.0)*t9*acc0_link2*l2
@@ -1340,7 +1340,7 @@ def _reduced_1(x, qd, p):
     M_crank1_crank1 = t40*Jl + t41*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
     t46 = 9.81*ml
     t47 = t46*dr_C_link1_crank1_y + t46*dr_C_link2_crank1_y
-    Q_crank1 = -t47 + M1 - P*dr_link1_C_crank1_y
+    Q_crank1 = M1 - t47 - P*dr_link1_C_crank1_y
     Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
     t48 = Q_crank1 + Qin_crank1
     Jstar_crank1 = M_crank1_crank1*mu_crank1*mu_crank1
@@ -1497,7 +1497,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -1546,7 +1546,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     a0_C_link1_x = -t36 - 1.0/2.0*t37 - 1.0/2.0*t44
     a0_C_link1_y = (1.0/2.0)*t12*acc0_link1*l1 - t29 - 1.0/2.0*t31
     t45 = (1.0/2.0)*K_crank1_link2
-    dr_C_link2_crank1_x = -t22*t45 + (1.0/2.0)*t4*r2
+    dr_C_link2_crank1_x = (1.0/2.0)*t4*r2 - t22*t45
     dr_C_link2_crank1_y = t10*t45 - t20
     a0_C_link2_x = -1.0/2.0*t22*acc0_link2 - 1.0/2.0*t34 - t35
     a0_C_link2_y = -1.0/2.0*t25 - t27 + (1.0/2.0)*t9*acc0_link2*l2
@@ -1554,10 +1554,10 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     M_crank1_crank1 = t40*Jl + t41*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
     t46 = 9.81*ml
     t47 = t46*dr_C_link1_crank1_y + t46*dr_C_link2_crank1_y
-    Q_crank1 = -t47 + M1 - P*dr_link1_C_crank1_y
+    Q_crank1 = M1 - t47 - P*dr_link1_C_crank1_y
     Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
     t48 = Q_crank1 + Qin_crank1
-    tau_crank1 = -t48 + M_crank1_crank1*qdd_crank1
+    tau_crank1 = M_crank1_crank1*qdd_crank1 - t48
     return ([tau_crank1], ), 0
 
 
@@ -1677,7 +1677,7 @@ def _energy_1(x, qd, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -1703,13 +1703,13 @@ def _energy_1(x, qd, p):
     t28 = t23*K_crank1_link1
     dr_C_link1_crank1_y = t18 + (1.0/2.0)*t28
     t29 = (1.0/2.0)*K_crank1_link2
-    dr_C_link2_crank1_x = -t22*t29 + (1.0/2.0)*t4*r2
+    dr_C_link2_crank1_x = (1.0/2.0)*t4*r2 - t22*t29
     dr_C_link2_crank1_y = t10*t29 - t20
     dr_link1_C_crank1_y = t18 + t28
     M_crank1_crank1 = t25*Jl + t26*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
     t30 = 9.81*ml
     t31 = t30*dr_C_link1_crank1_y + t30*dr_C_link2_crank1_y
-    Q_crank1 = -t31 + M1 - P*dr_link1_C_crank1_y
+    Q_crank1 = M1 - t31 - P*dr_link1_C_crank1_y
     kinetic = (1.0/2.0)*t24*M_crank1_crank1
     potential = -ml*(-9.81*t15 - 4.905*t8) - ml*(-9.81*t16 - 4.905*t22)
     power_nc = dphi_crank1*(t31 + Q_crank1)
@@ -1852,7 +1852,7 @@ def _points_1(x, qd, qdd, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -1888,7 +1888,7 @@ def _points_1(x, qd, qdd, p):
     t36 = K_crank1_link1*K_crank1_link1
     t37 = K_crank1_link2*K_crank1_link2
     t38 = t15 - 1.0/4.0*t16 - t22*t37 + t36*t8
-    t39 = -t10*t37 + t18 - 1.0/4.0*t19 + t23*t36
+    t39 = t18 - t10*t37 - 1.0/4.0*t19 + t23*t36
     H_crank1_crank1_link1 = Jd_inv1*(t10*t39 + t22*t38)
     H_crank1_crank1_link2 = Jd_inv1*(t23*t39 + t38*t8)
     t40 = t16 + t22
@@ -1903,7 +1903,7 @@ def _points_1(x, qd, qdd, p):
     t49 = t19*dphi_crank2
     t50 = t15*qdd_crank1 + t34
     t51 = -t50
-    t52 = -t2*qdd_crank1*r1 + t29
+    t52 = t29 - t2*qdd_crank1*r1
     t53 = -t52
     t54 = t33 - 1.0/2.0*t4*qdd_crank1*r2
     t55 = -t54
@@ -2058,7 +2058,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     t10 = t9*l2
     t11 = _sin(phi_link2)
     t12 = _cos(phi_link1)
-    Jd_det1 = -t10*t8 + t11*t12*l1*l2
+    Jd_det1 = t11*t12*l1*l2 - t10*t8
     t13 = l1*l1
     t14 = l2*l2
     Jd_sing1 = Jd_det1*Jd_det1/((t11*t11*t14 + t9*t9*t14)*(t12*t12*t13 + t7*t7*t13))
@@ -2107,7 +2107,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     a0_C_link1_x = -t36 - 1.0/2.0*t37 - 1.0/2.0*t44
     a0_C_link1_y = (1.0/2.0)*t12*acc0_link1*l1 - t29 - 1.0/2.0*t31
     t45 = (1.0/2.0)*K_crank1_link2
-    dr_C_link2_crank1_x = -t22*t45 + (1.0/2.0)*t4*r2
+    dr_C_link2_crank1_x = (1.0/2.0)*t4*r2 - t22*t45
     dr_C_link2_crank1_y = t10*t45 - t20
     a0_C_link2_x = -1.0/2.0*t22*acc0_link2 - 1.0/2.0*t34 - t35
     a0_C_link2_y = -1.0/2.0*t25 - t27 + (1.0/2.0)*t9*acc0_link2*l2
@@ -2115,7 +2115,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     M_crank1_crank1 = t40*Jl + t41*Jl + J1 + (1.0/4.0)*J2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
     t46 = 9.81*ml
     t47 = t46*dr_C_link1_crank1_y + t46*dr_C_link2_crank1_y
-    Q_crank1 = -t47 + M1 - P*dr_link1_C_crank1_y
+    Q_crank1 = M1 - t47 - P*dr_link1_C_crank1_y
     Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
     t48 = Q_crank1 + Qin_crank1
     acc_det = M_crank1_crank1
@@ -2353,7 +2353,7 @@ def _augmented_1(x, xd, p):
     M_link2_link2 = Jl + ml*(dr_C_link2_link2_x*dr_C_link2_link2_x + dr_C_link2_link2_y*dr_C_link2_link2_y)
     t25 = 9.81*ml
     t26 = t25*dr_C_link1_crank1_y
-    Q_crank1 = -t26 + M1 - P*dr_link1_C_crank1_y
+    Q_crank1 = M1 - t26 - P*dr_link1_C_crank1_y
     t27 = t25*dr_C_link2_crank2_y
     Q_crank2 = -t27
     t28 = t25*dr_C_link1_link1_y
@@ -2429,18 +2429,18 @@ def _closed_form_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank1, _, phi_link1, phi_link2 = x
     d, r1, r2, l1, l2, _, _, _, _, _, _, _, _ = p
-    phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*3.141592653589793
+    phi_crank2_closed = (2.0/3.0)*3.141592653589793 - 1.0/2.0*phi_crank1
     if not (phi_crank2_closed * 0.0 == 0.0):
         return None, 1
     dyad1_P0 = r1*_sin(phi_crank1) - r2*_sin(phi_crank2_closed)
-    dyad1_P1 = -d + r1*_cos(phi_crank1) - r2*_cos(phi_crank2_closed)
+    dyad1_P1 = r1*_cos(phi_crank1) - d - r2*_cos(phi_crank2_closed)
     dyad1_A = -dyad1_P1*l2
     dyad1_B = -dyad1_P0*l2
     dyad1_C = -1.0/2.0*dyad1_P0*dyad1_P0 - 1.0/2.0*dyad1_P1*dyad1_P1 + (1.0/2.0)*l1*l1 - 1.0/2.0*l2*l2
     dyad1_h2 = dyad1_A*dyad1_A + dyad1_B*dyad1_B
     t0 = dyad1_C*dyad1_C
     t1 = 1.0/(dyad1_h2)
-    dyad1_reach = -t0*t1 + 1.0
+    dyad1_reach = 1.0 - t0*t1
     if not (dyad1_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad1_margin = _sqrt(max(0.0, dyad1_reach))
@@ -2450,7 +2450,7 @@ def _closed_form_1(x, p):
     dyad1_branch = -dyad1_turn*l1*l2
     if not (dyad1_branch * 0.0 == 0.0):
         return None, 1
-    dyad1_root = _copysign(_sqrt(max(0.0, -t0 + dyad1_h2)), dyad1_branch)
+    dyad1_root = _copysign(_sqrt(max(0.0, dyad1_h2 - t0)), dyad1_branch)
     t2 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
     t3 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
     phi_link2_closed = _atan2(t2, t3)
@@ -2616,7 +2616,7 @@ def _forward_closed_form_1(x, qd, p):
     phi_crank1, _, phi_link1, phi_link2 = x
     dphi_crank1, = qd
     d, r1, r2, l1, l2, _, J1, _, J2, ml, Jl, M1, P, _ = p
-    phi_crank2_closed = -1.0/2.0*phi_crank1 + (2.0/3.0)*3.141592653589793
+    phi_crank2_closed = (2.0/3.0)*3.141592653589793 - 1.0/2.0*phi_crank1
     if not (phi_crank2_closed * 0.0 == 0.0):
         return None, 1
     t0 = _sin(phi_crank1)
@@ -2628,7 +2628,7 @@ def _forward_closed_form_1(x, qd, p):
     t5 = t4*r2
     t6 = _cos(phi_crank1)
     t7 = t6*r1
-    dyad1_P1 = -t5 + t7 - d
+    dyad1_P1 = t7 - t5 - d
     dyad1_A = -dyad1_P1*l2
     dyad1_B = -dyad1_P0*l2
     t8 = l1*l1
@@ -2637,7 +2637,7 @@ def _forward_closed_form_1(x, qd, p):
     dyad1_h2 = dyad1_A*dyad1_A + dyad1_B*dyad1_B
     t10 = dyad1_C*dyad1_C
     t11 = 1.0/(dyad1_h2)
-    dyad1_reach = -t10*t11 + 1.0
+    dyad1_reach = 1.0 - t10*t11
     if not (dyad1_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad1_margin = _sqrt(max(0.0, dyad1_reach))
@@ -2648,7 +2648,7 @@ def _forward_closed_form_1(x, qd, p):
     dyad1_branch = -t12*dyad1_turn
     if not (dyad1_branch * 0.0 == 0.0):
         return None, 1
-    dyad1_root = _copysign(_sqrt(max(0.0, -t10 + dyad1_h2)), dyad1_branch)
+    dyad1_root = _copysign(_sqrt(max(0.0, dyad1_h2 - t10)), dyad1_branch)
     t13 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
     t14 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
     phi_link2_closed = _atan2(t13, t14)

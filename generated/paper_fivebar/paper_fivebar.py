@@ -355,7 +355,7 @@ def _newton_step_1(x, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -472,7 +472,7 @@ def _pose_check_1(x, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -564,7 +564,7 @@ def _influence_1(x, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -578,8 +578,8 @@ def _influence_1(x, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_rod = Jd_inv0*(16.0*t13*t1*t6 - t12*t4)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     return ([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], ), 0
 
 
@@ -675,7 +675,7 @@ def _second_partials_1(x, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -689,8 +689,8 @@ def _second_partials_1(x, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_rod = Jd_inv0*(16.0*t13*t1*t6 - t12*t4)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     t14 = 4.0*L
     t15 = t2*t14
     t16 = 3.0*L
@@ -794,7 +794,7 @@ def _velocities_1(x, qd, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -808,8 +808,8 @@ def _velocities_1(x, qd, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_rod = Jd_inv0*(16.0*t13*t1*t6 - t12*t4)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     return ([dphi_crank, dphi_rocker, dphi_rod, dphi_beam], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], ), 0
@@ -943,7 +943,7 @@ def _partial_crank_1(x, qd, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
@@ -957,8 +957,8 @@ def _partial_crank_1(x, qd, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_rod = Jd_inv0*(16.0*t13*t1*t6 - t12*t4)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     mu_rod_crank = K_crank_rod*mu_crank
@@ -976,7 +976,7 @@ def _partial_crank_1(x, qd, p):
     t24 = t13*t14
     t25 = t23*t24
     t26 = dphi_beam*dphi_beam
-    t27 = -t25 + t26*t15
+    t27 = t26*t15 - t25
     t28 = t19 + t22 + t27
     t29 = t14*t6
     t30 = t17*t7
@@ -1138,7 +1138,7 @@ def _partial_rocker_1(x, qd, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
@@ -1152,8 +1152,8 @@ def _partial_rocker_1(x, qd, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_rod = Jd_inv0*(16.0*t13*t1*t6 - t12*t4)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     mu_rod_rocker = K_rocker_rod*mu_rocker
@@ -1171,7 +1171,7 @@ def _partial_rocker_1(x, qd, p):
     t24 = t13*t14
     t25 = t23*t24
     t26 = dphi_beam*dphi_beam
-    t27 = -t25 + t26*t15
+    t27 = t26*t15 - t25
     t28 = t19 + t22 + t27
     t29 = t14*t6
     t30 = t17*t7
@@ -1382,7 +1382,7 @@ def _reduced_1(x, qd, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
@@ -1396,8 +1396,8 @@ def _reduced_1(x, qd, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_rod = Jd_inv0*(16.0*t13*t1*t6 - t12*t4)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     mu_rod_crank = K_crank_rod*mu_crank
@@ -1417,7 +1417,7 @@ def _reduced_1(x, qd, p):
     t24 = t13*t14
     t25 = t23*t24
     t26 = dphi_beam*dphi_beam
-    t27 = -t25 + t26*t15
+    t27 = t26*t15 - t25
     t28 = t19 + t22 + t27
     t29 = t14*t6
     t30 = t17*t7
@@ -1476,7 +1476,7 @@ def _reduced_1(x, qd, p):
         return None, 1
     acc_inv = 1.0/(acc_det)
     ddphi_crank = acc_inv*(t48*M_rocker_rocker - t49*M_crank_rocker)
-    ddphi_rocker = acc_inv*(-t48*M_crank_rocker + t49*M_crank_crank)
+    ddphi_rocker = acc_inv*(t49*M_crank_crank - t48*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
     return ([mu_crank, mu_rod_crank, mu_beam_crank, 0.0, 0.0, mu_rod_rocker, mu_beam_rocker, mu_rocker], [Jstar_crank, Jstar_rocker], [Mext_crank, Mext_rocker], [Min_crank, Min_rocker], [eps53_crank, eps53_rocker], [Jstar_crank, Jmix_crank_rocker, Jmix_crank_rocker, Jstar_rocker], [1.0, coupling_crank_rocker, coupling_crank_rocker, 1.0], [ddphi_crank, ddphi_rocker], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
@@ -1608,7 +1608,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -1622,8 +1622,8 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_rod = Jd_inv0*(16.0*t13*t1*t6 - t12*t4)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     t14 = 4.0*L
@@ -1639,7 +1639,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t24 = t13*t14
     t25 = t23*t24
     t26 = dphi_beam*dphi_beam
-    t27 = -t25 + t26*t15
+    t27 = t26*t15 - t25
     t28 = t19 + t22 + t27
     t29 = t14*t6
     t30 = t17*t7
@@ -1673,9 +1673,9 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     Qin_crank = -t47*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
     Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
     t48 = M1 + Qin_crank
-    tau_crank = -t48 + M_crank_crank*qdd_crank + M_crank_rocker*qdd_rocker
+    tau_crank = M_crank_crank*qdd_crank - t48 + M_crank_rocker*qdd_rocker
     t49 = M4 + Qin_rocker
-    tau_rocker = -t49 + M_crank_rocker*qdd_crank + M_rocker_rocker*qdd_rocker
+    tau_rocker = M_crank_rocker*qdd_crank - t49 + M_rocker_rocker*qdd_rocker
     return ([tau_crank, tau_rocker], ), 0
 
 
@@ -1777,7 +1777,7 @@ def _energy_1(x, qd, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -1790,7 +1790,7 @@ def _energy_1(x, qd, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     t14 = 4.0*L
     t15 = dphi_crank*dphi_crank
     t16 = dphi_rocker*dphi_rocker
@@ -1959,7 +1959,7 @@ def _points_1(x, qd, qdd, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -1973,8 +1973,8 @@ def _points_1(x, qd, qdd, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_rod = Jd_inv0*(16.0*t13*t1*t6 - t12*t4)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     t14 = 4.0*L
@@ -1990,7 +1990,7 @@ def _points_1(x, qd, qdd, p):
     t24 = t13*t14
     t25 = t23*t24
     t26 = dphi_beam*dphi_beam
-    t27 = -t25 + t26*t15
+    t27 = t26*t15 - t25
     t28 = t14*t6
     t29 = t17*t7
     t30 = t16*t29
@@ -2043,7 +2043,7 @@ def _points_1(x, qd, qdd, p):
     t71 = t16*H_crank_crank_beam + t23*H_rocker_rocker_beam + t68*H_crank_rocker_beam + K_crank_beam*qdd_crank + K_rocker_beam*qdd_rocker
     t72 = -t34 - t70
     t73 = 4.0*t12*L*qdd_rocker - t25
-    return ([0.0, 0.0, t29, t18, t29, t18, t53, t51, -t28 + t56, -t52, t56, t58, t55, t57, t56, t58], [0.0, 0.0, t60, t61, t60, t61, -t21*dphi_rod - t59, t31*dphi_rod + t61, t15*dphi_beam + t62, 4.0*t12*L*dphi_rocker - t28*dphi_beam, t62, t63, 0.0, 0.0, t62, t63], [0.0, 0.0, t65, t67, t65, t67, -t21*t69 - t32 - t64, 4.0*t0*t69*L - t22 - t66, t15*t71 + t36 - t70, t27 + t33*qdd_rocker - t28*t71, t72, t73, 0.0, 0.0, t72, t73], ), 0
+    return ([0.0, 0.0, t29, t18, t29, t18, t53, t51, t56 - t28, -t52, t56, t58, t55, t57, t56, t58], [0.0, 0.0, t60, t61, t60, t61, -t21*dphi_rod - t59, t31*dphi_rod + t61, t15*dphi_beam + t62, 4.0*t12*L*dphi_rocker - t28*dphi_beam, t62, t63, 0.0, 0.0, t62, t63], [0.0, 0.0, t65, t67, t65, t67, -t21*t69 - t32 - t64, 4.0*t0*t69*L - t22 - t66, t15*t71 + t36 - t70, t27 + t33*qdd_rocker - t28*t71, t72, t73, 0.0, 0.0, t72, t73], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
@@ -2181,7 +2181,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     t4 = t2*t3
     t5 = _sin(phi_rod)
     t6 = _cos(phi_beam)
-    Jd_det0 = -t0*t4 + 16.0*t1*t5*t6
+    Jd_det0 = 16.0*t1*t5*t6 - t0*t4
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t3 + t5*t5*t3)*(t2*t2*t3 + t6*t6*t3))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
@@ -2195,8 +2195,8 @@ def _accelerations_driver_chart_1(x, qd, p):
     K_crank_beam = Jd_inv0*(t0*t11 - t5*t9)
     t12 = _cos(phi_rocker)
     t13 = _sin(phi_rocker)
-    K_rocker_rod = Jd_inv0*(-t12*t4 + 16.0*t13*t1*t6)
-    K_rocker_beam = Jd_inv0*(-t0*t13*t3 + 16.0*t12*t1*t5)
+    K_rocker_rod = Jd_inv0*(16.0*t13*t1*t6 - t12*t4)
+    K_rocker_beam = Jd_inv0*(16.0*t12*t1*t5 - t0*t13*t3)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     t14 = 4.0*L
@@ -2212,7 +2212,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     t24 = t13*t14
     t25 = t23*t24
     t26 = dphi_beam*dphi_beam
-    t27 = -t25 + t26*t15
+    t27 = t26*t15 - t25
     t28 = t19 + t22 + t27
     t29 = t14*t6
     t30 = t17*t7
@@ -2257,7 +2257,7 @@ def _accelerations_driver_chart_1(x, qd, p):
         return None, 1
     acc_inv = 1.0/(acc_det)
     ddphi_crank = acc_inv*(t48*M_rocker_rocker - t49*M_crank_rocker)
-    ddphi_rocker = acc_inv*(-t48*M_crank_rocker + t49*M_crank_crank)
+    ddphi_rocker = acc_inv*(t49*M_crank_crank - t48*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
     return ([ddphi_crank, ddphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0
@@ -2502,15 +2502,15 @@ def _closed_form_1(x, p):
     phi_crank, phi_rocker, phi_rod, phi_beam = x
     L, _, _, _, _, _, _ = p
     t0 = 4.0*L
-    dyad0_P0 = -t0*_sin(phi_rocker) + 3.0*L*_sin(phi_crank) + L
-    dyad0_P1 = -t0*_cos(phi_rocker) + 3.0*L*_cos(phi_crank) - 8.0*L
+    dyad0_P0 = 3.0*L*_sin(phi_crank) - t0*_sin(phi_rocker) + L
+    dyad0_P1 = 3.0*L*_cos(phi_crank) - t0*_cos(phi_rocker) - 8.0*L
     dyad0_A = t0*dyad0_P1
     dyad0_B = t0*dyad0_P0
     dyad0_C = -1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t1 = dyad0_C*dyad0_C
     t2 = 1.0/(dyad0_h2)
-    dyad0_reach = -t1*t2 + 1.0
+    dyad0_reach = 1.0 - t1*t2
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -2520,7 +2520,7 @@ def _closed_form_1(x, p):
     dyad0_branch = -16.0*L*L*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t1 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t1)), dyad0_branch)
     t3 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t4 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
     phi_beam_closed = _atan2(t3, t4)
@@ -2694,7 +2694,7 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t10 = dyad0_C*dyad0_C
     t11 = 1.0/(dyad0_h2)
-    dyad0_reach = -t10*t11 + 1.0
+    dyad0_reach = 1.0 - t10*t11
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -2706,7 +2706,7 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_branch = -t13*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t10 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t10)), dyad0_branch)
     t14 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t15 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
     phi_beam_closed = _atan2(t14, t15)
@@ -2732,7 +2732,7 @@ def _forward_closed_form_1(x, qd, p):
     t19 = 12.0*t12
     t20 = t0*t19
     K_crank_rod = Jd_inv0*(12.0*t12*t7*phi_beam_sin - t20*phi_beam_cos)
-    K_crank_beam = Jd_inv0*(-t19*t7*phi_rod_sin + t20*phi_rod_cos)
+    K_crank_beam = Jd_inv0*(t20*phi_rod_cos - t19*t7*phi_rod_sin)
     K_rocker_rod = Jd_inv0*(t17*t3 - t18*t8)
     K_rocker_beam = Jd_inv0*(16.0*t12*t8*phi_rod_sin - t13*t3*phi_rod_cos)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
@@ -2755,7 +2755,7 @@ def _forward_closed_form_1(x, qd, p):
     dr_C_beam_crank_y = -t32*phi_beam_cos
     t33 = t31*K_rocker_beam
     dr_C_beam_rocker_x = t33*phi_beam_sin + t6
-    dr_C_beam_rocker_y = -t33*phi_beam_cos + t9
+    dr_C_beam_rocker_y = t9 - t33*phi_beam_cos
     t34 = t31*acc0_beam
     a0_C_beam_x = t22*t31*phi_beam_cos + t26 + t34*phi_beam_sin
     a0_C_beam_y = 2.0*t22*L*phi_beam_sin - t29 - t34*phi_beam_cos
@@ -2774,7 +2774,7 @@ def _forward_closed_form_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     t36 = M4 + Qin_rocker
     t37 = M1 + Qin_crank
-    ddphi_crank = acc_inv*(-t36*M_crank_rocker + t37*M_rocker_rocker)
+    ddphi_crank = acc_inv*(t37*M_rocker_rocker - t36*M_crank_rocker)
     ddphi_rocker = acc_inv*(t36*M_crank_crank - t37*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam

@@ -258,23 +258,24 @@ def accelerations(m, x, qd, p, t):
     form, and where it reports SINGULAR, the augmented equations in all coordinates
     (:func:`augmented_accelerations`). Returns ``acc, eps, status``. One state (1-D
     inputs) runs on plain floats where the driver chart answers."""
-    # the common one-state call (1-D arrays), checked cheaply; anything else by one_state
-    if type(x) is _ndarray and type(qd) is _ndarray and type(t) is float and x.ndim == 1 and qd.ndim == 1 and (
-            p is None or type(p) is _ndarray and p.ndim == 1):
-        one = (x.tolist(), qd.tolist(), None if p is None else p.tolist(), t)
-    else:
-        one = one_state((x, qd) if p is None else (x, qd, p), (t,))
-        if one is not None and p is None:
-            one.insert(2, None)
-    if one is not None:
-        try:
-            values, status = m.accelerations_driver_chart_1(*one)
-        except (ArithmeticError, ValueError, TypeError, IndexError):
-            status = m.singular  # Python's floats refuse: the NumPy path gives the status
-        if not status:
-            return _array(values[0]), _array(values[1]), _OK
-        if status != m.singular:
-            raise_for(m, status)
+    status = m.singular  # until the driver chart answers on plain floats
+    try:
+        if type(x) is _ndarray and type(qd) is _ndarray and type(t) is float and x.ndim == 1 and qd.ndim == 1 and (
+                p is None or type(p) is _ndarray and p.ndim == 1):  # the common one-state call, checked cheaply
+            values, status = m.accelerations_driver_chart_1(
+                x.tolist(), qd.tolist(), None if p is None else p.tolist(), t)
+        else:
+            one = one_state((x, qd) if p is None else (x, qd, p), (t,))
+            if one is not None:
+                if p is None:
+                    one.insert(2, None)
+                values, status = m.accelerations_driver_chart_1(*one)
+    except (ArithmeticError, ValueError, TypeError, IndexError):
+        pass  # Python's floats refuse: the NumPy path gives the status
+    if not status:
+        return _array(values[0]), _array(values[1]), _OK
+    if status != m.singular:
+        raise_for(m, status)
     x, qd, t = _flat(x), _flat(qd), _flat(t)
     nd, nc = m.n_drivers, m.n_drivers + m.n_dep
     shapes = [x.shape[:-1], qd.shape[:-1], t.shape]

@@ -327,7 +327,7 @@ def _newton_step_1(x):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -432,7 +432,7 @@ def _pose_check_1(x):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -514,7 +514,7 @@ def _influence_1(x):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -528,7 +528,7 @@ def _influence_1(x):
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     return ([K_crank_rod, K_rocker_rod, K_crank_beam, K_rocker_beam], ), 0
 
 
@@ -615,7 +615,7 @@ def _second_partials_1(x):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -629,7 +629,7 @@ def _second_partials_1(x):
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     t11 = 0.4*t1
     t12 = 0.3*t7
     t13 = 0.4*t3
@@ -724,7 +724,7 @@ def _velocities_1(x, qd):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -738,7 +738,7 @@ def _velocities_1(x, qd):
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     return ([dphi_crank, dphi_rocker, dphi_rod, dphi_beam], [dphi_crank, dphi_rod, dphi_beam, dphi_rocker], ), 0
@@ -858,7 +858,7 @@ def _partial_crank_1(x, qd):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
@@ -872,7 +872,7 @@ def _partial_crank_1(x, qd):
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     mu_rod_crank = K_crank_rod
@@ -1034,7 +1034,7 @@ def _partial_rocker_1(x, qd):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
@@ -1048,7 +1048,7 @@ def _partial_rocker_1(x, qd):
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     mu_rod_rocker = K_rocker_rod
@@ -1255,7 +1255,7 @@ def _reduced_1(x, qd):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
@@ -1269,7 +1269,7 @@ def _reduced_1(x, qd):
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     mu_rod_crank = K_crank_rod
@@ -1344,7 +1344,7 @@ def _reduced_1(x, qd):
     acc_inv = 1.0/(acc_det)
     t45 = Qin_rocker + 300.0
     t46 = Qin_crank + 200.0
-    ddphi_crank = acc_inv*(-t45*M_crank_rocker + t46*M_rocker_rocker)
+    ddphi_crank = acc_inv*(t46*M_rocker_rocker - t45*M_crank_rocker)
     ddphi_rocker = acc_inv*(t45*M_crank_crank - t46*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
@@ -1461,7 +1461,7 @@ def _inverse_dynamics_1(x, qd, qdd):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -1475,7 +1475,7 @@ def _inverse_dynamics_1(x, qd, qdd):
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     t11 = 0.4*t1
@@ -1613,7 +1613,7 @@ def _energy_1(x, qd):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -1625,7 +1625,7 @@ def _energy_1(x, qd):
     K_crank_beam = Jd_inv0*(t0*t8 - t3*t6)
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     t11 = dphi_crank*dphi_crank
     t12 = dphi_rocker*dphi_rocker
     t13 = 0.4*t10
@@ -1783,7 +1783,7 @@ def _points_1(x, qd, qdd):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
@@ -1797,7 +1797,7 @@ def _points_1(x, qd, qdd):
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     t11 = 0.4*t1
@@ -1861,8 +1861,8 @@ def _points_1(x, qd, qdd):
     t63 = t12*H_crank_crank_beam + t19*H_rocker_rocker_beam + t61*H_crank_rocker_beam + K_crank_beam*qdd_crank + K_rocker_beam*qdd_rocker
     t64 = t20*qdd_rocker
     t65 = -t29 - t64
-    t66 = -t21 + 0.4*t9*qdd_rocker
-    return ([0.0, 0.0, t24, t13, t24, t13, t48, t46, -t23 + t50, -t47, t50, t51, 0.8, -0.1, t50, t51], [0.0, 0.0, t53, t54, t53, t54, -t16*dphi_rod - t52, t26*dphi_rod + t54, t11*dphi_beam + t55, -t23*dphi_beam + 0.4*t9*dphi_rocker, t55, t56, 0.0, 0.0, t55, t56], [0.0, 0.0, t58, t60, t58, t60, -t16*t62 - t27 - t57, 0.4*t0*t62 - t17 - t59, t11*t63 + t31 - t64, t22 + t28*qdd_rocker - t23*t63, t65, t66, 0.0, 0.0, t65, t66], ), 0
+    t66 = 0.4*t9*qdd_rocker - t21
+    return ([0.0, 0.0, t24, t13, t24, t13, t48, t46, t50 - t23, -t47, t50, t51, 0.8, -0.1, t50, t51], [0.0, 0.0, t53, t54, t53, t54, -t16*dphi_rod - t52, t26*dphi_rod + t54, t11*dphi_beam + t55, 0.4*t9*dphi_rocker - t23*dphi_beam, t55, t56, 0.0, 0.0, t55, t56], [0.0, 0.0, t58, t60, t58, t60, -t16*t62 - t27 - t57, 0.4*t0*t62 - t17 - t59, t11*t63 + t31 - t64, t22 + t28*qdd_rocker - t23*t63, t65, t66, 0.0, 0.0, t65, t66], ), 0
 
 
 def accelerations_driver_chart(x, qd):
@@ -1986,7 +1986,7 @@ def _accelerations_driver_chart_1(x, qd):
     t2 = 0.16*t1
     t3 = _sin(phi_rod)
     t4 = _cos(phi_beam)
-    Jd_det0 = -t0*t2 + 0.16*t3*t4
+    Jd_det0 = 0.16*t3*t4 - t0*t2
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*t0*t0 + 0.16*t3*t3)*(0.16*t1*t1 + 0.16*t4*t4))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
@@ -2000,7 +2000,7 @@ def _accelerations_driver_chart_1(x, qd):
     t9 = _cos(phi_rocker)
     t10 = _sin(phi_rocker)
     K_rocker_rod = Jd_inv0*(0.16*t10*t4 - t2*t9)
-    K_rocker_beam = Jd_inv0*(-0.16*t0*t10 + 0.16*t3*t9)
+    K_rocker_beam = Jd_inv0*(0.16*t3*t9 - 0.16*t0*t10)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     t11 = 0.4*t1
@@ -2059,7 +2059,7 @@ def _accelerations_driver_chart_1(x, qd):
     acc_inv = 1.0/(acc_det)
     t45 = Qin_rocker + 300.0
     t46 = Qin_crank + 200.0
-    ddphi_crank = acc_inv*(-t45*M_crank_rocker + t46*M_rocker_rocker)
+    ddphi_crank = acc_inv*(t46*M_rocker_rocker - t45*M_crank_rocker)
     ddphi_rocker = acc_inv*(t45*M_crank_crank - t46*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
@@ -2296,7 +2296,7 @@ def _closed_form_1(x):
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t0 = dyad0_C*dyad0_C
     t1 = 1.0/(dyad0_h2)
-    dyad0_reach = -t0*t1 + 1.0
+    dyad0_reach = 1.0 - t0*t1
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -2306,7 +2306,7 @@ def _closed_form_1(x):
     dyad0_branch = -0.16*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t0 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t0)), dyad0_branch)
     t2 = dyad0_A*dyad0_root
     t3 = dyad0_B*dyad0_C
     t4 = t2 + t3
@@ -2316,7 +2316,7 @@ def _closed_form_1(x):
     if not (phi_beam_closed * 0.0 == 0.0):
         return None, 1
     dyad0_Q0 = -0.4*t2 - 0.4*t3 - dyad0_P0*dyad0_h2
-    dyad0_Q1 = -0.4*t5 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
+    dyad0_Q1 = 0.4*dyad0_B*dyad0_root - 0.4*t5 - dyad0_P1*dyad0_h2
     phi_rod_closed = _atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
@@ -2472,7 +2472,7 @@ def _forward_closed_form_1(x, qd):
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t8 = dyad0_C*dyad0_C
     t9 = 1.0/(dyad0_h2)
-    dyad0_reach = -t8*t9 + 1.0
+    dyad0_reach = 1.0 - t8*t9
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -2482,7 +2482,7 @@ def _forward_closed_form_1(x, qd):
     dyad0_branch = -0.16*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t8 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t8)), dyad0_branch)
     t10 = dyad0_A*dyad0_root
     t11 = dyad0_B*dyad0_C
     t12 = t10 + t11
@@ -2494,7 +2494,7 @@ def _forward_closed_form_1(x, qd):
     phi_beam_cos = t14*t9
     phi_beam_sin = t12*t9
     dyad0_Q0 = -0.4*t10 - 0.4*t11 - dyad0_P0*dyad0_h2
-    dyad0_Q1 = -0.4*t13 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
+    dyad0_Q1 = 0.4*dyad0_B*dyad0_root - 0.4*t13 - dyad0_P1*dyad0_h2
     phi_rod_closed = _atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
@@ -2509,10 +2509,10 @@ def _forward_closed_form_1(x, qd):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t18 = 0.12*t0
-    K_crank_rod = Jd_inv0*(-t18*phi_beam_cos + 0.12*t5*phi_beam_sin)
+    K_crank_rod = Jd_inv0*(0.12*t5*phi_beam_sin - t18*phi_beam_cos)
     K_crank_beam = Jd_inv0*(t18*phi_rod_cos - 0.12*t5*phi_rod_sin)
     K_rocker_rod = Jd_inv0*(t16*t2 - t17*t6)
-    K_rocker_beam = Jd_inv0*(-0.16*t2*phi_rod_cos + 0.16*t6*phi_rod_sin)
+    K_rocker_beam = Jd_inv0*(0.16*t6*phi_rod_sin - 0.16*t2*phi_rod_cos)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
     t19 = 0.4*phi_beam_cos
@@ -2532,7 +2532,7 @@ def _forward_closed_form_1(x, qd):
     dr_C_beam_crank_y = -t29*phi_beam_cos
     t30 = 0.2*K_rocker_beam
     dr_C_beam_rocker_x = t30*phi_beam_sin + t4
-    dr_C_beam_rocker_y = -t30*phi_beam_cos + t7
+    dr_C_beam_rocker_y = t7 - t30*phi_beam_cos
     t31 = 0.2*phi_beam_cos
     a0_C_beam_x = t20*t31 + t24 + 0.2*acc0_beam*phi_beam_sin
     a0_C_beam_y = 0.2*t20*phi_beam_sin - t27 - t31*acc0_beam
@@ -2553,7 +2553,7 @@ def _forward_closed_form_1(x, qd):
     acc_inv = 1.0/(acc_det)
     t35 = Qin_rocker + 300.0
     t36 = Qin_crank + 200.0
-    ddphi_crank = acc_inv*(-t35*M_crank_rocker + t36*M_rocker_rocker)
+    ddphi_crank = acc_inv*(t36*M_rocker_rocker - t35*M_crank_rocker)
     ddphi_rocker = acc_inv*(t35*M_crank_crank - t36*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam

@@ -549,7 +549,7 @@ def _influence_1(x, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -650,7 +650,7 @@ def _second_partials_1(x, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -759,7 +759,7 @@ def _velocities_1(x, qd, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -937,7 +937,7 @@ def _partial_crank_1(x, qd, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -987,7 +987,7 @@ def _partial_crank_1(x, qd, p):
     t36 = t30 + 0.24
     t37 = t29 + 0.12
     len_ground_K_link_C = _sqrt(t36*t36 + t37*t37)
-    t38 = -l0 + len_ground_K_link_C
+    t38 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t38*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t39 = JC2*K_crank_rod
@@ -1168,7 +1168,7 @@ def _partial_slide_1(x, qd, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -1212,7 +1212,7 @@ def _partial_slide_1(x, qd, p):
     t34 = t28 + 0.24
     t35 = t27 + 0.12
     len_ground_K_link_C = _sqrt(t34*t34 + t35*t35)
-    t36 = -l0 + len_ground_K_link_C
+    t36 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t36*k_
     M_slide_slide = t25*JC3 + t26*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
     t37 = 9.81*m3
@@ -1455,7 +1455,7 @@ def _reduced_1(x, qd, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -1518,7 +1518,7 @@ def _reduced_1(x, qd, p):
     t41 = t32 + 0.24
     t42 = t31 + 0.12
     len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
-    t43 = -l0 + len_ground_K_link_C
+    t43 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t43*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t44 = JC2*K_crank_rod
@@ -1564,7 +1564,7 @@ def _reduced_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     t58 = Q_slide + Qin_slide
     t59 = Q_crank + Qin_crank
-    ddphi_crank = acc_inv*(-t58*M_crank_slide + t59*M_slide_slide)
+    ddphi_crank = acc_inv*(t59*M_slide_slide - t58*M_crank_slide)
     dds_slide = acc_inv*(t58*M_crank_crank - t59*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
@@ -1742,7 +1742,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -1801,7 +1801,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     t41 = t32 + 0.24
     t42 = t31 + 0.12
     len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
-    t43 = -l0 + len_ground_K_link_C
+    t43 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t43*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t44 = JC2*K_crank_rod
@@ -1982,7 +1982,7 @@ def _energy_1(x, qd, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -2019,7 +2019,7 @@ def _energy_1(x, qd, p):
     t29 = t22 + 0.24
     t30 = t21 + 0.12
     len_ground_K_link_C = _sqrt(t29*t29 + t30*t30)
-    t31 = -l0 + len_ground_K_link_C
+    t31 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t31*k_
     M_crank_crank = t15*JC3 + t16*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t32 = JC2*K_crank_rod
@@ -2183,7 +2183,7 @@ def _points_1(x, qd, qdd, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -2230,7 +2230,7 @@ def _points_1(x, qd, qdd, p):
     t45 = t13*dphi_crank
     t46 = t11*qdd_crank + t20
     t47 = -t46
-    t48 = -t12*a*qdd_crank + t15
+    t48 = t15 - t12*a*qdd_crank
     t49 = -t48
     t50 = 2.0*t40
     t51 = t14*H_crank_crank_rod + t41*H_slide_slide_rod + t50*H_crank_slide_rod + K_crank_rod*qdd_crank + K_slide_rod*qdd_slide
@@ -2419,7 +2419,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     t10 = _sin(phi_crank)
     t11 = t10*a
     t12 = _cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -2478,7 +2478,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     t41 = t32 + 0.24
     t42 = t31 + 0.12
     len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
-    t43 = -l0 + len_ground_K_link_C
+    t43 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t43*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t44 = JC2*K_crank_rod
@@ -2510,7 +2510,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     t58 = Q_slide + Qin_slide
     t59 = Q_crank + Qin_crank
-    ddphi_crank = acc_inv*(-t58*M_crank_slide + t59*M_slide_slide)
+    ddphi_crank = acc_inv*(t59*M_slide_slide - t58*M_crank_slide)
     dds_slide = acc_inv*(t58*M_crank_crank - t59*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
@@ -2739,7 +2739,7 @@ def _augmented_1(x, xd, p):
     t22 = t15 + h + 0.24
     t23 = t17 - s_slide + 0.12
     len_ground_K_link_C = _sqrt(t22*t22 + t23*t23)
-    t24 = -l0 + len_ground_K_link_C
+    t24 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t24*k_
     M_crank_crank = J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
     M_crank_rod = m2*(dr_C_rod_crank_x*dr_C_rod_rod_x + dr_C_rod_crank_y*dr_C_rod_rod_y)
@@ -2749,7 +2749,7 @@ def _augmented_1(x, xd, p):
     M_rod_rod = JC2 + m2*(dr_C_rod_rod_x*dr_C_rod_rod_x + dr_C_rod_rod_y*dr_C_rod_rod_y)
     t25 = 9.81*m2
     t26 = t25*dr_C_rod_crank_y + 9.81*dr_C_crank_crank_y*m1
-    Q_crank = -t26 + M1
+    Q_crank = M1 - t26
     t27 = tension_ground_K_link_C/len_ground_K_link_C
     t28 = t23*t27
     t29 = -t28
@@ -2757,7 +2757,7 @@ def _augmented_1(x, xd, p):
     t30 = 9.81*dr_C_link_link_y*m3
     t31 = t22*t27*dr_link_C_link_y
     t32 = t28*dr_link_C_link_x
-    Q_link = -t30 + t31 + t32
+    Q_link = t31 - t30 + t32
     t33 = t25*dr_C_rod_rod_y
     Q_rod = -t33
     Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
@@ -2831,11 +2831,11 @@ def _closed_form_1(x, p):
     dyad0_P1 = a*_cos(phi_crank) - s_slide
     dyad0_A = b*dyad0_P1
     dyad0_B = b*dyad0_P0
-    dyad0_C = -1.0/2.0*b*b + (1.0/2.0)*c*c - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_C = (1.0/2.0)*c*c - 1.0/2.0*b*b - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t0 = dyad0_C*dyad0_C
     t1 = 1.0/(dyad0_h2)
-    dyad0_reach = -t0*t1 + 1.0
+    dyad0_reach = 1.0 - t0*t1
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -2845,7 +2845,7 @@ def _closed_form_1(x, p):
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t0 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t0)), dyad0_branch)
     t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
     phi_rod_closed = _atan2(t2, t3)
@@ -3045,11 +3045,11 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_B = b*dyad0_P0
     t5 = b*b
     t6 = c*c
-    dyad0_C = -1.0/2.0*t5 + (1.0/2.0)*t6 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_C = (1.0/2.0)*t6 - 1.0/2.0*t5 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t7 = dyad0_C*dyad0_C
     t8 = 1.0/(dyad0_h2)
-    dyad0_reach = -t7*t8 + 1.0
+    dyad0_reach = 1.0 - t7*t8
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -3059,7 +3059,7 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t7 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t7)), dyad0_branch)
     t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
     phi_rod_closed = _atan2(t9, t10)
@@ -3077,13 +3077,13 @@ def _forward_closed_form_1(x, qd, p):
     phi_link_sin = t11*dyad0_Q0
     t12 = c*phi_link_cos
     t13 = b*phi_rod_sin
-    Jd_det0 = -t12*t13 + b*c*phi_link_sin*phi_rod_cos
+    Jd_det0 = b*c*phi_link_sin*phi_rod_cos - t12*t13
     Jd_sing0 = Jd_det0*Jd_det0/((t5*phi_rod_cos*phi_rod_cos + t5*phi_rod_sin*phi_rod_sin)*(t6*phi_link_cos*phi_link_cos + t6*phi_link_sin*phi_link_sin))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t14 = b*phi_rod_cos
-    K_crank_link = Jd_inv0*(-t1*t14 + t3*a*b*phi_rod_sin)
+    K_crank_link = Jd_inv0*(t3*a*b*phi_rod_sin - t1*t14)
     t15 = c*phi_link_sin
     K_crank_rod = Jd_inv0*(t1*t12 - t15*t4)
     K_slide_link = -t14*Jd_inv0
@@ -3126,7 +3126,7 @@ def _forward_closed_form_1(x, qd, p):
     dr_C_link_slide_y = -1.0/2.0*t33
     t34 = (1.0/2.0)*acc0_link
     a0_C_link_x = t15*t34 + (1.0/2.0)*t19
-    a0_C_link_y = -t12*t34 + (1.0/2.0)*t18*c*phi_link_sin
+    a0_C_link_y = (1.0/2.0)*t18*c*phi_link_sin - t12*t34
     dr_link_C_crank_x = t30
     dr_link_C_crank_y = -t31
     dr_link_C_slide_x = t32 + 1.0
@@ -3134,7 +3134,7 @@ def _forward_closed_form_1(x, qd, p):
     t35 = t15 + h + 0.24
     t36 = t12 + t2 + 0.12
     len_ground_K_link_C = _sqrt(t35*t35 + t36*t36)
-    tension_ground_K_link_C = k_*(-l0 + len_ground_K_link_C)
+    tension_ground_K_link_C = k_*(len_ground_K_link_C - l0)
     M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + JC3*K_crank_link*K_crank_link + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t37 = JC2*K_crank_rod
     t38 = JC3*K_crank_link
@@ -3157,7 +3157,7 @@ def _forward_closed_form_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     t43 = Q_slide + Qin_slide
     t44 = Q_crank + Qin_crank
-    ddphi_crank = acc_inv*(-t43*M_crank_slide + t44*M_slide_slide)
+    ddphi_crank = acc_inv*(t44*M_slide_slide - t43*M_crank_slide)
     dds_slide = acc_inv*(t43*M_crank_crank - t44*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod

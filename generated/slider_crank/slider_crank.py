@@ -870,7 +870,7 @@ def _partial_crank_1(x, qd, p):
     a0_C_crank_y = -t17*t24
     t26 = t16 - 0.055*t4
     dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
-    t27 = -0.055*t0 + t1
+    t27 = t1 - 0.055*t0
     t28 = -t27
     dr_C_rod_crank_y = t28*K_crank_rod
     a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
@@ -1067,7 +1067,7 @@ def _reduced_1(x, qd, p):
     a0_C_crank_y = -t17*t24
     t26 = t16 - 0.055*t4
     dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
-    t27 = -0.055*t0 + t1
+    t27 = t1 - 0.055*t0
     t28 = -t27
     dr_C_rod_crank_y = t28*K_crank_rod
     a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
@@ -1234,7 +1234,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     a0_C_crank_y = -t17*t24
     t26 = t16 - 0.055*t4
     dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
-    t27 = -0.055*t0 + t1
+    t27 = t1 - 0.055*t0
     t28 = -t27
     dr_C_rod_crank_y = t28*K_crank_rod
     a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
@@ -1244,7 +1244,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     Q_crank = -t29 - Fgas*K_crank_guide + M1
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
     t30 = Q_crank + Qin_crank
-    tau_crank = -t30 + M_crank_crank*qdd_crank
+    tau_crank = M_crank_crank*qdd_crank - t30
     return ([tau_crank], ), 0
 
 
@@ -1372,7 +1372,7 @@ def _energy_1(x, qd, p):
     dr_C_crank_crank_y = t20
     t21 = t16 - 0.055*t4
     dr_C_rod_crank_x = t21*K_crank_rod + K_crank_guide
-    t22 = -0.055*t0 + t1
+    t22 = t1 - 0.055*t0
     t23 = -t22
     dr_C_rod_crank_y = t23*K_crank_rod
     M_crank_crank = t18*JC2 + J1A + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
@@ -1509,7 +1509,7 @@ def _points_1(x, qd, qdd, p):
     t25 = -t16
     t26 = t17*H_crank_crank_rod + K_crank_rod*qdd_crank
     t27 = t17*H_crank_crank_guide + K_crank_guide*qdd_crank
-    return ([0.0, 0.0, t14, t15, -t24, t25, s_guide, 0.0, s_guide, 0.0], [0.0, 0.0, -t15*dphi_crank, t14*dphi_crank, t16*dphi_rod + ds_guide, -t1*dphi_rod, ds_guide, 0.0, ds_guide, 0.0], [0.0, 0.0, -t15*qdd_crank - t21, t9*qdd_crank*r - t18, t16*t26 + t22 + t27, -t1*t26 + t20, t27, 0.0, t27, 0.0], ), 0
+    return ([0.0, 0.0, t14, t15, -t24, t25, s_guide, 0.0, s_guide, 0.0], [0.0, 0.0, -t15*dphi_crank, t14*dphi_crank, t16*dphi_rod + ds_guide, -t1*dphi_rod, ds_guide, 0.0, ds_guide, 0.0], [0.0, 0.0, -t15*qdd_crank - t21, t9*qdd_crank*r - t18, t16*t26 + t22 + t27, t20 - t1*t26, t27, 0.0, t27, 0.0], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
@@ -1659,7 +1659,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     a0_C_crank_y = -t17*t24
     t26 = t16 - 0.055*t4
     dr_C_rod_crank_x = t26*K_crank_rod + K_crank_guide
-    t27 = -0.055*t0 + t1
+    t27 = t1 - 0.055*t0
     t28 = -t27
     dr_C_rod_crank_y = t28*K_crank_rod
     a0_C_rod_x = t19*t27 + t26*acc0_rod + acc0_guide
@@ -1825,11 +1825,11 @@ def _augmented_1(x, xd, p):
     a0_C_crank_y = -t1*t4
     t5 = _sin(phi_rod)
     t6 = t5*l
-    t7 = -0.055*t5 + t6
+    t7 = t6 - 0.055*t5
     dr_C_rod_rod_x = t7
     t8 = _cos(phi_rod)
     t9 = t8*l
-    t10 = -0.055*t8 + t9
+    t10 = t9 - 0.055*t8
     dr_C_rod_rod_y = -t10
     t11 = dphi_rod*dphi_rod
     a0_C_rod_x = t10*t11
@@ -1839,7 +1839,7 @@ def _augmented_1(x, xd, p):
     M_rod_guide = dr_C_rod_rod_x*m2
     M_guide_guide = m2 + m3
     t12 = 9.81*dr_C_crank_crank_y*m1
-    Q_crank = -t12 + M1
+    Q_crank = M1 - t12
     t13 = 9.81*dr_C_rod_rod_y*m2
     Q_rod = -t13
     Q_guide = -Fgas
@@ -1909,7 +1909,7 @@ def _closed_form_1(x, p):
     dyad0_h2 = dyad0_B*dyad0_B
     t0 = dyad0_C*dyad0_C
     t1 = 1.0/(dyad0_h2)
-    dyad0_reach = -t0*t1 + 1.0
+    dyad0_reach = 1.0 - t0*t1
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -1920,7 +1920,7 @@ def _closed_form_1(x, p):
     dyad0_branch = -dyad0_turn*l
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t0 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t0)), dyad0_branch)
     t3 = dyad0_B*dyad0_C
     t4 = dyad0_B*dyad0_root
     phi_rod_closed = _atan2(t3, -t4)
@@ -2058,7 +2058,7 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_h2 = dyad0_B*dyad0_B
     t2 = dyad0_C*dyad0_C
     t3 = 1.0/(dyad0_h2)
-    dyad0_reach = -t2*t3 + 1.0
+    dyad0_reach = 1.0 - t2*t3
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
@@ -2069,7 +2069,7 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_branch = -dyad0_turn*l
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = _copysign(_sqrt(max(0.0, -t2 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t2)), dyad0_branch)
     t5 = dyad0_B*dyad0_C
     t6 = dyad0_B*dyad0_root
     phi_rod_closed = _atan2(t5, -t6)
@@ -2122,7 +2122,7 @@ def _forward_closed_form_1(x, qd, p):
     a0_C_rod_x = t20*t25 + t24*acc0_rod + acc0_guide
     a0_C_rod_y = t20*t24 + t26*acc0_rod
     M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
-    Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
+    Q_crank = M1 - Fgas*K_crank_guide - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
     acc_det = M_crank_crank
     if not (acc_det > 0.0):

@@ -98,6 +98,21 @@ class MathMechPrinter(IdentifierPrinting, _FloatPrinting, PythonCodePrinter):
             return "_" + name
         return super()._module_format(fqn, register=False)
 
+    def _print_Add(self, expr, order=None):
+        """SymPy's sum, but ``y - x`` where it prints ``-x + y``: the same number to the
+        last bit (negation is exact and addition commutes) and one negation fewer."""
+        prec = precedence(expr)
+        parts = []
+        for term in self._as_ordered_terms(expr, order=order):
+            t = self._print(term)
+            neg = t.startswith("-") and not term.is_Add
+            t = t[1:] if neg else t
+            parts.append((neg, f"({t})" if precedence(term) < prec or term.is_Add else t))
+        if len(parts) > 1 and parts[0][0] and not parts[1][0]:
+            parts[0], parts[1] = parts[1], parts[0]
+        return ("-" if parts[0][0] else "") + parts[0][1] + "".join(
+            (" - " if neg else " + ") + t for neg, t in parts[1:])
+
     def _print_Integer(self, expr):
         """Integers as floats (``16.0*t1``, the same product as ``16*t1``): CPython
         specializes float-by-float arithmetic only, not a mixed int and float."""
