@@ -71,6 +71,7 @@ traj_acc done n k i it st big small xmax factor prev scale resid step w q v g ep
 eps53 Jmix coupling phi jac dets sing K H xd tau T V power sign sign0 sign1 a2 a3 a4 v2 v3 v4 qs vs xs gdep
 closes active x2 x3 x4 s2 s3 s4 s1 q_new v_new x_new acc_new flipped ok shape stage signs values
 mass force gamma grad jac_x traj_xd traj_chart chart xdd work one _DEP_IS_ANGLE _MECHANISM _runtime _util _os _sys _spec
+_ndarray _array _OK
 mpmath NAME SPEC_HASH GENERATOR COORDINATES RATES DRIVERS DEPENDENT BODIES PARAMETERS DEFAULTS FOLDED OUTPUTS
 STATUS_OK STATUS_SINGULAR STATUS_NO_INERTIA STATUS_ASSEMBLY_FAILED STATUS_BRANCH TIME_DEPENDENT SINGULAR_TOL
 MASS_RDET_TOL OPERATION_COUNTS SingularPoseError AssemblyError RESIDUAL_TOL NEWTON_STOP_TOL STEP_TOL MAX_ANGLE_STEP

@@ -131,6 +131,9 @@ OUTPUTS = {
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 SingularPoseError = _runtime.SingularPoseError
 AssemblyError = _runtime.AssemblyError
+_ndarray = np.ndarray
+_array = np.array
+_OK = np.int32(STATUS_OK)
 
 
 def residual(x, p=DEFAULTS):
@@ -2878,6 +2881,15 @@ def accelerations(x, qd, p=DEFAULTS):
     ``acc`` and ``eps`` are within ACCURACY_BOUND (relative, normwise) of the exact answer for
     these inputs. Returns ``acc, eps, status``.
     """
+    if (type(x) is _ndarray and type(qd) is _ndarray and type(p) is _ndarray
+            and x.ndim == 1 and qd.ndim == 1 and p.ndim == 1):
+        # one state: the runtime's first step (the driver chart on plain floats) without its dispatch
+        try:
+            values, status = _accelerations_driver_chart_1(x.tolist(), qd.tolist(), p.tolist())
+        except (ArithmeticError, ValueError, TypeError, IndexError):
+            status = STATUS_SINGULAR  # Python's floats refuse: the runtime answers
+        if not status:
+            return _array(values[0]), _array(values[1]), _OK
     return _runtime.accelerations(_MECHANISM, x, qd, p, 0.0)
 
 
