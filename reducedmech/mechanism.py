@@ -12,12 +12,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from os import PathLike
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .bundled import resolve
 from .classical import ClassicalResult, ClassicalSolver
+from .compiled import lambdified
 from .derivations import derive
 from .dynamics import DerivedMechanism
 from .errors import MobilityError, SingularPoseError, SpecError
@@ -26,8 +27,9 @@ from .model import Instant, Model
 from .numeric import compile_program
 from .partition import AugmentedAnswer, AugmentedSystem, equilibrated_cond
 from .partition import answer as partition_answer
+from .progress import asked, step
 from .quantities import Kind, Quantity
-from .spec import BUNDLED, bundled_spec, load_spec
+from .spec import load_spec
 from .tolerances import ACCURACY_BOUND, MASS_ERROR_FACTOR, REDUCED_ERROR_FACTOR, UNIT_ROUNDOFF
 
 __all__ = ["load", "Mechanism", "Equations", "ReducedResult", "State", "Solution"]
@@ -57,11 +59,7 @@ def _mass_condition(vals: Mapping[Quantity, float], drivers: tuple[str, ...], mu
 def load(path: str | PathLike[str] | None = None) -> "Mechanism":
     """Load a spec file (TOML or JSON), or a bundled example by name (``"fourbar"``);
     with no path, the bundled paper five-bar."""
-    if path is None:
-        return Mechanism(load_spec(bundled_spec()))
-    if str(path) in BUNDLED and not Path(str(path)).exists():
-        return Mechanism(load_spec(bundled_spec(str(path))))
-    return Mechanism(load_spec(path))
+    return Mechanism(load_spec(resolve(path)))
 
 
 @dataclass(frozen=True)
@@ -153,9 +151,13 @@ class Mechanism:
     def chain(self) -> Chain:
         return Chain(self.model)
 
-    def derive(self) -> "Equations":
-        """Derive (once) and return the :class:`Equations`."""
-        return self._equations
+    def derive(self, progress: bool = False) -> "Equations":
+        """Derive (once) and return the :class:`Equations`; ``progress``: a bar over the
+        derivation's phases on a terminal when it takes long (:mod:`reducedmech.progress`)."""
+        if not progress:  # the common call (once derived, every evaluation asks again): no context
+            return self._equations
+        with asked():
+            return self._equations
 
     @cached_property
     def _equations(self) -> "Equations":
@@ -168,11 +170,14 @@ class Mechanism:
 
     @cached_property
     def _angle_gradients_fn(self) -> Callable[..., list[list[float]]]:
-        import sympy as sp
+        def build() -> tuple[Any, Any]:
+            import sympy as sp
 
-        chain = self.chain
-        grads = [[sp.diff(chain.theta[b], c) for c in chain.coords] for b in self.model.bodies]
-        return sp.lambdify((self.model.parameters,), grads, dummify=True, modules="math")
+            chain = self.chain
+            return ((self.model.parameters,),
+                    [[sp.diff(chain.theta[b], c) for c in chain.coords] for b in self.model.bodies])
+
+        return lambdified(self.model, "Mechanism.angle_gradients", build)
 
     def angle_gradients(self, params: tuple[float, ...]) -> np.ndarray:
         """``d(theta_body)/dx`` (bodies x coordinates): every body's angle is linear in the
@@ -232,11 +237,12 @@ class Mechanism:
 
     @cached_property
     def _pose_fn(self) -> Callable[..., list[float]]:
-        import sympy as sp
+        def build() -> tuple[Any, Any]:
+            chain = self.chain
+            return ((chain.coords, self.model.parameters),
+                    [e for b in self.model.bodies for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])])
 
-        chain = self.chain
-        exprs = [e for b in self.model.bodies for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])]
-        return sp.lambdify((chain.coords, self.model.parameters), exprs, dummify=True, modules="math")
+        return lambdified(self.model, "Mechanism.body_poses", build)
 
     def body_poses(self, state: State) -> dict[str, tuple[float, float, float]]:
         """Every body's frame origin and angle at an assembled state: ``{body: (x, y, theta)}``."""
@@ -267,13 +273,16 @@ class Mechanism:
         Raises :class:`SingularPoseError` when neither method can answer.
         """
         st = instant if isinstance(instant, State) else self.assemble(instant, params, mu)
+        step("the reduced mechanisms")  # the phases of an enclosing progress stage (the CLI's)
         try:
             red = self.derive().evaluate(st)
         except SingularPoseError as exc:
             if any(st.rates):
                 raise  # moving through a dead centre: the true accelerations are unbounded
+            step("the classical method")
             cla = self.classical(st)  # at rest; raises in turn where the classical route is singular too
             return Solution({k: float(v) for k, v in cla.accelerations.items()}, "classical", st, None, cla, exc)
+        step("the classical method")
         try:
             return Solution(dict(red.accelerations), red.route, st, red, self.classical(st))
         except SingularPoseError:
@@ -306,17 +315,20 @@ class Equations:
     @cached_property
     def _indicator_fn(self) -> Callable[..., list[float]]:
         d = self.derived
-        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], d.singular + [d.mass_det])
+        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], d.singular + [d.mass_det],
+                               cache_as=(d.model, "Equations.indicator"))
 
     @cached_property
     def _evaluate_fn(self) -> Callable[..., list[float]]:
         d = self.derived
-        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()))
+        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,)], list(self._outputs.values()),
+                               cache_as=(d.model, "Equations.evaluate"))
 
     @cached_property
     def _inverse_fn(self) -> Callable[..., list[float]]:
         d = self.derived
-        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,), d.qdd], list(d.tau))
+        return compile_program(d.program, [d.coords, d.rates, d.params, (d.time,), d.qdd], list(d.tau),
+                               cache_as=(d.model, "Equations.inverse_dynamics"))
 
     def inverse_dynamics(self, state: State, accelerations: Mapping[str, float]) -> dict[str, float]:
         """The driving moments (forces for sliders) that prescribed driver ``accelerations``

@@ -245,6 +245,10 @@ def solve_position(m, drivers, guess, p, max_iter):
     return x, status[()]
 
 
+_ndarray = np.ndarray
+_array = np.array
+
+
 def _flat(a):
     return np.asarray(a, dtype=float)
 
@@ -254,23 +258,24 @@ def accelerations(m, x, qd, p, t):
     form, and where it reports SINGULAR, the augmented equations in all coordinates
     (:func:`augmented_accelerations`). Returns ``acc, eps, status``. One state (1-D
     inputs) runs on plain floats where the driver chart answers."""
-    if type(x) is np.ndarray and x.ndim == 1 and type(qd) is np.ndarray and qd.ndim == 1 and type(t) is float \
-            and (p is None or type(p) is np.ndarray and p.ndim == 1):  # the common one-state call, checked cheaply
-        one = [x.tolist(), qd.tolist(), None if p is None else p.tolist(), t]
-    else:
-        one = one_state((x, qd) if p is None else (x, qd, p), (t,))
-        if one is not None and p is None:
-            one.insert(2, None)
-    if one is not None:
-        try:
-            out = m.accelerations_driver_chart_1(*one)
-        except (ArithmeticError, ValueError, TypeError, IndexError):
-            out = None  # Python's floats refuse: the NumPy path gives the status
-        if out is not None and out[1] != m.singular:
-            if out[1]:
-                raise_for(m, out[1])
-            values = out[0]
-            return np.array(values[0]), np.array(values[1]), _OK
+    status = m.singular  # until the driver chart answers on plain floats
+    try:
+        if type(x) is _ndarray and type(qd) is _ndarray and type(t) is float and x.ndim == 1 and qd.ndim == 1 and (
+                p is None or type(p) is _ndarray and p.ndim == 1):  # the common one-state call, checked cheaply
+            values, status = m.accelerations_driver_chart_1(
+                x.tolist(), qd.tolist(), None if p is None else p.tolist(), t)
+        else:
+            one = one_state((x, qd) if p is None else (x, qd, p), (t,))
+            if one is not None:
+                if p is None:
+                    one.insert(2, None)
+                values, status = m.accelerations_driver_chart_1(*one)
+    except (ArithmeticError, ValueError, TypeError, IndexError):
+        pass  # Python's floats refuse: the NumPy path gives the status
+    if not status:
+        return _array(values[0]), _array(values[1]), _OK
+    if status != m.singular:
+        raise_for(m, status)
     x, qd, t = _flat(x), _flat(qd), _flat(t)
     nd, nc = m.n_drivers, m.n_drivers + m.n_dep
     shapes = [x.shape[:-1], qd.shape[:-1], t.shape]
@@ -587,7 +592,7 @@ def _step_all(m, t, dt, X, XD, A0, p, scale):
     return X1, XD1, ok2 & ok3 & ok4 & closed
 
 
-def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
+def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps, progress=None):
     """Law of motion by the classical fixed-step Runge-Kutta method (order 4). In the
     drivers' chart (every stage does the position analysis, warm-started from the last
     dependent coordinates, and the exact accelerations) while the condition number of its
@@ -597,7 +602,8 @@ def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
     below RETURN_COND, when the drivers' chart takes over again with its determinants'
     signs as they are then. A state whose status turns nonzero stops there. Returns ``t,
     x, xd, acc, chart, status, done`` (``xd``: all coordinates' rates; chart: 0 the
-    drivers', 1 all coordinates)."""
+    drivers', 1 all coordinates). ``progress``: None, or a callable given the time
+    reached after every step (a progress bar's; it does not change the steps)."""
     q = np.asarray(drivers0, dtype=float)
     v = np.asarray(qd0, dtype=float)
     g = np.asarray(guess, dtype=float)
@@ -683,6 +689,8 @@ def simulate_rk4(m, drivers0, qd0, guess, p, t0, dt, nsteps):
         X[n + 1][ok], XD[n + 1][ok], ACC[n + 1][ok] = x_new[ok], xd_new[ok], acc_new[ok]
         CHART[n + 1][ok] = chart[ok]
         done += ok
+        if progress is not None:
+            progress(t + dt)
     t = t0 + dt * np.arange(nsteps + 1)
     return (t, X.reshape((nsteps + 1,) + batch + (nc,)), XD.reshape((nsteps + 1,) + batch + (nc,)),
             ACC.reshape((nsteps + 1,) + batch + (s,)), CHART.reshape((nsteps + 1,) + batch)[()],

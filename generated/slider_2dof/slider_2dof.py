@@ -46,6 +46,7 @@ Bodies (order of ``omega``, ``eps`` and ``mu``): crank, rod, link, slider.
 """
 
 import math
+from math import atan2 as _atan2, copysign as _copysign, cos as _cos, floor as _floor, sin as _sin, sqrt as _sqrt
 
 import numpy as np
 
@@ -141,6 +142,9 @@ OUTPUTS = {
 _DEP_IS_ANGLE = np.array([1, 1, ], dtype=bool)
 SingularPoseError = _runtime.SingularPoseError
 AssemblyError = _runtime.AssemblyError
+_ndarray = np.ndarray
+_array = np.array
+_OK = np.int32(STATUS_OK)
 
 
 def residual(x, p=DEFAULTS):
@@ -197,17 +201,17 @@ def _residual_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, s_slide, phi_link, phi_rod = x
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
-    t8 = math.sin(phi_crank)
+    t8 = _sin(phi_crank)
     t9 = t8*a
-    t10 = math.cos(phi_crank)
+    t10 = _cos(phi_crank)
     t11 = t10*a
     t12 = t1 + t11
     t13 = t5 - s_slide
@@ -258,13 +262,13 @@ def _jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     _, _, phi_link, phi_rod = x
     _, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     return ([-t3, -t7, t5, t1], ), 0
 
@@ -341,13 +345,13 @@ def _newton_step_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, s_slide, phi_link, phi_rod = x
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -356,9 +360,9 @@ def _newton_step_1(x, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     t13 = t12*a
     t14 = t1 + t13
     t15 = t5 - s_slide
@@ -445,13 +449,13 @@ def _pose_check_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, s_slide, phi_link, phi_rod = x
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -459,9 +463,9 @@ def _pose_check_1(x, p):
     Jd_sing0 = Jd_det0*Jd_det0/((t0*t0*t8 + t6*t6*t8)*(t2*t2*t9 + t4*t4*t9))
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
+    t12 = _cos(phi_crank)
     t13 = t12*a
     t14 = t1 + t13
     t15 = t5 - s_slide
@@ -530,13 +534,13 @@ def _influence_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, _, phi_link, phi_rod = x
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -545,10 +549,10 @@ def _influence_1(x, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -631,13 +635,13 @@ def _second_partials_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, _, phi_link, phi_rod = x
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -646,10 +650,10 @@ def _second_partials_1(x, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -740,13 +744,13 @@ def _velocities_1(x, qd, p):
     phi_crank, _, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -755,17 +759,17 @@ def _velocities_1(x, qd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
     K_slide_rod = t5*Jd_inv0
     dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
     dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
-    return ([dphi_crank, ds_slide, dphi_link, dphi_rod], [dphi_crank, dphi_rod, dphi_link, 0], ), 0
+    return ([dphi_crank, ds_slide, dphi_link, dphi_rod], [dphi_crank, dphi_rod, dphi_link, 0.0], ), 0
 
 
 def partial_crank(x, qd, p=DEFAULTS):
@@ -918,13 +922,13 @@ def _partial_crank_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, _, _, M1, _, k_, l0, mu_crank, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -933,10 +937,10 @@ def _partial_crank_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -985,8 +989,8 @@ def _partial_crank_1(x, qd, p):
     dr_link_C_crank_y = -t28
     t36 = t30 + 0.24
     t37 = t29 + 0.12
-    len_ground_K_link_C = math.sqrt(t36*t36 + t37*t37)
-    t38 = -l0 + len_ground_K_link_C
+    len_ground_K_link_C = _sqrt(t36*t36 + t37*t37)
+    t38 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t38*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t39 = JC2*K_crank_rod
@@ -1009,7 +1013,7 @@ def _partial_crank_1(x, qd, p):
     Mext_crank = Q_crank*mu_crank
     Min_crank = Qin_crank*mu_crank
     eps53_crank = mu_crank*(Mext_crank + Min_crank)/Jstar_crank
-    return ([mu_crank, mu_rod_crank, mu_link_crank, 0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
+    return ([mu_crank, mu_rod_crank, mu_link_crank, 0.0], [Jstar_crank], [Mext_crank], [Min_crank], [eps53_crank], ), 0
 
 
 def partial_slide(x, qd, p=DEFAULTS):
@@ -1149,13 +1153,13 @@ def _partial_slide_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, _, _, m2, JC2, m3, JC3, m4, _, _, Fs, k_, l0, _, mu_slide = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1164,10 +1168,10 @@ def _partial_slide_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -1199,19 +1203,19 @@ def _partial_slide_1(x, qd, p):
     a0_C_rod_x = -t21 - 1.0/2.0*t22 - 1.0/2.0*t7*acc0_rod
     a0_C_rod_y = (1.0/2.0)*t0*acc0_rod*b - t15 - 1.0/2.0*t17
     t30 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t30 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t30 + 1.0
     t31 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t31
     t32 = t3*acc0_link
     a0_C_link_x = (1.0/2.0)*t23 + (1.0/2.0)*t32
     t33 = t5*acc0_link
     a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t33
-    dr_link_C_slide_x = t30 + 1
+    dr_link_C_slide_x = t30 + 1.0
     dr_link_C_slide_y = -t31
     t34 = t28 + 0.24
     t35 = t27 + 0.12
-    len_ground_K_link_C = math.sqrt(t34*t34 + t35*t35)
-    t36 = -l0 + len_ground_K_link_C
+    len_ground_K_link_C = _sqrt(t34*t34 + t35*t35)
+    t36 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t36*k_
     M_slide_slide = t25*JC3 + t26*JC2 + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
     t37 = 9.81*m3
@@ -1228,7 +1232,7 @@ def _partial_slide_1(x, qd, p):
     Mext_slide = Q_slide*mu_slide
     Min_slide = Qin_slide*mu_slide
     eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
-    return ([0, mu_rod_slide, mu_link_slide, 0], [Jstar_slide], [Mext_slide], [Min_slide], [eps53_slide], ), 0
+    return ([0.0, mu_rod_slide, mu_link_slide, 0.0], [Jstar_slide], [Mext_slide], [Min_slide], [eps53_slide], ), 0
 
 
 def reduced(x, qd, p=DEFAULTS):
@@ -1436,13 +1440,13 @@ def _reduced_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, mu_crank, mu_slide = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1451,10 +1455,10 @@ def _reduced_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -1503,7 +1507,7 @@ def _reduced_1(x, qd, p):
     dr_C_link_crank_x = (1.0/2.0)*t27
     dr_C_link_crank_y = -1.0/2.0*t28
     t37 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t37 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t37 + 1.0
     t38 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t38
     t39 = t3*acc0_link
@@ -1512,12 +1516,12 @@ def _reduced_1(x, qd, p):
     a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t40
     dr_link_C_crank_x = t27
     dr_link_C_crank_y = -t28
-    dr_link_C_slide_x = t37 + 1
+    dr_link_C_slide_x = t37 + 1.0
     dr_link_C_slide_y = -t38
     t41 = t32 + 0.24
     t42 = t31 + 0.12
-    len_ground_K_link_C = math.sqrt(t41*t41 + t42*t42)
-    t43 = -l0 + len_ground_K_link_C
+    len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
+    t43 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t43*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t44 = JC2*K_crank_rod
@@ -1553,7 +1557,7 @@ def _reduced_1(x, qd, p):
     eps53_slide = mu_slide*(Mext_slide + Min_slide)/Jstar_slide
     Jmix_crank_slide = M_crank_slide*mu_crank*mu_slide
     t57 = M_crank_crank*M_slide_slide
-    coupling_crank_slide = abs(M_crank_slide)/math.sqrt(t57)
+    coupling_crank_slide = abs(M_crank_slide)/_sqrt(t57)
     acc_det = t57 - M_crank_slide*M_crank_slide
     if not (acc_det > 0.0):
         return None, 2
@@ -1563,11 +1567,11 @@ def _reduced_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     t58 = Q_slide + Qin_slide
     t59 = Q_crank + Qin_crank
-    ddphi_crank = acc_inv*(-t58*M_crank_slide + t59*M_slide_slide)
+    ddphi_crank = acc_inv*(t59*M_slide_slide - t58*M_crank_slide)
     dds_slide = acc_inv*(t58*M_crank_crank - t59*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
-    return ([mu_crank, mu_rod_crank, mu_link_crank, 0, 0, mu_rod_slide, mu_link_slide, 0], [Jstar_crank, Jstar_slide], [Mext_crank, Mext_slide], [Min_crank, Min_slide], [eps53_crank, eps53_slide], [Jstar_crank, Jmix_crank_slide, Jmix_crank_slide, Jstar_slide], [1, coupling_crank_slide, coupling_crank_slide, 1], [ddphi_crank, dds_slide], [dphi_crank, dphi_rod, dphi_link, 0], [ddphi_crank, ddphi_rod, ddphi_link, 0], ), 0
+    return ([mu_crank, mu_rod_crank, mu_link_crank, 0.0, 0.0, mu_rod_slide, mu_link_slide, 0.0], [Jstar_crank, Jstar_slide], [Mext_crank, Mext_slide], [Min_crank, Min_slide], [eps53_crank, eps53_slide], [Jstar_crank, Jmix_crank_slide, Jmix_crank_slide, Jstar_slide], [1.0, coupling_crank_slide, coupling_crank_slide, 1.0], [ddphi_crank, dds_slide], [dphi_crank, dphi_rod, dphi_link, 0.0], [ddphi_crank, ddphi_rod, ddphi_link, 0.0], ), 0
 
 
 def inverse_dynamics(x, qd, qdd, p=DEFAULTS):
@@ -1723,13 +1727,13 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     dphi_crank, ds_slide = qd
     qdd_crank, qdd_slide = qdd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1738,10 +1742,10 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -1786,7 +1790,7 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     dr_C_link_crank_x = (1.0/2.0)*t27
     dr_C_link_crank_y = -1.0/2.0*t28
     t37 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t37 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t37 + 1.0
     t38 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t38
     t39 = t3*acc0_link
@@ -1795,12 +1799,12 @@ def _inverse_dynamics_1(x, qd, qdd, p):
     a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t40
     dr_link_C_crank_x = t27
     dr_link_C_crank_y = -t28
-    dr_link_C_slide_x = t37 + 1
+    dr_link_C_slide_x = t37 + 1.0
     dr_link_C_slide_y = -t38
     t41 = t32 + 0.24
     t42 = t31 + 0.12
-    len_ground_K_link_C = math.sqrt(t41*t41 + t42*t42)
-    t43 = -l0 + len_ground_K_link_C
+    len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
+    t43 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t43*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t44 = JC2*K_crank_rod
@@ -1963,13 +1967,13 @@ def _energy_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -1978,10 +1982,10 @@ def _energy_1(x, qd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -2008,17 +2012,17 @@ def _energy_1(x, qd, p):
     dr_C_link_crank_x = (1.0/2.0)*t17
     dr_C_link_crank_y = -1.0/2.0*t18
     t27 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t27 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t27 + 1.0
     t28 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t28
     dr_link_C_crank_x = t17
     dr_link_C_crank_y = -t18
-    dr_link_C_slide_x = t27 + 1
+    dr_link_C_slide_x = t27 + 1.0
     dr_link_C_slide_y = -t28
     t29 = t22 + 0.24
     t30 = t21 + 0.12
-    len_ground_K_link_C = math.sqrt(t29*t29 + t30*t30)
-    t31 = -l0 + len_ground_K_link_C
+    len_ground_K_link_C = _sqrt(t29*t29 + t30*t30)
+    t31 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t31*k_
     M_crank_crank = t15*JC3 + t16*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t32 = JC2*K_crank_rod
@@ -2164,13 +2168,13 @@ def _points_1(x, qd, qdd, p):
     dphi_crank, ds_slide = qd
     qdd_crank, qdd_slide = qdd
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -2179,10 +2183,10 @@ def _points_1(x, qd, qdd, p):
     if not (Jd_sing0 >= BLOCK_SINGULAR_TOL * BLOCK_SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -2229,12 +2233,12 @@ def _points_1(x, qd, qdd, p):
     t45 = t13*dphi_crank
     t46 = t11*qdd_crank + t20
     t47 = -t46
-    t48 = -t12*a*qdd_crank + t15
+    t48 = t15 - t12*a*qdd_crank
     t49 = -t48
-    t50 = 2*t40
+    t50 = 2.0*t40
     t51 = t14*H_crank_crank_rod + t41*H_slide_slide_rod + t50*H_crank_slide_rod + K_crank_rod*qdd_crank + K_slide_rod*qdd_slide
     t52 = t14*H_crank_crank_link + t41*H_slide_slide_link + t50*H_crank_slide_link + K_crank_link*qdd_crank + K_slide_link*qdd_slide
-    return ([0, 0, t13, t11, t13, t11, t36, t38, -t37, -t39, s_slide, t42, s_slide, t42], [0, 0, t44, t45, t44, t45, -t7*dphi_rod - t43, t1*dphi_rod + t45, t3*dphi_link + ds_slide, -t5*dphi_link, ds_slide, 0, ds_slide, 0], [0, 0, t47, t49, t47, t49, -t21 - t7*t51 - t46, t0*t51*b - t17 - t48, t22 + t3*t52 + qdd_slide, t19 - t5*t52, qdd_slide, 0, qdd_slide, 0], ), 0
+    return ([0.0, 0.0, t13, t11, t13, t11, t36, t38, -t37, -t39, s_slide, t42, s_slide, t42], [0.0, 0.0, t44, t45, t44, t45, -t7*dphi_rod - t43, t1*dphi_rod + t45, t3*dphi_link + ds_slide, -t5*dphi_link, ds_slide, 0.0, ds_slide, 0.0], [0.0, 0.0, t47, t49, t47, t49, -t21 - t7*t51 - t46, t0*t51*b - t17 - t48, t22 + t3*t52 + qdd_slide, t19 - t5*t52, qdd_slide, 0.0, qdd_slide, 0.0], ), 0
 
 
 def accelerations_driver_chart(x, qd, p=DEFAULTS):
@@ -2400,13 +2404,13 @@ def _accelerations_driver_chart_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
-    t0 = math.cos(phi_rod)
+    t0 = _cos(phi_rod)
     t1 = t0*b
-    t2 = math.sin(phi_link)
+    t2 = _sin(phi_link)
     t3 = t2*c
-    t4 = math.cos(phi_link)
+    t4 = _cos(phi_link)
     t5 = t4*c
-    t6 = math.sin(phi_rod)
+    t6 = _sin(phi_rod)
     t7 = t6*b
     Jd_det0 = t1*t3 - t5*t7
     t8 = b*b
@@ -2415,10 +2419,10 @@ def _accelerations_driver_chart_1(x, qd, p):
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t10 = math.sin(phi_crank)
+    t10 = _sin(phi_crank)
     t11 = t10*a
-    t12 = math.cos(phi_crank)
-    K_crank_link = Jd_inv0*(-t1*t11 + t12*t6*a*b)
+    t12 = _cos(phi_crank)
+    K_crank_link = Jd_inv0*(t12*t6*a*b - t1*t11)
     t13 = t12*a
     K_crank_rod = Jd_inv0*(t11*t5 - t13*t3)
     K_slide_link = -t1*Jd_inv0
@@ -2463,7 +2467,7 @@ def _accelerations_driver_chart_1(x, qd, p):
     dr_C_link_crank_x = (1.0/2.0)*t27
     dr_C_link_crank_y = -1.0/2.0*t28
     t37 = t3*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t37 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t37 + 1.0
     t38 = t5*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t38
     t39 = t3*acc0_link
@@ -2472,12 +2476,12 @@ def _accelerations_driver_chart_1(x, qd, p):
     a0_C_link_y = (1.0/2.0)*t18*t2*c - 1.0/2.0*t40
     dr_link_C_crank_x = t27
     dr_link_C_crank_y = -t28
-    dr_link_C_slide_x = t37 + 1
+    dr_link_C_slide_x = t37 + 1.0
     dr_link_C_slide_y = -t38
     t41 = t32 + 0.24
     t42 = t31 + 0.12
-    len_ground_K_link_C = math.sqrt(t41*t41 + t42*t42)
-    t43 = -l0 + len_ground_K_link_C
+    len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
+    t43 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t43*k_
     M_crank_crank = t25*JC3 + t26*JC2 + J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t44 = JC2*K_crank_rod
@@ -2509,11 +2513,11 @@ def _accelerations_driver_chart_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     t58 = Q_slide + Qin_slide
     t59 = Q_crank + Qin_crank
-    ddphi_crank = acc_inv*(-t58*M_crank_slide + t59*M_slide_slide)
+    ddphi_crank = acc_inv*(t59*M_slide_slide - t58*M_crank_slide)
     dds_slide = acc_inv*(t58*M_crank_crank - t59*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
-    return ([ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0], ), 0
+    return ([ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0.0], ), 0
 
 
 def constraint_jacobian(x, p=DEFAULTS):
@@ -2559,16 +2563,16 @@ def _constraint_jacobian_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, _, phi_link, phi_rod = x
     a, b, c, _, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    t0 = math.sin(phi_crank)
-    t1 = math.cos(phi_crank)
+    t0 = _sin(phi_crank)
+    t1 = _cos(phi_crank)
     t2 = t0*a
     t3 = -t2
     t4 = t1*a
-    t5 = b*math.sin(phi_rod)
-    t6 = b*math.cos(phi_rod)
-    t7 = c*math.sin(phi_link)
-    t8 = c*math.cos(phi_link)
-    return ([t3, -1, -t7, -t5, t4, 0, t8, t6], ), 0
+    t5 = b*_sin(phi_rod)
+    t6 = b*_cos(phi_rod)
+    t7 = c*_sin(phi_link)
+    t8 = c*_cos(phi_link)
+    return ([t3, -1.0, -t7, -t5, t4, 0.0, t8, t6], ), 0
 
 
 def augmented(x, xd, p=DEFAULTS):
@@ -2697,10 +2701,10 @@ def _augmented_1(x, xd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, _, dphi_link, dphi_rod = xd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0 = p
-    t0 = math.sin(phi_crank)
+    t0 = _sin(phi_crank)
     t1 = 0.035*t0
     dr_C_crank_crank_x = -t1
-    t2 = math.cos(phi_crank)
+    t2 = _cos(phi_crank)
     t3 = 0.035*t2
     dr_C_crank_crank_y = t3
     t4 = dphi_crank*dphi_crank
@@ -2711,10 +2715,10 @@ def _augmented_1(x, xd, p):
     dr_C_rod_crank_x = t6
     t7 = t2*a
     dr_C_rod_crank_y = t7
-    t8 = b*math.sin(phi_rod)
+    t8 = b*_sin(phi_rod)
     t9 = (1.0/2.0)*t8
     dr_C_rod_rod_x = -t9
-    t10 = b*math.cos(phi_rod)
+    t10 = b*_cos(phi_rod)
     t11 = (1.0/2.0)*t10
     dr_C_rod_rod_y = t11
     t12 = t4*t7
@@ -2722,10 +2726,10 @@ def _augmented_1(x, xd, p):
     a0_C_rod_x = -t11*t13 - t12
     t14 = t4*t5
     a0_C_rod_y = -t13*t9 - t14
-    t15 = c*math.sin(phi_link)
+    t15 = c*_sin(phi_link)
     t16 = (1.0/2.0)*t15
     dr_C_link_link_x = t16
-    t17 = c*math.cos(phi_link)
+    t17 = c*_cos(phi_link)
     t18 = (1.0/2.0)*t17
     dr_C_link_link_y = -t18
     t19 = dphi_link*dphi_link
@@ -2737,8 +2741,8 @@ def _augmented_1(x, xd, p):
     t21 = t15*t19
     t22 = t15 + h + 0.24
     t23 = t17 - s_slide + 0.12
-    len_ground_K_link_C = math.sqrt(t22*t22 + t23*t23)
-    t24 = -l0 + len_ground_K_link_C
+    len_ground_K_link_C = _sqrt(t22*t22 + t23*t23)
+    t24 = len_ground_K_link_C - l0
     tension_ground_K_link_C = t24*k_
     M_crank_crank = J1A + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
     M_crank_rod = m2*(dr_C_rod_crank_x*dr_C_rod_rod_x + dr_C_rod_crank_y*dr_C_rod_rod_y)
@@ -2748,7 +2752,7 @@ def _augmented_1(x, xd, p):
     M_rod_rod = JC2 + m2*(dr_C_rod_rod_x*dr_C_rod_rod_x + dr_C_rod_rod_y*dr_C_rod_rod_y)
     t25 = 9.81*m2
     t26 = t25*dr_C_rod_crank_y + 9.81*dr_C_crank_crank_y*m1
-    Q_crank = -t26 + M1
+    Q_crank = M1 - t26
     t27 = tension_ground_K_link_C/len_ground_K_link_C
     t28 = t23*t27
     t29 = -t28
@@ -2756,14 +2760,14 @@ def _augmented_1(x, xd, p):
     t30 = 9.81*dr_C_link_link_y*m3
     t31 = t22*t27*dr_link_C_link_y
     t32 = t28*dr_link_C_link_x
-    Q_link = -t30 + t31 + t32
+    Q_link = t31 - t30 + t32
     t33 = t25*dr_C_rod_rod_y
     Q_rod = -t33
     Qin_crank = -m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
     Qin_slide = -a0_C_link_x*m3
     Qin_link = -m3*(a0_C_link_x*dr_C_link_link_x + a0_C_link_y*dr_C_link_link_y)
     Qin_rod = -m2*(a0_C_rod_x*dr_C_rod_rod_x + a0_C_rod_y*dr_C_rod_rod_y)
-    return ([M_crank_crank, 0, 0, M_crank_rod, 0, M_slide_slide, M_slide_link, 0, 0, M_slide_link, M_link_link, 0, M_crank_rod, 0, 0, M_rod_rod], [Q_crank + Qin_crank, Q_slide + Qin_slide, Q_link + Qin_link, Q_rod + Qin_rod], [-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], [1, 0, 0, 0, 0, 0, 0, 1, 0, 0, 1, 0, 0, 0, 0, 0], ), 0
+    return ([M_crank_crank, 0.0, 0.0, M_crank_rod, 0.0, M_slide_slide, M_slide_link, 0.0, 0.0, M_slide_link, M_link_link, 0.0, M_crank_rod, 0.0, 0.0, M_rod_rod], [Q_crank + Qin_crank, Q_slide + Qin_slide, Q_link + Qin_link, Q_rod + Qin_rod], [-t10*t13 - t12 - t20, -t13*t8 - t14 - t21], [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0], ), 0
 
 
 def closed_form(x, p=DEFAULTS):
@@ -2826,33 +2830,33 @@ def _closed_form_1(x, p):
     ``(None, status)`` at the first failed check."""
     phi_crank, s_slide, phi_link, phi_rod = x
     a, b, c, h, _, _, _, _, _, _, _, _, _, _, _, _ = p
-    dyad0_P0 = a*math.sin(phi_crank) + h
-    dyad0_P1 = a*math.cos(phi_crank) - s_slide
+    dyad0_P0 = a*_sin(phi_crank) + h
+    dyad0_P1 = a*_cos(phi_crank) - s_slide
     dyad0_A = b*dyad0_P1
     dyad0_B = b*dyad0_P0
-    dyad0_C = -1.0/2.0*b*b + (1.0/2.0)*c*c - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_C = (1.0/2.0)*c*c - 1.0/2.0*b*b - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t0 = dyad0_C*dyad0_C
     t1 = 1.0/(dyad0_h2)
-    dyad0_reach = -t0*t1 + 1
+    dyad0_reach = 1.0 - t0*t1
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_link - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_link - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_turn = phi_link - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link - phi_rod)/3.141592653589793 + 1.0/2.0)
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t0 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t0)), dyad0_branch)
     t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_rod_closed = math.atan2(t2, t3)
+    phi_rod_closed = _atan2(t2, t3)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
     dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
-    phi_link_closed = math.atan2(c*dyad0_Q0, c*dyad0_Q1)
+    phi_link_closed = _atan2(c*dyad0_Q0, c*dyad0_Q1)
     if not (phi_link_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_link_closed, phi_rod_closed], ), 0
@@ -3033,42 +3037,42 @@ def _forward_closed_form_1(x, qd, p):
     phi_crank, s_slide, phi_link, phi_rod = x
     dphi_crank, ds_slide = qd
     a, b, c, h, m1, J1A, m2, JC2, m3, JC3, m4, _, M1, Fs, k_, l0, _, _ = p
-    t0 = math.sin(phi_crank)
+    t0 = _sin(phi_crank)
     t1 = t0*a
     dyad0_P0 = t1 + h
     t2 = -s_slide
-    t3 = math.cos(phi_crank)
+    t3 = _cos(phi_crank)
     t4 = t3*a
     dyad0_P1 = t2 + t4
     dyad0_A = b*dyad0_P1
     dyad0_B = b*dyad0_P0
     t5 = b*b
     t6 = c*c
-    dyad0_C = -1.0/2.0*t5 + (1.0/2.0)*t6 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
+    dyad0_C = (1.0/2.0)*t6 - 1.0/2.0*t5 - 1.0/2.0*dyad0_P0*dyad0_P0 - 1.0/2.0*dyad0_P1*dyad0_P1
     dyad0_h2 = dyad0_A*dyad0_A + dyad0_B*dyad0_B
     t7 = dyad0_C*dyad0_C
     t8 = 1.0/(dyad0_h2)
-    dyad0_reach = -t7*t8 + 1
+    dyad0_reach = 1.0 - t7*t8
     if not (dyad0_reach >= -DYAD_REACH_TOL):
         return None, 3
-    dyad0_margin = math.sqrt(max(0, dyad0_reach))
+    dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_link - phi_rod - 2*math.pi*math.floor((1.0/2.0)*(phi_link - phi_rod)/math.pi + 1.0/2.0)
+    dyad0_turn = phi_link - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link - phi_rod)/3.141592653589793 + 1.0/2.0)
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
-    dyad0_root = math.copysign(math.sqrt(max(0, -t7 + dyad0_h2)), dyad0_branch)
+    dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t7)), dyad0_branch)
     t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
     t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_rod_closed = math.atan2(t9, t10)
+    phi_rod_closed = _atan2(t9, t10)
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     phi_rod_cos = t10*t8
     phi_rod_sin = t8*t9
     dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
     dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
-    phi_link_closed = math.atan2(c*dyad0_Q0, c*dyad0_Q1)
+    phi_link_closed = _atan2(c*dyad0_Q0, c*dyad0_Q1)
     if not (phi_link_closed * 0.0 == 0.0):
         return None, 1
     t11 = t8/c
@@ -3076,13 +3080,13 @@ def _forward_closed_form_1(x, qd, p):
     phi_link_sin = t11*dyad0_Q0
     t12 = c*phi_link_cos
     t13 = b*phi_rod_sin
-    Jd_det0 = -t12*t13 + b*c*phi_link_sin*phi_rod_cos
+    Jd_det0 = b*c*phi_link_sin*phi_rod_cos - t12*t13
     Jd_sing0 = Jd_det0*Jd_det0/((t5*phi_rod_cos*phi_rod_cos + t5*phi_rod_sin*phi_rod_sin)*(t6*phi_link_cos*phi_link_cos + t6*phi_link_sin*phi_link_sin))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
     t14 = b*phi_rod_cos
-    K_crank_link = Jd_inv0*(-t1*t14 + t3*a*b*phi_rod_sin)
+    K_crank_link = Jd_inv0*(t3*a*b*phi_rod_sin - t1*t14)
     t15 = c*phi_link_sin
     K_crank_rod = Jd_inv0*(t1*t12 - t15*t4)
     K_slide_link = -t14*Jd_inv0
@@ -3120,20 +3124,20 @@ def _forward_closed_form_1(x, qd, p):
     t31 = t12*K_crank_link
     dr_C_link_crank_y = -1.0/2.0*t31
     t32 = t15*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t32 + 1
+    dr_C_link_slide_x = (1.0/2.0)*t32 + 1.0
     t33 = t12*K_slide_link
     dr_C_link_slide_y = -1.0/2.0*t33
     t34 = (1.0/2.0)*acc0_link
     a0_C_link_x = t15*t34 + (1.0/2.0)*t19
-    a0_C_link_y = -t12*t34 + (1.0/2.0)*t18*c*phi_link_sin
+    a0_C_link_y = (1.0/2.0)*t18*c*phi_link_sin - t12*t34
     dr_link_C_crank_x = t30
     dr_link_C_crank_y = -t31
-    dr_link_C_slide_x = t32 + 1
+    dr_link_C_slide_x = t32 + 1.0
     dr_link_C_slide_y = -t33
     t35 = t15 + h + 0.24
     t36 = t12 + t2 + 0.12
-    len_ground_K_link_C = math.sqrt(t35*t35 + t36*t36)
-    tension_ground_K_link_C = k_*(-l0 + len_ground_K_link_C)
+    len_ground_K_link_C = _sqrt(t35*t35 + t36*t36)
+    tension_ground_K_link_C = k_*(len_ground_K_link_C - l0)
     M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + JC3*K_crank_link*K_crank_link + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
     t37 = JC2*K_crank_rod
     t38 = JC3*K_crank_link
@@ -3156,11 +3160,11 @@ def _forward_closed_form_1(x, qd, p):
     acc_inv = 1.0/(acc_det)
     t43 = Q_slide + Qin_slide
     t44 = Q_crank + Qin_crank
-    ddphi_crank = acc_inv*(-t43*M_crank_slide + t44*M_slide_slide)
+    ddphi_crank = acc_inv*(t44*M_slide_slide - t43*M_crank_slide)
     dds_slide = acc_inv*(t43*M_crank_crank - t44*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
-    return ([phi_link_closed, phi_rod_closed], [ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0], ), 0
+    return ([phi_link_closed, phi_rod_closed], [ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0.0], ), 0
 
 
 # The kernels as the runtime calls them.
@@ -3260,6 +3264,15 @@ def accelerations(x, qd, p=DEFAULTS):
     ``acc`` and ``eps`` are within ACCURACY_BOUND (relative, normwise) of the exact answer for
     these inputs. Returns ``acc, eps, status``.
     """
+    if (type(x) is _ndarray and type(qd) is _ndarray and type(p) is _ndarray
+            and x.ndim == 1 and qd.ndim == 1 and p.ndim == 1):
+        # one state: the runtime's first step (the driver chart on plain floats) without its dispatch
+        try:
+            values, status = _accelerations_driver_chart_1(x.tolist(), qd.tolist(), p.tolist())
+        except (ArithmeticError, ValueError, TypeError, IndexError):
+            status = STATUS_SINGULAR  # Python's floats refuse: the runtime answers
+        if not status:
+            return _array(values[0]), _array(values[1]), _OK
     return _runtime.accelerations(_MECHANISM, x, qd, p, 0.0)
 
 
