@@ -127,6 +127,14 @@ def _half_turn(z):
     return z - 2 * sp.pi * sp.floor(z / (2 * sp.pi) + sp.Rational(1, 2))
 
 
+def _nearest_turn(z, guess):
+    """``z`` plus the whole turns that bring it within half a turn of ``guess``: a
+    closed-form angle as the guess winds (an angle past ``pi``, or after turns)."""
+    # Most often no whole turn lies between: the test spares the rounding call.
+    return sp.Piecewise((z, sp.Abs(guess - z) <= sp.pi),
+                        (z + 2 * sp.pi * sp.floor((guess - z) / (2 * sp.pi) + sp.Rational(1, 2)), True))
+
+
 def _sine_factor(e):
     """``(k, z)`` for ``e = k sin z`` or ``k cos z = k sin(z + pi/2)`` with ``k`` free of
     sines and cosines, else None."""
@@ -179,6 +187,8 @@ class _Builder:
         ``atan2(y, x)``, ``direction = (x, y, r)`` gives its cosine ``x / r`` and sine ``y / r``."""
         sym = self.dep[col]
         name = self.chain.dependent_names[col]
+        if direction is not None:  # atan2's principal value, moved to the guess's turn
+            expr = _nearest_turn(expr, sym)
         self.solved[sym] = self.program.assign(Quantity(Kind.CLOSED_COORD, coordinate=name, label=sym.name), expr,
                                                force=True)
         if direction is not None:

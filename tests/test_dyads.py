@@ -194,6 +194,30 @@ def test_a_cold_guess_keeps_the_specs_branch(name, rng):
     assert done > 100
 
 
+@pytest.mark.parametrize("name", ["paper_fivebar", "fourbar", "slider_crank", "slider_2dof"])
+def test_a_closed_form_angle_winds_with_its_guess(name):
+    """Every dependent angle of the closed form comes within half a turn of its guess
+    (the guess after whole turns, or past pi), in the NumPy and C modules alike: the
+    spec's pose with turns added to each angle's guess is that pose with those turns."""
+    mech = mechanism(name)
+    mod, cmod = numpy_module(mech), c_module(mech)
+    st0 = mech.assemble()
+    p = np.array(st0.params)
+    s = len(mech.model.drivers)
+    x0 = np.array(st0.coords)
+    angle = np.array(mech.chain.coord_is_angle)[s:]
+    for turns in (-3, -1, 1, 4):
+        shift = np.where(angle, 2 * math.pi * turns, 0.0)
+        guess = x0[s:] + shift + 0.01
+        solved, status = mod.closed_form(np.r_[x0[:s], guess], p)
+        assert int(status) == 0 and np.max(np.abs(np.asarray(solved) - (x0[s:] + shift))) < 1e-9
+        for solve in (mod.solve_position, cmod.solve_position):
+            x, status = solve(x0[:s], guess, p)
+            assert status == 0 and np.max(np.abs(x[s:] - (x0[s:] + shift))) < 1e-9
+        x, _, _, status = cmod.forward_batch(x0[None, :s], np.zeros((1, s)), guess[None], p)
+        assert status[0] == 0 and np.max(np.abs(x[0, s:] - (x0[s:] + shift))) < 1e-9
+
+
 def test_unreachable_drivers_fail_to_assemble_as_newton_does():
     """Drivers the five-bar cannot reach: status ASSEMBLY_FAILED (3) from the closed form,
     in NumPy and C, as from reducedmech's Newton."""

@@ -107,7 +107,7 @@ RETURN_COND = 10.0
 DYAD_REACH_TOL = 1e-09
 #: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
 DYAD_MARGIN_TOL = 0.01
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 64, "pose_check": 51, "influence": 41, "second_partials": 61, "velocities": 43, "partial_crank": 185, "reduced": 192, "inverse_dynamics": 179, "energy": 128, "points": 138, "accelerations_driver_chart": 183, "constraint_jacobian": 15, "augmented": 128, "closed_form": 65, "forward_closed_form": 248, }
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 64, "pose_check": 51, "influence": 41, "second_partials": 61, "velocities": 43, "partial_crank": 185, "reduced": 192, "inverse_dynamics": 179, "energy": 128, "points": 138, "accelerations_driver_chart": 183, "constraint_jacobian": 15, "augmented": 128, "closed_form": 84, "forward_closed_form": 267, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -2160,7 +2160,7 @@ def closed_form(x, p=DEFAULTS):
         the dependent coordinates (closed form, or the guess where a group has none)
     status : ndarray of int or int
 
-    Operation count after CSE: 65.
+    Operation count after CSE: 84.
     """
     one = _runtime.one_state((x, p,), ())
     if one is not None:
@@ -2189,17 +2189,23 @@ def closed_form(x, p=DEFAULTS):
         status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad0_turn = phi_coupler - phi_rocker - 2*np.pi*np.floor((1.0/2.0)*(phi_coupler - phi_rocker)/np.pi + 1.0/2.0)
+        t2 = (1.0/2.0)/np.pi
+        t3 = 2*np.pi
+        dyad0_turn = -t3*np.floor(t2*(phi_coupler - phi_rocker) + 1.0/2.0) + phi_coupler - phi_rocker
         dyad0_branch = b*c*dyad0_turn
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad0_h2)), dyad0_branch)
-        t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-        t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-        phi_coupler_closed = np.arctan2(t2, t3)
+        t4 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t5 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        t6 = np.arctan2(t4, t5)
+        t7 = -t6 + phi_coupler
+        phi_coupler_closed = np.select([np.less_equal(abs(t7), np.pi),True], [t6,t3*np.floor(t2*t7 + 1.0/2.0) + t6], default=np.nan)
         status = np.where((status == 0) & ~(phi_coupler_closed * 0.0 == 0.0), 1, status)
-        dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
-        dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
-        phi_rocker_closed = np.arctan2(-c*dyad0_Q0, -c*dyad0_Q1)
+        dyad0_Q0 = -t4*b - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t5*b - dyad0_P1*dyad0_h2
+        t8 = np.arctan2(-c*dyad0_Q0, -c*dyad0_Q1)
+        t9 = -t8 + phi_rocker
+        phi_rocker_closed = np.select([np.less_equal(abs(t9), np.pi),True], [t8,t3*np.floor(t2*t9 + 1.0/2.0) + t8], default=np.nan)
         status = np.where((status == 0) & ~(phi_rocker_closed * 0.0 == 0.0), 1, status)
         solved = _runtime.pack([phi_rocker_closed, phi_coupler_closed], batch, (2, ))
     return _runtime.finish(_MECHANISM, status, (solved,))
@@ -2224,19 +2230,25 @@ def _closed_form_1(x, p):
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_coupler - phi_rocker - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_coupler - phi_rocker)/3.141592653589793 + 1.0/2.0)
+    t2 = (1.0/2.0)/3.141592653589793
+    t3 = 2.0*3.141592653589793
+    dyad0_turn = phi_coupler - t3*_floor(t2*(phi_coupler - phi_rocker) + 1.0/2.0) - phi_rocker
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t0)), dyad0_branch)
-    t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-    t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_coupler_closed = _atan2(t2, t3)
+    t4 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t5 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    t6 = _atan2(t4, t5)
+    t7 = phi_coupler - t6
+    phi_coupler_closed = ((t6) if (abs(t7) <= 3.141592653589793) else (t3*_floor(t2*t7 + 1.0/2.0) + t6))
     if not (phi_coupler_closed * 0.0 == 0.0):
         return None, 1
-    dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
-    dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
-    phi_rocker_closed = _atan2(-c*dyad0_Q0, -c*dyad0_Q1)
+    dyad0_Q0 = -t4*b - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t5*b - dyad0_P1*dyad0_h2
+    t8 = _atan2(-c*dyad0_Q0, -c*dyad0_Q1)
+    t9 = phi_rocker - t8
+    phi_rocker_closed = ((t8) if (abs(t9) <= 3.141592653589793) else (t3*_floor(t2*t9 + 1.0/2.0) + t8))
     if not (phi_rocker_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_rocker_closed, phi_coupler_closed], ), 0
@@ -2255,7 +2267,7 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 248.
+    Operation count after CSE: 267.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -2302,67 +2314,73 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad0_turn = phi_coupler - phi_rocker - 2*np.pi*np.floor((1.0/2.0)*(phi_coupler - phi_rocker)/np.pi + 1.0/2.0)
-        t8 = b*c
-        dyad0_branch = t8*dyad0_turn
+        t8 = (1.0/2.0)/np.pi
+        t9 = 2*np.pi
+        dyad0_turn = -t9*np.floor(t8*(phi_coupler - phi_rocker) + 1.0/2.0) + phi_coupler - phi_rocker
+        t10 = b*c
+        dyad0_branch = t10*dyad0_turn
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t6 + dyad0_h2)), dyad0_branch)
-        t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-        t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-        phi_coupler_closed = np.arctan2(t9, t10)
+        t11 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t12 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        t13 = np.arctan2(t11, t12)
+        t14 = -t13 + phi_coupler
+        phi_coupler_closed = np.select([np.less_equal(abs(t14), np.pi),True], [t13,t13 + t9*np.floor(t14*t8 + 1.0/2.0)], default=np.nan)
         status = np.where((status == 0) & ~(phi_coupler_closed * 0.0 == 0.0), 1, status)
-        phi_coupler_cos = t10*t7
-        phi_coupler_sin = t7*t9
-        dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
-        dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
-        phi_rocker_closed = np.arctan2(-c*dyad0_Q0, -c*dyad0_Q1)
+        phi_coupler_cos = t12*t7
+        phi_coupler_sin = t11*t7
+        dyad0_Q0 = -t11*b - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t12*b - dyad0_P1*dyad0_h2
+        t15 = np.arctan2(-c*dyad0_Q0, -c*dyad0_Q1)
+        t16 = -t15 + phi_rocker
+        phi_rocker_closed = np.select([np.less_equal(abs(t16), np.pi),True], [t15,t15 + t9*np.floor(t16*t8 + 1.0/2.0)], default=np.nan)
         status = np.where((status == 0) & ~(phi_rocker_closed * 0.0 == 0.0), 1, status)
-        t11 = t7/c
-        phi_rocker_cos = -t11*dyad0_Q1
-        phi_rocker_sin = -t11*dyad0_Q0
-        Jd_det0 = -t8*phi_coupler_cos*phi_rocker_sin + b*c*phi_coupler_sin*phi_rocker_cos
+        t17 = t7/c
+        phi_rocker_cos = -t17*dyad0_Q1
+        phi_rocker_sin = -t17*dyad0_Q0
+        Jd_det0 = -t10*phi_coupler_cos*phi_rocker_sin + b*c*phi_coupler_sin*phi_rocker_cos
         Jd_sing0 = Jd_det0*Jd_det0/((t4*phi_coupler_cos*phi_coupler_cos + t4*phi_coupler_sin*phi_coupler_sin)*(t5*phi_rocker_cos*phi_rocker_cos + t5*phi_rocker_sin*phi_rocker_sin))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t12 = b*phi_coupler_cos
-        K_crank_rocker = Jd_inv0*(-t1*t12 + t2*a*b*phi_coupler_sin)
-        t13 = c*phi_rocker_cos
-        K_crank_coupler = Jd_inv0*(-t1*t13 + t2*a*c*phi_rocker_sin)
+        t18 = b*phi_coupler_cos
+        K_crank_rocker = Jd_inv0*(-t1*t18 + t2*a*b*phi_coupler_sin)
+        t19 = c*phi_rocker_cos
+        K_crank_coupler = Jd_inv0*(-t1*t19 + t2*a*c*phi_rocker_sin)
         dphi_rocker = K_crank_rocker*dphi_crank
         dphi_coupler = K_crank_coupler*dphi_crank
-        t14 = dphi_coupler*dphi_coupler
-        t15 = dphi_crank*dphi_crank
-        t16 = t15*t3
-        t17 = c*dphi_rocker*dphi_rocker
-        t18 = t17*phi_rocker_cos
-        t19 = t12*t14 + t16 - t18
-        t20 = b*phi_coupler_sin
-        t21 = t1*t15
-        t22 = t17*phi_rocker_sin
-        t23 = t14*t20 + t21 - t22
-        acc0_rocker = Jd_inv0*(-t12*t19 - t20*t23)
-        t24 = c*phi_rocker_sin
-        acc0_coupler = Jd_inv0*(-t13*t19 - t23*t24)
-        t25 = 0.02*t0
-        dr_C_crank_crank_x = -t25
-        t26 = 0.02*t2
-        dr_C_crank_crank_y = t26
-        a0_C_crank_x = -t15*t26
-        a0_C_crank_y = -t15*t25
-        t27 = -t1
-        t28 = -0.025*phi_coupler_cos - 0.095*phi_coupler_sin
-        dr_C_coupler_crank_x = t27 + t28*K_crank_coupler
-        t29 = 0.095*phi_coupler_cos - 0.025*phi_coupler_sin
-        dr_C_coupler_crank_y = t29*K_crank_coupler + t3
-        a0_C_coupler_x = -t14*t29 - t16 + t28*acc0_coupler
-        a0_C_coupler_y = t14*t28 - t21 + t29*acc0_coupler
-        t30 = (1.0/2.0)*K_crank_rocker
-        dr_C_rocker_crank_x = -t24*t30
-        dr_C_rocker_crank_y = t13*t30
-        t31 = (1.0/2.0)*acc0_rocker
-        a0_C_rocker_x = -1.0/2.0*t18 - t24*t31
-        a0_C_rocker_y = t13*t31 - 1.0/2.0*t22
-        dr_coupler_P_crank_x = t27 + K_crank_coupler*(-phi_coupler_cos*py - phi_coupler_sin*px)
+        t20 = dphi_coupler*dphi_coupler
+        t21 = dphi_crank*dphi_crank
+        t22 = t21*t3
+        t23 = c*dphi_rocker*dphi_rocker
+        t24 = t23*phi_rocker_cos
+        t25 = t18*t20 + t22 - t24
+        t26 = b*phi_coupler_sin
+        t27 = t1*t21
+        t28 = t23*phi_rocker_sin
+        t29 = t20*t26 + t27 - t28
+        acc0_rocker = Jd_inv0*(-t18*t25 - t26*t29)
+        t30 = c*phi_rocker_sin
+        acc0_coupler = Jd_inv0*(-t19*t25 - t29*t30)
+        t31 = 0.02*t0
+        dr_C_crank_crank_x = -t31
+        t32 = 0.02*t2
+        dr_C_crank_crank_y = t32
+        a0_C_crank_x = -t21*t32
+        a0_C_crank_y = -t21*t31
+        t33 = -t1
+        t34 = -0.025*phi_coupler_cos - 0.095*phi_coupler_sin
+        dr_C_coupler_crank_x = t33 + t34*K_crank_coupler
+        t35 = 0.095*phi_coupler_cos - 0.025*phi_coupler_sin
+        dr_C_coupler_crank_y = t3 + t35*K_crank_coupler
+        a0_C_coupler_x = -t20*t35 - t22 + t34*acc0_coupler
+        a0_C_coupler_y = t20*t34 - t27 + t35*acc0_coupler
+        t36 = (1.0/2.0)*K_crank_rocker
+        dr_C_rocker_crank_x = -t30*t36
+        dr_C_rocker_crank_y = t19*t36
+        t37 = (1.0/2.0)*acc0_rocker
+        a0_C_rocker_x = -1.0/2.0*t24 - t30*t37
+        a0_C_rocker_y = t19*t37 - 1.0/2.0*t28
+        dr_coupler_P_crank_x = t33 + K_crank_coupler*(-phi_coupler_cos*py - phi_coupler_sin*px)
         dr_coupler_P_crank_y = t3 + K_crank_coupler*(phi_coupler_cos*px - phi_coupler_sin*py)
         M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
         Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - 9.81*dr_C_coupler_crank_y*m2 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rocker_crank_y*m3
@@ -2405,71 +2423,77 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_coupler - phi_rocker - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_coupler - phi_rocker)/3.141592653589793 + 1.0/2.0)
-    t8 = b*c
-    dyad0_branch = t8*dyad0_turn
+    t8 = (1.0/2.0)/3.141592653589793
+    t9 = 2.0*3.141592653589793
+    dyad0_turn = phi_coupler - t9*_floor(t8*(phi_coupler - phi_rocker) + 1.0/2.0) - phi_rocker
+    t10 = b*c
+    dyad0_branch = t10*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t6)), dyad0_branch)
-    t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-    t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_coupler_closed = _atan2(t9, t10)
+    t11 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t12 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    t13 = _atan2(t11, t12)
+    t14 = phi_coupler - t13
+    phi_coupler_closed = ((t13) if (abs(t14) <= 3.141592653589793) else (t13 + t9*_floor(t14*t8 + 1.0/2.0)))
     if not (phi_coupler_closed * 0.0 == 0.0):
         return None, 1
-    phi_coupler_cos = t10*t7
-    phi_coupler_sin = t7*t9
-    dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
-    dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
-    phi_rocker_closed = _atan2(-c*dyad0_Q0, -c*dyad0_Q1)
+    phi_coupler_cos = t12*t7
+    phi_coupler_sin = t11*t7
+    dyad0_Q0 = -t11*b - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t12*b - dyad0_P1*dyad0_h2
+    t15 = _atan2(-c*dyad0_Q0, -c*dyad0_Q1)
+    t16 = phi_rocker - t15
+    phi_rocker_closed = ((t15) if (abs(t16) <= 3.141592653589793) else (t15 + t9*_floor(t16*t8 + 1.0/2.0)))
     if not (phi_rocker_closed * 0.0 == 0.0):
         return None, 1
-    t11 = t7/c
-    phi_rocker_cos = -t11*dyad0_Q1
-    phi_rocker_sin = -t11*dyad0_Q0
-    Jd_det0 = b*c*phi_coupler_sin*phi_rocker_cos - t8*phi_coupler_cos*phi_rocker_sin
+    t17 = t7/c
+    phi_rocker_cos = -t17*dyad0_Q1
+    phi_rocker_sin = -t17*dyad0_Q0
+    Jd_det0 = b*c*phi_coupler_sin*phi_rocker_cos - t10*phi_coupler_cos*phi_rocker_sin
     Jd_sing0 = Jd_det0*Jd_det0/((t4*phi_coupler_cos*phi_coupler_cos + t4*phi_coupler_sin*phi_coupler_sin)*(t5*phi_rocker_cos*phi_rocker_cos + t5*phi_rocker_sin*phi_rocker_sin))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t12 = b*phi_coupler_cos
-    K_crank_rocker = Jd_inv0*(t2*a*b*phi_coupler_sin - t1*t12)
-    t13 = c*phi_rocker_cos
-    K_crank_coupler = Jd_inv0*(t2*a*c*phi_rocker_sin - t1*t13)
+    t18 = b*phi_coupler_cos
+    K_crank_rocker = Jd_inv0*(t2*a*b*phi_coupler_sin - t1*t18)
+    t19 = c*phi_rocker_cos
+    K_crank_coupler = Jd_inv0*(t2*a*c*phi_rocker_sin - t1*t19)
     dphi_rocker = K_crank_rocker*dphi_crank
     dphi_coupler = K_crank_coupler*dphi_crank
-    t14 = dphi_coupler*dphi_coupler
-    t15 = dphi_crank*dphi_crank
-    t16 = t15*t3
-    t17 = c*dphi_rocker*dphi_rocker
-    t18 = t17*phi_rocker_cos
-    t19 = t12*t14 + t16 - t18
-    t20 = b*phi_coupler_sin
-    t21 = t1*t15
-    t22 = t17*phi_rocker_sin
-    t23 = t14*t20 + t21 - t22
-    acc0_rocker = Jd_inv0*(-t12*t19 - t20*t23)
-    t24 = c*phi_rocker_sin
-    acc0_coupler = Jd_inv0*(-t13*t19 - t23*t24)
-    t25 = 0.02*t0
-    dr_C_crank_crank_x = -t25
-    t26 = 0.02*t2
-    dr_C_crank_crank_y = t26
-    a0_C_crank_x = -t15*t26
-    a0_C_crank_y = -t15*t25
-    t27 = -t1
-    t28 = -0.025*phi_coupler_cos - 0.095*phi_coupler_sin
-    dr_C_coupler_crank_x = t27 + t28*K_crank_coupler
-    t29 = 0.095*phi_coupler_cos - 0.025*phi_coupler_sin
-    dr_C_coupler_crank_y = t29*K_crank_coupler + t3
-    a0_C_coupler_x = -t14*t29 - t16 + t28*acc0_coupler
-    a0_C_coupler_y = t14*t28 - t21 + t29*acc0_coupler
-    t30 = (1.0/2.0)*K_crank_rocker
-    dr_C_rocker_crank_x = -t24*t30
-    dr_C_rocker_crank_y = t13*t30
-    t31 = (1.0/2.0)*acc0_rocker
-    a0_C_rocker_x = -1.0/2.0*t18 - t24*t31
-    a0_C_rocker_y = t13*t31 - 1.0/2.0*t22
-    dr_coupler_P_crank_x = t27 + K_crank_coupler*(-phi_coupler_cos*py - phi_coupler_sin*px)
+    t20 = dphi_coupler*dphi_coupler
+    t21 = dphi_crank*dphi_crank
+    t22 = t21*t3
+    t23 = c*dphi_rocker*dphi_rocker
+    t24 = t23*phi_rocker_cos
+    t25 = t18*t20 + t22 - t24
+    t26 = b*phi_coupler_sin
+    t27 = t1*t21
+    t28 = t23*phi_rocker_sin
+    t29 = t20*t26 + t27 - t28
+    acc0_rocker = Jd_inv0*(-t18*t25 - t26*t29)
+    t30 = c*phi_rocker_sin
+    acc0_coupler = Jd_inv0*(-t19*t25 - t29*t30)
+    t31 = 0.02*t0
+    dr_C_crank_crank_x = -t31
+    t32 = 0.02*t2
+    dr_C_crank_crank_y = t32
+    a0_C_crank_x = -t21*t32
+    a0_C_crank_y = -t21*t31
+    t33 = -t1
+    t34 = -0.025*phi_coupler_cos - 0.095*phi_coupler_sin
+    dr_C_coupler_crank_x = t33 + t34*K_crank_coupler
+    t35 = 0.095*phi_coupler_cos - 0.025*phi_coupler_sin
+    dr_C_coupler_crank_y = t3 + t35*K_crank_coupler
+    a0_C_coupler_x = -t20*t35 - t22 + t34*acc0_coupler
+    a0_C_coupler_y = t20*t34 - t27 + t35*acc0_coupler
+    t36 = (1.0/2.0)*K_crank_rocker
+    dr_C_rocker_crank_x = -t30*t36
+    dr_C_rocker_crank_y = t19*t36
+    t37 = (1.0/2.0)*acc0_rocker
+    a0_C_rocker_x = -1.0/2.0*t24 - t30*t37
+    a0_C_rocker_y = t19*t37 - 1.0/2.0*t28
+    dr_coupler_P_crank_x = t33 + K_crank_coupler*(-phi_coupler_cos*py - phi_coupler_sin*px)
     dr_coupler_P_crank_y = t3 + K_crank_coupler*(phi_coupler_cos*px - phi_coupler_sin*py)
     M_crank_crank = J1A + JC2*K_crank_coupler*K_crank_coupler + JC3*K_crank_rocker*K_crank_rocker + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.0004*m1 + m2*(dr_C_coupler_crank_x*dr_C_coupler_crank_x + dr_C_coupler_crank_y*dr_C_coupler_crank_y) + m3*(dr_C_rocker_crank_x*dr_C_rocker_crank_x + dr_C_rocker_crank_y*dr_C_rocker_crank_y)
     Q_crank = FPx*dr_coupler_P_crank_x + FPy*dr_coupler_P_crank_y + M1 - 9.81*dr_C_coupler_crank_y*m2 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rocker_crank_y*m3

@@ -106,7 +106,7 @@ RETURN_COND = 10.0
 DYAD_REACH_TOL = 1e-09
 #: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
 DYAD_MARGIN_TOL = 0.01
-OPERATION_COUNTS = { "residual": 29, "jacobian": 15, "newton_step": 103, "pose_check": 81, "influence": 70, "second_partials": 90, "velocities": 72, "partial_crank1": 189, "reduced": 198, "inverse_dynamics": 181, "energy": 125, "points": 164, "accelerations_driver_chart": 187, "constraint_jacobian": 20, "augmented": 121, "closed_form": 74, "forward_closed_form": 251, }
+OPERATION_COUNTS = { "residual": 29, "jacobian": 15, "newton_step": 103, "pose_check": 81, "influence": 70, "second_partials": 90, "velocities": 72, "partial_crank1": 189, "reduced": 198, "inverse_dynamics": 181, "energy": 125, "points": 164, "accelerations_driver_chart": 187, "constraint_jacobian": 20, "augmented": 121, "closed_form": 93, "forward_closed_form": 270, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -2379,7 +2379,7 @@ def closed_form(x, p=DEFAULTS):
         the dependent coordinates (closed form, or the guess where a group has none)
     status : ndarray of int or int
 
-    Operation count after CSE: 74.
+    Operation count after CSE: 93.
     """
     one = _runtime.one_state((x, p,), ())
     if one is not None:
@@ -2411,17 +2411,23 @@ def closed_form(x, p=DEFAULTS):
         status = np.where((status == 0) & ~(dyad1_reach >= -DYAD_REACH_TOL), 3, status)
         dyad1_margin = np.sqrt(np.maximum(0, dyad1_reach))
         status = np.where((status == 0) & ~(dyad1_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad1_turn = phi_link1 - phi_link2 - 2*np.pi*np.floor((1.0/2.0)*(phi_link1 - phi_link2)/np.pi + 1.0/2.0)
+        t2 = (1.0/2.0)/np.pi
+        t3 = 2*np.pi
+        dyad1_turn = -t3*np.floor(t2*(phi_link1 - phi_link2) + 1.0/2.0) + phi_link1 - phi_link2
         dyad1_branch = -dyad1_turn*l1*l2
         status = np.where((status == 0) & ~(dyad1_branch * 0.0 == 0.0), 1, status)
         dyad1_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad1_h2)), dyad1_branch)
-        t2 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
-        t3 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
-        phi_link2_closed = np.arctan2(t2, t3)
+        t4 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
+        t5 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
+        t6 = np.arctan2(t4, t5)
+        t7 = -t6 + phi_link2
+        phi_link2_closed = np.select([np.less_equal(abs(t7), np.pi),True], [t6,t3*np.floor(t2*t7 + 1.0/2.0) + t6], default=np.nan)
         status = np.where((status == 0) & ~(phi_link2_closed * 0.0 == 0.0), 1, status)
-        dyad1_Q0 = t2*l2 - dyad1_P0*dyad1_h2
-        dyad1_Q1 = t3*l2 - dyad1_P1*dyad1_h2
-        phi_link1_closed = np.arctan2(dyad1_Q0*l1, dyad1_Q1*l1)
+        dyad1_Q0 = t4*l2 - dyad1_P0*dyad1_h2
+        dyad1_Q1 = t5*l2 - dyad1_P1*dyad1_h2
+        t8 = np.arctan2(dyad1_Q0*l1, dyad1_Q1*l1)
+        t9 = -t8 + phi_link1
+        phi_link1_closed = np.select([np.less_equal(abs(t9), np.pi),True], [t8,t3*np.floor(t2*t9 + 1.0/2.0) + t8], default=np.nan)
         status = np.where((status == 0) & ~(phi_link1_closed * 0.0 == 0.0), 1, status)
         solved = _runtime.pack([phi_crank2_closed, phi_link1_closed, phi_link2_closed], batch, (3, ))
     return _runtime.finish(_MECHANISM, status, (solved,))
@@ -2449,19 +2455,25 @@ def _closed_form_1(x, p):
     dyad1_margin = _sqrt(max(0.0, dyad1_reach))
     if not (dyad1_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad1_turn = phi_link1 - phi_link2 - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link1 - phi_link2)/3.141592653589793 + 1.0/2.0)
+    t2 = (1.0/2.0)/3.141592653589793
+    t3 = 2.0*3.141592653589793
+    dyad1_turn = phi_link1 - t3*_floor(t2*(phi_link1 - phi_link2) + 1.0/2.0) - phi_link2
     dyad1_branch = -dyad1_turn*l1*l2
     if not (dyad1_branch * 0.0 == 0.0):
         return None, 1
     dyad1_root = _copysign(_sqrt(max(0.0, dyad1_h2 - t0)), dyad1_branch)
-    t2 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
-    t3 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
-    phi_link2_closed = _atan2(t2, t3)
+    t4 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
+    t5 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
+    t6 = _atan2(t4, t5)
+    t7 = phi_link2 - t6
+    phi_link2_closed = ((t6) if (abs(t7) <= 3.141592653589793) else (t3*_floor(t2*t7 + 1.0/2.0) + t6))
     if not (phi_link2_closed * 0.0 == 0.0):
         return None, 1
-    dyad1_Q0 = t2*l2 - dyad1_P0*dyad1_h2
-    dyad1_Q1 = t3*l2 - dyad1_P1*dyad1_h2
-    phi_link1_closed = _atan2(dyad1_Q0*l1, dyad1_Q1*l1)
+    dyad1_Q0 = t4*l2 - dyad1_P0*dyad1_h2
+    dyad1_Q1 = t5*l2 - dyad1_P1*dyad1_h2
+    t8 = _atan2(dyad1_Q0*l1, dyad1_Q1*l1)
+    t9 = phi_link1 - t8
+    phi_link1_closed = ((t8) if (abs(t9) <= 3.141592653589793) else (t3*_floor(t2*t9 + 1.0/2.0) + t8))
     if not (phi_link1_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_crank2_closed, phi_link1_closed, phi_link2_closed], ), 0
@@ -2480,7 +2492,7 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 251.
+    Operation count after CSE: 270.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -2529,76 +2541,82 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         status = np.where((status == 0) & ~(dyad1_reach >= -DYAD_REACH_TOL), 3, status)
         dyad1_margin = np.sqrt(np.maximum(0, dyad1_reach))
         status = np.where((status == 0) & ~(dyad1_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad1_turn = phi_link1 - phi_link2 - 2*np.pi*np.floor((1.0/2.0)*(phi_link1 - phi_link2)/np.pi + 1.0/2.0)
-        t12 = l1*l2
-        dyad1_branch = -t12*dyad1_turn
+        t12 = (1.0/2.0)/np.pi
+        t13 = 2*np.pi
+        dyad1_turn = -t13*np.floor(t12*(phi_link1 - phi_link2) + 1.0/2.0) + phi_link1 - phi_link2
+        t14 = l1*l2
+        dyad1_branch = -t14*dyad1_turn
         status = np.where((status == 0) & ~(dyad1_branch * 0.0 == 0.0), 1, status)
         dyad1_root = np.copysign(np.sqrt(np.maximum(0, -t10 + dyad1_h2)), dyad1_branch)
-        t13 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
-        t14 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
-        phi_link2_closed = np.arctan2(t13, t14)
+        t15 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
+        t16 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
+        t17 = np.arctan2(t15, t16)
+        t18 = -t17 + phi_link2
+        phi_link2_closed = np.select([np.less_equal(abs(t18), np.pi),True], [t17,t13*np.floor(t12*t18 + 1.0/2.0) + t17], default=np.nan)
         status = np.where((status == 0) & ~(phi_link2_closed * 0.0 == 0.0), 1, status)
-        phi_link2_cos = t11*t14
-        phi_link2_sin = t11*t13
-        dyad1_Q0 = t13*l2 - dyad1_P0*dyad1_h2
-        dyad1_Q1 = t14*l2 - dyad1_P1*dyad1_h2
-        phi_link1_closed = np.arctan2(dyad1_Q0*l1, dyad1_Q1*l1)
+        phi_link2_cos = t11*t16
+        phi_link2_sin = t11*t15
+        dyad1_Q0 = t15*l2 - dyad1_P0*dyad1_h2
+        dyad1_Q1 = t16*l2 - dyad1_P1*dyad1_h2
+        t19 = np.arctan2(dyad1_Q0*l1, dyad1_Q1*l1)
+        t20 = -t19 + phi_link1
+        phi_link1_closed = np.select([np.less_equal(abs(t20), np.pi),True], [t19,t13*np.floor(t12*t20 + 1.0/2.0) + t19], default=np.nan)
         status = np.where((status == 0) & ~(phi_link1_closed * 0.0 == 0.0), 1, status)
-        t15 = t11/l1
-        phi_link1_cos = t15*dyad1_Q1
-        phi_link1_sin = t15*dyad1_Q0
-        t16 = r1*r1
-        t17 = r2*r2
-        t18 = 4/(t2*t2*t17 + t4*t4*t17 + 4)
-        Jd_sing0 = t18/(t18 + 1.0/((t0*t0*t16 + t6*t6*t16 + 1)))
+        t21 = t11/l1
+        phi_link1_cos = t21*dyad1_Q1
+        phi_link1_sin = t21*dyad1_Q0
+        t22 = r1*r1
+        t23 = r2*r2
+        t24 = 4/(t2*t2*t23 + t4*t4*t23 + 4)
+        Jd_sing0 = t24/(t24 + 1.0/((t0*t0*t22 + t6*t6*t22 + 1)))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        Jd_det1 = t12*phi_link1_cos*phi_link2_sin - t12*phi_link1_sin*phi_link2_cos
+        Jd_det1 = t14*phi_link1_cos*phi_link2_sin - t14*phi_link1_sin*phi_link2_cos
         Jd_sing1 = Jd_det1*Jd_det1/((t8*phi_link1_cos*phi_link1_cos + t8*phi_link1_sin*phi_link1_sin)*(t9*phi_link2_cos*phi_link2_cos + t9*phi_link2_sin*phi_link2_sin))
         status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv1 = 1.0/(Jd_det1)
-        t19 = t1 + (1.0/2.0)*t3
-        t20 = l2*phi_link2_cos
-        t21 = (1.0/2.0)*t5
-        t22 = -t21 - t7
-        t23 = l2*phi_link2_sin
-        K_crank1_link1 = Jd_inv1*(t19*t20 + t22*t23)
-        t24 = l1*phi_link1_cos
-        t25 = l1*phi_link1_sin
-        K_crank1_link2 = Jd_inv1*(t19*t24 + t22*t25)
+        t25 = t1 + (1.0/2.0)*t3
+        t26 = l2*phi_link2_cos
+        t27 = (1.0/2.0)*t5
+        t28 = -t27 - t7
+        t29 = l2*phi_link2_sin
+        K_crank1_link1 = Jd_inv1*(t25*t26 + t28*t29)
+        t30 = l1*phi_link1_cos
+        t31 = l1*phi_link1_sin
+        K_crank1_link2 = Jd_inv1*(t25*t30 + t28*t31)
         dphi_crank2 = -1.0/2.0*dphi_crank1
         dphi_link1 = K_crank1_link1*dphi_crank1
         dphi_link2 = K_crank1_link2*dphi_crank1
-        t26 = dphi_link1*dphi_link1
-        t27 = t24*t26
-        t28 = dphi_crank1*dphi_crank1
-        t29 = t28*t7
-        t30 = dphi_link2*dphi_link2
-        t31 = t20*t30
-        t32 = dphi_crank2*dphi_crank2
-        t33 = t32*t5
-        t34 = t27 + t29 - t31 - t33
-        t35 = t25*t26
-        t36 = t1*t28
-        t37 = t23*t30
-        t38 = t3*t32
-        t39 = t35 + t36 - t37 - t38
-        acc0_link1 = Jd_inv1*(t20*t34 + t23*t39)
-        acc0_link2 = Jd_inv1*(t24*t34 + t25*t39)
-        t40 = (1.0/2.0)*t25
-        dr_C_link1_crank1_x = -t1 - t40*K_crank1_link1
-        t41 = t24*K_crank1_link1
-        dr_C_link1_crank1_y = (1.0/2.0)*t41 + t7
-        a0_C_link1_x = -1.0/2.0*t27 - t29 - t40*acc0_link1
-        a0_C_link1_y = -1.0/2.0*t35 - t36 + (1.0/2.0)*acc0_link1*l1*phi_link1_cos
-        t42 = (1.0/2.0)*K_crank1_link2
-        dr_C_link2_crank1_x = (1.0/2.0)*t2*r2 - t23*t42
-        dr_C_link2_crank1_y = t20*t42 - t21
-        a0_C_link2_x = -1.0/2.0*t23*acc0_link2 - 1.0/2.0*t31 - t33
-        a0_C_link2_y = -1.0/2.0*t37 - t38 + (1.0/2.0)*acc0_link2*l2*phi_link2_cos
-        dr_link1_C_crank1_y = t41 + t7
+        t32 = dphi_link1*dphi_link1
+        t33 = t30*t32
+        t34 = dphi_crank1*dphi_crank1
+        t35 = t34*t7
+        t36 = dphi_link2*dphi_link2
+        t37 = t26*t36
+        t38 = dphi_crank2*dphi_crank2
+        t39 = t38*t5
+        t40 = t33 + t35 - t37 - t39
+        t41 = t31*t32
+        t42 = t1*t34
+        t43 = t29*t36
+        t44 = t3*t38
+        t45 = t41 + t42 - t43 - t44
+        acc0_link1 = Jd_inv1*(t26*t40 + t29*t45)
+        acc0_link2 = Jd_inv1*(t30*t40 + t31*t45)
+        t46 = (1.0/2.0)*t31
+        dr_C_link1_crank1_x = -t1 - t46*K_crank1_link1
+        t47 = t30*K_crank1_link1
+        dr_C_link1_crank1_y = (1.0/2.0)*t47 + t7
+        a0_C_link1_x = -1.0/2.0*t33 - t35 - t46*acc0_link1
+        a0_C_link1_y = -1.0/2.0*t41 - t42 + (1.0/2.0)*acc0_link1*l1*phi_link1_cos
+        t48 = (1.0/2.0)*K_crank1_link2
+        dr_C_link2_crank1_x = (1.0/2.0)*t2*r2 - t29*t48
+        dr_C_link2_crank1_y = t26*t48 - t27
+        a0_C_link2_x = -1.0/2.0*t29*acc0_link2 - 1.0/2.0*t37 - t39
+        a0_C_link2_y = -1.0/2.0*t43 - t44 + (1.0/2.0)*acc0_link2*l2*phi_link2_cos
+        dr_link1_C_crank1_y = t47 + t7
         M_crank1_crank1 = J1 + (1.0/4.0)*J2 + Jl*K_crank1_link1*K_crank1_link1 + Jl*K_crank1_link2*K_crank1_link2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
-        t43 = 9.81*ml
-        Q_crank1 = -t43*dr_C_link1_crank1_y - t43*dr_C_link2_crank1_y + M1 - P*dr_link1_C_crank1_y
+        t49 = 9.81*ml
+        Q_crank1 = -t49*dr_C_link1_crank1_y - t49*dr_C_link2_crank1_y + M1 - P*dr_link1_C_crank1_y
         Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
         acc_det = M_crank1_crank1
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
@@ -2646,81 +2664,87 @@ def _forward_closed_form_1(x, qd, p):
     dyad1_margin = _sqrt(max(0.0, dyad1_reach))
     if not (dyad1_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad1_turn = phi_link1 - phi_link2 - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link1 - phi_link2)/3.141592653589793 + 1.0/2.0)
-    t12 = l1*l2
-    dyad1_branch = -t12*dyad1_turn
+    t12 = (1.0/2.0)/3.141592653589793
+    t13 = 2.0*3.141592653589793
+    dyad1_turn = phi_link1 - t13*_floor(t12*(phi_link1 - phi_link2) + 1.0/2.0) - phi_link2
+    t14 = l1*l2
+    dyad1_branch = -t14*dyad1_turn
     if not (dyad1_branch * 0.0 == 0.0):
         return None, 1
     dyad1_root = _copysign(_sqrt(max(0.0, dyad1_h2 - t10)), dyad1_branch)
-    t13 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
-    t14 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
-    phi_link2_closed = _atan2(t13, t14)
+    t15 = dyad1_A*dyad1_root + dyad1_B*dyad1_C
+    t16 = dyad1_A*dyad1_C - dyad1_B*dyad1_root
+    t17 = _atan2(t15, t16)
+    t18 = phi_link2 - t17
+    phi_link2_closed = ((t17) if (abs(t18) <= 3.141592653589793) else (t13*_floor(t12*t18 + 1.0/2.0) + t17))
     if not (phi_link2_closed * 0.0 == 0.0):
         return None, 1
-    phi_link2_cos = t11*t14
-    phi_link2_sin = t11*t13
-    dyad1_Q0 = t13*l2 - dyad1_P0*dyad1_h2
-    dyad1_Q1 = t14*l2 - dyad1_P1*dyad1_h2
-    phi_link1_closed = _atan2(dyad1_Q0*l1, dyad1_Q1*l1)
+    phi_link2_cos = t11*t16
+    phi_link2_sin = t11*t15
+    dyad1_Q0 = t15*l2 - dyad1_P0*dyad1_h2
+    dyad1_Q1 = t16*l2 - dyad1_P1*dyad1_h2
+    t19 = _atan2(dyad1_Q0*l1, dyad1_Q1*l1)
+    t20 = phi_link1 - t19
+    phi_link1_closed = ((t19) if (abs(t20) <= 3.141592653589793) else (t13*_floor(t12*t20 + 1.0/2.0) + t19))
     if not (phi_link1_closed * 0.0 == 0.0):
         return None, 1
-    t15 = t11/l1
-    phi_link1_cos = t15*dyad1_Q1
-    phi_link1_sin = t15*dyad1_Q0
-    t16 = r1*r1
-    t17 = r2*r2
-    t18 = 4.0/(t2*t2*t17 + t4*t4*t17 + 4.0)
-    Jd_sing0 = t18/(t18 + 1.0/((t0*t0*t16 + t6*t6*t16 + 1.0)))
+    t21 = t11/l1
+    phi_link1_cos = t21*dyad1_Q1
+    phi_link1_sin = t21*dyad1_Q0
+    t22 = r1*r1
+    t23 = r2*r2
+    t24 = 4.0/(t2*t2*t23 + t4*t4*t23 + 4.0)
+    Jd_sing0 = t24/(t24 + 1.0/((t0*t0*t22 + t6*t6*t22 + 1.0)))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
-    Jd_det1 = t12*phi_link1_cos*phi_link2_sin - t12*phi_link1_sin*phi_link2_cos
+    Jd_det1 = t14*phi_link1_cos*phi_link2_sin - t14*phi_link1_sin*phi_link2_cos
     Jd_sing1 = Jd_det1*Jd_det1/((t8*phi_link1_cos*phi_link1_cos + t8*phi_link1_sin*phi_link1_sin)*(t9*phi_link2_cos*phi_link2_cos + t9*phi_link2_sin*phi_link2_sin))
     if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv1 = 1.0/(Jd_det1)
-    t19 = t1 + (1.0/2.0)*t3
-    t20 = l2*phi_link2_cos
-    t21 = (1.0/2.0)*t5
-    t22 = -t21 - t7
-    t23 = l2*phi_link2_sin
-    K_crank1_link1 = Jd_inv1*(t19*t20 + t22*t23)
-    t24 = l1*phi_link1_cos
-    t25 = l1*phi_link1_sin
-    K_crank1_link2 = Jd_inv1*(t19*t24 + t22*t25)
+    t25 = t1 + (1.0/2.0)*t3
+    t26 = l2*phi_link2_cos
+    t27 = (1.0/2.0)*t5
+    t28 = -t27 - t7
+    t29 = l2*phi_link2_sin
+    K_crank1_link1 = Jd_inv1*(t25*t26 + t28*t29)
+    t30 = l1*phi_link1_cos
+    t31 = l1*phi_link1_sin
+    K_crank1_link2 = Jd_inv1*(t25*t30 + t28*t31)
     dphi_crank2 = -1.0/2.0*dphi_crank1
     dphi_link1 = K_crank1_link1*dphi_crank1
     dphi_link2 = K_crank1_link2*dphi_crank1
-    t26 = dphi_link1*dphi_link1
-    t27 = t24*t26
-    t28 = dphi_crank1*dphi_crank1
-    t29 = t28*t7
-    t30 = dphi_link2*dphi_link2
-    t31 = t20*t30
-    t32 = dphi_crank2*dphi_crank2
-    t33 = t32*t5
-    t34 = t27 + t29 - t31 - t33
-    t35 = t25*t26
-    t36 = t1*t28
-    t37 = t23*t30
-    t38 = t3*t32
-    t39 = t35 + t36 - t37 - t38
-    acc0_link1 = Jd_inv1*(t20*t34 + t23*t39)
-    acc0_link2 = Jd_inv1*(t24*t34 + t25*t39)
-    t40 = (1.0/2.0)*t25
-    dr_C_link1_crank1_x = -t1 - t40*K_crank1_link1
-    t41 = t24*K_crank1_link1
-    dr_C_link1_crank1_y = (1.0/2.0)*t41 + t7
-    a0_C_link1_x = -1.0/2.0*t27 - t29 - t40*acc0_link1
-    a0_C_link1_y = -1.0/2.0*t35 - t36 + (1.0/2.0)*acc0_link1*l1*phi_link1_cos
-    t42 = (1.0/2.0)*K_crank1_link2
-    dr_C_link2_crank1_x = (1.0/2.0)*t2*r2 - t23*t42
-    dr_C_link2_crank1_y = t20*t42 - t21
-    a0_C_link2_x = -1.0/2.0*t23*acc0_link2 - 1.0/2.0*t31 - t33
-    a0_C_link2_y = -1.0/2.0*t37 - t38 + (1.0/2.0)*acc0_link2*l2*phi_link2_cos
-    dr_link1_C_crank1_y = t41 + t7
+    t32 = dphi_link1*dphi_link1
+    t33 = t30*t32
+    t34 = dphi_crank1*dphi_crank1
+    t35 = t34*t7
+    t36 = dphi_link2*dphi_link2
+    t37 = t26*t36
+    t38 = dphi_crank2*dphi_crank2
+    t39 = t38*t5
+    t40 = t33 + t35 - t37 - t39
+    t41 = t31*t32
+    t42 = t1*t34
+    t43 = t29*t36
+    t44 = t3*t38
+    t45 = t41 + t42 - t43 - t44
+    acc0_link1 = Jd_inv1*(t26*t40 + t29*t45)
+    acc0_link2 = Jd_inv1*(t30*t40 + t31*t45)
+    t46 = (1.0/2.0)*t31
+    dr_C_link1_crank1_x = -t1 - t46*K_crank1_link1
+    t47 = t30*K_crank1_link1
+    dr_C_link1_crank1_y = (1.0/2.0)*t47 + t7
+    a0_C_link1_x = -1.0/2.0*t33 - t35 - t46*acc0_link1
+    a0_C_link1_y = -1.0/2.0*t41 - t42 + (1.0/2.0)*acc0_link1*l1*phi_link1_cos
+    t48 = (1.0/2.0)*K_crank1_link2
+    dr_C_link2_crank1_x = (1.0/2.0)*t2*r2 - t29*t48
+    dr_C_link2_crank1_y = t26*t48 - t27
+    a0_C_link2_x = -1.0/2.0*t29*acc0_link2 - 1.0/2.0*t37 - t39
+    a0_C_link2_y = -1.0/2.0*t43 - t44 + (1.0/2.0)*acc0_link2*l2*phi_link2_cos
+    dr_link1_C_crank1_y = t47 + t7
     M_crank1_crank1 = J1 + (1.0/4.0)*J2 + Jl*K_crank1_link1*K_crank1_link1 + Jl*K_crank1_link2*K_crank1_link2 + ml*(dr_C_link1_crank1_x*dr_C_link1_crank1_x + dr_C_link1_crank1_y*dr_C_link1_crank1_y) + ml*(dr_C_link2_crank1_x*dr_C_link2_crank1_x + dr_C_link2_crank1_y*dr_C_link2_crank1_y)
-    t43 = 9.81*ml
-    Q_crank1 = -t43*dr_C_link1_crank1_y - t43*dr_C_link2_crank1_y + M1 - P*dr_link1_C_crank1_y
+    t49 = 9.81*ml
+    Q_crank1 = -t49*dr_C_link1_crank1_y - t49*dr_C_link2_crank1_y + M1 - P*dr_link1_C_crank1_y
     Qin_crank1 = -Jl*K_crank1_link1*acc0_link1 - Jl*K_crank1_link2*acc0_link2 - ml*(a0_C_link1_x*dr_C_link1_crank1_x + a0_C_link1_y*dr_C_link1_crank1_y) - ml*(a0_C_link2_x*dr_C_link2_crank1_x + a0_C_link2_y*dr_C_link2_crank1_y)
     acc_det = M_crank1_crank1
     if not (acc_det > 0.0):

@@ -102,7 +102,7 @@ RETURN_COND = 10.0
 DYAD_REACH_TOL = 1e-09
 #: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
 DYAD_MARGIN_TOL = 0.01
-OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 67, "pose_check": 55, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 209, "inverse_dynamics": 166, "energy": 96, "points": 221, "accelerations_driver_chart": 185, "constraint_jacobian": 22, "augmented": 74, "closed_form": 71, "forward_closed_form": 245, }
+OPERATION_COUNTS = { "residual": 29, "jacobian": 11, "newton_step": 67, "pose_check": 55, "influence": 54, "second_partials": 121, "velocities": 60, "partial_crank": 135, "partial_rocker": 139, "reduced": 209, "inverse_dynamics": 166, "energy": 96, "points": 221, "accelerations_driver_chart": 185, "constraint_jacobian": 22, "augmented": 74, "closed_form": 90, "forward_closed_form": 264, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -2455,7 +2455,7 @@ def closed_form(x, p=DEFAULTS):
         the dependent coordinates (closed form, or the guess where a group has none)
     status : ndarray of int or int
 
-    Operation count after CSE: 71.
+    Operation count after CSE: 90.
     """
     one = _runtime.one_state((x, p,), ())
     if one is not None:
@@ -2483,17 +2483,23 @@ def closed_form(x, p=DEFAULTS):
         status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad0_turn = phi_beam - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_beam - phi_rod)/np.pi + 1.0/2.0)
+        t3 = (1.0/2.0)/np.pi
+        t4 = 2*np.pi
+        dyad0_turn = -t4*np.floor(t3*(phi_beam - phi_rod) + 1.0/2.0) + phi_beam - phi_rod
         dyad0_branch = -16*L*L*dyad0_turn
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t1 + dyad0_h2)), dyad0_branch)
-        t3 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-        t4 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-        phi_beam_closed = np.arctan2(t3, t4)
+        t5 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t6 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        t7 = np.arctan2(t5, t6)
+        t8 = -t7 + phi_beam
+        phi_beam_closed = np.select([np.less_equal(abs(t8), np.pi),True], [t7,t4*np.floor(t3*t8 + 1.0/2.0) + t7], default=np.nan)
         status = np.where((status == 0) & ~(phi_beam_closed * 0.0 == 0.0), 1, status)
-        dyad0_Q0 = -t0*t3 - dyad0_P0*dyad0_h2
-        dyad0_Q1 = -t0*t4 - dyad0_P1*dyad0_h2
-        phi_rod_closed = np.arctan2(t0*dyad0_Q0, t0*dyad0_Q1)
+        dyad0_Q0 = -t0*t5 - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t0*t6 - dyad0_P1*dyad0_h2
+        t9 = np.arctan2(t0*dyad0_Q0, t0*dyad0_Q1)
+        t10 = -t9 + phi_rod
+        phi_rod_closed = np.select([np.less_equal(abs(t10), np.pi),True], [t9,t4*np.floor(t10*t3 + 1.0/2.0) + t9], default=np.nan)
         status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
         solved = _runtime.pack([phi_rod_closed, phi_beam_closed], batch, (2, ))
     return _runtime.finish(_MECHANISM, status, (solved,))
@@ -2519,19 +2525,25 @@ def _closed_form_1(x, p):
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_beam - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_beam - phi_rod)/3.141592653589793 + 1.0/2.0)
+    t3 = (1.0/2.0)/3.141592653589793
+    t4 = 2.0*3.141592653589793
+    dyad0_turn = phi_beam - t4*_floor(t3*(phi_beam - phi_rod) + 1.0/2.0) - phi_rod
     dyad0_branch = -16.0*L*L*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t1)), dyad0_branch)
-    t3 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-    t4 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_beam_closed = _atan2(t3, t4)
+    t5 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t6 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    t7 = _atan2(t5, t6)
+    t8 = phi_beam - t7
+    phi_beam_closed = ((t7) if (abs(t8) <= 3.141592653589793) else (t4*_floor(t3*t8 + 1.0/2.0) + t7))
     if not (phi_beam_closed * 0.0 == 0.0):
         return None, 1
-    dyad0_Q0 = -t0*t3 - dyad0_P0*dyad0_h2
-    dyad0_Q1 = -t0*t4 - dyad0_P1*dyad0_h2
-    phi_rod_closed = _atan2(t0*dyad0_Q0, t0*dyad0_Q1)
+    dyad0_Q0 = -t0*t5 - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t0*t6 - dyad0_P1*dyad0_h2
+    t9 = _atan2(t0*dyad0_Q0, t0*dyad0_Q1)
+    t10 = phi_rod - t9
+    phi_rod_closed = ((t9) if (abs(t10) <= 3.141592653589793) else (t4*_floor(t10*t3 + 1.0/2.0) + t9))
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_rod_closed, phi_beam_closed], ), 0
@@ -2550,7 +2562,7 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 245.
+    Operation count after CSE: 264.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -2595,76 +2607,82 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad0_turn = phi_beam - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_beam - phi_rod)/np.pi + 1.0/2.0)
-        t12 = L*L
-        t13 = 16*t12
-        dyad0_branch = -t13*dyad0_turn
+        t12 = (1.0/2.0)/np.pi
+        t13 = 2*np.pi
+        dyad0_turn = -t13*np.floor(t12*(phi_beam - phi_rod) + 1.0/2.0) + phi_beam - phi_rod
+        t14 = L*L
+        t15 = 16*t14
+        dyad0_branch = -t15*dyad0_turn
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t10 + dyad0_h2)), dyad0_branch)
-        t14 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-        t15 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-        phi_beam_closed = np.arctan2(t14, t15)
+        t16 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t17 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        t18 = np.arctan2(t16, t17)
+        t19 = -t18 + phi_beam
+        phi_beam_closed = np.select([np.less_equal(abs(t19), np.pi),True], [t18,t13*np.floor(t12*t19 + 1.0/2.0) + t18], default=np.nan)
         status = np.where((status == 0) & ~(phi_beam_closed * 0.0 == 0.0), 1, status)
-        phi_beam_cos = t11*t15
-        phi_beam_sin = t11*t14
-        dyad0_Q0 = -t14*t4 - dyad0_P0*dyad0_h2
-        dyad0_Q1 = -t15*t4 - dyad0_P1*dyad0_h2
-        phi_rod_closed = np.arctan2(t4*dyad0_Q0, t4*dyad0_Q1)
+        phi_beam_cos = t11*t17
+        phi_beam_sin = t11*t16
+        dyad0_Q0 = -t16*t4 - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t17*t4 - dyad0_P1*dyad0_h2
+        t20 = np.arctan2(t4*dyad0_Q0, t4*dyad0_Q1)
+        t21 = -t20 + phi_rod
+        phi_rod_closed = np.select([np.less_equal(abs(t21), np.pi),True], [t20,t13*np.floor(t12*t21 + 1.0/2.0) + t20], default=np.nan)
         status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
-        t16 = (1.0/4.0)*t11/L
-        phi_rod_cos = t16*dyad0_Q1
-        phi_rod_sin = t16*dyad0_Q0
-        t17 = t13*phi_beam_cos
-        t18 = t13*phi_beam_sin
-        Jd_det0 = t17*phi_rod_sin - t18*phi_rod_cos
-        Jd_sing0 = Jd_det0*Jd_det0/((t13*phi_beam_cos*phi_beam_cos + t13*phi_beam_sin*phi_beam_sin)*(t13*phi_rod_cos*phi_rod_cos + t13*phi_rod_sin*phi_rod_sin))
+        t22 = (1.0/4.0)*t11/L
+        phi_rod_cos = t22*dyad0_Q1
+        phi_rod_sin = t22*dyad0_Q0
+        t23 = t15*phi_beam_cos
+        t24 = t15*phi_beam_sin
+        Jd_det0 = t23*phi_rod_sin - t24*phi_rod_cos
+        Jd_sing0 = Jd_det0*Jd_det0/((t15*phi_beam_cos*phi_beam_cos + t15*phi_beam_sin*phi_beam_sin)*(t15*phi_rod_cos*phi_rod_cos + t15*phi_rod_sin*phi_rod_sin))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t19 = 12*t12
-        t20 = t0*t19
-        K_crank_rod = Jd_inv0*(12*t12*t7*phi_beam_sin - t20*phi_beam_cos)
-        K_crank_beam = Jd_inv0*(-t19*t7*phi_rod_sin + t20*phi_rod_cos)
-        K_rocker_rod = Jd_inv0*(t17*t3 - t18*t8)
-        K_rocker_beam = Jd_inv0*(16*t12*t8*phi_rod_sin - t13*t3*phi_rod_cos)
+        t25 = 12*t14
+        t26 = t0*t25
+        K_crank_rod = Jd_inv0*(12*t14*t7*phi_beam_sin - t26*phi_beam_cos)
+        K_crank_beam = Jd_inv0*(-t25*t7*phi_rod_sin + t26*phi_rod_cos)
+        K_rocker_rod = Jd_inv0*(t23*t3 - t24*t8)
+        K_rocker_beam = Jd_inv0*(16*t14*t8*phi_rod_sin - t15*t3*phi_rod_cos)
         dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-        t21 = t4*phi_beam_cos
-        t22 = dphi_beam*dphi_beam
-        t23 = t4*dphi_rod*dphi_rod
-        t24 = dphi_crank*dphi_crank
-        t25 = dphi_rocker*dphi_rocker
-        t26 = -t25*t9
-        t27 = t1*t24*t7 + t22*t21 + t23*phi_rod_cos + t26
-        t28 = t4*phi_beam_sin
-        t29 = t25*t5
-        t30 = t2*t24 + t22*t28 + t23*phi_rod_sin - t29
-        acc0_rod = Jd_inv0*(-t21*t27 - t28*t30)
-        acc0_beam = Jd_inv0*(t27*t4*phi_rod_cos + t30*t4*phi_rod_sin)
-        t31 = 2*L
-        t32 = t31*K_crank_beam
-        dr_C_beam_crank_x = t32*phi_beam_sin
-        dr_C_beam_crank_y = -t32*phi_beam_cos
-        t33 = t31*K_rocker_beam
-        dr_C_beam_rocker_x = t33*phi_beam_sin + t6
-        dr_C_beam_rocker_y = -t33*phi_beam_cos + t9
-        t34 = t31*acc0_beam
-        a0_C_beam_x = t22*t31*phi_beam_cos + t26 + t34*phi_beam_sin
-        a0_C_beam_y = 2*t22*L*phi_beam_sin - t29 - t34*phi_beam_cos
+        t27 = t4*phi_beam_cos
+        t28 = dphi_beam*dphi_beam
+        t29 = t4*dphi_rod*dphi_rod
+        t30 = dphi_crank*dphi_crank
+        t31 = dphi_rocker*dphi_rocker
+        t32 = -t31*t9
+        t33 = t1*t30*t7 + t28*t27 + t29*phi_rod_cos + t32
+        t34 = t4*phi_beam_sin
+        t35 = t31*t5
+        t36 = t2*t30 + t28*t34 + t29*phi_rod_sin - t35
+        acc0_rod = Jd_inv0*(-t27*t33 - t34*t36)
+        acc0_beam = Jd_inv0*(t33*t4*phi_rod_cos + t36*t4*phi_rod_sin)
+        t37 = 2*L
+        t38 = t37*K_crank_beam
+        dr_C_beam_crank_x = t38*phi_beam_sin
+        dr_C_beam_crank_y = -t38*phi_beam_cos
+        t39 = t37*K_rocker_beam
+        dr_C_beam_rocker_x = t39*phi_beam_sin + t6
+        dr_C_beam_rocker_y = -t39*phi_beam_cos + t9
+        t40 = t37*acc0_beam
+        a0_C_beam_x = t28*t37*phi_beam_cos + t32 + t40*phi_beam_sin
+        a0_C_beam_y = 2*t28*L*phi_beam_sin - t35 - t40*phi_beam_cos
         M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
-        t35 = JC3*K_crank_beam
-        M_crank_rocker = t35*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+        t41 = JC3*K_crank_beam
+        M_crank_rocker = t41*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
         M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
-        Qin_crank = -t35*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+        Qin_crank = -t41*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
         Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
         acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
         status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
-        t36 = M4 + Qin_rocker
-        t37 = M1 + Qin_crank
-        ddphi_crank = acc_inv*(-t36*M_crank_rocker + t37*M_rocker_rocker)
-        ddphi_rocker = acc_inv*(t36*M_crank_crank - t37*M_crank_rocker)
+        t42 = M4 + Qin_rocker
+        t43 = M1 + Qin_crank
+        ddphi_crank = acc_inv*(-t42*M_crank_rocker + t43*M_rocker_rocker)
+        ddphi_rocker = acc_inv*(t42*M_crank_crank - t43*M_crank_rocker)
         ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
         solved = _runtime.pack([phi_rod_closed, phi_beam_closed], batch, (2, ))
@@ -2703,70 +2721,76 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_beam - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_beam - phi_rod)/3.141592653589793 + 1.0/2.0)
-    t12 = L*L
-    t13 = 16.0*t12
-    dyad0_branch = -t13*dyad0_turn
+    t12 = (1.0/2.0)/3.141592653589793
+    t13 = 2.0*3.141592653589793
+    dyad0_turn = phi_beam - t13*_floor(t12*(phi_beam - phi_rod) + 1.0/2.0) - phi_rod
+    t14 = L*L
+    t15 = 16.0*t14
+    dyad0_branch = -t15*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t10)), dyad0_branch)
-    t14 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-    t15 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_beam_closed = _atan2(t14, t15)
+    t16 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t17 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    t18 = _atan2(t16, t17)
+    t19 = phi_beam - t18
+    phi_beam_closed = ((t18) if (abs(t19) <= 3.141592653589793) else (t13*_floor(t12*t19 + 1.0/2.0) + t18))
     if not (phi_beam_closed * 0.0 == 0.0):
         return None, 1
-    phi_beam_cos = t11*t15
-    phi_beam_sin = t11*t14
-    dyad0_Q0 = -t14*t4 - dyad0_P0*dyad0_h2
-    dyad0_Q1 = -t15*t4 - dyad0_P1*dyad0_h2
-    phi_rod_closed = _atan2(t4*dyad0_Q0, t4*dyad0_Q1)
+    phi_beam_cos = t11*t17
+    phi_beam_sin = t11*t16
+    dyad0_Q0 = -t16*t4 - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t17*t4 - dyad0_P1*dyad0_h2
+    t20 = _atan2(t4*dyad0_Q0, t4*dyad0_Q1)
+    t21 = phi_rod - t20
+    phi_rod_closed = ((t20) if (abs(t21) <= 3.141592653589793) else (t13*_floor(t12*t21 + 1.0/2.0) + t20))
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
-    t16 = (1.0/4.0)*t11/L
-    phi_rod_cos = t16*dyad0_Q1
-    phi_rod_sin = t16*dyad0_Q0
-    t17 = t13*phi_beam_cos
-    t18 = t13*phi_beam_sin
-    Jd_det0 = t17*phi_rod_sin - t18*phi_rod_cos
-    Jd_sing0 = Jd_det0*Jd_det0/((t13*phi_beam_cos*phi_beam_cos + t13*phi_beam_sin*phi_beam_sin)*(t13*phi_rod_cos*phi_rod_cos + t13*phi_rod_sin*phi_rod_sin))
+    t22 = (1.0/4.0)*t11/L
+    phi_rod_cos = t22*dyad0_Q1
+    phi_rod_sin = t22*dyad0_Q0
+    t23 = t15*phi_beam_cos
+    t24 = t15*phi_beam_sin
+    Jd_det0 = t23*phi_rod_sin - t24*phi_rod_cos
+    Jd_sing0 = Jd_det0*Jd_det0/((t15*phi_beam_cos*phi_beam_cos + t15*phi_beam_sin*phi_beam_sin)*(t15*phi_rod_cos*phi_rod_cos + t15*phi_rod_sin*phi_rod_sin))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t19 = 12.0*t12
-    t20 = t0*t19
-    K_crank_rod = Jd_inv0*(12.0*t12*t7*phi_beam_sin - t20*phi_beam_cos)
-    K_crank_beam = Jd_inv0*(t20*phi_rod_cos - t19*t7*phi_rod_sin)
-    K_rocker_rod = Jd_inv0*(t17*t3 - t18*t8)
-    K_rocker_beam = Jd_inv0*(16.0*t12*t8*phi_rod_sin - t13*t3*phi_rod_cos)
+    t25 = 12.0*t14
+    t26 = t0*t25
+    K_crank_rod = Jd_inv0*(12.0*t14*t7*phi_beam_sin - t26*phi_beam_cos)
+    K_crank_beam = Jd_inv0*(t26*phi_rod_cos - t25*t7*phi_rod_sin)
+    K_rocker_rod = Jd_inv0*(t23*t3 - t24*t8)
+    K_rocker_beam = Jd_inv0*(16.0*t14*t8*phi_rod_sin - t15*t3*phi_rod_cos)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-    t21 = t4*phi_beam_cos
-    t22 = dphi_beam*dphi_beam
-    t23 = t4*dphi_rod*dphi_rod
-    t24 = dphi_crank*dphi_crank
-    t25 = dphi_rocker*dphi_rocker
-    t26 = -t25*t9
-    t27 = t1*t24*t7 + t22*t21 + t23*phi_rod_cos + t26
-    t28 = t4*phi_beam_sin
-    t29 = t25*t5
-    t30 = t2*t24 + t22*t28 + t23*phi_rod_sin - t29
-    acc0_rod = Jd_inv0*(-t21*t27 - t28*t30)
-    acc0_beam = Jd_inv0*(t27*t4*phi_rod_cos + t30*t4*phi_rod_sin)
-    t31 = 2.0*L
-    t32 = t31*K_crank_beam
-    dr_C_beam_crank_x = t32*phi_beam_sin
-    dr_C_beam_crank_y = -t32*phi_beam_cos
-    t33 = t31*K_rocker_beam
-    dr_C_beam_rocker_x = t33*phi_beam_sin + t6
-    dr_C_beam_rocker_y = t9 - t33*phi_beam_cos
-    t34 = t31*acc0_beam
-    a0_C_beam_x = t22*t31*phi_beam_cos + t26 + t34*phi_beam_sin
-    a0_C_beam_y = 2.0*t22*L*phi_beam_sin - t29 - t34*phi_beam_cos
+    t27 = t4*phi_beam_cos
+    t28 = dphi_beam*dphi_beam
+    t29 = t4*dphi_rod*dphi_rod
+    t30 = dphi_crank*dphi_crank
+    t31 = dphi_rocker*dphi_rocker
+    t32 = -t31*t9
+    t33 = t1*t30*t7 + t28*t27 + t29*phi_rod_cos + t32
+    t34 = t4*phi_beam_sin
+    t35 = t31*t5
+    t36 = t2*t30 + t28*t34 + t29*phi_rod_sin - t35
+    acc0_rod = Jd_inv0*(-t27*t33 - t34*t36)
+    acc0_beam = Jd_inv0*(t33*t4*phi_rod_cos + t36*t4*phi_rod_sin)
+    t37 = 2.0*L
+    t38 = t37*K_crank_beam
+    dr_C_beam_crank_x = t38*phi_beam_sin
+    dr_C_beam_crank_y = -t38*phi_beam_cos
+    t39 = t37*K_rocker_beam
+    dr_C_beam_rocker_x = t39*phi_beam_sin + t6
+    dr_C_beam_rocker_y = t9 - t39*phi_beam_cos
+    t40 = t37*acc0_beam
+    a0_C_beam_x = t28*t37*phi_beam_cos + t32 + t40*phi_beam_sin
+    a0_C_beam_y = 2.0*t28*L*phi_beam_sin - t35 - t40*phi_beam_cos
     M_crank_crank = J1A + JC3*K_crank_beam*K_crank_beam + m3*(dr_C_beam_crank_x*dr_C_beam_crank_x + dr_C_beam_crank_y*dr_C_beam_crank_y)
-    t35 = JC3*K_crank_beam
-    M_crank_rocker = t35*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
+    t41 = JC3*K_crank_beam
+    M_crank_rocker = t41*K_rocker_beam + m3*(dr_C_beam_crank_x*dr_C_beam_rocker_x + dr_C_beam_crank_y*dr_C_beam_rocker_y)
     M_rocker_rocker = J4H + JC3*K_rocker_beam*K_rocker_beam + m3*(dr_C_beam_rocker_x*dr_C_beam_rocker_x + dr_C_beam_rocker_y*dr_C_beam_rocker_y)
-    Qin_crank = -t35*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
+    Qin_crank = -t41*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_crank_x + a0_C_beam_y*dr_C_beam_crank_y)
     Qin_rocker = -JC3*K_rocker_beam*acc0_beam - m3*(a0_C_beam_x*dr_C_beam_rocker_x + a0_C_beam_y*dr_C_beam_rocker_y)
     acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
     if not (acc_det > 0.0):
@@ -2775,10 +2799,10 @@ def _forward_closed_form_1(x, qd, p):
     if not (acc_rdet >= MASS_RDET_TOL):
         return None, 1
     acc_inv = 1.0/(acc_det)
-    t36 = M4 + Qin_rocker
-    t37 = M1 + Qin_crank
-    ddphi_crank = acc_inv*(t37*M_rocker_rocker - t36*M_crank_rocker)
-    ddphi_rocker = acc_inv*(t36*M_crank_crank - t37*M_crank_rocker)
+    t42 = M4 + Qin_rocker
+    t43 = M1 + Qin_crank
+    ddphi_crank = acc_inv*(t43*M_rocker_rocker - t42*M_crank_rocker)
+    ddphi_rocker = acc_inv*(t42*M_crank_crank - t43*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
     return ([phi_rod_closed, phi_beam_closed], [ddphi_crank, ddphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0

@@ -93,7 +93,7 @@ RETURN_COND = 10.0
 DYAD_REACH_TOL = 1e-09
 #: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
 DYAD_MARGIN_TOL = 0.01
-OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "points": 207, "accelerations_driver_chart": 178, "constraint_jacobian": 20, "augmented": 74, "closed_form": 69, "forward_closed_form": 240, }
+OPERATION_COUNTS = { "residual": 26, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 48, "second_partials": 113, "velocities": 54, "partial_crank": 120, "partial_rocker": 124, "reduced": 186, "inverse_dynamics": 159, "energy": 92, "points": 207, "accelerations_driver_chart": 178, "constraint_jacobian": 20, "augmented": 74, "closed_form": 88, "forward_closed_form": 259, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -2242,7 +2242,7 @@ def closed_form(x):
         the dependent coordinates (closed form, or the guess where a group has none)
     status : ndarray of int or int
 
-    Operation count after CSE: 69.
+    Operation count after CSE: 88.
     """
     one = _runtime.one_state((x,), ())
     if one is not None:
@@ -2268,20 +2268,26 @@ def closed_form(x):
         status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad0_turn = phi_beam - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_beam - phi_rod)/np.pi + 1.0/2.0)
+        t2 = (1.0/2.0)/np.pi
+        t3 = 2*np.pi
+        dyad0_turn = -t3*np.floor(t2*(phi_beam - phi_rod) + 1.0/2.0) + phi_beam - phi_rod
         dyad0_branch = -0.16*dyad0_turn
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad0_h2)), dyad0_branch)
-        t2 = dyad0_A*dyad0_root
-        t3 = dyad0_B*dyad0_C
-        t4 = t2 + t3
-        t5 = dyad0_A*dyad0_C
-        t6 = t5 - dyad0_B*dyad0_root
-        phi_beam_closed = np.arctan2(t4, t6)
+        t4 = dyad0_A*dyad0_root
+        t5 = dyad0_B*dyad0_C
+        t6 = t4 + t5
+        t7 = dyad0_A*dyad0_C
+        t8 = t7 - dyad0_B*dyad0_root
+        t9 = np.arctan2(t6, t8)
+        t10 = -t9 + phi_beam
+        phi_beam_closed = np.select([np.less_equal(abs(t10), np.pi),True], [t9,t3*np.floor(t10*t2 + 1.0/2.0) + t9], default=np.nan)
         status = np.where((status == 0) & ~(phi_beam_closed * 0.0 == 0.0), 1, status)
-        dyad0_Q0 = -0.4*t2 - 0.4*t3 - dyad0_P0*dyad0_h2
-        dyad0_Q1 = -0.4*t5 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
-        phi_rod_closed = np.arctan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+        dyad0_Q0 = -0.4*t4 - 0.4*t5 - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -0.4*t7 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
+        t11 = np.arctan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+        t12 = -t11 + phi_rod
+        phi_rod_closed = np.select([np.less_equal(abs(t12), np.pi),True], [t11,t11 + t3*np.floor(t12*t2 + 1.0/2.0)], default=np.nan)
         status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
         solved = _runtime.pack([phi_rod_closed, phi_beam_closed], batch, (2, ))
     return _runtime.finish(_MECHANISM, status, (solved,))
@@ -2305,22 +2311,28 @@ def _closed_form_1(x):
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_beam - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_beam - phi_rod)/3.141592653589793 + 1.0/2.0)
+    t2 = (1.0/2.0)/3.141592653589793
+    t3 = 2.0*3.141592653589793
+    dyad0_turn = phi_beam - t3*_floor(t2*(phi_beam - phi_rod) + 1.0/2.0) - phi_rod
     dyad0_branch = -0.16*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t0)), dyad0_branch)
-    t2 = dyad0_A*dyad0_root
-    t3 = dyad0_B*dyad0_C
-    t4 = t2 + t3
-    t5 = dyad0_A*dyad0_C
-    t6 = t5 - dyad0_B*dyad0_root
-    phi_beam_closed = _atan2(t4, t6)
+    t4 = dyad0_A*dyad0_root
+    t5 = dyad0_B*dyad0_C
+    t6 = t4 + t5
+    t7 = dyad0_A*dyad0_C
+    t8 = t7 - dyad0_B*dyad0_root
+    t9 = _atan2(t6, t8)
+    t10 = phi_beam - t9
+    phi_beam_closed = ((t9) if (abs(t10) <= 3.141592653589793) else (t3*_floor(t10*t2 + 1.0/2.0) + t9))
     if not (phi_beam_closed * 0.0 == 0.0):
         return None, 1
-    dyad0_Q0 = -0.4*t2 - 0.4*t3 - dyad0_P0*dyad0_h2
-    dyad0_Q1 = 0.4*dyad0_B*dyad0_root - 0.4*t5 - dyad0_P1*dyad0_h2
-    phi_rod_closed = _atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+    dyad0_Q0 = -0.4*t4 - 0.4*t5 - dyad0_P0*dyad0_h2
+    dyad0_Q1 = 0.4*dyad0_B*dyad0_root - 0.4*t7 - dyad0_P1*dyad0_h2
+    t11 = _atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+    t12 = phi_rod - t11
+    phi_rod_closed = ((t11) if (abs(t12) <= 3.141592653589793) else (t11 + t3*_floor(t12*t2 + 1.0/2.0)))
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_rod_closed, phi_beam_closed], ), 0
@@ -2339,7 +2351,7 @@ def forward_closed_form(x, qd):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 240.
+    Operation count after CSE: 259.
     """
     one = _runtime.one_state((x, qd,), ())
     if one is not None:
@@ -2375,77 +2387,83 @@ def forward_closed_form(x, qd):
         status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad0_turn = phi_beam - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_beam - phi_rod)/np.pi + 1.0/2.0)
+        t10 = (1.0/2.0)/np.pi
+        t11 = 2*np.pi
+        dyad0_turn = -t11*np.floor(t10*(phi_beam - phi_rod) + 1.0/2.0) + phi_beam - phi_rod
         dyad0_branch = -0.16*dyad0_turn
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t8 + dyad0_h2)), dyad0_branch)
-        t10 = dyad0_A*dyad0_root
-        t11 = dyad0_B*dyad0_C
-        t12 = t10 + t11
-        t13 = dyad0_A*dyad0_C
-        t14 = t13 - dyad0_B*dyad0_root
-        phi_beam_closed = np.arctan2(t12, t14)
+        t12 = dyad0_A*dyad0_root
+        t13 = dyad0_B*dyad0_C
+        t14 = t12 + t13
+        t15 = dyad0_A*dyad0_C
+        t16 = t15 - dyad0_B*dyad0_root
+        t17 = np.arctan2(t14, t16)
+        t18 = -t17 + phi_beam
+        phi_beam_closed = np.select([np.less_equal(abs(t18), np.pi),True], [t17,t11*np.floor(t10*t18 + 1.0/2.0) + t17], default=np.nan)
         status = np.where((status == 0) & ~(phi_beam_closed * 0.0 == 0.0), 1, status)
-        phi_beam_cos = t14*t9
-        phi_beam_sin = t12*t9
-        dyad0_Q0 = -0.4*t10 - 0.4*t11 - dyad0_P0*dyad0_h2
-        dyad0_Q1 = -0.4*t13 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
-        phi_rod_closed = np.arctan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+        phi_beam_cos = t16*t9
+        phi_beam_sin = t14*t9
+        dyad0_Q0 = -0.4*t12 - 0.4*t13 - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -0.4*t15 + 0.4*dyad0_B*dyad0_root - dyad0_P1*dyad0_h2
+        t19 = np.arctan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+        t20 = -t19 + phi_rod
+        phi_rod_closed = np.select([np.less_equal(abs(t20), np.pi),True], [t19,t11*np.floor(t10*t20 + 1.0/2.0) + t19], default=np.nan)
         status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
-        t15 = 2.5*t9
-        phi_rod_cos = t15*dyad0_Q1
-        phi_rod_sin = t15*dyad0_Q0
-        t16 = 0.16*phi_beam_cos
-        t17 = 0.16*phi_beam_sin
-        Jd_det0 = t16*phi_rod_sin - t17*phi_rod_cos
+        t21 = 2.5*t9
+        phi_rod_cos = t21*dyad0_Q1
+        phi_rod_sin = t21*dyad0_Q0
+        t22 = 0.16*phi_beam_cos
+        t23 = 0.16*phi_beam_sin
+        Jd_det0 = t22*phi_rod_sin - t23*phi_rod_cos
         Jd_sing0 = Jd_det0*Jd_det0/((0.16*phi_beam_cos*phi_beam_cos + 0.16*phi_beam_sin*phi_beam_sin)*(0.16*phi_rod_cos*phi_rod_cos + 0.16*phi_rod_sin*phi_rod_sin))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t18 = 0.12*t0
-        K_crank_rod = Jd_inv0*(-t18*phi_beam_cos + 0.12*t5*phi_beam_sin)
-        K_crank_beam = Jd_inv0*(t18*phi_rod_cos - 0.12*t5*phi_rod_sin)
-        K_rocker_rod = Jd_inv0*(t16*t2 - t17*t6)
+        t24 = 0.12*t0
+        K_crank_rod = Jd_inv0*(-t24*phi_beam_cos + 0.12*t5*phi_beam_sin)
+        K_crank_beam = Jd_inv0*(t24*phi_rod_cos - 0.12*t5*phi_rod_sin)
+        K_rocker_rod = Jd_inv0*(t2*t22 - t23*t6)
         K_rocker_beam = Jd_inv0*(-0.16*t2*phi_rod_cos + 0.16*t6*phi_rod_sin)
         dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
         dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-        t19 = 0.4*phi_beam_cos
-        t20 = dphi_beam*dphi_beam
-        t21 = 0.4*dphi_rod*dphi_rod
-        t22 = dphi_crank*dphi_crank
-        t23 = dphi_rocker*dphi_rocker
-        t24 = -t23*t7
-        t25 = t20*t19 + t21*phi_rod_cos + 0.3*t22*t5 + t24
-        t26 = 0.4*phi_beam_sin
-        t27 = t23*t3
-        t28 = t1*t22 + t20*t26 + t21*phi_rod_sin - t27
-        acc0_rod = Jd_inv0*(-t19*t25 - t26*t28)
-        acc0_beam = Jd_inv0*(0.4*t25*phi_rod_cos + 0.4*t28*phi_rod_sin)
-        t29 = 0.2*K_crank_beam
-        dr_C_beam_crank_x = t29*phi_beam_sin
-        dr_C_beam_crank_y = -t29*phi_beam_cos
-        t30 = 0.2*K_rocker_beam
-        dr_C_beam_rocker_x = t30*phi_beam_sin + t4
-        dr_C_beam_rocker_y = -t30*phi_beam_cos + t7
-        t31 = 0.2*phi_beam_cos
-        a0_C_beam_x = t20*t31 + t24 + 0.2*acc0_beam*phi_beam_sin
-        a0_C_beam_y = 0.2*t20*phi_beam_sin - t27 - t31*acc0_beam
+        t25 = 0.4*phi_beam_cos
+        t26 = dphi_beam*dphi_beam
+        t27 = 0.4*dphi_rod*dphi_rod
+        t28 = dphi_crank*dphi_crank
+        t29 = dphi_rocker*dphi_rocker
+        t30 = -t29*t7
+        t31 = t26*t25 + t27*phi_rod_cos + 0.3*t28*t5 + t30
+        t32 = 0.4*phi_beam_sin
+        t33 = t29*t3
+        t34 = t1*t28 + t26*t32 + t27*phi_rod_sin - t33
+        acc0_rod = Jd_inv0*(-t25*t31 - t32*t34)
+        acc0_beam = Jd_inv0*(0.4*t31*phi_rod_cos + 0.4*t34*phi_rod_sin)
+        t35 = 0.2*K_crank_beam
+        dr_C_beam_crank_x = t35*phi_beam_sin
+        dr_C_beam_crank_y = -t35*phi_beam_cos
+        t36 = 0.2*K_rocker_beam
+        dr_C_beam_rocker_x = t36*phi_beam_sin + t4
+        dr_C_beam_rocker_y = -t36*phi_beam_cos + t7
+        t37 = 0.2*phi_beam_cos
+        a0_C_beam_x = t26*t37 + t30 + 0.2*acc0_beam*phi_beam_sin
+        a0_C_beam_y = 0.2*t26*phi_beam_sin - t33 - t37*acc0_beam
         M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4*dr_C_beam_crank_x*dr_C_beam_crank_x + 4*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
-        t32 = 0.05*K_crank_beam
-        t33 = 4*dr_C_beam_crank_x
-        t34 = 4*dr_C_beam_crank_y
-        M_crank_rocker = t32*K_rocker_beam + t33*dr_C_beam_rocker_x + t34*dr_C_beam_rocker_y
+        t38 = 0.05*K_crank_beam
+        t39 = 4*dr_C_beam_crank_x
+        t40 = 4*dr_C_beam_crank_y
+        M_crank_rocker = t38*K_rocker_beam + t39*dr_C_beam_rocker_x + t40*dr_C_beam_rocker_y
         M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
-        Qin_crank = -t32*acc0_beam - t33*a0_C_beam_x - t34*a0_C_beam_y
+        Qin_crank = -t38*acc0_beam - t39*a0_C_beam_x - t40*a0_C_beam_y
         Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4*a0_C_beam_x*dr_C_beam_rocker_x - 4*a0_C_beam_y*dr_C_beam_rocker_y
         acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_rdet = acc_det/(M_crank_crank*M_rocker_rocker)
         status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
-        t35 = Qin_rocker + 300
-        t36 = Qin_crank + 200
-        ddphi_crank = acc_inv*(-t35*M_crank_rocker + t36*M_rocker_rocker)
-        ddphi_rocker = acc_inv*(t35*M_crank_crank - t36*M_crank_rocker)
+        t41 = Qin_rocker + 300
+        t42 = Qin_crank + 200
+        ddphi_crank = acc_inv*(-t41*M_crank_rocker + t42*M_rocker_rocker)
+        ddphi_rocker = acc_inv*(t41*M_crank_crank - t42*M_crank_rocker)
         ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
         ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
         solved = _runtime.pack([phi_rod_closed, phi_beam_closed], batch, (2, ))
@@ -2481,71 +2499,77 @@ def _forward_closed_form_1(x, qd):
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_beam - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_beam - phi_rod)/3.141592653589793 + 1.0/2.0)
+    t10 = (1.0/2.0)/3.141592653589793
+    t11 = 2.0*3.141592653589793
+    dyad0_turn = phi_beam - t11*_floor(t10*(phi_beam - phi_rod) + 1.0/2.0) - phi_rod
     dyad0_branch = -0.16*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t8)), dyad0_branch)
-    t10 = dyad0_A*dyad0_root
-    t11 = dyad0_B*dyad0_C
-    t12 = t10 + t11
-    t13 = dyad0_A*dyad0_C
-    t14 = t13 - dyad0_B*dyad0_root
-    phi_beam_closed = _atan2(t12, t14)
+    t12 = dyad0_A*dyad0_root
+    t13 = dyad0_B*dyad0_C
+    t14 = t12 + t13
+    t15 = dyad0_A*dyad0_C
+    t16 = t15 - dyad0_B*dyad0_root
+    t17 = _atan2(t14, t16)
+    t18 = phi_beam - t17
+    phi_beam_closed = ((t17) if (abs(t18) <= 3.141592653589793) else (t11*_floor(t10*t18 + 1.0/2.0) + t17))
     if not (phi_beam_closed * 0.0 == 0.0):
         return None, 1
-    phi_beam_cos = t14*t9
-    phi_beam_sin = t12*t9
-    dyad0_Q0 = -0.4*t10 - 0.4*t11 - dyad0_P0*dyad0_h2
-    dyad0_Q1 = 0.4*dyad0_B*dyad0_root - 0.4*t13 - dyad0_P1*dyad0_h2
-    phi_rod_closed = _atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+    phi_beam_cos = t16*t9
+    phi_beam_sin = t14*t9
+    dyad0_Q0 = -0.4*t12 - 0.4*t13 - dyad0_P0*dyad0_h2
+    dyad0_Q1 = 0.4*dyad0_B*dyad0_root - 0.4*t15 - dyad0_P1*dyad0_h2
+    t19 = _atan2(0.4*dyad0_Q0, 0.4*dyad0_Q1)
+    t20 = phi_rod - t19
+    phi_rod_closed = ((t19) if (abs(t20) <= 3.141592653589793) else (t11*_floor(t10*t20 + 1.0/2.0) + t19))
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
-    t15 = 2.5*t9
-    phi_rod_cos = t15*dyad0_Q1
-    phi_rod_sin = t15*dyad0_Q0
-    t16 = 0.16*phi_beam_cos
-    t17 = 0.16*phi_beam_sin
-    Jd_det0 = t16*phi_rod_sin - t17*phi_rod_cos
+    t21 = 2.5*t9
+    phi_rod_cos = t21*dyad0_Q1
+    phi_rod_sin = t21*dyad0_Q0
+    t22 = 0.16*phi_beam_cos
+    t23 = 0.16*phi_beam_sin
+    Jd_det0 = t22*phi_rod_sin - t23*phi_rod_cos
     Jd_sing0 = Jd_det0*Jd_det0/((0.16*phi_beam_cos*phi_beam_cos + 0.16*phi_beam_sin*phi_beam_sin)*(0.16*phi_rod_cos*phi_rod_cos + 0.16*phi_rod_sin*phi_rod_sin))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t18 = 0.12*t0
-    K_crank_rod = Jd_inv0*(0.12*t5*phi_beam_sin - t18*phi_beam_cos)
-    K_crank_beam = Jd_inv0*(t18*phi_rod_cos - 0.12*t5*phi_rod_sin)
-    K_rocker_rod = Jd_inv0*(t16*t2 - t17*t6)
+    t24 = 0.12*t0
+    K_crank_rod = Jd_inv0*(0.12*t5*phi_beam_sin - t24*phi_beam_cos)
+    K_crank_beam = Jd_inv0*(t24*phi_rod_cos - 0.12*t5*phi_rod_sin)
+    K_rocker_rod = Jd_inv0*(t2*t22 - t23*t6)
     K_rocker_beam = Jd_inv0*(0.16*t6*phi_rod_sin - 0.16*t2*phi_rod_cos)
     dphi_rod = K_crank_rod*dphi_crank + K_rocker_rod*dphi_rocker
     dphi_beam = K_crank_beam*dphi_crank + K_rocker_beam*dphi_rocker
-    t19 = 0.4*phi_beam_cos
-    t20 = dphi_beam*dphi_beam
-    t21 = 0.4*dphi_rod*dphi_rod
-    t22 = dphi_crank*dphi_crank
-    t23 = dphi_rocker*dphi_rocker
-    t24 = -t23*t7
-    t25 = t20*t19 + t21*phi_rod_cos + 0.3*t22*t5 + t24
-    t26 = 0.4*phi_beam_sin
-    t27 = t23*t3
-    t28 = t1*t22 + t20*t26 + t21*phi_rod_sin - t27
-    acc0_rod = Jd_inv0*(-t19*t25 - t26*t28)
-    acc0_beam = Jd_inv0*(0.4*t25*phi_rod_cos + 0.4*t28*phi_rod_sin)
-    t29 = 0.2*K_crank_beam
-    dr_C_beam_crank_x = t29*phi_beam_sin
-    dr_C_beam_crank_y = -t29*phi_beam_cos
-    t30 = 0.2*K_rocker_beam
-    dr_C_beam_rocker_x = t30*phi_beam_sin + t4
-    dr_C_beam_rocker_y = t7 - t30*phi_beam_cos
-    t31 = 0.2*phi_beam_cos
-    a0_C_beam_x = t20*t31 + t24 + 0.2*acc0_beam*phi_beam_sin
-    a0_C_beam_y = 0.2*t20*phi_beam_sin - t27 - t31*acc0_beam
+    t25 = 0.4*phi_beam_cos
+    t26 = dphi_beam*dphi_beam
+    t27 = 0.4*dphi_rod*dphi_rod
+    t28 = dphi_crank*dphi_crank
+    t29 = dphi_rocker*dphi_rocker
+    t30 = -t29*t7
+    t31 = t26*t25 + t27*phi_rod_cos + 0.3*t28*t5 + t30
+    t32 = 0.4*phi_beam_sin
+    t33 = t29*t3
+    t34 = t1*t28 + t26*t32 + t27*phi_rod_sin - t33
+    acc0_rod = Jd_inv0*(-t25*t31 - t32*t34)
+    acc0_beam = Jd_inv0*(0.4*t31*phi_rod_cos + 0.4*t34*phi_rod_sin)
+    t35 = 0.2*K_crank_beam
+    dr_C_beam_crank_x = t35*phi_beam_sin
+    dr_C_beam_crank_y = -t35*phi_beam_cos
+    t36 = 0.2*K_rocker_beam
+    dr_C_beam_rocker_x = t36*phi_beam_sin + t4
+    dr_C_beam_rocker_y = t7 - t36*phi_beam_cos
+    t37 = 0.2*phi_beam_cos
+    a0_C_beam_x = t26*t37 + t30 + 0.2*acc0_beam*phi_beam_sin
+    a0_C_beam_y = 0.2*t26*phi_beam_sin - t33 - t37*acc0_beam
     M_crank_crank = 0.05*K_crank_beam*K_crank_beam + 4.0*dr_C_beam_crank_x*dr_C_beam_crank_x + 4.0*dr_C_beam_crank_y*dr_C_beam_crank_y + 0.08
-    t32 = 0.05*K_crank_beam
-    t33 = 4.0*dr_C_beam_crank_x
-    t34 = 4.0*dr_C_beam_crank_y
-    M_crank_rocker = t32*K_rocker_beam + t33*dr_C_beam_rocker_x + t34*dr_C_beam_rocker_y
+    t38 = 0.05*K_crank_beam
+    t39 = 4.0*dr_C_beam_crank_x
+    t40 = 4.0*dr_C_beam_crank_y
+    M_crank_rocker = t38*K_rocker_beam + t39*dr_C_beam_rocker_x + t40*dr_C_beam_rocker_y
     M_rocker_rocker = 0.05*K_rocker_beam*K_rocker_beam + 4.0*dr_C_beam_rocker_x*dr_C_beam_rocker_x + 4.0*dr_C_beam_rocker_y*dr_C_beam_rocker_y + 0.2
-    Qin_crank = -t32*acc0_beam - t33*a0_C_beam_x - t34*a0_C_beam_y
+    Qin_crank = -t38*acc0_beam - t39*a0_C_beam_x - t40*a0_C_beam_y
     Qin_rocker = -0.05*K_rocker_beam*acc0_beam - 4.0*a0_C_beam_x*dr_C_beam_rocker_x - 4.0*a0_C_beam_y*dr_C_beam_rocker_y
     acc_det = M_crank_crank*M_rocker_rocker - M_crank_rocker*M_crank_rocker
     if not (acc_det > 0.0):
@@ -2554,10 +2578,10 @@ def _forward_closed_form_1(x, qd):
     if not (acc_rdet >= MASS_RDET_TOL):
         return None, 1
     acc_inv = 1.0/(acc_det)
-    t35 = Qin_rocker + 300.0
-    t36 = Qin_crank + 200.0
-    ddphi_crank = acc_inv*(t36*M_rocker_rocker - t35*M_crank_rocker)
-    ddphi_rocker = acc_inv*(t35*M_crank_crank - t36*M_crank_rocker)
+    t41 = Qin_rocker + 300.0
+    t42 = Qin_crank + 200.0
+    ddphi_crank = acc_inv*(t42*M_rocker_rocker - t41*M_crank_rocker)
+    ddphi_rocker = acc_inv*(t41*M_crank_crank - t42*M_crank_rocker)
     ddphi_rod = K_crank_rod*ddphi_crank + K_rocker_rod*ddphi_rocker + acc0_rod
     ddphi_beam = K_crank_beam*ddphi_crank + K_rocker_beam*ddphi_rocker + acc0_beam
     return ([phi_rod_closed, phi_beam_closed], [ddphi_crank, ddphi_rocker], [ddphi_crank, ddphi_rod, ddphi_beam, ddphi_rocker], ), 0

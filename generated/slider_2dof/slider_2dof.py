@@ -113,7 +113,7 @@ RETURN_COND = 10.0
 DYAD_REACH_TOL = 1e-09
 #: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
 DYAD_MARGIN_TOL = 0.01
-OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 193, "partial_slide": 172, "reduced": 298, "inverse_dynamics": 260, "energy": 199, "points": 173, "accelerations_driver_chart": 274, "constraint_jacobian": 16, "augmented": 135, "closed_form": 64, "forward_closed_form": 339, }
+OPERATION_COUNTS = { "residual": 18, "jacobian": 10, "newton_step": 59, "pose_check": 47, "influence": 44, "second_partials": 98, "velocities": 50, "partial_crank": 193, "partial_slide": 172, "reduced": 298, "inverse_dynamics": 260, "energy": 199, "points": 173, "accelerations_driver_chart": 274, "constraint_jacobian": 16, "augmented": 135, "closed_form": 83, "forward_closed_form": 358, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -2779,7 +2779,7 @@ def closed_form(x, p=DEFAULTS):
         the dependent coordinates (closed form, or the guess where a group has none)
     status : ndarray of int or int
 
-    Operation count after CSE: 64.
+    Operation count after CSE: 83.
     """
     one = _runtime.one_state((x, p,), ())
     if one is not None:
@@ -2809,17 +2809,23 @@ def closed_form(x, p=DEFAULTS):
         status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad0_turn = phi_link - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_link - phi_rod)/np.pi + 1.0/2.0)
+        t2 = (1.0/2.0)/np.pi
+        t3 = 2*np.pi
+        dyad0_turn = -t3*np.floor(t2*(phi_link - phi_rod) + 1.0/2.0) + phi_link - phi_rod
         dyad0_branch = b*c*dyad0_turn
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad0_h2)), dyad0_branch)
-        t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-        t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-        phi_rod_closed = np.arctan2(t2, t3)
+        t4 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t5 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        t6 = np.arctan2(t4, t5)
+        t7 = -t6 + phi_rod
+        phi_rod_closed = np.select([np.less_equal(abs(t7), np.pi),True], [t6,t3*np.floor(t2*t7 + 1.0/2.0) + t6], default=np.nan)
         status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
-        dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
-        dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
-        phi_link_closed = np.arctan2(c*dyad0_Q0, c*dyad0_Q1)
+        dyad0_Q0 = -t4*b - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t5*b - dyad0_P1*dyad0_h2
+        t8 = np.arctan2(c*dyad0_Q0, c*dyad0_Q1)
+        t9 = -t8 + phi_link
+        phi_link_closed = np.select([np.less_equal(abs(t9), np.pi),True], [t8,t3*np.floor(t2*t9 + 1.0/2.0) + t8], default=np.nan)
         status = np.where((status == 0) & ~(phi_link_closed * 0.0 == 0.0), 1, status)
         solved = _runtime.pack([phi_link_closed, phi_rod_closed], batch, (2, ))
     return _runtime.finish(_MECHANISM, status, (solved,))
@@ -2844,19 +2850,25 @@ def _closed_form_1(x, p):
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_link - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link - phi_rod)/3.141592653589793 + 1.0/2.0)
+    t2 = (1.0/2.0)/3.141592653589793
+    t3 = 2.0*3.141592653589793
+    dyad0_turn = phi_link - t3*_floor(t2*(phi_link - phi_rod) + 1.0/2.0) - phi_rod
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t0)), dyad0_branch)
-    t2 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-    t3 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_rod_closed = _atan2(t2, t3)
+    t4 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t5 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    t6 = _atan2(t4, t5)
+    t7 = phi_rod - t6
+    phi_rod_closed = ((t6) if (abs(t7) <= 3.141592653589793) else (t3*_floor(t2*t7 + 1.0/2.0) + t6))
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
-    dyad0_Q0 = -t2*b - dyad0_P0*dyad0_h2
-    dyad0_Q1 = -t3*b - dyad0_P1*dyad0_h2
-    phi_link_closed = _atan2(c*dyad0_Q0, c*dyad0_Q1)
+    dyad0_Q0 = -t4*b - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t5*b - dyad0_P1*dyad0_h2
+    t8 = _atan2(c*dyad0_Q0, c*dyad0_Q1)
+    t9 = phi_link - t8
+    phi_link_closed = ((t8) if (abs(t9) <= 3.141592653589793) else (t3*_floor(t2*t9 + 1.0/2.0) + t8))
     if not (phi_link_closed * 0.0 == 0.0):
         return None, 1
     return ([phi_link_closed, phi_rod_closed], ), 0
@@ -2875,7 +2887,7 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 339.
+    Operation count after CSE: 358.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -2925,104 +2937,110 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         status = np.where((status == 0) & ~(dyad0_reach >= -DYAD_REACH_TOL), 3, status)
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
-        dyad0_turn = phi_link - phi_rod - 2*np.pi*np.floor((1.0/2.0)*(phi_link - phi_rod)/np.pi + 1.0/2.0)
+        t9 = (1.0/2.0)/np.pi
+        t10 = 2*np.pi
+        dyad0_turn = -t10*np.floor(t9*(phi_link - phi_rod) + 1.0/2.0) + phi_link - phi_rod
         dyad0_branch = b*c*dyad0_turn
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t7 + dyad0_h2)), dyad0_branch)
-        t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-        t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-        phi_rod_closed = np.arctan2(t9, t10)
+        t11 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+        t12 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+        t13 = np.arctan2(t11, t12)
+        t14 = -t13 + phi_rod
+        phi_rod_closed = np.select([np.less_equal(abs(t14), np.pi),True], [t13,t10*np.floor(t14*t9 + 1.0/2.0) + t13], default=np.nan)
         status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
-        phi_rod_cos = t10*t8
-        phi_rod_sin = t8*t9
-        dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
-        dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
-        phi_link_closed = np.arctan2(c*dyad0_Q0, c*dyad0_Q1)
+        phi_rod_cos = t12*t8
+        phi_rod_sin = t11*t8
+        dyad0_Q0 = -t11*b - dyad0_P0*dyad0_h2
+        dyad0_Q1 = -t12*b - dyad0_P1*dyad0_h2
+        t15 = np.arctan2(c*dyad0_Q0, c*dyad0_Q1)
+        t16 = -t15 + phi_link
+        phi_link_closed = np.select([np.less_equal(abs(t16), np.pi),True], [t15,t10*np.floor(t16*t9 + 1.0/2.0) + t15], default=np.nan)
         status = np.where((status == 0) & ~(phi_link_closed * 0.0 == 0.0), 1, status)
-        t11 = t8/c
-        phi_link_cos = t11*dyad0_Q1
-        phi_link_sin = t11*dyad0_Q0
-        t12 = c*phi_link_cos
-        t13 = b*phi_rod_sin
-        Jd_det0 = -t12*t13 + b*c*phi_link_sin*phi_rod_cos
+        t17 = t8/c
+        phi_link_cos = t17*dyad0_Q1
+        phi_link_sin = t17*dyad0_Q0
+        t18 = c*phi_link_cos
+        t19 = b*phi_rod_sin
+        Jd_det0 = -t18*t19 + b*c*phi_link_sin*phi_rod_cos
         Jd_sing0 = Jd_det0*Jd_det0/((t5*phi_rod_cos*phi_rod_cos + t5*phi_rod_sin*phi_rod_sin)*(t6*phi_link_cos*phi_link_cos + t6*phi_link_sin*phi_link_sin))
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        t14 = b*phi_rod_cos
-        K_crank_link = Jd_inv0*(-t1*t14 + t3*a*b*phi_rod_sin)
-        t15 = c*phi_link_sin
-        K_crank_rod = Jd_inv0*(t1*t12 - t15*t4)
-        K_slide_link = -t14*Jd_inv0
-        K_slide_rod = t12*Jd_inv0
+        t20 = b*phi_rod_cos
+        K_crank_link = Jd_inv0*(-t1*t20 + t3*a*b*phi_rod_sin)
+        t21 = c*phi_link_sin
+        K_crank_rod = Jd_inv0*(t1*t18 - t21*t4)
+        K_slide_link = -t20*Jd_inv0
+        K_slide_rod = t18*Jd_inv0
         dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
         dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
-        t16 = dphi_rod*dphi_rod
-        t17 = t14*t16
-        t18 = dphi_link*dphi_link
-        t19 = t12*t18
-        t20 = dphi_crank*dphi_crank
-        t21 = t20*t4
-        t22 = t17 + t19 + t21
-        t23 = t13*t16
-        t24 = t1*t20
-        t25 = t15*t18 + t23 + t24
-        acc0_link = Jd_inv0*(-t13*t25 - t14*t22)
-        acc0_rod = Jd_inv0*(t12*t22 + t15*t25)
-        t26 = 0.035*t0
-        dr_C_crank_crank_x = -t26
-        t27 = 0.035*t3
-        dr_C_crank_crank_y = t27
-        a0_C_crank_x = -t20*t27
-        a0_C_crank_y = -t20*t26
-        t28 = (1.0/2.0)*K_crank_rod
-        dr_C_rod_crank_x = -t1 - t13*t28
-        dr_C_rod_crank_y = t14*t28 + t4
-        t29 = (1.0/2.0)*K_slide_rod
-        dr_C_rod_slide_x = -t13*t29
-        dr_C_rod_slide_y = t14*t29
-        a0_C_rod_x = -1.0/2.0*t13*acc0_rod - 1.0/2.0*t17 - t21
-        a0_C_rod_y = -1.0/2.0*t23 - t24 + (1.0/2.0)*acc0_rod*b*phi_rod_cos
-        t30 = t15*K_crank_link
-        dr_C_link_crank_x = (1.0/2.0)*t30
-        t31 = t12*K_crank_link
-        dr_C_link_crank_y = -1.0/2.0*t31
-        t32 = t15*K_slide_link
-        dr_C_link_slide_x = (1.0/2.0)*t32 + 1
-        t33 = t12*K_slide_link
-        dr_C_link_slide_y = -1.0/2.0*t33
-        t34 = (1.0/2.0)*acc0_link
-        a0_C_link_x = t15*t34 + (1.0/2.0)*t19
-        a0_C_link_y = -t12*t34 + (1.0/2.0)*t18*c*phi_link_sin
-        dr_link_C_crank_x = t30
-        dr_link_C_crank_y = -t31
-        dr_link_C_slide_x = t32 + 1
-        dr_link_C_slide_y = -t33
-        t35 = t15 + h + 0.24
-        t36 = t12 + t2 + 0.12
-        len_ground_K_link_C = np.sqrt(t35*t35 + t36*t36)
+        t22 = dphi_rod*dphi_rod
+        t23 = t20*t22
+        t24 = dphi_link*dphi_link
+        t25 = t18*t24
+        t26 = dphi_crank*dphi_crank
+        t27 = t26*t4
+        t28 = t23 + t25 + t27
+        t29 = t19*t22
+        t30 = t1*t26
+        t31 = t21*t24 + t29 + t30
+        acc0_link = Jd_inv0*(-t19*t31 - t20*t28)
+        acc0_rod = Jd_inv0*(t18*t28 + t21*t31)
+        t32 = 0.035*t0
+        dr_C_crank_crank_x = -t32
+        t33 = 0.035*t3
+        dr_C_crank_crank_y = t33
+        a0_C_crank_x = -t26*t33
+        a0_C_crank_y = -t26*t32
+        t34 = (1.0/2.0)*K_crank_rod
+        dr_C_rod_crank_x = -t1 - t19*t34
+        dr_C_rod_crank_y = t20*t34 + t4
+        t35 = (1.0/2.0)*K_slide_rod
+        dr_C_rod_slide_x = -t19*t35
+        dr_C_rod_slide_y = t20*t35
+        a0_C_rod_x = -1.0/2.0*t19*acc0_rod - 1.0/2.0*t23 - t27
+        a0_C_rod_y = -1.0/2.0*t29 - t30 + (1.0/2.0)*acc0_rod*b*phi_rod_cos
+        t36 = t21*K_crank_link
+        dr_C_link_crank_x = (1.0/2.0)*t36
+        t37 = t18*K_crank_link
+        dr_C_link_crank_y = -1.0/2.0*t37
+        t38 = t21*K_slide_link
+        dr_C_link_slide_x = (1.0/2.0)*t38 + 1
+        t39 = t18*K_slide_link
+        dr_C_link_slide_y = -1.0/2.0*t39
+        t40 = (1.0/2.0)*acc0_link
+        a0_C_link_x = t21*t40 + (1.0/2.0)*t25
+        a0_C_link_y = -t18*t40 + (1.0/2.0)*t24*c*phi_link_sin
+        dr_link_C_crank_x = t36
+        dr_link_C_crank_y = -t37
+        dr_link_C_slide_x = t38 + 1
+        dr_link_C_slide_y = -t39
+        t41 = t21 + h + 0.24
+        t42 = t18 + t2 + 0.12
+        len_ground_K_link_C = np.sqrt(t41*t41 + t42*t42)
         tension_ground_K_link_C = k_*(-l0 + len_ground_K_link_C)
         M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + JC3*K_crank_link*K_crank_link + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
-        t37 = JC2*K_crank_rod
-        t38 = JC3*K_crank_link
-        M_crank_slide = t37*K_slide_rod + t38*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+        t43 = JC2*K_crank_rod
+        t44 = JC3*K_crank_link
+        M_crank_slide = t43*K_slide_rod + t44*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
         M_slide_slide = JC2*K_slide_rod*K_slide_rod + JC3*K_slide_link*K_slide_link + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
-        t39 = 9.81*m3
-        t40 = 9.81*m2
-        t41 = 1.0/(len_ground_K_link_C)
-        t42 = t41*tension_ground_K_link_C
-        Q_crank = t35*t42*dr_link_C_crank_y + t36*t42*dr_link_C_crank_x - t39*dr_C_link_crank_y - t40*dr_C_rod_crank_y + M1 - 9.81*dr_C_crank_crank_y*m1
-        Q_slide = t35*t41*dr_link_C_slide_y*tension_ground_K_link_C + t36*t41*dr_link_C_slide_x*tension_ground_K_link_C - t39*dr_C_link_slide_y - t40*dr_C_rod_slide_y - Fs
-        Qin_crank = -t37*acc0_rod - t38*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+        t45 = 9.81*m3
+        t46 = 9.81*m2
+        t47 = 1.0/(len_ground_K_link_C)
+        t48 = t47*tension_ground_K_link_C
+        Q_crank = t41*t48*dr_link_C_crank_y + t42*t48*dr_link_C_crank_x - t45*dr_C_link_crank_y - t46*dr_C_rod_crank_y + M1 - 9.81*dr_C_crank_crank_y*m1
+        Q_slide = t41*t47*dr_link_C_slide_y*tension_ground_K_link_C + t42*t47*dr_link_C_slide_x*tension_ground_K_link_C - t45*dr_C_link_slide_y - t46*dr_C_rod_slide_y - Fs
+        Qin_crank = -t43*acc0_rod - t44*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
         Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
         acc_det = M_crank_crank*M_slide_slide - M_crank_slide*M_crank_slide
         status = np.where((status == 0) & ~(acc_det > 0.0), 2, status)
         acc_rdet = acc_det/(M_crank_crank*M_slide_slide)
         status = np.where((status == 0) & ~(acc_rdet >= MASS_RDET_TOL), 1, status)
         acc_inv = 1.0/(acc_det)
-        t43 = Q_slide + Qin_slide
-        t44 = Q_crank + Qin_crank
-        ddphi_crank = acc_inv*(-t43*M_crank_slide + t44*M_slide_slide)
-        dds_slide = acc_inv*(t43*M_crank_crank - t44*M_crank_slide)
+        t49 = Q_slide + Qin_slide
+        t50 = Q_crank + Qin_crank
+        ddphi_crank = acc_inv*(-t49*M_crank_slide + t50*M_slide_slide)
+        dds_slide = acc_inv*(t49*M_crank_crank - t50*M_crank_slide)
         ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
         ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
         solved = _runtime.pack([phi_link_closed, phi_rod_closed], batch, (2, ))
@@ -3058,98 +3076,104 @@ def _forward_closed_form_1(x, qd, p):
     dyad0_margin = _sqrt(max(0.0, dyad0_reach))
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
-    dyad0_turn = phi_link - phi_rod - 2.0*3.141592653589793*_floor((1.0/2.0)*(phi_link - phi_rod)/3.141592653589793 + 1.0/2.0)
+    t9 = (1.0/2.0)/3.141592653589793
+    t10 = 2.0*3.141592653589793
+    dyad0_turn = phi_link - t10*_floor(t9*(phi_link - phi_rod) + 1.0/2.0) - phi_rod
     dyad0_branch = b*c*dyad0_turn
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t7)), dyad0_branch)
-    t9 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
-    t10 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
-    phi_rod_closed = _atan2(t9, t10)
+    t11 = dyad0_A*dyad0_root + dyad0_B*dyad0_C
+    t12 = dyad0_A*dyad0_C - dyad0_B*dyad0_root
+    t13 = _atan2(t11, t12)
+    t14 = phi_rod - t13
+    phi_rod_closed = ((t13) if (abs(t14) <= 3.141592653589793) else (t10*_floor(t14*t9 + 1.0/2.0) + t13))
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
-    phi_rod_cos = t10*t8
-    phi_rod_sin = t8*t9
-    dyad0_Q0 = -t9*b - dyad0_P0*dyad0_h2
-    dyad0_Q1 = -t10*b - dyad0_P1*dyad0_h2
-    phi_link_closed = _atan2(c*dyad0_Q0, c*dyad0_Q1)
+    phi_rod_cos = t12*t8
+    phi_rod_sin = t11*t8
+    dyad0_Q0 = -t11*b - dyad0_P0*dyad0_h2
+    dyad0_Q1 = -t12*b - dyad0_P1*dyad0_h2
+    t15 = _atan2(c*dyad0_Q0, c*dyad0_Q1)
+    t16 = phi_link - t15
+    phi_link_closed = ((t15) if (abs(t16) <= 3.141592653589793) else (t10*_floor(t16*t9 + 1.0/2.0) + t15))
     if not (phi_link_closed * 0.0 == 0.0):
         return None, 1
-    t11 = t8/c
-    phi_link_cos = t11*dyad0_Q1
-    phi_link_sin = t11*dyad0_Q0
-    t12 = c*phi_link_cos
-    t13 = b*phi_rod_sin
-    Jd_det0 = b*c*phi_link_sin*phi_rod_cos - t12*t13
+    t17 = t8/c
+    phi_link_cos = t17*dyad0_Q1
+    phi_link_sin = t17*dyad0_Q0
+    t18 = c*phi_link_cos
+    t19 = b*phi_rod_sin
+    Jd_det0 = b*c*phi_link_sin*phi_rod_cos - t18*t19
     Jd_sing0 = Jd_det0*Jd_det0/((t5*phi_rod_cos*phi_rod_cos + t5*phi_rod_sin*phi_rod_sin)*(t6*phi_link_cos*phi_link_cos + t6*phi_link_sin*phi_link_sin))
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    t14 = b*phi_rod_cos
-    K_crank_link = Jd_inv0*(t3*a*b*phi_rod_sin - t1*t14)
-    t15 = c*phi_link_sin
-    K_crank_rod = Jd_inv0*(t1*t12 - t15*t4)
-    K_slide_link = -t14*Jd_inv0
-    K_slide_rod = t12*Jd_inv0
+    t20 = b*phi_rod_cos
+    K_crank_link = Jd_inv0*(t3*a*b*phi_rod_sin - t1*t20)
+    t21 = c*phi_link_sin
+    K_crank_rod = Jd_inv0*(t1*t18 - t21*t4)
+    K_slide_link = -t20*Jd_inv0
+    K_slide_rod = t18*Jd_inv0
     dphi_link = K_crank_link*dphi_crank + K_slide_link*ds_slide
     dphi_rod = K_crank_rod*dphi_crank + K_slide_rod*ds_slide
-    t16 = dphi_rod*dphi_rod
-    t17 = t14*t16
-    t18 = dphi_link*dphi_link
-    t19 = t12*t18
-    t20 = dphi_crank*dphi_crank
-    t21 = t20*t4
-    t22 = t17 + t19 + t21
-    t23 = t13*t16
-    t24 = t1*t20
-    t25 = t15*t18 + t23 + t24
-    acc0_link = Jd_inv0*(-t13*t25 - t14*t22)
-    acc0_rod = Jd_inv0*(t12*t22 + t15*t25)
-    t26 = 0.035*t0
-    dr_C_crank_crank_x = -t26
-    t27 = 0.035*t3
-    dr_C_crank_crank_y = t27
-    a0_C_crank_x = -t20*t27
-    a0_C_crank_y = -t20*t26
-    t28 = (1.0/2.0)*K_crank_rod
-    dr_C_rod_crank_x = -t1 - t13*t28
-    dr_C_rod_crank_y = t14*t28 + t4
-    t29 = (1.0/2.0)*K_slide_rod
-    dr_C_rod_slide_x = -t13*t29
-    dr_C_rod_slide_y = t14*t29
-    a0_C_rod_x = -1.0/2.0*t13*acc0_rod - 1.0/2.0*t17 - t21
-    a0_C_rod_y = -1.0/2.0*t23 - t24 + (1.0/2.0)*acc0_rod*b*phi_rod_cos
-    t30 = t15*K_crank_link
-    dr_C_link_crank_x = (1.0/2.0)*t30
-    t31 = t12*K_crank_link
-    dr_C_link_crank_y = -1.0/2.0*t31
-    t32 = t15*K_slide_link
-    dr_C_link_slide_x = (1.0/2.0)*t32 + 1.0
-    t33 = t12*K_slide_link
-    dr_C_link_slide_y = -1.0/2.0*t33
-    t34 = (1.0/2.0)*acc0_link
-    a0_C_link_x = t15*t34 + (1.0/2.0)*t19
-    a0_C_link_y = (1.0/2.0)*t18*c*phi_link_sin - t12*t34
-    dr_link_C_crank_x = t30
-    dr_link_C_crank_y = -t31
-    dr_link_C_slide_x = t32 + 1.0
-    dr_link_C_slide_y = -t33
-    t35 = t15 + h + 0.24
-    t36 = t12 + t2 + 0.12
-    len_ground_K_link_C = _sqrt(t35*t35 + t36*t36)
+    t22 = dphi_rod*dphi_rod
+    t23 = t20*t22
+    t24 = dphi_link*dphi_link
+    t25 = t18*t24
+    t26 = dphi_crank*dphi_crank
+    t27 = t26*t4
+    t28 = t23 + t25 + t27
+    t29 = t19*t22
+    t30 = t1*t26
+    t31 = t21*t24 + t29 + t30
+    acc0_link = Jd_inv0*(-t19*t31 - t20*t28)
+    acc0_rod = Jd_inv0*(t18*t28 + t21*t31)
+    t32 = 0.035*t0
+    dr_C_crank_crank_x = -t32
+    t33 = 0.035*t3
+    dr_C_crank_crank_y = t33
+    a0_C_crank_x = -t26*t33
+    a0_C_crank_y = -t26*t32
+    t34 = (1.0/2.0)*K_crank_rod
+    dr_C_rod_crank_x = -t1 - t19*t34
+    dr_C_rod_crank_y = t20*t34 + t4
+    t35 = (1.0/2.0)*K_slide_rod
+    dr_C_rod_slide_x = -t19*t35
+    dr_C_rod_slide_y = t20*t35
+    a0_C_rod_x = -1.0/2.0*t19*acc0_rod - 1.0/2.0*t23 - t27
+    a0_C_rod_y = -1.0/2.0*t29 - t30 + (1.0/2.0)*acc0_rod*b*phi_rod_cos
+    t36 = t21*K_crank_link
+    dr_C_link_crank_x = (1.0/2.0)*t36
+    t37 = t18*K_crank_link
+    dr_C_link_crank_y = -1.0/2.0*t37
+    t38 = t21*K_slide_link
+    dr_C_link_slide_x = (1.0/2.0)*t38 + 1.0
+    t39 = t18*K_slide_link
+    dr_C_link_slide_y = -1.0/2.0*t39
+    t40 = (1.0/2.0)*acc0_link
+    a0_C_link_x = t21*t40 + (1.0/2.0)*t25
+    a0_C_link_y = (1.0/2.0)*t24*c*phi_link_sin - t18*t40
+    dr_link_C_crank_x = t36
+    dr_link_C_crank_y = -t37
+    dr_link_C_slide_x = t38 + 1.0
+    dr_link_C_slide_y = -t39
+    t41 = t21 + h + 0.24
+    t42 = t18 + t2 + 0.12
+    len_ground_K_link_C = _sqrt(t41*t41 + t42*t42)
     tension_ground_K_link_C = k_*(len_ground_K_link_C - l0)
     M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + JC3*K_crank_link*K_crank_link + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 0.001225*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y) + m3*(dr_C_link_crank_x*dr_C_link_crank_x + dr_C_link_crank_y*dr_C_link_crank_y)
-    t37 = JC2*K_crank_rod
-    t38 = JC3*K_crank_link
-    M_crank_slide = t37*K_slide_rod + t38*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
+    t43 = JC2*K_crank_rod
+    t44 = JC3*K_crank_link
+    M_crank_slide = t43*K_slide_rod + t44*K_slide_link + m2*(dr_C_rod_crank_x*dr_C_rod_slide_x + dr_C_rod_crank_y*dr_C_rod_slide_y) + m3*(dr_C_link_crank_x*dr_C_link_slide_x + dr_C_link_crank_y*dr_C_link_slide_y)
     M_slide_slide = JC2*K_slide_rod*K_slide_rod + JC3*K_slide_link*K_slide_link + m2*(dr_C_rod_slide_x*dr_C_rod_slide_x + dr_C_rod_slide_y*dr_C_rod_slide_y) + m3*(dr_C_link_slide_x*dr_C_link_slide_x + dr_C_link_slide_y*dr_C_link_slide_y) + m4
-    t39 = 9.81*m3
-    t40 = 9.81*m2
-    t41 = 1.0/(len_ground_K_link_C)
-    t42 = t41*tension_ground_K_link_C
-    Q_crank = t35*t42*dr_link_C_crank_y + t36*t42*dr_link_C_crank_x - t39*dr_C_link_crank_y - t40*dr_C_rod_crank_y + M1 - 9.81*dr_C_crank_crank_y*m1
-    Q_slide = t35*t41*dr_link_C_slide_y*tension_ground_K_link_C + t36*t41*dr_link_C_slide_x*tension_ground_K_link_C - t39*dr_C_link_slide_y - t40*dr_C_rod_slide_y - Fs
-    Qin_crank = -t37*acc0_rod - t38*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
+    t45 = 9.81*m3
+    t46 = 9.81*m2
+    t47 = 1.0/(len_ground_K_link_C)
+    t48 = t47*tension_ground_K_link_C
+    Q_crank = t41*t48*dr_link_C_crank_y + t42*t48*dr_link_C_crank_x - t45*dr_C_link_crank_y - t46*dr_C_rod_crank_y + M1 - 9.81*dr_C_crank_crank_y*m1
+    Q_slide = t41*t47*dr_link_C_slide_y*tension_ground_K_link_C + t42*t47*dr_link_C_slide_x*tension_ground_K_link_C - t45*dr_C_link_slide_y - t46*dr_C_rod_slide_y - Fs
+    Qin_crank = -t43*acc0_rod - t44*acc0_link - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y) - m3*(a0_C_link_x*dr_C_link_crank_x + a0_C_link_y*dr_C_link_crank_y)
     Qin_slide = -JC2*K_slide_rod*acc0_rod - JC3*K_slide_link*acc0_link - m2*(a0_C_rod_x*dr_C_rod_slide_x + a0_C_rod_y*dr_C_rod_slide_y) - m3*(a0_C_link_x*dr_C_link_slide_x + a0_C_link_y*dr_C_link_slide_y)
     acc_det = M_crank_crank*M_slide_slide - M_crank_slide*M_crank_slide
     if not (acc_det > 0.0):
@@ -3158,10 +3182,10 @@ def _forward_closed_form_1(x, qd, p):
     if not (acc_rdet >= MASS_RDET_TOL):
         return None, 1
     acc_inv = 1.0/(acc_det)
-    t43 = Q_slide + Qin_slide
-    t44 = Q_crank + Qin_crank
-    ddphi_crank = acc_inv*(t44*M_slide_slide - t43*M_crank_slide)
-    dds_slide = acc_inv*(t43*M_crank_crank - t44*M_crank_slide)
+    t49 = Q_slide + Qin_slide
+    t50 = Q_crank + Qin_crank
+    ddphi_crank = acc_inv*(t50*M_slide_slide - t49*M_crank_slide)
+    dds_slide = acc_inv*(t49*M_crank_crank - t50*M_crank_slide)
     ddphi_link = K_crank_link*ddphi_crank + K_slide_link*dds_slide + acc0_link
     ddphi_rod = K_crank_rod*ddphi_crank + K_slide_rod*dds_slide + acc0_rod
     return ([phi_link_closed, phi_rod_closed], [ddphi_crank, dds_slide], [ddphi_crank, ddphi_rod, ddphi_link, 0.0], ), 0

@@ -102,7 +102,7 @@ RETURN_COND = 10.0
 DYAD_REACH_TOL = 1e-09
 #: Newton's method, not the closed form, answers where a dyad's sqrt(1 - (C/hypot(A, B))^2) is below this: near the dead centre of the group.
 DYAD_MARGIN_TOL = 0.01
-OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 47, "pose_check": 41, "influence": 37, "second_partials": 43, "velocities": 39, "partial_crank": 122, "reduced": 127, "inverse_dynamics": 117, "energy": 86, "points": 81, "accelerations_driver_chart": 119, "constraint_jacobian": 11, "augmented": 68, "closed_form": 38, "forward_closed_form": 151, }
+OPERATION_COUNTS = { "residual": 11, "jacobian": 6, "newton_step": 47, "pose_check": 41, "influence": 37, "second_partials": 43, "velocities": 39, "partial_crank": 122, "reduced": 127, "inverse_dynamics": 117, "energy": 86, "points": 81, "accelerations_driver_chart": 119, "constraint_jacobian": 11, "augmented": 68, "closed_form": 48, "forward_closed_form": 161, }
 #: What each function returns, in order.
 OUTPUTS = {
     "residual": ("phi", "status"),
@@ -1863,7 +1863,7 @@ def closed_form(x, p=DEFAULTS):
         the dependent coordinates (closed form, or the guess where a group has none)
     status : ndarray of int or int
 
-    Operation count after CSE: 38.
+    Operation count after CSE: 48.
     """
     one = _runtime.one_state((x, p,), ())
     if one is not None:
@@ -1887,15 +1887,19 @@ def closed_form(x, p=DEFAULTS):
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
         t2 = phi_rod + (1.0/2.0)*np.pi
-        dyad0_turn = t2 - 2*np.pi*np.floor((1.0/2.0)*t2/np.pi + 1.0/2.0)
+        t3 = (1.0/2.0)/np.pi
+        t4 = 2*np.pi
+        dyad0_turn = t2 - t4*np.floor(t2*t3 + 1.0/2.0)
         dyad0_branch = -dyad0_turn*l
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t0 + dyad0_h2)), dyad0_branch)
-        t3 = dyad0_B*dyad0_C
-        t4 = dyad0_B*dyad0_root
-        phi_rod_closed = np.arctan2(t3, -t4)
+        t5 = dyad0_B*dyad0_C
+        t6 = dyad0_B*dyad0_root
+        t7 = np.arctan2(t5, -t6)
+        t8 = -t7 + phi_rod
+        phi_rod_closed = np.select([np.less_equal(abs(t8), np.pi),True], [t7,t4*np.floor(t3*t8 + 1.0/2.0) + t7], default=np.nan)
         status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
-        phi_rod_cos = -t1*t4
+        phi_rod_cos = -t1*t6
         s_guide_closed = l*phi_rod_cos + r*np.cos(phi_crank)
         status = np.where((status == 0) & ~(s_guide_closed * 0.0 == 0.0), 1, status)
         solved = _runtime.pack([phi_rod_closed, s_guide_closed], batch, (2, ))
@@ -1919,17 +1923,21 @@ def _closed_form_1(x, p):
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
     t2 = phi_rod + (1.0/2.0)*3.141592653589793
-    dyad0_turn = t2 - 2.0*3.141592653589793*_floor((1.0/2.0)*t2/3.141592653589793 + 1.0/2.0)
+    t3 = (1.0/2.0)/3.141592653589793
+    t4 = 2.0*3.141592653589793
+    dyad0_turn = t2 - t4*_floor(t2*t3 + 1.0/2.0)
     dyad0_branch = -dyad0_turn*l
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t0)), dyad0_branch)
-    t3 = dyad0_B*dyad0_C
-    t4 = dyad0_B*dyad0_root
-    phi_rod_closed = _atan2(t3, -t4)
+    t5 = dyad0_B*dyad0_C
+    t6 = dyad0_B*dyad0_root
+    t7 = _atan2(t5, -t6)
+    t8 = phi_rod - t7
+    phi_rod_closed = ((t7) if (abs(t8) <= 3.141592653589793) else (t4*_floor(t3*t8 + 1.0/2.0) + t7))
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
-    phi_rod_cos = -t1*t4
+    phi_rod_cos = -t1*t6
     s_guide_closed = l*phi_rod_cos + r*_cos(phi_crank)
     if not (s_guide_closed * 0.0 == 0.0):
         return None, 1
@@ -1949,7 +1957,7 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         body angular accelerations [rad/s^2]
     status : ndarray of int or int
 
-    Operation count after CSE: 151.
+    Operation count after CSE: 161.
     """
     one = _runtime.one_state((x, qd, p,), ())
     if one is not None:
@@ -1983,57 +1991,61 @@ def forward_closed_form(x, qd, p=DEFAULTS):
         dyad0_margin = np.sqrt(np.maximum(0, dyad0_reach))
         status = np.where((status == 0) & ~(dyad0_margin >= DYAD_MARGIN_TOL), 1, status)
         t4 = phi_rod + (1.0/2.0)*np.pi
-        dyad0_turn = t4 - 2*np.pi*np.floor((1.0/2.0)*t4/np.pi + 1.0/2.0)
+        t5 = (1.0/2.0)/np.pi
+        t6 = 2*np.pi
+        dyad0_turn = t4 - t6*np.floor(t4*t5 + 1.0/2.0)
         dyad0_branch = -dyad0_turn*l
         status = np.where((status == 0) & ~(dyad0_branch * 0.0 == 0.0), 1, status)
         dyad0_root = np.copysign(np.sqrt(np.maximum(0, -t2 + dyad0_h2)), dyad0_branch)
-        t5 = dyad0_B*dyad0_C
-        t6 = dyad0_B*dyad0_root
-        phi_rod_closed = np.arctan2(t5, -t6)
+        t7 = dyad0_B*dyad0_C
+        t8 = dyad0_B*dyad0_root
+        t9 = np.arctan2(t7, -t8)
+        t10 = -t9 + phi_rod
+        phi_rod_closed = np.select([np.less_equal(abs(t10), np.pi),True], [t9,t6*np.floor(t10*t5 + 1.0/2.0) + t9], default=np.nan)
         status = np.where((status == 0) & ~(phi_rod_closed * 0.0 == 0.0), 1, status)
-        phi_rod_cos = -t3*t6
-        phi_rod_sin = t3*t5
-        t7 = l*phi_rod_cos
-        t8 = np.cos(phi_crank)
-        t9 = t8*r
-        s_guide_closed = t7 + t9
+        phi_rod_cos = -t3*t8
+        phi_rod_sin = t3*t7
+        t11 = l*phi_rod_cos
+        t12 = np.cos(phi_crank)
+        t13 = t12*r
+        s_guide_closed = t11 + t13
         status = np.where((status == 0) & ~(s_guide_closed * 0.0 == 0.0), 1, status)
-        Jd_det0 = t7
-        t10 = l*l
-        t11 = t10*phi_rod_cos*phi_rod_cos
-        t12 = t10*phi_rod_sin*phi_rod_sin
-        t13 = 1.0/((t11 + t12))
-        t14 = t11*t13
-        t15 = r*r
-        t16 = t8*t8*t15
-        t17 = t0*t0*t15
-        t18 = 1.0/((t17 + t16))
-        Jd_sing0 = t14/(t14 + t16*t18)
+        Jd_det0 = t11
+        t14 = l*l
+        t15 = t14*phi_rod_cos*phi_rod_cos
+        t16 = t14*phi_rod_sin*phi_rod_sin
+        t17 = 1.0/((t15 + t16))
+        t18 = t15*t17
+        t19 = r*r
+        t20 = t12*t12*t19
+        t21 = t0*t0*t19
+        t22 = 1.0/((t21 + t20))
+        Jd_sing0 = t18/(t18 + t20*t22)
         status = np.where((status == 0) & ~(Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
         Jd_inv0 = 1.0/(Jd_det0)
-        Jd_sing1 = 1.0/((t12*t13 + t17*t18 + 1))
+        Jd_sing1 = 1.0/((t16*t17 + t21*t22 + 1))
         status = np.where((status == 0) & ~(Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL), 1, status)
-        K_crank_rod = -t9*Jd_inv0
-        t19 = l*phi_rod_sin
-        K_crank_guide = -t1 - t19*K_crank_rod
+        K_crank_rod = -t13*Jd_inv0
+        t23 = l*phi_rod_sin
+        K_crank_guide = -t1 - t23*K_crank_rod
         dphi_rod = K_crank_rod*dphi_crank
-        t20 = dphi_rod*dphi_rod
-        t21 = dphi_crank*dphi_crank
-        acc0_rod = Jd_inv0*(t1*t21 + t19*t20)
-        acc0_guide = -t19*acc0_rod - t20*t7 - t21*t9
-        t22 = 0.008*t0
-        dr_C_crank_crank_x = -t22
-        t23 = 0.008*t8
-        dr_C_crank_crank_y = t23
-        a0_C_crank_x = -t21*t23
-        a0_C_crank_y = -t21*t22
-        t24 = t19 - 0.055*phi_rod_sin
-        dr_C_rod_crank_x = t24*K_crank_rod + K_crank_guide
-        t25 = t7 - 0.055*phi_rod_cos
-        t26 = -t25
-        dr_C_rod_crank_y = t26*K_crank_rod
-        a0_C_rod_x = t20*t25 + t24*acc0_rod + acc0_guide
-        a0_C_rod_y = t20*t24 + t26*acc0_rod
+        t24 = dphi_rod*dphi_rod
+        t25 = dphi_crank*dphi_crank
+        acc0_rod = Jd_inv0*(t1*t25 + t23*t24)
+        acc0_guide = -t11*t24 - t13*t25 - t23*acc0_rod
+        t26 = 0.008*t0
+        dr_C_crank_crank_x = -t26
+        t27 = 0.008*t12
+        dr_C_crank_crank_y = t27
+        a0_C_crank_x = -t25*t27
+        a0_C_crank_y = -t25*t26
+        t28 = t23 - 0.055*phi_rod_sin
+        dr_C_rod_crank_x = t28*K_crank_rod + K_crank_guide
+        t29 = t11 - 0.055*phi_rod_cos
+        t30 = -t29
+        dr_C_rod_crank_y = t30*K_crank_rod
+        a0_C_rod_x = t24*t29 + t28*acc0_rod + acc0_guide
+        a0_C_rod_y = t24*t28 + t30*acc0_rod
         M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
         Q_crank = -Fgas*K_crank_guide + M1 - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
         Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)
@@ -2068,62 +2080,66 @@ def _forward_closed_form_1(x, qd, p):
     if not (dyad0_margin >= DYAD_MARGIN_TOL):
         return None, 1
     t4 = phi_rod + (1.0/2.0)*3.141592653589793
-    dyad0_turn = t4 - 2.0*3.141592653589793*_floor((1.0/2.0)*t4/3.141592653589793 + 1.0/2.0)
+    t5 = (1.0/2.0)/3.141592653589793
+    t6 = 2.0*3.141592653589793
+    dyad0_turn = t4 - t6*_floor(t4*t5 + 1.0/2.0)
     dyad0_branch = -dyad0_turn*l
     if not (dyad0_branch * 0.0 == 0.0):
         return None, 1
     dyad0_root = _copysign(_sqrt(max(0.0, dyad0_h2 - t2)), dyad0_branch)
-    t5 = dyad0_B*dyad0_C
-    t6 = dyad0_B*dyad0_root
-    phi_rod_closed = _atan2(t5, -t6)
+    t7 = dyad0_B*dyad0_C
+    t8 = dyad0_B*dyad0_root
+    t9 = _atan2(t7, -t8)
+    t10 = phi_rod - t9
+    phi_rod_closed = ((t9) if (abs(t10) <= 3.141592653589793) else (t6*_floor(t10*t5 + 1.0/2.0) + t9))
     if not (phi_rod_closed * 0.0 == 0.0):
         return None, 1
-    phi_rod_cos = -t3*t6
-    phi_rod_sin = t3*t5
-    t7 = l*phi_rod_cos
-    t8 = _cos(phi_crank)
-    t9 = t8*r
-    s_guide_closed = t7 + t9
+    phi_rod_cos = -t3*t8
+    phi_rod_sin = t3*t7
+    t11 = l*phi_rod_cos
+    t12 = _cos(phi_crank)
+    t13 = t12*r
+    s_guide_closed = t11 + t13
     if not (s_guide_closed * 0.0 == 0.0):
         return None, 1
-    Jd_det0 = t7
-    t10 = l*l
-    t11 = t10*phi_rod_cos*phi_rod_cos
-    t12 = t10*phi_rod_sin*phi_rod_sin
-    t13 = 1.0/((t11 + t12))
-    t14 = t11*t13
-    t15 = r*r
-    t16 = t8*t8*t15
-    t17 = t0*t0*t15
-    t18 = 1.0/((t17 + t16))
-    Jd_sing0 = t14/(t14 + t16*t18)
+    Jd_det0 = t11
+    t14 = l*l
+    t15 = t14*phi_rod_cos*phi_rod_cos
+    t16 = t14*phi_rod_sin*phi_rod_sin
+    t17 = 1.0/((t15 + t16))
+    t18 = t15*t17
+    t19 = r*r
+    t20 = t12*t12*t19
+    t21 = t0*t0*t19
+    t22 = 1.0/((t21 + t20))
+    Jd_sing0 = t18/(t18 + t20*t22)
     if not (Jd_sing0 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
     Jd_inv0 = 1.0/(Jd_det0)
-    Jd_sing1 = 1.0/((t12*t13 + t17*t18 + 1.0))
+    Jd_sing1 = 1.0/((t16*t17 + t21*t22 + 1.0))
     if not (Jd_sing1 >= SINGULAR_TOL * SINGULAR_TOL):
         return None, 1
-    K_crank_rod = -t9*Jd_inv0
-    t19 = l*phi_rod_sin
-    K_crank_guide = -t1 - t19*K_crank_rod
+    K_crank_rod = -t13*Jd_inv0
+    t23 = l*phi_rod_sin
+    K_crank_guide = -t1 - t23*K_crank_rod
     dphi_rod = K_crank_rod*dphi_crank
-    t20 = dphi_rod*dphi_rod
-    t21 = dphi_crank*dphi_crank
-    acc0_rod = Jd_inv0*(t1*t21 + t19*t20)
-    acc0_guide = -t19*acc0_rod - t20*t7 - t21*t9
-    t22 = 0.008*t0
-    dr_C_crank_crank_x = -t22
-    t23 = 0.008*t8
-    dr_C_crank_crank_y = t23
-    a0_C_crank_x = -t21*t23
-    a0_C_crank_y = -t21*t22
-    t24 = t19 - 0.055*phi_rod_sin
-    dr_C_rod_crank_x = t24*K_crank_rod + K_crank_guide
-    t25 = t7 - 0.055*phi_rod_cos
-    t26 = -t25
-    dr_C_rod_crank_y = t26*K_crank_rod
-    a0_C_rod_x = t20*t25 + t24*acc0_rod + acc0_guide
-    a0_C_rod_y = t20*t24 + t26*acc0_rod
+    t24 = dphi_rod*dphi_rod
+    t25 = dphi_crank*dphi_crank
+    acc0_rod = Jd_inv0*(t1*t25 + t23*t24)
+    acc0_guide = -t11*t24 - t13*t25 - t23*acc0_rod
+    t26 = 0.008*t0
+    dr_C_crank_crank_x = -t26
+    t27 = 0.008*t12
+    dr_C_crank_crank_y = t27
+    a0_C_crank_x = -t25*t27
+    a0_C_crank_y = -t25*t26
+    t28 = t23 - 0.055*phi_rod_sin
+    dr_C_rod_crank_x = t28*K_crank_rod + K_crank_guide
+    t29 = t11 - 0.055*phi_rod_cos
+    t30 = -t29
+    dr_C_rod_crank_y = t30*K_crank_rod
+    a0_C_rod_x = t24*t29 + t28*acc0_rod + acc0_guide
+    a0_C_rod_y = t24*t28 + t30*acc0_rod
     M_crank_crank = J1A + JC2*K_crank_rod*K_crank_rod + K_crank_guide*K_crank_guide*m3 + m1*(dr_C_crank_crank_x*dr_C_crank_crank_x + dr_C_crank_crank_y*dr_C_crank_crank_y) - 6.4e-05*m1 + m2*(dr_C_rod_crank_x*dr_C_rod_crank_x + dr_C_rod_crank_y*dr_C_rod_crank_y)
     Q_crank = M1 - Fgas*K_crank_guide - 9.81*dr_C_crank_crank_y*m1 - 9.81*dr_C_rod_crank_y*m2
     Qin_crank = -JC2*K_crank_rod*acc0_rod - K_crank_guide*acc0_guide*m3 - m1*(a0_C_crank_x*dr_C_crank_crank_x + a0_C_crank_y*dr_C_crank_crank_y) - m2*(a0_C_rod_x*dr_C_rod_crank_x + a0_C_rod_y*dr_C_rod_crank_y)

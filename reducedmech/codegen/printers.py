@@ -182,6 +182,16 @@ class CMechPrinter(IdentifierPrinting, _ScanOnce, C99CodePrinter):
         """The closed form's branch sign (:class:`reducedmech.dyads.copysign`): C99's copysign."""
         return f"copysign({self._print(expr.args[0])}, {self._print(expr.args[1])})"
 
+    def _print_Piecewise(self, expr):
+        """A choice as one conditional expression on one line, ``(c0 ? e0 : (c1 ? e1 : e2))``
+        (the last piece's condition is True: the closed form's turns of an angle)."""
+        if expr.args[-1].cond != True:  # noqa: E712 - SymPy's true, not Python's
+            return super()._print_Piecewise(expr)
+        text = self._print(expr.args[-1].expr)
+        for piece in reversed(expr.args[:-1]):
+            text = f"(({self._print(piece.cond)}) ? ({self._print(piece.expr)}) : ({text}))"
+        return text
+
     def _print_Integer(self, expr):
         """Integers as doubles where they stand alone (avoids integer division)."""
         return f"{float(expr)!r}" if abs(int(expr)) < 2**53 else super()._print_Integer(expr)
