@@ -170,10 +170,7 @@ class ClassicalSolver:
         model = chain.model
         self.model = model
         self.bodies = list(model.bodies)
-        args = (chain.coords, model.parameters)
-        pose = lambda: (args, [e for b in self.bodies  # noqa: E731
-                               for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])])
-        self._pose = lambdified(model, "Mechanism.body_poses", pose)
+        self._pose = chain.pose_function
         self._params = lambdified(model, "ClassicalSolver.parameters", lambda: ((model.parameters,),
                                                                                self._param_exprs()))
         self._joint_params = lambdified(model, "ClassicalSolver.joint_parameters", lambda: (

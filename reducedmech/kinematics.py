@@ -14,6 +14,7 @@ the joint graph is the set of these chords.
 """
 
 import math
+from functools import cached_property
 
 import numpy as np
 import sympy as sp
@@ -198,6 +199,16 @@ class Chain:
     def jacobian(self, x, pvals):
         _, J = self._lambdified()
         return np.array(J(x, pvals), dtype=float).reshape(self.n_rows, len(self.coords))
+
+    @cached_property
+    def pose_function(self):
+        """``f(coords, params) -> [x, y, theta] per body``: every body's frame origin and
+        angle, in the spec's order of bodies (kept in the cache: :mod:`reducedmech.compiled`)."""
+        from .compiled import lambdified
+
+        return lambdified(self.model, "Chain.body_poses", lambda: (
+            (self.coords, self.model.parameters),
+            [e for b in self.model.bodies for e in (self.origin[b][0], self.origin[b][1], self.theta[b])]))
 
     def length_scale(self, pvals):
         """The largest point coordinate of the spec [m] (1 if all are zero)."""

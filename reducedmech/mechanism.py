@@ -235,14 +235,9 @@ class Mechanism:
                                 source=self.model.source, where="drivers.list")
         return State(tuple(float(v) for v in x), tuple(float(instant.rates[d.name]) for d in self.model.drivers), pvec)
 
-    @cached_property
+    @property
     def _pose_fn(self) -> Callable[..., list[float]]:
-        def build() -> tuple[Any, Any]:
-            chain = self.chain
-            return ((chain.coords, self.model.parameters),
-                    [e for b in self.model.bodies for e in (chain.origin[b][0], chain.origin[b][1], chain.theta[b])])
-
-        return lambdified(self.model, "Mechanism.body_poses", build)
+        return self.chain.pose_function
 
     def body_poses(self, state: State) -> dict[str, tuple[float, float, float]]:
         """Every body's frame origin and angle at an assembled state: ``{body: (x, y, theta)}``."""

@@ -65,10 +65,7 @@ def _spec_and_options(command: str, args: list[str]) -> tuple[str | None, list[s
 def _spec_bytes(spec: str | None) -> tuple[str, bytes] | None:
     from ..bundled import resolve
 
-    try:
-        path = resolve(spec)
-    except Exception:  # noqa: BLE001 - not a spec the cache can name: the command reports it
-        return None
+    path = resolve(spec)
     try:
         if isinstance(path, (str, os.PathLike)):
             local = Path(path).resolve()
